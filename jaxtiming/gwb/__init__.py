@@ -1,0 +1,1 @@
+"""Stochastic gravitational-wave background generators."""

@@ -1,0 +1,1 @@
+"""tempo2 par and tim files: reading and writing."""

@@ -1,0 +1,1 @@
+"""The timing model as pure JAX functions, one effect per module."""
