@@ -18,8 +18,8 @@ DAY_S = 86400.0                       # day [s]
 JULIAN_YEAR_D = 365.25                # Julian year [day]
 YEAR_S = JULIAN_YEAR_D * DAY_S        # Julian year [s]
 F_YR = 1.0 / YEAR_S                   # 1/yr [Hz], the GWB reference frequency
-GM_SUN = 1.32712440041e20             # IAU 2015 nominal solar mass parameter [m^3/s^2]
-T_SUN_S = GM_SUN / C**3               # GM_sun/c^3 [s] = 4.925490947641e-06
+GM_SUN = 1.3271244e20               # IAU 2015 nominal solar mass parameter [m^3/s^2] (astropy GM_sun)
+T_SUN_S = GM_SUN / C**3               # GM_sun/c^3 [s]
 DM_CONST = 1.0 / 2.41e-4              # dispersion constant [MHz^2 s cm^3 / pc] (tempo/PINT convention)
 DEG_RAD = math.pi / 180.0             # degree [rad]
 HOUR_RAD = math.pi / 12.0             # hour angle [rad]

@@ -1,0 +1,452 @@
+"""Observatory clock corrections from tempo2 ``.clk`` files (host side, numpy only).
+
+A TOA is time-stamped by the observatory clock, e.g. UTC(PKS).  The chain to
+terrestrial time is::
+
+    UTC(PKS) --pks2gps.clk--> UTC(GPS) --gps2utc.clk--> UTC --leap seconds--> TAI
+             --tai2tt_bipm2015.clk--> TT(BIPM2015)
+
+Each ``.clk`` file links the two clocks named on its first line (``# FROM TO
+[badness]``); its rows are ``MJD offset_seconds`` with ``t_TO = t_FROM + offset``,
+linearly interpolated.  As in tempo2, the chain is found by a shortest-path search
+over *all* files in the clock directory (links may be used backwards, with the sign
+flipped), so nothing here hard-codes file names.  The leap-second step UTC → TAI is
+left to astropy/ERFA (it is not part of the chain this module evaluates); the
+``TAI → TT(BIPMyyyy)`` files hold the full ``TT − TAI`` (32.184 s plus the BIPM
+correction of a few tens of µs).
+
+Two conventions beyond tempo2, both documented where they act:
+
+* ``UTC(USNO)`` is treated as ``UTC``: ``gps2utc.clk`` of the IPTA clock repository names
+  its target ``UTC(USNO)`` although it tabulates UTC − GPS time from the BIPM (C0/C0');
+  UTC − UTC(USNO) is a few ns.
+* Outside a file's tabulated range tempo2 drops the link (and then assumes UTC); here the
+  end value is used (clamped) with one warning per evaluation that names the file, its
+  range and the MJDs outside it.
+
+The clock directory comes from the ``clock_dir`` argument or the environment variable
+``JAXTIMING_CLOCK_DIR``.  With neither, no observatory clock correction is applied, and one
+warning says so.  ``TT(TAI)`` needs no file.
+
+References
+----------
+Hobbs, Edwards & Manchester 2006, MNRAS 369, 655, sect. 2.3 (tempo2 clock corrections);
+tempo2 ``clkcorr.C`` (chain search); IPTA ``pulsar-clock-corrections`` repository (files).
+"""
+
+from __future__ import annotations
+
+import functools
+import heapq
+import os
+import pathlib
+import re
+import warnings
+from typing import NamedTuple
+
+import numpy as np
+
+from jaxtiming.constants import DAY_S
+from jaxtiming.errors import JaxtimingError, ParseError
+
+__all__ = [
+    "CLOCK_DIR_ENV", "TT_TAI_S", "ClockFile", "ClockCorrection", "site_clock_name",
+    "resolve_clock_dir", "resolve_tt_clock", "clock_chain", "clock_correction_s",
+    "tt_bipm_correction_s",
+]
+
+CLOCK_DIR_ENV = "JAXTIMING_CLOCK_DIR"
+TT_TAI_S = 32.184  # TT(TAI) − TAI [s], exact by definition
+
+# Clock names that tempo2 treats as identical for chaining (see module notes).
+_EQUIVALENT = {"UTC(USNO)": "UTC"}
+
+# tempo2 observatory aliases -> the code whose clock is UTC(CODE) (tempo2's default
+# clock name is "UTC(<code>)", compared case-insensitively).
+_SITE_ALIASES = {
+    "pks": "PKS", "parkes": "PKS", "pk": "PKS", "7": "PKS",
+    "ao": "AO", "arecibo": "AO", "aoutc": "AO", "3": "AO",
+    "gbt": "GBT", "gb": "GBT", "1": "GBT",
+}
+# Sites whose TOAs carry no observatory clock (barycentric or geocentric TOAs).
+_NO_CLOCK_SITES = {"@", "bat", "ssb", "barycenter", "barycentre", "coe", "geocenter",
+                   "geocentre", "0"}
+
+
+def _canon(name: str) -> str:
+    up = name.strip().upper()
+    return _EQUIVALENT.get(up, up)
+
+
+@functools.lru_cache(maxsize=64)
+def _parse(path: str, _mtime_ns: int, _size: int):
+    """Parse one .clk file -> (clock_from, clock_to, badness, mjd, offset). Cached per version."""
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        lines = fh.read().splitlines()
+    if not lines or not lines[0].startswith("#"):
+        raise ParseError("first line must be '# CLOCK_FROM CLOCK_TO [badness]'", path, 1)
+    head = lines[0][1:].split()
+    if len(head) < 2:
+        raise ParseError("first line must be '# CLOCK_FROM CLOCK_TO [badness]'", path, 1)
+    try:
+        badness = float(head[2]) if len(head) > 2 else 1.0
+    except ValueError:
+        badness = 1.0
+    mjd, off = [], []
+    for lineno, line in enumerate(lines[1:], start=2):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        tok = s.split()
+        try:
+            m, o = float(tok[0]), float(tok[1])
+        except (ValueError, IndexError):
+            raise ParseError(f"expected 'MJD offset_seconds', got {s[:60]!r}", path, lineno) from None
+        mjd.append(m)
+        off.append(o)
+    if not mjd:
+        raise ParseError("no 'MJD offset' rows", path)
+    mjd = np.asarray(mjd, dtype=np.float64)
+    off = np.asarray(off, dtype=np.float64)
+    if np.any(np.diff(mjd) < 0):
+        # tempo2 assumes increasing MJDs; equal MJDs (steps) are kept, disorder is sorted.
+        warnings.warn(f"clock file {path}: MJDs are not in increasing order; sorting them",
+                      stacklevel=3)
+        order = np.argsort(mjd, kind="stable")
+        mjd, off = mjd[order], off[order]
+    mjd.setflags(write=False)
+    off.setflags(write=False)
+    return head[0], head[1], badness, mjd, off
+
+
+class ClockFile:
+    """One tempo2 clock-correction file: ``t_to = t_from + offset(MJD)``.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A tempo2 ``.clk`` file.  First line ``# CLOCK_FROM CLOCK_TO [badness]``; then
+        ``MJD offset_seconds`` rows (extra columns and ``#`` comment lines are ignored).
+
+    Attributes
+    ----------
+    path : str
+    clock_from, clock_to : str
+        The clock names of the header line, as written.
+    badness : float
+        Tempo2's path weight (third header token, default 1).
+    mjd, offset_s : (M,) float64, read-only
+        The tabulated points [MJD, s].
+
+    Raises
+    ------
+    ParseError
+        If the header or a data row cannot be read (message ``file:line: reason``).
+    """
+
+    def __init__(self, path):
+        p = pathlib.Path(path)
+        try:
+            st = p.stat()
+        except OSError as exc:
+            raise ParseError(f"cannot read clock file ({exc.strerror})", str(p)) from None
+        cf, ct, bad, mjd, off = _parse(str(p.resolve()), st.st_mtime_ns, st.st_size)
+        self.path, self.clock_from, self.clock_to, self.badness = str(p), cf, ct, bad
+        self.mjd, self.offset_s = mjd, off
+
+    def __repr__(self) -> str:
+        return (f"ClockFile({os.path.basename(self.path)!r}: {self.clock_from} -> {self.clock_to}, "
+                f"MJD {self.mjd[0]:.2f}-{self.mjd[-1]:.2f})")
+
+    @property
+    def mjd_range(self) -> tuple[float, float]:
+        """First and last tabulated MJD."""
+        return float(self.mjd[0]), float(self.mjd[-1])
+
+    def reversed(self) -> "ClockFile":
+        """The same link used backwards: ``clock_to -> clock_from`` with the offsets negated."""
+        new = object.__new__(ClockFile)
+        new.path, new.badness = self.path, self.badness
+        new.clock_from, new.clock_to = self.clock_to, self.clock_from
+        new.mjd = self.mjd
+        neg = -self.offset_s
+        neg.setflags(write=False)
+        new.offset_s = neg
+        return new
+
+    def evaluate(self, mjd) -> np.ndarray:
+        """Clock offset at ``mjd`` [s], linearly interpolated (as tempo2).
+
+        Parameters
+        ----------
+        mjd : array_like of float
+            MJD in the ``clock_from`` time scale (float64 is ample: the tables vary on
+            day time scales).
+
+        Returns
+        -------
+        ndarray of float64, shape of ``mjd``
+            ``t_to − t_from`` [s].
+
+        Warns
+        -----
+        UserWarning
+            Once per call if any MJD lies outside the table; the end values are used there.
+        """
+        x = np.asarray(mjd, dtype=np.float64)
+        lo, hi = self.mjd_range
+        out = (x < lo) | (x > hi)
+        if np.any(out):
+            warnings.warn(
+                f"clock file {self.path} ({self.clock_from} -> {self.clock_to}) covers MJD "
+                f"{lo:.2f}-{hi:.2f}; {int(out.sum())} time(s) at MJD {x[out].min():.2f}-"
+                f"{x[out].max():.2f} are outside it and use the end value", stacklevel=2)
+        return np.interp(x, self.mjd, self.offset_s)
+
+
+def site_clock_name(site_code: str) -> str:
+    """Tempo2 clock name of an observatory: ``UTC(<code>)`` (e.g. ``'parkes' -> 'UTC(PKS)'``)."""
+    code = str(site_code).strip()
+    return f"UTC({_SITE_ALIASES.get(code.lower(), code.upper())})"
+
+
+def resolve_clock_dir(clock_dir=None) -> pathlib.Path | None:
+    """The clock directory: ``clock_dir`` if given, else ``$JAXTIMING_CLOCK_DIR``, else None.
+
+    Raises
+    ------
+    JaxtimingError
+        If the directory named does not exist.
+    """
+    d = clock_dir if clock_dir is not None else os.environ.get(CLOCK_DIR_ENV) or None
+    if d is None:
+        return None
+    d = pathlib.Path(d)
+    if not d.is_dir():
+        raise JaxtimingError(f"clock directory {d} does not exist (set clock_dir or ${CLOCK_DIR_ENV})")
+    return d
+
+
+def _clock_files(clock_dir: pathlib.Path) -> list[ClockFile]:
+    return [ClockFile(p) for p in sorted(clock_dir.glob("*.clk"))]
+
+
+_BIPM_RE = re.compile(r"^TT\(BIPM(\d*)\)$")
+
+
+def resolve_tt_clock(clock: str, clock_dir=None) -> str:
+    """Canonical TT realisation: ``'TT(TAI)'`` or ``'TT(BIPMyyyy)'``.
+
+    ``'TT(BIPM)'`` (no year) means the newest ``TT(BIPMyyyy)`` available in the clock
+    directory, with a warning naming it.  Two-digit years (``BIPM05``) count as 20yy.
+
+    Raises
+    ------
+    JaxtimingError
+        For a clock that is neither TT(TAI) nor TT(BIPM...), or TT(BIPM) with no directory
+        or no BIPM file in it.
+    """
+    c = str(clock).strip().upper().replace(" ", "")
+    if c in ("TT(TAI)", "TAI"):
+        return "TT(TAI)"
+    m = _BIPM_RE.match(c)
+    if not m:
+        raise JaxtimingError(f"unknown clock {clock!r}: use 'TT(TAI)', 'TT(BIPM)' or 'TT(BIPMyyyy)'")
+    if m.group(1):
+        return c
+    d = resolve_clock_dir(clock_dir)
+    if d is None:
+        raise JaxtimingError("clock 'TT(BIPM)' needs a clock directory to pick the newest "
+                             f"TT(BIPMyyyy) file: pass clock_dir or set ${CLOCK_DIR_ENV}")
+
+    def year(name):
+        y = int(_BIPM_RE.match(name).group(1))
+        return y + 2000 if y < 100 else y
+
+    names = {_canon(n) for f in _clock_files(d) for n in (f.clock_from, f.clock_to)}
+    bipm = sorted((n for n in names if _BIPM_RE.match(n) and _BIPM_RE.match(n).group(1)), key=year)
+    if not bipm:
+        raise JaxtimingError(f"no TT(BIPMyyyy) clock file in {d}")
+    warnings.warn(f"clock 'TT(BIPM)' has no year: using the newest available, {bipm[-1]}",
+                  stacklevel=2)
+    return bipm[-1]
+
+
+def _shortest_chain(files: list[ClockFile], start: str, goal: str) -> list[ClockFile] | None:
+    """Dijkstra over clock names (edges = files, usable both ways), as tempo2 clkcorr.C."""
+    start, goal = _canon(start), _canon(goal)
+    if start == goal:
+        return []
+    adj: dict[str, list[tuple[str, int, bool]]] = {}
+    for k, f in enumerate(files):
+        a, b = _canon(f.clock_from), _canon(f.clock_to)
+        adj.setdefault(a, []).append((b, k, False))
+        adj.setdefault(b, []).append((a, k, True))
+    dist, prev, heap = {start: 0.0}, {}, [(0.0, start)]
+    while heap:
+        d, u = heapq.heappop(heap)
+        if u == goal:
+            break
+        if d > dist.get(u, np.inf):
+            continue
+        for v, k, back in adj.get(u, ()):
+            nd = d + files[k].badness
+            if nd < dist.get(v, np.inf):
+                dist[v], prev[v] = nd, (u, k, back)
+                heapq.heappush(heap, (nd, v))
+    if goal not in prev:
+        return None
+    chain, v = [], goal
+    while v != start:
+        u, k, back = prev[v]
+        chain.append(files[k].reversed() if back else files[k])
+        v = u
+    return chain[::-1]
+
+
+def clock_chain(site_code: str, clock: str = "TT(BIPM2015)", clock_dir=None) -> list[ClockFile]:
+    """The clock files that take a site's clock to UTC, then TAI to ``clock``.
+
+    Parameters
+    ----------
+    site_code : str
+        Tempo2 observatory code or alias (``'pks'``, ``'parkes'``, ``'ao'``, ``'gbt'``...).
+    clock : str
+        ``'TT(TAI)'`` (no BIPM file), ``'TT(BIPMyyyy)'`` or ``'TT(BIPM)'`` (newest, warned).
+    clock_dir : path-like, optional
+        Directory of ``.clk`` files; default ``$JAXTIMING_CLOCK_DIR``.
+
+    Returns
+    -------
+    list of ClockFile
+        ``site -> ... -> UTC`` links in order (reversed links already negated), then, for a
+        BIPM clock, the ``TAI -> TT(BIPMyyyy)`` file (whose values include 32.184 s).  The
+        UTC → TAI step (leap seconds) is not in the list: astropy/ERFA apply it.  Empty
+        when there is no clock directory (with a warning) or the site has no clock.
+
+    Warns
+    -----
+    UserWarning
+        No clock directory; or no chain from the site's clock to UTC (the site clock is then
+        taken to be UTC, as tempo2 does).
+    """
+    d = resolve_clock_dir(clock_dir)
+    if d is None:
+        warnings.warn("no clock directory (clock_dir or $JAXTIMING_CLOCK_DIR): no observatory "
+                      "clock correction and no BIPM correction applied", stacklevel=2)
+        return []
+    files = _clock_files(d)
+    chain: list[ClockFile] = []
+    if str(site_code).strip().lower() not in _NO_CLOCK_SITES:
+        name = site_clock_name(site_code)
+        site_part = _shortest_chain(files, name, "UTC")
+        if site_part is None:
+            warnings.warn(f"no clock chain from {name} to UTC in {d}: assuming {name} = UTC",
+                          stacklevel=2)
+        else:
+            chain += site_part
+    tt = resolve_tt_clock(clock, d)
+    if tt != "TT(TAI)":
+        tt_part = _shortest_chain(files, "TAI", tt)
+        if tt_part is None:
+            raise JaxtimingError(f"no clock file from TAI to {tt} in {d}")
+        chain += tt_part
+    return chain
+
+
+def _evaluate_chain(chain: list[ClockFile], mjd: np.ndarray) -> np.ndarray:
+    """Sum of the links, each evaluated at the time already corrected (tempo2 getCorrection)."""
+    corr = np.zeros_like(mjd)
+    for f in chain:
+        corr = corr + f.evaluate(mjd + corr / DAY_S)
+    return corr
+
+
+class ClockCorrection(NamedTuple):
+    """Clock corrections of a set of TOAs [s].
+
+    site_to_utc_s : (N,) float64
+        ``UTC − site clock``: add to the site arrival time (read as UTC) before the UTC → TT step.
+    tt_bipm_s : (N,) float64
+        ``TT(clock) − TT(TAI)``: add to TT (zero for TT(TAI)).
+    """
+
+    site_to_utc_s: np.ndarray
+    tt_bipm_s: np.ndarray
+
+
+def tt_bipm_correction_s(mjd_int, mjd_frac, *, clock: str = "TT(TAI)", clock_dir=None) -> np.ndarray:
+    """``TT(BIPMyyyy) − TT(TAI)`` [s] at the given MJDs (zeros for ``TT(TAI)``).
+
+    The ``TAI -> TT(BIPMyyyy)`` file holds ``TT − TAI``; 32.184 s is subtracted.  The file is
+    evaluated at the given MJD (UTC or TAI: the table varies over years, 37 s do not matter).
+
+    Raises
+    ------
+    JaxtimingError
+        A BIPM clock without a clock directory, or with no matching file.
+    """
+    mjd = np.asarray(mjd_int, dtype=np.float64) + np.asarray(mjd_frac, dtype=np.float64)
+    tt = resolve_tt_clock(clock, clock_dir)
+    if tt == "TT(TAI)":
+        return np.zeros_like(mjd)
+    d = resolve_clock_dir(clock_dir)
+    if d is None:
+        raise JaxtimingError(f"clock {tt} needs a clock directory: pass clock_dir or set ${CLOCK_DIR_ENV}")
+    chain = _shortest_chain(_clock_files(d), "TAI", tt)
+    if chain is None:
+        raise JaxtimingError(f"no clock file from TAI to {tt} in {d}")
+    return _evaluate_chain(chain, mjd) - TT_TAI_S
+
+
+def clock_correction_s(mjd_int, mjd_frac, site_code, *, clock: str = "TT(TAI)",
+                       clock_dir=None) -> ClockCorrection:
+    """Clock corrections of TOAs: site clock → UTC, and TT(TAI) → TT(BIPMyyyy).
+
+    Parameters
+    ----------
+    mjd_int, mjd_frac : (N,) array_like
+        Site arrival times, MJD = int + frac, in the site clock's time scale.
+    site_code : str or (N,) array of str
+        Observatory code per TOA (or one for all).  Barycentric/geocentric codes (``'@'``,
+        ``'coe'``...) get no correction.
+    clock : str
+        TT realisation: ``'TT(TAI)'``, ``'TT(BIPMyyyy)'`` or ``'TT(BIPM)'``.
+    clock_dir : path-like, optional
+        Directory of ``.clk`` files; default ``$JAXTIMING_CLOCK_DIR``.
+
+    Returns
+    -------
+    ClockCorrection
+        ``(site_to_utc_s, tt_bipm_s)``, each (N,) float64 seconds.
+
+    Warns
+    -----
+    UserWarning
+        Exactly once if there is no clock directory: then both parts are zero (no observatory
+        clock correction, no BIPM correction).  Also for out-of-range tables (clamped) and
+        sites without a chain (taken as UTC).
+    """
+    mi = np.atleast_1d(np.asarray(mjd_int))
+    mjd = mi.astype(np.float64) + np.atleast_1d(np.asarray(mjd_frac, dtype=np.float64))
+    sites = np.broadcast_to(np.asarray(site_code, dtype=str), mjd.shape)
+    site_corr = np.zeros_like(mjd)
+    d = resolve_clock_dir(clock_dir)
+    if d is None:
+        warnings.warn("no clock directory (clock_dir or $JAXTIMING_CLOCK_DIR): no observatory "
+                      f"clock correction applied, and {clock} is taken as TT(TAI)", stacklevel=2)
+        return ClockCorrection(site_corr, np.zeros_like(mjd))
+    files = _clock_files(d)
+    for site in np.unique(sites):
+        if site.strip().lower() in _NO_CLOCK_SITES:
+            continue
+        name = site_clock_name(site)
+        chain = _shortest_chain(files, name, "UTC")
+        if chain is None:
+            warnings.warn(f"no clock chain from {name} to UTC in {d}: assuming {name} = UTC",
+                          stacklevel=2)
+            continue
+        sel = sites == site
+        site_corr[sel] = _evaluate_chain(chain, mjd[sel])
+    bipm = tt_bipm_correction_s(mjd, 0.0, clock=clock, clock_dir=d)
+    return ClockCorrection(site_corr, bipm)

@@ -1,0 +1,54 @@
+"""Design matrix by automatic differentiation.
+
+Convention (PINT's): M = −∂r/∂p, r the time residual [s]; columns in seconds per par-file
+unit; the first column ``Offset`` (a phase offset in cycles) equals +1/F0.  The fit then solves
+r ≈ M Δp and updates p ← p + Δp (Tempo2/PINT).
+Transforms: pure; jit with ``spec`` and ``fit`` static; vmap over ``params``.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+
+from jaxtiming.model.timing import residuals
+
+__all__ = ["design_matrix", "COLUMN_UNITS", "column_unit"]
+
+#: Units of the parameter of every column (the column itself is seconds per this unit).
+COLUMN_UNITS = {
+    "Offset": "cycle", "RAJ": "hourangle", "DECJ": "deg", "PMRA": "mas/yr", "PMDEC": "mas/yr",
+    "PX": "mas", "F0": "Hz", "F1": "Hz/s", "F2": "Hz/s^2", "DM": "pc/cm^3", "DM1": "pc/cm^3/yr",
+    "DM2": "pc/cm^3/yr^2", "PB": "d", "PBDOT": "s/s", "A1": "lt-s", "XDOT": "lt-s/s",
+    "ECC": "1", "EDOT": "1/s", "T0": "d", "OM": "deg", "OMDOT": "deg/yr", "M2": "Msun", "SINI": "1",
+    "KIN": "deg", "KOM": "deg", "GAMMA": "s",
+}
+
+
+def column_unit(name: str) -> str:
+    """Unit of the parameter behind a design-matrix column (JUMPs are seconds)."""
+    if name.startswith("JUMP"):
+        return "s"
+    return COLUMN_UNITS.get(name, "")
+
+
+@partial(jax.jit, static_argnames=("spec", "fit"))
+def design_matrix(params, data, *, spec, fit: tuple):
+    """Design matrix M (N, len(fit)) [s per par-file unit] = −∂(time residual)/∂p.
+
+    Parameters
+    ----------
+    params : dict of float64 scalars (par-file units)
+    data : dict of arrays, from :func:`jaxtiming.model.timing.build_model`
+    spec : ModelSpec (static)
+    fit : tuple of str (static): the columns, e.g. ``("Offset", "F0", "F1", ...)``.
+    """
+    sub = {k: params[k] for k in fit}
+
+    def r_of(q):
+        return residuals({**params, **q}, data, spec=spec)
+
+    jac = jax.jacfwd(r_of)(sub)
+    return -jnp.stack([jac[k] for k in fit], axis=1)

@@ -1,0 +1,68 @@
+"""Equatorial astrometry: pulsar direction with proper motion, Roemer and parallax delay.
+
+Parameters in par-file units: RAJ [hour angle], DECJ [deg], PMRA [mas/yr] (μ_α cos δ),
+PMDEC [mas/yr], PX [mas].  Transforms: pure; jit, vmap, jacfwd safe.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from jaxtiming.constants import C, DEG_RAD, HOUR_RAD, KPC_M, MAS_RAD
+
+__all__ = ["pulsar_direction", "tangent_basis", "roemer_parallax_delay"]
+
+
+def pulsar_direction(params, dt_pos_yr):
+    """Unit vector(s) SSB → pulsar, ICRS axes.
+
+    Parameters
+    ----------
+    params : dict
+        RAJ [h], DECJ [deg], optional PMRA, PMDEC [mas/yr].
+    dt_pos_yr : array
+        Time since POSEPOCH [Julian yr] (scalar 0 gives the POSEPOCH direction).
+
+    Notes
+    -----
+    The position moves linearly in (α, δ): α(t) = α + μ_α* t / cos δ₀, δ(t) = δ + μ_δ t,
+    as PINT 1.x does (``AstrometryEquatorial.ssb_to_psb_xyz_ICRS``).
+    """
+    ra0 = params["RAJ"] * HOUR_RAD
+    dec0 = params["DECJ"] * DEG_RAD
+    ra = ra0 + params.get("PMRA", 0.0) * MAS_RAD * dt_pos_yr / jnp.cos(dec0)
+    dec = dec0 + params.get("PMDEC", 0.0) * MAS_RAD * dt_pos_yr
+    cd = jnp.cos(dec)
+    return jnp.stack([cd * jnp.cos(ra), cd * jnp.sin(ra), jnp.sin(dec)], axis=-1)
+
+
+def tangent_basis(params):
+    """Unit vectors (n, east, north) at the POSEPOCH position: east along increasing RA,
+    north along increasing Dec."""
+    ra = params["RAJ"] * HOUR_RAD
+    dec = params["DECJ"] * DEG_RAD
+    n = jnp.stack([jnp.cos(dec) * jnp.cos(ra), jnp.cos(dec) * jnp.sin(ra), jnp.sin(dec)])
+    east = jnp.stack([-jnp.sin(ra), jnp.cos(ra), jnp.zeros_like(ra)])
+    north = jnp.stack([-jnp.sin(dec) * jnp.cos(ra), -jnp.sin(dec) * jnp.sin(ra), jnp.cos(dec)])
+    return n, east, north
+
+
+def roemer_parallax_delay(ssb_obs_pos_ls, n_hat, px_mas):
+    """Solar-system Roemer delay plus the parallax (wavefront-curvature) term [s].
+
+    Δ = −r·n̂ + |r|² (1 − (r̂·n̂)²) / (2 d),  d = 1 kpc / PX[mas]  (all in light-seconds).
+
+    Parameters
+    ----------
+    ssb_obs_pos_ls : (N, 3) SSB → observatory [lt-s]
+    n_hat : (N, 3) or (3,) unit vector to the pulsar
+    px_mas : parallax [mas]; 0 switches the parallax term off.
+
+    References
+    ----------
+    Edwards, Hobbs & Manchester 2006, eq. 26 (the first two terms); PINT ``solar_system_geometric_delay``.
+    """
+    r_dot_n = jnp.sum(ssb_obs_pos_ls * n_hat, axis=-1)
+    r2 = jnp.sum(ssb_obs_pos_ls * ssb_obs_pos_ls, axis=-1)
+    inv_d_ls = px_mas * C / KPC_M          # 1/d in 1/lt-s (PX in mas ↔ d in kpc)
+    return -r_dot_n + 0.5 * (r2 - r_dot_n**2) * inv_d_ls

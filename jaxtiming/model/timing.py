@@ -1,0 +1,191 @@
+"""The full timing model: components composed in a fixed order, each seeing the delay so far.
+
+Order (as PINT and Tempo2): solar-system Roemer + parallax → solar Shapiro → dispersion (at
+the Doppler-shifted barycentric frequency) → JUMPs → binary → spin phase.
+
+Host side, :func:`build_model` turns parameters and :class:`~jaxtiming.data.Toas` into
+``(params, data, spec)``: ``params`` a dict of float64 scalars in par-file units (the only
+thing that is differentiated), ``data`` a dict of arrays (traced, never differentiated),
+``spec`` a frozen, hashable :class:`ModelSpec` (static under ``jit``).
+
+Device side, :func:`delays` and :func:`residuals` are pure JAX functions of those.
+Transforms: jit (``spec`` static), vmap over ``params`` or ``data``, jacfwd over ``params``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxtiming.constants import DAY_S, JULIAN_YEAR_D
+from jaxtiming.errors import ModelError
+from jaxtiming.model.astrometry import pulsar_direction, roemer_parallax_delay, tangent_basis
+from jaxtiming.model.dispersion import barycentric_frequency, dispersion_delay
+from jaxtiming.model.shapiro import solar_shapiro_delay
+from jaxtiming.model.spin import MAX_DAYS_FROM_PEPOCH, f0_split_scale, spin_phase
+
+__all__ = ["ModelSpec", "build_model", "delays", "phase", "residuals", "EPOCH_KEYS", "SUPPORTED_BINARIES"]
+
+#: Epoch-like parameters that may be fitted (their reference values are split exactly on the host).
+EPOCH_KEYS = ("T0",)
+SUPPORTED_BINARIES = ("DD", "DDK", "T2")
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """Static description of a timing model (hashable; static under jit).
+
+    Attributes
+    ----------
+    binary : None or "DD", "DDK", "T2"
+        Binary model; "T2" means KIN/KOM in the IAU convention (Tempo2), "DDK" the DT92
+        convention (PINT, tempo).  "T2" without KIN is evaluated as "DD" (SINI given).
+    jumps : tuple of str
+        Names of the JUMP parameters, in the order of ``data["jump_masks"]`` rows.
+    f0_scale : float
+        Power of two used to split F0 exactly (see :func:`~jaxtiming.model.spin.f0_split_scale`).
+    """
+
+    binary: str | None
+    jumps: tuple = ()
+    f0_scale: float = 1.0
+
+
+def _split_epoch(value) -> tuple[int, float]:
+    if isinstance(value, tuple):
+        i, f = value
+        return int(i), float(f)
+    v = float(value)
+    i = int(np.floor(v))
+    return i, v - i
+
+
+def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
+                jumps: dict | None = None, pulse_numbers: np.ndarray | None = None):
+    """Host-side set-up of a timing model for one pulsar.
+
+    Parameters
+    ----------
+    params : dict
+        Values in par-file units (RAJ hours, DECJ degrees, PBDOT s/s, ...).
+    epochs : dict
+        PEPOCH (required), POSEPOCH, DMEPOCH, T0 as exact (int, frac) MJD pairs or floats.
+    toas : jaxtiming.data.Toas
+    binary : str or None
+        BINARY of the par file.
+    jumps : dict name -> boolean mask over the TOAs, optional.
+    pulse_numbers : (N,) float array of integers, optional
+        Absolute pulse numbers to phase-connect to; default: the nearest integer.
+
+    Returns
+    -------
+    params, data, spec
+    """
+    if "F0" not in params or not params["F0"] > 0:
+        raise ModelError("F0 is missing or not positive")
+    for key in ("RAJ", "DECJ"):
+        if key not in params:
+            raise ModelError(f"{key} is missing: equatorial coordinates are required")
+    if "PEPOCH" not in epochs:
+        raise ModelError("PEPOCH is missing")
+    if binary is not None:
+        binary = binary.upper()
+        if binary not in SUPPORTED_BINARIES:
+            raise ModelError(f"BINARY {binary} is not supported (supported: {', '.join(SUPPORTED_BINARIES)})")
+        if binary == "T2" and "KIN" not in params:
+            binary = "DD"
+        if binary in ("DDK",) and "KIN" not in params:
+            raise ModelError("BINARY DDK needs KIN")
+        for key in ("PB", "A1", "T0"):
+            if key not in params and key not in epochs:
+                raise ModelError(f"BINARY {binary} needs {key}")
+    p = {k: float(v) for k, v in params.items()}
+    pep_i, pep_f = _split_epoch(epochs["PEPOCH"])
+    pos_i, pos_f = _split_epoch(epochs.get("POSEPOCH", epochs["PEPOCH"]))
+    dm_i, dm_f = _split_epoch(epochs.get("DMEPOCH", epochs["PEPOCH"]))
+    tdb_i = np.asarray(toas.tdb_int, dtype=np.int64)
+    tdb_f = np.asarray(toas.tdb_frac, dtype=np.float64)
+    if np.any(np.abs(tdb_i - pep_i) >= MAX_DAYS_FROM_PEPOCH):
+        raise ModelError("TOAs more than 2**16 days from PEPOCH are not supported")
+    data = {
+        "dt_hi": jnp.asarray((tdb_i - pep_i).astype(np.float64) * DAY_S),
+        "dt_lo": jnp.asarray((tdb_f - pep_f) * DAY_S),
+        "dt_pos_yr": jnp.asarray(((tdb_i - pos_i) + (tdb_f - pos_f)) / JULIAN_YEAR_D),
+        "dt_dm_yr": jnp.asarray(((tdb_i - dm_i) + (tdb_f - dm_f)) / JULIAN_YEAR_D),
+        "freq_mhz": jnp.asarray(toas.freq_mhz, dtype=jnp.float64),
+        "ssb_obs_pos_ls": jnp.asarray(toas.ssb_obs_pos_ls),
+        "ssb_obs_vel_c": jnp.asarray(toas.ssb_obs_vel_c),
+        "obs_sun_pos_ls": jnp.asarray(toas.obs_sun_pos_ls),
+    }
+    for key in EPOCH_KEYS:
+        if key in epochs or key in p:
+            ei, ef = _split_epoch(epochs.get(key, p.get(key)))
+            p.setdefault(key, ei + ef)
+            # exact (epoch − PEPOCH) of the reference value, and that value as a float: the
+            # model uses ref_s + (p[key] − ref_float)·86400 so that the gradient flows.
+            data[f"{key}_ref_s"] = jnp.asarray((ei - pep_i) * DAY_S + (ef - pep_f) * DAY_S)
+            data[f"{key}_ref"] = jnp.asarray(float(ei + ef))
+    jump_names = ()
+    if jumps:
+        jump_names = tuple(jumps)
+        data["jump_masks"] = jnp.asarray(np.stack([np.asarray(jumps[k], dtype=np.float64) for k in jump_names]))
+        for k in jump_names:
+            p.setdefault(k, 0.0)
+    if pulse_numbers is not None:
+        data["pulse_number"] = jnp.asarray(np.asarray(pulse_numbers, dtype=np.float64))
+    p.setdefault("Offset", 0.0)
+    spec = ModelSpec(binary=binary, jumps=jump_names, f0_scale=f0_split_scale(p["F0"]))
+    return p, data, spec
+
+
+def _epoch_seconds(params, data, key):
+    """(params[key] − PEPOCH) [s], exact at the reference value, differentiable in params[key]."""
+    return data[f"{key}_ref_s"] + (params[key] - data[f"{key}_ref"]) * DAY_S
+
+
+def delays(params, data, *, spec: ModelSpec):
+    """Every delay component [s], in the order they are applied (dict, insertion-ordered)."""
+    n_t = pulsar_direction(params, data["dt_pos_yr"])
+    out = {}
+    out["astrometry"] = roemer_parallax_delay(data["ssb_obs_pos_ls"], n_t, params.get("PX", 0.0))
+    out["solar_shapiro"] = solar_shapiro_delay(data["obs_sun_pos_ls"], n_t)
+    f_bary = barycentric_frequency(data["freq_mhz"], data["ssb_obs_vel_c"], n_t)
+    out["dispersion"] = dispersion_delay(params, data["dt_dm_yr"], f_bary)
+    if spec.jumps:
+        jv = jnp.stack([params[k] for k in spec.jumps])
+        out["jump"] = jv @ data["jump_masks"]
+    if spec.binary is not None:
+        from jaxtiming.model.binary_ddk import binary_delay
+
+        acc = sum(out.values())
+        tt0 = data["dt_hi"] + data["dt_lo"] - acc - _epoch_seconds(params, data, "T0")
+        n0, east, north = tangent_basis(params)
+        geom = {"ssb_obs_pos_ls": data["ssb_obs_pos_ls"], "psr_dir": n0, "east": east, "north": north}
+        out["binary"] = binary_delay(tt0, params, geom, model=spec.binary)
+    return out
+
+
+def phase(params, data, *, spec: ModelSpec):
+    """Model pulse phase at the TOAs as (big, small) [cycles]; φ = big + small, see spin_phase."""
+    total = sum(delays(params, data, spec=spec).values())
+    return spin_phase(params, data["dt_hi"], data["dt_lo"] - total, spec.f0_scale)
+
+
+def residuals(params, data, *, spec: ModelSpec):
+    """Time residuals [s]: (φ − N − Offset)/F0, N the pulse number of each TOA.
+
+    N is ``data["pulse_number"]`` when given, else the nearest integer.  The sign follows
+    Tempo2/PINT: a TOA arriving late has a positive residual.  The 1/F0 factor is held
+    constant under differentiation, so −∂r/∂p is PINT's design matrix −(∂φ/∂p)/F0.
+    """
+    big, small = phase(params, data, spec=spec)
+    if "pulse_number" in data:
+        cyc = (big - data["pulse_number"]) + small
+    else:
+        cyc = (big - jnp.round(big)) + small
+        cyc = cyc - jax.lax.stop_gradient(jnp.round(cyc))
+    cyc = cyc - params["Offset"]
+    return cyc / jax.lax.stop_gradient(params["F0"])
