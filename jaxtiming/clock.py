@@ -6,26 +6,16 @@ terrestrial time is::
     UTC(PKS) --pks2gps.clk--> UTC(GPS) --gps2utc.clk--> UTC --leap seconds--> TAI
              --tai2tt_bipm2015.clk--> TT(BIPM2015)
 
-Each ``.clk`` file links the two clocks named on its first line (``# FROM TO
-[badness]``); its rows are ``MJD offset_seconds`` with ``t_TO = t_FROM + offset``,
-linearly interpolated.  As in tempo2, the chain is found by a shortest-path search
-over *all* files in the clock directory (links may be used backwards, with the sign
-flipped), so nothing here hard-codes file names.  The leap-second step UTC → TAI is
-left to astropy/ERFA (it is not part of the chain this module evaluates); the
-``TAI → TT(BIPMyyyy)`` files hold the full ``TT − TAI`` (32.184 s plus the BIPM
-correction of a few tens of µs).
-
-Two conventions beyond tempo2, both documented where they act:
-
-* ``UTC(USNO)`` is treated as ``UTC``: ``gps2utc.clk`` of the IPTA clock repository names
-  its target ``UTC(USNO)`` although it tabulates UTC − GPS time from the BIPM (C0/C0');
-  UTC − UTC(USNO) is a few ns.
-* Outside a file's tabulated range tempo2 drops the link (and then assumes UTC); here the
-  end value is used (clamped) with one warning per evaluation that names the file, its
-  range and the MJDs outside it.
-
-The clock directory comes from the ``clock_dir`` argument or the environment variable
-``JAXTIMING_CLOCK_DIR``.  With neither, no observatory clock correction is applied, and one
+Each ``.clk`` file links the two clocks named on its first line (``# FROM TO [badness]``);
+its rows ``MJD offset_s`` give ``t_TO = t_FROM + offset``, interpolated linearly.  As in
+tempo2, the chain is a shortest-path search over *all* files of the clock directory (links
+usable backwards, sign flipped): no file name is hard-coded.  UTC → TAI (leap seconds) is
+left to astropy/ERFA; the ``TAI → TT(BIPMyyyy)`` files hold the full TT − TAI (32.184 s +
+a few tens of µs).  Beyond tempo2: ``UTC(USNO)`` counts as ``UTC`` (``gps2utc.clk`` names
+its target so, but tabulates the BIPM's UTC − GPS; UTC − UTC(USNO) is a few ns); outside a
+table tempo2 drops the link, here the end value is used with one warning per evaluation
+naming the file, its range and the MJDs outside.  The directory is ``clock_dir`` or
+``$JAXTIMING_CLOCK_DIR``; with neither, no observatory clock correction is applied and one
 warning says so.  ``TT(TAI)`` needs no file.
 
 References
@@ -51,7 +41,7 @@ from jaxtiming.errors import JaxtimingError, ParseError
 
 __all__ = [
     "CLOCK_DIR_ENV", "TT_TAI_S", "ClockFile", "ClockCorrection", "site_clock_name",
-    "resolve_clock_dir", "resolve_tt_clock", "clock_chain", "clock_correction_s",
+    "resolve_clock_dir", "tt_clock_name", "resolve_tt_clock", "clock_chain", "clock_correction_s",
     "tt_bipm_correction_s",
 ]
 
@@ -63,14 +53,12 @@ _EQUIVALENT = {"UTC(USNO)": "UTC"}
 
 # tempo2 observatory aliases -> the code whose clock is UTC(CODE) (tempo2's default
 # clock name is "UTC(<code>)", compared case-insensitively).
-_SITE_ALIASES = {
-    "pks": "PKS", "parkes": "PKS", "pk": "PKS", "7": "PKS",
-    "ao": "AO", "arecibo": "AO", "aoutc": "AO", "3": "AO",
-    "gbt": "GBT", "gb": "GBT", "1": "GBT",
-}
+_SITE_ALIASES = {"pks": "PKS", "parkes": "PKS", "pk": "PKS", "7": "PKS", "ao": "AO",
+                 "arecibo": "AO", "aoutc": "AO", "3": "AO", "gbt": "GBT", "gb": "GBT", "1": "GBT"}
 # Sites whose TOAs carry no observatory clock (barycentric or geocentric TOAs).
-_NO_CLOCK_SITES = {"@", "bat", "ssb", "barycenter", "barycentre", "coe", "geocenter",
-                   "geocentre", "0"}
+# (the keys of jaxtiming.observatory's BARYCENTRE_KEYS and GEOCENTRE_KEYS)
+_NO_CLOCK_SITES = {"@", "bat", "ssb", "bary", "barycenter", "barycentre", "coe", "geo",
+                   "geocenter", "geocentre", "0", "o"}
 
 
 def _canon(name: str) -> str:
@@ -122,26 +110,10 @@ def _parse(path: str, _mtime_ns: int, _size: int):
 class ClockFile:
     """One tempo2 clock-correction file: ``t_to = t_from + offset(MJD)``.
 
-    Parameters
-    ----------
-    path : str or path-like
-        A tempo2 ``.clk`` file.  First line ``# CLOCK_FROM CLOCK_TO [badness]``; then
-        ``MJD offset_seconds`` rows (extra columns and ``#`` comment lines are ignored).
-
-    Attributes
-    ----------
-    path : str
-    clock_from, clock_to : str
-        The clock names of the header line, as written.
-    badness : float
-        Tempo2's path weight (third header token, default 1).
-    mjd, offset_s : (M,) float64, read-only
-        The tabulated points [MJD, s].
-
-    Raises
-    ------
-    ParseError
-        If the header or a data row cannot be read (message ``file:line: reason``).
+    ``path``: first line ``# CLOCK_FROM CLOCK_TO [badness]``, then ``MJD offset_seconds`` rows
+    (extra columns and ``#`` lines ignored).  Attributes: ``path``, ``clock_from``,
+    ``clock_to`` (as written), ``badness`` (tempo2's path weight, default 1), ``mjd`` and
+    ``offset_s`` ((M,) float64, read-only; MJD and s).  Raises ``ParseError`` (``file:line:``).
     """
 
     def __init__(self, path):
@@ -175,23 +147,9 @@ class ClockFile:
         return new
 
     def evaluate(self, mjd) -> np.ndarray:
-        """Clock offset at ``mjd`` [s], linearly interpolated (as tempo2).
+        """``t_to − t_from`` [s] at ``mjd`` (float64 MJD in ``clock_from``), linearly interpolated.
 
-        Parameters
-        ----------
-        mjd : array_like of float
-            MJD in the ``clock_from`` time scale (float64 is ample: the tables vary on
-            day time scales).
-
-        Returns
-        -------
-        ndarray of float64, shape of ``mjd``
-            ``t_to − t_from`` [s].
-
-        Warns
-        -----
-        UserWarning
-            Once per call if any MJD lies outside the table; the end values are used there.
+        Warns once per call if any MJD lies outside the table; the end values are used there.
         """
         x = np.asarray(mjd, dtype=np.float64)
         lo, hi = self.mjd_range
@@ -211,13 +169,7 @@ def site_clock_name(site_code: str) -> str:
 
 
 def resolve_clock_dir(clock_dir=None) -> pathlib.Path | None:
-    """The clock directory: ``clock_dir`` if given, else ``$JAXTIMING_CLOCK_DIR``, else None.
-
-    Raises
-    ------
-    JaxtimingError
-        If the directory named does not exist.
-    """
+    """``clock_dir`` if given, else ``$JAXTIMING_CLOCK_DIR``, else None (JaxtimingError if missing)."""
     d = clock_dir if clock_dir is not None else os.environ.get(CLOCK_DIR_ENV) or None
     if d is None:
         return None
@@ -234,25 +186,22 @@ def _clock_files(clock_dir: pathlib.Path) -> list[ClockFile]:
 _BIPM_RE = re.compile(r"^TT\(BIPM(\d*)\)$")
 
 
-def resolve_tt_clock(clock: str, clock_dir=None) -> str:
-    """Canonical TT realisation: ``'TT(TAI)'`` or ``'TT(BIPMyyyy)'``.
-
-    ``'TT(BIPM)'`` (no year) means the newest ``TT(BIPMyyyy)`` available in the clock
-    directory, with a warning naming it.  Two-digit years (``BIPM05``) count as 20yy.
-
-    Raises
-    ------
-    JaxtimingError
-        For a clock that is neither TT(TAI) nor TT(BIPM...), or TT(BIPM) with no directory
-        or no BIPM file in it.
-    """
+def tt_clock_name(clock: str) -> str:
+    """Canonical ``'TT(TAI)'``, ``'TT(BIPM)'`` or ``'TT(BIPMyyyy)'``; JaxtimingError otherwise."""
     c = str(clock).strip().upper().replace(" ", "")
     if c in ("TT(TAI)", "TAI"):
         return "TT(TAI)"
-    m = _BIPM_RE.match(c)
-    if not m:
+    if not _BIPM_RE.match(c):
         raise JaxtimingError(f"unknown clock {clock!r}: use 'TT(TAI)', 'TT(BIPM)' or 'TT(BIPMyyyy)'")
-    if m.group(1):
+    return c
+
+
+def resolve_tt_clock(clock: str, clock_dir=None) -> str:
+    """``'TT(TAI)'`` or ``'TT(BIPMyyyy)'``; ``'TT(BIPM)'`` (no year) is the newest TT(BIPMyyyy)
+    of the clock directory, with a warning naming it (two-digit years count as 20yy).
+    JaxtimingError for other names, or TT(BIPM) without a directory or BIPM file."""
+    c = tt_clock_name(clock)
+    if c != "TT(BIPM)":
         return c
     d = resolve_clock_dir(clock_dir)
     if d is None:
@@ -304,54 +253,49 @@ def _shortest_chain(files: list[ClockFile], start: str, goal: str) -> list[Clock
     return chain[::-1]
 
 
+def _site_part(files: list[ClockFile], site_code: str, clock_dir) -> list[ClockFile]:
+    if str(site_code).strip().lower() in _NO_CLOCK_SITES:
+        return []
+    name = site_clock_name(site_code)
+    chain = _shortest_chain(files, name, "UTC")
+    if chain is None:
+        warnings.warn(f"no clock chain from {name} to UTC in {clock_dir}: assuming {name} = UTC",
+                      stacklevel=3)
+        return []
+    return chain
+
+
+def _tt_part(files: list[ClockFile], tt: str, clock_dir) -> list[ClockFile]:
+    if tt == "TT(TAI)":
+        return []
+    chain = _shortest_chain(files, "TAI", tt)
+    if chain is None:
+        raise JaxtimingError(f"no clock file from TAI to {tt} in {clock_dir}")
+    return chain
+
+
+_NO_DIR = "no clock directory (clock_dir or $" + CLOCK_DIR_ENV + "): no observatory clock correction"
+
+
 def clock_chain(site_code: str, clock: str = "TT(BIPM2015)", clock_dir=None) -> list[ClockFile]:
     """The clock files that take a site's clock to UTC, then TAI to ``clock``.
 
-    Parameters
-    ----------
-    site_code : str
-        Tempo2 observatory code or alias (``'pks'``, ``'parkes'``, ``'ao'``, ``'gbt'``...).
-    clock : str
-        ``'TT(TAI)'`` (no BIPM file), ``'TT(BIPMyyyy)'`` or ``'TT(BIPM)'`` (newest, warned).
-    clock_dir : path-like, optional
-        Directory of ``.clk`` files; default ``$JAXTIMING_CLOCK_DIR``.
+    ``site_code``: tempo2 code or alias (``'pks'``, ``'parkes'``, ``'ao'``, ``'gbt'``...);
+    ``clock``: ``'TT(TAI)'``, ``'TT(BIPMyyyy)'`` or ``'TT(BIPM)'``; ``clock_dir``: default
+    ``$JAXTIMING_CLOCK_DIR``.  Returns the ``site -> ... -> UTC`` links in order (reversed links
+    negated), then for a BIPM clock the ``TAI -> TT(BIPMyyyy)`` file (values include 32.184 s).
+    UTC → TAI (leap seconds) is not in the list: astropy/ERFA apply it.
 
-    Returns
-    -------
-    list of ClockFile
-        ``site -> ... -> UTC`` links in order (reversed links already negated), then, for a
-        BIPM clock, the ``TAI -> TT(BIPMyyyy)`` file (whose values include 32.184 s).  The
-        UTC → TAI step (leap seconds) is not in the list: astropy/ERFA apply it.  Empty
-        when there is no clock directory (with a warning) or the site has no clock.
-
-    Warns
-    -----
-    UserWarning
-        No clock directory; or no chain from the site's clock to UTC (the site clock is then
-        taken to be UTC, as tempo2 does).
+    Warns if there is no clock directory, or no chain from the site's clock to UTC (the
+    site clock is then taken as UTC, as tempo2 does).
     """
+    tt_clock_name(clock)
     d = resolve_clock_dir(clock_dir)
     if d is None:
-        warnings.warn("no clock directory (clock_dir or $JAXTIMING_CLOCK_DIR): no observatory "
-                      "clock correction and no BIPM correction applied", stacklevel=2)
+        warnings.warn(_NO_DIR + " and no BIPM correction applied", stacklevel=2)
         return []
     files = _clock_files(d)
-    chain: list[ClockFile] = []
-    if str(site_code).strip().lower() not in _NO_CLOCK_SITES:
-        name = site_clock_name(site_code)
-        site_part = _shortest_chain(files, name, "UTC")
-        if site_part is None:
-            warnings.warn(f"no clock chain from {name} to UTC in {d}: assuming {name} = UTC",
-                          stacklevel=2)
-        else:
-            chain += site_part
-    tt = resolve_tt_clock(clock, d)
-    if tt != "TT(TAI)":
-        tt_part = _shortest_chain(files, "TAI", tt)
-        if tt_part is None:
-            raise JaxtimingError(f"no clock file from TAI to {tt} in {d}")
-        chain += tt_part
-    return chain
+    return _site_part(files, site_code, d) + _tt_part(files, resolve_tt_clock(clock, d), d)
 
 
 def _evaluate_chain(chain: list[ClockFile], mjd: np.ndarray) -> np.ndarray:
@@ -363,13 +307,8 @@ def _evaluate_chain(chain: list[ClockFile], mjd: np.ndarray) -> np.ndarray:
 
 
 class ClockCorrection(NamedTuple):
-    """Clock corrections of a set of TOAs [s].
-
-    site_to_utc_s : (N,) float64
-        ``UTC − site clock``: add to the site arrival time (read as UTC) before the UTC → TT step.
-    tt_bipm_s : (N,) float64
-        ``TT(clock) − TT(TAI)``: add to TT (zero for TT(TAI)).
-    """
+    """``site_to_utc_s`` (N,): UTC − site clock [s], added to the arrival time before UTC → TT;
+    ``tt_bipm_s`` (N,): TT(clock) − TT(TAI) [s], added to TT (zero for TT(TAI))."""
 
     site_to_utc_s: np.ndarray
     tt_bipm_s: np.ndarray
@@ -378,24 +317,18 @@ class ClockCorrection(NamedTuple):
 def tt_bipm_correction_s(mjd_int, mjd_frac, *, clock: str = "TT(TAI)", clock_dir=None) -> np.ndarray:
     """``TT(BIPMyyyy) − TT(TAI)`` [s] at the given MJDs (zeros for ``TT(TAI)``).
 
-    The ``TAI -> TT(BIPMyyyy)`` file holds ``TT − TAI``; 32.184 s is subtracted.  The file is
-    evaluated at the given MJD (UTC or TAI: the table varies over years, 37 s do not matter).
-
-    Raises
-    ------
-    JaxtimingError
-        A BIPM clock without a clock directory, or with no matching file.
+    The ``TAI -> TT(BIPMyyyy)`` file holds TT − TAI; 32.184 s is subtracted.  Evaluated at the
+    given MJD (UTC or TAI alike: the table varies over years).  JaxtimingError for a BIPM
+    clock without a clock directory or matching file.
     """
     mjd = np.asarray(mjd_int, dtype=np.float64) + np.asarray(mjd_frac, dtype=np.float64)
-    tt = resolve_tt_clock(clock, clock_dir)
-    if tt == "TT(TAI)":
+    if tt_clock_name(clock) == "TT(TAI)":
         return np.zeros_like(mjd)
     d = resolve_clock_dir(clock_dir)
     if d is None:
-        raise JaxtimingError(f"clock {tt} needs a clock directory: pass clock_dir or set ${CLOCK_DIR_ENV}")
-    chain = _shortest_chain(_clock_files(d), "TAI", tt)
-    if chain is None:
-        raise JaxtimingError(f"no clock file from TAI to {tt} in {d}")
+        raise JaxtimingError(f"clock {clock} needs a clock directory: pass clock_dir or set "
+                             f"${CLOCK_DIR_ENV}")
+    chain = _tt_part(_clock_files(d), resolve_tt_clock(clock, d), d)
     return _evaluate_chain(chain, mjd) - TT_TAI_S
 
 
@@ -408,45 +341,34 @@ def clock_correction_s(mjd_int, mjd_frac, site_code, *, clock: str = "TT(TAI)",
     mjd_int, mjd_frac : (N,) array_like
         Site arrival times, MJD = int + frac, in the site clock's time scale.
     site_code : str or (N,) array of str
-        Observatory code per TOA (or one for all).  Barycentric/geocentric codes (``'@'``,
-        ``'coe'``...) get no correction.
+        Observatory code per TOA (or one for all); ``'@'``, ``'coe'``... get no correction.
     clock : str
-        TT realisation: ``'TT(TAI)'``, ``'TT(BIPMyyyy)'`` or ``'TT(BIPM)'``.
+        ``'TT(TAI)'``, ``'TT(BIPMyyyy)'`` or ``'TT(BIPM)'``.
     clock_dir : path-like, optional
         Directory of ``.clk`` files; default ``$JAXTIMING_CLOCK_DIR``.
 
     Returns
     -------
     ClockCorrection
-        ``(site_to_utc_s, tt_bipm_s)``, each (N,) float64 seconds.
+        ``(site_to_utc_s, tt_bipm_s)``, each (N,) float64 [s].
 
-    Warns
-    -----
-    UserWarning
-        Exactly once if there is no clock directory: then both parts are zero (no observatory
-        clock correction, no BIPM correction).  Also for out-of-range tables (clamped) and
-        sites without a chain (taken as UTC).
+    Warns exactly once if there is no clock directory: both parts are then zero.  Also warns
+    for out-of-range tables (clamped) and sites without a chain (taken as UTC).
     """
     mi = np.atleast_1d(np.asarray(mjd_int))
     mjd = mi.astype(np.float64) + np.atleast_1d(np.asarray(mjd_frac, dtype=np.float64))
     sites = np.broadcast_to(np.asarray(site_code, dtype=str), mjd.shape)
     site_corr = np.zeros_like(mjd)
+    tt = tt_clock_name(clock)  # validate the name even when no file is read
     d = resolve_clock_dir(clock_dir)
     if d is None:
-        warnings.warn("no clock directory (clock_dir or $JAXTIMING_CLOCK_DIR): no observatory "
-                      f"clock correction applied, and {clock} is taken as TT(TAI)", stacklevel=2)
+        extra = "" if tt == "TT(TAI)" else f" applied, and {clock} is taken as TT(TAI)"
+        warnings.warn(_NO_DIR + (extra or " applied"), stacklevel=2)
         return ClockCorrection(site_corr, np.zeros_like(mjd))
     files = _clock_files(d)
     for site in np.unique(sites):
-        if site.strip().lower() in _NO_CLOCK_SITES:
-            continue
-        name = site_clock_name(site)
-        chain = _shortest_chain(files, name, "UTC")
-        if chain is None:
-            warnings.warn(f"no clock chain from {name} to UTC in {d}: assuming {name} = UTC",
-                          stacklevel=2)
-            continue
-        sel = sites == site
-        site_corr[sel] = _evaluate_chain(chain, mjd[sel])
-    bipm = tt_bipm_correction_s(mjd, 0.0, clock=clock, clock_dir=d)
-    return ClockCorrection(site_corr, bipm)
+        chain = _site_part(files, site, d)
+        if chain:
+            sel = sites == site
+            site_corr[sel] = _evaluate_chain(chain, mjd[sel])
+    return ClockCorrection(site_corr, tt_bipm_correction_s(mjd, 0.0, clock=clock, clock_dir=d))

@@ -1,15 +1,19 @@
 """JPL solar-system ephemerides (DE405, DE421) from the PyPI packages ``de405``/``de421``.
 
 The packages hold the Chebyshev coefficients as ``.npy`` files that
-``jplephem.ephem.Ephemeris`` evaluates; nothing is downloaded.  Positions are
-barycentric (w.r.t. the solar-system barycentre, SSB) on ICRF axes (the DE axes are
-aligned with the ICRF), in km; velocities in km/day from jplephem, returned here in km/s.
-The time argument is TDB (strictly the ephemeris time T_eph, which IAU 2006 Resolution B3
-defines TDB to match), as a Julian date in two parts kept separate down to the Chebyshev argument.
+``jplephem.ephem.Ephemeris`` loads (with the constants, e.g. EMRAT); nothing is downloaded.
+Positions are barycentric (w.r.t. the solar-system barycentre, SSB) on ICRF axes (the DE
+axes are aligned with the ICRF), in km; velocities in km/s.  The time argument is TDB
+(strictly T_eph, which IAU 2006 Resolution B3 defines TDB to match) as a Julian date in two
+parts.  The Chebyshev series are summed here, with jplephem's recurrences but with the
+offset inside the granule formed from the exact integer part (see ``_posvel``): positions
+agree with PINT's DE421 SPK evaluation to ~0.1 mm (float64 rounding of 1 AU), against
+~1-2 cm for ``Ephemeris.position(name, tdb, tdb2)``, which sums the two parts in one float.
 
 Only DE405 and DE421 are installed.  Any other ``DEnnn`` falls back to the nearest installed
-number with a warning naming both (e.g. DE436 → DE421: the DE4xx Earth orbits differ by
-≲ 1 km, a few µs of Roemer delay, mostly absorbed by astrometric fits).
+number with a warning naming both (e.g. DE436 → DE421).  DE405 and DE421 themselves differ
+by 1.7-2.1 km in the SSB Earth position over 1982-2028 (~6 µs of Roemer delay, mostly a
+slow drift absorbed by astrometric/spin fits).
 
 References
 ----------
@@ -25,7 +29,7 @@ import re
 import warnings
 
 import numpy as np
-from jplephem.ephem import DateError, Ephemeris
+from jplephem.ephem import Ephemeris
 
 from jaxtiming.constants import DAY_S
 from jaxtiming.errors import JaxtimingError
@@ -89,13 +93,44 @@ def get_ephemeris(name: str = "DE421") -> Ephemeris:
 
 
 def _posvel(eph: Ephemeris, body: str, jd1, jd2) -> tuple[np.ndarray, np.ndarray]:
+    """Chebyshev evaluation of one body, (3, N) km and km/day.
+
+    jplephem's ``position(name, tdb, tdb2)`` adds ``(tdb − jalpha) + tdb2`` in one float64
+    before locating the granule: ~7e-12 day (0.6 µs, 2 cm of Earth motion) of rounding.  Here
+    the offset inside the granule is formed from the exact integer part first, so the
+    Chebyshev argument keeps ~1e-15 day (µm).  Same coefficients and recurrences as jplephem.
+    """
     jd1 = np.atleast_1d(np.asarray(jd1, dtype=np.float64))
     jd2 = np.broadcast_to(np.asarray(jd2, dtype=np.float64), jd1.shape)
-    try:
-        p, v = eph.position_and_velocity(body, jd1, jd2)
-    except DateError as exc:
-        raise JaxtimingError(f"{eph.name}: {exc}") from None
-    return p, v
+    sets = eph.load(body)                                  # (n_sets, 3, n_coef)
+    n_sets, _, n_coef = sets.shape
+    span = (eph.jomega - eph.jalpha) / n_sets              # days per granule (exact: 4, 16, 32)
+    a = jd1 - eph.jalpha                                   # exact (Sterbenz)
+    ai = np.floor(a)
+    af = (a - ai) + jd2
+    k = np.floor((ai + af) / span)
+    off = (ai - k * span) + af                             # ai - k*span is exact
+    k = k + np.floor(off / span)                           # repair a rounding across an edge
+    off = (ai - k * span) + af
+    idx = k.astype(np.int64)
+    total = ai + af
+    if np.any(total < 0) or np.any(total > eph.jomega - eph.jalpha) or not np.all(np.isfinite(off)):
+        raise JaxtimingError(f"{eph.name} covers JD {eph.jalpha:.1f}-{eph.jomega:.1f} only")
+    last = idx == n_sets
+    idx[last] -= 1
+    off = np.where(last, off + span, off)
+    coef = sets[idx]                                       # (N, 3, n_coef)
+    x = 2.0 * off / span - 1.0
+    T = np.empty((n_coef, x.size))
+    dT = np.empty_like(T)
+    T[0], T[1] = 1.0, x
+    dT[0], dT[1] = 0.0, 1.0
+    for i in range(2, n_coef):
+        T[i] = 2.0 * x * T[i - 1] - T[i - 2]
+        dT[i] = 2.0 * x * dT[i - 1] - dT[i - 2] + 2.0 * T[i - 1]
+    pos = np.einsum("nic,cn->in", coef, T)
+    vel = np.einsum("nic,cn->in", coef, dT) * (2.0 / span)
+    return pos, vel
 
 
 def earth_posvel(eph: Ephemeris, tdb_jd_int, tdb_jd_frac) -> tuple[np.ndarray, np.ndarray]:
