@@ -14,7 +14,7 @@ __all__ = ["pulsar_direction", "tangent_basis", "roemer_parallax_delay"]
 
 
 def pulsar_direction(params, dt_pos_yr):
-    """Unit vector(s) SSB → pulsar, ICRS axes.
+    """Unit vector(s) SSB → pulsar, ICRS axes, moved by the proper motion.
 
     Parameters
     ----------
@@ -25,15 +25,14 @@ def pulsar_direction(params, dt_pos_yr):
 
     Notes
     -----
-    The position moves linearly in (α, δ): α(t) = α + μ_α* t / cos δ₀, δ(t) = δ + μ_δ t,
-    as PINT 1.x does (``AstrometryEquatorial.ssb_to_psb_xyz_ICRS``).
+    Linear space motion with zero radial velocity, n(t) ∝ n₀ + t (μ_α* ê + μ_δ n̂_N), as
+    astropy's ``apply_space_motion`` (used by PINT 1.x); the linear motion in (α, δ) of older
+    codes differs from it by up to ~3 ns of Roemer delay for J0437-4715 over 10 yr.
     """
-    ra0 = params["RAJ"] * HOUR_RAD
-    dec0 = params["DECJ"] * DEG_RAD
-    ra = ra0 + params.get("PMRA", 0.0) * MAS_RAD * dt_pos_yr / jnp.cos(dec0)
-    dec = dec0 + params.get("PMDEC", 0.0) * MAS_RAD * dt_pos_yr
-    cd = jnp.cos(dec)
-    return jnp.stack([cd * jnp.cos(ra), cd * jnp.sin(ra), jnp.sin(dec)], axis=-1)
+    n0, east, north = tangent_basis(params)
+    t = jnp.asarray(dt_pos_yr)[..., None] * MAS_RAD
+    v = n0 + t * (params.get("PMRA", 0.0) * east + params.get("PMDEC", 0.0) * north)
+    return v / jnp.sqrt(jnp.sum(v * v, axis=-1, keepdims=True))
 
 
 def tangent_basis(params):
