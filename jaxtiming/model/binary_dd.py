@@ -107,7 +107,8 @@ def dd_delay_components(tt0_s, params, *, a1=None, d_omega=0.0, sini=None):
     (eqs. 46–47), D_re = α(cos E − e_r) + (β + γ) sin E, D_re' = −α sin E + (β + γ) cos E,
     D_re'' = −α cos E − (β + γ) sin E, n̂ = n/(1 − e cos E) (eqs. 48–51):
 
-        Δ_inv = D_re [1 − n̂ D_re' + (n̂ D_re')² + ½ n̂² D_re D_re'' − ½ e sin E/(1 − e cos E) n̂² D_re D_re']
+        Δ_inv = D_re [1 − n̂ D_re' + (n̂ D_re')² + ½ n̂² D_re D_re''
+                      − ½ e sin E/(1 − e cos E) n̂² D_re D_re']
         Δ_S   = −2 T_sun M2 ln[1 − e cos E − s (sin ω (cos E − e) + √(1 − e²) cos ω sin E)]
         Δ_A   = A0 [sin(ω + ν) + e sin ω] + B0 [cos(ω + ν) + e cos ω].
 
