@@ -1,0 +1,145 @@
+"""``jaxtiming`` command line: parses arguments and calls the library; nothing else.
+
+Errors reach the user as one line on stderr and exit status 2 (no traceback); set
+``JAXTIMING_DEBUG=1`` to see the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import warnings
+
+import numpy as np
+
+__all__ = ["main"]
+
+
+def _add_clock(p):
+    p.add_argument("--clock-dir", default=None,
+                   help="tempo2 clock-file directory (default $JAXTIMING_CLOCK_DIR; none: no observatory clock correction)")
+    p.add_argument("--ephem", default=None, help="override the par file's EPHEM (DE405, DE421)")
+
+
+def _fit_list(s):
+    return None if s is None else tuple(x for x in s.split(",") if x)
+
+
+def _cmd_fake(a):
+    from jaxtiming.fake import fake_toas, make_timfile
+    from jaxtiming.io.par import read_par
+    from jaxtiming.io.tim import read_tim, write_tim
+    from jaxtiming.schedule import session_schedule, uniform_schedule
+
+    par = read_par(a.par)
+    rng = np.random.default_rng(a.seed)
+    if a.like:
+        like = read_tim(a.like)
+        tim = like if a.error_us is None else make_timfile(
+            like.mjd_int, like.mjd_frac, freq_mhz=like.freq_mhz, error_us=a.error_us,
+            site=like.site[0], flags=like.flags, names=like.names)
+    else:
+        if a.mjd is None or a.ntoa is None or a.error_us is None:
+            raise SystemExit("jaxtiming fake: --mjd START END, --ntoa N and --error-us S are required without --like")
+        if a.schedule == "uniform":
+            mi, mf = uniform_schedule(a.mjd[0], a.mjd[1], a.ntoa)
+        else:
+            mi, mf = session_schedule(a.mjd[0], a.mjd[1], a.ntoa, rng=rng)
+        freqs = a.freq_mhz or [1400.0]
+        freq = np.resize(np.asarray(freqs, dtype=np.float64), a.ntoa)
+        tim = make_timfile(mi, mf, freq_mhz=freq, error_us=a.error_us, site=a.site)
+    out, worst = fake_toas(par, tim, noise=not a.no_noise, seed=a.seed, clock_dir=a.clock_dir, ephem=a.ephem)
+    write_tim(out, a.output)
+    print(f"wrote {len(out.mjd_int)} TOAs to {a.output} (noise-free residuals ≤ {worst:.1e} s"
+          f"{'' if a.no_noise else f', white noise added, seed {a.seed}'})")
+
+
+def _cmd_design(a):
+    from jaxtiming.pulsar import load_pulsar
+
+    psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=_fit_list(a.fit))
+    M = psr.design_matrix()
+    from jaxtiming.fit import formal_errors, wls_factor
+
+    fe = np.asarray(formal_errors(wls_factor(M, psr.sigma_s)))
+    np.savez(a.output, matrix=M.astype(np.float64), columns=np.array(psr.fit_names),
+             units=np.array([f"s/({u})" if u else "s" for u in psr.column_units()]),
+             mjd_tdb=psr.toas.tdb_mjd, error_s=psr.toas.error_us * 1e-6, formal_error=fe)
+    print(f"wrote design matrix {M.shape[0]} × {M.shape[1]} ({', '.join(psr.fit_names)}) to {a.output}")
+
+
+def _cmd_fit(a):
+    from jaxtiming.pulsar import load_pulsar
+
+    psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=_fit_list(a.fit))
+    res = psr.fit(iterations=a.iterations)
+    if a.json:
+        print(json.dumps(res.to_dict(), indent=2))
+        return
+    print(f"PSR {psr.name}: {len(psr.toas)} TOAs, {len(res.names)} fitted parameters")
+    print(f"{'parameter':10s} {'value':>26s} {'formal error':>14s} {'scaled error':>14s}")
+    for k, e, s in zip(res.names, res.formal_error, res.formal_error_scaled):
+        print(f"{k:10s} {res.values[k]:26.17g} {e:14.4e} {s:14.4e}")
+    print(f"pre-fit wrms {res.prefit_wrms_us:.4f} us; post-fit wrms {res.wrms_us:.4f} us; "
+          f"reduced chi2 {res.chi2_reduced:.4f} ({res.dof} dof)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="jaxtiming", description="JAX-vectorised, differentiable pulsar-timing simulator")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("fake", help="fake TOAs consistent with a par file")
+    p.add_argument("--par", required=True)
+    p.add_argument("--mjd", nargs=2, type=float, metavar=("START", "END"))
+    p.add_argument("--ntoa", type=int)
+    p.add_argument("--error-us", type=float, help="TOA uncertainty [µs]")
+    p.add_argument("--freq-mhz", type=float, nargs="+", help="observing frequencies, cycled over the TOAs (default 1400)")
+    p.add_argument("--site", default="pks")
+    p.add_argument("--schedule", choices=["uniform", "sessions"], default="uniform",
+                   help="evenly spaced (default) or observing sessions with gaps")
+    p.add_argument("--like", help="copy the schedule, frequencies, sites and flags of this tim file")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-noise", action="store_true", help="noise-free TOAs")
+    p.add_argument("-o", "--output", required=True)
+    _add_clock(p)
+    p.set_defaults(func=_cmd_fake)
+
+    p = sub.add_parser("design", help="design matrix (autodiff) to an .npz file")
+    p.add_argument("--par", required=True)
+    p.add_argument("--tim", required=True)
+    p.add_argument("--fit", help="comma-separated parameters (default: the par file's fit flags)")
+    p.add_argument("-o", "--output", required=True)
+    _add_clock(p)
+    p.set_defaults(func=_cmd_design)
+
+    p = sub.add_parser("fit", help="weighted least-squares fit")
+    p.add_argument("--par", required=True)
+    p.add_argument("--tim", required=True)
+    p.add_argument("--fit", help="comma-separated parameters (default: the par file's fit flags)")
+    p.add_argument("--iterations", type=int, default=1, help="Gauss–Newton iterations (1: linearised fit)")
+    p.add_argument("--json", action="store_true")
+    _add_clock(p)
+    p.set_defaults(func=_cmd_fit)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("default")
+            warnings.formatwarning = lambda m, c, *a, **k: f"warning: {m}\n"
+            args.func(args)
+    except (ValueError, OSError, KeyError) as e:
+        if os.environ.get("JAXTIMING_DEBUG"):
+            raise
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        print(f"jaxtiming {args.command}: error: {msg}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,84 @@
+"""Fake TOAs consistent with a timing model.
+
+A schedule of site-arrival times is moved, by a few fixed-point iterations, until the
+noise-free residuals of the model are zero (≤ 1 ns; in practice ~1e-11 s), then optional
+white noise at the TOA uncertainties is added.  Host-side (it barycentres), JAX for the model.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from jaxtiming.errors import JaxtimingError
+from jaxtiming.schedule import normalise_mjd
+
+__all__ = ["fake_toas", "make_timfile"]
+
+
+def make_timfile(mjd_int, mjd_frac, *, freq_mhz, error_us, site="pks", flags=None, names=None,
+                 path="fake.tim"):
+    """A :class:`~jaxtiming.io.tim.TimFile` from arrays (frequencies/errors scalar or (N,))."""
+    from jaxtiming.io.tim import TimFile
+    from jaxtiming.observatory import get_site
+
+    n = len(mjd_int)
+    freq = np.broadcast_to(np.asarray(freq_mhz, dtype=np.float64), (n,)).copy()
+    err = np.broadcast_to(np.asarray(error_us, dtype=np.float64), (n,)).copy()
+    if np.any(~(err > 0)):
+        raise JaxtimingError("TOA uncertainties must be positive")
+    if np.any(~(freq > 0)):
+        raise JaxtimingError("observing frequencies must be positive")
+    code = get_site(site).code
+    return TimFile(path=str(path), names=np.array(names if names is not None else ["fake"] * n),
+                   freq_mhz=freq, mjd_int=np.asarray(mjd_int, dtype=np.int64),
+                   mjd_frac=np.asarray(mjd_frac, dtype=np.float64), error_us=err,
+                   error_us_raw=err.copy(), site=np.array([code] * n),
+                   flags=tuple(dict(f) for f in flags) if flags is not None else tuple({} for _ in range(n)),
+                   lineno=np.zeros(n, dtype=np.int64), file=np.array([str(path)] * n),
+                   time_offset_s=np.zeros(n))
+
+
+def fake_toas(par, tim, *, noise: bool = True, seed: int | None = 0, clock_dir=None,
+              ephem: str | None = None, n_iter: int = 4, tol_s: float = 1e-10):
+    """Move the TOAs of ``tim`` (a TimFile: schedule, frequencies, errors, sites, flags) onto the
+    model of ``par`` and optionally add white noise.
+
+    Returns
+    -------
+    tim : TimFile
+        The new TOAs (site arrival times).
+    max_abs_resid_s : float
+        Largest noise-free residual after the iterations (before noise).
+
+    Notes
+    -----
+    Each iteration computes the residuals r (nearest-integer pulse numbering, no offset) and
+    shifts the arrival times by −r; since the residual depends on the arrival time only through
+    slowly varying delays (dr/dt ~ v/c ~ 1e-4), each iteration shrinks the error by ~1e-4.
+    Phase zero is the PEPOCH (emission time = PEPOCH has phase 0); JUMPs are applied as in the
+    model, so jumped groups carry their offsets.
+    """
+    from dataclasses import replace
+
+    from jaxtiming.pulsar import load_pulsar
+
+    mi, mf = np.asarray(tim.mjd_int), np.asarray(tim.mjd_frac)
+    worst = np.inf
+    for _ in range(n_iter):
+        cur = replace(tim, mjd_int=mi, mjd_frac=mf)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            psr = load_pulsar(par, cur, clock_dir=clock_dir, ephem=ephem)
+        r = psr.residuals()
+        worst = float(np.max(np.abs(r)))
+        if worst < tol_s:
+            break
+        mi, mf = normalise_mjd(mi, mf - r / 86400.0)
+    if worst > 1e-9:
+        raise JaxtimingError(f"fake TOAs did not converge: largest residual {worst:.2e} s after {n_iter} iterations")
+    if noise:
+        rng = np.random.default_rng(seed)
+        mi, mf = normalise_mjd(mi, mf + rng.normal(size=len(mi)) * tim.error_us * 1e-6 / 86400.0)
+    return replace(tim, mjd_int=mi, mjd_frac=mf), worst
