@@ -1,0 +1,513 @@
+"""tempo2 ``.par`` files: read (text → :class:`ParLine` list → :class:`ParFile`) and write.
+
+The unit table of the package: :attr:`ParFile.params` are in par-file (tempo2) units except
+RAJ → hours and DECJ → degrees (parsed exactly from the sexagesimal string, rounded once to
+float64), PBDOT/XDOT with tempo2's rule ``|value| > 1e-7`` → units of 1e-12, and JUMPs in
+seconds.  Uncertainties use the same units (the file's RAJ/DECJ errors, seconds of time and
+arcsec, are converted).  Epochs are also kept exactly as ``(int, frac)``.  Aliases are
+normalised: ``E``→ECC, ``A1DOT``→XDOT, ``LAMBDA``/``BETA``/``PMLAMBDA``/``PMBETA``→ELONG/ELAT/
+PMELONG/PMELAT, ``TZRFREQ``→TZRFRQ, ``RA``/``DEC``→RAJ/DECJ, ``SOLARN0``/``NE1AU``→NE_SW,
+``CLOCK``→CLK, ``PSRJ``/``PSRB``→PSR.
+
+Columns follow tempo2's ``readValue``: after the value a token that is exactly ``0``, ``1`` or
+``2`` is a fit flag (2, tempo2's "global" flag, counts as fitted), anything else an
+uncertainty; ``KEY value flag unc`` is the four-column form.  :attr:`ParFile.fit` holds only
+fittable parameters; every raw flag is in :attr:`ParFile.flags` (tempo2 uses ``START``/
+``FINISH`` flag 1 to filter TOAs).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import re
+import warnings
+from dataclasses import dataclass, field
+from decimal import Decimal
+from fractions import Fraction
+
+import numpy as np
+
+from jaxtiming.errors import ParseError
+
+__all__ = ["ParLine", "Jump", "ParFile", "read_par", "parse_par", "parse_par_lines",
+           "interpret_par", "write_par", "convert_tcb_to_tdb", "canonical_key", "parse_number",
+           "split_mjd", "format_mjd", "UnusedParameterWarning", "TCBConversionWarning",
+           "NUMERIC_KEYS", "EPOCH_KEYS", "SETTING_KEYS", "IFTE_K", "IFTE_MJD0"]
+
+IFTE_MJD0 = Fraction("43144.0003725")  # Irwin & Fukushima (1999), as tempo2 and PINT use
+IFTE_KM1 = 1.55051979176e-8
+IFTE_K = 1.0 + IFTE_KM1
+EPOCH_KEYS = ("PEPOCH", "POSEPOCH", "DMEPOCH", "T0", "TASC", "TZRMJD", "START", "FINISH")
+NUMERIC_KEYS = frozenset(EPOCH_KEYS) | frozenset(
+    "RAJ DECJ ELONG ELAT PMRA PMDEC PMELONG PMELAT PX F0 F1 F2 F3 DM DM1 DM2 PB PBDOT A1 XDOT "
+    "OM OMDOT ECC EDOT M2 SINI KIN KOM GAMMA EPS1 EPS2 TZRFRQ NE_SW".split())
+SETTING_KEYS = frozenset("PSR BINARY EPHEM CLK UNITS TZRSITE NTOA MODE TRES CHI2R NITS "
+                         "DILATEFREQ TIMEEPH T2CMETHOD CORRECT_TROPOSPHERE PLANET_SHAPIRO".split())
+_NOT_FITTABLE = frozenset("PEPOCH POSEPOCH DMEPOCH TZRMJD TZRFRQ START FINISH NE_SW".split())
+_UNMODELLED = re.compile(r"^(EFAC|EQUAD|T2EFAC|T2EQUAD|TNEF|TNEQ|ECORR|DMX.*|FD[1-9]|DMMODEL|"
+                         r"DMOFF|CONSTRAIN)$")
+_ALIASES = {"PSRJ": "PSR", "PSRB": "PSR", "E": "ECC", "A1DOT": "XDOT", "LAMBDA": "ELONG",
+            "BETA": "ELAT", "PMLAMBDA": "PMELONG", "PMBETA": "PMELAT", "TZRFREQ": "TZRFRQ",
+            "CLOCK": "CLK", "RA": "RAJ", "DEC": "DECJ", "SOLARN0": "NE_SW", "NE1AU": "NE_SW"}
+_E12 = ("PBDOT", "XDOT")
+_NUM = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eEdD][+-]?\d+)?$")
+# TCB → TDB: x_tdb = x_tcb · IFTE_K**p, p = −(effective time dimension), PINT's rule
+_TCB_POWER = {"F0": 1, "F1": 2, "F2": 3, "F3": 4, "DM": 1, "DM1": 2, "DM2": 3, "PMRA": 1,
+              "PMDEC": 1, "PMELONG": 1, "PMELAT": 1, "PX": 1, "PB": -1, "A1": -1, "OMDOT": 1,
+              "EDOT": 1, "M2": -1, "GAMMA": -1}
+_TCB_EPOCHS = ("PEPOCH", "POSEPOCH", "DMEPOCH", "T0", "TASC")
+
+
+class UnusedParameterWarning(UserWarning):
+    """Par keywords that are kept (and written back) but not used by the model."""
+
+
+class TCBConversionWarning(UserWarning):
+    """A ``UNITS TCB`` par file was converted to TDB on reading."""
+
+
+def canonical_key(key: str) -> str:
+    """Upper-case tempo2 keyword with aliases normalised (``a1dot`` → ``XDOT``)."""
+    return _ALIASES.get(key.upper(), key.upper())
+
+
+def parse_number(tok: str, what: str, file=None, line=None) -> Fraction:
+    """Exact value of a decimal string (Fortran ``D`` exponents allowed); ParseError if bad."""
+    if not _NUM.match(tok):
+        raise ParseError(f"malformed number '{tok}' for {what}", file=file, line=line)
+    return Fraction(tok.replace("D", "e").replace("d", "e"))
+
+
+def split_mjd(tok: str, what: str = "MJD", file=None, line=None) -> tuple[int, float]:
+    """``(int, frac)`` of an MJD string, ``0 <= frac < 1`` the correctly rounded float64 of the
+    exact fractional part (no digit lost to the integer part)."""
+    if re.match(r"^\d+(\.\d*)?$", tok):
+        ip, _, fp = tok.partition(".")
+        return int(ip), float("0." + (fp or "0"))
+    v = parse_number(tok, what, file, line)
+    return math.floor(v), float(v - math.floor(v))
+
+
+def format_mjd(mjd_int: int, mjd_frac: float, min_decimals: int = 20) -> str:
+    """``int.frac`` string (at least ``min_decimals`` decimals) that :func:`split_mjd` reads
+    back to exactly ``(mjd_int, mjd_frac)``."""
+    whole = math.floor(mjd_frac)
+    mjd_int, mjd_frac = int(mjd_int) + whole, float(mjd_frac) - whole
+    digits = format(Decimal(repr(mjd_frac)), "f").partition(".")[2]
+    return f"{mjd_int}.{digits.ljust(min_decimals, '0')}"
+
+
+def _sexagesimal(tok: str, what: str, file=None, line=None) -> Fraction:
+    parts = tok.lstrip("+-").split(":")
+    if not 1 <= len(parts) <= 3 or "" in parts:
+        raise ParseError(f"malformed sexagesimal '{tok}' for {what}", file=file, line=line)
+    vals = [parse_number(p, what, file, line) for p in parts]
+    if any(v < 0 for v in vals) or any(v >= 60 for v in vals[1:]):
+        raise ParseError(f"'{tok}' for {what}: fields out of range", file=file, line=line)
+    return (-1 if tok.startswith("-") else 1) * sum(v / 60**i for i, v in enumerate(vals))
+
+
+def _format_sexagesimal(x: float, min_decimals: int) -> str:
+    """``[-]dd:mm:ss.s…``, ≥ ``min_decimals`` decimals, more if needed to read back ``x``."""
+    for nd in range(min_decimals, 25):
+        a = abs(Fraction(x))
+        d, one = math.floor(a), 60 * 10**nd
+        m = math.floor((a - d) * 60)
+        q = round((a - d - Fraction(m, 60)) * 3600 * 10**nd)
+        m, q = (m + 1, q - one) if q >= one else (m, q)
+        d, m = (d + 1, 0) if m == 60 else (d, m)
+        s = ("-" if math.copysign(1, x) < 0 else "") + \
+            f"{d:02d}:{m:02d}:{q // 10**nd:02d}.{q % 10**nd:0{nd}d}"
+        if float(_sexagesimal(s, "")) == x:
+            return s
+    return s
+
+
+@dataclass(frozen=True)
+class ParLine:
+    """One non-comment par line: ``key`` as written, the tokens after it, 1-based ``lineno``."""
+
+    key: str
+    raw_tokens: tuple[str, ...]
+    lineno: int
+
+
+@dataclass(frozen=True)
+class Jump:
+    """A par-file JUMP: a time offset ``offset_s`` [s] of the TOAs it selects.
+
+    ``kind`` / ``selector``: ``'flag'`` (``('-fe', 'L-wide')``: flag equal, as strings),
+    ``'mjd'`` (``('MJD', lo, hi)``: tempo2's ``lo <= mjd < hi``), ``'freq'`` (``('FREQ', lo,
+    hi)`` MHz, ``lo <= f < hi``), ``'tel'`` (``('TEL', site)``: TOAs *at* the site, as tempo
+    and PINT do; one tempo2 version jumps the other sites instead), ``'name'`` (``('NAME',
+    s)``: TOA names containing ``s``).  ``name`` is ``JUMP1``, ``JUMP2``, … in file order.
+    """
+
+    name: str
+    kind: str
+    selector: tuple[str, ...]
+    offset_s: float
+    fit: bool
+    unc: float | None
+    lineno: int
+
+    def selects(self, tim) -> np.ndarray:
+        """Boolean mask over the TOAs of ``tim`` (a :class:`~jaxtiming.io.tim.TimFile`)."""
+        sel = self.selector
+        if self.kind == "flag":  # tim flag keys are stored without the leading '-'
+            return np.array([f.get(sel[0][1:]) == sel[1] for f in tim.flags], dtype=bool)
+        if self.kind in ("mjd", "freq"):
+            x = tim.mjd_int + tim.mjd_frac if self.kind == "mjd" else np.asarray(tim.freq_mhz)
+            return (x >= float(sel[1])) & (x < float(sel[2]))
+        if self.kind == "tel":
+            from jaxtiming.observatory import get_site
+            return np.asarray(tim.site) == get_site(sel[1]).code
+        return np.array([sel[1] in s for s in tim.names], dtype=bool)
+
+
+@dataclass(frozen=True)
+class ParFile:
+    """An interpreted par file; treat as immutable (use :func:`dataclasses.replace`).
+
+    Attributes
+    ----------
+    path : str or None
+    psr : str — pulsar name (PSRJ, else PSR, else PSRB)
+    params : dict[str, float] — numeric model values (module docstring for units), JUMPn too
+    epochs : dict[str, (int, float)] — exact epochs (PEPOCH, POSEPOCH, DMEPOCH, T0, TASC,
+        TZRMJD, START, FINISH)
+    fit : frozenset[str] — fitted parameters (fit flag 1 or 2), JUMPn included
+    uncertainties : dict[str, float] — same units as ``params``
+    flags : dict[str, int] — raw fit flag of every key that had one
+    binary, units, ephem, clock : str or None — BINARY (upper case, kept even when unknown),
+        'TDB' or 'TCB', EPHEM, CLK/CLOCK (e.g. 'TT(BIPM2015)'; None means tempo2's TT(TAI))
+    sini_kin : bool — ``SINI KIN`` (SINI derived from KIN)
+    coords : {'equatorial', 'ecliptic'}
+    jumps : tuple of Jump
+    settings : dict[str, str] — other recognised non-numeric keys (TZRSITE, MODE, …)
+    unused : tuple of ParLine — keys the model does not use, written back verbatim
+    lines : tuple of ParLine — every line, in file order
+    tcb_converted : bool — the file was UNITS TCB and has been converted to TDB
+    value_text : dict[str, str] — the file's value text, for keys still holding it
+    """
+
+    path: str | None
+    psr: str
+    params: dict[str, float]
+    epochs: dict[str, tuple[int, float]]
+    fit: frozenset[str]
+    uncertainties: dict[str, float]
+    flags: dict[str, int] = field(default_factory=dict)
+    binary: str | None = None
+    units: str = "TDB"
+    ephem: str | None = None
+    clock: str | None = None
+    sini_kin: bool = False
+    coords: str = "equatorial"
+    jumps: tuple[Jump, ...] = ()
+    settings: dict[str, str] = field(default_factory=dict)
+    unused: tuple[ParLine, ...] = ()
+    lines: tuple[ParLine, ...] = ()
+    tcb_converted: bool = False
+    value_text: dict[str, str] = field(default_factory=dict, repr=False)
+
+    def raw(self, key: str) -> str:
+        """Original text ``"KEY tokens…"`` of the first line for ``key`` (aliases, ``JUMPn``)."""
+        k = canonical_key(key)
+        jl = [j.lineno for j in self.jumps if j.name == k]
+        hits = [ln for ln in self.lines if (ln.lineno in jl if jl else canonical_key(ln.key) == k)]
+        if not hits:
+            raise KeyError(f"{key} is not in {self.path or 'this par file'}")
+        return " ".join((hits[0].key,) + hits[0].raw_tokens)
+
+
+def parse_par_lines(text: str) -> list[ParLine]:
+    """Stage 1: par text → :class:`ParLine` list (blank, ``#…`` and ``C …`` lines dropped)."""
+    return [ParLine(t[0], tuple(t[1:]), i) for i, t in enumerate(
+        (ln.split() for ln in text.splitlines()), 1) if t and not t[0].startswith("#")
+        and t[0] != "C"]
+
+
+def _value_flag_unc(k, toks, file, line):
+    """(value token, flag or None, uncertainty Fraction or None) of ``KEY value [flag] [unc]``."""
+    if not toks or len(toks) > 3:
+        raise ParseError(f"{k}: " + ("no value" if not toks else "too many columns (expected "
+                         "'value [flag] [uncertainty]')"), file=file, line=line)
+    flag = int(toks[1]) if len(toks) > 1 and toks[1] in ("0", "1", "2") else None
+    if len(toks) == 3 and flag is None:
+        raise ParseError(f"{k}: fit flag must be 0 or 1, not '{toks[1]}'", file=file, line=line)
+    unc = None
+    if len(toks) == 3 or (len(toks) == 2 and flag is None):
+        unc = parse_number(toks[-1], f"the uncertainty of {k}", file, line)
+        if unc < 0:
+            raise ParseError(f"{k}: negative uncertainty {toks[-1]}", file=file, line=line)
+    return toks[0], flag, unc
+
+
+def _parse_jump(idx, ln, file) -> Jump:
+    t, head = ln.raw_tokens, (ln.raw_tokens[0].upper() if ln.raw_tokens else "")
+    kind = head.lower() if head in ("MJD", "FREQ", "TEL", "NAME") else \
+        "flag" if head.startswith("-") else None
+    nsel = 3 if kind in ("mjd", "freq") else 2
+    if kind is None or len(t) < nsel:
+        raise ParseError("JUMP must be 'JUMP -flag value offset [fit] [unc]' or 'JUMP MJD|FREQ "
+                         "lo hi …', 'JUMP TEL site …', 'JUMP NAME s …'", file=file,
+                         line=ln.lineno)
+    for s in t[1:nsel] if nsel == 3 else ():
+        parse_number(s, f"the JUMP {head} range", file, ln.lineno)
+    if len(t) == nsel:  # tempo2: no offset given → 0, fitted
+        return Jump(f"JUMP{idx}", kind, t, 0.0, True, None, ln.lineno)
+    v, flag, unc = _value_flag_unc("JUMP", t[nsel:], file, ln.lineno)
+    return Jump(f"JUMP{idx}", kind, t[:nsel], float(parse_number(v, "JUMP", file, ln.lineno)),
+                flag in (1, 2), None if unc is None else float(unc), ln.lineno)
+
+
+def _numeric(k, ln, file, out):
+    """Interpret one numeric line into the dicts of ``out``."""
+    params, epochs, unc, flags, text = out
+    v, flag, u = _value_flag_unc(k, ln.raw_tokens, file, ln.lineno)
+    if k in ("RAJ", "DECJ"):
+        x = _sexagesimal(v, k, file, ln.lineno)
+        if not (0 <= x < 24 if k == "RAJ" else abs(x) <= 90):
+            raise ParseError(f"{k} {v} is outside " + ("0h-24h" if k == "RAJ" else "±90°"),
+                             file=file, line=ln.lineno)
+        val = -0.0 if x == 0 and v.startswith("-") else float(x)
+        u = None if u is None else u / 3600  # s of time → h; arcsec → deg
+    elif k == "TZRFRQ" and v.lower() in ("inf", "infinity"):
+        val = math.inf
+    else:
+        x = parse_number(v, k, file, ln.lineno)
+        if k in _E12 and abs(x) > Fraction(1, 10**7):
+            x, u = x / 10**12, None if u is None else u / 10**12
+        val = float(x)
+        if k in EPOCH_KEYS:
+            epochs[k] = split_mjd(v, k, file, ln.lineno)
+    params[k], text[k] = val, v
+    if u is not None:
+        unc[k] = float(u)
+    if flag is not None:
+        flags[k] = flag
+
+
+def interpret_par(lines: list[ParLine], path=None) -> ParFile:
+    """Stage 2: :class:`ParLine` list → :class:`ParFile` (validated; no TCB conversion)."""
+    file = None if path is None else str(path)
+    if not lines:
+        raise ParseError("empty par file: no parameter lines", file=file)
+    out = params, epochs, unc, flags, text = {}, {}, {}, {}, {}
+    settings, names, jumps, unused, seen, sini_kin = {}, {}, [], [], {}, False
+    for ln in lines:
+        k = canonical_key(ln.key)
+        if k == "JUMP":
+            jumps.append(_parse_jump(len(jumps) + 1, ln, file))
+            continue
+        if (k in NUMERIC_KEYS or k in SETTING_KEYS) and k != "PSR":
+            if k in seen:
+                raise ParseError(f"{ln.key} given twice (first on line {seen[k]})",
+                                 file=file, line=ln.lineno)
+            seen[k] = ln.lineno
+        if k == "SINI" and ln.raw_tokens[:1] and ln.raw_tokens[0].upper() == "KIN":
+            sini_kin = True
+        elif k in NUMERIC_KEYS:
+            _numeric(k, ln, file, out)
+        elif k in SETTING_KEYS:
+            if not ln.raw_tokens:
+                raise ParseError(f"{ln.key} has no value", file=file, line=ln.lineno)
+            if k == "PSR":
+                names.setdefault(ln.key.upper(), ln.raw_tokens[0])
+            else:
+                settings[k] = " ".join(ln.raw_tokens)
+        else:
+            unused.append(ln)
+    psr = names.get("PSRJ") or names.get("PSR") or names.get("PSRB")
+    pos = "ELONG/ELAT" if "ELONG" in params or "ELAT" in params else "RAJ/DECJ"
+    spin = {"F1", "F2", "F3"} & set(params)
+    for what, ok in [("PSR/PSRJ (pulsar name)", psr is not None), ("F0", "F0" in params),
+                     (pos, all(c in params for c in pos.split("/"))),
+                     ("PEPOCH (F1 is set)", "PEPOCH" in params or not spin)]:
+        if not ok:
+            raise ParseError(f"missing required parameter {what}", file=file)
+    for k, ok, msg in [("F0", lambda v: v > 0, "F0 must be > 0"), ("PB", lambda v: v > 0, "PB "
+                       "must be > 0"), ("ECC", lambda v: 0 <= v < 1, "ECC must be in [0, 1)"),
+                       ("SINI", lambda v: 0 <= v <= 1, "SINI must be in [0, 1]"),
+                       ("KIN", lambda v: 0 <= v <= 180, "KIN must be in [0°, 180°]")]:
+        if k in params and not ok(params[k]):
+            raise ParseError(f"impossible value {k} = {params[k]!r}: {msg}", file=file,
+                             line=seen[k])
+    fit = {k for k, f in flags.items() if f in (1, 2) and k not in _NOT_FITTABLE}
+    for j in jumps:
+        params[j.name] = j.offset_s
+        unc.update({j.name: j.unc} if j.unc is not None else {})
+        fit.update({j.name} if j.fit else ())
+    units = settings.get("UNITS", "TDB").split()[0].upper()
+    if unused:
+        keys = list(dict.fromkeys(u.key for u in unused))
+        known = [k for k in keys if _UNMODELLED.match(k.upper())]
+        warnings.warn(f"{file or 'par text'}: {len(keys)} keyword(s) kept but not used by the "
+                      f"jaxtiming model (written back unchanged): {', '.join(keys)}"
+                      + (f" (recognised but unmodelled: {', '.join(known)})" if known else ""),
+                      UnusedParameterWarning, stacklevel=4)
+    return ParFile(path=file, psr=psr, params=params, epochs=epochs, fit=frozenset(fit),
+                   uncertainties=unc, flags=flags, binary=settings.get("BINARY", "").upper()
+                   .split()[0] if "BINARY" in settings else None,
+                   units="TCB" if units == "SI" else units, ephem=settings.get("EPHEM"),
+                   clock=settings.get("CLK"), sini_kin=sini_kin,
+                   coords="ecliptic" if pos == "ELONG/ELAT" else "equatorial", jumps=tuple(jumps),
+                   settings=settings, unused=tuple(unused), lines=tuple(lines), value_text=text)
+
+
+def convert_tcb_to_tdb(parfile: ParFile) -> ParFile:
+    """Approximate TCB → TDB conversion of a par file's values (a new :class:`ParFile`).
+
+    Notes
+    -----
+    PINT's scheme (``pint.models.tcb_conversion``; Irwin & Fukushima 1999 constants, as in
+    tempo2): epochs PEPOCH, POSEPOCH, DMEPOCH, T0, TASC go to ``(t − IFTE_MJD0)/IFTE_K +
+    IFTE_MJD0`` (exactly, on the ``(int, frac)`` pair); a quantity whose effective dimension
+    is time**n goes to ``x·IFTE_K**(−n)``: F_k (n = −k−1), DM_k (n = −k−1: DMconst·DM),
+    PMRA/PMDEC/PMELONG/PMELAT, PX (PX·c/AU), OMDOT, EDOT (n = −1), PB, A1 (A1/c), M2
+    (GM2/c³), GAMMA (n = 1); uncertainties alike.  Left as they are: RAJ/DECJ and other
+    dimensionless values, TZRMJD, TZRFRQ, START/FINISH (site times/frequencies), JUMPs
+    (TOA-side offsets; ≤ 1e-14 s either way), NE_SW, and the unused keys (DMX…, FD…, noise).
+    The result is approximate: refit.  A par file already in TDB is returned unchanged.
+    """
+    if parfile.units != "TCB":
+        return parfile
+    params, unc, epochs = dict(parfile.params), dict(parfile.uncertainties), dict(parfile.epochs)
+    text = dict(parfile.value_text)
+    for k, p in _TCB_POWER.items():
+        if k in params:
+            params[k] *= IFTE_K**p
+            unc.update({k: unc[k] * IFTE_K**p} if k in unc else {})
+            text.pop(k, None)
+    for k in _TCB_EPOCHS:
+        if k in epochs:
+            i, f = epochs[k]
+            f -= float((i - IFTE_MJD0) + Fraction(f)) * (IFTE_KM1 / IFTE_K)
+            i, f = i + math.floor(f), f - math.floor(f)
+            epochs[k], params[k] = (i, f), float(i + Fraction(f))
+            unc.update({k: unc[k] / IFTE_K} if k in unc else {})
+            text.pop(k, None)
+    return dataclasses.replace(parfile, params=params, uncertainties=unc, epochs=epochs,
+                               units="TDB", tcb_converted=True, value_text=text)
+
+
+def parse_par(text: str, *, path=None, tcb: str = "convert") -> ParFile:
+    """Parse par-file text (``path`` is only used in messages); see :func:`read_par`."""
+    if tcb not in ("convert", "refuse"):
+        raise ValueError(f"tcb must be 'convert' or 'refuse', not {tcb!r}")
+    pf = interpret_par(parse_par_lines(text), path)
+    if pf.units == "TCB":
+        line = next((ln.lineno for ln in pf.lines if ln.key.upper() == "UNITS"), None)
+        if tcb == "refuse":
+            raise ParseError("UNITS TCB par file refused (tcb='refuse'): read it with tcb="
+                             "'convert' or convert it with 'tempo2 -gr transform'", file=pf.path,
+                             line=line)
+        warnings.warn(f"{pf.path or 'par text'}: UNITS TCB converted to TDB (approximate, "
+                      "IFTE_K scaling as in PINT; refit before trusting the values)",
+                      TCBConversionWarning, stacklevel=3)
+        pf = convert_tcb_to_tdb(pf)
+    return pf
+
+
+def read_par(path, *, tcb: str = "convert") -> ParFile:
+    """Read a tempo2 par file.
+
+    Parameters
+    ----------
+    path : str or path-like
+    tcb : {'convert', 'refuse'}, keyword-only
+        For ``UNITS TCB`` (or tempo2's ``SI``): convert to TDB (:func:`convert_tcb_to_tdb`)
+        with a :class:`TCBConversionWarning` naming the file, or raise :class:`ParseError`.
+
+    Returns
+    -------
+    ParFile
+        Unused keys are listed in one :class:`UnusedParameterWarning` naming the file.
+
+    Raises
+    ------
+    ParseError
+        One ``"<file>:<line>: <reason>"``: malformed number, missing required key (name, F0,
+        RAJ/DECJ or ELONG/ELAT, PEPOCH when F1 is set), empty file, impossible value (F0 ≤ 0,
+        PB ≤ 0, ECC ∉ [0, 1), SINI ∉ [0, 1], KIN ∉ [0, 180]), bad columns, duplicate key.
+    """
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            text = fh.read()
+    except OSError as exc:
+        raise ParseError(f"cannot read par file: {exc.strerror}", file=str(path)) from None
+    return parse_par(text, path=os.fspath(path), tcb=tcb)
+
+
+def _value_str(k, pf, v, orig):
+    if orig is not None and pf.value_text.get(k) == orig and pf.params.get(k) == v:
+        return orig  # unchanged: keep the file's digits
+    if k in ("RAJ", "DECJ"):
+        return ("+" if k == "DECJ" and math.copysign(1, v) > 0 else "") + \
+            _format_sexagesimal(v, 10 if k == "RAJ" else 9)
+    if k in EPOCH_KEYS:
+        i, f = pf.epochs[k] if pf.params.get(k) == v and k in pf.epochs else \
+            (math.floor(v), v - math.floor(v))
+        return format_mjd(i, f, min_decimals=1)
+    return repr(float(v * 1e12 if k in _E12 and abs(v) > 1e-7 else v))
+
+
+def _num_line(k, pf, p, u, orig=None) -> str:
+    toks = [_value_str(k, pf, p[k], orig)]
+    if k in pf.fit or k in u or k in pf.flags:
+        toks.append("1" if k in pf.fit else str(pf.flags.get(k, 0) if k in _NOT_FITTABLE else 0))
+    if k in u:
+        scale = 3600 if k in ("RAJ", "DECJ") else 1e12 if k in _E12 and abs(p[k]) > 1e-7 else 1
+        toks.append(repr(float(u[k] * scale)))
+    return f"{k:<15} " + " ".join(toks)
+
+
+def write_par(parfile: ParFile, path_or_stream, params=None, uncertainties=None) -> None:
+    """Write a tempo2-readable par file, optionally with new values/uncertainties.
+
+    Parameters
+    ----------
+    parfile : ParFile
+    path_or_stream : str, path-like or text stream
+    params, uncertainties : dict, optional
+        New values in model units (as :attr:`ParFile.params`, ``JUMPn`` included); numeric
+        keys missing from the file are appended.  Unchanged values keep the file's digits, new
+        ones are written with ``repr`` precision, RAJ/DECJ with at least 10/9 decimals of
+        seconds and more when needed to read back the same float64.  Unused lines are written
+        back verbatim; comments are dropped.
+    """
+    p, u = {**parfile.params, **(params or {})}, {**parfile.uncertainties, **(uncertainties or {})}
+    bad = [k for k in {**(params or {}), **(uncertainties or {})}
+           if k not in NUMERIC_KEYS and not (k.startswith("JUMP") and k in parfile.params)]
+    if bad:
+        raise ValueError(f"write_par: cannot write {sorted(bad)}: not par-file model keys")
+    out = [f"# written by jaxtiming from {parfile.path or 'memory'}"
+           + (" (converted from TCB)" if parfile.tcb_converted else "")]
+    jumps, done = iter(parfile.jumps), set()
+    for ln in parfile.lines:
+        k = canonical_key(ln.key)
+        if k == "JUMP":
+            j = next(jumps)
+            rest = ln.raw_tokens[len(j.selector):]
+            v = rest[0] if rest and p[j.name] == j.offset_s else repr(float(p[j.name]))
+            out.append(" ".join(["JUMP", *j.selector, v, "1" if j.fit else "0"]
+                                + ([repr(float(u[j.name]))] if j.name in u else [])))
+        elif k == "SINI" and parfile.sini_kin:
+            out.append("SINI KIN")
+        elif k in NUMERIC_KEYS:
+            out.append(_num_line(k, parfile, p, u, ln.raw_tokens[0]))
+            done.add(k)
+        elif k == "UNITS":
+            out.append(f"{'UNITS':<15} {parfile.units}")
+        else:
+            out.append(" ".join((ln.key,) + ln.raw_tokens))
+    out += [_num_line(k, parfile, p, u) for k in p if k in NUMERIC_KEYS and k not in done]
+    text = "\n".join(out) + "\n"
+    if hasattr(path_or_stream, "write"):
+        path_or_stream.write(text)
+    else:
+        with open(path_or_stream, "w", encoding="utf-8") as fh:
+            fh.write(text)
