@@ -239,3 +239,33 @@ def _select_tim(tim, mask):
         kw[f] = np.asarray(getattr(tim, f))[idx]
     kw["flags"] = tuple(tim.flags[i] for i in idx)
     return replace(tim, **kw)
+
+
+def with_flag_jumps(par, tim, flag: str, *, fit: bool = True):
+    """A copy of ``par`` with one JUMP per distinct value of tim flag ``-flag`` (the value held by
+    most TOAs gets none: it is the reference group), replacing no existing JUMP.
+
+    This is how a multi-backend data set is modelled when its par file lacks the JUMPs (e.g. the
+    paper's Tables 1 and 2 list none, but the real data have 13 ``-f`` groups for J0437-4715).
+    """
+    from dataclasses import replace
+
+    from jaxtiming.io.par import Jump
+
+    values = [f.get(flag) for f in tim.flags]
+    if any(v is None for v in values):
+        raise ModelError(f"{tim.path}: not every TOA has the flag -{flag}")
+    uniq, counts = np.unique(values, return_counts=True)
+    ref = uniq[np.argmax(counts)]
+    jumps = list(par.jumps)
+    params = dict(par.params)
+    fitset = set(par.fit)
+    n0 = len(jumps)
+    for i, v in enumerate(u for u in uniq if u != ref):
+        name = f"JUMP{n0 + i + 1}"
+        jumps.append(Jump(name=name, kind="flag", selector=(f"-{flag}", str(v)), offset_s=0.0,
+                          fit=fit, unc=None, lineno=0))
+        params[name] = 0.0
+        if fit:
+            fitset.add(name)
+    return replace(par, jumps=tuple(jumps), params=params, fit=frozenset(fitset))
