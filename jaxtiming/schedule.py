@@ -50,7 +50,8 @@ def session_schedule(start_mjd: float, end_mjd: float, ntoa: int, *, rng: np.ran
     span = end_mjd - start_mjd
     if span <= 0 or ntoa < 2:
         raise ValueError("session_schedule needs end > start and at least 2 TOAs")
-    n_sess_nominal = max(2, int(span / cadence_days))
+    # never more sessions than the TOAs can fill with at least per_session[0] each
+    n_sess_nominal = max(2, min(int(span / cadence_days), ntoa // max(1, per_session[0])))
     centres = start_mjd + np.arange(n_sess_nominal) * span / (n_sess_nominal - 1)
     centres[1:-1] += rng.uniform(-0.3, 0.3, n_sess_nominal - 2) * cadence_days
     gap_len = gap_fraction * span / max(n_gaps, 1)
