@@ -88,19 +88,60 @@ def builtin_schedule(name: str, *, seed: int | None = None):
                         path=f"builtin:{name}")
 
 
+def cache_dir():
+    """jaxtiming's cache directory: ``$JAXTIMING_CACHE``, else ``$XDG_CACHE_HOME/jaxtiming``,
+    else ``~/.cache/jaxtiming`` (None when it cannot be created: nothing is cached then)."""
+    import os
+    import pathlib
+
+    d = os.environ.get("JAXTIMING_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "jaxtiming")
+    try:
+        pathlib.Path(d).mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return pathlib.Path(d)
+
+
+def _cached_consistent_toas(name, par, tim, clock_dir):
+    """The schedule moved onto the model (fake_toas), cached by a hash of everything it depends
+    on (package version, par file, schedule, clock directory)."""
+    import hashlib
+    import os
+    from dataclasses import replace
+
+    import jaxtiming
+    from jaxtiming.fake import fake_toas
+
+    h = hashlib.sha256()
+    for part in (jaxtiming.__version__, builtin_par_path(name).read_text(), str(clock_dir),
+                 tim.mjd_int.tobytes(), tim.mjd_frac.tobytes(), tim.freq_mhz.tobytes()):
+        h.update(part if isinstance(part, bytes) else part.encode())
+    d = cache_dir()
+    path = None if d is None else d / f"builtin-{name}-{h.hexdigest()[:16]}.npz"
+    if path is not None and path.exists():
+        z = np.load(path)
+        return replace(tim, mjd_int=z["mjd_int"], mjd_frac=z["mjd_frac"])
+    tim, _ = fake_toas(par, tim, noise=False, clock_dir=clock_dir)
+    if path is not None:
+        tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+        np.savez(tmp, mjd_int=tim.mjd_int, mjd_frac=tim.mjd_frac)
+        os.replace(tmp, path)
+    return tim
+
+
 def builtin_pulsar(name: str, *, fit=None, clock_dir=None):
     """A built-in pulsar ready to time: the paper's model, a synthesised schedule consistent with
     it (noise-free residuals < 1 ns), a fitted JUMP for every backend group but the largest."""
     import warnings
 
-    from jaxtiming.fake import fake_toas
     from jaxtiming.io.par import read_par
     from jaxtiming.pulsar import load_pulsar, with_flag_jumps
 
     par = read_par(builtin_par_path(name))
     tim = builtin_schedule(name)
     par = with_flag_jumps(par, tim, "f")
-    tim, _ = fake_toas(par, tim, noise=False, clock_dir=clock_dir)
+    tim = _cached_consistent_toas(name, par, tim, clock_dir)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)   # no clock directory: none is wanted here
         return load_pulsar(par, tim, fit=fit, clock_dir=clock_dir)

@@ -6,13 +6,17 @@ Errors reach the user as one line on stderr and exit status 2 (no traceback); se
 
 from __future__ import annotations
 
-import argparse
-import json
-import os
-import sys
-import warnings
+import time as _time
 
-import numpy as np
+_T_START = _time.perf_counter()
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import os  # noqa: E402
+import sys  # noqa: E402
+import warnings  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 __all__ = ["main"]
 
@@ -86,6 +90,98 @@ def _cmd_fit(a):
           f"reduced chi2 {res.chi2_reduced:.4f} ({res.dof} dof)")
 
 
+def _band(s):
+    if s is None:
+        return None
+    try:
+        lo, hi = (float(x) for x in s.split(":"))
+    except ValueError:
+        raise SystemExit(f"jaxtiming: --band must be FLO:FHI in Hz, got {s!r}") from None
+    return (lo, hi)
+
+
+def _load_target(a):
+    """(Pulsar, description of the inputs with checksums) from --pulsar or --par/--tim."""
+    from jaxtiming.results import file_sha256
+
+    if a.pulsar:
+        if a.par or a.tim:
+            raise SystemExit("jaxtiming: give either --pulsar or --par/--tim, not both")
+        from jaxtiming.builtin import builtin_pulsar
+        from jaxtiming.paper_tables import builtin_par_path
+
+        psr = builtin_pulsar(a.pulsar, clock_dir=a.clock_dir)
+        return psr, {"pulsar": f"builtin:{a.pulsar}", "par_sha256": file_sha256(builtin_par_path(a.pulsar))}
+    if not (a.par and a.tim):
+        raise SystemExit("jaxtiming: give --pulsar NAME or both --par and --tim")
+    from jaxtiming.pulsar import load_pulsar
+
+    psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=_fit_list(getattr(a, "fit_params", None)))
+    return psr, {"par": str(a.par), "par_sha256": file_sha256(a.par),
+                 "tim": str(a.tim), "tim_sha256": file_sha256(a.tim)}
+
+
+class _Progress:
+    """A one-line progress bar on stderr, shown when stderr is a terminal and the run is long."""
+
+    def __init__(self, label):
+        import time
+
+        self.label, self.t0, self.tty = label, time.perf_counter(), sys.stderr.isatty()
+
+    def __call__(self, done, total):
+        import time
+
+        el = time.perf_counter() - self.t0
+        if not self.tty or el < 2.0:
+            return
+        n = 30
+        k = int(n * done / total)
+        eta = el / done * (total - done) if done else 0.0
+        sys.stderr.write(f"\r{self.label} [{'#' * k}{'.' * (n - k)}] {done}/{total} tasks, "
+                         f"{el:.0f} s, ETA {eta:.0f} s ")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _cmd_sweep(a):
+    import hashlib
+    import time
+
+    from jaxtiming.results import PartStore, write_results
+    from jaxtiming.sweep import SweepConfig, amplitude_grid, default_workers, sweep
+
+    t0 = time.perf_counter()
+    cfg = SweepConfig(amplitudes=amplitude_grid(a.amplitudes), realisations=a.realisations,
+                      sources=a.sources, spectrum=a.spectrum, band=_band(a.band), generator=a.generator,
+                      white=not a.no_white, pulsar_term=not a.no_pulsar_term,
+                      common_random=a.common_random, fit=a.fit, path=a.path, seed=a.seed,
+                      distance_kpc=a.distance_kpc)
+    if a.phase_wrap:
+        raise SystemExit("jaxtiming sweep: --phase-wrap is not available yet (it needs the iterated direct path)")
+    cfg.validate()
+    cfg = cfg.resolved()
+    psr, inputs = _load_target(a)
+    fp = hashlib.sha256((cfg.to_json() + json.dumps(inputs, sort_keys=True)).encode()).hexdigest()
+    store = PartStore(str(a.output) + ".parts", fp)
+    resumed = store.n_parts
+    workers = a.workers if a.workers is not None else default_workers()
+    out = sweep(psr, cfg, chunk=a.chunk, store=store, progress=_Progress(psr.name), workers=workers)
+    executor = "single" if out["timing"]["workers"] == 1 else f"processes:{out['timing']['workers']}"
+    out["timing"]["startup_s"] = t0 - _T_START
+    out["timing"]["command_s"] = time.perf_counter() - _T_START
+    write_results(a.output, out, config_json=cfg.to_json(), seed=cfg.seed, inputs=inputs,
+                  executor=executor, pulsar=psr.name,
+                  extra_attrs={"n_tasks": out["timing"]["tasks"], "resumed_tasks": resumed})
+    store.remove()
+    tm = out["timing"]
+    print(f"{psr.name}: {len(cfg.amplitudes)} amplitudes x {cfg.realisations} realisations x "
+          f"{cfg.sources} sources -> {a.output} ({tm['command_s']:.1f} s: start-up {tm['startup_s']:.1f}, "
+          f"set-up {tm['setup_s']:.1f}, first task {tm['first_task_s']:.1f}, {tm['workers']} worker(s)"
+          f"{f', {resumed} tasks resumed' if resumed else ''})")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="jaxtiming", description="JAX-vectorised, differentiable pulsar-timing simulator")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -122,6 +218,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     _add_clock(p)
     p.set_defaults(func=_cmd_fit)
+
+    p = sub.add_parser("sweep", help="the Monte-Carlo grid: inject GW backgrounds and refit (NetCDF results)")
+    p.add_argument("--pulsar", help="built-in pulsar: J0437-4715 or J1713+0747")
+    p.add_argument("--par")
+    p.add_argument("--tim")
+    p.add_argument("--amplitudes", default="1e-15:1e-13:200", help="LO:HI:N log-spaced, or A1,A2,...")
+    p.add_argument("--realisations", type=int, default=1000)
+    p.add_argument("--sources", type=int, default=1000)
+    p.add_argument("--spectrum", default="powerlaw", help="powerlaw | broken:MODEL | ultralow")
+    p.add_argument("--band", help="FLO:FHI [Hz] (default: the spectrum's band, else 1e-9:1e-7)")
+    p.add_argument("--generator", default="planewave", choices=["planewave", "fourier"])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-white", action="store_true", help="no white noise")
+    p.add_argument("--no-pulsar-term", action="store_true")
+    p.add_argument("--common-random", action="store_true",
+                   help="the same random numbers at every amplitude (default: independent, as the paper)")
+    p.add_argument("--fit", default="linear", choices=["linear", "iterated"])
+    p.add_argument("--phase-wrap", action="store_true")
+    p.add_argument("--path", default="fast", choices=["fast", "direct"],
+                   help="exact fast path (default) or explicit residuals at every TOA")
+    p.add_argument("--distance-kpc", type=float, help="pulsar distance for the pulsar term (default 1/PX)")
+    p.add_argument("--chunk", type=int, help="realisations per task (multiple of 50; default all of one amplitude)")
+    p.add_argument("--workers", type=int, help="processes (default: the CPU cores)")
+    p.add_argument("-o", "--output", required=True, help="results file (NetCDF-4)")
+    _add_clock(p)
+    p.set_defaults(func=_cmd_sweep)
     return ap
 
 

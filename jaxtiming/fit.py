@@ -60,6 +60,7 @@ class WLS:
         return self.M.shape[0]
 
 
+@jax.jit
 def wls_factor(M, sigma_s) -> WLS:
     """Factor the WLS problem for design matrix ``M`` (N, npar) and TOA errors ``sigma_s`` (N,) [s]."""
     w_half = 1.0 / sigma_s

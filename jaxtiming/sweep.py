@@ -1,0 +1,334 @@
+"""The Monte-Carlo grid of Ellis, McLaughlin & Verbiest (2012), Sect. 2.4: for every amplitude
+and realisation, a GW background is injected into one pulsar's residuals (with fresh white
+noise) and the full timing model is refitted.  This is the one place that jits the batch.
+
+Randomness: every block of :data:`RNG_BLOCK` realisations of amplitude index ``ia`` draws its
+inputs from ``numpy.random.Generator(PCG64(SeedSequence(seed, spawn_key=(ia, block))))``
+(``ia`` replaced by 0 with ``common_random``), so the results do not depend on the chunk size,
+the order of the chunks, or an interruption (see :mod:`jaxtiming.results` for checkpoints).
+The draws are made on the host while the previous chunk runs (JAX dispatch is asynchronous).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxtiming.constants import KPC_M
+from jaxtiming.errors import JaxtimingError
+from jaxtiming.sweep_kernel import N_UNIFORM, build_kernel, direct_batch, fast_batch
+
+__all__ = ["SweepConfig", "sweep", "amplitude_grid", "draw_inputs", "default_workers", "RNG_BLOCK", "INNER_BATCH"]
+
+#: realisations per random-number block (a constant of the algorithm: changing it changes draws)
+RNG_BLOCK = 50
+#: realisations evaluated together inside the jitted kernel
+INNER_BATCH = 16
+
+
+def amplitude_grid(spec: str) -> tuple:
+    """``"LO:HI:N"`` → N log-spaced amplitudes; ``"A1,A2,..."`` → those; a float → one."""
+    spec = str(spec).strip()
+    try:
+        if ":" in spec:
+            lo, hi, n = spec.split(":")
+            lo, hi, n = float(lo), float(hi), int(n)
+            if not (0 < lo <= hi) or n < 1:
+                raise ValueError
+            return tuple(float(x) for x in np.geomspace(lo, hi, n))
+        vals = tuple(float(x) for x in spec.split(",") if x)
+        if not vals or any(not v > 0 for v in vals):
+            raise ValueError
+        return vals
+    except ValueError:
+        raise JaxtimingError(f"bad amplitude grid {spec!r}: use LO:HI:N (log-spaced) or A1,A2,... (all > 0)") from None
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """Configuration of a sweep (frozen; recorded in the results file).
+
+    Defaults are the paper's: 200 amplitudes log-spaced over 1e-15–1e-13, 1000 realisations of
+    1000 plane-wave sources each, power law α = −2/3 over the "normal" band 1e-9–1e-7 Hz, pulsar
+    term on, fresh white noise, independent realisations per amplitude, linearised fit.
+    """
+
+    amplitudes: tuple = field(default_factory=lambda: amplitude_grid("1e-15:1e-13:200"))
+    realisations: int = 1000
+    sources: int = 1000
+    spectrum: str = "powerlaw"
+    band: tuple | None = None           # None: the spectrum's own band, else "normal" 1e-9–1e-7 Hz
+    generator: str = "planewave"
+    white: bool = True
+    pulsar_term: bool = True
+    common_random: bool = False
+    fit: str = "linear"
+    path: str = "fast"
+    seed: int = 0
+    distance_kpc: float | None = None
+
+    def validate(self) -> None:
+        if self.realisations < 1 or self.sources < 1:
+            raise JaxtimingError("realisations and sources must be at least 1")
+        if self.generator != "planewave":
+            raise JaxtimingError(f"generator {self.generator!r} is not available in the sweep yet (planewave)")
+        if self.fit != "linear":
+            raise JaxtimingError(f"fit {self.fit!r} is not available in the sweep yet (linear)")
+        if self.path not in ("fast", "direct"):
+            raise JaxtimingError(f"path must be 'fast' or 'direct', got {self.path!r}")
+        if self.band is not None and not 0 < self.band[0] < self.band[1]:
+            raise JaxtimingError(f"band must satisfy 0 < flo < fhi, got {self.band}")
+
+    def resolved(self) -> "SweepConfig":
+        """The configuration with the band filled in (explicit > the spectrum's > normal)."""
+        from dataclasses import replace
+
+        from jaxtiming.spectra import BANDS, as_spectrum
+
+        if self.band is not None:
+            return replace(self, band=tuple(float(b) for b in self.band))
+        own = as_spectrum(self.spectrum).band
+        return replace(self, band=tuple(own) if own is not None else BANDS["normal"])
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> "SweepConfig":
+        d = json.loads(text)
+        d["amplitudes"] = tuple(d["amplitudes"])
+        d["band"] = None if d["band"] is None else tuple(d["band"])
+        return cls(**d)
+
+
+def draw_inputs(seed: int, ia: int, block: int, n_sources: int, npar: int, dof: int, out=None):
+    """Random inputs of the RNG_BLOCK realisations of one RNG block (see module notes):
+    u (RNG_BLOCK, 3, K) uniforms, g (RNG_BLOCK, K) normals, z_par (RNG_BLOCK, npar) normals,
+    z_chi (RNG_BLOCK, 2): a normal and a χ²(dof − 1) draw.  Written into ``out`` when given."""
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(ia, block))))
+    nb = RNG_BLOCK
+    if out is None:
+        out = (np.empty((nb, N_UNIFORM, n_sources)), np.empty((nb, n_sources)), np.empty((nb, npar)),
+               np.empty((nb, 2)))
+    u, g, zp, zc = out
+    rng.random(out=u)
+    rng.standard_normal(out=g)
+    rng.standard_normal(out=zp)
+    zc[:, 0] = rng.standard_normal(nb)
+    zc[:, 1] = rng.chisquare(dof - 1, nb)
+    return out
+
+
+def _pulsar_distance_m(psr, cfg) -> float:
+    if not cfg.pulsar_term:
+        return 0.0
+    if cfg.distance_kpc is not None:
+        return float(cfg.distance_kpc) * KPC_M
+    px = psr.params.get("PX", 0.0)
+    if not px > 0:
+        raise JaxtimingError("the pulsar term needs a distance: the par file has no positive PX; "
+                             "give distance_kpc or switch the pulsar term off")
+    return KPC_M / px
+
+
+def _chunk_runner(kern, cfg, spectrum):
+    fn = fast_batch if cfg.path == "fast" else direct_batch
+    kw = dict(band=tuple(cfg.band), spectrum=spectrum, pulsar_term=cfg.pulsar_term, white=cfg.white,
+              n_sources=cfg.sources)
+
+    @jax.jit
+    def run(kern, u, g, zp, zc, amplitude):
+        nb = u.shape[0] // INNER_BATCH
+        xs = tuple(x.reshape(nb, INNER_BATCH, *x.shape[1:]) for x in (u, g, zp, zc))
+        out = jax.lax.map(lambda a: fn(kern, *a, amplitude, **kw), xs)
+        return tuple(o.reshape(nb * INNER_BATCH, *o.shape[2:]) for o in out)
+
+    return run
+
+
+class _TaskRunner:
+    """Runs tasks (amplitude index, first, last realisation) of one sweep; lives in the main
+    process or in a worker process."""
+
+    def __init__(self, kern, cfg: SweepConfig, chunk: int):
+        from jaxtiming.spectra import as_spectrum
+
+        self.kern, self.cfg = kern, cfg
+        self.padded = INNER_BATCH * math.ceil(chunk / INNER_BATCH)
+        self.run = _chunk_runner(kern, cfg, as_spectrum(cfg.spectrum))
+        self.npar = kern.M.shape[1]
+
+    def inputs(self, task):
+        ia, r0, r1 = task
+        cfg, K = self.cfg, self.cfg.sources
+        P = self.padded + RNG_BLOCK                 # room for a whole last block
+        arrs = (np.zeros((P, N_UNIFORM, K)), np.zeros((P, K)), np.zeros((P, self.npar)), np.zeros((P, 2)))
+        arrs[3][:, 1] = 1.0                         # harmless padding
+        for i, b in enumerate(range(r0 // RNG_BLOCK, -(-r1 // RNG_BLOCK))):
+            sl = slice(i * RNG_BLOCK, (i + 1) * RNG_BLOCK)
+            draw_inputs(cfg.seed, 0 if cfg.common_random else ia, b, K, self.npar, self.kern.dof,
+                        out=tuple(a[sl] for a in arrs))
+        n = r1 - r0
+        for a in arrs:                              # rows past the task's last realisation
+            a[n:] = 0.0
+        arrs[3][n:, 1] = 1.0
+        return [a[:self.padded] for a in arrs]
+
+    def dispatch(self, task):
+        """Start a task (asynchronously: JAX returns before the work is done)."""
+        arrs = self.inputs(task)
+        return task, self.run(self.kern, *[jnp.asarray(a) for a in arrs],
+                              jnp.asarray(self.cfg.amplitudes[task[0]]))
+
+    @staticmethod
+    def collect(pending):
+        task, res = pending
+        n = task[2] - task[1]
+        return task, {"offset": np.asarray(res[0])[:n], "formal_error_scaled": np.asarray(res[1])[:n],
+                      "chi2": np.asarray(res[2])[:n], "wrms_us": np.asarray(res[3])[:n]}
+
+
+_WORKER = None
+
+
+def _worker_init(kern_arrays, kern_static, cfg_json, chunk):
+    import jaxtiming  # noqa: F401  (float64)
+    from jaxtiming.sweep_kernel import PulsarKernel
+
+    global _WORKER
+    kern = PulsarKernel.tree_unflatten(kern_static, [jax.tree_util.tree_map(jnp.asarray, a) for a in kern_arrays])
+    _WORKER = _TaskRunner(kern, SweepConfig.from_json(cfg_json), chunk)
+
+
+def _worker_tasks(tasks):
+    """Run a list of tasks in a worker, drawing the inputs of the next task while the current
+    one runs (asynchronous dispatch)."""
+    done, pending = [], None
+    for task in list(tasks) + [None]:
+        nxt = _WORKER.dispatch(task) if task is not None else None
+        if pending is not None:
+            done.append(_TaskRunner.collect(pending))
+        pending = nxt
+    return done
+
+
+def default_workers() -> int:
+    """Worker processes for a sweep: the CPU cores available (XLA:CPU runs the kernel's
+    element-wise loops on one thread, so processes are what uses several cores)."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:
+        return max(1, os.cpu_count() or 1)
+
+
+def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progress=None,
+          t_s=None, workers: int = 1):
+    """Run the grid for one pulsar.
+
+    Parameters
+    ----------
+    psr : jaxtiming.pulsar.Pulsar
+    cfg : SweepConfig
+    chunk : realisations per task (a multiple of RNG_BLOCK; default: all of one amplitude).
+    store : :class:`jaxtiming.results.PartStore`, optional — completed tasks are written there
+        and tasks already there are loaded instead of recomputed (checkpoint/resume).
+    progress : callable(done, total), optional.
+    t_s : TOA times [s] (default: TDB seconds from PEPOCH).
+    workers : processes to spread the tasks over (1: this process, with the draws of the next
+        task overlapping the current one).  Results do not depend on it.
+
+    Returns
+    -------
+    dict of numpy arrays: ``offset``, ``formal_error``, ``formal_error_scaled`` (A, R, npar),
+    ``chi2``, ``wrms_us``, ``phase_ok`` (A, R), plus ``parameters``, ``amplitudes``, ``timing``.
+    """
+    cfg.validate()
+    cfg = cfg.resolved()
+    t0 = time.perf_counter()
+    if t_s is None:
+        t_s = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
+    M = psr.design_matrix()
+    kern = build_kernel(M, psr.toas.error_us * 1e-6, t_s, tuple(cfg.band),
+                        dist_m=_pulsar_distance_m(psr, cfg), n_sources=cfg.sources)
+    npar = M.shape[1]
+    A, R = len(cfg.amplitudes), cfg.realisations
+    if chunk is None:
+        chunk = RNG_BLOCK * math.ceil(R / RNG_BLOCK)
+    if chunk % RNG_BLOCK or chunk < 1:
+        raise JaxtimingError(f"chunk must be a positive multiple of {RNG_BLOCK} realisations, got {chunk}")
+    tasks = [(ia, r0, min(r0 + chunk, R)) for ia in range(A) for r0 in range(0, R, chunk)]
+    out = {k: np.empty((A, R, npar)) for k in ("offset", "formal_error_scaled")}
+    out.update({k: np.empty((A, R)) for k in ("chi2", "wrms_us")})
+    todo = []
+    for t in tasks:
+        if store is not None and store.has(t):
+            _put(out, t, store.load(t))
+        else:
+            todo.append(t)
+    setup_s = time.perf_counter() - t0
+    state = {"done": len(tasks) - len(todo), "first_s": None}
+
+    def finish(task, part):
+        _put(out, task, part)
+        if store is not None:
+            store.save(task, part)
+        state["done"] += 1
+        if state["first_s"] is None:
+            state["first_s"] = time.perf_counter() - t0 - setup_s
+        if progress is not None:
+            progress(state["done"], len(tasks))
+
+    workers = max(1, min(int(workers), len(todo) or 1))
+    if workers == 1:
+        runner = _TaskRunner(kern, cfg, chunk)
+        pending = None
+        for task in todo + [None]:
+            nxt = runner.dispatch(task) if task is not None else None
+            if pending is not None:
+                finish(*_TaskRunner.collect(pending))
+            pending = nxt
+    else:
+        import multiprocessing as mp
+
+        leaves, static = kern.tree_flatten()
+        arrays = [jax.tree_util.tree_map(np.asarray, x) for x in leaves]
+        import os
+
+        ctx = mp.get_context("spawn")
+        # one XLA thread per worker: the workers are the parallelism (no oversubscription)
+        old_flags = os.environ.get("XLA_FLAGS")
+        os.environ["XLA_FLAGS"] = ((old_flags or "") + " --xla_cpu_multi_thread_eigen=false "
+                                   "intra_op_parallelism_threads=1").strip()
+        per = max(1, min(8, len(todo) // (4 * workers)))     # tasks per job: pipelined inside
+        jobs = [todo[i:i + per] for i in range(0, len(todo), per)]
+        with ctx.Pool(workers, initializer=_worker_init, initargs=(arrays, static, cfg.to_json(), chunk)) as pool:
+            if old_flags is None:
+                del os.environ["XLA_FLAGS"]
+            else:
+                os.environ["XLA_FLAGS"] = old_flags
+            for parts in pool.imap_unordered(_worker_tasks, jobs):
+                for task, part in parts:
+                    finish(task, part)
+    out["formal_error"] = np.broadcast_to(np.asarray(kern.formal_error), (A, R, npar)).copy()
+    out["phase_ok"] = np.ones((A, R), dtype=bool)
+    out["parameters"] = tuple(psr.fit_names)
+    out["amplitudes"] = np.asarray(cfg.amplitudes)
+    out["timing"] = {"setup_s": setup_s, "first_task_s": state["first_s"] or 0.0,
+                     "total_s": time.perf_counter() - t0, "workers": workers,
+                     "n_cheb": list(kern.n_cheb), "capacity": list(kern.capacity),
+                     "subband_edges": list(kern.edges), "rank": kern.rank, "tasks": len(tasks)}
+    return out
+
+
+def _put(out, task, part):
+    ia, r0, r1 = task
+    for k, v in part.items():
+        out[k][ia, r0:r1] = v

@@ -1,0 +1,261 @@
+"""Per-pulsar kernels of the Monte-Carlo sweep: the exact fast path and the direct path.
+
+Single-pulsar GWbkgrd sources in the reduced form (see :mod:`jaxtiming.gwb.planewave`): source
+k contributes amp_k cos(ω_k τ + ψ_k) to the residuals, τ = t − t_c measured from the centre of
+the TOAs, with
+
+    cos μ = 2 u₁ − 1,  f = flo (fhi/flo)^u₂,  ψ = 2π u₃,  a = ½(1 − cos μ) σ(f) g,
+    amp = 2 a sin(Δ/2)/ω  (pulsar term, Δ = ω D (1 + cos μ)/c)  or  a/ω  (earth term only),
+
+u₁,u₂,u₃ ~ U(0,1), g ~ N(0,1), σ(f) = h_c(f) sqrt(ln(fhi/flo)/K).  This is GWbkgrd's law for one
+pulsar: the source phase φ is uniform and independent of everything else, so ψ = φ − Δ/2 +
+ω t_c − π/2·[no pulsar term] (mod 2π) is too (proof of the rest in ``draw_reduced_sources``).
+
+**Fast path (exact).**  With u = (ω − ω_c)/ω_h ∈ [−1, 1] over the band, the Jacobi–Anger
+expansion e^{iωτ} = e^{iω_cτ} Σ_n ε_n iⁿ J_n(ω_h τ) T_n(u) converges to machine precision after
+N_c ≈ ω_h max|τ| + 30 terms, so R(τ) = Re Σ_n c_n B_n(τ) with source coefficients
+c_n = Σ_k amp_k e^{iψ_k} T_n(u_k) and a basis B_n fixed per pulsar.  Everything the linearised
+fit needs is linear in x = (Re c, Im c): the fitted offsets δp = P R = Q x, and the whitened
+post-fit residual, whose squared norm is χ² = |Y x|² with Y an SVD compression of
+W^½(I − MP)B (its rank is the time–bandwidth product, ~120).  A source costs O(N_c), not O(N_toa).
+
+**White noise** is drawn where it is exact in distribution: its fitted part is
+N(0, (MᵀWM)⁻¹) = L z (z ~ N(0, I)), and its whitened post-fit residual is isotropic in the
+(N − n_par)-dimensional complement, so with the GWB's post-fit residual u:
+χ² = (|u| + z₁)² + χ²_{N−n_par−1}.  The direct path uses the same construction.
+
+**Direct path.**  The residuals are evaluated explicitly at every TOA, mean removed, and fitted
+with P; it is the reference for the fast path.
+Transforms: all kernels are pure and jit/vmap-safe; the basis is built on the host once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxtiming.constants import C
+
+__all__ = ["PulsarKernel", "build_kernel", "source_sinusoids", "fast_batch", "direct_batch",
+           "direct_residuals", "N_UNIFORM"]
+
+TWO_PI = 2.0 * math.pi
+#: random inputs per source: u₁, u₂, u₃ uniform and g normal
+N_UNIFORM = 3
+
+
+@jax.tree_util.register_pytree_node_class
+@dataclass(frozen=True)
+class PulsarKernel:
+    """Arrays of one pulsar's fit and fast-path bases (a pytree: pass it as an argument).
+
+    The band is split into sub-bands (log-spaced edges ``edges``); sub-band s holds at most
+    ``capacity[s]`` sources of a realisation, and an overflow group (last entry, full band)
+    takes the rare excess.  ``Q[s]``, ``Y[s]`` map that group's Chebyshev coefficients to fitted
+    offsets and to the compressed whitened post-fit residual.
+    """
+
+    P: jax.Array          # (npar, N) residual → fitted offsets
+    M: jax.Array          # (N, npar)
+    weights: jax.Array    # (N,) 1/σ²
+    L: jax.Array          # (npar, npar) Cholesky factor of (MᵀWM)⁻¹
+    formal_error: jax.Array  # (npar,)
+    Q: tuple              # per group (npar, 2 N_c[s])
+    Y: tuple              # per group (rank, 2 N_c[s])
+    tau: jax.Array        # (N,) times from the centre of the TOAs [s]
+    edges: tuple          # sub-band edges [Hz], len S + 1
+    capacity: tuple       # sources per group (S sub-bands, then the overflow group)
+    dist_m: float
+
+    def tree_flatten(self):          # edges, capacities and distance are static
+        return (self.P, self.M, self.weights, self.L, self.formal_error, self.Q, self.Y,
+                self.tau), (self.edges, self.capacity, self.dist_m)
+
+    @classmethod
+    def tree_unflatten(cls, aux, ch):
+        return cls(*ch, *aux)
+
+    @property
+    def n_cheb(self) -> tuple:
+        return tuple(q.shape[1] // 2 for q in self.Q)
+
+    @property
+    def rank(self) -> int:
+        return int(self.Y[0].shape[0])
+
+    @property
+    def dof(self) -> int:
+        return self.M.shape[0] - self.M.shape[1]
+
+    def group_band(self, s: int) -> tuple:
+        """(flo, fhi) [Hz] of group s (the overflow group spans the whole band)."""
+        if s == len(self.edges) - 1:
+            return (self.edges[0], self.edges[-1])
+        return (self.edges[s], self.edges[s + 1])
+
+
+def _jacobi_anger_basis(tau, omega_h, tol=1e-14):
+    """Chebyshev coefficients b_n(τ) of u ↦ e^{i ω_h τ u} on [−1, 1] (DCT at Chebyshev nodes),
+    truncated where every |b_n| < tol beyond n > ω_h max|τ|."""
+    z = omega_h * np.max(np.abs(tau))
+    nodes = int(2 * z + 160)          # > 2 N_c: the aliasing of the truncated terms is < tol
+    th = np.pi * (np.arange(nodes) + 0.5) / nodes
+    E = np.exp(1j * omega_h * tau[:, None] * np.cos(th)[None, :])
+    n = np.arange(nodes)
+    Ct = np.cos(n[:, None] * th[None, :]) * (2.0 / nodes)
+    Ct[0] *= 0.5
+    coef = E @ Ct.T
+    mx = np.abs(coef).max(axis=0)
+    small = (mx < tol) & (n > z)
+    nc = int(np.argmax(small)) + 4
+    if not small.any() or nc > nodes // 2:
+        raise ValueError(f"Chebyshev expansion did not converge (z = {z:.1f})")
+    return coef[:, :nc]
+
+
+def build_kernel(M, sigma_s, t_s, band, *, dist_m, n_sources=1000, svd_rtol=1e-15) -> PulsarKernel:
+    """Host-side set-up for one pulsar: WLS factors and the fast-path bases over ``band``.
+
+    ``M`` (N, npar) design matrix, ``sigma_s`` (N,) TOA errors [s], ``t_s`` (N,) TOA times [s]
+    (any origin), ``band`` (flo, fhi) [Hz], ``dist_m`` pulsar distance [m] (0: no pulsar term),
+    ``n_sources`` sources per realisation (sets the sub-band capacities).
+    """
+    from jaxtiming.fit import wls_factor
+
+    M = np.asarray(M, dtype=np.float64)
+    sigma = np.asarray(sigma_s, dtype=np.float64)
+    t = np.asarray(t_s, dtype=np.float64)
+    fac = wls_factor(jnp.asarray(M), jnp.asarray(sigma))
+    P, cov, w = (np.asarray(x) for x in (fac.P, fac.cov, fac.weights))
+    L = np.linalg.cholesky(cov)
+    tau = t - 0.5 * (t.max() + t.min())
+    # One Chebyshev expansion over the whole band.  (Splitting the band into sub-bands, with a
+    # multinomial share of the sources each, cuts the flops by ~1.9x but was slower under
+    # XLA:CPU's per-loop overheads; the kernel keeps the group layout so that it can return.)
+    full = _jacobi_anger_basis(tau, math.pi * (band[1] - band[0]))
+    edges, cap, bases = tuple(band), (n_sources, 0), [full, full]
+    Xs = []
+    for s, base in enumerate(bases):
+        lo, hi = (edges[0], edges[-1]) if s == len(bases) - 1 else (edges[s], edges[s + 1])
+        wc = math.pi * (lo + hi)
+        B = base * np.exp(1j * wc * tau)[:, None]
+        B = B - B.mean(axis=0)                        # the generator removes the mean
+        Xs.append(np.concatenate([B.real, -B.imag], axis=1))   # R = X @ (Re c, Im c)
+    Qs = [P @ X for X in Xs]
+    Bw = np.sqrt(w)[:, None] * np.concatenate([X - M @ Q for X, Q in zip(Xs, Qs)], axis=1)
+    _, S, Vt = np.linalg.svd(Bw, full_matrices=False)
+    rank = int(np.sum(S > S[0] * svd_rtol))
+    Y = S[:rank, None] * Vt[:rank]
+    splits = np.cumsum([X.shape[1] for X in Xs])[:-1]
+    Ys = np.split(Y, splits, axis=1)
+    return PulsarKernel(P=jnp.asarray(P), M=jnp.asarray(M), weights=jnp.asarray(w),
+                        L=jnp.asarray(L), formal_error=jnp.asarray(np.sqrt(np.diag(cov))),
+                        Q=tuple(jnp.asarray(q) for q in Qs), Y=tuple(jnp.asarray(y) for y in Ys),
+                        tau=jnp.asarray(tau), edges=tuple(edges), capacity=tuple(cap),
+                        dist_m=float(dist_m))
+
+
+def source_sinusoids(u, g, amplitude, *, band, spectrum, dist_m, pulsar_term: bool, n_sources: int):
+    """(amp, ω, ψ) of reduced single-pulsar sources from their random inputs.
+
+    ``u`` (..., 3, K) uniforms: cos μ = 2u₀ − 1, log-fraction v = u₁ of the band
+    (f = flo (fhi/flo)^v), phase ψ = 2π u₂; ``g`` (..., K) standard normals (0 for empty
+    slots); ``amplitude`` A; ``n_sources`` the number of sources of a realisation (it sets the
+    per-source variance h_c² ln(fhi/flo)/n_sources, GWbkgrd's normalisation).
+    """
+    flo, fhi = band
+    lnr = math.log(fhi / flo)
+    cmu = 2.0 * u[..., 0, :] - 1.0
+    f = flo * jnp.exp(lnr * u[..., 1, :])
+    psi = TWO_PI * u[..., 2, :]
+    std = spectrum.hc(f, amplitude) * math.sqrt(lnr / n_sources)
+    a = 0.5 * (1.0 - cmu) * std * g
+    w = TWO_PI * f
+    if pulsar_term and dist_m > 0:
+        half = 0.5 * w * dist_m * (1.0 + cmu) / C
+        amp = 2.0 * a * jnp.sin(half) / w
+    else:
+        amp = a / w
+    return amp, w, psi
+
+
+def _chebyshev_coefficients(amp, w, psi, lo, hi, n_cheb):
+    """x = (Re c, Im c), c_n = Σ_k amp_k e^{iψ_k} T_n(u_k), u = (ω − ω_c)/ω_h on [lo, hi] [Hz];
+    arrays (B, K) → (B, 2 n_cheb)."""
+    ar, ai = amp * jnp.cos(psi), amp * jnp.sin(psi)
+    wc, wh = math.pi * (lo + hi), math.pi * (hi - lo)
+    u = jnp.clip((w - wc) / wh, -1.0, 1.0)
+    tp, tc = jnp.ones_like(u), u
+    cr, ci = [jnp.sum(ar, -1)], [jnp.sum(ai, -1)]
+    for _ in range(1, n_cheb):                       # unrolled: XLA fuses each step
+        cr.append(jnp.sum(ar * tc, -1))
+        ci.append(jnp.sum(ai * tc, -1))
+        tp, tc = tc, 2.0 * u * tc - tp
+    return jnp.stack(cr + ci, axis=-1)
+
+
+def _finish(kern, dp_gw, chi2_gw, z_par, z_chi, white: bool):
+    if white:
+        dp = dp_gw + z_par @ kern.L.T
+        chi2 = (jnp.sqrt(chi2_gw) + z_chi[..., 0]) ** 2 + z_chi[..., 1]
+    else:
+        dp, chi2 = dp_gw, chi2_gw
+    scaled = kern.formal_error * jnp.sqrt(chi2 / kern.dof)[..., None]
+    wrms_us = jnp.sqrt(chi2 / jnp.sum(kern.weights)) * 1e6
+    return dp, scaled, chi2, wrms_us
+
+
+def _sinusoids(kern, u, g, amplitude, band, spectrum, pulsar_term, n_sources):
+    return source_sinusoids(u, g, amplitude, band=band, spectrum=spectrum, dist_m=kern.dist_m,
+                            pulsar_term=pulsar_term, n_sources=n_sources)
+
+
+def fast_batch(kern: PulsarKernel, u, g, z_par, z_chi, amplitude, *, band, spectrum,
+               pulsar_term: bool, white: bool, n_sources: int):
+    """Fast path for a batch: ``u`` (B, 3, Σ capacity), ``g`` (B, Σ capacity) laid out group by
+    group, ``z_par`` (B, npar), ``z_chi`` (B, 2) → (offsets (B, npar), scaled formal errors
+    (B, npar), χ² (B,), wrms [µs] (B,))."""
+    amp, w, psi = _sinusoids(kern, u, g, amplitude, band, spectrum, pulsar_term, n_sources)
+    dp_gw, y, k0 = 0.0, 0.0, 0
+    for s, (cap, nc) in enumerate(zip(kern.capacity, kern.n_cheb)):
+        if cap == 0:
+            continue
+        sl = slice(k0, k0 + cap)
+        k0 += cap
+        x = _chebyshev_coefficients(amp[:, sl], w[:, sl], psi[:, sl], *kern.group_band(s), nc)
+        dp_gw = dp_gw + x @ kern.Q[s].T
+        y = y + x @ kern.Y[s].T
+    return _finish(kern, dp_gw, jnp.sum(y * y, -1), z_par, z_chi, white)
+
+
+def direct_residuals(kern: PulsarKernel, amp, w, psi, block: int = 128):
+    """R(τ) = Σ_k amp_k cos(ω_k τ + ψ_k) at every TOA, mean removed; (B, K) → (B, N)."""
+    K = amp.shape[-1]
+    nb = -(-K // block)
+    pad = nb * block - K
+    amp, w, psi = (jnp.pad(x, [(0, 0)] * (x.ndim - 1) + [(0, pad)]) for x in (amp, w, psi))
+
+    def body(acc, blk):
+        a, ww, ps = blk
+        ph = ww[..., None, :] * kern.tau[:, None] + ps[..., None, :]
+        return acc + jnp.sum(a[..., None, :] * jnp.cos(ph), -1), None
+
+    split = [jnp.moveaxis(x.reshape(*x.shape[:-1], nb, block), -2, 0) for x in (amp, w, psi)]
+    R, _ = jax.lax.scan(body, jnp.zeros(amp.shape[:-1] + kern.tau.shape), split)
+    return R - jnp.mean(R, -1, keepdims=True)
+
+
+def direct_batch(kern: PulsarKernel, u, g, z_par, z_chi, amplitude, *, band, spectrum,
+                 pulsar_term: bool, white: bool, n_sources: int):
+    """Direct path (explicit residuals at every TOA and an explicit fit) with the same inputs
+    and outputs as :func:`fast_batch`."""
+    amp, w, psi = _sinusoids(kern, u, g, amplitude, band, spectrum, pulsar_term, n_sources)
+    R = direct_residuals(kern, amp, w, psi)
+    dp_gw = R @ kern.P.T
+    post = R - dp_gw @ kern.M.T
+    chi2_gw = jnp.sum(post * post * kern.weights, -1)
+    return _finish(kern, dp_gw, chi2_gw, z_par, z_chi, white)

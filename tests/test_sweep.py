@@ -1,0 +1,139 @@
+"""The Monte-Carlo engine: fast path = direct path, determinism, white-noise calibration,
+results file, checkpoint and resume after SIGKILL."""
+
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import jaxtiming  # noqa: F401
+
+
+@pytest.fixture(scope="module")
+def j1713():
+    from jaxtiming.builtin import builtin_pulsar
+
+    return builtin_pulsar("J1713+0747")
+
+
+def _run(psr, **kw):
+    from jaxtiming.sweep import SweepConfig, sweep
+
+    opts = {k: kw.pop(k) for k in ("chunk", "workers", "store") if k in kw}
+    return sweep(psr, SweepConfig(**kw), **opts)
+
+
+def test_fast_path_equals_direct_path(j1713):
+    """Same random inputs, explicit residuals at every TOA and an explicit fit against the
+    Jacobi–Anger/Chebyshev fast path: ≤ 1e-6 of each parameter's spread (the issue's bound; the
+    expansion is truncated at 1e-14, so the agreement is ~1e-12)."""
+    kw = dict(amplitudes=(3e-15, 3e-14), realisations=100, seed=3)
+    fast = _run(j1713, path="fast", **kw)
+    direct = _run(j1713, path="direct", **kw)
+    spread = direct["offset"].std(axis=1, keepdims=True)
+    dev = np.max(np.abs(fast["offset"] - direct["offset"]) / spread)
+    print(f"\nmax |fast − direct| / std = {dev:.1e}")
+    assert dev < 1e-6
+    assert np.allclose(fast["chi2"], direct["chi2"], rtol=1e-9)
+    nowhite = dict(kw, white=False)
+    f0, d0 = _run(j1713, path="fast", **nowhite), _run(j1713, path="direct", **nowhite)
+    assert np.max(np.abs(f0["offset"] - d0["offset"]) / d0["offset"].std(axis=1, keepdims=True)) < 1e-6
+
+
+def test_results_do_not_depend_on_chunk_size_or_workers(j1713):
+    kw = dict(amplitudes=(1e-14, 5e-14), realisations=150, seed=11)
+    ref = _run(j1713, **kw)
+    for opts in ({"chunk": 50}, {"chunk": 100}, {"chunk": 50, "workers": 2}):
+        other = _run(j1713, **kw, **opts)
+        for k in ("offset", "formal_error_scaled", "chi2", "wrms_us"):
+            scale = np.max(np.abs(ref[k]))
+            assert np.max(np.abs(other[k] - ref[k])) <= 1e-12 * scale, (opts, k)
+
+
+def test_white_noise_alone_gives_error_ratio_one(j1713):
+    """At a negligible GWB amplitude the spread of every fitted parameter equals its formal error:
+    with R = 2000 realisations the relative error of a standard deviation is 1/sqrt(2R) = 1.6%;
+    allow 4σ (6.3%) for the ~25 parameters compared.  The mean reduced χ² is 1 within
+    4·sqrt(2/dof)/sqrt(R)."""
+    out = _run(j1713, amplitudes=(1e-19,), realisations=2000, seed=5)
+    ratio = out["offset"][0].std(axis=0) / out["formal_error"][0, 0]
+    assert np.all(np.abs(ratio - 1) < 4 / np.sqrt(2 * 2000)), ratio
+    dof = len(j1713.toas) - len(j1713.fit_names)
+    chi2r = out["chi2"][0] / dof
+    assert abs(chi2r.mean() - 1) < 4 * np.sqrt(2 / dof) / np.sqrt(2000)
+    assert np.all(np.abs(out["offset"][0].mean(axis=0) / out["formal_error"][0, 0]) < 4 / np.sqrt(2000))
+
+
+def test_error_ratio_grows_with_amplitude_and_is_linear_without_white_noise(j1713):
+    """Without white noise the GWB offsets scale exactly with A for common random numbers."""
+    out = _run(j1713, amplitudes=(1e-14, 4e-14), realisations=50, white=False, common_random=True, seed=2)
+    assert np.allclose(out["offset"][1], 4.0 * out["offset"][0], rtol=1e-9, atol=0)
+
+
+def _cli(args, **kw):
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    return subprocess.Popen([sys.executable, "-m", "jaxtiming.cli", *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, **kw)
+
+
+def test_resume_after_sigkill_equals_uninterrupted_run(tmp_path):
+    xr = pytest.importorskip("xarray")
+    common = ["sweep", "--pulsar", "J1713+0747", "--amplitudes", "1e-15:1e-13:8", "--realisations", "100",
+              "--chunk", "50", "--workers", "1", "--seed", "7"]
+    clean = tmp_path / "clean.nc"
+    p = _cli(common + ["-o", str(clean)])
+    assert p.wait(timeout=300) == 0, p.stderr.read().decode()
+    killed = tmp_path / "killed.nc"
+    parts = pathlib.Path(str(killed) + ".parts")
+    p = _cli(common + ["-o", str(killed)])
+    t0 = time.time()
+    while time.time() - t0 < 240 and p.poll() is None:
+        if parts.exists() and len(list(parts.glob("a*.npz"))) >= 4:
+            break
+        time.sleep(0.05)
+    if p.poll() is not None:
+        pytest.fail("the sweep finished before it could be killed: make the grid larger")
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    n_before = len(list(parts.glob("a*.npz")))
+    assert 4 <= n_before < 16 and not killed.exists()
+    p = _cli(common + ["-o", str(killed)])
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err.decode()
+    assert b"resumed" in out
+    a, b = xr.open_dataset(clean), xr.open_dataset(killed)
+    for k in ("offset", "formal_error", "formal_error_scaled", "chi2", "wrms", "phase_ok"):
+        np.testing.assert_array_equal(a[k].values, b[k].values)
+    assert b.attrs["resumed_tasks"] == n_before and not parts.exists()
+
+
+def test_results_file_layout(tmp_path):
+    xr = pytest.importorskip("xarray")
+    from jaxtiming.cli import main
+
+    out = tmp_path / "r.nc"
+    assert main(["sweep", "--pulsar", "J1713+0747", "--amplitudes", "1e-14,2e-14", "--realisations", "50",
+                 "--workers", "1", "-o", str(out)]) == 0
+    ds = xr.open_dataset(out)
+    assert ds["offset"].dims == ("amplitude", "realisation", "parameter")
+    assert list(ds["amplitude"].values) == [1e-14, 2e-14]
+    assert "PX" in list(ds["parameter"].values) and ds.sizes["realisation"] == 50
+    for k in ("offset", "formal_error", "formal_error_scaled", "chi2", "wrms", "phase_ok"):
+        assert "units" in ds[k].attrs
+    for k in ("config", "seed", "versions", "inputs", "executor"):
+        assert k in ds.attrs
+    assert ds.attrs["executor"] == "single"
+
+
+def test_bad_sweep_options_are_one_line_errors(tmp_path, capsys):
+    from jaxtiming.cli import main
+
+    assert main(["sweep", "--pulsar", "J1713+0747", "--amplitudes", "1e-14:0:3", "-o", str(tmp_path / "x.nc")]) == 2
+    assert "bad amplitude grid" in capsys.readouterr().err
+    assert main(["sweep", "--pulsar", "B0000+00", "-o", str(tmp_path / "x.nc")]) == 2
+    assert "no built-in pulsar" in capsys.readouterr().err
