@@ -247,8 +247,27 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _enable_compilation_cache() -> None:
+    """Keep compiled XLA programs in jaxtiming's cache directory, so that a second run of a
+    command skips compilation (``JAXTIMING_NO_XLA_CACHE=1`` turns this off)."""
+    if os.environ.get("JAXTIMING_NO_XLA_CACHE"):
+        return
+    from jaxtiming.builtin import cache_dir
+
+    d = cache_dir()
+    if d is None:
+        return
+    import jax
+
+    path = str(d / "xla")
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", path)     # inherited by worker processes
+    jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    _enable_compilation_cache()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("default")

@@ -183,7 +183,8 @@ class _TaskRunner:
     def dispatch(self, task):
         """Start a task (asynchronously: JAX returns before the work is done)."""
         arrs = self.inputs(task)
-        return task, self.run(self.kern, *[jnp.asarray(a) for a in arrs],
+        # device_put, not jnp.asarray: ~4x faster for these host arrays on the CPU backend
+        return task, self.run(self.kern, *[jax.device_put(a) for a in arrs],
                               jnp.asarray(self.cfg.amplitudes[task[0]]))
 
     @staticmethod
@@ -194,28 +195,49 @@ class _TaskRunner:
                       "chi2": np.asarray(res[2])[:n], "wrms_us": np.asarray(res[3])[:n]}
 
 
-_WORKER = None
+_WORKER = {}
 
 
-def _worker_init(kern_arrays, kern_static, cfg_json, chunk):
-    import jaxtiming  # noqa: F401  (float64)
+def _worker_init():
+    import jaxtiming  # noqa: F401  (float64; the imports are the slow part of a worker's start)
+
+
+def _worker_tasks(job):
+    """Run a list of tasks in a worker, drawing the inputs of the next task while the current
+    one runs.  The kernel travels with the job and is cached per sweep."""
     from jaxtiming.sweep_kernel import PulsarKernel
 
-    global _WORKER
-    kern = PulsarKernel.tree_unflatten(kern_static, [jax.tree_util.tree_map(jnp.asarray, a) for a in kern_arrays])
-    _WORKER = _TaskRunner(kern, SweepConfig.from_json(cfg_json), chunk)
-
-
-def _worker_tasks(tasks):
-    """Run a list of tasks in a worker, drawing the inputs of the next task while the current
-    one runs (asynchronous dispatch)."""
+    key, arrays, static, cfg_json, chunk, tasks = job
+    if key not in _WORKER:
+        _WORKER.clear()
+        kern = PulsarKernel.tree_unflatten(static, [jax.tree_util.tree_map(jnp.asarray, a) for a in arrays])
+        _WORKER[key] = _TaskRunner(kern, SweepConfig.from_json(cfg_json), chunk)
+    runner = _WORKER[key]
     done, pending = [], None
     for task in list(tasks) + [None]:
-        nxt = _WORKER.dispatch(task) if task is not None else None
+        nxt = runner.dispatch(task) if task is not None else None
         if pending is not None:
             done.append(_TaskRunner.collect(pending))
         pending = nxt
     return done
+
+
+def _start_pool(workers: int):
+    """A pool of ``workers`` spawned processes with one XLA thread each (the processes are the
+    parallelism; no oversubscription).  Started early so that their imports overlap the set-up."""
+    import multiprocessing as mp
+    import os
+
+    ctx = mp.get_context("spawn")
+    old = os.environ.get("XLA_FLAGS")
+    os.environ["XLA_FLAGS"] = ((old or "") + " --xla_cpu_multi_thread_eigen=false").strip()
+    try:
+        return ctx.Pool(workers, initializer=_worker_init)
+    finally:
+        if old is None:
+            del os.environ["XLA_FLAGS"]
+        else:
+            os.environ["XLA_FLAGS"] = old
 
 
 def default_workers() -> int:
@@ -253,6 +275,18 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     cfg.validate()
     cfg = cfg.resolved()
     t0 = time.perf_counter()
+    A, R = len(cfg.amplitudes), cfg.realisations
+    n_tasks_max = A * math.ceil(R / (chunk or R))
+    workers = max(1, min(int(workers), n_tasks_max))
+    pool = _start_pool(workers) if workers > 1 else None
+    try:
+        return _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0)
+    finally:
+        if pool is not None:
+            pool.terminate()
+
+
+def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0):
     if t_s is None:
         t_s = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
     M = psr.design_matrix()
@@ -286,8 +320,7 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
         if progress is not None:
             progress(state["done"], len(tasks))
 
-    workers = max(1, min(int(workers), len(todo) or 1))
-    if workers == 1:
+    if pool is None or len(todo) <= 1:
         runner = _TaskRunner(kern, cfg, chunk)
         pending = None
         for task in todo + [None]:
@@ -296,27 +329,14 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
                 finish(*_TaskRunner.collect(pending))
             pending = nxt
     else:
-        import multiprocessing as mp
-
         leaves, static = kern.tree_flatten()
         arrays = [jax.tree_util.tree_map(np.asarray, x) for x in leaves]
-        import os
-
-        ctx = mp.get_context("spawn")
-        # one XLA thread per worker: the workers are the parallelism (no oversubscription)
-        old_flags = os.environ.get("XLA_FLAGS")
-        os.environ["XLA_FLAGS"] = ((old_flags or "") + " --xla_cpu_multi_thread_eigen=false "
-                                   "intra_op_parallelism_threads=1").strip()
         per = max(1, min(8, len(todo) // (4 * workers)))     # tasks per job: pipelined inside
-        jobs = [todo[i:i + per] for i in range(0, len(todo), per)]
-        with ctx.Pool(workers, initializer=_worker_init, initargs=(arrays, static, cfg.to_json(), chunk)) as pool:
-            if old_flags is None:
-                del os.environ["XLA_FLAGS"]
-            else:
-                os.environ["XLA_FLAGS"] = old_flags
-            for parts in pool.imap_unordered(_worker_tasks, jobs):
-                for task, part in parts:
-                    finish(task, part)
+        key = f"{id(kern)}-{time.time()}"
+        jobs = [(key, arrays, static, cfg.to_json(), chunk, todo[i:i + per]) for i in range(0, len(todo), per)]
+        for parts in pool.imap_unordered(_worker_tasks, jobs):
+            for task, part in parts:
+                finish(task, part)
     out["formal_error"] = np.broadcast_to(np.asarray(kern.formal_error), (A, R, npar)).copy()
     out["phase_ok"] = np.ones((A, R), dtype=bool)
     out["parameters"] = tuple(psr.fit_names)

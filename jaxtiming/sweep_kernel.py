@@ -39,6 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxtiming.constants import C
+from jaxtiming.gwb.fourier import sincos
 
 __all__ = ["PulsarKernel", "build_kernel", "source_sinusoids", "fast_batch", "direct_batch",
            "direct_residuals", "N_UNIFORM"]
@@ -177,7 +178,9 @@ def source_sinusoids(u, g, amplitude, *, band, spectrum, dist_m, pulsar_term: bo
     w = TWO_PI * f
     if pulsar_term and dist_m > 0:
         half = 0.5 * w * dist_m * (1.0 + cmu) / C
-        amp = 2.0 * a * jnp.sin(half) / w
+        # polynomial sine (exact argument reduction for |x| < 3e6, ~10x faster than XLA's)
+        s_half = sincos(half)[0] if TWO_PI * fhi * dist_m / C < 3e6 else jnp.sin(half)
+        amp = 2.0 * a * s_half / w
     else:
         amp = a / w
     return amp, w, psi
@@ -186,7 +189,8 @@ def source_sinusoids(u, g, amplitude, *, band, spectrum, dist_m, pulsar_term: bo
 def _chebyshev_coefficients(amp, w, psi, lo, hi, n_cheb):
     """x = (Re c, Im c), c_n = Σ_k amp_k e^{iψ_k} T_n(u_k), u = (ω − ω_c)/ω_h on [lo, hi] [Hz];
     arrays (B, K) → (B, 2 n_cheb)."""
-    ar, ai = amp * jnp.cos(psi), amp * jnp.sin(psi)
+    s_psi, c_psi = sincos(psi)
+    ar, ai = amp * c_psi, amp * s_psi
     wc, wh = math.pi * (lo + hi), math.pi * (hi - lo)
     u = jnp.clip((w - wc) / wh, -1.0, 1.0)
     tp, tc = jnp.ones_like(u), u
