@@ -182,6 +182,30 @@ def _cmd_sweep(a):
           f"{f', {resumed} tasks resumed' if resumed else ''})")
 
 
+def _cmd_inject(a):
+    from jaxtiming.inject import config_json, inject_residuals, shifted_tim
+    from jaxtiming.io.tim import write_tim
+    from jaxtiming.pulsar import load_pulsar
+
+    out = str(a.output)
+    if not out.endswith((".tim", ".npz")):
+        raise SystemExit("jaxtiming inject: -o must end in .tim (TOAs with the background added) or .npz (residuals)")
+    psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem)
+    res, cfg = inject_residuals(psr, a.amplitude, spectrum=a.spectrum, band=_band(a.band), sources=a.sources,
+                                generator=a.generator, pulsar_term=not a.no_pulsar_term,
+                                realisations=a.realisations, seed=a.seed, distance_kpc=a.distance_kpc)
+    if out.endswith(".npz"):
+        np.savez(out, residuals=res, mjd_tdb=psr.toas.tdb_mjd, error_s=psr.toas.error_us * 1e-6,
+                 config=config_json(cfg))
+        print(f"wrote {res.shape[0]} realisation(s) of GWB residuals ({res.shape[1]} TOAs, rms "
+              f"{np.sqrt(np.mean(res**2)) * 1e9:.1f} ns) to {out}")
+        return
+    names = [out] if res.shape[0] == 1 else [out[:-4] + f"_{i:04d}.tim" for i in range(res.shape[0])]
+    for name, r in zip(names, res):
+        write_tim(shifted_tim(psr.tim, r), name)
+    print(f"wrote {len(names)} tim file(s) with the background added: {names[0]}{' ...' if len(names) > 1 else ''}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="jaxtiming", description="JAX-vectorised, differentiable pulsar-timing simulator")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -218,6 +242,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     _add_clock(p)
     p.set_defaults(func=_cmd_fit)
+
+    p = sub.add_parser("inject", help="add a GW background to the TOAs (.tim) or write its residuals (.npz)")
+    p.add_argument("--par", required=True)
+    p.add_argument("--tim", required=True)
+    p.add_argument("--amplitude", type=float, required=True, help="A of h_c at f = 1/yr")
+    p.add_argument("--spectrum", default="powerlaw", help="powerlaw | broken:MODEL | ultralow")
+    p.add_argument("--band", help="FLO:FHI [Hz] (default: the spectrum's band, else 1e-9:1e-7)")
+    p.add_argument("--sources", type=int, default=1000)
+    p.add_argument("--generator", default="planewave", choices=["planewave", "fourier"])
+    p.add_argument("--no-pulsar-term", action="store_true")
+    p.add_argument("--distance-kpc", type=float, help="pulsar distance (default 1/PX)")
+    p.add_argument("--realisations", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("-o", "--output", required=True)
+    _add_clock(p)
+    p.set_defaults(func=_cmd_inject)
 
     p = sub.add_parser("sweep", help="the Monte-Carlo grid: inject GW backgrounds and refit (NetCDF results)")
     p.add_argument("--pulsar", help="built-in pulsar: J0437-4715 or J1713+0747")

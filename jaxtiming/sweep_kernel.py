@@ -246,7 +246,7 @@ def direct_residuals(kern: PulsarKernel, amp, w, psi, block: int = 128):
     def body(acc, blk):
         a, ww, ps = blk
         ph = ww[..., None, :] * kern.tau[:, None] + ps[..., None, :]
-        return acc + jnp.sum(a[..., None, :] * jnp.cos(ph), -1), None
+        return acc + jnp.sum(a[..., None, :] * sincos(ph)[1], -1), None
 
     split = [jnp.moveaxis(x.reshape(*x.shape[:-1], nb, block), -2, 0) for x in (amp, w, psi)]
     R, _ = jax.lax.scan(body, jnp.zeros(amp.shape[:-1] + kern.tau.shape), split)
