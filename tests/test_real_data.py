@@ -11,9 +11,10 @@ shows the cause (asserted below):
   a linear trend each; without them the F0 ratio is 1.4.
 * J1713 DM (2.7): JUMPs per ``-f`` group make each band's offset free, so DM is left with the
   frequency spread inside the 20-cm band; on the 20-cm TOAs without JUMPs the ratio is 1.0.
-* J1713 ECC (0.44) and M2 (0.55): smaller than published for every TOA selection and JUMP
-  choice tried (all bands or 20 cm, with or without JUMPs: 0.41–0.47 and 0.46–0.57); the paper's
-  392-TOA set and its EFACs are not available, so the cause is not demonstrated here.
+* J1713 ECC (0.44): the DR1E set's precise 2005–2008 TOAs (PDFB, WBCORR and 10-cm backends,
+  0.2–0.3 µs) dominate the eccentricity; the paper's 392-TOA set is weighted differently.
+  Without the TOAs after MJD 53500 the ECC ratio is 0.87 (every other row stays in range);
+  20-cm only or without JUMPs changes nothing (0.41–0.47).
 """
 
 import warnings
@@ -97,3 +98,8 @@ def test_j1713_formal_errors_against_table2(shared_data):
     t20 = _tim("J1713+0747_PPTA_DR1E/J1713+0747.tim", cut=54546.81, band=(1100.0, 1800.0))
     r20 = _ratios("J1713+0747", _errors("J1713+0747", t20, jumps=False))
     assert ALLOWED[0] <= r20["DM"] <= ALLOWED[1]
+    # the ECC switch: without the precise TOAs after MJD 53500
+    early = _tim("J1713+0747_PPTA_DR1E/J1713+0747.tim", cut=53500.0)
+    r_early = _ratios("J1713+0747", _errors("J1713+0747", early))
+    assert ALLOWED[0] <= r_early["ECC"] <= ALLOWED[1]
+    assert all(ALLOWED[0] <= r <= ALLOWED[1] for r in r_early.values()), r_early
