@@ -157,7 +157,7 @@ def _cmd_sweep(a):
                       sources=a.sources, spectrum=a.spectrum, band=_band(a.band), generator=a.generator,
                       white=not a.no_white, pulsar_term=not a.no_pulsar_term,
                       common_random=a.common_random, fit=a.fit, path=a.path, seed=a.seed,
-                      distance_kpc=a.distance_kpc)
+                      distance_kpc=a.distance_kpc, n_freqs=a.n_freqs)
     if a.phase_wrap:
         raise SystemExit("jaxtiming sweep: --phase-wrap is not available yet (it needs the iterated direct path)")
     cfg.validate()
@@ -269,6 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spectrum", default="powerlaw", help="powerlaw | broken:MODEL | ultralow")
     p.add_argument("--band", help="FLO:FHI [Hz] (default: the spectrum's band, else 1e-9:1e-7)")
     p.add_argument("--generator", default="planewave", choices=["planewave", "fourier"])
+    p.add_argument("--n-freqs", type=int, default=200, help="Fourier bins of the Gaussian generator")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-white", action="store_true", help="no white noise")
     p.add_argument("--no-pulsar-term", action="store_true")

@@ -22,7 +22,8 @@ import numpy as np
 
 from jaxtiming.constants import KPC_M
 from jaxtiming.errors import JaxtimingError
-from jaxtiming.sweep_kernel import N_UNIFORM, build_kernel, direct_batch, fast_batch
+from jaxtiming.sweep_kernel import (N_UNIFORM, build_fourier_kernel, build_kernel, direct_batch, fast_batch,
+                                    fourier_direct_batch, fourier_fast_batch)
 
 __all__ = ["SweepConfig", "sweep", "amplitude_grid", "draw_inputs", "default_workers", "RNG_BLOCK", "INNER_BATCH"]
 
@@ -72,12 +73,13 @@ class SweepConfig:
     path: str = "fast"
     seed: int = 0
     distance_kpc: float | None = None
+    n_freqs: int = 200                  # Fourier bins of the Gaussian generator
 
     def validate(self) -> None:
         if self.realisations < 1 or self.sources < 1:
             raise JaxtimingError("realisations and sources must be at least 1")
-        if self.generator != "planewave":
-            raise JaxtimingError(f"generator {self.generator!r} is not available in the sweep yet (planewave)")
+        if self.generator not in ("planewave", "fourier"):
+            raise JaxtimingError(f"unknown generator {self.generator!r} (planewave, fourier)")
         if self.fit != "linear":
             raise JaxtimingError(f"fit {self.fit!r} is not available in the sweep yet (linear)")
         if self.path not in ("fast", "direct"):
@@ -125,6 +127,18 @@ def draw_inputs(seed: int, ia: int, block: int, n_sources: int, npar: int, dof: 
     return out
 
 
+def draw_gaussian_inputs(seed: int, ia: int, block: int, n_coef: int, npar: int, dof: int, out):
+    """Random inputs of one RNG block for the Gaussian generator: ξ (RNG_BLOCK, n_coef) normals,
+    then z_par and z_chi as :func:`draw_inputs`."""
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(ia, block))))
+    xi, zp, zc = out
+    rng.standard_normal(out=xi)
+    rng.standard_normal(out=zp)
+    zc[:, 0] = rng.standard_normal(RNG_BLOCK)
+    zc[:, 1] = rng.chisquare(dof - 1, RNG_BLOCK)
+    return out
+
+
 def _pulsar_distance_m(psr, cfg) -> float:
     if not cfg.pulsar_term:
         return 0.0
@@ -138,14 +152,19 @@ def _pulsar_distance_m(psr, cfg) -> float:
 
 
 def _chunk_runner(kern, cfg, spectrum):
-    fn = fast_batch if cfg.path == "fast" else direct_batch
-    kw = dict(band=tuple(cfg.band), spectrum=spectrum, pulsar_term=cfg.pulsar_term, white=cfg.white,
-              n_sources=cfg.sources)
+    if cfg.generator == "fourier":
+        fn = fourier_fast_batch if cfg.path == "fast" else fourier_direct_batch
+        kw = dict(white=cfg.white)
+    else:
+        fn = fast_batch if cfg.path == "fast" else direct_batch
+        kw = dict(band=tuple(cfg.band), spectrum=spectrum, pulsar_term=cfg.pulsar_term, white=cfg.white,
+                  n_sources=cfg.sources)
 
     @jax.jit
-    def run(kern, u, g, zp, zc, amplitude):
-        nb = u.shape[0] // INNER_BATCH
-        xs = tuple(x.reshape(nb, INNER_BATCH, *x.shape[1:]) for x in (u, g, zp, zc))
+    def run(kern, *arrays_and_amplitude):
+        *arrays, amplitude = arrays_and_amplitude
+        nb = arrays[0].shape[0] // INNER_BATCH
+        xs = tuple(x.reshape(nb, INNER_BATCH, *x.shape[1:]) for x in arrays)
         out = jax.lax.map(lambda a: fn(kern, *a, amplitude, **kw), xs)
         return tuple(o.reshape(nb * INNER_BATCH, *o.shape[2:]) for o in out)
 
@@ -168,16 +187,22 @@ class _TaskRunner:
         ia, r0, r1 = task
         cfg, K = self.cfg, self.cfg.sources
         P = self.padded + RNG_BLOCK                 # room for a whole last block
-        arrs = (np.zeros((P, N_UNIFORM, K)), np.zeros((P, K)), np.zeros((P, self.npar)), np.zeros((P, 2)))
-        arrs[3][:, 1] = 1.0                         # harmless padding
+        if cfg.generator == "fourier":
+            arrs = (np.zeros((P, self.kern.n_coef)), np.zeros((P, self.npar)), np.zeros((P, 2)))
+        else:
+            arrs = (np.zeros((P, N_UNIFORM, K)), np.zeros((P, K)), np.zeros((P, self.npar)), np.zeros((P, 2)))
         for i, b in enumerate(range(r0 // RNG_BLOCK, -(-r1 // RNG_BLOCK))):
             sl = slice(i * RNG_BLOCK, (i + 1) * RNG_BLOCK)
-            draw_inputs(cfg.seed, 0 if cfg.common_random else ia, b, K, self.npar, self.kern.dof,
-                        out=tuple(a[sl] for a in arrs))
+            seg = tuple(a[sl] for a in arrs)
+            if cfg.generator == "fourier":
+                draw_gaussian_inputs(cfg.seed, 0 if cfg.common_random else ia, b, self.kern.n_coef,
+                                     self.npar, self.kern.dof, out=seg)
+            else:
+                draw_inputs(cfg.seed, 0 if cfg.common_random else ia, b, K, self.npar, self.kern.dof, out=seg)
         n = r1 - r0
         for a in arrs:                              # rows past the task's last realisation
             a[n:] = 0.0
-        arrs[3][n:, 1] = 1.0
+        arrs[-1][n:, 1] = 1.0                       # harmless χ² padding
         return [a[:self.padded] for a in arrs]
 
     def dispatch(self, task):
@@ -205,12 +230,10 @@ def _worker_init():
 def _worker_tasks(job):
     """Run a list of tasks in a worker, drawing the inputs of the next task while the current
     one runs.  The kernel travels with the job and is cached per sweep."""
-    from jaxtiming.sweep_kernel import PulsarKernel
-
-    key, arrays, static, cfg_json, chunk, tasks = job
+    key, kind, arrays, static, cfg_json, chunk, tasks = job
     if key not in _WORKER:
         _WORKER.clear()
-        kern = PulsarKernel.tree_unflatten(static, [jax.tree_util.tree_map(jnp.asarray, a) for a in arrays])
+        kern = kind.tree_unflatten(static, [jax.tree_util.tree_map(jnp.asarray, a) for a in arrays])
         _WORKER[key] = _TaskRunner(kern, SweepConfig.from_json(cfg_json), chunk)
     runner = _WORKER[key]
     done, pending = [], None
@@ -290,8 +313,14 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0):
     if t_s is None:
         t_s = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
     M = psr.design_matrix()
-    kern = build_kernel(M, psr.toas.error_us * 1e-6, t_s, tuple(cfg.band),
-                        dist_m=_pulsar_distance_m(psr, cfg), n_sources=cfg.sources)
+    if cfg.generator == "fourier":
+        from jaxtiming.spectra import as_spectrum
+
+        kern = build_fourier_kernel(M, psr.toas.error_us * 1e-6, t_s, tuple(cfg.band), as_spectrum(cfg.spectrum),
+                                    pulsar_term=cfg.pulsar_term, n_freqs=cfg.n_freqs)
+    else:
+        kern = build_kernel(M, psr.toas.error_us * 1e-6, t_s, tuple(cfg.band),
+                            dist_m=_pulsar_distance_m(psr, cfg), n_sources=cfg.sources)
     npar = M.shape[1]
     A, R = len(cfg.amplitudes), cfg.realisations
     if chunk is None:
@@ -333,7 +362,8 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0):
         arrays = [jax.tree_util.tree_map(np.asarray, x) for x in leaves]
         per = max(1, min(8, len(todo) // (4 * workers)))     # tasks per job: pipelined inside
         key = f"{id(kern)}-{time.time()}"
-        jobs = [(key, arrays, static, cfg.to_json(), chunk, todo[i:i + per]) for i in range(0, len(todo), per)]
+        jobs = [(key, type(kern), arrays, static, cfg.to_json(), chunk, todo[i:i + per])
+                for i in range(0, len(todo), per)]
         for parts in pool.imap_unordered(_worker_tasks, jobs):
             for task, part in parts:
                 finish(task, part)
@@ -343,8 +373,8 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0):
     out["amplitudes"] = np.asarray(cfg.amplitudes)
     out["timing"] = {"setup_s": setup_s, "first_task_s": state["first_s"] or 0.0,
                      "total_s": time.perf_counter() - t0, "workers": workers,
-                     "n_cheb": list(kern.n_cheb), "capacity": list(kern.capacity),
-                     "subband_edges": list(kern.edges), "rank": kern.rank, "tasks": len(tasks)}
+                     "rank": kern.rank, "tasks": len(tasks),
+                     **({"n_cheb": kern.n_cheb[0]} if hasattr(kern, "n_cheb") else {"n_coef": kern.n_coef})}
     return out
 
 

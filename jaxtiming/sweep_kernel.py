@@ -263,3 +263,85 @@ def direct_batch(kern: PulsarKernel, u, g, z_par, z_chi, amplitude, *, band, spe
     post = R - dp_gw @ kern.M.T
     chi2_gw = jnp.sum(post * post * kern.weights, -1)
     return _finish(kern, dp_gw, chi2_gw, z_par, z_chi, white)
+
+
+# ---------------------------------------------------------------------------------------------
+# The Gaussian (Fourier-basis) generator: the residuals are F (A s ⊙ ξ) with a fixed basis F of
+# sinusoid pairs on band-edge-exact log-spaced bins (jaxtiming.gwb.fourier.fourier_grid), s the
+# per-bin standard deviations at A = 1 and ξ ~ N(0, I).  Both paths are then exactly linear:
+# fast = precomputed P F and the compressed post-fit residual of F; direct = explicit residuals.
+# ---------------------------------------------------------------------------------------------
+
+@jax.tree_util.register_pytree_node_class
+@dataclass(frozen=True)
+class FourierKernel:
+    """One pulsar's fit and Fourier-basis arrays (a pytree)."""
+
+    P: jax.Array
+    M: jax.Array
+    weights: jax.Array
+    L: jax.Array
+    formal_error: jax.Array
+    F: jax.Array          # (N, 2J) demeaned basis [sin, cos per bin]
+    sd: jax.Array         # (2J,) per-coefficient standard deviation at A = 1 [s]
+    Q: jax.Array          # (npar, 2J) = P F
+    Y: jax.Array          # (rank, 2J) compressed whitened post-fit residual
+
+    def tree_flatten(self):
+        return (self.P, self.M, self.weights, self.L, self.formal_error, self.F, self.sd, self.Q, self.Y), None
+
+    @classmethod
+    def tree_unflatten(cls, aux, ch):
+        return cls(*ch)
+
+    @property
+    def dof(self) -> int:
+        return self.M.shape[0] - self.M.shape[1]
+
+    @property
+    def n_coef(self) -> int:
+        return int(self.F.shape[1])
+
+    @property
+    def rank(self) -> int:
+        return int(self.Y.shape[0])
+
+
+def build_fourier_kernel(M, sigma_s, t_s, band, spectrum, *, pulsar_term: bool, n_freqs: int = 200,
+                         svd_rtol=1e-15) -> FourierKernel:
+    """Host-side set-up of the Gaussian generator for one pulsar (autocorrelation 1 with the pulsar
+    term, ½ without, as :func:`jaxtiming.gwb.orf.orf_matrix`)."""
+    from jaxtiming.fit import wls_factor
+    from jaxtiming.gwb.fourier import fourier_basis, fourier_grid
+
+    M = np.asarray(M, dtype=np.float64)
+    fac = wls_factor(jnp.asarray(M), jnp.asarray(np.asarray(sigma_s, dtype=np.float64)))
+    P, cov, w = (np.asarray(x) for x in (fac.P, fac.cov, fac.weights))
+    t = np.asarray(t_s, dtype=np.float64)
+    tau = t - 0.5 * (t.max() + t.min())
+    grid = fourier_grid(band, spectrum, n_freqs)
+    F = np.asarray(fourier_basis(tau, grid.f_fixed))
+    F = F - F.mean(axis=0)
+    sd = np.repeat(np.sqrt(grid.var_fixed), 2) * (1.0 if pulsar_term else math.sqrt(0.5))
+    Q = P @ F
+    _, S, Vt = np.linalg.svd(np.sqrt(w)[:, None] * (F - M @ Q), full_matrices=False)
+    rank = int(np.sum(S > S[0] * svd_rtol))
+    return FourierKernel(P=jnp.asarray(P), M=jnp.asarray(M), weights=jnp.asarray(w),
+                         L=jnp.asarray(np.linalg.cholesky(cov)), formal_error=jnp.asarray(np.sqrt(np.diag(cov))),
+                         F=jnp.asarray(F), sd=jnp.asarray(sd), Q=jnp.asarray(Q),
+                         Y=jnp.asarray(S[:rank, None] * Vt[:rank]))
+
+
+def fourier_fast_batch(kern: FourierKernel, xi, z_par, z_chi, amplitude, *, white: bool):
+    """Gaussian generator, fast path: ``xi`` (B, 2J) standard normals → as :func:`fast_batch`."""
+    x = amplitude * kern.sd * xi
+    y = x @ kern.Y.T
+    return _finish(kern, x @ kern.Q.T, jnp.sum(y * y, -1), z_par, z_chi, white)
+
+
+def fourier_direct_batch(kern: FourierKernel, xi, z_par, z_chi, amplitude, *, white: bool):
+    """Gaussian generator, direct path: explicit residuals at every TOA and an explicit fit."""
+    R = (amplitude * kern.sd * xi) @ kern.F.T
+    dp = R @ kern.P.T
+    post = R - dp @ kern.M.T
+    return _finish(kern, dp, jnp.sum(post * post * kern.weights, -1), z_par, z_chi, white)

@@ -137,3 +137,27 @@ def test_bad_sweep_options_are_one_line_errors(tmp_path, capsys):
     assert "bad amplitude grid" in capsys.readouterr().err
     assert main(["sweep", "--pulsar", "B0000+00", "-o", str(tmp_path / "x.nc")]) == 2
     assert "no built-in pulsar" in capsys.readouterr().err
+
+
+def test_gaussian_generator_in_the_sweep(j1713):
+    """The Gaussian generator: fast = direct (≤ 1e-6 of the spread), and its spreads agree with
+    the plane-wave generator's within 4 combined standard errors (kurtosis-aware) for PX, PMRA,
+    F0, F1 at A = 2e-14 (2000 realisations each, white noise off)."""
+    kw = dict(amplitudes=(2e-14,), realisations=2000, white=False)
+    gf = _run(j1713, generator="fourier", seed=1, **kw)
+    gd = _run(j1713, generator="fourier", path="direct", seed=1, **dict(kw, realisations=100))
+    sd = gd["offset"].std(axis=1, keepdims=True)
+    assert np.max(np.abs(gf["offset"][:, :100] - gd["offset"]) / sd) < 1e-6
+    pw = _run(j1713, generator="planewave", seed=2, **kw)
+    names = list(j1713.fit_names)
+    cols = [names.index(k) for k in ("PX", "PMRA", "F0", "F1")]
+
+    def std_se(x):
+        s = x.std(axis=0)
+        k = np.mean((x - x.mean(axis=0)) ** 4, axis=0) / s**4
+        return s, s * np.sqrt((k - 1) / (4 * x.shape[0]))
+
+    s1, e1 = std_se(gf["offset"][0][:, cols])
+    s2, e2 = std_se(pw["offset"][0][:, cols])
+    z = (s1 - s2) / np.hypot(e1, e2)
+    assert np.all(np.abs(z) < 4), z
