@@ -157,9 +157,7 @@ def _cmd_sweep(a):
                       sources=a.sources, spectrum=a.spectrum, band=_band(a.band), generator=a.generator,
                       white=not a.no_white, pulsar_term=not a.no_pulsar_term,
                       common_random=a.common_random, fit=a.fit, path=a.path, seed=a.seed,
-                      distance_kpc=a.distance_kpc, n_freqs=a.n_freqs)
-    if a.phase_wrap:
-        raise SystemExit("jaxtiming sweep: --phase-wrap is not available yet (it needs the iterated direct path)")
+                      distance_kpc=a.distance_kpc, n_freqs=a.n_freqs, phase_wrap=a.phase_wrap)
     cfg.validate()
     cfg = cfg.resolved()
     psr, inputs = _load_target(a)

@@ -74,14 +74,20 @@ class SweepConfig:
     seed: int = 0
     distance_kpc: float | None = None
     n_freqs: int = 200                  # Fourier bins of the Gaussian generator
+    phase_wrap: bool = False            # emulate phase wrapping + phase tracking (iterated path)
+    n_iter: int = 3                     # Gauss-Newton iterations of fit = "iterated"
 
     def validate(self) -> None:
         if self.realisations < 1 or self.sources < 1:
             raise JaxtimingError("realisations and sources must be at least 1")
         if self.generator not in ("planewave", "fourier"):
             raise JaxtimingError(f"unknown generator {self.generator!r} (planewave, fourier)")
-        if self.fit != "linear":
-            raise JaxtimingError(f"fit {self.fit!r} is not available in the sweep yet (linear)")
+        if self.fit not in ("linear", "iterated"):
+            raise JaxtimingError(f"fit must be 'linear' or 'iterated', got {self.fit!r}")
+        if self.nonlinear and self.generator != "planewave":
+            raise JaxtimingError("the iterated fit and phase-wrap emulation use the plane-wave generator")
+        if self.n_iter < 1:
+            raise JaxtimingError("n_iter must be at least 1")
         if self.path not in ("fast", "direct"):
             raise JaxtimingError(f"path must be 'fast' or 'direct', got {self.path!r}")
         if self.band is not None and not 0 < self.band[0] < self.band[1]:
@@ -97,6 +103,11 @@ class SweepConfig:
             return replace(self, band=tuple(float(b) for b in self.band))
         own = as_spectrum(self.spectrum).band
         return replace(self, band=tuple(own) if own is not None else BANDS["normal"])
+
+    @property
+    def nonlinear(self) -> bool:
+        """The direct nonlinear path (iterated fit and/or phase-wrap emulation)."""
+        return self.fit == "iterated" or self.phase_wrap
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)
@@ -220,6 +231,51 @@ class _TaskRunner:
                       "chi2": np.asarray(res[2])[:n], "wrms_us": np.asarray(res[3])[:n]}
 
 
+class _NonlinearRunner(_TaskRunner):
+    """Tasks of the nonlinear options (in this process): explicit residuals, explicit white
+    noise (its own random stream, spawn_key (ia, block, 1)), iterated refits."""
+
+    def __init__(self, psr, kern, cfg, chunk):
+        from jaxtiming.spectra import as_spectrum
+        from jaxtiming.sweep_nonlinear import NonlinearModel, nonlinear_batch
+
+        self.kern, self.cfg = kern, cfg
+        self.padded = INNER_BATCH * math.ceil(chunk / INNER_BATCH)
+        self.npar = kern.M.shape[1]
+        self.ntoa = kern.M.shape[0]
+        model = NonlinearModel(psr)
+        kw = dict(band=tuple(cfg.band), spectrum=as_spectrum(cfg.spectrum), pulsar_term=cfg.pulsar_term,
+                  n_sources=cfg.sources, n_iter=cfg.n_iter if cfg.fit == "iterated" else 1,
+                  phase_wrap=cfg.phase_wrap, with_white=cfg.white)
+
+        @jax.jit
+        def run(kern, u, g, white, amplitude):
+            nb = u.shape[0] // INNER_BATCH
+            xs = tuple(x.reshape(nb, INNER_BATCH, *x.shape[1:]) for x in (u, g, white))
+            out = jax.lax.map(lambda a: nonlinear_batch(model, kern, *a, amplitude, **kw), xs)
+            return tuple(o.reshape(nb * INNER_BATCH, *o.shape[2:]) for o in out)
+
+        self.run = run
+
+    def inputs(self, task):
+        u, g, _, _ = super().inputs(task)
+        ia, r0, r1 = task
+        white = np.zeros((self.padded + RNG_BLOCK, self.ntoa))
+        for i, b in enumerate(range(r0 // RNG_BLOCK, -(-r1 // RNG_BLOCK))):
+            rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(
+                self.cfg.seed, spawn_key=(0 if self.cfg.common_random else ia, b, 1))))
+            rng.standard_normal(out=white[i * RNG_BLOCK:(i + 1) * RNG_BLOCK])
+        white[r1 - r0:] = 0.0
+        return [u, g, white[:self.padded]]
+
+    @staticmethod
+    def collect(pending):
+        task, res = pending
+        n = task[2] - task[1]
+        names = ("offset", "formal_error", "formal_error_scaled", "chi2", "wrms_us", "phase_ok")
+        return task, {k: np.asarray(v)[:n] for k, v in zip(names, res)}
+
+
 _WORKER = {}
 
 
@@ -300,7 +356,7 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     t0 = time.perf_counter()
     A, R = len(cfg.amplitudes), cfg.realisations
     n_tasks_max = A * math.ceil(R / (chunk or R))
-    workers = max(1, min(int(workers), n_tasks_max))
+    workers = 1 if cfg.nonlinear else max(1, min(int(workers), n_tasks_max))
     pool = _start_pool(workers) if workers > 1 else None
     try:
         return _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0)
@@ -328,8 +384,11 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0):
     if chunk % RNG_BLOCK or chunk < 1:
         raise JaxtimingError(f"chunk must be a positive multiple of {RNG_BLOCK} realisations, got {chunk}")
     tasks = [(ia, r0, min(r0 + chunk, R)) for ia in range(A) for r0 in range(0, R, chunk)]
-    out = {k: np.empty((A, R, npar)) for k in ("offset", "formal_error_scaled")}
+    out = {k: np.empty((A, R, npar)) for k in ("offset", "formal_error_scaled", "formal_error")}
     out.update({k: np.empty((A, R)) for k in ("chi2", "wrms_us")})
+    out["phase_ok"] = np.ones((A, R), dtype=bool)
+    if not cfg.nonlinear:       # the linearised fit's formal errors are the same everywhere
+        out["formal_error"][...] = np.asarray(kern.formal_error)
     todo = []
     for t in tasks:
         if store is not None and store.has(t):
@@ -349,13 +408,13 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0):
         if progress is not None:
             progress(state["done"], len(tasks))
 
-    if pool is None or len(todo) <= 1:
-        runner = _TaskRunner(kern, cfg, chunk)
+    if cfg.nonlinear or pool is None or len(todo) <= 1:
+        runner = _NonlinearRunner(psr, kern, cfg, chunk) if cfg.nonlinear else _TaskRunner(kern, cfg, chunk)
         pending = None
         for task in todo + [None]:
             nxt = runner.dispatch(task) if task is not None else None
             if pending is not None:
-                finish(*_TaskRunner.collect(pending))
+                finish(*runner.collect(pending))
             pending = nxt
     else:
         leaves, static = kern.tree_flatten()
@@ -367,8 +426,6 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0):
         for parts in pool.imap_unordered(_worker_tasks, jobs):
             for task, part in parts:
                 finish(task, part)
-    out["formal_error"] = np.broadcast_to(np.asarray(kern.formal_error), (A, R, npar)).copy()
-    out["phase_ok"] = np.ones((A, R), dtype=bool)
     out["parameters"] = tuple(psr.fit_names)
     out["amplitudes"] = np.asarray(cfg.amplitudes)
     out["timing"] = {"setup_s": setup_s, "first_task_s": state["first_s"] or 0.0,

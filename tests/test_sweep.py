@@ -161,3 +161,20 @@ def test_gaussian_generator_in_the_sweep(j1713):
     s2, e2 = std_se(pw["offset"][0][:, cols])
     z = (s1 - s2) / np.hypot(e1, e2)
     assert np.all(np.abs(z) < 4), z
+
+
+def test_iterated_fit_and_phase_wrap(j1713):
+    """One Gauss–Newton iteration of the full model equals the linearised fit (up to the delays'
+    dependence on the shifted times, |dΔ/dt| ≲ 1e-4, so ≤ 1e-2 of the spread); more iterations
+    never increase χ²; phase tracking recovers the true pulse numbers at small amplitudes
+    (identical results) and loses them when the residuals reach many pulse periods."""
+    kw = dict(realisations=32, seed=3, white=False)
+    lin = _run(j1713, amplitudes=(1e-14,), **kw)
+    it1 = _run(j1713, amplitudes=(1e-14,), fit="iterated", n_iter=1, **kw)
+    sd = lin["offset"].std(axis=1, keepdims=True)
+    assert np.max(np.abs(it1["offset"] - lin["offset"]) / sd) < 1e-2
+    it3 = _run(j1713, amplitudes=(1e-14,), fit="iterated", n_iter=3, **kw)
+    assert np.all(it3["chi2"] <= it1["chi2"] * (1 + 1e-12))
+    wrap = _run(j1713, amplitudes=(1e-14, 3e-10), fit="iterated", n_iter=1, phase_wrap=True, **kw)
+    assert wrap["phase_ok"][0].all() and not wrap["phase_ok"][1].any()
+    np.testing.assert_array_equal(wrap["offset"][0], it1["offset"][0])
