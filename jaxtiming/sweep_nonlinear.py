@@ -12,8 +12,8 @@ of ≲ |v/c|·R ≈ 1e-4 R).  Pulse numbers:
   half a period of the previous one (``jnp.unwrap``).  ``phase_ok`` is false when the tracked pulse
   numbers differ from the true ones by more than one common integer (phase connection lost).
 
-Each Gauss–Newton step is halved up to three times when it would increase χ² (the best of the
-candidates is kept), so χ² never increases.
+The first Gauss–Newton step is the linearised fit; each later one is halved up to three times
+when it would increase χ² (the best candidate is kept), so χ² never increases after it.
 Transforms: jit/vmap-safe; the design matrix of every iteration is a ``jax.jacfwd``.
 """
 
@@ -76,13 +76,17 @@ def _refit_one(model: NonlinearModel, r_inj, n_iter: int, phase_wrap: bool):
 
     p = dict(p0)
     chi2 = chi2_of(p)
-    for _ in range(n_iter):
+    for it in range(n_iter):
         r = residuals(p, data, spec=model.spec)
         M = design_matrix(p, data, spec=model.spec, fit=model.fit)
         fac = wls_factor(M, model.sigma)
         dp, _, _ = wls_apply(fac, r)
-        # Gauss-Newton step with step halving: the best of 1, 1/2, 1/4, 1/8 of the step (or no
-        # step) by chi2, so that an iteration never increases chi2 (jit-able: fixed candidates)
+        if it == 0:                      # the first step is the linearised fit, as Tempo2/PINT take it
+            p = {**p, **{k: p[k] + dp[i] for i, k in enumerate(model.fit)}}
+            chi2 = chi2_of(p)
+            continue
+        # later steps with step halving: the best of 1, 1/2, 1/4, 1/8 of the step (or no step)
+        # by chi2, so that they never increase chi2 (jit-able: fixed candidates)
         cands = [{**p, **{k: p[k] + h * dp[i] for i, k in enumerate(model.fit)}} for h in (1.0, 0.5, 0.25, 0.125)]
         c2 = jnp.stack([chi2_of(q) for q in cands] + [chi2])
         best = jnp.argmin(c2)
