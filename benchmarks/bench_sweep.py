@@ -9,7 +9,7 @@ first task = compile + first chunk) is read from the results file.
 
     python benchmarks/bench_sweep.py [--repeats N] [--quick]
 
-Writes benchmarks/results/sweep.json.
+Writes benchmarks/results/sweep.json (sweep_cold.json with --cold: an empty cache at every run).
 """
 
 from __future__ import annotations
@@ -48,9 +48,9 @@ def _tree_rss_bytes(pid: int) -> int:
     return total
 
 
-def run_command(args):
+def run_command(args, env=None):
     t0 = time.perf_counter()
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     peak = 0
     while proc.poll() is None:
         peak = max(peak, _tree_rss_bytes(proc.pid))
@@ -81,6 +81,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="20 amplitudes instead of 200")
+    ap.add_argument("--cold", action="store_true",
+                    help="every run starts with an empty cache directory (JAXTIMING_CACHE): compiled "
+                         "programs and the built-in pulsars' TOAs are made afresh, as on a new machine")
     a = ap.parse_args()
     grid = "1e-15:1e-13:20" if a.quick else "1e-15:1e-13:200"
     import xarray as xr
@@ -91,8 +94,9 @@ def main():
             runs = []
             for r in range(a.repeats):
                 path = os.path.join(tmp, f"{psr}-{r}.nc")
+                env = dict(os.environ, **({"JAXTIMING_CACHE": os.path.join(tmp, f"cache-{psr}-{r}")} if a.cold else {}))
                 wall, peak, msg = run_command([sys.executable, "-m", "jaxtiming.cli", "sweep", "--pulsar", psr,
-                                               "--amplitudes", grid, "-o", path])
+                                               "--amplitudes", grid, "-o", path], env=env)
                 with xr.open_dataset(path) as ds:
                     timing = json.loads(ds.attrs["timing"])
                     shape = dict(ds.sizes)
@@ -108,6 +112,7 @@ def main():
 
     result = {
         "benchmark": "sweep", "grid": grid, "realisations": 1000, "sources": 1000,
+        "cache": "empty at every run (cold: new machine)" if a.cold else "the user's (~/.cache/jaxtiming; warm)",
         "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(),
                     "python": platform.python_version()},
         "versions": {"jax": jax.__version__, "numpy": np.__version__},
@@ -121,7 +126,7 @@ def main():
               f"{r['max_peak_rss_gb']:8.2f}")
     print(f"both together: {both:.1f} s;  direct path: {direct['G_evals_per_s']:.2f} G source-TOA evaluations/s")
     (HERE / "results").mkdir(exist_ok=True)
-    (HERE / "results" / "sweep.json").write_text(json.dumps(result, indent=2))
+    (HERE / "results" / ("sweep_cold.json" if a.cold else "sweep.json")).write_text(json.dumps(result, indent=2))
 
 
 if __name__ == "__main__":

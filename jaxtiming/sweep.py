@@ -25,7 +25,7 @@ from jaxtiming.errors import JaxtimingError
 from jaxtiming.sweep_kernel import (N_UNIFORM, build_fourier_kernel, build_kernel, direct_batch, fast_batch,
                                     fourier_direct_batch, fourier_fast_batch)
 
-__all__ = ["SweepConfig", "sweep", "amplitude_grid", "draw_inputs", "default_workers", "RNG_BLOCK", "INNER_BATCH"]
+__all__ = ["SweepConfig", "sweep", "amplitude_grid", "draw_inputs", "default_workers", "auto_chunk", "RNG_BLOCK", "INNER_BATCH"]
 
 #: realisations per random-number block (a constant of the algorithm: changing it changes draws)
 RNG_BLOCK = 50
@@ -199,9 +199,9 @@ class _TaskRunner:
         cfg, K = self.cfg, self.cfg.sources
         P = self.padded + RNG_BLOCK                 # room for a whole last block
         if cfg.generator == "fourier":
-            arrs = (np.zeros((P, self.kern.n_coef)), np.zeros((P, self.npar)), np.zeros((P, 2)))
+            arrs = (np.empty((P, self.kern.n_coef)), np.empty((P, self.npar)), np.empty((P, 2)))
         else:
-            arrs = (np.zeros((P, N_UNIFORM, K)), np.zeros((P, K)), np.zeros((P, self.npar)), np.zeros((P, 2)))
+            arrs = (np.empty((P, N_UNIFORM, K)), np.empty((P, K)), np.empty((P, self.npar)), np.empty((P, 2)))
         for i, b in enumerate(range(r0 // RNG_BLOCK, -(-r1 // RNG_BLOCK))):
             sl = slice(i * RNG_BLOCK, (i + 1) * RNG_BLOCK)
             seg = tuple(a[sl] for a in arrs)
@@ -302,21 +302,38 @@ def _worker_tasks(job):
 
 
 def _start_pool(workers: int):
-    """A pool of ``workers`` spawned processes with one XLA thread each (the processes are the
-    parallelism; no oversubscription).  Started early so that their imports overlap the set-up."""
+    """A pool of ``workers`` spawned processes (XLA:CPU runs the kernel's loops on one thread, so
+    the processes are the parallelism).  Started early so that their imports overlap the set-up;
+    they inherit the environment, hence the persistent compilation cache, of this process."""
     import multiprocessing as mp
-    import os
 
     ctx = mp.get_context("spawn")
-    old = os.environ.get("XLA_FLAGS")
-    os.environ["XLA_FLAGS"] = ((old or "") + " --xla_cpu_multi_thread_eigen=false").strip()
+    return ctx.Pool(workers, initializer=_worker_init)
+
+
+def available_memory_bytes() -> int:
+    """MemAvailable from /proc/meminfo (Linux), else 4 GB."""
     try:
-        return ctx.Pool(workers, initializer=_worker_init)
-    finally:
-        if old is None:
-            del os.environ["XLA_FLAGS"]
-        else:
-            os.environ["XLA_FLAGS"] = old
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 4 * 1024**3
+
+
+def auto_chunk(cfg: "SweepConfig", ntoa: int, npar: int, workers: int = 1) -> int:
+    """Realisations per task from the free memory: each worker may use an eighth of the
+    available memory (at most 512 MB) for its inputs and intermediates, estimated as 4 copies of
+    a realisation's inputs (plane wave: 4 numbers a source; nonlinear: also the residuals and
+    design matrices).  A multiple of RNG_BLOCK, at most all realisations of one amplitude."""
+    per = 8 * 4 * (4 * cfg.sources + npar + 2)
+    if cfg.nonlinear:
+        per += 8 * 6 * ntoa * (npar + 4)
+    budget = min(512 * 1024**2, available_memory_bytes() // (8 * max(1, workers)))
+    n = max(RNG_BLOCK, (budget // per) // RNG_BLOCK * RNG_BLOCK)
+    return int(min(n, RNG_BLOCK * math.ceil(cfg.realisations / RNG_BLOCK)))
 
 
 def default_workers() -> int:
@@ -338,7 +355,8 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     ----------
     psr : jaxtiming.pulsar.Pulsar
     cfg : SweepConfig
-    chunk : realisations per task (a multiple of RNG_BLOCK; default: all of one amplitude).
+    chunk : realisations per task (a multiple of RNG_BLOCK; default :func:`auto_chunk`, from the
+        free memory, at most all realisations of one amplitude).
     store : :class:`jaxtiming.results.PartStore`, optional — completed tasks are written there
         and tasks already there are loaded instead of recomputed (checkpoint/resume).
     progress : callable(done, total), optional.
@@ -355,7 +373,9 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     cfg = cfg.resolved()
     t0 = time.perf_counter()
     A, R = len(cfg.amplitudes), cfg.realisations
-    n_tasks_max = A * math.ceil(R / (chunk or R))
+    if chunk is None:
+        chunk = auto_chunk(cfg, len(psr.toas), len(psr.fit_names), workers)
+    n_tasks_max = A * math.ceil(R / chunk)
     workers = 1 if cfg.nonlinear else max(1, min(int(workers), n_tasks_max))
     pool = _start_pool(workers) if workers > 1 else None
     try:
@@ -379,8 +399,6 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0):
                             dist_m=_pulsar_distance_m(psr, cfg), n_sources=cfg.sources)
     npar = M.shape[1]
     A, R = len(cfg.amplitudes), cfg.realisations
-    if chunk is None:
-        chunk = RNG_BLOCK * math.ceil(R / RNG_BLOCK)
     if chunk % RNG_BLOCK or chunk < 1:
         raise JaxtimingError(f"chunk must be a positive multiple of {RNG_BLOCK} realisations, got {chunk}")
     tasks = [(ia, r0, min(r0 + chunk, R)) for ia in range(A) for r0 in range(0, R, chunk)]
@@ -417,6 +435,10 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0):
                 finish(*runner.collect(pending))
             pending = nxt
     else:
+        if jax.config.jax_compilation_cache_dir:
+            # compile the task program here, while the workers import; they find it in the
+            # persistent cache instead of compiling it twice side by side
+            _TaskRunner(kern, cfg, chunk).dispatch(todo[0])
         leaves, static = kern.tree_flatten()
         arrays = [jax.tree_util.tree_map(np.asarray, x) for x in leaves]
         per = max(1, min(8, len(todo) // (4 * workers)))     # tasks per job: pipelined inside
