@@ -28,11 +28,10 @@ import tempfile
 import time
 import warnings
 
-import numpy as np
-
 # ---------------------------------------------------------------- offline astropy / PINT
 import astropy
 import astropy.units as u
+import numpy as np
 from astropy.time import TimeDelta
 from astropy.utils import iers
 
@@ -40,9 +39,9 @@ iers.conf.auto_download = False
 iers.conf.auto_max_age = None
 astropy.utils.data.conf.allow_internet = False
 
-import skyfield_data  # noqa: E402  (ships de421.bsp)
 import pint  # noqa: E402
 import pint.logging  # noqa: E402
+import skyfield_data  # noqa: E402  (ships de421.bsp)
 
 pint.logging.setup(level=os.environ.get("PINT_LOGLEVEL", "ERROR"))
 import pint.solar_system_ephemerides as sse  # noqa: E402
@@ -58,6 +57,7 @@ TopoObs("parkes", aliases=["pks"], tempo_code="7", itoa_code="PK",
         fullname="Parkes (offline: no clock file, no GPS->UTC)")
 
 import jax  # noqa: E402
+
 import jaxtiming  # noqa: E402,F401  (float64)
 from jaxtiming.builtin import builtin_pulsar  # noqa: E402
 from jaxtiming.constants import KPC_M  # noqa: E402
@@ -117,10 +117,14 @@ def bench_pint(psr, repeats, rng):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             T0 = time.perf_counter()
-            t = copy.deepcopy(toas); T1 = time.perf_counter()
-            t.adjust_TOAs(TimeDelta(d * u.s)); T2 = time.perf_counter()
-            f = WLSFitter(t, copy.deepcopy(model)); T3 = time.perf_counter()
-            f.fit_toas(maxiter=1); T4 = time.perf_counter()
+            t = copy.deepcopy(toas)
+            T1 = time.perf_counter()
+            t.adjust_TOAs(TimeDelta(d * u.s))
+            T2 = time.perf_counter()
+            f = WLSFitter(t, copy.deepcopy(model))
+            T3 = time.perf_counter()
+            f.fit_toas(maxiter=1)
+            T4 = time.perf_counter()
         for k, v in zip(parts, (T1 - T0, T2 - T1, T3 - T2, T4 - T3, T4 - T0)):
             parts[k].append(v)
         print(f"  PINT {psr.name} realisation {i + 1}/{repeats}: {T4 - T0:.3f} s "

@@ -9,7 +9,7 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
-from jaxtiming.errors import ParseError, ModelError, FitError, DegenerateFitError  # noqa: E402
+from jaxtiming.errors import DegenerateFitError, FitError, ModelError, ParseError  # noqa: E402
 
 __version__ = "0.1.0"
 

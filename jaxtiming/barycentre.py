@@ -44,7 +44,7 @@ from astropy.utils import iers
 from astropy.utils.exceptions import AstropyWarning
 
 from jaxtiming.clock import clock_correction_s, resolve_clock_dir, tt_bipm_correction_s, tt_clock_name
-from jaxtiming.constants import C, DAY_S
+from jaxtiming.constants import DAY_S, C
 from jaxtiming.data import Toas
 from jaxtiming.ephemeris import earth_posvel, get_ephemeris, sun_posvel
 from jaxtiming.errors import JaxtimingError

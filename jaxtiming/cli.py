@@ -23,7 +23,8 @@ __all__ = ["main"]
 
 def _add_clock(p):
     p.add_argument("--clock-dir", default=None,
-                   help="tempo2 clock-file directory (default $JAXTIMING_CLOCK_DIR; none: no observatory clock correction)")
+                   help="tempo2 clock-file directory (default $JAXTIMING_CLOCK_DIR; "
+                        "none: no observatory clock correction)")
     p.add_argument("--ephem", default=None, help="override the par file's EPHEM (DE405, DE421)")
 
 
@@ -213,7 +214,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mjd", nargs=2, type=float, metavar=("START", "END"))
     p.add_argument("--ntoa", type=int)
     p.add_argument("--error-us", type=float, help="TOA uncertainty [µs]")
-    p.add_argument("--freq-mhz", type=float, nargs="+", help="observing frequencies, cycled over the TOAs (default 1400)")
+    p.add_argument("--freq-mhz", type=float, nargs="+",
+                   help="observing frequencies, cycled over the TOAs (default 1400)")
     p.add_argument("--site", default="pks")
     p.add_argument("--schedule", choices=["uniform", "sessions"], default="uniform",
                    help="evenly spaced (default) or observing sessions with gaps")

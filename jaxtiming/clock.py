@@ -135,7 +135,7 @@ class ClockFile:
         """First and last tabulated MJD."""
         return float(self.mjd[0]), float(self.mjd[-1])
 
-    def reversed(self) -> "ClockFile":
+    def reversed(self) -> ClockFile:
         """The same link used backwards: ``clock_to -> clock_from`` with the offsets negated."""
         new = object.__new__(ClockFile)
         new.path, new.badness = self.path, self.badness

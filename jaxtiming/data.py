@@ -69,7 +69,7 @@ class Toas:
         """TDB MJD as one float64 (for plots and coarse use only; ~0.5 µs resolution)."""
         return self.tdb_int.astype(np.float64) + self.tdb_frac
 
-    def select(self, mask: np.ndarray) -> "Toas":
+    def select(self, mask: np.ndarray) -> Toas:
         """The TOAs where ``mask`` is true (a boolean or index array)."""
         idx = np.arange(len(self))[mask]
         return Toas(

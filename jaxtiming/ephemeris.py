@@ -79,7 +79,7 @@ def resolve_ephemeris_name(name: str) -> str:
     return best
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _load(name: str) -> Ephemeris:
     return Ephemeris(importlib.import_module(name.lower()))
 

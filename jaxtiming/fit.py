@@ -104,7 +104,8 @@ def check_degeneracy(M, sigma_s, names) -> float:
     norms = np.linalg.norm(A, axis=0)
     zero = [n for n, v in zip(names, norms) if v == 0]
     if zero:
-        raise DegenerateFitError(f"degenerate fit: column(s) {', '.join(zero)} are identically zero (no TOA constrains them)")
+        raise DegenerateFitError(f"degenerate fit: column(s) {', '.join(zero)} are identically zero "
+                                 "(no TOA constrains them)")
     _, S, Vt = np.linalg.svd(A / norms, full_matrices=False)
     ratio = float(S[-1] / S[0])
     if ratio < DEGENERACY_THRESHOLD:

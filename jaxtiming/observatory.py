@@ -221,7 +221,7 @@ def read_tempo2_tables(obs_dir_or_file: str) -> dict:
                 and r["code"].lower() not in GEOCENTRE_KEYS and r["name"].upper() != "COE":
             notes.append(f"{os.path.basename(r['file'])}:{r['lineno']}: {r['name']} "
                          f"{r['code']} is unreachable (its code and name resolve elsewhere)")
-    for j, r in enumerate(rows):
+    for r in rows:
         if r["code"].lower() in _EXCLUDED:
             notes.append(f"{r['name']} ({r['code']}): tempo2 satellite pseudo-site, not supported")
     for i, e in enumerate(entries):  # own code/name resolving to another site

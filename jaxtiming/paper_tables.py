@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import importlib.resources as ir
 import tomllib
-from functools import lru_cache
+from functools import cache
 
 __all__ = ["published_table", "published_error", "builtin_par_path", "PULSARS"]
 
@@ -15,7 +15,7 @@ PULSARS = ("J0437-4715", "J1713+0747")
 _TO_PAR_UNITS = {"RAJ": 1.0 / 3600.0, "DECJ": 1.0 / 3600.0}
 
 
-@lru_cache(maxsize=None)
+@cache
 def _tables() -> dict:
     return tomllib.loads((ir.files("jaxtiming") / "data" / "ellis2012_tables.toml").read_text())
 

@@ -22,10 +22,18 @@ import numpy as np
 
 from jaxtiming.constants import KPC_M
 from jaxtiming.errors import JaxtimingError
-from jaxtiming.sweep_kernel import (N_UNIFORM, build_fourier_kernel, build_kernel, direct_batch, fast_batch,
-                                    fourier_direct_batch, fourier_fast_batch)
+from jaxtiming.sweep_kernel import (
+    N_UNIFORM,
+    build_fourier_kernel,
+    build_kernel,
+    direct_batch,
+    fast_batch,
+    fourier_direct_batch,
+    fourier_fast_batch,
+)
 
-__all__ = ["SweepConfig", "sweep", "amplitude_grid", "draw_inputs", "default_workers", "auto_chunk", "RNG_BLOCK", "INNER_BATCH"]
+__all__ = ["SweepConfig", "sweep", "amplitude_grid", "draw_inputs", "draw_gaussian_inputs", "default_workers",
+           "auto_chunk", "RNG_BLOCK", "INNER_BATCH"]
 
 #: realisations per random-number block (a constant of the algorithm: changing it changes draws)
 RNG_BLOCK = 50
@@ -93,7 +101,7 @@ class SweepConfig:
         if self.band is not None and not 0 < self.band[0] < self.band[1]:
             raise JaxtimingError(f"band must satisfy 0 < flo < fhi, got {self.band}")
 
-    def resolved(self) -> "SweepConfig":
+    def resolved(self) -> SweepConfig:
         """The configuration with the band filled in (explicit > the spectrum's > normal)."""
         from dataclasses import replace
 
@@ -113,7 +121,7 @@ class SweepConfig:
         return json.dumps(asdict(self), sort_keys=True)
 
     @classmethod
-    def from_json(cls, text: str) -> "SweepConfig":
+    def from_json(cls, text: str) -> SweepConfig:
         d = json.loads(text)
         d["amplitudes"] = tuple(d["amplitudes"])
         d["band"] = None if d["band"] is None else tuple(d["band"])
@@ -323,7 +331,7 @@ def available_memory_bytes() -> int:
     return 4 * 1024**3
 
 
-def auto_chunk(cfg: "SweepConfig", ntoa: int, npar: int, workers: int = 1) -> int:
+def auto_chunk(cfg: SweepConfig, ntoa: int, npar: int, workers: int = 1) -> int:
     """Realisations per task from the free memory: each worker may use an eighth of the
     available memory (at most 512 MB) for its inputs and intermediates, estimated as 4 copies of
     a realisation's inputs (plane wave: 4 numbers a source; nonlinear: also the residuals and

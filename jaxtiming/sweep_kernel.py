@@ -13,7 +13,8 @@ pulsar: the source phase φ is uniform and independent of everything else, so ψ
 
 **Fast path (exact).**  With u = (ω − ω_c)/ω_h ∈ [−1, 1] over the band, the Jacobi–Anger
 expansion e^{iωτ} = e^{iω_cτ} Σ_n ε_n iⁿ J_n(ω_h τ) T_n(u) converges to machine precision after
-N_c ≈ ω_h max|τ| + 35 terms (every neglected coefficient below 1e-12), so R(τ) = Re Σ_n c_n B_n(τ) with source coefficients
+N_c ≈ ω_h max|τ| + 35 terms (every neglected coefficient below 1e-12), so R(τ) = Re Σ_n c_n B_n(τ)
+with source coefficients
 c_n = Σ_k amp_k e^{iψ_k} T_n(u_k) and a basis B_n fixed per pulsar.  Everything the linearised
 fit needs is linear in x = (Re c, Im c): the fitted offsets δp = P R = Q x, and the whitened
 post-fit residual, whose squared norm is χ² = |Y x|² with Y an SVD compression of

@@ -11,7 +11,7 @@ from astropy.utils import iers
 
 from jaxtiming import clock
 from jaxtiming.barycentre import barycentre, build_toas, utc_time
-from jaxtiming.constants import C, DAY_S
+from jaxtiming.constants import DAY_S, C
 from jaxtiming.data import Toas
 from jaxtiming.ephemeris import earth_posvel, get_ephemeris, sun_posvel
 from jaxtiming.errors import JaxtimingError

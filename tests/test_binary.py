@@ -8,13 +8,11 @@ import numpy as np
 import pytest
 
 import jaxtiming  # noqa: F401  (enables float64)
-from jaxtiming.constants import C, DAY_S, DEG_RAD, HOUR_RAD
+from conftest import PINT_REF
+from jaxtiming.constants import DAY_S, DEG_RAD, HOUR_RAD, C
 from jaxtiming.errors import ModelError
 from jaxtiming.model.binary_dd import dd_delay_components, orbit_anomalies
-from jaxtiming.model.binary_ddk import (binary_delay, ddk_kopeikin_terms, ddk_to_t2,
-                                        t2_to_ddk)
-
-from conftest import PINT_REF
+from jaxtiming.model.binary_ddk import binary_delay, ddk_kopeikin_terms, ddk_to_t2, t2_to_ddk
 
 # ---------------------------------------------------------------- tolerances (and why)
 # PINT works in 80-bit longdouble; we work in float64 with tt0 ~ 1.6e8 s (ulp 3e-8 s, i.e.

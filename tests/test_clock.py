@@ -154,8 +154,9 @@ def test_missing_directory_is_an_error(tmp_path):
 
 def test_astropy_leap_seconds_match_utc2tai_file(clock_dir):
     """UTC -> TAI is left to astropy/ERFA; cross-check it against tempo2's utc2tai.clk."""
-    import jaxtiming.barycentre  # noqa: F401  (sets astropy offline)
     from astropy.time import Time
+
+    import jaxtiming.barycentre  # noqa: F401  (sets astropy offline)
 
     m, o = raw_columns(clock_dir / "utc2tai.clk")
     mjd = np.array([41500.3, 45000.5, 50000.5, 50630.2, 53736.7, 57000.5, 57754.1, 60500.5])

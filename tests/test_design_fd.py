@@ -12,7 +12,6 @@ the column's largest value.
 import warnings
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 

@@ -5,20 +5,29 @@ Statistical tolerances as in test_gwb_planewave.py: sample means within Z = 4.5 
 (estimated from the same sample), fixed seeds, deterministic.
 """
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy import integrate
-
-import jax
-import jax.numpy as jnp
+from test_gwb_planewave import (
+    A15,
+    PSR,
+    SPEC,
+    T,
+    Z,
+    check_hd,
+    fibonacci_sphere,
+    mc_close,
+    postfit_ms,
+    psd,
+    times,
+)
 
 import jaxtiming  # noqa: F401
 from jaxtiming.constants import F_YR, YEAR_S
 from jaxtiming.gwb import fourier as fo
 from jaxtiming.spectra import load_models
-from test_gwb_planewave import (
-    A15, PSR, SPEC, T, Z, check_hd, fibonacci_sphere, mc_close, postfit_ms, psd, times,
-)
 
 
 def simulate(n_real, band, t, *, seed, dirs=None, chunk=4000, **kw):

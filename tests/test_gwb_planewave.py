@@ -8,15 +8,14 @@ of this file and test_gwb_fourier.py have a family-wise false-alarm rate < 3e-4.
 p >= P_MIN = 6.3e-5 (two-sided 4 sigma).  All seeds are fixed, so the suite is deterministic.
 """
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy import integrate, stats
 
-import jax
-import jax.numpy as jnp
-
 import jaxtiming  # noqa: F401
-from jaxtiming.constants import C, F_YR, KPC_M, YEAR_S
+from jaxtiming.constants import F_YR, KPC_M, YEAR_S, C
 from jaxtiming.gwb import planewave as pw
 from jaxtiming.gwb.fourier import sum_sinusoids
 from jaxtiming.gwb.orf import hd

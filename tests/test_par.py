@@ -9,8 +9,15 @@ import pytest
 
 from conftest import DATA, PINT_REF
 from jaxtiming.errors import ParseError
-from jaxtiming.io.par import (IFTE_K, TCBConversionWarning, UnusedParameterWarning,
-                              convert_tcb_to_tdb, parse_par, read_par, write_par)
+from jaxtiming.io.par import (
+    IFTE_K,
+    TCBConversionWarning,
+    UnusedParameterWarning,
+    convert_tcb_to_tdb,
+    parse_par,
+    read_par,
+    write_par,
+)
 from jaxtiming.io.tim import read_tim
 
 PARS = sorted(p for p in DATA.rglob("*.par") if "scripts" not in p.parts) if DATA.is_dir() else []

@@ -20,7 +20,6 @@ shows the cause (asserted below):
 import warnings
 
 import numpy as np
-import pytest
 
 from conftest import DATA
 

@@ -10,8 +10,19 @@ import pytest
 import jaxtiming  # noqa: F401  (float64)
 from jaxtiming.constants import DAY_S, F_YR
 from jaxtiming.spectra import (
-    BANDS, Spectrum, as_spectrum, band_from, broken_powerlaw, broken_powerlaw_h0, load_models,
-    powerlaw, psd_from_hc, red_noise_psd, spectrum_from_string, tempo2_default_band, white_noise,
+    BANDS,
+    Spectrum,
+    as_spectrum,
+    band_from,
+    broken_powerlaw,
+    broken_powerlaw_h0,
+    load_models,
+    powerlaw,
+    psd_from_hc,
+    red_noise_psd,
+    spectrum_from_string,
+    tempo2_default_band,
+    white_noise,
 )
 
 A = 1e-15

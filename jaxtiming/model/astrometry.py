@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from jaxtiming.constants import C, DEG_RAD, HOUR_RAD, KPC_M, MAS_RAD
+from jaxtiming.constants import DEG_RAD, HOUR_RAD, KPC_M, MAS_RAD, C
 
 __all__ = ["pulsar_direction", "tangent_basis", "roemer_parallax_delay"]
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from jaxtiming.constants import C, DEG_RAD, KPC_M, MAS_RAD, YEAR_S
+from jaxtiming.constants import DEG_RAD, KPC_M, MAS_RAD, YEAR_S, C
 from jaxtiming.errors import ModelError
 from jaxtiming.model.binary_dd import dd_delay, dd_delay_components
 
