@@ -3,7 +3,17 @@
 Importing the package enables 64-bit floats in JAX (``jax_enable_x64``): pulsar
 timing needs float64 everywhere (phases of 1e10 cycles, delays of 500 s kept to
 nanoseconds).  Do this before creating any JAX array.
+
+The public API (imported lazily, so that ``import jaxtiming`` stays cheap)::
+
+    load_pulsar, builtin_pulsar          # par + tim → Pulsar (model, design matrix, fit)
+    read_par, write_par, read_tim, write_tim
+    sweep, SweepConfig                   # the Monte-Carlo grid
+    inject_residuals                     # GW-background residuals of one pulsar
+    wls_factor, wls_apply, formal_errors # the batched WLS fit
 """
+
+import importlib as _importlib
 
 import jax as _jax
 
@@ -13,4 +23,24 @@ from jaxtiming.errors import DegenerateFitError, FitError, ModelError, ParseErro
 
 __version__ = "0.1.0"
 
-__all__ = ["ParseError", "ModelError", "FitError", "DegenerateFitError", "__version__"]
+_LAZY = {
+    "load_pulsar": "jaxtiming.pulsar", "Pulsar": "jaxtiming.pulsar",
+    "builtin_pulsar": "jaxtiming.builtin",
+    "read_par": "jaxtiming.io.par", "write_par": "jaxtiming.io.par",
+    "read_tim": "jaxtiming.io.tim", "write_tim": "jaxtiming.io.tim",
+    "sweep": "jaxtiming.sweep", "SweepConfig": "jaxtiming.sweep",
+    "inject_residuals": "jaxtiming.inject",
+    "wls_factor": "jaxtiming.fit", "wls_apply": "jaxtiming.fit", "formal_errors": "jaxtiming.fit",
+}
+
+__all__ = ["ParseError", "ModelError", "FitError", "DegenerateFitError", "__version__", *_LAZY]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(_importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'jaxtiming' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(__all__)
