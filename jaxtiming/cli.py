@@ -205,6 +205,30 @@ def _cmd_inject(a):
     print(f"wrote {len(names)} tim file(s) with the background added: {names[0]}{' ...' if len(names) > 1 else ''}")
 
 
+def _cmd_predict(a):
+    from jaxtiming.predict import predict_from_pulsar
+    from jaxtiming.sweep import amplitude_grid
+
+    a.fit_params = a.fit
+    psr, _ = _load_target(a)
+    amps = amplitude_grid(a.amplitudes)
+    pr = {k: np.asarray(v) for k, v in predict_from_pulsar(
+        psr, np.asarray(amps), spectrum=a.spectrum, band=_band(a.band), pulsar_term=not a.no_pulsar_term,
+        white=not a.no_white).items()}
+    names = list(psr.fit_names)
+    if a.json:
+        print(json.dumps({"amplitudes": list(amps), "parameters": {
+            k: {"formal_error": float(pr["formal_error"][i]), "gwb_std": pr["gwb_std"][:, i].tolist(),
+                "ratio": pr["ratio"][:, i].tolist()} for i, k in enumerate(names)},
+            "chi2_reduced": pr["chi2_reduced"].tolist()}, indent=1))
+        return
+    print(f"PSR {psr.name}: predicted error ratio ({'with' if not a.no_white else 'without'} white noise)")
+    print(f"{'parameter':10s} {'formal error':>13s} " + " ".join(f"{A:>10.3g}" for A in amps[:6]))
+    for i, k in enumerate(names):
+        print(f"{k:10s} {pr['formal_error'][i]:13.4e} " + " ".join(f"{r:10.3g}" for r in pr["ratio"][:6, i]))
+    print("expected reduced chi2: " + " ".join(f"{c:.3g}" for c in pr["chi2_reduced"][:6]))
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="jaxtiming", description="JAX-vectorised, differentiable pulsar-timing simulator")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -258,6 +282,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True)
     _add_clock(p)
     p.set_defaults(func=_cmd_inject)
+
+    p = sub.add_parser("predict", help="exact Gaussian prediction of the GWB-induced errors (no Monte Carlo)")
+    p.add_argument("--pulsar", help="built-in pulsar: J0437-4715 or J1713+0747")
+    p.add_argument("--par")
+    p.add_argument("--tim")
+    p.add_argument("--amplitudes", default="1e-15:1e-13:200", help="LO:HI:N log-spaced, or A1,A2,...")
+    p.add_argument("--spectrum", default="powerlaw", help="powerlaw | broken:MODEL | ultralow")
+    p.add_argument("--band", help="FLO:FHI [Hz] (default: the spectrum's band, else 1e-9:1e-7)")
+    p.add_argument("--no-pulsar-term", action="store_true")
+    p.add_argument("--no-white", action="store_true", help="ratio = gwb_std/formal (no white noise)")
+    p.add_argument("--fit", help="comma-separated parameters (par/tim input; default: the par file's fit flags)")
+    p.add_argument("--json", action="store_true")
+    _add_clock(p)
+    p.set_defaults(func=_cmd_predict)
 
     p = sub.add_parser("sweep", help="the Monte-Carlo grid: inject GW backgrounds and refit (NetCDF results)")
     p.add_argument("--pulsar", help="built-in pulsar: J0437-4715 or J1713+0747")

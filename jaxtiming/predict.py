@@ -1,0 +1,122 @@
+"""Exact Gaussian prediction of GWB-induced parameter corruption, differentiable in its inputs.
+
+For the linearised fit δp = P r, a Gaussian background with covariance C gives
+Cov(δp) = P C Pᵀ exactly, and white noise adds (MᵀWM)⁻¹.  C is the covariance of the residuals
+(mean over the TOAs removed) for the one-sided PSD P(f) = h_c(f)²/(12π²f³) over the band:
+C(t, t') = ∫ P(f) cos 2πf(t − t') df, integrated by Gauss–Legendre quadrature in ln f over
+log-spaced bins (``n_bins`` × ``n_nodes`` frequencies: every node is one sinusoid pair of
+variance w·P, so C is a sum of rank-2 terms and P C Pᵀ = G diag(v) Gᵀ with G = P F).  With the
+pulsar term the autocorrelation is 1, without it ½ (as the generators).
+
+Everything is a pure JAX function of (amplitudes, spectral index, band edges, TOA
+uncertainties), so ``jax.grad``/``jax.jacfwd`` give the derivatives of every error ratio.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = ["gwb_parameter_covariance", "predict", "predict_from_pulsar"]
+
+_NODES_X, _NODES_W = np.polynomial.legendre.leggauss(8)
+
+
+def _weighted_fit(M, sigma_s):
+    """(P, cov) of the WLS fit via a QR factorisation of the whitened, column-normalised design
+    matrix (normal equations would square its condition number); differentiable in σ."""
+    A = M / sigma_s[:, None]
+    d = jnp.sqrt(jnp.sum(A * A, axis=0))
+    Q, R = jnp.linalg.qr(A / d)
+    Rinv = jax.scipy.linalg.solve_triangular(R, jnp.eye(R.shape[0]), lower=False)
+    P = (Rinv @ Q.T) / d[:, None] / sigma_s[None, :]
+    return P, (Rinv @ Rinv.T) / jnp.outer(d, d)
+
+
+def gwb_parameter_covariance(M, sigma_s, t_s, *, spectrum, amplitude=1.0, band=(1e-9, 1e-7),
+                             pulsar_term=True, n_bins=200):
+    """Cov(δp) of the GWB alone [par-file units²] and the white-noise covariance (MᵀWM)⁻¹.
+
+    ``band`` edges may be traced (differentiable), and so may ``amplitude`` and ``spectrum.alpha``.
+    """
+    t = jnp.asarray(t_s)
+    tau = t - 0.5 * (jnp.max(t) + jnp.min(t))
+    lnlo, lnhi = jnp.log(band[0]), jnp.log(band[1])
+    edges = jnp.linspace(lnlo, lnhi, n_bins + 1)
+    half = 0.5 * (edges[1:] - edges[:-1])
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    lnf = (mid[:, None] + half[:, None] * jnp.asarray(_NODES_X)[None, :]).ravel()
+    f = jnp.exp(lnf)
+    var = (half[:, None] * jnp.asarray(_NODES_W)[None, :]).ravel() * f * spectrum.psd(f, amplitude)
+    var = var * (1.0 if pulsar_term else 0.5)
+    ph = 2.0 * math.pi * tau[:, None] * f[None, :]
+    F = jnp.concatenate([jnp.cos(ph), jnp.sin(ph)], axis=1)
+    F = F - jnp.mean(F, axis=0)
+    P, cov = _weighted_fit(M, sigma_s)
+    G = P @ F
+    v = jnp.concatenate([var, var])
+    return (G * v) @ G.T, cov
+
+
+def predict(M, sigma_s, t_s, amplitudes, *, spectrum, band=(1e-9, 1e-7), pulsar_term=True,
+            white=True, n_bins=200):
+    """Expected GWB-induced standard deviations and error ratios at every amplitude.
+
+    Returns a dict of JAX arrays: ``formal_error`` (npar,), ``gwb_std`` (A, npar), ``ratio``
+    (A, npar) = sqrt(formal² + gwb²)/formal (white) or gwb/formal, ``covariance`` (A, npar,
+    npar) of the fitted offsets (GWB + white), ``correlation``, ``chi2_reduced`` (A,) expected
+    post-fit reduced χ² (the paper's EFAC claim) and ``p_outside_2sigma`` (A, npar), the Gaussian
+    probability that a fitted value lies outside its formal 2σ (the detection curve).
+    """
+    C1, cov = gwb_parameter_covariance(M, sigma_s, t_s, spectrum=spectrum, amplitude=1.0, band=band,
+                                       pulsar_term=pulsar_term, n_bins=n_bins)
+    A = jnp.asarray(amplitudes)
+    fe = jnp.sqrt(jnp.diag(cov))
+    g2 = A[:, None] ** 2 * jnp.diag(C1)[None, :]
+    s2 = g2 + (fe**2 if white else 0.0)
+    tot = A[:, None, None] ** 2 * C1[None] + (cov[None] if white else 0.0)
+    sd = jnp.sqrt(jnp.diagonal(tot, axis1=1, axis2=2))
+    # expected post-fit χ²: white part dof, GWB part tr(W (I − MP) C (I − MP)ᵀ) (built as the
+    # projected basis' weighted power); computed from the same quadrature
+    chi2_gw = _expected_chi2_gwb(M, sigma_s, t_s, spectrum, band, pulsar_term, n_bins)
+    dof = M.shape[0] - M.shape[1]
+    chi2r = (A**2 * chi2_gw + (dof if white else 0.0)) / dof
+    return {"formal_error": fe, "gwb_std": jnp.sqrt(g2), "ratio": jnp.sqrt(s2) / fe,
+            "covariance": tot, "correlation": tot / (sd[:, :, None] * sd[:, None, :]),
+            "chi2_reduced": chi2r,
+            "p_outside_2sigma": jax.scipy.special.erfc(2.0 * fe / (jnp.sqrt(2.0) * jnp.sqrt(s2)))}
+
+
+def _expected_chi2_gwb(M, sigma_s, t_s, spectrum, band, pulsar_term, n_bins):
+    t = jnp.asarray(t_s)
+    tau = t - 0.5 * (jnp.max(t) + jnp.min(t))
+    edges = jnp.linspace(jnp.log(band[0]), jnp.log(band[1]), n_bins + 1)
+    half = 0.5 * (edges[1:] - edges[:-1])
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    f = jnp.exp((mid[:, None] + half[:, None] * jnp.asarray(_NODES_X)[None, :]).ravel())
+    var = (half[:, None] * jnp.asarray(_NODES_W)[None, :]).ravel() * f * spectrum.psd(f, 1.0)
+    var = var * (1.0 if pulsar_term else 0.5)
+    ph = 2.0 * math.pi * tau[:, None] * f[None, :]
+    F = jnp.concatenate([jnp.cos(ph), jnp.sin(ph)], axis=1)
+    F = F - jnp.mean(F, axis=0)
+    P, _ = _weighted_fit(M, sigma_s)
+    post = (F - M @ (P @ F)) / sigma_s[:, None]
+    return jnp.sum(jnp.sum(post * post, axis=0) * jnp.concatenate([var, var]))
+
+
+def predict_from_pulsar(psr, amplitudes, *, spectrum="powerlaw", band=None, pulsar_term=True,
+                        white=True, n_bins=200, alpha=None):
+    """:func:`predict` for a :class:`~jaxtiming.pulsar.Pulsar` (TDB seconds from PEPOCH)."""
+    from jaxtiming.spectra import BANDS, as_spectrum
+
+    spec = as_spectrum(spectrum)
+    if alpha is not None:
+        spec = dataclasses.replace(spec, alpha=alpha)
+    band = tuple(band) if band is not None else (spec.band or BANDS["normal"])
+    t = psr.data["dt_hi"] + psr.data["dt_lo"]
+    return predict(jnp.asarray(psr.design_matrix()), psr.sigma_s, t, amplitudes, spectrum=spec, band=band,
+                   pulsar_term=pulsar_term, white=white, n_bins=n_bins)
