@@ -28,6 +28,12 @@ def _add_clock(p):
     p.add_argument("--ephem", default=None, help="override the par file's EPHEM (DE405, DE421)")
 
 
+def _add_par_tim_fit(p):
+    p.add_argument("--par", required=True)
+    p.add_argument("--tim", required=True)
+    p.add_argument("--fit", help="comma-separated parameters (default: the par file's fit flags)")
+
+
 def _fit_list(s):
     return None if s is None else tuple(x for x in s.split(",") if x)
 
@@ -251,17 +257,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_fake)
 
     p = sub.add_parser("design", help="design matrix (autodiff) to an .npz file")
-    p.add_argument("--par", required=True)
-    p.add_argument("--tim", required=True)
-    p.add_argument("--fit", help="comma-separated parameters (default: the par file's fit flags)")
+    _add_par_tim_fit(p)
     p.add_argument("-o", "--output", required=True)
     _add_clock(p)
     p.set_defaults(func=_cmd_design)
 
     p = sub.add_parser("fit", help="weighted least-squares fit")
-    p.add_argument("--par", required=True)
-    p.add_argument("--tim", required=True)
-    p.add_argument("--fit", help="comma-separated parameters (default: the par file's fit flags)")
+    _add_par_tim_fit(p)
     p.add_argument("--iterations", type=int, default=1, help="Gauss–Newton iterations (1: linearised fit)")
     p.add_argument("--json", action="store_true")
     _add_clock(p)

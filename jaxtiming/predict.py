@@ -37,28 +37,31 @@ def _weighted_fit(M, sigma_s):
     return P, (Rinv @ Rinv.T) / jnp.outer(d, d)
 
 
+def _quadrature_basis(t_s, spectrum, amplitude, band, pulsar_term, n_bins):
+    """Demeaned sinusoid basis F (N, 2 n_bins n_nodes) and the variance of each column [s²]:
+    Gauss–Legendre nodes in ln f over log-spaced bins, weight w·f·P(f) per node."""
+    t = jnp.asarray(t_s)
+    tau = t - 0.5 * (jnp.max(t) + jnp.min(t))
+    edges = jnp.linspace(jnp.log(band[0]), jnp.log(band[1]), n_bins + 1)
+    half = 0.5 * (edges[1:] - edges[:-1])
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    f = jnp.exp((mid[:, None] + half[:, None] * jnp.asarray(_NODES_X)[None, :]).ravel())
+    var = (half[:, None] * jnp.asarray(_NODES_W)[None, :]).ravel() * f * spectrum.psd(f, amplitude)
+    var = var * (1.0 if pulsar_term else 0.5)
+    ph = 2.0 * math.pi * tau[:, None] * f[None, :]
+    F = jnp.concatenate([jnp.cos(ph), jnp.sin(ph)], axis=1)
+    return F - jnp.mean(F, axis=0), jnp.concatenate([var, var])
+
+
 def gwb_parameter_covariance(M, sigma_s, t_s, *, spectrum, amplitude=1.0, band=(1e-9, 1e-7),
                              pulsar_term=True, n_bins=200):
     """Cov(δp) of the GWB alone [par-file units²] and the white-noise covariance (MᵀWM)⁻¹.
 
     ``band`` edges may be traced (differentiable), and so may ``amplitude`` and ``spectrum.alpha``.
     """
-    t = jnp.asarray(t_s)
-    tau = t - 0.5 * (jnp.max(t) + jnp.min(t))
-    lnlo, lnhi = jnp.log(band[0]), jnp.log(band[1])
-    edges = jnp.linspace(lnlo, lnhi, n_bins + 1)
-    half = 0.5 * (edges[1:] - edges[:-1])
-    mid = 0.5 * (edges[1:] + edges[:-1])
-    lnf = (mid[:, None] + half[:, None] * jnp.asarray(_NODES_X)[None, :]).ravel()
-    f = jnp.exp(lnf)
-    var = (half[:, None] * jnp.asarray(_NODES_W)[None, :]).ravel() * f * spectrum.psd(f, amplitude)
-    var = var * (1.0 if pulsar_term else 0.5)
-    ph = 2.0 * math.pi * tau[:, None] * f[None, :]
-    F = jnp.concatenate([jnp.cos(ph), jnp.sin(ph)], axis=1)
-    F = F - jnp.mean(F, axis=0)
+    F, v = _quadrature_basis(t_s, spectrum, amplitude, band, pulsar_term, n_bins)
     P, cov = _weighted_fit(M, sigma_s)
     G = P @ F
-    v = jnp.concatenate([var, var])
     return (G * v) @ G.T, cov
 
 
@@ -72,40 +75,25 @@ def predict(M, sigma_s, t_s, amplitudes, *, spectrum, band=(1e-9, 1e-7), pulsar_
     post-fit reduced χ² (the paper's EFAC claim) and ``p_outside_2sigma`` (A, npar), the Gaussian
     probability that a fitted value lies outside its formal 2σ (the detection curve).
     """
-    C1, cov = gwb_parameter_covariance(M, sigma_s, t_s, spectrum=spectrum, amplitude=1.0, band=band,
-                                       pulsar_term=pulsar_term, n_bins=n_bins)
+    F, v = _quadrature_basis(t_s, spectrum, 1.0, band, pulsar_term, n_bins)
+    P, cov = _weighted_fit(M, sigma_s)
+    G = P @ F
+    C1 = (G * v) @ G.T
+    # expected post-fit χ² of the GWB part: Σ_columns v·|W^½(I − MP)F|²
+    post = (F - M @ G) / sigma_s[:, None]
+    chi2_gw = jnp.sum(jnp.sum(post * post, axis=0) * v)
     A = jnp.asarray(amplitudes)
     fe = jnp.sqrt(jnp.diag(cov))
     g2 = A[:, None] ** 2 * jnp.diag(C1)[None, :]
     s2 = g2 + (fe**2 if white else 0.0)
     tot = A[:, None, None] ** 2 * C1[None] + (cov[None] if white else 0.0)
     sd = jnp.sqrt(jnp.diagonal(tot, axis1=1, axis2=2))
-    # expected post-fit χ²: white part dof, GWB part tr(W (I − MP) C (I − MP)ᵀ) (built as the
-    # projected basis' weighted power); computed from the same quadrature
-    chi2_gw = _expected_chi2_gwb(M, sigma_s, t_s, spectrum, band, pulsar_term, n_bins)
     dof = M.shape[0] - M.shape[1]
     chi2r = (A**2 * chi2_gw + (dof if white else 0.0)) / dof
     return {"formal_error": fe, "gwb_std": jnp.sqrt(g2), "ratio": jnp.sqrt(s2) / fe,
             "covariance": tot, "correlation": tot / (sd[:, :, None] * sd[:, None, :]),
             "chi2_reduced": chi2r,
             "p_outside_2sigma": jax.scipy.special.erfc(2.0 * fe / (jnp.sqrt(2.0) * jnp.sqrt(s2)))}
-
-
-def _expected_chi2_gwb(M, sigma_s, t_s, spectrum, band, pulsar_term, n_bins):
-    t = jnp.asarray(t_s)
-    tau = t - 0.5 * (jnp.max(t) + jnp.min(t))
-    edges = jnp.linspace(jnp.log(band[0]), jnp.log(band[1]), n_bins + 1)
-    half = 0.5 * (edges[1:] - edges[:-1])
-    mid = 0.5 * (edges[1:] + edges[:-1])
-    f = jnp.exp((mid[:, None] + half[:, None] * jnp.asarray(_NODES_X)[None, :]).ravel())
-    var = (half[:, None] * jnp.asarray(_NODES_W)[None, :]).ravel() * f * spectrum.psd(f, 1.0)
-    var = var * (1.0 if pulsar_term else 0.5)
-    ph = 2.0 * math.pi * tau[:, None] * f[None, :]
-    F = jnp.concatenate([jnp.cos(ph), jnp.sin(ph)], axis=1)
-    F = F - jnp.mean(F, axis=0)
-    P, _ = _weighted_fit(M, sigma_s)
-    post = (F - M @ (P @ F)) / sigma_s[:, None]
-    return jnp.sum(jnp.sum(post * post, axis=0) * jnp.concatenate([var, var]))
 
 
 def predict_from_pulsar(psr, amplitudes, *, spectrum="powerlaw", band=None, pulsar_term=True,

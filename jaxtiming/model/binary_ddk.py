@@ -172,15 +172,10 @@ def t2_to_ddk(params):
 def ddk_to_t2(params):
     """Return a copy of ``params`` with KIN/KOM converted from DDK (DT92) to T2 (IAU).
 
-    KIN_T2 = 180° − KIN_DDK,  KOM_T2 = 90° − KOM_DDK (the inverse of :func:`t2_to_ddk`,
-    which has the same form).  See :func:`t2_to_ddk` for both conventions.
+    KIN_T2 = 180° − KIN_DDK,  KOM_T2 = 90° − KOM_DDK: the map is its own inverse, so this is
+    :func:`t2_to_ddk` (see it for both conventions).
     """
-    out = dict(params)
-    if "KIN" in out:
-        out["KIN"] = 180.0 - out["KIN"]
-    if "KOM" in out:
-        out["KOM"] = 90.0 - out["KOM"]
-    return out
+    return t2_to_ddk(params)
 
 
 def t2_delay(tt0_s, params, geom):
