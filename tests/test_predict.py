@@ -93,3 +93,39 @@ def test_predict_cli_json(capsys):
     assert main(["predict", "--pulsar", "J1713+0747", "--amplitudes", "1e-14", "--no-white", "--json"]) == 0
     nw = json.loads(capsys.readouterr().out)["parameters"]["PX"]
     assert np.isclose(nw["ratio"][0], nw["gwb_std"][0] / nw["formal_error"])
+
+
+def test_transfer_functions(j1713, tmp_path):
+    """Checks with known answers: a sinusoid far below 1/T is a near-quadratic, absorbed by the
+    spin terms (absorbed fraction → 1); the annual sinusoid is absorbed by the position and proper
+    motion (> 0.9); the parallax responds most at 2/yr (the parallax delay ∝ |r⊥|² is
+    semi-annual): ≥ 10× its response at 1.5/yr and 2.5/yr; an in-band frequency away from the
+    model's is mostly not absorbed; the absorbed fraction lies in [0, 1] (a projection's norm)."""
+    from jaxtiming.predict import plot_transfer_functions, transfer_functions
+
+    M = jnp.asarray(j1713.design_matrix())
+    t = j1713.data["dt_hi"] + j1713.data["dt_lo"]
+    yr = 365.25 * 86400.0
+    freqs = np.array([1e-12, 1.0 / yr, 1.5 / yr, 2.0 / yr, 2.5 / yr, 1e-7])
+    tf = transfer_functions(M, j1713.sigma_s, t, freqs)
+    ab = np.asarray(tf["absorbed"])
+    assert np.all((ab >= -1e-12) & (ab <= 1 + 1e-12))
+    assert ab[0] > 1 - 1e-6 and ab[1] > 0.9 and ab[5] < 0.5
+    names = list(j1713.fit_names)
+    px = np.asarray(tf["response"])[:, names.index("PX")]
+    assert px[3] > 10 * px[2] and px[3] > 10 * px[4]
+    fig = plot_transfer_functions(np.geomspace(1e-12, 1e-6, 50),
+                                  transfer_functions(M, j1713.sigma_s, t, np.geomspace(1e-12, 1e-6, 50)),
+                                  names, path=tmp_path / "tf.png", band=(1e-9, 1e-7), span_s=14 * yr, pb_days=67.8)
+    assert (tmp_path / "tf.png").stat().st_size > 10000 and fig is not None
+
+
+def test_delta_exceedance_probability_against_sampling():
+    """The Gaussian P(Δ > 2) against 2e5 samples (binomial error < 1.2e-3; allow 5e-3)."""
+    from jaxtiming.predict import delta_exceedance_probability
+
+    rng = np.random.default_rng(0)
+    for mu, s in [(0.0, 1.0), (0.3, 0.5), (-1.0, 2.0)]:
+        x = mu + s * rng.standard_normal(200000)
+        emp = np.mean(np.abs(x) / (0.2 + 0.3) > 2)
+        assert abs(float(delta_exceedance_probability(mu, s, 0.2, 0.3)) - emp) < 5e-3
