@@ -48,8 +48,8 @@ def test_gradients_equal_finite_differences(j1713):
     by jax.grad, against central differences with one Richardson step (relative steps 1e-3 and
     5e-4; truncation O(h⁴) ~ 1e-12).  One TOA of 392 moves the ratio by ~1e-5 only, below what a
     finite difference resolves against the ~1e-12 rounding of the prediction, so the per-TOA
-    gradient is checked through Σ_i σ_i ∂r/∂σ_i = d r(s σ)/ds at s = 1 (chain rule).  Bound:
-    1e-6 relative."""
+    gradient is checked through Σ_i σ_i ∂r/∂σ_i = d r(s σ)/ds at s = 1 (chain rule), and for the
+    TOA with the largest effect on its own.  Bound: 1e-6 relative."""
     from jaxtiming.predict import predict
     from jaxtiming.spectra import as_spectrum
 
@@ -80,6 +80,11 @@ def test_gradients_equal_finite_differences(j1713):
     fd_scale = richardson(lambda s: float(ratio(*x0, s * sig)), 1.0, 1e-3)
     euler = float(jnp.sum(grads[3] * sig))
     assert abs(euler - fd_scale) <= 1e-6 * abs(fd_scale), (euler, fd_scale)
+    # the TOA that matters most moves the ratio enough to be checked on its own (in ln σ_i)
+    i = int(jnp.argmax(jnp.abs(grads[3] * sig)))
+    fd_i = richardson(lambda x: float(ratio(*x0, sig.at[i].set(sig[i] * np.exp(x)))), 0.0, 1e-3)
+    ad_i = float(grads[3][i] * sig[i])
+    assert abs(ad_i - fd_i) <= 1e-6 * abs(fd_i), (i, ad_i, fd_i)
 
 
 def test_predict_cli_json(capsys):
