@@ -1,6 +1,5 @@
 """Every notebook (jupytext percent script) runs to the end in quick mode."""
 
-import os
 import pathlib
 import runpy
 
