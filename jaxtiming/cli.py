@@ -34,6 +34,17 @@ def _add_par_tim_fit(p):
     p.add_argument("--fit", help="comma-separated parameters (default: the par file's fit flags)")
 
 
+def _add_target_and_spectrum(p):
+    """Arguments shared by ``predict`` and ``sweep``: the pulsar, amplitudes and spectrum."""
+    p.add_argument("--pulsar", help="built-in pulsar: J0437-4715 or J1713+0747")
+    p.add_argument("--par")
+    p.add_argument("--tim")
+    p.add_argument("--amplitudes", default="1e-15:1e-13:200", help="LO:HI:N log-spaced, or A1,A2,...")
+    p.add_argument("--spectrum", default="powerlaw", help="powerlaw | broken:MODEL | ultralow")
+    p.add_argument("--band", help="FLO:FHI [Hz] (default: the spectrum's band, else 1e-9:1e-7)")
+    p.add_argument("--no-pulsar-term", action="store_true")
+
+
 def _fit_list(s):
     return None if s is None else tuple(x for x in s.split(",") if x)
 
@@ -286,13 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_inject)
 
     p = sub.add_parser("predict", help="exact Gaussian prediction of the GWB-induced errors (no Monte Carlo)")
-    p.add_argument("--pulsar", help="built-in pulsar: J0437-4715 or J1713+0747")
-    p.add_argument("--par")
-    p.add_argument("--tim")
-    p.add_argument("--amplitudes", default="1e-15:1e-13:200", help="LO:HI:N log-spaced, or A1,A2,...")
-    p.add_argument("--spectrum", default="powerlaw", help="powerlaw | broken:MODEL | ultralow")
-    p.add_argument("--band", help="FLO:FHI [Hz] (default: the spectrum's band, else 1e-9:1e-7)")
-    p.add_argument("--no-pulsar-term", action="store_true")
+    _add_target_and_spectrum(p)
     p.add_argument("--no-white", action="store_true", help="ratio = gwb_std/formal (no white noise)")
     p.add_argument("--fit", help="comma-separated parameters (par/tim input; default: the par file's fit flags)")
     p.add_argument("--json", action="store_true")
@@ -300,19 +305,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_predict)
 
     p = sub.add_parser("sweep", help="the Monte-Carlo grid: inject GW backgrounds and refit (NetCDF results)")
-    p.add_argument("--pulsar", help="built-in pulsar: J0437-4715 or J1713+0747")
-    p.add_argument("--par")
-    p.add_argument("--tim")
-    p.add_argument("--amplitudes", default="1e-15:1e-13:200", help="LO:HI:N log-spaced, or A1,A2,...")
+    _add_target_and_spectrum(p)
     p.add_argument("--realisations", type=int, default=1000)
     p.add_argument("--sources", type=int, default=1000)
-    p.add_argument("--spectrum", default="powerlaw", help="powerlaw | broken:MODEL | ultralow")
-    p.add_argument("--band", help="FLO:FHI [Hz] (default: the spectrum's band, else 1e-9:1e-7)")
     p.add_argument("--generator", default="planewave", choices=["planewave", "fourier"])
     p.add_argument("--n-freqs", type=int, default=200, help="Fourier bins of the Gaussian generator")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-white", action="store_true", help="no white noise")
-    p.add_argument("--no-pulsar-term", action="store_true")
     p.add_argument("--common-random", action="store_true",
                    help="the same random numbers at every amplitude (default: independent, as the paper)")
     p.add_argument("--fit", default="linear", choices=["linear", "iterated"])

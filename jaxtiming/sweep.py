@@ -404,7 +404,7 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0):
                                     pulsar_term=cfg.pulsar_term, n_freqs=cfg.n_freqs)
     else:
         kern = build_kernel(M, psr.toas.error_us * 1e-6, t_s, tuple(cfg.band),
-                            dist_m=_pulsar_distance_m(psr, cfg), n_sources=cfg.sources)
+                            dist_m=_pulsar_distance_m(psr, cfg))
     npar = M.shape[1]
     A, R = len(cfg.amplitudes), cfg.realisations
     if chunk % RNG_BLOCK or chunk < 1:
@@ -461,7 +461,7 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0):
     out["timing"] = {"setup_s": setup_s, "first_task_s": state["first_s"] or 0.0,
                      "total_s": time.perf_counter() - t0, "workers": workers,
                      "rank": kern.rank, "tasks": len(tasks),
-                     **({"n_cheb": kern.n_cheb[0]} if hasattr(kern, "n_cheb") else {"n_coef": kern.n_coef})}
+                     **({"n_cheb": kern.n_cheb} if hasattr(kern, "n_cheb") else {"n_coef": kern.n_coef})}
     return out
 
 

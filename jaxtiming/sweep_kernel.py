@@ -53,12 +53,12 @@ N_UNIFORM = 3
 @jax.tree_util.register_pytree_node_class
 @dataclass(frozen=True)
 class PulsarKernel:
-    """Arrays of one pulsar's fit and fast-path bases (a pytree: pass it as an argument).
+    """Arrays of one pulsar's fit and fast-path basis (a pytree: pass it as an argument).
 
-    The band is split into sub-bands (log-spaced edges ``edges``); sub-band s holds at most
-    ``capacity[s]`` sources of a realisation, and an overflow group (last entry, full band)
-    takes the rare excess.  ``Q[s]``, ``Y[s]`` map that group's Chebyshev coefficients to fitted
-    offsets and to the compressed whitened post-fit residual.
+    ``Q`` and ``Y`` map the sources' Chebyshev coefficients over ``band`` to the fitted offsets
+    and to the compressed whitened post-fit residual.  (Splitting the band into sub-bands, each
+    with a multinomial share of the sources, cuts the flops by ~1.9x but was slower under
+    XLA:CPU's per-loop overheads, so one expansion covers the whole band.)
     """
 
     P: jax.Array          # (npar, N) residual → fitted offsets
@@ -66,38 +66,31 @@ class PulsarKernel:
     weights: jax.Array    # (N,) 1/σ²
     L: jax.Array          # (npar, npar) Cholesky factor of (MᵀWM)⁻¹
     formal_error: jax.Array  # (npar,)
-    Q: tuple              # per group (npar, 2 N_c[s])
-    Y: tuple              # per group (rank, 2 N_c[s])
+    Q: jax.Array          # (npar, 2 N_c)
+    Y: jax.Array          # (rank, 2 N_c)
     tau: jax.Array        # (N,) times from the centre of the TOAs [s]
-    edges: tuple          # sub-band edges [Hz], len S + 1
-    capacity: tuple       # sources per group (S sub-bands, then the overflow group)
+    band: tuple           # (flo, fhi) [Hz] of the expansion
     dist_m: float
 
-    def tree_flatten(self):          # edges, capacities and distance are static
+    def tree_flatten(self):          # band and distance are static
         return (self.P, self.M, self.weights, self.L, self.formal_error, self.Q, self.Y,
-                self.tau), (self.edges, self.capacity, self.dist_m)
+                self.tau), (self.band, self.dist_m)
 
     @classmethod
     def tree_unflatten(cls, aux, ch):
         return cls(*ch, *aux)
 
     @property
-    def n_cheb(self) -> tuple:
-        return tuple(q.shape[1] // 2 for q in self.Q)
+    def n_cheb(self) -> int:
+        return self.Q.shape[1] // 2
 
     @property
     def rank(self) -> int:
-        return int(self.Y[0].shape[0])
+        return int(self.Y.shape[0])
 
     @property
     def dof(self) -> int:
         return self.M.shape[0] - self.M.shape[1]
-
-    def group_band(self, s: int) -> tuple:
-        """(flo, fhi) [Hz] of group s (the overflow group spans the whole band)."""
-        if s == len(self.edges) - 1:
-            return (self.edges[0], self.edges[-1])
-        return (self.edges[s], self.edges[s + 1])
 
 
 def _jacobi_anger_basis(tau, omega_h, tol=1e-12):
@@ -119,12 +112,11 @@ def _jacobi_anger_basis(tau, omega_h, tol=1e-12):
     return coef[:, :nc]
 
 
-def build_kernel(M, sigma_s, t_s, band, *, dist_m, n_sources=1000, svd_rtol=1e-15) -> PulsarKernel:
+def build_kernel(M, sigma_s, t_s, band, *, dist_m, svd_rtol=1e-15) -> PulsarKernel:
     """Host-side set-up for one pulsar: WLS factors and the fast-path bases over ``band``.
 
     ``M`` (N, npar) design matrix, ``sigma_s`` (N,) TOA errors [s], ``t_s`` (N,) TOA times [s]
-    (any origin), ``band`` (flo, fhi) [Hz], ``dist_m`` pulsar distance [m] (0: no pulsar term),
-    ``n_sources`` sources per realisation (sets the sub-band capacities).
+    (any origin), ``band`` (flo, fhi) [Hz], ``dist_m`` pulsar distance [m] (0: no pulsar term).
     """
     from jaxtiming.fit import wls_factor
 
@@ -135,30 +127,17 @@ def build_kernel(M, sigma_s, t_s, band, *, dist_m, n_sources=1000, svd_rtol=1e-1
     P, cov, w = (np.asarray(x) for x in (fac.P, fac.cov, fac.weights))
     L = np.linalg.cholesky(cov)
     tau = t - 0.5 * (t.max() + t.min())
-    # One Chebyshev expansion over the whole band.  (Splitting the band into sub-bands, with a
-    # multinomial share of the sources each, cuts the flops by ~1.9x but was slower under
-    # XLA:CPU's per-loop overheads; the kernel keeps the group layout so that it can return.)
-    full = _jacobi_anger_basis(tau, math.pi * (band[1] - band[0]))
-    edges, cap, bases = tuple(band), (n_sources, 0), [full, full]
-    Xs = []
-    for s, base in enumerate(bases):
-        lo, hi = (edges[0], edges[-1]) if s == len(bases) - 1 else (edges[s], edges[s + 1])
-        wc = math.pi * (lo + hi)
-        B = base * np.exp(1j * wc * tau)[:, None]
-        B = B - B.mean(axis=0)                        # the generator removes the mean
-        Xs.append(np.concatenate([B.real, -B.imag], axis=1))   # R = X @ (Re c, Im c)
-    Qs = [P @ X for X in Xs]
-    Bw = np.sqrt(w)[:, None] * np.concatenate([X - M @ Q for X, Q in zip(Xs, Qs)], axis=1)
-    _, S, Vt = np.linalg.svd(Bw, full_matrices=False)
+    carrier = np.exp(1j * math.pi * (band[0] + band[1]) * tau)[:, None]      # e^{i ω_c τ}
+    B = _jacobi_anger_basis(tau, math.pi * (band[1] - band[0])) * carrier
+    B = B - B.mean(axis=0)                            # the generator removes the mean
+    X = np.concatenate([B.real, -B.imag], axis=1)     # R = X @ (Re c, Im c)
+    Q = P @ X
+    _, S, Vt = np.linalg.svd(np.sqrt(w)[:, None] * (X - M @ Q), full_matrices=False)
     rank = int(np.sum(S > S[0] * svd_rtol))
-    Y = S[:rank, None] * Vt[:rank]
-    splits = np.cumsum([X.shape[1] for X in Xs])[:-1]
-    Ys = np.split(Y, splits, axis=1)
     return PulsarKernel(P=jnp.asarray(P), M=jnp.asarray(M), weights=jnp.asarray(w),
                         L=jnp.asarray(L), formal_error=jnp.asarray(np.sqrt(np.diag(cov))),
-                        Q=tuple(jnp.asarray(q) for q in Qs), Y=tuple(jnp.asarray(y) for y in Ys),
-                        tau=jnp.asarray(tau), edges=tuple(edges), capacity=tuple(cap),
-                        dist_m=float(dist_m))
+                        Q=jnp.asarray(Q), Y=jnp.asarray(S[:rank, None] * Vt[:rank]),
+                        tau=jnp.asarray(tau), band=tuple(float(b) for b in band), dist_m=float(dist_m))
 
 
 def source_sinusoids(u, g, amplitude, *, band, spectrum, dist_m, pulsar_term: bool, n_sources: int):
@@ -221,20 +200,12 @@ def _sinusoids(kern, u, g, amplitude, band, spectrum, pulsar_term, n_sources):
 
 def fast_batch(kern: PulsarKernel, u, g, z_par, z_chi, amplitude, *, band, spectrum,
                pulsar_term: bool, white: bool, n_sources: int):
-    """Fast path for a batch: ``u`` (B, 3, Σ capacity), ``g`` (B, Σ capacity) laid out group by
-    group, ``z_par`` (B, npar), ``z_chi`` (B, 2) → (offsets (B, npar), scaled formal errors
-    (B, npar), χ² (B,), wrms [µs] (B,))."""
+    """Fast path for a batch: ``u`` (B, 3, K), ``g`` (B, K), ``z_par`` (B, npar), ``z_chi`` (B, 2)
+    → (offsets (B, npar), scaled formal errors (B, npar), χ² (B,), wrms [µs] (B,))."""
     amp, w, psi = _sinusoids(kern, u, g, amplitude, band, spectrum, pulsar_term, n_sources)
-    dp_gw, y, k0 = 0.0, 0.0, 0
-    for s, (cap, nc) in enumerate(zip(kern.capacity, kern.n_cheb)):
-        if cap == 0:
-            continue
-        sl = slice(k0, k0 + cap)
-        k0 += cap
-        x = _chebyshev_coefficients(amp[:, sl], w[:, sl], psi[:, sl], *kern.group_band(s), nc)
-        dp_gw = dp_gw + x @ kern.Q[s].T
-        y = y + x @ kern.Y[s].T
-    return _finish(kern, dp_gw, jnp.sum(y * y, -1), z_par, z_chi, white)
+    x = _chebyshev_coefficients(amp, w, psi, *kern.band, kern.n_cheb)
+    y = x @ kern.Y.T
+    return _finish(kern, x @ kern.Q.T, jnp.sum(y * y, -1), z_par, z_chi, white)
 
 
 def direct_residuals(kern: PulsarKernel, amp, w, psi, block: int = 128):

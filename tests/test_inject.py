@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 import pytest
 
-from conftest import PINT_REF
+from conftest import PINT_REF, std_and_se
 
 
 def test_inject_npz_and_tim(tmp_path, shared_data):
@@ -41,14 +41,6 @@ def test_inject_rejects_bad_output(tmp_path, capsys, shared_data):
         main(["inject", "--par", str(par), "--tim", str(tim), "--amplitude", "1e-14", "-o", str(tmp_path / "x.txt")])
 
 
-def _std_and_se(x):
-    """Standard deviation per column and its standard error, kurtosis-aware (the plane-wave
-    distribution has heavier tails than a Gaussian): se(s)/s = sqrt((kurt − 1)/(4n))."""
-    s = x.std(axis=0)
-    k = np.mean((x - x.mean(axis=0)) ** 4, axis=0) / s**4
-    return s, s * np.sqrt((k - 1) / (4 * x.shape[0]))
-
-
 def test_generators_agree_on_fitted_parameters_of_j0437():
     """Plane-wave (GWbkgrd) and Gaussian Fourier realisations of the same spectrum, fitted with
     J0437-4715's full model on the built-in schedule: the spreads of F0, F1, PX and PMRA agree
@@ -64,8 +56,8 @@ def test_generators_agree_on_fitted_parameters_of_j0437():
     n = 3000
     rp, _ = inject_residuals(psr, 1e-14, realisations=n, seed=1, generator="planewave")
     rf, _ = inject_residuals(psr, 1e-14, realisations=n, seed=2, generator="fourier")
-    sp, ep = _std_and_se((rp @ P.T)[:, cols])
-    sf, ef = _std_and_se((rf @ P.T)[:, cols])
+    sp, ep = std_and_se((rp @ P.T)[:, cols])
+    sf, ef = std_and_se((rf @ P.T)[:, cols])
     z = (sp - sf) / np.sqrt(ep**2 + ef**2)
     print("\nstd ratio planewave/fourier (F0, F1, PX, PMRA):", np.round(sp / sf, 3), "z:", np.round(z, 2))
     assert np.all(np.abs(z) < 4), z

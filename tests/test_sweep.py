@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import jaxtiming  # noqa: F401
+from conftest import std_and_se
 
 
 @pytest.fixture(scope="module")
@@ -151,14 +152,8 @@ def test_gaussian_generator_in_the_sweep(j1713):
     pw = _run(j1713, generator="planewave", seed=2, **kw)
     names = list(j1713.fit_names)
     cols = [names.index(k) for k in ("PX", "PMRA", "F0", "F1")]
-
-    def std_se(x):
-        s = x.std(axis=0)
-        k = np.mean((x - x.mean(axis=0)) ** 4, axis=0) / s**4
-        return s, s * np.sqrt((k - 1) / (4 * x.shape[0]))
-
-    s1, e1 = std_se(gf["offset"][0][:, cols])
-    s2, e2 = std_se(pw["offset"][0][:, cols])
+    s1, e1 = std_and_se(gf["offset"][0][:, cols])
+    s2, e2 = std_and_se(pw["offset"][0][:, cols])
     z = (s1 - s2) / np.hypot(e1, e2)
     assert np.all(np.abs(z) < 4), z
 
