@@ -246,6 +246,36 @@ def _cmd_predict(a):
     print("expected reduced chi2: " + " ".join(f"{c:.3g}" for c in pr["chi2_reduced"][:6]))
 
 
+def _cmd_residuals(a):
+    from jaxtiming.pulsar import load_pulsar
+    from jaxtiming.residuals import plot_residuals, residuals_report
+
+    psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, noise=not a.no_noise)
+    rep = residuals_report(psr, fit=a.fit, iterations=a.iterations)
+    if a.output:
+        plot_residuals(psr, rep, a.output)
+    if a.json:
+        out = {"ntoa": rep["ntoa"], "prefit": {"wrms_us": rep["prefit"]["wrms_us"]}}
+        if "postfit" in rep:
+            out["postfit"] = {k: rep["postfit"][k] for k in ("wrms_us", "chi2_reduced")}
+        print(json.dumps(out, indent=2))
+        return
+    print(f"PSR {psr.name}: {rep['ntoa']} TOAs; pre-fit wrms {rep['prefit']['wrms_us']:.4f} us")
+    if "postfit" in rep:
+        pf = rep["postfit"]
+        print(f"post-fit wrms {pf['wrms_us']:.4f} us; reduced chi2 {pf['chi2_reduced']:.4f} ({pf['dof']} dof)")
+    if a.output:
+        print(f"wrote {a.output}")
+
+
+def _cmd_paper(a):
+    from jaxtiming.paper import run_paper
+
+    switch = a.switch_data or os.environ.get("JAXTIMING_DATA") or None
+    run_paper(a.output, quick=a.quick, data=a.data, clock_dir=a.clock_dir, switch_data=switch if not a.data else None,
+              seed=a.seed, workers=a.workers, log=lambda m: print(m, flush=True))
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="jaxtiming", description="JAX-vectorised, differentiable pulsar-timing simulator")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -324,6 +354,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="results file (NetCDF-4)")
     _add_clock(p)
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("residuals", help="pre- and post-fit residuals, weighted rms, reduced chi2, plot")
+    p.add_argument("--par", required=True)
+    p.add_argument("--tim", required=True)
+    p.add_argument("--fit", action="store_true", help="fit the par file's fitted parameters and JUMPs")
+    p.add_argument("--iterations", type=int, default=2, help="Gauss–Newton iterations of the fit")
+    p.add_argument("--no-noise", action="store_true",
+                   help="ignore the par file's T2EFAC/T2EQUAD/TNEF/TNEQ (tim-file errors only)")
+    p.add_argument("-o", "--output", help="residual plot (PNG/PDF): against MJD and orbital phase")
+    p.add_argument("--json", action="store_true")
+    _add_clock(p)
+    p.set_defaults(func=_cmd_residuals)
+
+    p = sub.add_parser("paper", help="reproduce Ellis, McLaughlin & Verbiest (2012): tables, figures, claims, summary")
+    p.add_argument("-o", "--output", default="paper", help="report directory (default ./paper)")
+    p.add_argument("--quick", action="store_true", help="a reduced grid (for tests; numbers indicative only)")
+    p.add_argument("--data", help="run on the real par/tim files under DIR (the shared-data layout) "
+                                  "instead of the built-in pulsars")
+    p.add_argument("--switch-data", help="real data (same layout) for the 'sampling' switch of a built-in run "
+                                         "(default $JAXTIMING_DATA; none: that switch is not tried)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, help="processes for the large sweeps (default: the CPU cores)")
+    _add_clock(p)
+    p.set_defaults(func=_cmd_paper)
     return ap
 
 

@@ -7,7 +7,9 @@ builds ``(params, data, spec)``; :class:`Pulsar` methods call the JAX functions 
 
 from __future__ import annotations
 
+import math
 import os
+import re
 import warnings
 from dataclasses import dataclass, field
 
@@ -26,6 +28,16 @@ __all__ = ["Pulsar", "FitResult", "load_pulsar", "toas_from_tim", "FITTABLE", "d
 FITTABLE = ("RAJ", "DECJ", "PMRA", "PMDEC", "PX", "F0", "F1", "F2", "DM", "DM1", "DM2",
             "PB", "PBDOT", "T0", "A1", "XDOT", "OM", "OMDOT", "ECC", "EDOT", "M2", "SINI",
             "KIN", "KOM", "GAMMA")
+#: Prefixed fittable parameters (after the fixed ones, in par-file order): DMX values, FD terms,
+#: Tempo2 DMMODEL nodes (``DMOFF_0001``…; fitted only when asked for by name).
+FITTABLE_PREFIXED = re.compile(r"^(DMX_\d+|FD[1-9]|DMOFF_\d+)$")
+#: Obliquity of the ecliptic for ``ECL`` (arcsec; PINT's table, IERS2003 is tempo2's default).
+ECL_OBLIQUITY_ARCSEC = {"IERS2003": 84381.4059, "IERS2010": 84381.406}
+
+
+def is_fittable(name: str) -> bool:
+    """True for parameters the model implements and can fit (JUMPn excepted)."""
+    return name in FITTABLE or bool(FITTABLE_PREFIXED.match(name))
 
 
 def toas_from_tim(tim, *, ephem: str = "DE421", clock: str = "TT(TAI)", clock_dir=None):
@@ -46,9 +58,13 @@ def toas_from_tim(tim, *, ephem: str = "DE421", clock: str = "TT(TAI)", clock_di
 def default_fit(par, jump_names=()) -> tuple:
     """``Offset`` plus the par file's fitted parameters the model implements, in column order."""
     fitted = [k for k in FITTABLE if k in par.fit and k in par.params]
+    fitted += [k for k in par.params if FITTABLE_PREFIXED.match(k) and k in par.fit
+               and not k.startswith("DMOFF")]
     if par.binary and par.binary.upper() == "T2" and "KIN" in par.params:
         fitted = [k for k in fitted if k != "SINI"]
-    unmodelled = sorted(k for k in par.fit if k not in FITTABLE and not k.startswith("JUMP"))
+    if par.dmmodel is not None:     # Tempo2: DMX and the DM derivatives are unused under DMMODEL
+        fitted = [k for k in fitted if not (k.startswith("DMX_") or re.match(r"^DM\d$", k))]
+    unmodelled = sorted(k for k in par.fit if not is_fittable(k) and not k.startswith("JUMP"))
     if unmodelled:
         warnings.warn(f"{par.path}: fit flags set for parameters the model does not implement, "
                       f"not fitted: {', '.join(unmodelled)}", stacklevel=3)
@@ -69,6 +85,7 @@ class FitResult:
     wrms_us: float
     prefit_wrms_us: float
     postfit_residuals_s: np.ndarray = field(repr=False)
+    prefit_residuals_s: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def chi2_reduced(self) -> float:
@@ -112,6 +129,7 @@ class Pulsar:
     data: dict
     spec: object
     fit_names: tuple
+    noise: dict = field(default_factory=dict)
 
     @property
     def sigma_s(self) -> jnp.ndarray:
@@ -153,7 +171,7 @@ class Pulsar:
         return FitResult(names=names, values={k: p[k] for k in names}, offsets=total,
                          formal_error=np.asarray(un), formal_error_scaled=np.asarray(sc),
                          chi2=chi2, dof=len(r0) - len(names), wrms_us=weighted_rms(post, sigma) * 1e6,
-                         prefit_wrms_us=prefit, postfit_residuals_s=post)
+                         prefit_wrms_us=prefit, postfit_residuals_s=post, prefit_residuals_s=r0)
 
 
 def _jump_masks(par, tim):
@@ -182,7 +200,8 @@ def _jump_masks(par, tim):
 
 
 def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
-                mjd_range: tuple | None = None, tcb: str = "convert") -> Pulsar:
+                mjd_range: tuple | None = None, tcb: str = "convert", noise: bool = True,
+                dm_series: str | None = None) -> Pulsar:
     """Read a par and a tim file (paths or parsed objects) and build the timing model.
 
     Parameters
@@ -196,6 +215,17 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
         Parameters to fit (``Offset`` is always added first); default: the par file's fit flags.
     mjd_range : (lo, hi), optional
         Keep only TOAs with lo ≤ MJD ≤ hi.
+    noise : bool
+        Apply the par file's white-noise terms to the TOA uncertainties (:func:`apply_noise`);
+        the tim file's own EFAC/EQUAD/T2EFAC/T2EQUAD commands are always applied.
+    dm_series : {"taylor", "tempo2"}, optional
+        Meaning of DM1, DM2, …; default :func:`dm_series_of` (Tempo2's power series for Tempo2
+        par files, PINT's Taylor series otherwise).
+
+    Notes
+    -----
+    Ecliptic par files (ELONG/ELAT, LAMBDA/BETA) are converted to equatorial RAJ/DECJ/PMRA/PMDEC
+    on reading (:func:`ecliptic_to_equatorial`, with a warning); the fit is then equatorial.
     """
     from jaxtiming.io.par import ParFile, read_par
     from jaxtiming.io.tim import TimFile, read_tim
@@ -205,28 +235,159 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
     if not isinstance(tim, TimFile):
         tim = read_tim(os.fspath(tim))
     if par.coords != "equatorial":
-        raise ModelError(f"{par.path}: only equatorial coordinates (RAJ/DECJ) are supported, found {par.coords}")
+        par = ecliptic_to_equatorial(par)
+        warnings.warn(f"{par.path}: ecliptic coordinates (ECL {par.settings.get('ECL', 'IERS2003')}) "
+                      "converted to RAJ/DECJ/PMRA/PMDEC; the fit is equatorial", stacklevel=2)
     if mjd_range is not None:
         tim = _select_tim(tim, (tim.mjd >= mjd_range[0]) & (tim.mjd <= mjd_range[1]))
+    noise_report = {}
+    if noise and par.noise:
+        tim, noise_report = apply_noise(par, tim)
     clock = par.clock or "TT(TAI)"
     toas = toas_from_tim(tim, ephem=ephem or par.ephem or "DE421", clock=clock, clock_dir=clock_dir)
     masks, fitted_jumps = _jump_masks(par, tim)
     params = {k: v for k, v in par.params.items() if not k.startswith("JUMP") or k in masks}
-    p, data, spec = build_model(params, par.epochs, toas, binary=par.binary, jumps=masks)
+    dmx, dmoff = _dmx_ranges(par), None
+    if par.dmmodel is not None:
+        dmx = None
+        if par.dmmodel[0] is not None:
+            params["DM"] = par.dmmodel[0]
+        dmoff = {f"DMOFF_{i + 1:04d}": d.mjd for i, d in enumerate(par.dmoff)}
+        params.update({f"DMOFF_{i + 1:04d}": d.value for i, d in enumerate(par.dmoff)})
+    p, data, spec = build_model(params, par.epochs, toas, binary=par.binary, jumps=masks, dmx=dmx,
+                                dmoff_mjd=dmoff, dm_series=dm_series or dm_series_of(par))
     if fit is None:
         names = default_fit(par, fitted_jumps)
     else:
         req = [k.strip() for k in fit if k.strip() and k.strip() != "Offset"]
-        bad = [k for k in req if k not in FITTABLE and k not in masks]
+        bad = [k for k in req if not is_fittable(k) and k not in masks]
         if bad:
             raise ModelError(f"cannot fit {', '.join(bad)}: not a parameter of this timing model "
-                             f"(fittable: {', '.join(FITTABLE)}, JUMPn)")
+                             f"(fittable: {', '.join(FITTABLE)}, DMX_nnnn, FDn, DMOFF_nnnn, JUMPn)")
         missing = [k for k in req if k not in p]
         for k in missing:
             p[k] = 0.0
         names = ("Offset", *req)
     return Pulsar(name=par.psr, par=par, tim=tim, toas=toas, params=p, data=data, spec=spec,
-                  fit_names=tuple(names))
+                  fit_names=tuple(names), noise=noise_report)
+
+
+def dm_series_of(par) -> str:
+    """``"tempo2"`` (DM1, DM2 as a power series) for a Tempo2 par file — ``EPHVER 5``, ``UNITS
+    TCB``, ``BINARY T2`` or a ``T2CMETHOD`` line — else ``"taylor"`` (PINT's convention)."""
+    st = par.settings
+    t2 = (st.get("EPHVER", "").split()[:1] == ["5"] or par.tcb_converted or par.units == "TCB"
+          or (par.binary or "").upper() == "T2" or "T2CMETHOD" in st)
+    return "tempo2" if t2 else "taylor"
+
+
+def _dmx_ranges(par):
+    out = {}
+    for k in par.params:
+        if k.startswith("DMX_"):
+            idx = k[4:]
+            lo, hi = par.params.get(f"DMXR1_{idx}"), par.params.get(f"DMXR2_{idx}")
+            if lo is None or hi is None:
+                raise ModelError(f"{par.path}: {k} has no DMXR1_{idx}/DMXR2_{idx} range")
+            out[k] = (lo, hi)
+    return out or None
+
+
+def apply_noise(par, tim):
+    """The tim file with the par file's white-noise terms applied to its uncertainties.
+
+    Per TOA, in this order (each term applies where the TOA's flag matches):
+    ``T2EQUAD``/``EQUAD`` q [µs]: σ → √(σ² + q²); ``T2EFAC``/``EFAC`` f: σ → f σ (Tempo2:
+    σ' = f √(σ² + q²)); then TempoNest ``TNEF`` f and ``TNEQ`` e [log10 s]:
+    σ'² = (f σ)² + 10^(2e) s².  ``ECORR`` (epoch-correlated jitter) is not a white term: it is
+    counted in the report but left out of the weighted least squares.
+
+    Returns
+    -------
+    tim : TimFile with ``error_us`` replaced; report : dict (counts per kind, ECORR terms)
+    """
+    from dataclasses import replace
+
+    sig = np.asarray(tim.error_us, dtype=np.float64).copy()
+    n = len(sig)
+    terms = {k: [t for t in par.noise if t.kind == k] for k in ("T2EQUAD", "T2EFAC", "TNEF", "TNEQ", "ECORR")}
+    report = {"applied": {}, "unmatched": [], "ecorr": [(t.flag, t.value, t.x) for t in terms["ECORR"]]}
+
+    def masks(kind):
+        out = []
+        for t in terms[kind]:
+            m = t.selects(tim)
+            if not m.any():
+                report["unmatched"].append(f"{t.kind} -{t.flag} {t.value}")
+            out.append((t, m))
+        report["applied"][kind] = int(sum(int(m.sum()) for _, m in out))
+        return out
+
+    for t, m in masks("T2EQUAD"):
+        sig[m] = np.sqrt(sig[m] ** 2 + t.x**2)
+    for t, m in masks("T2EFAC"):
+        sig[m] = sig[m] * t.x
+    ef, eq = np.ones(n), np.zeros(n)
+    for t, m in masks("TNEF"):
+        ef[m] = t.x
+    for t, m in masks("TNEQ"):
+        eq[m] = 10.0 ** t.x * 1e6                       # log10 s → µs
+    sig = np.sqrt((ef * sig) ** 2 + eq**2)
+    masks("ECORR")
+    if report["unmatched"]:
+        warnings.warn(f"{par.path}: {len(report['unmatched'])} noise term(s) select no TOA: "
+                      + ", ".join(report["unmatched"][:5]) + (" ..." if len(report["unmatched"]) > 5 else ""),
+                      stacklevel=3)
+    return replace(tim, error_us=sig), report
+
+
+def ecliptic_to_equatorial(par):
+    """A copy of an ecliptic par file (ELONG/ELAT/PMELONG/PMELAT) in equatorial coordinates.
+
+    The ecliptic frame is ICRS rotated about x by the obliquity of ``ECL`` (IERS2003 default;
+    PINT's ``PulsarEcliptic``).  Position and proper motion are rotated exactly; fit flags and
+    uncertainties (scaled by the local Jacobian's diagonal, approximate) move with them.  For
+    ``BINARY DDK`` the node KOM, measured from ecliptic north, is turned by the position angle
+    of ecliptic north at the pulsar, so that the orbit's orientation on the sky is unchanged.
+    Host-side numpy.
+    """
+    from dataclasses import replace
+
+    ecl = par.settings.get("ECL", "IERS2003").split()[0].upper()
+    if ecl not in ECL_OBLIQUITY_ARCSEC:
+        raise ModelError(f"{par.path}: ECL {ecl} is not supported (use {', '.join(ECL_OBLIQUITY_ARCSEC)})")
+    eps = math.radians(ECL_OBLIQUITY_ARCSEC[ecl] / 3600.0)
+    rot = np.array([[1, 0, 0], [0, math.cos(eps), -math.sin(eps)], [0, math.sin(eps), math.cos(eps)]])
+    p = dict(par.params)
+    lam, bet = math.radians(p.pop("ELONG")), math.radians(p.pop("ELAT"))
+
+    def basis(a, d):
+        n = np.array([math.cos(d) * math.cos(a), math.cos(d) * math.sin(a), math.sin(d)])
+        e = np.array([-math.sin(a), math.cos(a), 0.0])
+        no = np.array([-math.sin(d) * math.cos(a), -math.sin(d) * math.sin(a), math.cos(d)])
+        return n, e, no
+
+    n_ecl, e_ecl, no_ecl = basis(lam, bet)
+    n_eq = rot @ n_ecl
+    ra = math.atan2(n_eq[1], n_eq[0]) % (2 * math.pi)
+    dec = math.asin(max(-1.0, min(1.0, n_eq[2])))
+    _, e_eq, no_eq = basis(ra, dec)
+    pm = p.pop("PMELONG", 0.0) * (rot @ e_ecl) + p.pop("PMELAT", 0.0) * (rot @ no_ecl)
+    p["RAJ"], p["DECJ"] = math.degrees(ra) / 15.0, math.degrees(dec)
+    p["PMRA"], p["PMDEC"] = float(pm @ e_eq), float(pm @ no_eq)
+    # position angle (north through east) of ecliptic north, seen in the equatorial frame
+    north_ecl = rot @ no_ecl
+    psi = math.degrees(math.atan2(north_ecl @ e_eq, north_ecl @ no_eq))
+    if (par.binary or "").upper() == "DDK" and "KOM" in p:
+        p["KOM"] = p["KOM"] + psi
+    ren = {"ELONG": "RAJ", "ELAT": "DECJ", "PMELONG": "PMRA", "PMELAT": "PMDEC"}
+    fit = frozenset(ren.get(k, k) for k in par.fit)
+    unc = {ren.get(k, k): v for k, v in par.uncertainties.items()}
+    if "ELONG" in par.uncertainties:
+        unc["RAJ"] = par.uncertainties["ELONG"] / 15.0 / max(math.cos(dec), 1e-12)
+    flags = {ren.get(k, k): v for k, v in par.flags.items()}
+    return replace(par, params=p, fit=fit, uncertainties=unc, flags=flags, coords="equatorial",
+                   value_text={})
 
 
 def _select_tim(tim, mask):

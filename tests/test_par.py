@@ -175,18 +175,28 @@ def test_ecliptic_par_is_kept(shared_data):
 
 def test_unknown_keys_kept_warned_once_and_written_back(tmp_path):
     p = tmp_path / "u.par"
-    p.write_text(MINIMAL + "FOO 1 2 3\nTNEF -group X 0.9\nDMX_0001 1e-3 1\nTNEF -group Y 1.1\n")
+    p.write_text(MINIMAL + "FOO 1 2 3\nTNEF -group X 0.9\nDMX_0001 1e-3 1\nTNEF -group Y 1.1\nBAR x\n")
     with pytest.warns(UnusedParameterWarning) as rec:
         pf = read_par(p)
     assert len(rec) == 1
     msg = str(rec[0].message)
-    assert str(p) in msg and "FOO" in msg and "TNEF" in msg and "DMX_0001" in msg
-    assert [u.key for u in pf.unused] == ["FOO", "TNEF", "DMX_0001", "TNEF"]
-    assert "FOO" not in pf.params and "DMX_0001" not in pf.params
+    assert str(p) in msg and "FOO" in msg and "BAR" in msg and "TNEF" not in msg and "DMX_0001" not in msg
+    assert [u.key for u in pf.unused] == ["FOO", "BAR"]
+    # noise lines and DMX values are interpreted now (noise terms, a fitted DMX parameter)
+    assert [(n.kind, n.flag, n.value, n.x) for n in pf.noise] == [("TNEF", "group", "X", 0.9),
+                                                                ("TNEF", "group", "Y", 1.1)]
+    assert pf.params["DMX_0001"] == 1e-3 and "DMX_0001" in pf.fit and "FOO" not in pf.params
     out = io.StringIO()
     write_par(pf, out)
     text = out.getvalue()
-    assert "FOO 1 2 3\n" in text and "TNEF -group Y 1.1\n" in text and "DMX_0001 1e-3 1\n" in text
+    assert "FOO 1 2 3\n" in text and "TNEF -group Y 1.1\n" in text and "DMX_0001" in text
+    assert read_par(io_path(tmp_path, text)).params["DMX_0001"] == 1e-3
+
+
+def io_path(tmp_path, text):
+    q = tmp_path / "back.par"
+    q.write_text(text)
+    return q
 
 
 # --- bad input: one ParseError with file, line and reason ---------------------------------

@@ -34,7 +34,8 @@ from jaxtiming.errors import ParseError
 __all__ = ["ParLine", "Jump", "ParFile", "read_par", "parse_par", "parse_par_lines",
            "interpret_par", "write_par", "convert_tcb_to_tdb", "canonical_key", "parse_number",
            "split_mjd", "format_mjd", "UnusedParameterWarning", "TCBConversionWarning",
-           "NUMERIC_KEYS", "EPOCH_KEYS", "SETTING_KEYS", "IFTE_K", "IFTE_MJD0"]
+           "NUMERIC_KEYS", "EPOCH_KEYS", "SETTING_KEYS", "IFTE_K", "IFTE_MJD0", "NoiseTerm",
+           "DmOffset", "is_numeric_key", "NOISE_KEYS"]
 
 IFTE_MJD0 = Fraction("43144.0003725")  # Irwin & Fukushima (1999), as tempo2 and PINT use
 IFTE_KM1 = 1.55051979176e-8
@@ -44,10 +45,16 @@ NUMERIC_KEYS = frozenset(EPOCH_KEYS) | frozenset(
     "RAJ DECJ ELONG ELAT PMRA PMDEC PMELONG PMELAT PX F0 F1 F2 F3 DM DM1 DM2 PB PBDOT A1 XDOT "
     "OM OMDOT ECC EDOT M2 SINI KIN KOM GAMMA EPS1 EPS2 TZRFRQ NE_SW".split())
 SETTING_KEYS = frozenset("PSR BINARY EPHEM CLK UNITS TZRSITE NTOA MODE TRES CHI2R NITS "
-                         "DILATEFREQ TIMEEPH T2CMETHOD CORRECT_TROPOSPHERE PLANET_SHAPIRO".split())
+                         "DILATEFREQ TIMEEPH T2CMETHOD CORRECT_TROPOSPHERE PLANET_SHAPIRO DMX ECL "
+                         "EPHVER K96 SWM".split())
 _NOT_FITTABLE = frozenset("PEPOCH POSEPOCH DMEPOCH TZRMJD TZRFRQ START FINISH NE_SW".split())
-_UNMODELLED = re.compile(r"^(EFAC|EQUAD|T2EFAC|T2EQUAD|TNEF|TNEQ|ECORR|DMX.*|FD[1-9]|DMMODEL|"
-                         r"DMOFF|CONSTRAIN)$")
+#: Prefixed numeric keys: DMX ranges (``DMX_0001`` fittable; the range ends, epoch and
+#: frequencies not) and the FD profile-evolution terms ``FD1``…``FD9`` (fittable).
+_PREFIXED = re.compile(r"^(DMX_|DMXR1_|DMXR2_|DMXEP_|DMXF1_|DMXF2_)\d+$|^FD[1-9]$")
+_PREFIXED_NOT_FITTABLE = re.compile(r"^(DMXR1_|DMXR2_|DMXEP_|DMXF1_|DMXF2_)\d+$")
+#: White-noise keys read from the par file (``KEY -flag value x``), see :class:`NoiseTerm`.
+NOISE_KEYS = frozenset("EFAC EQUAD T2EFAC T2EQUAD TNEF TNEQ ECORR TNECORR".split())
+_UNMODELLED = re.compile(r"^(CONSTRAIN|TNRED.*|TNDM.*|TNSUBTRACT.*|RNAMP|RNIDX|INFO)$")
 _ALIASES = {"PSRJ": "PSR", "PSRB": "PSR", "E": "ECC", "A1DOT": "XDOT", "LAMBDA": "ELONG",
             "BETA": "ELAT", "PMLAMBDA": "PMELONG", "PMBETA": "PMELAT", "TZRFREQ": "TZRFRQ",
             "CLOCK": "CLK", "RA": "RAJ", "DEC": "DECJ", "SOLARN0": "NE_SW", "NE1AU": "NE_SW"}
@@ -58,6 +65,61 @@ _TCB_POWER = {"F0": 1, "F1": 2, "F2": 3, "F3": 4, "DM": 1, "DM1": 2, "DM2": 3, "
               "PMDEC": 1, "PMELONG": 1, "PMELAT": 1, "PX": 1, "PB": -1, "A1": -1, "OMDOT": 1,
               "EDOT": 1, "M2": -1, "GAMMA": -1}
 _TCB_EPOCHS = ("PEPOCH", "POSEPOCH", "DMEPOCH", "T0", "TASC")
+
+
+def is_numeric_key(k: str) -> bool:
+    """True for the numeric model keys, fixed (``F0``) or prefixed (``DMX_0001``, ``FD2``)."""
+    return k in NUMERIC_KEYS or bool(_PREFIXED.match(k))
+
+
+@dataclass(frozen=True)
+class NoiseTerm:
+    """A white-noise line of the par file, ``KEY -flag value x`` (e.g. ``TNEF -group G 0.99``).
+
+    ``kind`` is the canonical key: ``T2EFAC`` (also ``EFAC``), ``T2EQUAD`` (also ``EQUAD``) [µs],
+    ``TNEF``, ``TNEQ`` [log10 s], ``ECORR`` (also ``TNECORR``) [µs].  It applies to the TOAs
+    whose tim flag ``flag`` (without ``-``) equals ``value``.
+    """
+
+    kind: str
+    flag: str
+    value: str
+    x: float
+    lineno: int
+
+    def selects(self, tim) -> np.ndarray:
+        return np.array([f.get(self.flag) == self.value for f in tim.flags], dtype=bool)
+
+
+@dataclass(frozen=True)
+class DmOffset:
+    """A ``DMOFF mjd value [unc]`` node of Tempo2's ``DMMODEL`` (DM offset [pc cm⁻³] at an MJD)."""
+
+    mjd: float
+    value: float
+    unc: float | None
+    lineno: int
+
+
+_NOISE_CANON = {"EFAC": "T2EFAC", "EQUAD": "T2EQUAD", "TNECORR": "ECORR"}
+
+
+def _parse_noise(k, ln, file) -> NoiseTerm:
+    t = ln.raw_tokens
+    if len(t) < 3 or not t[0].startswith("-") or len(t[0]) < 2:
+        raise ParseError(f"{ln.key} must be '{ln.key} -flag value number'", file=file, line=ln.lineno)
+    x = float(parse_number(t[2], ln.key, file, ln.lineno))
+    return NoiseTerm(_NOISE_CANON.get(k, k), t[0][1:], t[1], x, ln.lineno)
+
+
+def _parse_dmoff(ln, file) -> DmOffset:
+    t = ln.raw_tokens
+    if len(t) < 2:
+        raise ParseError("DMOFF must be 'DMOFF mjd value [uncertainty]'", file=file, line=ln.lineno)
+    mjd = float(parse_number(t[0], "the DMOFF MJD", file, ln.lineno))
+    val = float(parse_number(t[1], "the DMOFF value", file, ln.lineno))
+    unc = float(parse_number(t[2], "the DMOFF uncertainty", file, ln.lineno)) if len(t) > 2 else None
+    return DmOffset(mjd, val, unc, ln.lineno)
 
 
 class UnusedParameterWarning(UserWarning):
@@ -191,6 +253,10 @@ class ParFile:
     lines : tuple of ParLine — every line, in file order
     tcb_converted : bool — the file was UNITS TCB and has been converted to TDB
     value_text : dict[str, str] — the file's value text, for keys still holding it
+    noise : tuple of NoiseTerm — EFAC/EQUAD/T2EFAC/T2EQUAD/TNEF/TNEQ/ECORR lines, in file order
+    dmmodel : None or (value, fit) — Tempo2 ``DMMODEL``: ``value`` None means ``DMMODEL DM``
+        (the mean DM is the DM parameter)
+    dmoff : tuple of DmOffset — the ``DMOFF`` nodes of the DMMODEL
     """
 
     path: str | None
@@ -212,6 +278,9 @@ class ParFile:
     lines: tuple[ParLine, ...] = ()
     tcb_converted: bool = False
     value_text: dict[str, str] = field(default_factory=dict, repr=False)
+    noise: tuple[NoiseTerm, ...] = ()
+    dmmodel: tuple | None = None
+    dmoff: tuple[DmOffset, ...] = ()
 
     def raw(self, key: str) -> str:
         """Original text ``"KEY tokens…"`` of the first line for ``key`` (aliases, ``JUMPn``)."""
@@ -298,19 +367,33 @@ def interpret_par(lines: list[ParLine], path=None) -> ParFile:
         raise ParseError("empty par file: no parameter lines", file=file)
     out = params, epochs, unc, flags, text = {}, {}, {}, {}, {}
     settings, names, jumps, unused, seen, sini_kin = {}, {}, [], [], {}, False
+    noise, dmoff, dmmodel = [], [], None
     for ln in lines:
         k = canonical_key(ln.key)
         if k == "JUMP":
             jumps.append(_parse_jump(len(jumps) + 1, ln, file))
             continue
-        if (k in NUMERIC_KEYS or k in SETTING_KEYS) and k != "PSR":
+        if k in NOISE_KEYS:
+            noise.append(_parse_noise(k, ln, file))
+            continue
+        if k == "DMOFF":
+            dmoff.append(_parse_dmoff(ln, file))
+            continue
+        if k == "DMMODEL":
+            t = ln.raw_tokens
+            if not t:
+                raise ParseError("DMMODEL has no value", file=file, line=ln.lineno)
+            val = None if t[0].upper() == "DM" else float(parse_number(t[0], "DMMODEL", file, ln.lineno))
+            dmmodel = (val, len(t) > 1 and t[1] in ("1", "2"))
+            continue
+        if (is_numeric_key(k) or k in SETTING_KEYS) and k != "PSR":
             if k in seen:
                 raise ParseError(f"{ln.key} given twice (first on line {seen[k]})",
                                  file=file, line=ln.lineno)
             seen[k] = ln.lineno
         if k == "SINI" and ln.raw_tokens[:1] and ln.raw_tokens[0].upper() == "KIN":
             sini_kin = True
-        elif k in NUMERIC_KEYS:
+        elif is_numeric_key(k):
             _numeric(k, ln, file, out)
         elif k in SETTING_KEYS:
             if not ln.raw_tokens:
@@ -336,7 +419,8 @@ def interpret_par(lines: list[ParLine], path=None) -> ParFile:
         if k in params and not ok(params[k]):
             raise ParseError(f"impossible value {k} = {params[k]!r}: {msg}", file=file,
                              line=seen[k])
-    fit = {k for k, f in flags.items() if f in (1, 2) and k not in _NOT_FITTABLE}
+    fit = {k for k, f in flags.items() if f in (1, 2) and k not in _NOT_FITTABLE
+           and not _PREFIXED_NOT_FITTABLE.match(k)}
     for j in jumps:
         params[j.name] = j.offset_s
         unc.update({j.name: j.unc} if j.unc is not None else {})
@@ -355,7 +439,8 @@ def interpret_par(lines: list[ParLine], path=None) -> ParFile:
                    units="TCB" if units == "SI" else units, ephem=settings.get("EPHEM"),
                    clock=settings.get("CLK"), sini_kin=sini_kin,
                    coords="ecliptic" if pos == "ELONG/ELAT" else "equatorial", jumps=tuple(jumps),
-                   settings=settings, unused=tuple(unused), lines=tuple(lines), value_text=text)
+                   settings=settings, unused=tuple(unused), lines=tuple(lines), value_text=text,
+                   noise=tuple(noise), dmmodel=dmmodel, dmoff=tuple(dmoff))
 
 
 def convert_tcb_to_tdb(parfile: ParFile) -> ParFile:
@@ -481,7 +566,7 @@ def write_par(parfile: ParFile, path_or_stream, params=None, uncertainties=None)
     """
     p, u = {**parfile.params, **(params or {})}, {**parfile.uncertainties, **(uncertainties or {})}
     bad = [k for k in {**(params or {}), **(uncertainties or {})}
-           if k not in NUMERIC_KEYS and not (k.startswith("JUMP") and k in parfile.params)]
+           if not is_numeric_key(k) and not (k.startswith("JUMP") and k in parfile.params)]
     if bad:
         raise ValueError(f"write_par: cannot write {sorted(bad)}: not par-file model keys")
     out = [f"# written by jaxtiming from {parfile.path or 'memory'}"
@@ -497,14 +582,14 @@ def write_par(parfile: ParFile, path_or_stream, params=None, uncertainties=None)
                                 + ([repr(float(u[j.name]))] if j.name in u else [])))
         elif k == "SINI" and parfile.sini_kin:
             out.append("SINI KIN")
-        elif k in NUMERIC_KEYS:
+        elif is_numeric_key(k):
             out.append(_num_line(k, parfile, p, u, ln.raw_tokens[0]))
             done.add(k)
         elif k == "UNITS":
             out.append(f"{'UNITS':<15} {parfile.units}")
         else:
             out.append(" ".join((ln.key,) + ln.raw_tokens))
-    out += [_num_line(k, parfile, p, u) for k in p if k in NUMERIC_KEYS and k not in done]
+    out += [_num_line(k, parfile, p, u) for k in p if is_numeric_key(k) and k not in done]
     text = "\n".join(out) + "\n"
     if hasattr(path_or_stream, "write"):
         path_or_stream.write(text)

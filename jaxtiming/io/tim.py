@@ -10,8 +10,9 @@ INCLUDEd file, while MODE, T2EFAC/T2EQUAD, GLOBAL_EFAC, INFO and the JUMP counte
 * ``T2EQUAD -flag value q``/``T2EFAC -flag value f``: for *every* TOA with that flag value
   (wherever the command is), after the above, looping over the TOA's flags in order:
   σ → √(σ² + q²), then σ → f·σ; ``GLOBAL_EFAC g`` finally multiplies all σ.
-* ``TIME dt`` [s, cumulative]: added to the following TOAs (as tempo2 does); the amount is
-  kept per TOA in :attr:`TimFile.time_offset_s`.
+* ``TIME dt`` [s, cumulative]: added to the following TOAs (as tempo2 does); the flag
+  ``-to dt`` [s] adds to its own TOA (as tempo2 and PINT do); the total is kept per TOA in
+  :attr:`TimFile.time_offset_s`.
 * ``SKIP``/``NOSKIP``: the TOAs between are dropped (counted in :attr:`TimFile.skipped`);
   ``FMAX``/``FMIN``/``EMAX``/``EMIN`` and ``I``-prefixed lines drop TOAs too (counted in
   :attr:`TimFile.deleted`).
@@ -65,7 +66,7 @@ class TimFile:
     flags : tuple of dict — ``{flag: value}`` per TOA, flag without ``-``, in file order
     lineno : (N,) int64 — line in ``file``
     file : (N,) str — the file each TOA came from
-    time_offset_s : (N,) float64 — the TIME offset that was added to each TOA
+    time_offset_s : (N,) float64 — the TIME (and ``-to``) offset that was added to each TOA
     skipped, deleted : int — TOAs dropped by SKIP blocks / by I-lines, FMAX, FMIN, EMAX, EMIN
     mode : int or None — the MODE command, if any
     """
@@ -232,14 +233,17 @@ def _toa(tok, st, ctx, file, lineno):
             or freq > lim.get("FMAX", math.inf) or freq < lim.get("FMIN", -math.inf):
         ctx.deleted += 1
         return
-    if st["TIME"]:
-        mf += st["TIME"] / 86400.0
+    offset = st["TIME"]
+    if "to" in flags:  # NANOGrav/PINT/tempo2 per-TOA time offset flag [s]
+        offset += _num(flags["to"], "the -to time offset (s)", file, lineno)
+    if offset:
+        mf += offset / 86400.0
         whole = math.floor(mf)
         mi, mf = mi + whole, mf - whole
     if st["PROFILE_DIR"]:
         name = f"{st['PROFILE_DIR']}/{name}"
     ctx.rows.append((name, math.inf if freq == 0 else freq, mi, mf, sig, err, site, flags,
-                     lineno, file, st["TIME"]))
+                     lineno, file, offset))
 
 
 def _read_text(text: str, file: str, ctx: _Ctx, stack: frozenset) -> None:
@@ -337,8 +341,9 @@ def write_tim(timfile: TimFile, path, mjd_int=None, mjd_frac=None, error_us=None
 
     The TOAs are written with the effective errors (``error_us``, after all EFAC/EQUAD
     commands, which are not written), TIME offsets already added, the ``tim_jump`` flags in
-    place of tim JUMP commands, MJDs as ``int.frac`` with at least 20 decimals (exactly the
-    float64 fraction, so reading back gives the same ``(int, frac)``), and ``repr`` floats.
+    place of tim JUMP commands, no ``-to`` flags (already added), MJDs as ``int.frac`` with at
+    least 20 decimals (exactly the float64 fraction, so reading back gives the same
+    ``(int, frac)``), and ``repr`` floats.
 
     Parameters
     ----------
@@ -356,7 +361,7 @@ def write_tim(timfile: TimFile, path, mjd_int=None, mjd_frac=None, error_us=None
     out = ["FORMAT 1"] + ([f"MODE {timfile.mode}"] if timfile.mode is not None else [])
     for i in range(n):
         f = timfile.freq_mhz[i]
-        flags = "".join(f" -{k} {v}" for k, v in timfile.flags[i].items())
+        flags = "".join(f" -{k} {v}" for k, v in timfile.flags[i].items() if k != "to")
         out.append(f"{timfile.names[i]} {0.0 if math.isinf(f) else repr(float(f))} "
                    f"{format_mjd(mi[i], mf[i])} {float(er[i])!r} {timfile.site[i]}{flags}")
     with open(path, "w", encoding="utf-8") as fh:

@@ -1,7 +1,8 @@
 """The full timing model: components composed in a fixed order, each seeing the delay so far.
 
 Order (as PINT and Tempo2): solar-system Roemer + parallax → solar Shapiro → dispersion (at
-the Doppler-shifted barycentric frequency) → JUMPs → binary → spin phase.
+the Doppler-shifted barycentric frequency: DM polynomial or Tempo2 DMMODEL, DMX, solar wind)
+→ FD profile-evolution delay → JUMPs → binary → spin phase.
 
 Host side, :func:`build_model` turns parameters and :class:`~jaxtiming.data.Toas` into
 ``(params, data, spec)``: ``params`` a dict of float64 scalars in par-file units (the only
@@ -23,7 +24,14 @@ import numpy as np
 from jaxtiming.constants import DAY_S, JULIAN_YEAR_D
 from jaxtiming.errors import ModelError
 from jaxtiming.model.astrometry import pulsar_direction, roemer_parallax_delay, tangent_basis
-from jaxtiming.model.dispersion import barycentric_frequency, dispersion_delay
+from jaxtiming.model.dispersion import (
+    DM_SERIES,
+    barycentric_frequency,
+    dispersion_delay,
+    dm_value,
+    fd_delay,
+    solar_wind_dm,
+)
 from jaxtiming.model.shapiro import solar_shapiro_delay
 from jaxtiming.model.spin import MAX_DAYS_FROM_PEPOCH, f0_split_scale, spin_phase
 
@@ -47,11 +55,30 @@ class ModelSpec:
         Names of the JUMP parameters, in the order of ``data["jump_masks"]`` rows.
     f0_scale : float
         Power of two used to split F0 exactly (see :func:`~jaxtiming.model.spin.f0_split_scale`).
+    dm_series : {"taylor", "tempo2"}
+        Meaning of DM1, DM2, … (:data:`~jaxtiming.model.dispersion.DM_SERIES`).
+    dmx : tuple of str
+        DMX parameters (``DMX_0001``…), in the order of ``data["dmx_masks"]`` rows.
+    dmoff : tuple of str
+        Tempo2 DMMODEL node parameters (``DMOFF_0001``…), rows of ``data["dmoff_weights"]``;
+        when non-empty the DMMODEL replaces the DM polynomial and DMX (as in Tempo2).
+    fd : tuple of str
+        FD parameters present (``FD1``…).
+    solar_wind : bool
+        Include the NE_SW solar-wind dispersion.
+    off : tuple of str
+        Delay components switched off (names of :func:`delays`' keys), for diagnostics.
     """
 
     binary: str | None
     jumps: tuple = ()
     f0_scale: float = 1.0
+    dm_series: str = "taylor"
+    dmx: tuple = ()
+    dmoff: tuple = ()
+    fd: tuple = ()
+    solar_wind: bool = False
+    off: tuple = ()
 
 
 def _split_epoch(value) -> tuple[int, float]:
@@ -64,7 +91,9 @@ def _split_epoch(value) -> tuple[int, float]:
 
 
 def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
-                jumps: dict | None = None, pulse_numbers: np.ndarray | None = None):
+                jumps: dict | None = None, pulse_numbers: np.ndarray | None = None,
+                dmx: dict | None = None, dmoff_mjd: dict | None = None,
+                dm_series: str = "taylor"):
     """Host-side set-up of a timing model for one pulsar.
 
     Parameters
@@ -79,6 +108,14 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
     jumps : dict name -> boolean mask over the TOAs, optional.
     pulse_numbers : (N,) float array of integers, optional
         Absolute pulse numbers to phase-connect to; default: the nearest integer.
+    dmx : dict name -> (MJD lo, MJD hi), optional
+        DMX ranges (``DMX_0001`` → its ``DMXR1_``/``DMXR2_``): the DMX value is added to the DM
+        of the TOAs with lo ≤ site MJD ≤ hi (PINT's inclusive rule).
+    dmoff_mjd : dict name -> MJD, optional
+        Tempo2 DMMODEL nodes (values ``params[name]``): DM = DM + the piecewise-linear
+        interpolation of the nodes in site MJD, held constant outside them.
+    dm_series : {"taylor", "tempo2"}
+        Meaning of DM1, DM2, … (see :data:`~jaxtiming.model.dispersion.DM_SERIES`).
 
     Returns
     -------
@@ -136,8 +173,32 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
             p.setdefault(k, 0.0)
     if pulse_numbers is not None:
         data["pulse_number"] = jnp.asarray(np.asarray(pulse_numbers, dtype=np.float64))
+    if dm_series not in DM_SERIES:
+        raise ModelError(f"dm_series must be one of {', '.join(DM_SERIES)}, not {dm_series!r}")
+    site_mjd = np.asarray(toas.mjd_int, dtype=np.float64) + np.asarray(toas.mjd_frac, dtype=np.float64)
+    dmx_names = ()
+    if dmx:
+        dmx_names = tuple(dmx)
+        data["dmx_masks"] = jnp.asarray(np.stack([((site_mjd >= lo) & (site_mjd <= hi)).astype(np.float64)
+                                                  for lo, hi in (dmx[k] for k in dmx_names)]))
+        for k in dmx_names:
+            p.setdefault(k, 0.0)
+    dmoff_names = ()
+    if dmoff_mjd:
+        dmoff_names = tuple(sorted(dmoff_mjd, key=lambda k: dmoff_mjd[k]))
+        nodes = np.array([dmoff_mjd[k] for k in dmoff_names], dtype=np.float64)
+        if np.any(np.diff(nodes) <= 0):
+            raise ModelError("DMMODEL: two DMOFF nodes at the same MJD")
+        eye = np.eye(len(nodes))
+        w = np.stack([np.interp(site_mjd, nodes, eye[i]) for i in range(len(nodes))])
+        data["dmoff_weights"] = jnp.asarray(w)       # hat functions, constant outside the nodes
+    fd_names = tuple(sorted((k for k in p if len(k) == 3 and k.startswith("FD") and k[2].isdigit()),
+                            key=lambda k: int(k[2:])))
+    solar_wind = float(p.get("NE_SW", 0.0)) != 0.0
     p.setdefault("Offset", 0.0)
-    spec = ModelSpec(binary=binary, jumps=jump_names, f0_scale=f0_split_scale(p["F0"]))
+    spec = ModelSpec(binary=binary, jumps=jump_names, f0_scale=f0_split_scale(p["F0"]),
+                     dm_series=dm_series, dmx=dmx_names, dmoff=dmoff_names, fd=fd_names,
+                     solar_wind=solar_wind)
     return p, data, spec
 
 
@@ -153,10 +214,29 @@ def delays(params, data, *, spec: ModelSpec):
     out["astrometry"] = roemer_parallax_delay(data["ssb_obs_pos_ls"], n_t, params.get("PX", 0.0))
     out["solar_shapiro"] = solar_shapiro_delay(data["obs_sun_pos_ls"], n_t)
     f_bary = barycentric_frequency(data["freq_mhz"], data["ssb_obs_vel_c"], n_t)
-    out["dispersion"] = dispersion_delay(params, data["dt_dm_yr"], f_bary)
+    if spec.dmoff:
+        dm = params.get("DM", 0.0) + jnp.stack([params[k] for k in spec.dmoff]) @ data["dmoff_weights"]
+    else:
+        dm = dm_value(params, data["dt_dm_yr"], series=spec.dm_series)
+        if spec.dmx:
+            dmx = jnp.stack([params[k] for k in spec.dmx]) @ data["dmx_masks"]
+            if "dmx" in spec.off:
+                dmx = jnp.zeros_like(dmx)
+            dm = dm + dmx
+    out["dispersion"] = dispersion_delay(params, data["dt_dm_yr"], f_bary, dm=dm)
+    if spec.solar_wind:
+        out["solar_wind"] = dispersion_delay(
+            params, data["dt_dm_yr"], f_bary, dm=solar_wind_dm(data["obs_sun_pos_ls"], n_t, params["NE_SW"]))
+    if spec.fd:
+        out["fd"] = fd_delay(params, f_bary, spec.fd)
     if spec.jumps:
+        # Tempo2/PINT sign: a positive JUMP moves the selected TOAs later (adds to their
+        # residuals before the fit), i.e. it is a negative delay.
         jv = jnp.stack([params[k] for k in spec.jumps])
-        out["jump"] = jv @ data["jump_masks"]
+        out["jump"] = -(jv @ data["jump_masks"])
+    for k in spec.off:
+        if k in out:
+            out[k] = jnp.zeros_like(out[k])
     if spec.binary is not None:
         from jaxtiming.model.binary_ddk import binary_delay
 
@@ -165,6 +245,8 @@ def delays(params, data, *, spec: ModelSpec):
         n0, east, north = tangent_basis(params)
         geom = {"ssb_obs_pos_ls": data["ssb_obs_pos_ls"], "psr_dir": n0, "east": east, "north": north}
         out["binary"] = binary_delay(tt0, params, geom, model=spec.binary)
+        if "binary" in spec.off:
+            out["binary"] = jnp.zeros_like(out["binary"])
     return out
 
 
