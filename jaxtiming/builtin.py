@@ -22,24 +22,48 @@ from jaxtiming.paper_tables import PULSARS, builtin_par_path, published_table
 
 __all__ = ["builtin_pulsar", "builtin_schedule", "BACKENDS"]
 
-#: (group, first MJD, last MJD, share of the TOAs, frequency range [MHz], median TOA error [µs]
-#: before the overall scaling to the paper's rms); informed by the public sets' -f groups
+#: Backend groups (the ``-f`` flags) of the built-in schedules: (group, first MJD, last MJD,
+#: TOAs, observing days, frequency range [MHz], median TOA error [µs] before the overall scaling
+#: to the paper's rms, group observed simultaneously with).  Aggregate statistics of the public
+#: sets (the PPTA legacy set of J0437-4715, which is the paper's; PPTA DR1E J1713+0747 to MJD
+#: 54546.8, groups of at least 5 TOAs; its TOA counts are scaled to the paper's 392); no TOA
+#: is copied.  The eras matter: a fitted JUMP per group absorbs the slow GWB signal of its era,
+#: and the real set's 12 JUMPs bring the orbital error ratios of J0437-4715 at A = 1e-14 from ~8
+#: to ~1.5 (our prediction on the real TOAs, as the paper's Table 1 finds).
 BACKENDS = {
     "J0437-4715": [
-        ("fptm", 50191.0, 50590.0, 0.07, (1295.0, 1501.0), 0.48),
-        ("s2", 50640.0, 50935.0, 0.04, (1420.0, 1428.0), 0.16),
-        ("cpsr1", 51046.0, 52500.0, 0.62, (1413.0, 1413.0), 0.24),
-        ("cpsr2m", 52600.0, 53819.2, 0.14, (1341.0, 1341.0), 0.13),
-        ("cpsr2n", 52600.0, 53819.2, 0.13, (1405.0, 1405.0), 0.17),
+        ("H-OH_fptm1", 50191, 50588, 185, 41, (1361, 1501), 0.48, None),
+        ("MULTI_fptm1", 50362, 50539, 22, 7, (1295, 1428), 0.47, None),
+        ("MULTI_s21", 50640, 50786, 86, 22, (1420, 1420), 0.17, None),
+        ("H-OH_s21", 50874, 50878, 14, 4, (1420, 1428), 0.16, None),
+        ("H-OH_s22", 50928, 50933, 17, 4, (1420, 1512), 0.16, None),
+        ("H-OH_cpsr11", 51045, 51577, 78, 18, (1413, 1418), 0.13, None),
+        ("H-OH_cpsr12", 51255, 51479, 106, 22, (1413, 1423), 0.26, None),
+        ("MULTI_cpsr12", 51311, 51313, 6, 2, (1413, 1413), 0.24, None),
+        ("MULTI_cpsr1", 51619, 52495, 1592, 218, (1413, 1413), 0.24, None),
+        ("MULTI_cpsr2m", 52603, 53818, 304, 125, (1341, 1341), 0.13, None),
+        ("MULTI_cpsr2n", 52621, 53819.2, 258, 97, (1405, 1405), 0.17, "MULTI_cpsr2m"),
+        ("H-OH_cpsr2m", 52902, 53248, 104, 63, (1341, 1341), 0.14, None),
+        ("H-OH_cpsr2n", 52902, 53245, 75, 49, (1405, 1405), 0.19, "H-OH_cpsr2m"),
     ],
     "J1713+0747": [
-        ("fptm", 49421.9, 52216.0, 0.26, (1285.0, 1705.0), 0.80),
-        ("afb", 52120.0, 52847.0, 0.05, (1390.0, 1390.0), 0.47),
-        ("cpsr2m", 52622.0, 54026.0, 0.16, (1335.0, 1352.0), 0.27),
-        ("cpsr2n", 52622.0, 54026.0, 0.16, (1393.0, 1416.0), 0.25),
-        ("pdfb", 53549.0, 54546.8, 0.19, (1367.0, 1431.0), 0.22),
-        ("50cm", 53432.0, 54546.8, 0.10, (689.0, 698.0), 1.70),
-        ("10cm", 53533.0, 54546.8, 0.08, (3100.0, 3102.0), 0.45),
+        ("H-OH_fptm", 49421.9, 51577, 77, 42, (1359, 1705), 0.77, None),
+        ("MULTI_fptm", 50539, 52217, 26, 20, (1285, 1426), 0.88, None),
+        ("MULTI_AFB", 52120, 52847, 16, 12, (1390, 1390), 0.47, None),
+        ("MULTI_cpsr2m", 52622, 53532, 34, 31, (1335, 1352), 0.25, None),
+        ("MULTI_cpsr2n", 52622, 53532, 34, 32, (1393, 1416), 0.25, "MULTI_cpsr2m"),
+        ("H-OH_cpsr2m", 53036, 53249, 15, 15, (1337, 1346), 0.32, None),
+        ("H-OH_cpsr2n", 53036, 53249, 18, 17, (1393, 1405), 0.29, "H-OH_cpsr2m"),
+        ("50CM_CPSR2", 53431, 54546, 46, 45, (689, 698), 1.71, None),
+        ("MULTI_CPSR2m", 53452, 54027, 13, 10, (1341, 1342), 0.27, None),
+        ("MULTI_CPSR2n", 53452, 54027, 16, 11, (1404, 1406), 0.22, "MULTI_CPSR2m"),
+        ("MULTI_WBCORR", 53483, 53586, 5, 5, (1418, 1429), 0.31, None),
+        ("10CM_WBCORR", 53532, 53819, 9, 9, (3102, 3102), 0.20, None),
+        ("MULTI_PDFB1", 53548, 54383, 37, 33, (1367, 1426), 0.22, None),
+        ("10CM_PDFB1", 53549, 54257, 24, 23, (3100, 3100), 0.53, None),
+        ("H-OH_PDFB1", 54086, 54225, 20, 14, (1422, 1431), 0.29, None),
+        ("MULTI_PDFB2", 54276, 54547, 34, 28, (1367, 1381), 0.23, None),
+        ("10CM_PDFB2", 54294, 54546.8, 16, 15, (3100, 3100), 0.41, None),
     ],
 }
 
@@ -47,29 +71,64 @@ BACKENDS = {
 ERROR_SCATTER_LN = 0.4
 
 _SEEDS = {"J0437-4715": 4715, "J1713+0747": 747}
-#: TOAs per observing session (J0437-4715: ~5 a day in the legacy set; J1713+0747: ~2)
-_PER_SESSION = {"J0437-4715": (2, 8), "J1713+0747": (1, 3)}
+
+#: Observing pattern inside a group, measured on the same public sets: consecutive observing
+#: days a run (runs = days at most 2 days apart; J0437-4715 quartiles 1, 2, 3; J1713+0747 1,
+#: 1.5, 2) and the hours a day's TOAs span (J0437-4715 median 1.3, 90% ≤ 9.6; J1713+0747 < 1).
+#: Runs of consecutive days sample the binary orbit evenly.
+_PATTERN = {"J0437-4715": dict(run_days=(1, 4), session_hours=3.0),
+            "J1713+0747": dict(run_days=(1, 2), session_hours=1.0)}
+
+
+def _run_days(lo, hi, n, run_days, rng):
+    """``n`` distinct integer days in [lo, hi]: runs of consecutive days at random starts."""
+    lo_d, hi_d = int(np.floor(lo)), int(np.floor(hi))
+    n = min(n, hi_d - lo_d + 1)
+    got = {lo_d, hi_d} if n >= 2 else {lo_d}
+    while len(got) < n:
+        d0 = int(rng.integers(lo_d, hi_d + 1))
+        for k in range(int(rng.integers(run_days[0], run_days[1] + 1))):
+            if d0 + k <= hi_d and len(got) < n:
+                got.add(d0 + k)
+    return np.array(sorted(got), dtype=np.int64)
 
 
 def builtin_schedule(name: str, *, seed: int | None = None):
     """The synthesised TimFile (before being moved onto the model) of a built-in pulsar."""
     from jaxtiming.fake import make_timfile
-    from jaxtiming.schedule import normalise_mjd, session_schedule
+    from jaxtiming.schedule import normalise_mjd
 
     if name not in PULSARS:
         raise ValueError(f"no built-in pulsar {name!r}; known: {', '.join(PULSARS)}")
     tab = published_table(name)
     ntoa, (lo, hi) = int(tab["ntoa"]), tab["mjd_range"]
+    pat = _PATTERN[name]
     rng = np.random.default_rng(_SEEDS[name] if seed is None else seed)
     groups = BACKENDS[name]
-    shares = np.array([g[3] for g in groups])
+    shares = np.array([g[3] for g in groups], dtype=float)
     counts = np.floor(shares / shares.sum() * ntoa).astype(int)
     counts[np.argmax(counts)] += ntoa - counts.sum()
+    own_days, starts = {}, {}
     mi, mf, freq, err, flags = [], [], [], [], []
-    for (g, g_lo, g_hi, _, (f_lo, f_hi), rel), n in zip(groups, counts):
-        a, b = session_schedule(g_lo, g_hi, int(n), rng=rng, per_session=_PER_SESSION[name], cadence_days=10.0)
-        mi.append(a)
-        mf.append(b)
+    for (g, g_lo, g_hi, _, ndays, (f_lo, f_hi), rel, partner), n in zip(groups, counts):
+        ndays = max(1, min(int(ndays), int(n)))
+        if partner is not None:             # observed simultaneously: the partner's days
+            pool = own_days[partner]
+            pool = pool[(pool >= np.floor(g_lo)) & (pool <= g_hi)]
+            days = np.sort(rng.choice(pool, size=min(ndays, pool.size), replace=False))
+        else:
+            days = _run_days(g_lo, g_hi, ndays, pat["run_days"], rng)
+            starts.update({int(d): rng.uniform(0.0, 24.0 - pat["session_hours"]) for d in days
+                           if int(d) not in starts})
+        own_days[g] = days
+        # TOAs per day: at least one, the rest spread at random
+        k = 1 + rng.multinomial(int(n) - days.size, np.full(days.size, 1.0 / days.size))
+        for d, kk in zip(days, k):
+            h0 = starts.get(int(d))
+            if h0 is None:
+                h0 = starts[int(d)] = rng.uniform(0.0, 24.0 - pat["session_hours"])
+            mi.append(np.full(kk, d))
+            mf.append((h0 + np.sort(rng.uniform(0.0, pat["session_hours"], kk))) / 24.0)
         freq.append(rng.uniform(f_lo, f_hi, int(n)))
         err.append(rel * np.exp(ERROR_SCATTER_LN * rng.standard_normal(int(n))))
         flags += [{"f": g}] * int(n)
