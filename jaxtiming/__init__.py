@@ -10,6 +10,8 @@ The public API (imported lazily, so that ``import jaxtiming`` stays cheap)::
     read_par, write_par, read_tim, write_tim
     sweep, SweepConfig                   # the Monte-Carlo grid
     inject_residuals                     # GW-background residuals of one pulsar
+    predict_from_pulsar                  # exact Gaussian prediction of the error ratios
+    run_paper                            # the whole reproduction (``jaxtiming paper``)
     wls_factor, wls_apply, formal_errors # the batched WLS fit
 """
 
@@ -31,6 +33,7 @@ _LAZY = {
     "sweep": "jaxtiming.sweep", "SweepConfig": "jaxtiming.sweep",
     "inject_residuals": "jaxtiming.inject",
     "wls_factor": "jaxtiming.fit", "wls_apply": "jaxtiming.fit", "formal_errors": "jaxtiming.fit",
+    "predict_from_pulsar": "jaxtiming.predict", "run_paper": "jaxtiming.paper",
 }
 
 __all__ = ["ParseError", "ModelError", "FitError", "DegenerateFitError", "__version__", *_LAZY]

@@ -98,8 +98,9 @@ def predict(M, sigma_s, t_s, amplitudes, *, spectrum, band=(1e-9, 1e-7), pulsar_
 
 
 def predict_from_pulsar(psr, amplitudes, *, spectrum="powerlaw", band=None, pulsar_term=True,
-                        white=True, n_bins=200, alpha=None):
-    """:func:`predict` for a :class:`~jaxtiming.pulsar.Pulsar` (TDB seconds from PEPOCH)."""
+                        white=True, n_bins=200, alpha=None, M=None):
+    """:func:`predict` for a :class:`~jaxtiming.pulsar.Pulsar` (TDB seconds from PEPOCH).
+    ``M``: its design matrix, when already at hand (computing it is the slow part)."""
     from jaxtiming.spectra import BANDS, as_spectrum
 
     spec = as_spectrum(spectrum)
@@ -107,7 +108,8 @@ def predict_from_pulsar(psr, amplitudes, *, spectrum="powerlaw", band=None, puls
         spec = dataclasses.replace(spec, alpha=alpha)
     band = tuple(band) if band is not None else (spec.band or BANDS["normal"])
     t = psr.data["dt_hi"] + psr.data["dt_lo"]
-    return predict(jnp.asarray(psr.design_matrix()), psr.sigma_s, t, amplitudes, spectrum=spec, band=band,
+    M = psr.design_matrix() if M is None else M
+    return predict(jnp.asarray(M), psr.sigma_s, t, amplitudes, spectrum=spec, band=band,
                    pulsar_term=pulsar_term, white=white, n_bins=n_bins)
 
 

@@ -232,7 +232,8 @@ def spectrum_from_string(text, *, path=None):
     """Parse a spectrum description.
 
     ``"powerlaw"`` / ``"powerlaw:ALPHA"``; ``"red:GAMMA"``; ``"broken:NAME"`` (a model of
-    ``load_models(path)``); ``"normal"`` / ``"ultralow"`` (alpha = -2/3 power law carrying the
+    ``load_models(path)``); ``"broken:F0,GAMMA[,ALPHA[,FC]]"`` (a broken power law of that
+    shape); ``"normal"`` / ``"ultralow"`` (alpha = -2/3 power law carrying the
     paper's band preset as ``Spectrum.band``).  Unknown input raises a ValueError.
     """
     head, _, arg = str(text).strip().partition(":")
@@ -244,13 +245,24 @@ def spectrum_from_string(text, *, path=None):
         return Spectrum("red", gamma=_float(arg, text), name=f"red:{arg}")
     if head in BANDS and not arg:
         return Spectrum("powerlaw", name=head, band=BANDS[head])
+    if head == "broken" and "," in arg:
+        vals = [_float(x, text) for x in arg.split(",")]
+        if len(vals) not in (2, 3, 4):
+            raise JaxtimingError(f"spectrum {text!r}: use broken:F0,GAMMA[,ALPHA[,FC]]")
+        f0, gamma = vals[0], vals[1]
+        alpha = vals[2] if len(vals) > 2 else -2.0 / 3.0
+        fc = vals[3] if len(vals) > 3 else 1e-8
+        if not (f0 > 0 and fc > 0):
+            raise JaxtimingError(f"spectrum {text!r}: f0 and fc must be positive [Hz]")
+        return Spectrum("broken", alpha=alpha, f0=f0, gamma=gamma, fc=fc, name=f"broken:{arg}",
+                        provenance="user-specified shape")
     if head == "broken":
         models = load_models(path)
         if arg not in models:
             raise JaxtimingError(f"unknown broken-power-law model {arg!r}; known: {sorted(models)}")
         return models[arg]
     raise JaxtimingError(
-        f"cannot parse spectrum {text!r}; use 'powerlaw[:ALPHA]', 'red:GAMMA', 'broken:NAME', "
+        f"cannot parse spectrum {text!r}; use 'powerlaw[:ALPHA]', 'red:GAMMA', 'broken:NAME', 'broken:F0,GAMMA', "
         f"or a band preset {sorted(BANDS)}")
 
 

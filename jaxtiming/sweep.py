@@ -469,3 +469,15 @@ def _put(out, task, part):
     ia, r0, r1 = task
     for k, v in part.items():
         out[k][ia, r0:r1] = v
+
+
+class _CallableModule(__import__("types").ModuleType):
+    """Importing ``jaxtiming.sweep`` makes the package attribute ``jaxtiming.sweep`` this module
+    (the import system sets it), which would hide the lazily exported function of the same
+    name; calling the module calls :func:`sweep`, so ``jaxtiming.sweep(psr, cfg)`` always works."""
+
+    def __call__(self, *args, **kwargs):
+        return sweep(*args, **kwargs)
+
+
+__import__("sys").modules[__name__].__class__ = _CallableModule
