@@ -1,0 +1,308 @@
+"""The computations of `jaxtiming paper`: every number of the report, from the Monte-Carlo sweep
+(:func:`jaxtiming.sweep.sweep`) or, where stated, from the exact Gaussian prediction
+(:mod:`jaxtiming.predict`).  Pure host-side orchestration; the batched work is the sweep's.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+
+import numpy as np
+
+from jaxtiming.errors import JaxtimingError
+from jaxtiming.paper.config import PULSARS, REAL_DATA, ROBUSTNESS_GRID, VLBI_PARALLAX
+
+__all__ = ["load_pulsars", "run_sweep", "table_rows", "fraction_above", "limit_from_fraction",
+           "upper_limits_mc", "upper_limits_predicted", "spectra_for_limits", "moments"]
+
+TABLE_PARAMS = ("RAJ", "DECJ", "PMRA", "PMDEC", "PX", "DM", "F0", "F1", "PB", "PBDOT", "T0", "A1",
+                "XDOT", "OM", "OMDOT", "KOM", "KIN", "M2", "ECC")
+ASTROMETRIC = ("RAJ", "DECJ", "PMRA", "PMDEC", "PX")
+
+
+_M_CACHE: dict = {}
+
+
+def design(psr):
+    """The pulsar's design matrix, computed once per Pulsar object."""
+    key = id(psr)
+    if key not in _M_CACHE or _M_CACHE[key][0] is not psr:
+        _M_CACHE[key] = (psr, np.asarray(psr.design_matrix()))
+    return _M_CACHE[key][1]
+
+
+def predicted(psr, amplitudes, **kw):
+    from jaxtiming.predict import predict_from_pulsar
+
+    return predict_from_pulsar(psr, amplitudes, M=design(psr), **kw)
+
+
+def _quiet_load(fn, *a, **k):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return fn(*a, **k)
+
+
+def _fit_with(psr, extra=()):
+    return tuple(n for n in psr.fit_names if n != "Offset") + tuple(x for x in extra if x not in psr.fit_names)
+
+
+def load_real(name, data_dir, *, clock_dir=None, fit=None):
+    """The paper's timing model of ``name`` on real TOAs under ``data_dir`` (the shared-data
+    layout, or ``DIR/NAME.tim``), a fitted JUMP per ``-f`` group (the largest held fixed)."""
+    import pathlib
+
+    from jaxtiming.io.par import read_par
+    from jaxtiming.io.tim import read_tim
+    from jaxtiming.paper_tables import builtin_par_path
+    from jaxtiming.pulsar import _select_tim, load_pulsar, with_flag_jumps
+
+    data_dir = pathlib.Path(data_dir)
+    spec = REAL_DATA[name]
+    cands = [data_dir / p for p in spec["tim"]]
+    path = next((p for p in cands if p.is_file()), None)
+    if path is None:
+        raise JaxtimingError(f"--data {data_dir}: no TOAs for {name} (looked for "
+                             f"{', '.join(str(p) for p in cands)})")
+    tim = read_tim(path)
+    if spec["mjd_max"] is not None:
+        tim = _select_tim(tim, tim.mjd <= spec["mjd_max"])
+    par = read_par(builtin_par_path(name))
+    if all("f" in f for f in tim.flags):
+        par = with_flag_jumps(par, tim, "f")
+    psr = _quiet_load(load_pulsar, par, tim, clock_dir=clock_dir, fit=fit)
+    return psr, str(path) + (f" (MJD <= {spec['mjd_max']})" if spec["mjd_max"] else "")
+
+
+def load_pulsars(data=None, *, clock_dir=None, extra_fit=()):
+    """{name: (Pulsar, source description)} for the built-in pulsars, or for real data."""
+    from jaxtiming.builtin import builtin_pulsar
+
+    out = {}
+    for name in PULSARS:
+        if data is None:
+            psr = builtin_pulsar(name, clock_dir=clock_dir)
+            if extra_fit:
+                psr = builtin_pulsar(name, clock_dir=clock_dir, fit=_fit_with(psr, extra_fit))
+            out[name] = (psr, "built-in (paper's Table model, synthesised schedule)")
+        else:
+            psr, src = load_real(name, data, clock_dir=clock_dir)
+            if extra_fit:
+                psr, src = load_real(name, data, clock_dir=clock_dir, fit=_fit_with(psr, extra_fit))
+            out[name] = (psr, src)
+    return out
+
+
+def run_sweep(psr, cfg, *, amplitudes, realisations, workers=1, **kw):
+    """One sweep (see :func:`jaxtiming.sweep.sweep`) with the paper's options and ``kw``."""
+    from jaxtiming.sweep import SweepConfig, sweep
+
+    sc = SweepConfig(amplitudes=tuple(float(a) for a in amplitudes), realisations=int(realisations),
+                     sources=cfg.sources, generator=cfg.generator, seed=cfg.seed,
+                     band=kw.pop("band", cfg.band), **kw)
+    big = len(sc.amplitudes) * sc.realisations >= 20_000
+    return sweep(psr, sc, workers=workers if big else 1)
+
+
+def grid(spec):
+    lo, hi, n = spec
+    return tuple(float(x) for x in np.geomspace(lo, hi, int(n)))
+
+
+# ---------------------------------------------------------------------------------------------
+# Tables 1 and 2
+
+def moments(x):
+    """Skewness and excess kurtosis of each column of x (R, npar), with their standard errors
+    under a Gaussian (sqrt(6/R), sqrt(24/R))."""
+    x = np.asarray(x, dtype=float)
+    d = x - x.mean(axis=0)
+    m2 = np.mean(d**2, axis=0)
+    skew = np.mean(d**3, axis=0) / m2**1.5
+    kurt = np.mean(d**4, axis=0) / m2**2 - 3.0
+    n = x.shape[0]
+    return skew, kurt, math.sqrt(6.0 / n), math.sqrt(24.0 / n)
+
+
+def table_rows(name, out, out_xdot):
+    """Rows of Table 1/2 from the A = 1e-14 sweeps (fit without XDOT; with it for its row)."""
+    from jaxtiming.paper_tables import published_error, published_table
+
+    tab = published_table(name)
+    rows = {}
+    for res in (out, out_xdot):
+        names = list(res["parameters"])
+        std = res["offset"][0].std(axis=0, ddof=1)
+        fe = res["formal_error"][0, 0]
+        fes = res["formal_error_scaled"][0].mean(axis=0)
+        for p in TABLE_PARAMS:
+            if p not in names or p not in tab:
+                continue
+            if (p == "XDOT") != (res is out_xdot):
+                continue
+            j = names.index(p)
+            rows[p] = {"value": tab[p]["value"], "formal_error": float(fe[j]), "gwb_error": float(std[j]),
+                       "ratio": float(std[j] / fe[j]), "ratio_scaled": float(std[j] / fes[j]),
+                       "published_formal_error": published_error(name, p),
+                       "published_gwb_error": published_error(name, p, "gwb_error"),
+                       "published_ratio": float(tab[p]["ratio"]), "digit_par_units":
+                       published_error(name, p) / tab[p]["tempo2_error"]}
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# Table 3: the paper's parallax offset statistic
+
+def vlbi_sigma(name, timing_px):
+    """The VLBI error on the side of the timing value (Table 3 rule of the issue)."""
+    v, up, lo = VLBI_PARALLAX[name]
+    return up if timing_px > v else lo
+
+
+def fraction_above(name, px_true, offsets, sigma_fit, threshold=2.0):
+    """Fraction of realisations with Δ = |π_VLBI − π_T2|/(σ_VLBI + σ_T2) > threshold, per amplitude.
+
+    offsets, sigma_fit : (A, R) fitted PX offsets and the fit's PX error [mas]."""
+    v, _, _ = VLBI_PARALLAX[name]
+    sv = vlbi_sigma(name, px_true)
+    delta = np.abs(v - (px_true + offsets)) / (sv + sigma_fit)
+    return np.mean(delta > threshold, axis=1)
+
+
+def limit_from_fraction(amplitudes, frac, level=0.95):
+    """The first amplitude where ``frac`` reaches ``level`` (log-linear interpolation between the
+    bracketing grid points); (value, reached)."""
+    a = np.asarray(amplitudes, dtype=float)
+    f = np.asarray(frac, dtype=float)
+    idx = np.flatnonzero(f >= level)
+    if idx.size == 0:
+        return None, False
+    i = int(idx[0])
+    if i == 0:
+        return float(a[0]), True
+    la, lb = math.log(a[i - 1]), math.log(a[i])
+    w = (level - f[i - 1]) / (f[i] - f[i - 1])
+    return float(math.exp(la + w * (lb - la))), True
+
+
+def upper_limits_mc(name, res, px_true):
+    """Upper limits from one Table-3 sweep, both conventions for σ_T2."""
+    j = list(res["parameters"]).index("PX")
+    off = res["offset"][:, :, j]
+    amps = res["amplitudes"]
+    out = {}
+    for conv, key in (("scaled", "formal_error_scaled"), ("unscaled", "formal_error")):
+        frac = fraction_above(name, px_true, off, res[key][:, :, j])
+        val, reached = limit_from_fraction(amps, frac)
+        out[conv] = {"limit": val, "reached": reached, "fraction": frac.tolist()}
+    out["amplitudes"] = list(map(float, amps))
+    return out
+
+
+def upper_limits_predicted(name, psr, spectrum, band, px_true, amplitudes, *, pulsar_term=True):
+    """The same limits from the exact Gaussian prediction: P(Δ > 2) with the predicted spread
+    of the fitted PX (GWB + white) and σ_T2 the formal error (unscaled) or the formal error
+    times sqrt(expected reduced χ²) (scaled: the mean of Tempo2's scaling, an approximation)."""
+    import jax.numpy as jnp
+
+    from jaxtiming.predict import delta_exceedance_probability
+
+    pr = predicted(psr, amplitudes, spectrum=spectrum, band=band, pulsar_term=pulsar_term)
+    j = list(psr.fit_names).index("PX")
+    s = np.sqrt(np.asarray(pr["covariance"])[:, j, j])
+    fe = float(pr["formal_error"][j])
+    v, _, _ = VLBI_PARALLAX[name]
+    sv = vlbi_sigma(name, px_true)
+    out = {}
+    for conv, sig in (("unscaled", np.full_like(s, fe)), ("scaled", fe * np.sqrt(np.asarray(pr["chi2_reduced"])))):
+        p = np.asarray(delta_exceedance_probability(v - px_true, jnp.asarray(s), sv, jnp.asarray(sig)))
+        val, reached = limit_from_fraction(amplitudes, p)
+        out[conv] = {"limit": val, "reached": reached}
+    return out
+
+
+def spectra_for_limits():
+    """Table-3 rows {key: spectrum string}: the power law, the one known broken fit (svc08),
+    and the robustness grid of broken shapes (``broken:F0,GAMMA``)."""
+    from jaxtiming.spectra import load_models
+
+    rows = {"powerlaw": "powerlaw"}
+    for name in load_models():
+        rows[f"broken:{name}"] = f"broken:{name}"
+    for f0 in ROBUSTNESS_GRID["f0"]:
+        for g in ROBUSTNESS_GRID["gamma"]:
+            rows[f"broken:{f0:g},{g:g}"] = f"broken:{f0:g},{g:g}"
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# Claims
+
+def ecliptic_latitude_deg(psr):
+    """Ecliptic latitude of the pulsar from astropy (BarycentricTrueEcliptic of J2000)."""
+    import astropy.units as u
+    from astropy.coordinates import BarycentricTrueEcliptic, SkyCoord
+
+    c = SkyCoord(ra=psr.params["RAJ"] * 15.0 * u.deg, dec=psr.params["DECJ"] * u.deg, frame="icrs")
+    return float(c.transform_to(BarycentricTrueEcliptic(equinox="J2000")).lat.deg)
+
+
+#: parameters fitted on the uniform schedules: spin and astrometry only, so that the two pulsars
+#: differ by nothing but their sky position and parallax (the binary models differ, and one
+#: frequency cannot separate DM from the offset)
+UNIFORM_FIT = ("RAJ", "DECJ", "PMRA", "PMDEC", "PX", "F0", "F1")
+
+
+def uniform_pulsar(name, *, years=15.0, per_year=6, error_us=0.2):
+    """The paper's sampling test: the built-in timing model on a uniform bi-monthly schedule of
+    ``years`` centred on the par file's PEPOCH, one TOA an epoch at 1400 MHz, equal errors,
+    fitting :data:`UNIFORM_FIT`."""
+    from jaxtiming.fake import make_timfile
+    from jaxtiming.io.par import read_par
+    from jaxtiming.paper_tables import builtin_par_path
+    from jaxtiming.pulsar import load_pulsar
+    from jaxtiming.schedule import uniform_schedule
+
+    par = read_par(builtin_par_path(name))
+    pe = par.params["PEPOCH"]
+    n = int(round(years * per_year)) + 1
+    mi, mf = uniform_schedule(pe - years * 365.25 / 2, pe + years * 365.25 / 2, n)
+    tim = make_timfile(mi, mf, freq_mhz=1400.0, error_us=error_us, site="pks", path=f"uniform:{name}")
+    return _quiet_load(load_pulsar, par, tim, fit=UNIFORM_FIT)
+
+
+def same_fit(psr, name, fit):
+    """The same TOAs and model of ``name`` with another fit list (JUMPs only if listed)."""
+    from jaxtiming.pulsar import load_pulsar
+
+    return _quiet_load(load_pulsar, psr.par, psr.tim, fit=tuple(fit))
+
+
+def correlation_summary(psr):
+    """Max and mean |correlation| of PX and of the astrometric block with all other fitted
+    parameters, from the unperturbed formal covariance."""
+    pr = predicted(psr, [1e-30])
+    C = np.asarray(pr["correlation"][0])
+    names = list(psr.fit_names)
+    ast = [names.index(p) for p in ASTROMETRIC if p in names]
+    others = [i for i in range(len(names)) if i not in ast and names[i] != "Offset"]
+    px = names.index("PX")
+    row = np.abs(C[px, [i for i in range(len(names)) if i != px and names[i] != "Offset"]])
+    block = np.abs(C[np.ix_(ast, others)])
+    return {"px_max_abs_corr": float(row.max()), "px_mean_abs_corr": float(row.mean()),
+            "astrometric_mean_abs_corr_with_others": float(block.mean())}
+
+
+class Timer:
+    def __init__(self):
+        self.t0 = time.perf_counter()
+        self.parts = {}
+
+    def mark(self, key, since):
+        self.parts[key] = self.parts.get(key, 0.0) + time.perf_counter() - since
+
+    @property
+    def total(self):
+        return time.perf_counter() - self.t0

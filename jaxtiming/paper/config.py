@@ -1,0 +1,91 @@
+"""What `jaxtiming paper` computes, at full size (the paper's) and in quick mode (for tests).
+
+The numbers that come from the paper are quoted with their place in it; everything else is a
+size of the computation (grid points, realisations), not a physical constant.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from jaxtiming.errors import JaxtimingError
+
+__all__ = ["PaperConfig", "VLBI_PARALLAX", "PUBLISHED_LIMITS", "PULSARS", "ROBUSTNESS_GRID",
+           "REAL_DATA", "ECLIPTIC_LATITUDE_PAPER"]
+
+PULSARS = ("J0437-4715", "J1713+0747")
+
+#: VLBI parallaxes [mas] of Sect. 4.3: (value, upper error, lower error); J0437-4715 from
+#: Deller et al. 2008 (LBA), J1713+0747 from Chatterjee et al. 2009 (VLBA).
+VLBI_PARALLAX = {"J0437-4715": (6.396, 0.054, 0.054), "J1713+0747": (0.95, 0.06, 0.05)}
+
+#: Table 3 (units of 1e-13 in the paper; plain amplitudes here).  Only the power law and the
+#: models whose (f0, gamma) are known can be recomputed; the others are quoted for reference.
+PUBLISHED_LIMITS = {
+    "powerlaw": {"J0437-4715": 0.91e-13, "J1713+0747": 1.3e-13},
+    "VHM": {"J0437-4715": 0.91e-13, "J1713+0747": 1.3e-13},
+    "BVRhf": {"J0437-4715": 0.91e-13, "J1713+0747": 1.2e-13},
+    "VHMhopk": {"J0437-4715": 0.92e-13, "J1713+0747": 1.2e-13},
+    "KBD": {"J0437-4715": 0.91e-13, "J1713+0747": 1.3e-13},
+}
+
+#: Ecliptic latitudes the paper quotes in Sect. 4.2 [deg] (ours come from astropy).
+ECLIPTIC_LATITUDE_PAPER = {"J0437-4715": -67.87, "J1713+0747": 30.87}
+
+#: Robustness grid of broken power laws (a grid of shapes, not models): the break frequency f0
+#: [Hz] and the high-frequency index gamma of h_c = h0 (f/f0)^alpha (1 + f/f0)^gamma above
+#: fc = 1e-8 Hz, spanning an order of magnitude around the one known fit (svc08: f0 = 3.72e-8,
+#: gamma = -1.08) and a shallow to a steep turnover.
+ROBUSTNESS_GRID = {"f0": (1e-8, 1e-7), "gamma": (-0.5, -2.0)}
+
+#: Where the real data sets live under a ``--data`` directory (the shared data layout), and the
+#: MJD cut that makes J1713+0747 resemble the paper's set.
+REAL_DATA = {
+    "J0437-4715": {"tim": ("J0437-4715_IPTADR2/tims/J0437-4715_ppta_legacy.tim", "J0437-4715.tim"),
+                   "mjd_max": None},
+    "J1713+0747": {"tim": ("J1713+0747_PPTA_DR1E/J1713+0747.tim", "J1713+0747.tim"),
+                   "mjd_max": 54546.81},
+}
+
+
+@dataclass(frozen=True)
+class PaperConfig:
+    """Sizes of the reproduction.  ``PaperConfig()`` is the paper's; ``PaperConfig.quick()``
+    the reduced one the tests run."""
+
+    grid_amplitudes: tuple = (1e-15, 1e-13, 200)      # Sect. 2.4: 200 log-spaced amplitudes
+    realisations: int = 1000                           # per amplitude (Sect. 2.4)
+    sources: int = 1000                                # per realisation (Sect. 2.4)
+    table_amplitude: float = 1e-14                     # Tables 1 and 2, footnote b
+    table_realisations: int = 1000
+    limit_amplitudes: tuple = (1e-14, 1e-12, 81)       # Table 3 search, extended to 1e-12
+    limit_realisations: int = 1000
+    band_amplitudes: tuple = (1e-15, 1e-13, 41)        # Figure 7 (normal and ultralow bands)
+    band_realisations: int = 1000
+    leakage_amplitude: float = 5e-13                   # Sect. 4.1's narrow-band runs
+    leakage_realisations: int = 1000
+    wrap_amplitudes: tuple = (1e-14, 3e-14, 1e-13)     # ultralow amplitudes for phase wrapping
+    wrap_realisations: int = 100
+    seed: int = 0
+    generator: str = "planewave"
+    band: tuple = (1e-9, 1e-7)                         # the "normal" band (Figure 7 caption)
+    quick_mode: bool = False
+    extra: dict = field(default_factory=dict)
+
+    @classmethod
+    def quick(cls, seed: int = 0) -> PaperConfig:
+        return cls(grid_amplitudes=(1e-15, 1e-13, 8), realisations=100, sources=300,
+                   table_realisations=200, limit_amplitudes=(1e-14, 1e-12, 9), limit_realisations=100,
+                   band_amplitudes=(1e-15, 1e-13, 5), band_realisations=100,
+                   leakage_realisations=100, wrap_amplitudes=(3e-14, 1e-13), wrap_realisations=8,
+                   seed=seed, quick_mode=True)
+
+    def validate(self) -> None:
+        for name in ("realisations", "sources", "table_realisations", "limit_realisations",
+                     "band_realisations", "leakage_realisations", "wrap_realisations"):
+            if getattr(self, name) < 2:
+                raise JaxtimingError(f"paper config: {name} must be at least 2")
+        for name in ("grid_amplitudes", "limit_amplitudes", "band_amplitudes"):
+            lo, hi, n = getattr(self, name)
+            if not (0 < lo < hi) or n < 2:
+                raise JaxtimingError(f"paper config: {name} must be (lo, hi, n) with 0 < lo < hi, n >= 2")

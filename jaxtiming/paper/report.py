@@ -1,0 +1,380 @@
+"""The report of `jaxtiming paper`: tables (Markdown, LaTeX, CSV), the claims with numbers,
+``README.md`` (the reproduction summary) and ``summary.json``."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+
+from jaxtiming.paper.compute import ASTROMETRIC, TABLE_PARAMS, moments
+from jaxtiming.paper.config import PUBLISHED_LIMITS, PULSARS, VLBI_PARALLAX
+
+__all__ = ["write_all", "explain_rows", "claims"]
+
+FACTOR = 2.0          # the issue's agreement criterion for Tables 1-2
+
+
+def _within(a, b, factor=FACTOR):
+    return a > 0 and b > 0 and 1.0 / factor <= a / b <= factor
+
+
+def explain_rows(rows, switches):
+    """For every row outside a factor 2 of the published ratio, the switch whose value comes
+    nearest the published ratio, if it lands within a factor 2 (else None)."""
+    for p, row in rows.items():
+        row["within_factor_2"] = _within(row["ratio"], row["published_ratio"])
+        row["explained"] = None
+        row["switches_tried"] = {}
+        if row["within_factor_2"]:
+            continue
+        best = None
+        for sw, vals in switches.items():
+            if sw.startswith("exact prediction") or p not in vals:
+                continue
+            v = vals[p]
+            row["switches_tried"][sw] = v
+            d = abs(math.log(v / row["published_ratio"])) if v > 0 else math.inf
+            if _within(v, row["published_ratio"]) and (best is None or d < best[0]):
+                best = (d, sw, v)
+        if best is not None:
+            row["explained"] = {"switch": best[1], "value_with_switch": best[2]}
+    return rows
+
+
+def _nearest(amps, a):
+    return int(np.argmin(np.abs(np.log(np.asarray(amps)) - math.log(a))))
+
+
+def _user_params(names):
+    return [i for i, n in enumerate(names) if n != "Offset" and not n.startswith("JUMP")]
+
+
+def claims(results, cfg):
+    """The paper's claims, each with the numbers that test it."""
+    from scipy import stats
+
+    c = {}
+    for name in PULSARS:
+        r = results["pulsars"][name]
+        g = r["grid"]
+        names = list(g["parameters"])
+        amps = np.asarray(g["amplitudes"])
+        std = g["offset"].std(axis=1, ddof=1)
+        ratio = std / g["formal_error"][:, 0]
+        R = g["offset"].shape[1]
+        idx = _user_params(names)
+        i5 = _nearest(amps, 5e-15)
+        at5 = {names[j]: float(ratio[i5, j]) for j in idx}
+        nospin = {k: v for k, v in at5.items() if k not in ("F0", "F1")}
+        top = sorted(nospin.items(), key=lambda kv: -kv[1])[:3]
+        # no bias: z of the mean at every (amplitude, parameter), Bonferroni-corrected
+        z = g["offset"].mean(axis=1)[:, idx] / (std[:, idx] / math.sqrt(R))
+        n_tests = z.size
+        z_crit = float(stats.norm.isf(0.025 / n_tests))
+        bias = {"normal_grid": {"max_abs_z": float(np.abs(z).max()), "tests": n_tests,
+                                "bonferroni_5pc_threshold": z_crit}}
+        for band, res in r["bands"].items():
+            nb = list(res["parameters"])
+            jb = _user_params(nb)
+            sb = res["offset"].std(axis=1, ddof=1)[:, jb]
+            zb = res["offset"].mean(axis=1)[:, jb] / (sb / math.sqrt(res["offset"].shape[1]))
+            bias[f"{band}_band_xdot_fit"] = {"max_abs_z": float(np.abs(zb).max()), "tests": zb.size,
+                                             "bonferroni_5pc_threshold": float(stats.norm.isf(0.025 / zb.size))}
+        # Gaussianity at A = 1e-14 (the table run)
+        tab = r["table_sweep"]
+        tn = list(tab["parameters"])
+        ti = _user_params(tn)
+        sk, ku, se_s, se_k = moments(tab["offset"][0][:, ti])
+        gauss = {"skewness": dict(zip([tn[i] for i in ti], map(float, sk))),
+                 "excess_kurtosis": dict(zip([tn[i] for i in ti], map(float, ku))),
+                 "se_skewness": se_s, "se_kurtosis": se_k,
+                 "max_abs_skew_in_se": float(np.abs(sk).max() / se_s),
+                 "max_abs_kurt_in_se": float(np.abs(ku).max() / se_k)}
+        # linearity of the GWB part of the error ratio over 1e-15-5e-14
+        lin = {}
+        sel = amps <= 5e-14
+        for p in ASTROMETRIC:
+            j = names.index(p)
+            gw = np.sqrt(np.maximum(ratio[:, j] ** 2 - 1.0, 0.0))
+            m = sel & (ratio[:, j] >= 1.5)
+            if m.sum() >= 2:
+                k = float(np.sum(gw[m] * amps[m]) / np.sum(amps[m] ** 2))
+                lin[p] = {"slope_per_1e-14": k * 1e-14, "max_rel_dev": float(np.max(np.abs(gw[m] / (k * amps[m]) - 1))),
+                          "points": int(m.sum())}
+        # EFAC: mean reduced chi2 against A, MC and exact
+        dof = len(r["psr"].toas) - len(names)
+        chi2r = g["chi2"].mean(axis=1) / dof
+        pred = np.asarray(r["predicted"]["chi2_reduced"])
+        above2 = np.flatnonzero(chi2r >= 2.0)
+        efac = {"amplitudes": amps.tolist(), "mc_chi2_reduced": chi2r.tolist(), "predicted": pred.tolist(),
+                "max_rel_diff_mc_vs_predicted": float(np.max(np.abs(chi2r / pred - 1))),
+                "amplitude_chi2r_2": float(amps[above2[0]]) if above2.size else None}
+        # spectral leakage: astrometric ratios at A = 5e-13 in the normal band and around 1/yr, 2/yr
+        leak = {}
+        for lab, res in r["leakage"].items():
+            nl = list(res["parameters"])
+            leak[lab] = {p: float(res["offset"][0, :, nl.index(p)].std(ddof=1) / res["formal_error"][0, 0, nl.index(p)])
+                         for p in ASTROMETRIC}
+        # phase wrapping (ultralow band)
+        w, wl = r["wrap"], r["wrap_linear"]
+        nw = list(w["parameters"])
+        wrap = {"amplitudes": list(map(float, w["amplitudes"])),
+                "phase_ok_fraction": w["phase_ok"].mean(axis=1).tolist(),
+                "exceeds_half_period_fraction": r.get("wrap_exceed", []),
+                "ratio_tracked": {p: (w["offset"][:, :, nw.index(p)].std(axis=1, ddof=1)
+                                      / w["formal_error"][:, 0, nw.index(p)]).tolist() for p in ("F0", "PX", "PBDOT")},
+                "ratio_no_wrap": {p: (wl["offset"][:, :, nw.index(p)].std(axis=1, ddof=1)
+                                      / wl["formal_error"][:, 0, nw.index(p)]).tolist() for p in ("F0", "PX", "PBDOT")}}
+        c[name] = {"ratio_at_5e-15": {"amplitude": float(amps[i5]), "max_incl_spin": max(at5.items(), key=lambda kv: kv[1]),
+                                      "top_excl_spin": top},
+                   "bias": bias, "gaussianity": gauss, "linearity": lin, "efac": efac, "leakage": leak,
+                   "phase_wrapping": wrap}
+    return c
+
+
+def _limits_summary(results):
+    out = {}
+    for name in PULSARS:
+        lims = results["pulsars"][name]["limits"]
+        for key, lim in lims.items():
+            d = out.setdefault(key, {})
+            pub = PUBLISHED_LIMITS.get(key, {}).get(name)
+            d[name] = {"scaled": lim["scaled"]["limit"], "unscaled": lim["unscaled"]["limit"],
+                       "reached_scaled": lim["scaled"]["reached"], "reached_unscaled": lim["unscaled"]["reached"],
+                       "published": pub,
+                       "predicted_scaled": lim["predicted"]["scaled"]["limit"],
+                       "predicted_unscaled": lim["predicted"]["unscaled"]["limit"]}
+    pl = out["powerlaw"]
+    for name in PULSARS:
+        d = pl[name]
+        d["switches_predicted_unscaled"] = results["pulsars"][name].get("limit_switches", {})
+        pub = PUBLISHED_LIMITS["powerlaw"][name]
+        cands = {k: d[k] for k in ("scaled", "unscaled") if d[k] is not None}
+        d["nearest_convention"] = (min(cands, key=lambda k: abs(math.log(cands[k] / pub))) if cands else None)
+    for d in out.values():
+        for name in PULSARS:
+            for conv in ("scaled", "unscaled"):
+                a, b = d[name][conv], pl[name][conv]
+                d[name][f"relative_to_powerlaw_{conv}"] = (a / b) if (a is not None and b is not None) else None
+    return out
+
+
+def _fmt(x, digits=3):
+    if x is None:
+        return "—"
+    if isinstance(x, bool):
+        return str(x)
+    return f"{x:.{digits}g}"
+
+
+def _table_md(name, rows):
+    lines = [f"### {name}", "",
+             "Errors in units of the paper's last digit; ratio = spread of the fitted value over the "
+             "realisations / unperturbed formal error.", "",
+             "| parameter | value | formal (ours / paper) | GWB-induced (ours / paper) | ratio ours | ratio paper | ours/paper | cause shown by a switch |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for p in TABLE_PARAMS:
+        if p not in rows:
+            continue
+        r = rows[p]
+        d = r["digit_par_units"]
+        ex = r["explained"]
+        exs = "within 2×" if r["within_factor_2"] else (
+            f"{ex['switch']}: {ex['value_with_switch']:.3g}" if ex else "not explained")
+        lines.append(f"| {p}{' (c)' if p == 'XDOT' else ''} | {r['value']} | {r['formal_error'] / d:.3g} / "
+                     f"{r['published_formal_error'] / d:.3g} | {r['gwb_error'] / d:.3g} / {r['published_gwb_error'] / d:.3g} | "
+                     f"{r['ratio']:.3g} | {r['published_ratio']:g} | {r['ratio'] / r['published_ratio']:.2f} | {exs} |")
+    lines.append("")
+    lines.append("(c) XDOT from a separate fit that includes it (the tables' footnote c).")
+    return "\n".join(lines)
+
+
+def _table_tex(name, rows):
+    out = [r"\begin{tabular}{lllllll}", r"\hline",
+           r"Parameter & Value & Formal (ours/paper) & GWB (ours/paper) & Ratio & Paper & Ours/paper \\", r"\hline"]
+    for p in TABLE_PARAMS:
+        if p in rows:
+            r = rows[p]
+            d = r["digit_par_units"]
+            out.append(f"{p} & {r['value']} & {r['formal_error'] / d:.3g}/{r['published_formal_error'] / d:.3g} & "
+                       f"{r['gwb_error'] / d:.3g}/{r['published_gwb_error'] / d:.3g} & {r['ratio']:.3g} & "
+                       f"{r['published_ratio']:g} & {r['ratio'] / r['published_ratio']:.2f} \\\\")
+    out += [r"\hline", r"\end{tabular}", f"% PSR {name}"]
+    return "\n".join(out)
+
+
+def write_all(out, results, cfg):
+    psrs = results["pulsars"]
+    summary = {"tables": {}, "upper_limits": {}, "figures": results["figures"],
+               "timing_s": results["timing_s"], "mode": results["mode"],
+               "config": {"amplitudes": list(cfg.grid_amplitudes), "realisations": cfg.realisations,
+                          "sources": cfg.sources, "generator": cfg.generator, "band": list(cfg.band),
+                          "seed": cfg.seed, "quick": cfg.quick_mode, "table_amplitude": cfg.table_amplitude,
+                          "table_realisations": cfg.table_realisations,
+                          "limit_amplitudes": list(cfg.limit_amplitudes), "limit_realisations": cfg.limit_realisations}}
+    md_tables = []
+    for name in PULSARS:
+        rows = explain_rows(psrs[name]["table"], psrs[name]["switches"])
+        summary["tables"][name] = {p: {k: rows[p][k] for k in ("value", "formal_error", "gwb_error", "ratio",
+                                                               "published_ratio", "explained", "ratio_scaled",
+                                                               "within_factor_2", "switches_tried")}
+                                   for p in rows}
+        md_tables.append(_table_md(name, rows))
+        stem = "table1_J0437-4715" if name == "J0437-4715" else "table2_J1713+0747"
+        (out / f"{stem}.md").write_text(md_tables[-1] + "\n")
+        (out / f"{stem}.tex").write_text(_table_tex(name, rows) + "\n")
+        with open(out / f"{stem}.csv", "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["parameter", "value", "formal_error", "gwb_error", "ratio", "published_formal_error",
+                        "published_gwb_error", "published_ratio", "explained_switch", "value_with_switch"])
+            for p in TABLE_PARAMS:
+                if p in rows:
+                    r = rows[p]
+                    ex = r["explained"] or {}
+                    w.writerow([p, r["value"], r["formal_error"], r["gwb_error"], r["ratio"],
+                                r["published_formal_error"], r["published_gwb_error"], r["published_ratio"],
+                                ex.get("switch", ""), ex.get("value_with_switch", "")])
+        summary["tables"][name]["_switches"] = psrs[name]["switches"]
+    summary["upper_limits"] = _limits_summary(results)
+    summary["claims"] = claims(results, cfg)
+    summary["sampling"] = results["sampling"]
+    (out / "table3_limits.md").write_text(_table3_md(summary["upper_limits"]) + "\n")
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
+    (out / "README.md").write_text(_readme(summary, md_tables, cfg, results))
+    return summary
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, tuple):
+        return list(x)
+    raise TypeError(type(x))
+
+
+def _table3_md(ul):
+    lines = ["| spectrum | PSR | σ_T2 scaled | σ_T2 unscaled | predicted (scaled / unscaled) | published | broken / power law (scaled, unscaled) |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for key, d in ul.items():
+        for name in PULSARS:
+            e = d[name]
+            sc = _fmt(e["scaled"]) if e["reached_scaled"] else "not reached"
+            us = _fmt(e["unscaled"]) if e["reached_unscaled"] else "not reached"
+            lines.append(f"| {key} | {name} | {sc} | {us} | {_fmt(e['predicted_scaled'])} / {_fmt(e['predicted_unscaled'])} | "
+                         f"{_fmt(e['published'])} | {_fmt(e['relative_to_powerlaw_scaled'])}, {_fmt(e['relative_to_powerlaw_unscaled'])} |")
+    return "\n".join(lines)
+
+
+def _readme(s, md_tables, cfg, results):
+    cl = s["claims"]
+    samp = s["sampling"]
+    ul = s["upper_limits"]
+    L = ["# Reproduction of Ellis, McLaughlin & Verbiest (2012)", "",
+         f"Made by `jaxtiming paper`{' --quick (reduced grid: numbers are indicative only)' if cfg.quick_mode else ''}, "
+         f"on {'real data' if s['mode'] == 'data' else 'the built-in pulsars'} "
+         f"({', '.join(f'{n}: ' + results['pulsars'][n]['source'] for n in PULSARS)}); "
+         f"{cfg.generator} generator, {cfg.sources} sources a realisation, band {cfg.band[0]:g}–{cfg.band[1]:g} Hz, "
+         f"pulsar term on, fresh white noise at the TOA uncertainties, linearised fit, seed {cfg.seed}. "
+         f"Total time {s['timing_s']['total']:.0f} s.", "",
+         "Provenance: Tables 1–3 and Figures 2–4 and 7 come from the full Monte Carlo "
+         f"({cfg.realisations} realisations × {cfg.grid_amplitudes[2]} amplitudes for the grid, "
+         f"{cfg.table_realisations} at exactly A = 1e-14 for the tables, {cfg.limit_realisations} × "
+         f"{cfg.limit_amplitudes[2]} amplitudes over 1e-14–1e-12 per spectrum for Table 3). The switch values "
+         "that explain a row, the predicted upper limits, Figure 8's lines and the sampling test come from the exact "
+         "Gaussian prediction (`jaxtiming predict`), which agrees with the Monte Carlo (Figure 8).", "",
+         "## Tables 1 and 2 (A = 1e-14)", ""]
+    L += md_tables
+    L += ["", "A row outside a factor 2 of the paper's ratio is explained when one switch (one assumption changed, "
+          "value from the exact prediction unless marked Monte Carlo) brings it within a factor 2; every switch tried "
+          "is listed in `summary.json` (`tables.<PSR>.<PARAM>.switches_tried`, and `_switches` for all rows).", ""]
+    for name in PULSARS:
+        bad = [p for p, r in s["tables"][name].items() if not p.startswith("_") and not r["within_factor_2"]]
+        unexpl = [p for p in bad if s["tables"][name][p]["explained"] is None]
+        L.append(f"* {name}: {len([p for p in s['tables'][name] if not p.startswith('_')]) - len(bad)} rows within a "
+                 f"factor 2; outside: {', '.join(bad) or 'none'}; not explained by any single switch: {', '.join(unexpl) or 'none'}.")
+    L += ["", "## Table 3: upper limits from the VLBI parallaxes", "",
+          "Δ = |π_VLBI − π_T2|/(σ_VLBI + σ_T2), the limit is the first amplitude where 95% of the realisations give "
+          f"Δ > 2 (VLBI: J0437-4715 {VLBI_PARALLAX['J0437-4715'][0]} ± {VLBI_PARALLAX['J0437-4715'][1]} mas, "
+          f"J1713+0747 {VLBI_PARALLAX['J1713+0747'][0]} +{VLBI_PARALLAX['J1713+0747'][1]}/−{VLBI_PARALLAX['J1713+0747'][2]} mas; "
+          "the error on the side of the timing value). σ_T2 is the realisation's χ²-scaled error (Tempo2's report) or "
+          "the unscaled one. The robustness grid rows (`broken:F0,GAMMA`) are shapes, not published models; VHM, KBD, "
+          "BVRhf and VHMhopk cannot be recomputed (their parameters are not available).", ""]
+    L.append(_table3_md(ul))
+    L.append("")
+    for name in PULSARS:
+        e = ul["powerlaw"][name]
+        sw = e.get("switches_predicted_unscaled", {})
+        L.append(f"* {name}: the convention nearest the published {e['published']:.2g} is `{e['nearest_convention']}` "
+                 f"(Monte Carlo {_fmt(e[e['nearest_convention']]) if e['nearest_convention'] else '—'}, "
+                 f"{(e[e['nearest_convention']] / e['published']) if e['nearest_convention'] else float('nan'):.2f} of the published); "
+                 "with the χ²-scaled error the 95% is never reached below 1e-12: the scaled error grows with the "
+                 "background as fast as the spread does. Predicted (unscaled) limits with one switch: "
+                 + "; ".join(f"{k} {_fmt(v)}" for k, v in sw.items()) + ".")
+    L += ["", "## The paper's other claims", ""]
+    for name in PULSARS:
+        c = cl[name]
+        r5 = c["ratio_at_5e-15"]
+        L.append(f"### {name}")
+        L.append(f"* Underestimated errors at A = {r5['amplitude']:.2e}: largest ratio {r5['max_incl_spin'][0]} "
+                 f"{r5['max_incl_spin'][1]:.3g}; without F0, F1: " + ", ".join(f"{k} {v:.3g}" for k, v in r5["top_excl_spin"])
+                 + " (the paper: 'up to a factor ~10').")
+        lk = c["leakage"]
+        L.append("* Spectral leakage at A = 5e-13: astrometric ratios in the normal band / 0.9–1.1 yr⁻¹ / 1.9–2.1 yr⁻¹: "
+                 + "; ".join(f"{p} {lk['normal'][p]:.3g} / {lk['1/yr'][p]:.3g} / {lk['2/yr'][p]:.3g}" for p in ASTROMETRIC) + ".")
+        b = c["bias"]
+        L.append("* No bias: largest |mean offset| / its Monte-Carlo error " + "; ".join(
+            f"{k}: {v['max_abs_z']:.2f} over {v['tests']} tests (Bonferroni 5% threshold {v['bonferroni_5pc_threshold']:.2f})"
+            for k, v in b.items()) + ".")
+        gs = c["gaussianity"]
+        L.append(f"* Gaussian distributions at A = 1e-14 ({cfg.generator} generator): largest |skewness| "
+                 f"{gs['max_abs_skew_in_se']:.2f} standard errors, largest |excess kurtosis| {gs['max_abs_kurt_in_se']:.2f} "
+                 f"standard errors (SE {gs['se_skewness']:.3f}, {gs['se_kurtosis']:.3f}).")
+        if c["linearity"]:
+            L.append("* Linearity in A over 1e-15–5e-14 of the GWB part sqrt(ratio² − 1): " + "; ".join(
+                f"{p} max deviation from a line through 0 {v['max_rel_dev']:.1%} ({v['points']} points)"
+                for p, v in c["linearity"].items()) + ".")
+        ef = c["efac"]
+        L.append(f"* EFAC: mean post-fit reduced χ² reaches 2 at A = {_fmt(ef['amplitude_chi2r_2'])} "
+                 f"(Monte Carlo vs exact prediction within {ef['max_rel_diff_mc_vs_predicted']:.1%} over the grid).")
+        w = c["phase_wrapping"]
+        L.append("* Phase wrapping (ultralow band 1e-12–1e-9 Hz, residuals modulo the period, then phase tracking): "
+                 + "; ".join(f"A = {a:.0e}: phase connection kept in {ok:.0%}" + (
+                     f", GWB beyond half a period somewhere in {ex:.0%} (a fit without tracking is wrong there)"
+                     if i < len(w["exceeds_half_period_fraction"]) and (ex := w["exceeds_half_period_fraction"][i]) is not None else "")
+                     for i, (a, ok) in enumerate(zip(w["amplitudes"], w["phase_ok_fraction"]))) + "; "
+                 + "F0 ratio tracked / perfectly connected: " + ", ".join(
+                     f"{x:.3g}/{y:.3g}" for x, y in zip(w["ratio_tracked"]["F0"], w["ratio_no_wrap"]["F0"])) + ".")
+        L.append("")
+    a, b = samp["J0437-4715"], samp["J1713+0747"]
+    L += ["### The sampling argument (Sect. 4.2)",
+          f"* Ecliptic latitudes from astropy: J0437-4715 {a['ecliptic_latitude_deg']:.2f}°, J1713+0747 "
+          f"{b['ecliptic_latitude_deg']:.2f}° (the paper: −67.87°, 30.87°); the cos β/D scaling predicts a J0437/J1713 "
+          f"parallax corruption ratio of {samp['expected_cosbeta_over_D']:.2f}.",
+          f"* Fitting spin and astrometry only (RAJ, DECJ, PMRA, PMDEC, PX, F0, F1): on identical uniform bi-monthly "
+          f"15-yr schedules (equal errors) the PX error ratios are {a['uniform']['px_ratio']:.3g} and "
+          f"{b['uniform']['px_ratio']:.3g} (J0437/J1713 {samp['ratio_of_px_ratios']['uniform']:.2f}; the formal error "
+          f"scales with the same geometric factor as the GWB-induced one), while the absolute GWB-induced PX errors are "
+          f"{a['uniform']['px_gwb_std_mas']:.3g} and {b['uniform']['px_gwb_std_mas']:.3g} mas (ratio "
+          f"{samp['ratio_of_px_gwb_std']['uniform']:.2f}). On this study's TOAs, same fit: PX ratios "
+          f"{a['study']['px_ratio']:.3g} and {b['study']['px_ratio']:.3g} (ratio {samp['ratio_of_px_ratios']['study']:.2f}); "
+          "the paper's Tables give 14/3 = 4.7 with the full models, and it found 3 on uniform schedules.",
+          f"* Correlations (same fit): mean |corr(PX, other parameters)| uniform {a['uniform']['px_mean_abs_corr']:.3f} / "
+          f"{b['uniform']['px_mean_abs_corr']:.3f}, this study's TOAs {a['study']['px_mean_abs_corr']:.3f} / "
+          f"{b['study']['px_mean_abs_corr']:.3f} (J0437-4715 / J1713+0747): "
+          + ("lower for the uniform schedules, as the paper found." if a['uniform']['px_mean_abs_corr'] < a['study']['px_mean_abs_corr']
+             and b['uniform']['px_mean_abs_corr'] < b['study']['px_mean_abs_corr'] else "not lower in both, unlike the paper's finding."),
+          "* The √2 caveat (Sect. 2.4): the real data may already hold a GWB; adding a simulated one on top raises the "
+          "total by up to √2 in amplitude, so limits from real data can be underestimated by up to that factor — on the "
+          "built-in pulsars the observed residuals hold no background, so the caveat does not apply there.", "",
+          "## Figures", ""]
+    L += [f"* `{f}`" for f in s["figures"] if f.endswith(".png")]
+    L += ["", "Figure 8 (ours): Monte-Carlo error ratios (dots) against the exact Gaussian prediction (lines). "
+          "Figure 9 (ours): the fraction of realisations with Δ > 2 behind Table 3.", "",
+          "## Timing", "", "| part | s |", "| --- | --- |"]
+    L += [f"| {k} | {v:.1f} |" for k, v in s["timing_s"].items()]
+    return "\n".join(L) + "\n"

@@ -1,0 +1,265 @@
+"""`jaxtiming paper`: run every computation of the reproduction, then the figures and report.
+
+Each sweep's result is stored in ``DIR/runs/`` as soon as it is computed (keyed by a hash of
+its inputs), so an interrupted run loses nothing already computed and a rerun with the same
+options reuses it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import pathlib
+import time
+from dataclasses import asdict
+
+import numpy as np
+
+from jaxtiming.paper import compute as C
+from jaxtiming.paper.config import PULSARS, PaperConfig
+
+__all__ = ["run_paper"]
+
+
+class _Store:
+    """Sweep results on disk: ``runs/<label>-<hash>.npz`` (+ .json for the rest)."""
+
+    def __init__(self, root: pathlib.Path):
+        self.root = root
+        root.mkdir(parents=True, exist_ok=True)
+
+    def get(self, label, key, fn):
+        h = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:12]
+        npz, js = self.root / f"{label}-{h}.npz", self.root / f"{label}-{h}.json"
+        if npz.exists() and js.exists():
+            z = np.load(npz)
+            out = {k: z[k] for k in z.files}
+            out.update(json.loads(js.read_text()))
+            out["parameters"] = tuple(out["parameters"])
+            return out, True
+        out = fn()
+        arrays = {k: v for k, v in out.items() if isinstance(v, np.ndarray)}
+        rest = {k: v for k, v in out.items() if not isinstance(v, np.ndarray)}
+        tmp = npz.with_suffix(".tmp.npz")
+        np.savez(tmp, **arrays)
+        tmp.replace(npz)
+        js.write_text(json.dumps(rest, default=float))
+        return out, False
+
+
+def _psr_key(psr):
+    t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
+    return [psr.name, list(psr.fit_names), float(t.sum()), float(np.asarray(psr.sigma_s).sum()), len(t)]
+
+
+def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=None, seed=0,
+              workers=None, log=print):
+    """Reproduce the paper into ``outdir``; returns the summary dict (also ``summary.json``)."""
+    from jaxtiming.paper import figures, report
+    from jaxtiming.sweep import default_workers
+
+    cfg = PaperConfig.quick(seed=seed) if quick else PaperConfig(seed=seed)
+    cfg.validate()
+    workers = default_workers() if workers is None else int(workers)
+    out = pathlib.Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    store = _Store(out / "runs")
+    timer = C.Timer()
+    base = {k: v for k, v in asdict(cfg).items() if k != "extra"}
+
+    def sweep(label, psr, **kw):
+        key = [label, _psr_key(psr), base, {k: str(v) for k, v in kw.items()}]
+        t0 = time.perf_counter()
+        res, cached = store.get(f"{psr.name}-{label}", key,
+                                lambda: C.run_sweep(psr, cfg, workers=workers, **kw))
+        timer.mark("sweeps", t0)
+        log(f"  {psr.name} {label}: {'reused' if cached else f'{time.perf_counter() - t0:.1f} s'}")
+        return res
+
+    t0 = time.perf_counter()
+    log("loading pulsars" + (f" from {data}" if data else " (built-in)"))
+    psrs = C.load_pulsars(data, clock_dir=clock_dir)
+    psrs_x = C.load_pulsars(data, clock_dir=clock_dir, extra_fit=("XDOT",))
+    real = None
+    if data is None and switch_data is not None:
+        real = {n: C.load_real(n, switch_data, clock_dir=clock_dir)[0] for n in PULSARS}
+    timer.mark("load", t0)
+
+    results = {"config": base, "pulsars": {}, "mode": "data" if data else "builtin"}
+    grid = C.grid(cfg.grid_amplitudes)
+    lim_grid = C.grid(cfg.limit_amplitudes)
+    band_grid = C.grid(cfg.band_amplitudes)
+    spectra = C.spectra_for_limits()
+    if cfg.quick_mode:          # the power law, svc08 and one shape of the robustness grid
+        spectra = dict(list(spectra.items())[:3])
+    for name in PULSARS:
+        psr, src = psrs[name]
+        psrx = psrs_x[name][0]
+        log(f"{name}: {len(psr.toas)} TOAs, {len(psr.fit_names)} fitted ({src})")
+        r = {"source": src, "ntoa": len(psr.toas), "fit": list(psr.fit_names)}
+        # Tables 1-2: exactly A = 1e-14
+        tab = sweep("table", psr, amplitudes=(cfg.table_amplitude,), realisations=cfg.table_realisations)
+        tabx = sweep("table-xdot", psrx, amplitudes=(cfg.table_amplitude,), realisations=cfg.table_realisations)
+        r["table"] = C.table_rows(name, tab, tabx)
+        r["table_sweep"] = tab
+        # the main grid (Figures 2-4, claims)
+        r["grid"] = sweep("grid", psr, amplitudes=grid, realisations=cfg.realisations)
+        # Table 3 grids, one per spectrum
+        px_true = float(psr.params["PX"])
+        r["limits"] = {}
+        for key, spec in spectra.items():
+            res = sweep(f"limit-{key.replace(':', '_')}", psr, amplitudes=lim_grid,
+                        realisations=cfg.limit_realisations, spectrum=spec)
+            mc = C.upper_limits_mc(name, res, px_true)
+            fine = tuple(float(a) for a in np.geomspace(cfg.limit_amplitudes[0], cfg.limit_amplitudes[1], 400))
+            mc["predicted"] = C.upper_limits_predicted(name, psr, spec, cfg.band, px_true, fine)
+            r["limits"][key] = mc
+        r["limit_switches"] = _limit_switches(name, psr, cfg, real.get(name) if real else None, px_true)
+        # Figure 7: PBDOT and XDOT in the normal and ultralow bands (fit with XDOT)
+        r["bands"] = {b: sweep(f"band-{b}", psrx, amplitudes=band_grid, realisations=cfg.band_realisations,
+                               band=rng) for b, rng in (("normal", (1e-9, 1e-7)), ("ultralow", (1e-12, 1e-9)))}
+        # Sect. 4.1: narrow bands around 1/yr and 2/yr
+        yr = 1.0 / (365.25 * 86400.0)
+        r["leakage"] = {}
+        for lab, band in (("normal", cfg.band), ("1/yr", (0.9 * yr, 1.1 * yr)), ("2/yr", (1.9 * yr, 2.1 * yr))):
+            r["leakage"][lab] = sweep(f"leak-{lab.replace('/', '')}", psr, amplitudes=(cfg.leakage_amplitude,),
+                                      realisations=cfg.leakage_realisations, band=band)
+        # phase wrapping in the ultralow band (direct path, residuals modulo the period, tracked)
+        r["wrap"] = sweep("wrap", psr, amplitudes=cfg.wrap_amplitudes, realisations=cfg.wrap_realisations,
+                          band=(1e-12, 1e-9), phase_wrap=True)
+        r["wrap_exceed"] = _exceed_half_period(psr, cfg)
+        r["wrap_linear"] = sweep("wrap-linear", psr, amplitudes=cfg.wrap_amplitudes,
+                                 realisations=cfg.wrap_realisations, band=(1e-12, 1e-9))
+        # exact predictions beside the Monte Carlo
+        t1 = time.perf_counter()
+        r["predicted"] = {k: np.asarray(v) for k, v in C.predicted(psr, grid, band=cfg.band).items()
+                          if k in ("ratio", "gwb_std", "chi2_reduced", "p_outside_2sigma", "formal_error")}
+        r["switches"] = _switches(name, psr, cfg, real.get(name) if real else None, tab)
+        timer.mark("predict", t1)
+        r["psr"] = psr
+        results["pulsars"][name] = r
+    # the sampling argument (Sect. 4.2): uniform bi-monthly 15-yr schedules
+    t1 = time.perf_counter()
+    results["sampling"] = _sampling(psrs, cfg, real)
+    timer.mark("predict", t1)
+    t1 = time.perf_counter()
+    results["figures"] = figures.make_all(out, results, cfg, log=log)
+    timer.mark("figures", t1)
+    results["timing_s"] = {"total": timer.total, **timer.parts}
+    summary = report.write_all(out, results, cfg)
+    log(f"wrote {out / 'README.md'} and {out / 'summary.json'} in {timer.total:.1f} s")
+    return summary
+
+
+def _switches(name, psr, cfg, real_psr, tab):
+    """Ratios at A = 1e-14 with one assumption changed at a time (exact Gaussian prediction;
+    the χ²-scaling switch from the Monte Carlo itself)."""
+    from jaxtiming.spectra import tempo2_default_band
+
+    A = [cfg.table_amplitude]
+    t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
+    span = float(t.max() - t.min())
+    names = list(psr.fit_names)
+
+    def ratios(p, **kw):
+        pr = C.predicted(p, A, **kw)
+        return dict(zip(p.fit_names, map(float, np.asarray(pr["ratio"][0]))))
+
+    out = {
+        "exact prediction (no switch)": ratios(psr, band=cfg.band),
+        "band: Tempo2 GWbkgrd default (0.01/T, 1/day)": ratios(psr, band=tempo2_default_band(span)),
+        "band: 1e-10-1e-7 Hz": ratios(psr, band=(1e-10, 1e-7)),
+        "pulsar term off": ratios(psr, band=cfg.band, pulsar_term=False),
+        "white noise off (GWB spread / formal error)": ratios(psr, band=cfg.band, white=False),
+    }
+    fes = tab["formal_error_scaled"][0].mean(axis=0)
+    std = tab["offset"][0].std(axis=0, ddof=1)
+    out["chi2 scaling (error ratio against the chi2-scaled error, Monte Carlo)"] = dict(
+        zip(names, map(float, std / fes)))
+    if real_psr is not None:
+        out["sampling: the real TOAs (paper's data set)"] = ratios(real_psr, band=cfg.band)
+        out["sampling: the real TOAs, Tempo2 default band"] = ratios(
+            real_psr, band=tempo2_default_band(span))
+    if any(n.startswith("JUMP") for n in names):
+        from jaxtiming.predict import predict
+
+        keep = [i for i, n in enumerate(names) if not n.startswith("JUMP")]
+        import jax.numpy as jnp
+
+        M = C.design(psr)[:, keep]
+        pr = predict(jnp.asarray(M), psr.sigma_s, t, A, spectrum=_spec("powerlaw"), band=cfg.band)
+        out["no JUMPs (one backend)"] = dict(zip([names[i] for i in keep], map(float, np.asarray(pr["ratio"][0]))))
+    return out
+
+
+def _limit_switches(name, psr, cfg, real_psr, px_true):
+    """Predicted power-law limits (unscaled σ_T2) with one assumption changed at a time."""
+    from jaxtiming.spectra import tempo2_default_band
+
+    t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
+    fine = tuple(float(a) for a in np.geomspace(cfg.limit_amplitudes[0], cfg.limit_amplitudes[1], 400))
+    cases = {"no switch": (psr, cfg.band, True),
+             "pulsar term off": (psr, cfg.band, False),
+             "band: Tempo2 GWbkgrd default (0.01/T, 1/day)": (psr, tempo2_default_band(float(t.max() - t.min())), True)}
+    if real_psr is not None:
+        cases["sampling: the real TOAs (paper's data set)"] = (real_psr, cfg.band, True)
+    out = {}
+    for lab, (p, band, pt) in cases.items():
+        lim = C.upper_limits_predicted(name, p, "powerlaw", band, px_true, fine, pulsar_term=pt)
+        out[lab] = lim["unscaled"]["limit"]
+    return out
+
+
+def _exceed_half_period(psr, cfg):
+    """Fraction of ultralow-band realisations whose GWB residual exceeds half a pulse period at
+    some TOA (where residuals taken modulo the period wrap), per wrap amplitude."""
+    from jaxtiming.inject import inject_residuals
+
+    half = 0.5 / float(psr.params["F0"])
+    out = []
+    for a in cfg.wrap_amplitudes:
+        res, _ = inject_residuals(psr, a, band=(1e-12, 1e-9), sources=cfg.sources,
+                                  realisations=cfg.wrap_realisations, seed=cfg.seed)
+        out.append(float(np.mean(np.max(np.abs(res), axis=1) > half)))
+    return out
+
+
+def _spec(s):
+    from jaxtiming.spectra import as_spectrum
+
+    return as_spectrum(s)
+
+
+def _sampling(psrs, cfg, real):
+    """PX error ratios and absolute GWB-induced PX errors at A = 1e-14 on identical uniform
+    schedules, on the study's schedules, and the correlations of both."""
+    A = [cfg.table_amplitude]
+    res = {}
+    for name in PULSARS:
+        u = C.uniform_pulsar(name)
+        study = psrs[name][0]
+        same = C.same_fit(study, name, C.UNIFORM_FIT)       # this study's TOAs, the uniform fit
+        pu = C.predicted(u, A, band=cfg.band)
+        ps = C.predicted(same, A, band=cfg.band)
+        ju, js = list(u.fit_names).index("PX"), list(same.fit_names).index("PX")
+        res[name] = {
+            "ecliptic_latitude_deg": C.ecliptic_latitude_deg(psrs[name][0]),
+            "px_mas": float(psrs[name][0].params["PX"]),
+            "uniform": {"px_ratio": float(pu["ratio"][0, ju]), "px_gwb_std_mas": float(pu["gwb_std"][0, ju]),
+                        **C.correlation_summary(u)},
+            "study": {"px_ratio": float(ps["ratio"][0, js]), "px_gwb_std_mas": float(ps["gwb_std"][0, js]),
+                      **C.correlation_summary(same)},
+        }
+        if real is not None:
+            rs = C.same_fit(real[name], name, C.UNIFORM_FIT)
+            pr = C.predicted(rs, A, band=cfg.band)
+            jr = list(rs.fit_names).index("PX")
+            res[name]["real"] = {"px_ratio": float(pr["ratio"][0, jr]), **C.correlation_summary(rs)}
+    a, b = res["J0437-4715"], res["J1713+0747"]
+    res["expected_cosbeta_over_D"] = (math.cos(math.radians(a["ecliptic_latitude_deg"])) * a["px_mas"]
+                                      / (math.cos(math.radians(b["ecliptic_latitude_deg"])) * b["px_mas"]))
+    res["ratio_of_px_ratios"] = {k: a[k]["px_ratio"] / b[k]["px_ratio"] for k in ("uniform", "study")
+                                 if k in a}
+    res["ratio_of_px_gwb_std"] = {k: a[k]["px_gwb_std_mas"] / b[k]["px_gwb_std_mas"] for k in ("uniform", "study")}
+    return res

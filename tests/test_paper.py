@@ -1,0 +1,151 @@
+"""`jaxtiming paper`: the quick run on the built-in pulsars and on the real data, its products,
+and the pieces of the upper-limit machinery against closed forms."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from conftest import DATA
+
+
+def test_limit_from_fraction_interpolates_and_flags():
+    from jaxtiming.paper.compute import limit_from_fraction
+
+    amps = [1e-14, 2e-14, 4e-14]
+    val, ok = limit_from_fraction(amps, [0.5, 0.9, 1.0])
+    # log-linear between 2e-14 (0.9) and 4e-14 (1.0): half way in log for 0.95
+    assert ok and math.isclose(val, math.sqrt(2e-14 * 4e-14), rel_tol=1e-12)
+    assert limit_from_fraction(amps, [0.1, 0.2, 0.94]) == (None, False)
+
+
+def test_fraction_above_matches_gaussian_probability():
+    """The Monte-Carlo fraction with Δ > 2 equals the exact Gaussian probability
+    (predict.delta_exceedance_probability) within its binomial error (4σ)."""
+    import jax.numpy as jnp
+
+    from jaxtiming.paper.compute import fraction_above, vlbi_sigma
+    from jaxtiming.paper.config import VLBI_PARALLAX
+    from jaxtiming.predict import delta_exceedance_probability
+
+    rng = np.random.default_rng(1)
+    n = 200_000
+    px_true, s, sig = 6.65, 0.2, 0.07
+    off = s * rng.standard_normal((1, n))
+    frac = fraction_above("J0437-4715", px_true, off, np.full((1, n), sig))[0]
+    v = VLBI_PARALLAX["J0437-4715"][0]
+    p = float(delta_exceedance_probability(v - px_true, jnp.asarray(s), vlbi_sigma("J0437-4715", px_true), sig))
+    assert abs(frac - p) < 4 * math.sqrt(p * (1 - p) / n)
+
+
+def test_vlbi_error_side():
+    from jaxtiming.paper.compute import vlbi_sigma
+
+    assert vlbi_sigma("J1713+0747", 0.94) == 0.05     # timing value below the VLBI one: lower error
+    assert vlbi_sigma("J1713+0747", 0.99) == 0.06
+
+
+def test_moments_of_gaussian_and_skewed_samples():
+    from jaxtiming.paper.compute import moments
+
+    rng = np.random.default_rng(2)
+    x = rng.standard_normal((40_000, 2))
+    x[:, 1] = rng.exponential(size=40_000)          # skewness 2, excess kurtosis 6
+    sk, ku, se_s, se_k = moments(x)
+    assert abs(sk[0]) < 4 * se_s and abs(ku[0]) < 4 * se_k
+    assert abs(sk[1] - 2.0) < 0.2 and abs(ku[1] - 6.0) < 1.5
+
+
+def test_broken_shape_spectrum_string():
+    from jaxtiming.errors import JaxtimingError
+    from jaxtiming.spectra import as_spectrum, broken_powerlaw
+
+    s = as_spectrum("broken:1e-08,-2")
+    f = np.array([5e-9, 2e-8, 5e-8])
+    assert np.allclose(np.asarray(s.hc(f, 1e-14)), np.asarray(broken_powerlaw(f, 1e-14, 1e-8, -2.0)), rtol=1e-14)
+    with pytest.raises(JaxtimingError, match="broken"):
+        as_spectrum("broken:1e-8,-2,1,2,3")
+
+
+@pytest.fixture(scope="module")
+def quick_builtin(tmp_path_factory):
+    from jaxtiming.cli import main
+
+    out = tmp_path_factory.mktemp("paper")
+    args = ["paper", "--quick", "-o", str(out)]
+    if DATA.is_dir():
+        args += ["--switch-data", str(DATA)]
+    assert main(args) == 0
+    return out
+
+
+def test_quick_report_products(quick_builtin):
+    out = quick_builtin
+    s = json.loads((out / "summary.json").read_text())
+    for psr in ("J0437-4715", "J1713+0747"):
+        t = s["tables"][psr]
+        for p in ("RAJ", "DECJ", "PMRA", "PMDEC", "PX", "DM", "F0", "F1", "PB", "PBDOT", "T0", "A1", "XDOT",
+                  "OM", "KOM", "KIN", "M2", "ECC"):
+            row = t[p]
+            assert row["formal_error"] > 0 and row["gwb_error"] > 0
+            # white noise is on: the spread can only exceed the formal error (MC error at 200 draws: 5%·4)
+            assert row["ratio"] > 0.8
+            assert row["published_ratio"] > 0
+            ex = row["explained"]
+            assert ex is None or (set(ex) == {"switch", "value_with_switch"}
+                                  and 0.5 <= ex["value_with_switch"] / row["published_ratio"] <= 2)
+        for key in ("powerlaw", "broken:svc08"):
+            e = s["upper_limits"][key][psr]
+            assert set(e) >= {"scaled", "unscaled", "published", "reached_scaled", "reached_unscaled"}
+            for conv in ("scaled", "unscaled"):
+                assert (e[conv] is None) == (not e[f"reached_{conv}"])
+    assert s["upper_limits"]["powerlaw"]["J0437-4715"]["published"] == 0.91e-13
+    for k in range(1, 8):
+        assert any(f.startswith(f"fig{k}_") and f.endswith(".png") for f in s["figures"])
+        assert any(f.startswith(f"fig{k}_") and f.endswith(".pdf") for f in s["figures"])
+    for f in s["figures"]:
+        assert (out / f).stat().st_size > 1000
+    assert s["timing_s"]["total"] > 0
+    assert s["config"]["sources"] > 0 and s["config"]["generator"] == "planewave"
+    for stem in ("table1_J0437-4715", "table2_J1713+0747"):
+        for ext in ("md", "tex", "csv"):
+            assert (out / f"{stem}.{ext}").stat().st_size > 200
+    readme = (out / "README.md").read_text()
+    assert "Table 3" in readme and "sampling argument" in readme and "√2" in readme
+
+
+def test_quick_rerun_reuses_stored_sweeps(quick_builtin, capsys):
+    from jaxtiming.cli import main
+
+    before = json.loads((quick_builtin / "summary.json").read_text())
+    assert main(["paper", "--quick", "-o", str(quick_builtin)] +
+                (["--switch-data", str(DATA)] if DATA.is_dir() else [])) == 0
+    log = capsys.readouterr().out
+    assert "reused" in log and " s\n" not in log.split("loading")[1].split("figures")[0].replace("reused", "")
+    after = json.loads((quick_builtin / "summary.json").read_text())
+    assert after["tables"]["J0437-4715"]["PX"]["ratio"] == before["tables"]["J0437-4715"]["PX"]["ratio"]
+
+
+@pytest.mark.skipif(not DATA.is_dir(), reason="shared data not available")
+def test_quick_on_real_data(tmp_path):
+    """`--data` runs the same analysis on the paper's real TOAs; the astrometric rows come out
+    within a factor 2 of the published ratios (a Monte-Carlo error of 5% at 200 realisations
+    cannot move a ratio by a factor 2)."""
+    from jaxtiming.cli import main
+
+    assert main(["paper", "--quick", "--data", str(DATA), "-o", str(tmp_path)]) == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["mode"] == "data"
+    for psr in ("J0437-4715",):
+        for p in ("RAJ", "DECJ", "PMRA", "PMDEC", "PX"):
+            row = s["tables"][psr][p]
+            assert 0.5 <= row["ratio"] / row["published_ratio"] <= 2.0, (psr, p, row["ratio"])
+
+
+def test_paper_data_dir_without_files_is_one_line_error(tmp_path, capsys):
+    from jaxtiming.cli import main
+
+    assert main(["paper", "--quick", "--data", str(tmp_path), "-o", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "no TOAs for J0437-4715" in err and "\n" not in err
