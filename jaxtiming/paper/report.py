@@ -241,6 +241,8 @@ def write_all(out, results, cfg):
     summary["upper_limits"] = _limits_summary(results)
     summary["claims"] = claims(results, cfg)
     summary["sampling"] = results["sampling"]
+    if "schedule_spread" in results:
+        summary["schedule_spread"] = results["schedule_spread"]
     (out / "table3_limits.md").write_text(_table3_md(summary["upper_limits"]) + "\n")
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
     (out / "README.md").write_text(_readme(summary, md_tables, cfg, results))
@@ -297,6 +299,18 @@ def _readme(s, md_tables, cfg, results):
         unexpl = [p for p in bad if s["tables"][name][p]["explained"] is None]
         L.append(f"* {name}: {len([p for p in s['tables'][name] if not p.startswith('_')]) - len(bad)} rows within a "
                  f"factor 2; outside: {', '.join(bad) or 'none'}; not explained by any single switch: {', '.join(unexpl) or 'none'}.")
+    if "schedule_spread" in s:
+        L += ["", "### How much the built-in rows depend on the draw of the synthetic schedule", "",
+              f"Exact predicted ratios at A = 1e-14 on {next(iter(s['schedule_spread']['J0437-4715'].values()))['draws']} other "
+              "draws of each built-in schedule (same groups, eras and counts): median [min–max], published, and the fraction "
+              "of draws within a factor 2 of it. A single synthetic schedule is one draw of this spread.", "",
+              "| PSR | " + " | ".join(ASTROMETRIC + ("DM", "PB", "T0", "A1", "OM")) + " |",
+              "| --- " * (len(ASTROMETRIC) + 6) + "|"]
+        for name in PULSARS:
+            sp = s["schedule_spread"][name]
+            L.append(f"| {name} | " + " | ".join(
+                f"{sp[p]['median']:.3g} [{sp[p]['min']:.3g}–{sp[p]['max']:.3g}] / {sp[p]['published']:g} ({sp[p]['fraction_within_2']:.0%})"
+                if p in sp else "—" for p in ASTROMETRIC + ("DM", "PB", "T0", "A1", "OM")) + " |")
     L += ["", "## Table 3: upper limits from the VLBI parallaxes", "",
           "Δ = |π_VLBI − π_T2|/(σ_VLBI + σ_T2), the limit is the first amplitude where 95% of the realisations give "
           f"Δ > 2 (VLBI: J0437-4715 {VLBI_PARALLAX['J0437-4715'][0]} ± {VLBI_PARALLAX['J0437-4715'][1]} mas, "

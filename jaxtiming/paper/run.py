@@ -139,6 +139,10 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
         timer.mark("predict", t1)
         r["psr"] = psr
         results["pulsars"][name] = r
+    if data is None:            # how much the built-in results depend on the schedule's draw
+        t1 = time.perf_counter()
+        results["schedule_spread"] = _schedule_spread(cfg, 3 if cfg.quick_mode else 20)
+        timer.mark("predict", t1)
     # the sampling argument (Sect. 4.2): uniform bi-monthly 15-yr schedules
     t1 = time.perf_counter()
     results["sampling"] = _sampling(psrs, cfg, real)
@@ -190,6 +194,34 @@ def _switches(name, psr, cfg, real_psr, tab):
         M = C.design(psr)[:, keep]
         pr = predict(jnp.asarray(M), psr.sigma_s, t, A, spectrum=_spec("powerlaw"), band=cfg.band)
         out["no JUMPs (one backend)"] = dict(zip([names[i] for i in keep], map(float, np.asarray(pr["ratio"][0]))))
+    return out
+
+
+def _schedule_spread(cfg, n):
+    """Exact predicted error ratios at A = 1e-14 on ``n`` other draws of each built-in schedule
+    (same backend groups, eras and counts; seeds 1000…): the sampling variance of a synthetic
+    schedule, which the single built-in draw cannot show."""
+    from jaxtiming.builtin import builtin_schedule
+    from jaxtiming.io.par import read_par
+    from jaxtiming.paper_tables import builtin_par_path, published_table
+    from jaxtiming.pulsar import load_pulsar, with_flag_jumps
+
+    out = {}
+    for name in PULSARS:
+        par0 = read_par(builtin_par_path(name))
+        tab = published_table(name)
+        vals = {}
+        for k in range(n):
+            tim = builtin_schedule(name, seed=1000 + k)
+            psr = C._quiet_load(load_pulsar, with_flag_jumps(par0, tim, "f"), tim)
+            r = np.asarray(C.predicted(psr, [cfg.table_amplitude], band=cfg.band)["ratio"][0])
+            for p, v in zip(psr.fit_names, r):
+                if p in C.TABLE_PARAMS and p in tab:
+                    vals.setdefault(p, []).append(float(v))
+        out[name] = {p: {"median": float(np.median(v)), "min": float(np.min(v)), "max": float(np.max(v)),
+                         "published": float(tab[p]["ratio"]),
+                         "fraction_within_2": float(np.mean([0.5 <= x / tab[p]["ratio"] <= 2 for x in v])),
+                         "draws": len(v)} for p, v in vals.items()}
     return out
 
 
