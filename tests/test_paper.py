@@ -101,6 +101,11 @@ def test_quick_report_products(quick_builtin):
             for conv in ("scaled", "unscaled"):
                 assert (e[conv] is None) == (not e[f"reached_{conv}"])
     assert s["upper_limits"]["powerlaw"]["J0437-4715"]["published"] == 0.91e-13
+    for psr in ("J0437-4715", "J1713+0747"):
+        g = s["upper_limits"]["powerlaw"][psr]["predicted_gradient"]
+        # more TOAs on the same schedule can only tighten the limit; a more negative alpha at
+        # fixed A (h_c at 1/yr) puts more power below 1/yr, so the limit falls as alpha falls
+        assert g["limit"] > 0 and g["dlnA_dln_n"] < 0 and g["dlnA_dalpha"] > 0
     for k in range(1, 8):
         assert any(f.startswith(f"fig{k}_") and f.endswith(".png") for f in s["figures"])
         assert any(f.startswith(f"fig{k}_") and f.endswith(".pdf") for f in s["figures"])

@@ -134,3 +134,45 @@ def test_delta_exceedance_probability_against_sampling():
         x = mu + s * rng.standard_normal(200000)
         emp = np.mean(np.abs(x) / (0.2 + 0.3) > 2)
         assert abs(float(delta_exceedance_probability(mu, s, 0.2, 0.3)) - emp) < 5e-3
+
+
+def test_upper_limit_gradient_equals_finite_differences(j1713):
+    """The exact upper limit (first A where P(Δ > 2) = 0.95, bisection to 1e-13 in ln A) and its
+    gradient by the implicit function theorem, against central differences (Richardson) of the
+    re-solved limit: with respect to α, ln f_lo and an overall scale of the TOA uncertainties
+    (i.e. the observing density: n times the TOAs scales σ by 1/√n).  The root's tolerance
+    (1e-13) over the steps (1e-3) bounds the difference's error by ~1e-10; bound 1e-6 relative."""
+    from jaxtiming.paper.config import VLBI_PARALLAX
+    from jaxtiming.predict import delta_probability, upper_limit, upper_limit_gradient
+    from jaxtiming.spectra import as_spectrum
+
+    M = jnp.asarray(j1713.design_matrix())
+    t = j1713.data["dt_hi"] + j1713.data["dt_lo"]
+    sig = j1713.sigma_s
+    j = list(j1713.fit_names).index("PX")
+    v, up, lo = VLBI_PARALLAX["J1713+0747"]
+    mu, sref = v - float(j1713.params["PX"]), lo
+    base = as_spectrum("powerlaw")
+
+    @jax.jit
+    def prob2(la, th):
+        spec = dataclasses.replace(base, alpha=th["alpha"])
+        return delta_probability(M, sig * th["scale"], t, la, j=j, mu=mu, sigma_ref=sref, spectrum=spec,
+                                 band=(jnp.exp(th["lnflo"]), 1e-7), n_bins=60)
+
+    th0 = {"alpha": jnp.asarray(-2.0 / 3.0), "lnflo": jnp.asarray(np.log(1e-9)), "scale": jnp.asarray(1.0)}
+
+    def limit(th):
+        return upper_limit(lambda la: prob2(jnp.asarray(la), th), lo=1e-15, hi=1e-12)
+
+    a0 = limit(th0)
+    assert a0 is not None and 1e-14 < a0 < 1e-12
+    g = upper_limit_gradient(prob2, a0, th0)
+    for k, h in (("alpha", 1e-3), ("lnflo", 1e-3), ("scale", 1e-3)):
+        def f(x, k=k):
+            th = dict(th0)
+            th[k] = jnp.asarray(float(th0[k]) + x)
+            return np.log(limit(th))
+        d = lambda hh: (f(hh) - f(-hh)) / (2 * hh)  # noqa: E731
+        fd = (4 * d(h / 2) - d(h)) / 3
+        assert abs(float(g[k]) - fd) <= 1e-6 * abs(fd) + 1e-9, (k, float(g[k]), fd)

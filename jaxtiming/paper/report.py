@@ -151,6 +151,7 @@ def _limits_summary(results):
     for name in PULSARS:
         d = pl[name]
         d["switches_predicted_unscaled"] = results["pulsars"][name].get("limit_switches", {})
+        d["predicted_gradient"] = results["pulsars"][name].get("limit_gradient", {})
         pub = PUBLISHED_LIMITS["powerlaw"][name]
         cands = {k: d[k] for k in ("scaled", "unscaled") if d[k] is not None}
         d["nearest_convention"] = (min(cands, key=lambda k: abs(math.log(cands[k] / pub))) if cands else None)
@@ -329,6 +330,14 @@ def _readme(s, md_tables, cfg, results):
                  "with the χ²-scaled error the 95% is never reached below 1e-12: the scaled error grows with the "
                  "background as fast as the spread does. Predicted (unscaled) limits with one switch: "
                  + "; ".join(f"{k} {_fmt(v)}" for k, v in sw.items()) + ".")
+    L += ["", "Derivatives of the exact power-law limit (σ_T2 unscaled; implicit function theorem on the Gaussian "
+          "P(Δ > 2) = 0.95): how the limit moves with the spectral index, the band edges and the number of TOAs "
+          "(n times the TOAs on the same schedule, σ → σ/√n).", ""]
+    for name in PULSARS:
+        g = ul["powerlaw"][name].get("predicted_gradient", {})
+        if g.get("limit"):
+            L.append(f"* {name}: A* = {g['limit']:.3g}; d ln A*/dα = {g['dlnA_dalpha']:.3g}, d ln A*/d ln f_lo = "
+                     f"{g['dlnA_dln_flo']:.3g}, d ln A*/d ln f_hi = {g['dlnA_dln_fhi']:.3g}, d ln A*/d ln n = {g['dlnA_dln_n']:.3g}.")
     L += ["", "## The paper's other claims", ""]
     for name in PULSARS:
         c = cl[name]

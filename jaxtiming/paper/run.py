@@ -115,6 +115,9 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
             fine = tuple(float(a) for a in np.geomspace(cfg.limit_amplitudes[0], cfg.limit_amplitudes[1], 400))
             mc["predicted"] = C.upper_limits_predicted(name, psr, spec, cfg.band, px_true, fine)
             r["limits"][key] = mc
+        t1 = time.perf_counter()
+        r["limit_gradient"] = _limit_gradient(name, psr, cfg, px_true)
+        timer.mark("predict", t1)
         r["limit_switches"] = _limit_switches(name, psr, cfg, real.get(name) if real else None, px_true)
         # Figure 7: PBDOT and XDOT in the normal and ultralow bands (fit with XDOT)
         r["bands"] = {b: sweep(f"band-{b}", psrx, amplitudes=band_grid, realisations=cfg.band_realisations,
@@ -223,6 +226,52 @@ def _schedule_spread(cfg, n):
                          "fraction_within_2": float(np.mean([0.5 <= x / tab[p]["ratio"] <= 2 for x in v])),
                          "draws": len(v)} for p, v in vals.items()}
     return out
+
+
+def _limit_gradient(name, psr, cfg, px_true):
+    """The exact power-law limit (σ_T2 unscaled) and its derivatives by the implicit function
+    theorem: d ln A*/dα, d ln A*/d ln f_lo, d ln A*/d ln f_hi and d ln A*/d ln n for n times the
+    TOAs on the same schedule (σ → σ/√n)."""
+    import dataclasses
+
+    import jax
+    import jax.numpy as jnp
+
+    from jaxtiming.predict import delta_probability, upper_limit, upper_limit_gradient
+    from jaxtiming.spectra import as_spectrum
+
+    M = jnp.asarray(C.design(psr))
+    t = psr.data["dt_hi"] + psr.data["dt_lo"]
+    sig = psr.sigma_s
+    j = list(psr.fit_names).index("PX")
+    v = C.VLBI_PARALLAX[name][0]
+    sref = C.vlbi_sigma(name, px_true)
+    base = as_spectrum("powerlaw")
+
+    @jax.jit
+    def prob2(la, th):
+        spec = dataclasses.replace(base, alpha=th["alpha"])
+        return delta_probability(M, sig * jnp.exp(-0.5 * th["ln_n"]), t, la, j=j, mu=v - px_true, sigma_ref=sref,
+                                 spectrum=spec, band=(jnp.exp(th["ln_flo"]), jnp.exp(th["ln_fhi"])), n_bins=100)
+
+    th0 = {"alpha": jnp.asarray(base.alpha), "ln_flo": jnp.asarray(math.log(cfg.band[0])),
+           "ln_fhi": jnp.asarray(math.log(cfg.band[1])), "ln_n": jnp.asarray(0.0)}
+    # at fixed θ the probability depends on A only through the PX spread: solve on that closed
+    # form (one prediction), differentiate the full function once at the solution
+    from jaxtiming.predict import delta_exceedance_probability, predict
+
+    pr = predict(M, sig, t, [1.0], spectrum=base, band=cfg.band, n_bins=100)
+    c1 = float(pr["gwb_std"][0, j]) ** 2
+    fe = float(pr["formal_error"][j])
+
+    def prob(la):
+        return float(delta_exceedance_probability(v - px_true, math.sqrt(math.exp(2 * la) * c1 + fe**2), sref, fe))
+
+    a = upper_limit(prob, lo=cfg.limit_amplitudes[0] / 10, hi=cfg.limit_amplitudes[1])
+    if a is None:
+        return {"limit": None}
+    g = upper_limit_gradient(prob2, a, th0)
+    return {"limit": a, **{f"dlnA_d{k}": float(x) for k, x in g.items()}}
 
 
 def _limit_switches(name, psr, cfg, real_psr, px_true):
