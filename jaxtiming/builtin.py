@@ -23,7 +23,9 @@ from jaxtiming.paper_tables import PULSARS, builtin_par_path, published_table
 __all__ = ["builtin_pulsar", "builtin_schedule", "BACKENDS"]
 
 #: Backend groups (the ``-f`` flags) of the built-in schedules: (group, first MJD, last MJD,
-#: TOAs, observing days, frequency range [MHz], median TOA error [µs] before the overall scaling
+#: TOAs, observing days, (frequency range [MHz], standard deviation of the frequencies inside an
+#: observing day [MHz]: a day's centre frequency is drawn from the range), median TOA error [µs]
+#: before the overall scaling
 #: to the paper's rms, group observed simultaneously with).  Aggregate statistics of the public
 #: sets (the PPTA legacy set of J0437-4715, which is the paper's; PPTA DR1E J1713+0747 to MJD
 #: 54546.8, groups of at least 5 TOAs; its TOA counts are scaled to the paper's 392); no TOA
@@ -32,43 +34,45 @@ __all__ = ["builtin_pulsar", "builtin_schedule", "BACKENDS"]
 #: to ~1.5 (our prediction on the real TOAs, as the paper's Table 1 finds).
 BACKENDS = {
     "J0437-4715": [
-        ("H-OH_fptm1", 50191, 50588, 185, 41, (1361, 1501), 0.48, None),
-        ("MULTI_fptm1", 50362, 50539, 22, 7, (1295, 1428), 0.47, None),
-        ("MULTI_s21", 50640, 50786, 86, 22, (1420, 1420), 0.17, None),
-        ("H-OH_s21", 50874, 50878, 14, 4, (1420, 1428), 0.16, None),
-        ("H-OH_s22", 50928, 50933, 17, 4, (1420, 1512), 0.16, None),
-        ("H-OH_cpsr11", 51045, 51577, 78, 18, (1413, 1418), 0.13, None),
-        ("H-OH_cpsr12", 51255, 51479, 106, 22, (1413, 1423), 0.26, None),
-        ("MULTI_cpsr12", 51311, 51313, 6, 2, (1413, 1413), 0.24, None),
-        ("MULTI_cpsr1", 51619, 52495, 1592, 218, (1413, 1413), 0.24, None),
-        ("MULTI_cpsr2m", 52603, 53818, 304, 125, (1341, 1341), 0.13, None),
-        ("MULTI_cpsr2n", 52621, 53819.2, 258, 97, (1405, 1405), 0.17, "MULTI_cpsr2m"),
-        ("H-OH_cpsr2m", 52902, 53248, 104, 63, (1341, 1341), 0.14, None),
-        ("H-OH_cpsr2n", 52902, 53245, 75, 49, (1405, 1405), 0.19, "H-OH_cpsr2m"),
+        ("H-OH_fptm1", 50191, 50588, 185, 41, (1361, 1501, 7.5), 0.48, None),
+        ("MULTI_fptm1", 50362, 50539, 22, 7, (1295, 1428, 12.6), 0.47, None),
+        ("MULTI_s21", 50640, 50786, 86, 22, (1420, 1420, 0.0), 0.17, None),
+        ("H-OH_s21", 50874, 50878, 14, 4, (1420, 1428, 1.0), 0.16, None),
+        ("H-OH_s22", 50928, 50933, 17, 4, (1420, 1512, 19.2), 0.16, None),
+        ("H-OH_cpsr11", 51045, 51577, 78, 18, (1413, 1418, 0.0), 0.13, None),
+        ("H-OH_cpsr12", 51255, 51479, 106, 22, (1413, 1423, 0.0), 0.26, None),
+        ("MULTI_cpsr12", 51311, 51313, 6, 2, (1413, 1413, 0.0), 0.24, None),
+        ("MULTI_cpsr1", 51619, 52495, 1592, 218, (1413, 1413, 0.0), 0.24, None),
+        ("MULTI_cpsr2m", 52603, 53818, 304, 125, (1341, 1341, 0.0), 0.13, None),
+        ("MULTI_cpsr2n", 52621, 53819.2, 258, 97, (1405, 1405, 1.0), 0.17, "MULTI_cpsr2m"),
+        ("H-OH_cpsr2m", 52902, 53248, 104, 63, (1341, 1341, 0.0), 0.14, None),
+        ("H-OH_cpsr2n", 52902, 53245, 75, 49, (1405, 1405, 0.0), 0.19, "H-OH_cpsr2m"),
     ],
     "J1713+0747": [
-        ("H-OH_fptm", 49421.9, 51577, 77, 42, (1359, 1705), 0.77, None),
-        ("MULTI_fptm", 50539, 52217, 26, 20, (1285, 1426), 0.88, None),
-        ("MULTI_AFB", 52120, 52847, 16, 12, (1390, 1390), 0.47, None),
-        ("MULTI_cpsr2m", 52622, 53532, 34, 31, (1335, 1352), 0.25, None),
-        ("MULTI_cpsr2n", 52622, 53532, 34, 32, (1393, 1416), 0.25, "MULTI_cpsr2m"),
-        ("H-OH_cpsr2m", 53036, 53249, 15, 15, (1337, 1346), 0.32, None),
-        ("H-OH_cpsr2n", 53036, 53249, 18, 17, (1393, 1405), 0.29, "H-OH_cpsr2m"),
-        ("50CM_CPSR2", 53431, 54546, 46, 45, (689, 698), 1.71, None),
-        ("MULTI_CPSR2m", 53452, 54027, 13, 10, (1341, 1342), 0.27, None),
-        ("MULTI_CPSR2n", 53452, 54027, 16, 11, (1404, 1406), 0.22, "MULTI_CPSR2m"),
-        ("MULTI_WBCORR", 53483, 53586, 5, 5, (1418, 1429), 0.31, None),
-        ("10CM_WBCORR", 53532, 53819, 9, 9, (3102, 3102), 0.20, None),
-        ("MULTI_PDFB1", 53548, 54383, 37, 33, (1367, 1426), 0.22, None),
-        ("10CM_PDFB1", 53549, 54257, 24, 23, (3100, 3100), 0.53, None),
-        ("H-OH_PDFB1", 54086, 54225, 20, 14, (1422, 1431), 0.29, None),
-        ("MULTI_PDFB2", 54276, 54547, 34, 28, (1367, 1381), 0.23, None),
-        ("10CM_PDFB2", 54294, 54546.8, 16, 15, (3100, 3100), 0.41, None),
+        ("H-OH_fptm", 49421.9, 51577, 77, 42, (1359, 1705, 96.6), 0.77, None),
+        ("MULTI_fptm", 50539, 52217, 26, 20, (1285, 1426, 35.1), 0.88, None),
+        ("MULTI_AFB", 52120, 52847, 16, 12, (1390, 1390, 0.0), 0.47, None),
+        ("MULTI_cpsr2m", 52622, 53532, 34, 31, (1335, 1352, 0.0), 0.25, None),
+        ("MULTI_cpsr2n", 52622, 53532, 34, 32, (1393, 1416, 1.0), 0.25, "MULTI_cpsr2m"),
+        ("H-OH_cpsr2m", 53036, 53249, 15, 15, (1337, 1346, 0.0), 0.32, None),
+        ("H-OH_cpsr2n", 53036, 53249, 18, 17, (1393, 1405, 0.0), 0.29, "H-OH_cpsr2m"),
+        ("50CM_CPSR2", 53431, 54546, 46, 45, (689, 698, 0.0), 1.71, None),
+        ("MULTI_CPSR2m", 53452, 54027, 13, 10, (1341, 1342, 0.0), 0.27, None),
+        ("MULTI_CPSR2n", 53452, 54027, 16, 11, (1404, 1406, 0.0), 0.22, "MULTI_CPSR2m"),
+        ("MULTI_WBCORR", 53483, 53586, 5, 5, (1418, 1429, 0.0), 0.31, None),
+        ("10CM_WBCORR", 53532, 53819, 9, 9, (3102, 3102, 0.0), 0.20, None),
+        ("MULTI_PDFB1", 53548, 54383, 37, 33, (1367, 1426, 0.0), 0.22, None),
+        ("10CM_PDFB1", 53549, 54257, 24, 23, (3100, 3100, 0.0), 0.53, None),
+        ("H-OH_PDFB1", 54086, 54225, 20, 14, (1422, 1431, 1.5), 0.29, None),
+        ("MULTI_PDFB2", 54276, 54547, 34, 28, (1367, 1381, 1.6), 0.23, None),
+        ("10CM_PDFB2", 54294, 54546.8, 16, 15, (3100, 3100, 0.0), 0.41, None),
     ],
 }
 
-#: log-normal scatter of the TOA errors inside a group (the real groups' errors spread widely)
-ERROR_SCATTER_LN = 0.4
+#: log-normal scatter of the TOA errors inside a group, (between observing days, within a day):
+#: the standard deviations of ln σ measured on the same public sets (J0437-4715: 0.10, 0.10;
+#: J1713+0747: 0.58, 0.12 — its scintillation makes whole days bright or faint)
+ERROR_SCATTER_LN = {"J0437-4715": (0.10, 0.10), "J1713+0747": (0.58, 0.12)}
 
 _SEEDS = {"J0437-4715": 4715, "J1713+0747": 747}
 
@@ -110,7 +114,7 @@ def builtin_schedule(name: str, *, seed: int | None = None):
     counts[np.argmax(counts)] += ntoa - counts.sum()
     own_days, starts = {}, {}
     mi, mf, freq, err, flags = [], [], [], [], []
-    for (g, g_lo, g_hi, _, ndays, (f_lo, f_hi), rel, partner), n in zip(groups, counts):
+    for (g, g_lo, g_hi, _, ndays, (f_lo, f_hi, f_day), rel, partner), n in zip(groups, counts):
         ndays = max(1, min(int(ndays), int(n)))
         if partner is not None:             # observed simultaneously: the partner's days
             pool = own_days[partner]
@@ -123,14 +127,18 @@ def builtin_schedule(name: str, *, seed: int | None = None):
         own_days[g] = days
         # TOAs per day: at least one, the rest spread at random
         k = 1 + rng.multinomial(int(n) - days.size, np.full(days.size, 1.0 / days.size))
+        s_day, s_toa = ERROR_SCATTER_LN[name]
+        e_g, f_g = [], []
         for d, kk in zip(days, k):
+            e_g.append(rel * np.exp(s_day * rng.standard_normal() + s_toa * rng.standard_normal(kk)))
+            f_g.append(np.clip(rng.uniform(f_lo, f_hi) + f_day * rng.standard_normal(kk), f_lo, f_hi))
             h0 = starts.get(int(d))
             if h0 is None:
                 h0 = starts[int(d)] = rng.uniform(0.0, 24.0 - pat["session_hours"])
             mi.append(np.full(kk, d))
             mf.append((h0 + np.sort(rng.uniform(0.0, pat["session_hours"], kk))) / 24.0)
-        freq.append(rng.uniform(f_lo, f_hi, int(n)))
-        err.append(rel * np.exp(ERROR_SCATTER_LN * rng.standard_normal(int(n))))
+        freq.append(np.concatenate(f_g))
+        err.append(np.concatenate(e_g))
         flags += [{"f": g}] * int(n)
     mi, mf = normalise_mjd(np.concatenate(mi), np.concatenate(mf))
     order = np.lexsort((mf, mi))
