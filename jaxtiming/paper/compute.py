@@ -198,6 +198,7 @@ def upper_limits_mc(name, res, px_true):
         val, reached = limit_from_fraction(amps, frac)
         out[conv] = {"limit": val, "reached": reached, "fraction": frac.tolist()}
     out["amplitudes"] = list(map(float, amps))
+    out["realisations"] = int(off.shape[1])
     return out
 
 
@@ -219,8 +220,20 @@ def upper_limits_predicted(name, psr, spectrum, band, px_true, amplitudes, *, pu
     for conv, sig in (("unscaled", np.full_like(s, fe)), ("scaled", fe * np.sqrt(np.asarray(pr["chi2_reduced"])))):
         p = np.asarray(delta_exceedance_probability(v - px_true, jnp.asarray(s), sv, jnp.asarray(sig)))
         val, reached = limit_from_fraction(amplitudes, p)
-        out[conv] = {"limit": val, "reached": reached}
+        slope = None
+        if reached and val is not None:
+            la = np.log(np.asarray(amplitudes, dtype=float))
+            slope = float(np.interp(math.log(val), la, np.gradient(p, la)))
+        out[conv] = {"limit": val, "reached": reached, "dP_dlnA": slope}
     return out
+
+
+def limit_mc_error(slope, realisations, level=0.95):
+    """Relative Monte-Carlo error of a limit found where a fraction of ``realisations`` crosses
+    ``level``: the binomial error of the fraction over the slope dP/d ln A there."""
+    if not slope or slope <= 0:
+        return None
+    return math.sqrt(level * (1 - level) / realisations) / slope
 
 
 def spectra_for_limits():

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from jaxtiming.paper.compute import ASTROMETRIC, TABLE_PARAMS, moments
+from jaxtiming.paper.compute import ASTROMETRIC, TABLE_PARAMS, limit_mc_error, moments
 from jaxtiming.paper.config import PUBLISHED_LIMITS, PULSARS, VLBI_PARALLAX
 
 __all__ = ["write_all", "explain_rows", "claims"]
@@ -146,7 +146,9 @@ def _limits_summary(results):
                        "reached_scaled": lim["scaled"]["reached"], "reached_unscaled": lim["unscaled"]["reached"],
                        "published": pub,
                        "predicted_scaled": lim["predicted"]["scaled"]["limit"],
-                       "predicted_unscaled": lim["predicted"]["unscaled"]["limit"]}
+                       "predicted_unscaled": lim["predicted"]["unscaled"]["limit"],
+                       "mc_rel_error_unscaled": limit_mc_error(lim["predicted"]["unscaled"].get("dP_dlnA"),
+                                                               lim.get("realisations", 0))}
     pl = out["powerlaw"]
     for name in PULSARS:
         d = pl[name]
@@ -160,6 +162,8 @@ def _limits_summary(results):
             for conv in ("scaled", "unscaled"):
                 a, b = d[name][conv], pl[name][conv]
                 d[name][f"relative_to_powerlaw_{conv}"] = (a / b) if (a is not None and b is not None) else None
+            a, b = d[name]["predicted_unscaled"], pl[name]["predicted_unscaled"]
+            d[name]["predicted_relative_to_powerlaw_unscaled"] = (a / b) if (a and b) else None
     return out
 
 
@@ -261,15 +265,17 @@ def _json_default(x):
 
 
 def _table3_md(ul):
-    lines = ["| spectrum | PSR | σ_T2 scaled | σ_T2 unscaled | predicted (scaled / unscaled) | published | broken / power law (scaled, unscaled) |",
+    lines = ["| spectrum | PSR | σ_T2 scaled | σ_T2 unscaled (± Monte-Carlo error) | predicted (scaled / unscaled) | published | broken / power law (MC unscaled; exact) |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
     for key, d in ul.items():
         for name in PULSARS:
             e = d[name]
             sc = _fmt(e["scaled"]) if e["reached_scaled"] else "not reached"
             us = _fmt(e["unscaled"]) if e["reached_unscaled"] else "not reached"
+            if e["reached_unscaled"] and e.get("mc_rel_error_unscaled"):
+                us += f" (± {e['mc_rel_error_unscaled']:.0%})"
             lines.append(f"| {key} | {name} | {sc} | {us} | {_fmt(e['predicted_scaled'])} / {_fmt(e['predicted_unscaled'])} | "
-                         f"{_fmt(e['published'])} | {_fmt(e['relative_to_powerlaw_scaled'])}, {_fmt(e['relative_to_powerlaw_unscaled'])} |")
+                         f"{_fmt(e['published'])} | {_fmt(e['relative_to_powerlaw_unscaled'])}; {_fmt(e.get('predicted_relative_to_powerlaw_unscaled'))} |")
     return "\n".join(lines)
 
 
