@@ -54,7 +54,10 @@ def _user_params(names):
 
 def claims(results, cfg):
     """The paper's claims, each with the numbers that test it."""
-    from scipy import stats
+    from statistics import NormalDist
+
+    def isf(p):                       # the normal's inverse survival function (stdlib)
+        return NormalDist().inv_cdf(1.0 - p)
 
     c = {}
     for name in PULSARS:
@@ -73,7 +76,7 @@ def claims(results, cfg):
         # no bias: z of the mean at every (amplitude, parameter), Bonferroni-corrected
         z = g["offset"].mean(axis=1)[:, idx] / (std[:, idx] / math.sqrt(R))
         n_tests = z.size
-        z_crit = float(stats.norm.isf(0.025 / n_tests))
+        z_crit = float(isf(0.025 / n_tests))
         bias = {"normal_grid": {"max_abs_z": float(np.abs(z).max()), "tests": n_tests,
                                 "bonferroni_5pc_threshold": z_crit}}
         for band, res in r["bands"].items():
@@ -82,7 +85,7 @@ def claims(results, cfg):
             sb = res["offset"].std(axis=1, ddof=1)[:, jb]
             zb = res["offset"].mean(axis=1)[:, jb] / (sb / math.sqrt(res["offset"].shape[1]))
             bias[f"{band}_band_xdot_fit"] = {"max_abs_z": float(np.abs(zb).max()), "tests": zb.size,
-                                             "bonferroni_5pc_threshold": float(stats.norm.isf(0.025 / zb.size))}
+                                             "bonferroni_5pc_threshold": float(isf(0.025 / zb.size))}
         # Gaussianity at A = 1e-14 (the table run)
         tab = r["table_sweep"]
         tn = list(tab["parameters"])
