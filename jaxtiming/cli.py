@@ -34,11 +34,13 @@ def _add_par_tim_fit(p):
     p.add_argument("--fit", help="comma-separated parameters (default: the par file's fit flags)")
 
 
-def _add_target_and_spectrum(p):
-    """Arguments shared by ``predict`` and ``sweep``: the pulsar, amplitudes and spectrum."""
+def _add_target_and_spectrum(p, multi=False):
+    """Arguments shared by ``predict`` and ``sweep``: the pulsar, amplitudes and spectrum
+    (``multi``: --par/--tim may be repeated, in pairs, for array mode)."""
     p.add_argument("--pulsar", help="built-in pulsar: J0437-4715 or J1713+0747")
-    p.add_argument("--par")
-    p.add_argument("--tim")
+    p.add_argument("--par", action="append" if multi else "store",
+                   help="par file (sweep: repeat --par/--tim pairs, in order, for an array)" if multi else None)
+    p.add_argument("--tim", action="append" if multi else "store")
     p.add_argument("--amplitudes", default="1e-15:1e-13:200", help="LO:HI:N log-spaced, or A1,A2,...")
     p.add_argument("--spectrum", default="powerlaw", help="powerlaw | broken:MODEL | ultralow")
     p.add_argument("--band", help="FLO:FHI [Hz] (default: the spectrum's band, else 1e-9:1e-7)")
@@ -178,6 +180,11 @@ def _cmd_sweep(a):
                       distance_kpc=a.distance_kpc, n_freqs=a.n_freqs, phase_wrap=a.phase_wrap)
     cfg.validate()
     cfg = cfg.resolved()
+    if a.array or a.dask or len(a.par or []) > 1 or len(a.tim or []) > 1:
+        from jaxtiming.array_io import cmd_sweep_array
+
+        return cmd_sweep_array(a, cfg, _T_START)
+    a.par, a.tim = (a.par or [None])[0], (a.tim or [None])[0]
     psr, inputs = _load_target(a)
     fp = hashlib.sha256((cfg.to_json() + json.dumps(inputs, sort_keys=True)).encode()).hexdigest()
     store = PartStore(str(a.output) + ".parts", fp)
@@ -335,7 +342,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_predict)
 
     p = sub.add_parser("sweep", help="the Monte-Carlo grid: inject GW backgrounds and refit (NetCDF results)")
-    _add_target_and_spectrum(p)
+    _add_target_and_spectrum(p, multi=True)
+    p.add_argument("--array", help="TOML file of [[pulsar]] tables (par, tim): array mode, one shared background")
+    p.add_argument("--dask", help="run the tasks on Dask: local:N (N worker processes here) or a scheduler address")
     p.add_argument("--realisations", type=int, default=1000)
     p.add_argument("--sources", type=int, default=1000)
     p.add_argument("--generator", default="planewave", choices=["planewave", "fourier"])

@@ -1,0 +1,514 @@
+"""Array mode: one GW background shared by every pulsar of a timing array, each pulsar refitted.
+
+One realisation draws ONE Tempo2 GWbkgrd source set (:class:`jaxtiming.gwb.planewave.Sources`:
+directions, frequencies, phases, A+ and Ax) and evaluates its residuals at every TOA of every
+pulsar from ONE common time origin (``ref_mjd``, TDB), so the injected residuals are
+Hellings–Downs correlated across the array (earth term; the pulsar terms add the diagonal).
+Every pulsar is then fitted with its own linearised WLS (the direct path: explicit residuals,
+mean over the real TOAs removed, ``δp = P R``).  White noise is drawn per pulsar and realisation
+where it is exact in distribution, as in :mod:`jaxtiming.sweep_kernel`: its fitted part is
+``L z`` (``L Lᵀ = (MᵀWM)⁻¹``) and χ² = (|u| + z₁)² + χ²_{dof−1}, u the GWB's whitened post-fit
+residual.
+
+Layout.  Pulsars with different TOA and parameter counts are padded to (N_max, npar_max):
+padded TOAs have zero weight and zero columns of P, padded parameters zero rows.  Results carry
+an explicit pulsar axis: ``offset`` and ``formal_error_scaled`` are (P, A, R, npar_max) with NaN
+in each pulsar's padded parameters, ``chi2`` and ``wrms_us`` (P, A, R), ``formal_error``
+(P, npar_max) (the linearised fit's errors do not depend on the realisation); with several
+``spectra`` a leading spectrum axis S is added.  Batching order inside the kernel:
+(realisation, pulsar, toa).
+
+Randomness.  The inputs of the realisations [50 b, 50 b + 50) of spectrum s and amplitude index
+ia come from ``Generator(PCG64(SeedSequence(seed, spawn_key=(s, ia, b))))`` (``ia`` → 0 with
+``common_random``).  A task is (s, amplitude range, realisation range aligned to 50) and draws
+exactly the union of its blocks, so the results do not depend on the chunking, the executor
+(one process, sharded devices, Dask workers) or the order in which tasks finish.
+
+Executors.  ``devices`` shards the realisation axis of every task over the local JAX devices
+(``jax.shard_map`` over a 1-D mesh, kernel arrays replicated); ``dask`` (see
+:mod:`jaxtiming.array_dask`) sends the tasks to Dask workers.  Transforms: the batch functions
+are pure and jit/vmap-safe; the kernel is built on the host once.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxtiming.errors import JaxtimingError
+from jaxtiming.gwb.fourier import demean, sincos
+from jaxtiming.gwb.planewave import Sources, _bracket, _reduced_amplitude
+from jaxtiming.results import PartStore
+from jaxtiming.sweep import INNER_BATCH, RNG_BLOCK
+
+__all__ = ["ArrayKernel", "build_array_kernel", "sweep_array", "array_batch", "array_residuals",
+           "draw_array_inputs", "injected_residuals", "ArrayPartStore", "array_tasks"]
+
+#: random uniforms per source: cos θ, φ, log-frequency fraction, phase
+N_UNIFORM = 4
+TWO_PI = 2.0 * math.pi
+
+
+@jax.tree_util.register_pytree_node_class
+@dataclass(frozen=True)
+class ArrayKernel:
+    """Stacked, padded arrays of P pulsars (a pytree; leading axis = pulsar).
+
+    tau (P, N) times [s] from the common origin; mask (P, N) real TOAs; P (P, npar, N) residual →
+    offsets; M (P, N, npar); weights (P, N) 1/σ² (0 on padding); L (P, npar, npar) Cholesky
+    factor of (MᵀWM)⁻¹; formal_error (P, npar); dof (P,); dirs (P, 3) unit vectors; dists (P,) [m]
+    (0: no pulsar term).
+    """
+
+    tau: jax.Array
+    mask: jax.Array
+    P: jax.Array
+    M: jax.Array
+    weights: jax.Array
+    L: jax.Array
+    formal_error: jax.Array
+    dof: jax.Array
+    dirs: jax.Array
+    dists: jax.Array
+
+    def tree_flatten(self):
+        return (self.tau, self.mask, self.P, self.M, self.weights, self.L, self.formal_error, self.dof,
+                self.dirs, self.dists), None
+
+    @classmethod
+    def tree_unflatten(cls, aux, ch):
+        return cls(*ch)
+
+    @property
+    def n_pulsars(self) -> int:
+        return int(self.P.shape[0])
+
+    @property
+    def npar(self) -> int:
+        return int(self.P.shape[1])
+
+    def to_numpy(self) -> dict:
+        return {k: np.asarray(v) for k, v in zip(_FIELDS, self.tree_flatten()[0])}
+
+    @classmethod
+    def from_numpy(cls, d: dict) -> ArrayKernel:
+        return cls(*(jnp.asarray(d[k]) for k in _FIELDS))
+
+
+_FIELDS = ("tau", "mask", "P", "M", "weights", "L", "formal_error", "dof", "dirs", "dists")
+
+
+def _check_config(cfg) -> None:
+    cfg.validate()
+    if cfg.generator != "planewave":
+        raise JaxtimingError("array mode uses the plane-wave generator (generator = 'planewave')")
+    if cfg.nonlinear:
+        raise JaxtimingError("array mode fits the linearised model: fit = 'linear', no phase_wrap")
+
+
+def build_array_kernel(pulsars, cfg, *, ref_mjd: float | None = None):
+    """Host-side set-up: design matrices, WLS factors and padded arrays of all pulsars.
+
+    Returns ``(kernel, info)``; ``info`` holds ``names``, ``parameters`` (tuple per pulsar),
+    ``ntoa``, ``npar`` and ``ref_mjd`` (the common time origin, TDB MJD: default the integer
+    day nearest the middle of all TOAs).
+    """
+    from jaxtiming.fit import check_degeneracy, wls_factor
+    from jaxtiming.gwb.orf import unit_vector
+    from jaxtiming.sweep import _pulsar_distance_m
+
+    pulsars = list(pulsars)
+    if not pulsars:
+        raise JaxtimingError("array mode needs at least one pulsar")
+    names = [p.name for p in pulsars]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise JaxtimingError(f"array mode: pulsar(s) given twice: {', '.join(dup)}")
+    if ref_mjd is None:
+        lo = min(float(p.toas.tdb_mjd.min()) for p in pulsars)
+        hi = max(float(p.toas.tdb_mjd.max()) for p in pulsars)
+        ref_mjd = float(round(0.5 * (lo + hi)))
+    ref_i = int(math.floor(ref_mjd))
+    ref_f = ref_mjd - ref_i
+    nt = [len(p.toas) for p in pulsars]
+    npar = [len(p.fit_names) for p in pulsars]
+    Pn, N, K = len(pulsars), max(nt), max(npar)
+    arr = {"tau": np.zeros((Pn, N)), "mask": np.zeros((Pn, N)), "P": np.zeros((Pn, K, N)),
+           "M": np.zeros((Pn, N, K)), "weights": np.zeros((Pn, N)), "L": np.zeros((Pn, K, K)),
+           "formal_error": np.zeros((Pn, K)), "dof": np.zeros(Pn), "dirs": np.zeros((Pn, 3)),
+           "dists": np.zeros(Pn)}
+    for i, psr in enumerate(pulsars):
+        n, k = nt[i], npar[i]
+        if n <= k:
+            raise JaxtimingError(f"{psr.name}: {n} TOAs cannot fit {k} parameters")
+        M = np.asarray(psr.design_matrix(), dtype=np.float64)
+        sigma = np.asarray(psr.toas.error_us, dtype=np.float64) * 1e-6
+        try:
+            check_degeneracy(M, sigma, psr.fit_names)
+        except JaxtimingError as e:
+            raise type(e)(f"{psr.name}: {e}") from None
+        fac = wls_factor(jnp.asarray(M), jnp.asarray(sigma))
+        cov = np.asarray(fac.cov)
+        arr["P"][i, :k, :n] = np.asarray(fac.P)
+        arr["M"][i, :n, :k] = M
+        arr["weights"][i, :n] = np.asarray(fac.weights)
+        arr["L"][i, :k, :k] = np.linalg.cholesky(cov)
+        arr["formal_error"][i, :k] = np.sqrt(np.diag(cov))
+        arr["dof"][i] = n - k
+        arr["mask"][i, :n] = 1.0
+        arr["tau"][i, :n] = ((np.asarray(psr.toas.tdb_int) - ref_i) * 86400.0
+                             + (np.asarray(psr.toas.tdb_frac) - ref_f) * 86400.0)
+        arr["dirs"][i] = np.asarray(unit_vector(psr.params["RAJ"] * math.pi / 12.0,
+                                                psr.params["DECJ"] * math.pi / 180.0))
+        arr["dists"][i] = _pulsar_distance_m(psr, cfg)
+    info = {"names": tuple(names), "parameters": tuple(tuple(p.fit_names) for p in pulsars),
+            "ntoa": tuple(nt), "npar": tuple(npar), "ref_mjd": float(ref_mjd)}
+    return ArrayKernel.from_numpy(arr), info
+
+
+def draw_array_inputs(seed: int, s: int, ia: int, block: int, n_sources: int, dofs, npar: int, out=None):
+    """Random inputs of one block of RNG_BLOCK realisations (see module notes): u (B, 4, K)
+    uniforms, g (B, 2, K) normals (shared by the array), z_par (B, P, npar) normals and
+    z_chi (B, P, 2) (a normal and a χ²(dof_p − 1) draw) per pulsar.  Written into ``out``."""
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(s, ia, block))))
+    dofs = np.asarray(dofs, dtype=float)
+    nb, P = RNG_BLOCK, dofs.size
+    if out is None:
+        out = (np.empty((nb, N_UNIFORM, n_sources)), np.empty((nb, 2, n_sources)), np.empty((nb, P, npar)),
+               np.empty((nb, P, 2)))
+    u, g, zp, zc = out
+    rng.random(out=u)
+    rng.standard_normal(out=g)
+    rng.standard_normal(out=zp)
+    zc[..., 0] = rng.standard_normal((nb, P))
+    zc[..., 1] = rng.chisquare(dofs - 1.0, (nb, P))
+    return out
+
+
+def _sources(u, g, amplitude, band, spectrum, n_sources):
+    """GWbkgrd sources (B, K) from their inputs (Tempo2 ``GWbackground``, log spacing)."""
+    flo, fhi = band
+    lnr = math.log(fhi / flo)
+    f = flo * jnp.exp(lnr * u[..., 2, :])
+    std = spectrum.hc(f, amplitude) * math.sqrt(lnr / n_sources)
+    return Sources(cos_theta=2.0 * u[..., 0, :] - 1.0, phi=TWO_PI * u[..., 1, :], f=f,
+                   phase=TWO_PI * u[..., 3, :], a_plus=std * g[..., 0, :], a_cross=std * g[..., 1, :])
+
+
+def _pulsar_residuals(src, tau, mask, psr_dir, dist, pulsar_term, block=64):
+    """Residuals (B, N) [s] of one pulsar for a batch of source sets (B, K): the earth − pulsar
+    bracket of every source (:func:`jaxtiming.gwb.planewave._bracket`), summed over sources in
+    ``lax.scan`` blocks, mean over the real TOAs removed (padding → 0)."""
+    cmu, a = _reduced_amplitude(src, psr_dir)
+    amp, w, psi = _bracket(cmu, a, src.f, src.phase, dist, pulsar_term)
+    K = amp.shape[-1]
+    nb = -(-K // block)
+    pad = nb * block - K
+    amp, w, psi = (jnp.pad(x, [(0, 0), (0, pad)], constant_values=c) for x, c in ((amp, 0.0), (w, 1.0), (psi, 0.0)))
+
+    def body(acc, blk):
+        aa, ww, ps = blk
+        ph = ww[:, None, :] * tau[None, :, None] + ps[:, None, :]
+        return acc + jnp.sum(aa[:, None, :] * sincos(ph)[1], -1), None
+
+    split = [jnp.moveaxis(x.reshape(x.shape[0], nb, block), 1, 0) for x in (amp, w, psi)]
+    R, _ = jax.lax.scan(body, jnp.zeros((amp.shape[0], tau.shape[0])), split)
+    return demean(R, mask)
+
+
+def _per_pulsar(kern):
+    return (kern.tau, kern.mask, kern.P, kern.M, kern.weights, kern.L, kern.formal_error, kern.dof,
+            kern.dirs, kern.dists)
+
+
+def array_residuals(kern: ArrayKernel, u, g, amplitude, *, band, spectrum, pulsar_term: bool, n_sources: int):
+    """Injected GWB residuals (B, P, N) [s] of every pulsar for B shared source sets."""
+    src = _sources(u, g, amplitude, band, spectrum, n_sources)
+
+    def one(xs):
+        tau, mask, *_, d, dist = xs
+        return _pulsar_residuals(src, tau, mask, d, dist, pulsar_term)
+
+    return jnp.moveaxis(jax.lax.map(one, _per_pulsar(kern)), 0, 1)
+
+
+def array_batch(kern: ArrayKernel, u, g, z_par, z_chi, amplitude, *, band, spectrum, pulsar_term: bool,
+                white: bool, n_sources: int):
+    """B realisations of the whole array: inputs as :func:`draw_array_inputs` (B rows) →
+    offsets (B, P, npar), scaled formal errors (B, P, npar), χ² (B, P), wrms [µs] (B, P)."""
+    src = _sources(u, g, amplitude, band, spectrum, n_sources)
+
+    def one(xs):
+        tau, mask, Pm, M, w, L, fe, dof, d, dist, zp, zc = xs
+        R = _pulsar_residuals(src, tau, mask, d, dist, pulsar_term)
+        dp = R @ Pm.T
+        post = R - dp @ M.T
+        chi2 = jnp.sum(post * post * w, -1)
+        if white:
+            dp = dp + zp @ L.T
+            chi2 = (jnp.sqrt(chi2) + zc[:, 0]) ** 2 + zc[:, 1]
+        return dp, fe * jnp.sqrt(chi2 / dof)[:, None], chi2, jnp.sqrt(chi2 / jnp.sum(w)) * 1e6
+
+    out = jax.lax.map(one, (*_per_pulsar(kern), jnp.moveaxis(z_par, 1, 0), jnp.moveaxis(z_chi, 1, 0)))
+    return tuple(jnp.moveaxis(o, 0, 1) for o in out)
+
+
+def array_tasks(n_spectra: int, n_amplitudes: int, realisations: int, chunk: int, amp_chunk: int = 1):
+    """Tasks (s, ia0, ia1, r0, r1): spectrum, amplitude range, realisation range."""
+    if chunk < 1 or chunk % RNG_BLOCK:
+        raise JaxtimingError(f"chunk must be a positive multiple of {RNG_BLOCK} realisations, got {chunk}")
+    if amp_chunk < 1:
+        raise JaxtimingError(f"amplitude chunk must be at least 1, got {amp_chunk}")
+    return [(s, a0, min(a0 + amp_chunk, n_amplitudes), r0, min(r0 + chunk, realisations))
+            for s in range(n_spectra) for a0 in range(0, n_amplitudes, amp_chunk)
+            for r0 in range(0, realisations, chunk)]
+
+
+class _ArrayRunner:
+    """Runs tasks of one array sweep on ``ndev`` local devices (the realisation axis sharded)."""
+
+    def __init__(self, kern: ArrayKernel, cfg, spectra, chunk: int, ndev: int = 1):
+        from jaxtiming.spectra import as_spectrum
+
+        devs = jax.local_devices()
+        if not 1 <= ndev <= len(devs):
+            raise JaxtimingError(f"devices must be between 1 and the {len(devs)} local device(s), got {ndev}")
+        self.cfg, self.ndev, self.spectra = cfg, ndev, tuple(spectra)
+        self.cfgs = [replace(cfg, spectrum=s).resolved() for s in self.spectra]
+        self.spec_objs = [as_spectrum(s) for s in self.spectra]
+        quantum = INNER_BATCH * ndev
+        self.padded = quantum * math.ceil(chunk / quantum)
+        self.npar, self.P = kern.npar, kern.n_pulsars
+        self.dofs = np.asarray(kern.dof)
+        if ndev > 1:
+            from jax.sharding import Mesh, NamedSharding
+            from jax.sharding import PartitionSpec as PS
+
+            self.mesh = Mesh(np.asarray(devs[:ndev]), ("r",))
+            self.rep, self.shard = NamedSharding(self.mesh, PS()), NamedSharding(self.mesh, PS("r"))
+        else:
+            self.mesh, self.rep = None, devs[0]
+            self.shard = devs[0]
+        self.kern = jax.device_put(kern, self.rep)
+        self._compiled = {}
+        self.compile_s = 0.0
+
+    def _program(self, s):
+        if s in self._compiled:
+            return self._compiled[s]
+        c = self.cfgs[s]
+        kw = dict(band=tuple(c.band), spectrum=self.spec_objs[s], pulsar_term=c.pulsar_term, white=c.white,
+                  n_sources=c.sources)
+
+        def body(kern, u, g, zp, zc, amplitude):
+            nb = u.shape[0] // INNER_BATCH
+            xs = tuple(x.reshape(nb, INNER_BATCH, *x.shape[1:]) for x in (u, g, zp, zc))
+            out = jax.lax.map(lambda a: array_batch(kern, *a, amplitude, **kw), xs)
+            return tuple(o.reshape(nb * INNER_BATCH, *o.shape[2:]) for o in out)
+
+        if self.mesh is not None:
+            from jax.sharding import PartitionSpec as PS
+
+            body = jax.shard_map(body, mesh=self.mesh, in_specs=(PS(), PS("r"), PS("r"), PS("r"), PS("r"), PS()),
+                                 out_specs=PS("r"), check_vma=False)
+        t0 = time.perf_counter()
+        shapes = [jax.ShapeDtypeStruct((self.padded, *a.shape[1:]), jnp.float64, sharding=self.shard_spec())
+                  for a in self._empty()]
+        amp = jax.ShapeDtypeStruct((), jnp.float64, sharding=self.rep_spec())
+        prog = jax.jit(body).lower(self.kern, *shapes, amp).compile()
+        self.compile_s += time.perf_counter() - t0
+        self._compiled[s] = prog
+        return prog
+
+    def shard_spec(self):
+        from jax.sharding import SingleDeviceSharding
+
+        return self.shard if self.mesh is not None else SingleDeviceSharding(self.shard)
+
+    def rep_spec(self):
+        from jax.sharding import SingleDeviceSharding
+
+        return self.rep if self.mesh is not None else SingleDeviceSharding(self.rep)
+
+    def _empty(self):
+        n, K = self.padded + RNG_BLOCK, self.cfg.sources
+        return (np.empty((n, N_UNIFORM, K)), np.empty((n, 2, K)), np.empty((n, self.P, self.npar)),
+                np.empty((n, self.P, 2)))
+
+    def inputs(self, s, ia, r0, r1):
+        arrs = self._empty()
+        key_ia = 0 if self.cfg.common_random else ia
+        for i, b in enumerate(range(r0 // RNG_BLOCK, -(-r1 // RNG_BLOCK))):
+            sl = slice(i * RNG_BLOCK, (i + 1) * RNG_BLOCK)
+            draw_array_inputs(self.cfg.seed, s, key_ia, b, self.cfg.sources, self.dofs, self.npar,
+                              out=tuple(a[sl] for a in arrs))
+        n = r1 - r0
+        for a in arrs:                              # rows past the task's last realisation
+            a[n:] = 0.0
+        arrs[-1][n:, :, 1] = 1.0                    # harmless χ² padding
+        return [a[:self.padded] for a in arrs]
+
+    def dispatch(self, task):
+        """Start every amplitude of a task (asynchronously)."""
+        s, ia0, ia1, r0, r1 = task
+        prog = self._program(s)
+        pend = []
+        for ia in range(ia0, ia1):
+            arrs = [jax.device_put(a, self.shard_spec()) for a in self.inputs(s, ia, r0, r1)]
+            amp = jax.device_put(np.float64(self.cfgs[s].amplitudes[ia]), self.rep_spec())
+            pend.append(prog(self.kern, *arrs, amp))
+        return task, pend
+
+    @staticmethod
+    def collect(pending):
+        """(task, part): part arrays (P, n_amplitudes, n_realisations, ...)."""
+        task, pend = pending
+        n = task[4] - task[3]
+        names = ("offset", "formal_error_scaled", "chi2", "wrms_us")
+        part = {}
+        for j, k in enumerate(names):
+            stacked = np.stack([np.asarray(res[j])[:n] for res in pend], axis=0)   # (nA, n, P, ...)
+            part[k] = np.moveaxis(stacked, 2, 0)                                   # (P, nA, n, ...)
+        return task, part
+
+
+def injected_residuals(kern: ArrayKernel, cfg, *, amplitude_index: int = 0, r0: int = 0, r1: int | None = None,
+                       spectrum_index: int = 0, spectra=None):
+    """The GWB residuals (n, P, N) [s] that :func:`sweep_array` injects in realisations
+    [r0, r1) of one amplitude (same random numbers; padding = 0, see ``kern.mask``)."""
+    cfg = cfg.resolved() if spectra is None else cfg
+    spectra = (cfg.spectrum,) if spectra is None else tuple(spectra)
+    r1 = cfg.realisations if r1 is None else r1
+    run = _ArrayRunner(kern, cfg, spectra, r1 - r0)
+    c = run.cfgs[spectrum_index]
+    u, g, _, _ = run.inputs(spectrum_index, amplitude_index, r0, r1)
+    kw = dict(band=tuple(c.band), spectrum=run.spec_objs[spectrum_index], pulsar_term=c.pulsar_term,
+              n_sources=c.sources)
+    fn = jax.jit(lambda k, u, g, a: array_residuals(k, u, g, a, **kw))
+    return np.asarray(fn(kern, u, g, c.amplitudes[amplitude_index]))[:r1 - r0]
+
+
+class ArrayPartStore(PartStore):
+    """:class:`~jaxtiming.results.PartStore` of an array sweep: one ``.npz`` per task
+    (spectrum, amplitude range, realisation range)."""
+
+    def _path(self, task):
+        s, a0, a1, r0, r1 = task
+        return self.dir / f"s{s:03d}_a{a0:05d}-{a1:05d}_r{r0:07d}_{r1:07d}.npz"
+
+    @property
+    def n_parts(self) -> int:
+        return len([p for p in self.dir.glob("s*_a*_r*.npz") if ".tmp" not in p.name])
+
+
+def default_chunk(cfg) -> int:
+    """Realisations per task: all of one amplitude up to 500 (a multiple of RNG_BLOCK)."""
+    return int(min(500, RNG_BLOCK * math.ceil(cfg.realisations / RNG_BLOCK)))
+
+
+def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chunk: int = 1, store=None,
+                progress=None, devices: int | None = None, dask=None, ref_mjd: float | None = None,
+                kernel=None):
+    """Run the Monte-Carlo grid for a whole array under one shared background per realisation.
+
+    Parameters
+    ----------
+    pulsars : sequence of :class:`~jaxtiming.pulsar.Pulsar`
+    cfg : :class:`~jaxtiming.sweep.SweepConfig` (plane-wave generator, linear fit; array mode
+        always evaluates the direct path, whatever ``cfg.path``).
+    spectra : sequence of spectrum strings, optional — several spectral models in one run (a
+        leading spectrum axis in the results); default ``(cfg.spectrum,)`` and no such axis.
+    chunk : realisations per task (multiple of 50; default :func:`default_chunk`);
+    amp_chunk : amplitudes per task.
+    store : :class:`ArrayPartStore`, optional — completed tasks are saved there and tasks already
+        there are loaded (checkpoint/resume).
+    progress : callable(done, total), optional.
+    devices : local JAX devices to shard the realisation axis over (default: all).
+    dask : None, ``"local:N"``, a scheduler address or a ``distributed.Client``
+        (:mod:`jaxtiming.array_dask`); then ``devices`` is ignored (each worker uses one).
+    ref_mjd : common time origin (TDB MJD), default: the middle of all TOAs.
+    kernel : ``(ArrayKernel, info)`` from :func:`build_array_kernel`, to skip the set-up.
+
+    Returns
+    -------
+    dict: ``offset``, ``formal_error_scaled`` ([S,] P, A, R, npar_max; NaN on padding),
+    ``formal_error`` (P, npar_max), ``chi2``, ``wrms_us`` ([S,] P, A, R), ``pulsars`` (names),
+    ``parameters`` (tuple per pulsar), ``amplitudes``, ``spectra``, ``ref_mjd``, ``executor``,
+    ``timing``.
+    """
+    _check_config(cfg)
+    t0 = time.perf_counter()
+    multi = spectra is not None
+    spectra = (cfg.spectrum,) if spectra is None else tuple(spectra)
+    if not spectra:
+        raise JaxtimingError("spectra: give at least one spectrum")
+    for sp in spectra:
+        replace(cfg, spectrum=sp).resolved()        # unknown spectra fail here, before any work
+    kern, info = kernel if kernel is not None else build_array_kernel(pulsars, cfg, ref_mjd=ref_mjd)
+    S, A, R = len(spectra), len(cfg.amplitudes), cfg.realisations
+    Pn, K = kern.n_pulsars, kern.npar
+    chunk = default_chunk(cfg) if chunk is None else int(chunk)
+    tasks = array_tasks(S, A, R, chunk, amp_chunk)
+    out = {k: np.full((S, Pn, A, R, K), np.nan) for k in ("offset", "formal_error_scaled")}
+    out.update({k: np.full((S, Pn, A, R), np.nan) for k in ("chi2", "wrms_us")})
+    todo = []
+    for t in tasks:
+        if store is not None and store.has(t):
+            _put(out, t, store.load(t))
+        else:
+            todo.append(t)
+    setup_s = time.perf_counter() - t0
+    state = {"done": len(tasks) - len(todo), "first_s": None}
+
+    def finish(task, part):
+        _put(out, task, part)
+        if store is not None:
+            store.save(task, part)
+        state["done"] += 1
+        if state["first_s"] is None:
+            state["first_s"] = time.perf_counter() - t0 - setup_s
+        if progress is not None:
+            progress(state["done"], len(tasks))
+
+    if dask is not None:
+        from jaxtiming.array_dask import run_dask
+
+        executor, extra = run_dask(dask, kern, cfg, spectra, chunk, todo, finish)
+    else:
+        ndev = len(jax.local_devices()) if devices is None else int(devices)
+        runner = _ArrayRunner(kern, cfg, spectra, chunk, ndev)
+        pending = None
+        t_run = time.perf_counter()
+        for task in todo + [None]:
+            nxt = runner.dispatch(task) if task is not None else None
+            if pending is not None:
+                finish(*runner.collect(pending))
+            pending = nxt
+        executor = "single" if ndev == 1 else f"sharded:{ndev}"
+        extra = {"compile_s": runner.compile_s, "run_s": time.perf_counter() - t_run - runner.compile_s}
+    fe = np.asarray(kern.formal_error).copy()
+    for i, k in enumerate(info["npar"]):            # padded parameters → NaN
+        fe[i, k:] = np.nan
+        for key in ("offset", "formal_error_scaled"):
+            out[key][:, i, :, :, k:] = np.nan
+    if not multi:
+        out = {k: v[0] for k, v in out.items()}
+    out.update({"formal_error": fe, "pulsars": info["names"], "parameters": info["parameters"],
+                "amplitudes": np.asarray(cfg.amplitudes), "spectra": spectra, "ref_mjd": info["ref_mjd"],
+                "executor": executor, "ntoa": info["ntoa"]})
+    out["timing"] = {"setup_s": setup_s, "first_task_s": state["first_s"] or 0.0,
+                     "total_s": time.perf_counter() - t0, "tasks": len(tasks), "resumed_tasks": len(tasks) - len(todo),
+                     "chunk": chunk, "amp_chunk": amp_chunk, "path": "direct", **extra}
+    return out
+
+
+def _put(out, task, part):
+    s, a0, a1, r0, r1 = task
+    for k, v in part.items():
+        if k in out:
+            out[k][s, :, a0:a1, r0:r1] = v

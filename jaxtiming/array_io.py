@@ -1,0 +1,166 @@
+"""Array-mode files: the pulsar list (TOML), the NetCDF results with a ``pulsar`` dimension, and
+the ``jaxtiming sweep`` helper for several pulsars.
+
+The TOML list::
+
+    [[pulsar]]
+    par = "J0437-4715.par"      # paths relative to the TOML file
+    tim = "J0437-4715.tim"
+
+The results file: dimensions (pulsar, amplitude, realisation, parameter) — with several spectra
+a leading ``spectrum`` — coordinate ``pulsar`` = the pulsar names; ``parameter`` is the names
+when every pulsar fits the same parameters, else an index, with the names in the variable
+``parameter_name`` (pulsar, parameter; "" on padding, where the values are NaN).  Global
+attributes as the single-pulsar file (:func:`jaxtiming.results.write_results`) plus
+``executor``, ``n_tasks`` and ``ref_mjd`` (the common time origin of the background).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+
+import numpy as np
+
+from jaxtiming.errors import JaxtimingError, ParseError
+
+__all__ = ["read_array_toml", "write_array_results", "cmd_sweep_array"]
+
+
+def read_array_toml(path):
+    """[(par, tim), ...] from a TOML file of ``[[pulsar]]`` tables (paths relative to it)."""
+    import tomllib
+
+    path = pathlib.Path(path)
+    try:
+        d = tomllib.loads(path.read_text())
+    except OSError as e:
+        raise ParseError(f"cannot read the array file: {e.strerror}", file=str(path)) from None
+    except tomllib.TOMLDecodeError as e:
+        raise ParseError(f"not valid TOML: {e}", file=str(path)) from None
+    rows = d.get("pulsar")
+    if not isinstance(rows, list) or not rows:
+        raise ParseError("expected one or more [[pulsar]] tables with par = ... and tim = ...", file=str(path))
+    out = []
+    for i, r in enumerate(rows):
+        if not isinstance(r, dict) or not {"par", "tim"} <= set(r):
+            raise ParseError(f"[[pulsar]] number {i + 1} needs both par and tim", file=str(path))
+        extra = sorted(set(r) - {"par", "tim"})
+        if extra:
+            raise ParseError(f"[[pulsar]] number {i + 1}: unknown key(s) {', '.join(extra)} (par, tim)", file=str(path))
+        pair = []
+        for k in ("par", "tim"):
+            p = pathlib.Path(str(r[k]))
+            p = p if p.is_absolute() else path.parent / p
+            if not p.is_file():
+                raise ParseError(f"[[pulsar]] number {i + 1}: {k} file {p} not found", file=str(path))
+            pair.append(str(p))
+        out.append(tuple(pair))
+    return out
+
+
+def write_array_results(path, out: dict, *, config_json: str, seed: int, inputs: dict,
+                        extra_attrs: dict | None = None) -> None:
+    """Write the results of :func:`jaxtiming.array.sweep_array` to NetCDF-4 (atomically)."""
+    import xarray as xr
+
+    from jaxtiming.results import VARIABLE_UNITS, _versions
+
+    names = list(out["pulsars"])
+    params = out["parameters"]
+    npar = out["formal_error"].shape[1]
+    table = np.array([list(p) + [""] * (npar - len(p)) for p in params], dtype=object)
+    same = all(tuple(p) == tuple(params[0]) for p in params)
+    multi = out["offset"].ndim == 5
+    lead = ("spectrum",) if multi else ()
+    coords = {"pulsar": ("pulsar", np.array(names, dtype=object)),
+              "amplitude": ("amplitude", np.asarray(out["amplitudes"])),
+              "realisation": ("realisation", np.arange(out["chi2"].shape[-1])),
+              "parameter": ("parameter", table[0] if same else np.arange(npar))}
+    if multi:
+        coords["spectrum"] = ("spectrum", np.array(out["spectra"], dtype=object))
+    d4 = (*lead, "pulsar", "amplitude", "realisation", "parameter")
+    d3 = (*lead, "pulsar", "amplitude", "realisation")
+    ds = xr.Dataset({
+        "offset": (d4, out["offset"]),
+        "formal_error_scaled": (d4, out["formal_error_scaled"]),
+        "formal_error": (("pulsar", "parameter"), out["formal_error"]),
+        "chi2": (d3, out["chi2"]),
+        "wrms": (d3, out["wrms_us"]),
+        "parameter_name": (("pulsar", "parameter"), table),
+        "ntoa": (("pulsar",), np.asarray(out["ntoa"], dtype=np.int64)),
+    }, coords=coords)
+    for k, u in VARIABLE_UNITS.items():
+        if k in ds:
+            ds[k].attrs["units"] = u
+    ds["amplitude"].attrs["units"] = "1 (h_c at f = 1/yr)"
+    ds["offset"].attrs["description"] = "fitted minus true parameter value (NaN: parameter not in this pulsar's fit)"
+    ds["formal_error"].attrs["description"] = "linearised fit's formal error (the same in every realisation)"
+    ds.attrs.update({
+        "title": f"jaxtiming array sweep: {len(names)} pulsars", "pulsars": json.dumps(names),
+        "config": config_json, "seed": int(seed), "versions": json.dumps(_versions()),
+        "inputs": json.dumps(inputs), "executor": out["executor"], "n_tasks": int(out["timing"]["tasks"]),
+        "ref_mjd": float(out["ref_mjd"]), "spectra": json.dumps(list(out["spectra"])),
+        "timing": json.dumps(out.get("timing", {})),
+        "conventions": "offset in par-file units; RAJ in hours, DECJ in degrees; one background per "
+                       "realisation shared by all pulsars (common time origin ref_mjd, TDB)",
+    })
+    if extra_attrs:
+        ds.attrs.update(extra_attrs)
+    path = pathlib.Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    ds.to_netcdf(tmp, engine="h5netcdf")
+    os.replace(tmp, path)
+
+
+def _pairs(a):
+    """(par, tim) pairs of the command line: --array FILE, or --par/--tim given in order."""
+    pars, tims = list(a.par or []), list(a.tim or [])
+    if a.array:
+        if pars or tims or a.pulsar:
+            raise JaxtimingError("give either --array FILE or --par/--tim pairs (or --pulsar), not both")
+        return read_array_toml(a.array)
+    if a.pulsar:
+        raise JaxtimingError("array mode (several pulsars or --dask) takes --par/--tim pairs or --array FILE, "
+                             "not --pulsar")
+    if len(pars) != len(tims) or not pars:
+        raise JaxtimingError(f"--par and --tim must come in pairs: got {len(pars)} --par and {len(tims)} --tim")
+    return list(zip(pars, tims))
+
+
+def cmd_sweep_array(a, cfg, t_start: float) -> None:
+    """``jaxtiming sweep`` with several pulsars, ``--array`` or ``--dask``."""
+    import hashlib
+    import time
+
+    from jaxtiming.array import ArrayPartStore, sweep_array
+    from jaxtiming.pulsar import load_pulsar
+    from jaxtiming.results import file_sha256
+
+    t0 = time.perf_counter()
+    if a.dask:
+        from jaxtiming.array_dask import parse_dask
+
+        parse_dask(a.dask)                  # a malformed --dask fails before the set-up
+    pairs = _pairs(a)
+    fit = None if getattr(a, "fit_params", None) is None else a.fit_params
+    pulsars, inputs = [], []
+    for par, tim in pairs:
+        pulsars.append(load_pulsar(par, tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=fit))
+        inputs.append({"par": str(par), "par_sha256": file_sha256(par), "tim": str(tim),
+                       "tim_sha256": file_sha256(tim)})
+    inputs = {"pulsars": inputs}
+    fp = hashlib.sha256((cfg.to_json() + json.dumps(inputs, sort_keys=True) + "array").encode()).hexdigest()
+    store = ArrayPartStore(str(a.output) + ".parts", fp)
+    resumed = store.n_parts
+    out = sweep_array(pulsars, cfg, chunk=a.chunk, store=store, dask=a.dask)
+    tm = out["timing"]
+    tm["startup_s"] = t0 - t_start
+    tm["command_s"] = time.perf_counter() - t_start
+    write_array_results(a.output, out, config_json=cfg.to_json(), seed=cfg.seed, inputs=inputs,
+                        extra_attrs={"resumed_tasks": resumed})
+    store.remove()
+    print(f"array of {len(pulsars)} pulsars: {len(cfg.amplitudes)} amplitudes x {cfg.realisations} realisations x "
+          f"{cfg.sources} sources -> {a.output} ({tm['command_s']:.1f} s, executor {out['executor']}, "
+          f"{tm['tasks']} tasks{f', {resumed} resumed' if resumed else ''})")
