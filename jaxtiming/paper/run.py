@@ -112,7 +112,7 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
             res = sweep(f"limit-{key.replace(':', '_')}", psr, amplitudes=lim_grid,
                         realisations=cfg.limit_realisations, spectrum=spec)
             mc = C.upper_limits_mc(name, res, px_true)
-            fine = tuple(float(a) for a in np.geomspace(cfg.limit_amplitudes[0], cfg.limit_amplitudes[1], 400))
+            fine = C.grid((*cfg.limit_amplitudes[:2], 100 if cfg.quick_mode else 400))
             mc["predicted"] = C.upper_limits_predicted(name, psr, spec, cfg.band, px_true, fine)
             r["limits"][key] = mc
         t1 = time.perf_counter()
@@ -144,7 +144,7 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
         results["pulsars"][name] = r
     if data is None:            # how much the built-in results depend on the schedule's draw
         t1 = time.perf_counter()
-        results["schedule_spread"] = _schedule_spread(cfg, 3 if cfg.quick_mode else 20)
+        results["schedule_spread"] = _schedule_spread(cfg, 2 if cfg.quick_mode else 20)
         timer.mark("predict", t1)
     # the sampling argument (Sect. 4.2): uniform bi-monthly 15-yr schedules
     t1 = time.perf_counter()
@@ -279,7 +279,7 @@ def _limit_switches(name, psr, cfg, real_psr, px_true):
     from jaxtiming.spectra import tempo2_default_band
 
     t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
-    fine = tuple(float(a) for a in np.geomspace(cfg.limit_amplitudes[0], cfg.limit_amplitudes[1], 400))
+    fine = C.grid((*cfg.limit_amplitudes[:2], 100 if cfg.quick_mode else 400))
     cases = {"no switch": (psr, cfg.band, True),
              "pulsar term off": (psr, cfg.band, False),
              "band: Tempo2 GWbkgrd default (0.01/T, 1/day)": (psr, tempo2_default_band(float(t.max() - t.min())), True)}
