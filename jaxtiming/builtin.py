@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxtiming.paper_tables import PULSARS, builtin_par_path, published_table
+from jaxtiming.paper_tables import PULSARS, builtin_par_path, published_table, read_builtin_par
 
 __all__ = ["builtin_pulsar", "builtin_schedule", "BACKENDS"]
 
@@ -202,10 +202,9 @@ def builtin_pulsar(name: str, *, fit=None, clock_dir=None):
     it (noise-free residuals < 1 ns), a fitted JUMP for every backend group but the largest."""
     import warnings
 
-    from jaxtiming.io.par import read_par
     from jaxtiming.pulsar import load_pulsar, with_flag_jumps
 
-    par = read_par(builtin_par_path(name))
+    par = read_builtin_par(name)
     tim = builtin_schedule(name)
     par = with_flag_jumps(par, tim, "f")
     tim = _cached_consistent_toas(name, par, tim, clock_dir)

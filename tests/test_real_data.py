@@ -28,11 +28,10 @@ ALLOWED = (0.5, 2.0)
 
 def _errors(psr_name, tim, jumps=True):
     from jaxtiming.fit import formal_errors, wls_factor
-    from jaxtiming.io.par import read_par
-    from jaxtiming.paper_tables import builtin_par_path
+    from jaxtiming.paper_tables import read_builtin_par
     from jaxtiming.pulsar import load_pulsar, with_flag_jumps
 
-    par = read_par(builtin_par_path(psr_name))
+    par = read_builtin_par(psr_name)
     if jumps:
         par = with_flag_jumps(par, tim, "f")
     with warnings.catch_warnings():

@@ -78,6 +78,33 @@ def test_j0437_legacy_ipta_dr2_refitted(j0437):
     assert 0.02 < c["ptp_us"] < 0.08 and abs(c["delta_us"]) < 0.005
 
 
+@pytest.mark.parametrize("name", ["J0437-4715", "J1713+0747"])
+def test_paper_table_solution_on_the_real_toas(shared_data, name):
+    """The paper's own Table 1/2 solution (the built-in par files, JUMPs per -f group fitted
+    from 0) on the public TOAs: phase-connected, post-fit wrms within the issue's bound for
+    J0437-4715 (measured 0.269 µs) and within the DR1E bounds for J1713+0747 (0.454 µs).  The
+    switch that shows why the tables are TCB: the same values read as TDB are not phase-connected
+    (pre-fit wrms above 1 ms; measured 1.66 ms and 1.21 ms: random phases)."""
+    from jaxtiming.io.par import parse_par
+    from jaxtiming.io.tim import read_tim
+    from jaxtiming.paper_tables import builtin_par_path, read_builtin_par
+    from jaxtiming.pulsar import _select_tim, with_flag_jumps
+    from jaxtiming.residuals import residuals_report
+
+    tim = read_tim(J0437_TIM if name == "J0437-4715" else J1713_TIM)
+    if name == "J1713+0747":
+        tim = _select_tim(tim, tim.mjd <= 54546.81)
+    par = with_flag_jumps(read_builtin_par(name), tim, "f")
+    rep = residuals_report(_load(par, tim), fit=True, iterations=3)
+    lo, hi = (0.0, J0437_WRMS_MAX_US) if name == "J0437-4715" else J1713_WRMS_US
+    assert lo <= rep["postfit"]["wrms_us"] <= hi, rep["postfit"]
+    text = builtin_par_path(name).read_text()
+    assert "UNITS          TCB" in text
+    as_tdb = with_flag_jumps(parse_par(text.replace("UNITS          TCB", "UNITS          TDB")), tim, "f")
+    rep_tdb = residuals_report(_load(as_tdb, tim), fit=False)
+    assert rep_tdb["prefit"]["wrms_us"] > 1000.0, rep_tdb["prefit"]
+
+
 def test_j1713_dr1e_cut(shared_data):
     from jaxtiming.residuals import residuals_report
 

@@ -54,9 +54,8 @@ def load_real(name, data_dir, *, clock_dir=None, fit=None):
     layout, or ``DIR/NAME.tim``), a fitted JUMP per ``-f`` group (the largest held fixed)."""
     import pathlib
 
-    from jaxtiming.io.par import read_par
     from jaxtiming.io.tim import read_tim
-    from jaxtiming.paper_tables import builtin_par_path
+    from jaxtiming.paper_tables import read_builtin_par
     from jaxtiming.pulsar import _select_tim, load_pulsar, with_flag_jumps
 
     data_dir = pathlib.Path(data_dir)
@@ -69,7 +68,7 @@ def load_real(name, data_dir, *, clock_dir=None, fit=None):
     tim = read_tim(path)
     if spec["mjd_max"] is not None:
         tim = _select_tim(tim, tim.mjd <= spec["mjd_max"])
-    par = read_par(builtin_par_path(name))
+    par = read_builtin_par(name)
     if all("f" in f for f in tim.flags):
         par = with_flag_jumps(par, tim, "f")
     psr = _quiet_load(load_pulsar, par, tim, clock_dir=clock_dir, fit=fit)
@@ -273,12 +272,11 @@ def uniform_pulsar(name, *, years=15.0, per_year=6, error_us=0.2):
     ``years`` centred on the par file's PEPOCH, one TOA an epoch at 1400 MHz, equal errors,
     fitting :data:`UNIFORM_FIT`."""
     from jaxtiming.fake import make_timfile
-    from jaxtiming.io.par import read_par
-    from jaxtiming.paper_tables import builtin_par_path
+    from jaxtiming.paper_tables import read_builtin_par
     from jaxtiming.pulsar import load_pulsar
     from jaxtiming.schedule import uniform_schedule
 
-    par = read_par(builtin_par_path(name))
+    par = read_builtin_par(name)
     pe = par.params["PEPOCH"]
     n = int(round(years * per_year)) + 1
     mi, mf = uniform_schedule(pe - years * 365.25 / 2, pe + years * 365.25 / 2, n)

@@ -205,13 +205,12 @@ def _schedule_spread(cfg, n):
     (same backend groups, eras and counts; seeds 1000…): the sampling variance of a synthetic
     schedule, which the single built-in draw cannot show."""
     from jaxtiming.builtin import builtin_schedule
-    from jaxtiming.io.par import read_par
-    from jaxtiming.paper_tables import builtin_par_path, published_table
+    from jaxtiming.paper_tables import published_table, read_builtin_par
     from jaxtiming.pulsar import load_pulsar, with_flag_jumps
 
     out = {}
     for name in PULSARS:
-        par0 = read_par(builtin_par_path(name))
+        par0 = read_builtin_par(name)
         tab = published_table(name)
         vals = {}
         for k in range(n):
