@@ -43,7 +43,7 @@ import numpy as np
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.gwb.fourier import demean, sincos
 from jaxtiming.gwb.planewave import Sources, _bracket, _reduced_amplitude
-from jaxtiming.results import PartStore
+from jaxtiming.results import PartStore, TaskLedger
 from jaxtiming.sweep import INNER_BATCH, RNG_BLOCK
 
 __all__ = ["ArrayKernel", "build_array_kernel", "sweep_array", "array_batch", "array_residuals",
@@ -456,24 +456,8 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
     tasks = array_tasks(S, A, R, chunk, amp_chunk)
     out = {k: np.full((S, Pn, A, R, K), np.nan) for k in ("offset", "formal_error_scaled")}
     out.update({k: np.full((S, Pn, A, R), np.nan) for k in ("chi2", "wrms_us")})
-    todo = []
-    for t in tasks:
-        if store is not None and store.has(t):
-            _put(out, t, store.load(t))
-        else:
-            todo.append(t)
-    setup_s = time.perf_counter() - t0
-    state = {"done": len(tasks) - len(todo), "first_s": None}
-
-    def finish(task, part):
-        _put(out, task, part)
-        if store is not None:
-            store.save(task, part)
-        state["done"] += 1
-        if state["first_s"] is None:
-            state["first_s"] = time.perf_counter() - t0 - setup_s
-        if progress is not None:
-            progress(state["done"], len(tasks))
+    ledger = TaskLedger(tasks, lambda t, part: _put(out, t, part), store=store, progress=progress, t0=t0)
+    todo, finish, setup_s = ledger.todo, ledger.finish, ledger.setup_s
 
     if dask is not None:
         from jaxtiming.array_dask import run_dask
@@ -501,7 +485,7 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
     out.update({"formal_error": fe, "pulsars": info["names"], "parameters": info["parameters"],
                 "amplitudes": np.asarray(cfg.amplitudes), "spectra": spectra, "ref_mjd": info["ref_mjd"],
                 "executor": executor, "ntoa": info["ntoa"]})
-    out["timing"] = {"setup_s": setup_s, "first_task_s": state["first_s"] or 0.0,
+    out["timing"] = {"setup_s": setup_s, "first_task_s": ledger.first_s or 0.0,
                      "total_s": time.perf_counter() - t0, "tasks": len(tasks), "resumed_tasks": len(tasks) - len(todo),
                      "chunk": chunk, "amp_chunk": amp_chunk, "path": "direct", **extra}
     return out

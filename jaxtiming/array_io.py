@@ -18,12 +18,12 @@ attributes as the single-pulsar file (:func:`jaxtiming.results.write_results`) p
 from __future__ import annotations
 
 import json
-import os
 import pathlib
 
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError, ParseError
+from jaxtiming.results import write_netcdf_atomic
 
 __all__ = ["read_array_toml", "write_array_results", "cmd_sweep_array"]
 
@@ -108,10 +108,7 @@ def write_array_results(path, out: dict, *, config_json: str, seed: int, inputs:
     })
     if extra_attrs:
         ds.attrs.update(extra_attrs)
-    path = pathlib.Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    ds.to_netcdf(tmp, engine="h5netcdf")
-    os.replace(tmp, path)
+    write_netcdf_atomic(ds, path)
 
 
 def _pairs(a):

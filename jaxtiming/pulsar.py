@@ -148,6 +148,17 @@ class Pulsar:
     def column_units(self, fit=None) -> list:
         return [column_unit(k) for k in (self.fit_names if fit is None else fit)]
 
+    def with_fit(self, fit) -> Pulsar:
+        """The same pulsar fitting ``fit`` instead (``Offset`` is always first), without reading
+        or barycentring the TOAs again; every name must be a parameter of this model."""
+        from dataclasses import replace
+
+        req = [k for k in fit if k != "Offset"]
+        bad = [k for k in req if k not in self.params]
+        if bad:
+            raise ModelError(f"cannot fit {', '.join(bad)}: not a parameter of the {self.name} model")
+        return replace(self, fit_names=("Offset", *req))
+
     def fit(self, *, fit=None, iterations: int = 1) -> FitResult:
         """Weighted least-squares fit, relinearised ``iterations`` times (1 = linearised fit)."""
         names = tuple(self.fit_names if fit is None else fit)

@@ -21,7 +21,7 @@ import numpy as np
 
 from jaxtiming.errors import JaxtimingError
 
-__all__ = ["PartStore", "write_results", "file_sha256", "VARIABLE_UNITS"]
+__all__ = ["write_netcdf_atomic", "TaskLedger", "PartStore", "write_results", "file_sha256", "VARIABLE_UNITS"]
 
 #: units of the result variables (offsets and errors are in each parameter's par-file unit)
 VARIABLE_UNITS = {"offset": "par-file unit of the parameter (fitted minus true)",
@@ -133,7 +133,46 @@ def write_results(path, out: dict, *, config_json: str, seed: int, inputs: dict,
     })
     if extra_attrs:
         ds.attrs.update(extra_attrs)
+    write_netcdf_atomic(ds, path)
+
+
+def write_netcdf_atomic(ds, path) -> None:
+    """Write an xarray Dataset as NetCDF-4 (h5netcdf) through a temporary file renamed into
+    place, so that a killed run never leaves a half-written results file."""
     path = pathlib.Path(path)
     tmp = path.with_name(path.name + ".tmp")
     ds.to_netcdf(tmp, engine="h5netcdf")
     os.replace(tmp, path)
+
+
+class TaskLedger:
+    """The tasks of a run and their checkpoints: tasks already in ``store`` (a PartStore) are
+    loaded through ``put(task, part)`` at once, the rest are listed in ``todo``; ``finish``
+    puts a computed part, saves it and reports ``progress(done, total)``.  ``setup_s`` and
+    ``first_s`` (the first computed task, after the set-up) time the run from ``t0``."""
+
+    def __init__(self, tasks, put, *, store=None, progress=None, t0=None):
+        import time
+
+        self._clock = time.perf_counter
+        self.t0 = self._clock() if t0 is None else t0
+        self.put, self.store, self.progress, self.total = put, store, progress, len(tasks)
+        self.todo = []
+        for t in tasks:
+            if store is not None and store.has(t):
+                put(t, store.load(t))
+            else:
+                self.todo.append(t)
+        self.setup_s = self._clock() - self.t0
+        self.done = self.total - len(self.todo)
+        self.first_s = None
+
+    def finish(self, task, part) -> None:
+        self.put(task, part)
+        if self.store is not None:
+            self.store.save(task, part)
+        self.done += 1
+        if self.first_s is None:
+            self.first_s = self._clock() - self.t0 - self.setup_s
+        if self.progress is not None:
+            self.progress(self.done, self.total)

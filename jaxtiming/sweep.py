@@ -22,6 +22,7 @@ import numpy as np
 
 from jaxtiming.constants import KPC_M
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.results import TaskLedger
 from jaxtiming.sweep_kernel import (
     N_UNIFORM,
     build_fourier_kernel,
@@ -415,24 +416,8 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0):
     out["phase_ok"] = np.ones((A, R), dtype=bool)
     if not cfg.nonlinear:       # the linearised fit's formal errors are the same everywhere
         out["formal_error"][...] = np.asarray(kern.formal_error)
-    todo = []
-    for t in tasks:
-        if store is not None and store.has(t):
-            _put(out, t, store.load(t))
-        else:
-            todo.append(t)
-    setup_s = time.perf_counter() - t0
-    state = {"done": len(tasks) - len(todo), "first_s": None}
-
-    def finish(task, part):
-        _put(out, task, part)
-        if store is not None:
-            store.save(task, part)
-        state["done"] += 1
-        if state["first_s"] is None:
-            state["first_s"] = time.perf_counter() - t0 - setup_s
-        if progress is not None:
-            progress(state["done"], len(tasks))
+    ledger = TaskLedger(tasks, lambda t, part: _put(out, t, part), store=store, progress=progress, t0=t0)
+    todo, finish, setup_s = ledger.todo, ledger.finish, ledger.setup_s
 
     if cfg.nonlinear or pool is None or len(todo) <= 1:
         runner = _NonlinearRunner(psr, kern, cfg, chunk) if cfg.nonlinear else _TaskRunner(kern, cfg, chunk)
@@ -458,7 +443,7 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0):
                 finish(task, part)
     out["parameters"] = tuple(psr.fit_names)
     out["amplitudes"] = np.asarray(cfg.amplitudes)
-    out["timing"] = {"setup_s": setup_s, "first_task_s": state["first_s"] or 0.0,
+    out["timing"] = {"setup_s": setup_s, "first_task_s": ledger.first_s or 0.0,
                      "total_s": time.perf_counter() - t0, "workers": workers,
                      "rank": kern.rank, "tasks": len(tasks),
                      **({"n_cheb": kern.n_cheb} if hasattr(kern, "n_cheb") else {"n_coef": kern.n_coef})}

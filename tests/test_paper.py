@@ -127,7 +127,9 @@ def test_quick_rerun_reuses_stored_sweeps(quick_builtin, capsys):
     assert main(["paper", "--quick", "-o", str(quick_builtin)] +
                 (["--switch-data", str(DATA)] if DATA.is_dir() else [])) == 0
     log = capsys.readouterr().out
-    assert "reused" in log and " s\n" not in log.split("loading")[1].split("figures")[0].replace("reused", "")
+    # every sweep line ("  PSR label: 1.2 s" on a first run) now says "reused"
+    sweep_lines = [ln for ln in log.splitlines() if ln.startswith("  J")]
+    assert sweep_lines and all(ln.endswith(": reused") for ln in sweep_lines), sweep_lines
     after = json.loads((quick_builtin / "summary.json").read_text())
     assert after["tables"]["J0437-4715"]["PX"]["ratio"] == before["tables"]["J0437-4715"]["PX"]["ratio"]
 

@@ -33,6 +33,11 @@ def design(psr):
     return _M_CACHE[key][1]
 
 
+def clear_design_cache():
+    """Forget the cached design matrices (and the Pulsars they keep alive)."""
+    _M_CACHE.clear()
+
+
 def predicted(psr, amplitudes, **kw):
     from jaxtiming.predict import predict_from_pulsar
 
@@ -45,11 +50,7 @@ def _quiet_load(fn, *a, **k):
         return fn(*a, **k)
 
 
-def _fit_with(psr, extra=()):
-    return tuple(n for n in psr.fit_names if n != "Offset") + tuple(x for x in extra if x not in psr.fit_names)
-
-
-def load_real(name, data_dir, *, clock_dir=None, fit=None):
+def load_real(name, data_dir, *, clock_dir=None):
     """The paper's timing model of ``name`` on real TOAs under ``data_dir`` (the shared-data
     layout, or ``DIR/NAME.tim``), a fitted JUMP per ``-f`` group (the largest held fixed)."""
     import pathlib
@@ -71,27 +72,23 @@ def load_real(name, data_dir, *, clock_dir=None, fit=None):
     par = read_builtin_par(name)
     if all("f" in f for f in tim.flags):
         par = with_flag_jumps(par, tim, "f")
-    psr = _quiet_load(load_pulsar, par, tim, clock_dir=clock_dir, fit=fit)
+    psr = _quiet_load(load_pulsar, par, tim, clock_dir=clock_dir)
     return psr, str(path) + (f" (MJD <= {spec['mjd_max']})" if spec["mjd_max"] else "")
 
 
-def load_pulsars(data=None, *, clock_dir=None, extra_fit=()):
+def load_pulsars(data=None, *, clock_dir=None):
     """{name: (Pulsar, source description)} for the built-in pulsars, or for real data."""
     from jaxtiming.builtin import builtin_pulsar
 
-    out = {}
-    for name in PULSARS:
-        if data is None:
-            psr = builtin_pulsar(name, clock_dir=clock_dir)
-            if extra_fit:
-                psr = builtin_pulsar(name, clock_dir=clock_dir, fit=_fit_with(psr, extra_fit))
-            out[name] = (psr, "built-in (paper's Table model, synthesised schedule)")
-        else:
-            psr, src = load_real(name, data, clock_dir=clock_dir)
-            if extra_fit:
-                psr, src = load_real(name, data, clock_dir=clock_dir, fit=_fit_with(psr, extra_fit))
-            out[name] = (psr, src)
-    return out
+    if data is None:
+        return {name: (builtin_pulsar(name, clock_dir=clock_dir),
+                       "built-in (paper's Table model, synthesised schedule)") for name in PULSARS}
+    return {name: load_real(name, data, clock_dir=clock_dir) for name in PULSARS}
+
+
+def with_extra_fit(psr, extra):
+    """The same pulsar also fitting ``extra`` (e.g. XDOT, for the tables' footnote c)."""
+    return psr.with_fit(tuple(psr.fit_names) + tuple(x for x in extra if x not in psr.fit_names))
 
 
 def run_sweep(psr, cfg, *, amplitudes, realisations, workers=1, **kw):
@@ -282,13 +279,6 @@ def uniform_pulsar(name, *, years=15.0, per_year=6, error_us=0.2):
     mi, mf = uniform_schedule(pe - years * 365.25 / 2, pe + years * 365.25 / 2, n)
     tim = make_timfile(mi, mf, freq_mhz=1400.0, error_us=error_us, site="pks", path=f"uniform:{name}")
     return _quiet_load(load_pulsar, par, tim, fit=UNIFORM_FIT)
-
-
-def same_fit(psr, name, fit):
-    """The same TOAs and model of ``name`` with another fit list (JUMPs only if listed)."""
-    from jaxtiming.pulsar import load_pulsar
-
-    return _quiet_load(load_pulsar, psr.par, psr.tim, fit=tuple(fit))
 
 
 def correlation_summary(psr):

@@ -119,39 +119,44 @@ def _fig2(out, r, names):
     _save(fig, out, "fig2_px_histograms", names)
 
 
-def _fig3(out, psrs, names):
+def _against_amplitude(out, names, stem, ylabel, title, draw, *, level=None, ylim=None, fontsize=10):
+    """One panel per pulsar against the GWB amplitude: ``draw(ax, name)`` plots the curves,
+    ``title`` is formatted with the pulsar's name, ``level`` draws a horizontal line."""
     plt = _plt()
     fig, axs = plt.subplots(1, 2, figsize=(11, 4))
     for ax, name in zip(axs, PULSARS):
+        draw(ax, name)
+        if level is not None:
+            ax.axhline(level, color="0.6", lw=0.8)
+        ax.set_xscale("log")
+        if ylim is not None:
+            ax.set_ylim(*ylim)
+        ax.set_xlabel("GWB amplitude A")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title.format(name=name), fontsize=fontsize)
+        ax.legend(fontsize=8)
+    _save(fig, out, stem, names)
+
+
+def _fig3(out, psrs, names):
+    def draw(ax, name):
         g = psrs[name]["grid"]
         for p, ls in _STYLES.items():
-            j = list(g["parameters"]).index(p)
-            ax.plot(g["amplitudes"], _ratio(g, j), ls=ls, color="k", label=_LABELS[p])
-        ax.set_xscale("log")
-        ax.set_xlabel("GWB amplitude A")
-        ax.set_ylabel("error ratio")
-        ax.set_title(f"PSR {name} (Figure 3)", fontsize=10)
-        ax.legend(fontsize=8)
-    _save(fig, out, "fig3_error_ratio", names)
+            ax.plot(g["amplitudes"], _ratio(g, list(g["parameters"]).index(p)), ls=ls, color="k", label=_LABELS[p])
+
+    _against_amplitude(out, names, "fig3_error_ratio", "error ratio", "PSR {name} (Figure 3)", draw)
 
 
 def _fig4(out, psrs, names):
-    plt = _plt()
-    fig, axs = plt.subplots(1, 2, figsize=(11, 4))
-    for ax, name in zip(axs, PULSARS):
+    def draw(ax, name):
         g = psrs[name]["grid"]
         for p, ls in _STYLES.items():
             j = list(g["parameters"]).index(p)
             det = np.mean(np.abs(g["offset"][:, :, j]) > 2.0 * g["formal_error"][:, :, j], axis=1)
             ax.plot(g["amplitudes"], det, ls=ls, color="k", label=_LABELS[p])
-        ax.axhline(0.95, color="0.6", lw=0.8)
-        ax.set_xscale("log")
-        ax.set_ylim(0, 1.02)
-        ax.set_xlabel("GWB amplitude A")
-        ax.set_ylabel(r"fraction outside the formal 2$\sigma$")
-        ax.set_title(f"PSR {name} (Figure 4)", fontsize=10)
-        ax.legend(fontsize=8)
-    _save(fig, out, "fig4_detection", names)
+
+    _against_amplitude(out, names, "fig4_detection", r"fraction outside the formal 2$\sigma$",
+                       "PSR {name} (Figure 4)", draw, level=0.95, ylim=(0, 1.02))
 
 
 def _fig5(out, cfg, names):
@@ -202,51 +207,33 @@ def _fig6(out, cfg, names):
 
 
 def _fig7(out, psrs, names):
-    plt = _plt()
-    fig, axs = plt.subplots(1, 2, figsize=(11, 4))
-    for ax, name in zip(axs, PULSARS):
+    def draw(ax, name):
         for band, ls in (("normal", "-"), ("ultralow", "--")):
             g = psrs[name]["bands"][band]
             for p, c in (("PBDOT", "C0"), ("XDOT", "C3")):
                 j = list(g["parameters"]).index(p)
                 ax.plot(g["amplitudes"], _ratio(g, j), ls=ls, color=c, label=f"{_LABELS[p]} {band}")
-        ax.set_xscale("log")
-        ax.set_xlabel("GWB amplitude A")
-        ax.set_ylabel("error ratio")
-        ax.set_title(f"PSR {name} (Figure 7)", fontsize=10)
-        ax.legend(fontsize=8)
-    _save(fig, out, "fig7_bands", names)
+
+    _against_amplitude(out, names, "fig7_bands", "error ratio", "PSR {name} (Figure 7)", draw)
 
 
 def _fig8(out, psrs, names):
-    plt = _plt()
-    fig, axs = plt.subplots(1, 2, figsize=(11, 4))
-    for ax, name in zip(axs, PULSARS):
-        g = psrs[name]["grid"]
-        pr = psrs[name]["predicted"]
+    def draw(ax, name):
+        g, pr = psrs[name]["grid"], psrs[name]["predicted"]
         for k, p in enumerate(_STYLES):
             j = list(g["parameters"]).index(p)
             ax.plot(g["amplitudes"], _ratio(g, j), ".", ms=3, color=f"C{k}")
             ax.plot(g["amplitudes"], pr["ratio"][:, j], "-", color=f"C{k}", lw=1, label=_LABELS[p])
-        ax.set_xscale("log")
-        ax.set_xlabel("GWB amplitude A")
-        ax.set_ylabel("error ratio")
-        ax.set_title(f"PSR {name}: Monte Carlo (dots), exact prediction (lines)", fontsize=9)
-        ax.legend(fontsize=8)
-    _save(fig, out, "fig8_predicted_vs_mc", names)
+
+    _against_amplitude(out, names, "fig8_predicted_vs_mc", "error ratio",
+                       "PSR {name}: Monte Carlo (dots), exact prediction (lines)", draw, fontsize=9)
 
 
 def _fig9(out, psrs, names):
-    plt = _plt()
-    fig, axs = plt.subplots(1, 2, figsize=(11, 4))
-    for ax, name in zip(axs, PULSARS):
+    def draw(ax, name):
         lim = psrs[name]["limits"]["powerlaw"]
         for conv, ls in (("scaled", "-"), ("unscaled", "--")):
             ax.plot(lim["amplitudes"], lim[conv]["fraction"], ls=ls, color="k", label=f"σ_T2 {conv}")
-        ax.axhline(0.95, color="0.6", lw=0.8)
-        ax.set_xscale("log")
-        ax.set_xlabel("GWB amplitude A")
-        ax.set_ylabel(r"fraction with $\Delta > 2$")
-        ax.set_title(f"PSR {name}: VLBI parallax offset statistic (Table 3)", fontsize=9)
-        ax.legend(fontsize=8)
-    _save(fig, out, "fig9_limits", names)
+
+    _against_amplitude(out, names, "fig9_limits", r"fraction with $\Delta > 2$",
+                       "PSR {name}: VLBI parallax offset statistic (Table 3)", draw, level=0.95, fontsize=9)

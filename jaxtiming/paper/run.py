@@ -80,7 +80,6 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
     t0 = time.perf_counter()
     log("loading pulsars" + (f" from {data}" if data else " (built-in)"))
     psrs = C.load_pulsars(data, clock_dir=clock_dir)
-    psrs_x = C.load_pulsars(data, clock_dir=clock_dir, extra_fit=("XDOT",))
     real = None
     if data is None and switch_data is not None:
         real = {n: C.load_real(n, switch_data, clock_dir=clock_dir)[0] for n in PULSARS}
@@ -95,7 +94,7 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
         spectra = dict(list(spectra.items())[:3])
     for name in PULSARS:
         psr, src = psrs[name]
-        psrx = psrs_x[name][0]
+        psrx = C.with_extra_fit(psr, ("XDOT",))
         log(f"{name}: {len(psr.toas)} TOAs, {len(psr.fit_names)} fitted ({src})")
         r = {"source": src, "ntoa": len(psr.toas), "fit": list(psr.fit_names)}
         # Tables 1-2: exactly A = 1e-14
@@ -155,6 +154,7 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
     timer.mark("figures", t1)
     results["timing_s"] = {"total": timer.total, **timer.parts}
     summary = report.write_all(out, results, cfg)
+    C.clear_design_cache()
     log(f"wrote {out / 'README.md'} and {out / 'summary.json'} in {timer.total:.1f} s")
     return summary
 
@@ -319,7 +319,7 @@ def _sampling(psrs, cfg, real):
     for name in PULSARS:
         u = C.uniform_pulsar(name)
         study = psrs[name][0]
-        same = C.same_fit(study, name, C.UNIFORM_FIT)       # this study's TOAs, the uniform fit
+        same = study.with_fit(C.UNIFORM_FIT)                 # this study's TOAs, the uniform fit
         pu = C.predicted(u, A, band=cfg.band)
         ps = C.predicted(same, A, band=cfg.band)
         ju, js = list(u.fit_names).index("PX"), list(same.fit_names).index("PX")
@@ -332,7 +332,7 @@ def _sampling(psrs, cfg, real):
                       **C.correlation_summary(same)},
         }
         if real is not None:
-            rs = C.same_fit(real[name], name, C.UNIFORM_FIT)
+            rs = real[name].with_fit(C.UNIFORM_FIT)
             pr = C.predicted(rs, A, band=cfg.band)
             jr = list(rs.fit_names).index("PX")
             res[name]["real"] = {"px_ratio": float(pr["ratio"][0, jr]), **C.correlation_summary(rs)}
