@@ -6,7 +6,7 @@ size of the computation (grid points, realisations), not a physical constant.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from jaxtiming.errors import JaxtimingError
 
@@ -70,7 +70,6 @@ class PaperConfig:
     generator: str = "planewave"
     band: tuple = (1e-9, 1e-7)                         # the "normal" band (Figure 7 caption)
     quick_mode: bool = False
-    extra: dict = field(default_factory=dict)
 
     @classmethod
     def quick(cls, seed: int = 0) -> PaperConfig:

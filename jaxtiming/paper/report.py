@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from jaxtiming.paper.compute import ASTROMETRIC, TABLE_PARAMS, limit_mc_error, moments
-from jaxtiming.paper.config import PUBLISHED_LIMITS, PULSARS, VLBI_PARALLAX
+from jaxtiming.paper.config import ECLIPTIC_LATITUDE_PAPER, PUBLISHED_LIMITS, PULSARS, VLBI_PARALLAX
 
 __all__ = ["write_all", "explain_rows", "claims"]
 
@@ -385,7 +385,7 @@ def _readme(s, md_tables, cfg, results):
     a, b = samp["J0437-4715"], samp["J1713+0747"]
     L += ["### The sampling argument (Sect. 4.2)",
           f"* Ecliptic latitudes from astropy: J0437-4715 {a['ecliptic_latitude_deg']:.2f}°, J1713+0747 "
-          f"{b['ecliptic_latitude_deg']:.2f}° (the paper: −67.87°, 30.87°); the cos β/D scaling predicts a J0437/J1713 "
+          f"{b['ecliptic_latitude_deg']:.2f}° (the paper: {ECLIPTIC_LATITUDE_PAPER['J0437-4715']}°, {ECLIPTIC_LATITUDE_PAPER['J1713+0747']}°); the cos β/D scaling predicts a J0437/J1713 "
           f"parallax corruption ratio of {samp['expected_cosbeta_over_D']:.2f}.",
           f"* Fitting spin and astrometry only (RAJ, DECJ, PMRA, PMDEC, PX, F0, F1): on identical uniform bi-monthly "
           f"15-yr schedules (equal errors) the PX error ratios are {a['uniform']['px_ratio']:.3g} and "

@@ -66,7 +66,7 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
     out.mkdir(parents=True, exist_ok=True)
     store = _Store(out / "runs")
     timer = C.Timer()
-    base = {k: v for k, v in asdict(cfg).items() if k != "extra"}
+    base = asdict(cfg)
 
     def sweep(label, psr, **kw):
         key = [label, _psr_key(psr), base, {k: str(v) for k, v in kw.items()}]
