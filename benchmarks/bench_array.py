@@ -1,19 +1,20 @@
 """Array-mode sweep: a 65-pulsar synthetic array under one shared GW background per realisation,
 wall time in one process and on a Dask LocalCluster, and the speed-up.
 
-The issue's grid is 65 pulsars (spin + astrometry + DM: 10 fitted parameters each; spans 5/10/15
+The issue's grid: 65 pulsars (spin + astrometry + DM: 10 fitted parameters each; spans 5/10/15
 yr, cadences 14/28 d, two frequencies an epoch), 50 amplitudes x 1000 realisations of 1000
-sources, on the direct path (every source at every TOA of every pulsar).  That is 65 x ~390
-TOAs x 1000 sources x 50 000 realisations ~ 1.3e12 source-TOA evaluations: about an hour of one
-CPU core, so ``--small`` runs a reduced grid (fewer amplitudes and realisations; the per-
-realisation work, i.e. the array and the sources, is the issue's) and the table extrapolates
-the full grid from the measured throughput.
+sources.  The default is the exact fast path (:mod:`jaxtiming.array_fast`; equal to the direct
+path to 1e-10 of each parameter's spread, tests/test_array.py), which runs the full grid in
+minutes.  ``--path direct`` evaluates every source at every TOA of every pulsar (65 x ~390 TOAs
+x 1000 sources x 50 000 realisations ~ 1.3e12 source-TOA evaluations, hours of CPU): with
+``--small`` (2 amplitudes x 100 realisations, the issue's per-realisation work) the table
+extrapolates the full grid from the measured throughput.
 
-    python benchmarks/bench_array.py [--small] [--workers 2] [--pulsars 65 --amplitudes 50
-                                      --realisations 1000 --sources 1000]
+    python benchmarks/bench_array.py [--path fast|direct] [--small] [--workers 2]
+                                     [--pulsars 65 --amplitudes 50 --realisations 1000 --sources 1000]
 
-Prints a table and writes benchmarks/results/array.json (machine, versions, sizes, compile vs
-run for each executor, identical-results check).
+Prints a table and writes benchmarks/results/array.json (or array_direct.json for the direct
+path): machine, versions, sizes, compile vs run for each executor, the identical-results check.
 """
 
 from __future__ import annotations
@@ -57,8 +58,10 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2, help="Dask local:N worker processes")
     ap.add_argument("--small", action="store_true", help="2 amplitudes x 100 realisations in tasks of 50 (the full grid takes hours on one core)")
     ap.add_argument("--skip-single", action="store_true")
-    ap.add_argument("--out", default=str(HERE / "results" / "array.json"))
+    ap.add_argument("--path", choices=("fast", "direct"), default="fast")
+    ap.add_argument("--out", default=None, help="JSON output (default results/array.json, array_direct.json)")
     a = ap.parse_args(argv)
+    a.out = a.out or str(HERE / "results" / ("array.json" if a.path == "fast" else "array_direct.json"))
     if a.small:
         a.amplitudes, a.realisations, a.chunk = 2, 100, a.chunk or 50
 
@@ -67,7 +70,7 @@ def main(argv=None):
     from jaxtiming.synthetic import synthetic_array
 
     cfg = SweepConfig(amplitudes=amplitude_grid(f"1e-15:1e-13:{a.amplitudes}"), realisations=a.realisations,
-                      sources=a.sources, seed=1)
+                      sources=a.sources, seed=1, path=a.path)
     load_start = os.getloadavg()
     t0 = time.perf_counter()
     ps = synthetic_array(a.pulsars)
@@ -98,13 +101,13 @@ def main(argv=None):
     else:
         same, speedup = None, None
     doc = {
-        "benchmark": "array-mode sweep (direct path), one shared background per realisation",
+        "benchmark": f"array-mode sweep ({a.path} path), one shared background per realisation",
         "machine": {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count(),
                     "devices": [str(x) for x in jax.devices()]},
         "versions": _versions(), "argv": sys.argv[1:],
         "sizes": {"pulsars": a.pulsars, "toas_total": int(ntoa.sum()), "toas_min_max": [int(ntoa.min()), int(ntoa.max())],
                   "fitted_parameters": 10, "amplitudes": a.amplitudes, "realisations": a.realisations,
-                  "sources": a.sources, "chunk": a.chunk, "source_toa_evaluations": evals,
+                  "sources": a.sources, "chunk": a.chunk, "path": a.path, "source_toa_evaluations": evals,
                   "full_grid_source_toa_evaluations": full_evals, "small": a.small},
         "setup_s": {"synthetic_array": t_array, "kernel": t_kernel},
         "runs": rows, "speedup": speedup, "max_relative_difference": same,

@@ -4,8 +4,11 @@ One realisation draws ONE Tempo2 GWbkgrd source set (:class:`jaxtiming.gwb.plane
 directions, frequencies, phases, A+ and Ax) and evaluates its residuals at every TOA of every
 pulsar from ONE common time origin (``ref_mjd``, TDB), so the injected residuals are
 Hellings–Downs correlated across the array (earth term; the pulsar terms add the diagonal).
-Every pulsar is then fitted with its own linearised WLS (the direct path: explicit residuals,
-mean over the real TOAs removed, ``δp = P R``).  White noise is drawn per pulsar and realisation
+Every pulsar is then fitted with its own linearised WLS.  Two paths give the same numbers
+(``cfg.path``): the direct path evaluates every source at every TOA (explicit residuals, mean
+over the real TOAs removed, ``δp = P R``); the exact fast path (default,
+:mod:`jaxtiming.array_fast`) expands the shared sources once in Chebyshev polynomials and maps
+them through a small per-pulsar basis (~40x faster on a 65-pulsar array).  White noise is drawn per pulsar and realisation
 where it is exact in distribution, as in :mod:`jaxtiming.sweep_kernel`: its fitted part is
 ``L z`` (``L Lᵀ = (MᵀWM)⁻¹``) and χ² = (|u| + z₁)² + χ²_{dof−1}, u the GWB's whitened post-fit
 residual.
@@ -295,6 +298,13 @@ class _ArrayRunner:
             self.mesh, self.rep = None, devs[0]
             self.shard = devs[0]
         self.kern = jax.device_put(kern, self.rep)
+        self.bases = {}                             # band → fast-path basis (array_fast)
+        if cfg.path == "fast":
+            from jaxtiming.array_fast import build_array_basis
+
+            for c in self.cfgs:
+                if tuple(c.band) not in self.bases:
+                    self.bases[tuple(c.band)] = jax.device_put(build_array_basis(kern, tuple(c.band)), self.rep)
         self._compiled = {}
         self.compile_s = 0.0
 
@@ -305,25 +315,33 @@ class _ArrayRunner:
         kw = dict(band=tuple(c.band), spectrum=self.spec_objs[s], pulsar_term=c.pulsar_term, white=c.white,
                   n_sources=c.sources)
 
-        def body(kern, u, g, zp, zc, amplitude):
+        basis = self.bases.get(tuple(c.band))
+
+        def body(kern, basis, u, g, zp, zc, amplitude):
             nb = u.shape[0] // INNER_BATCH
             xs = tuple(x.reshape(nb, INNER_BATCH, *x.shape[1:]) for x in (u, g, zp, zc))
-            out = jax.lax.map(lambda a: array_batch(kern, *a, amplitude, **kw), xs)
+            if basis is None:
+                fn = lambda a: array_batch(kern, *a, amplitude, **kw)               # noqa: E731
+            else:
+                from jaxtiming.array_fast import array_fast_batch
+
+                fn = lambda a: array_fast_batch(kern, basis, *a, amplitude, **kw)  # noqa: E731
+            out = jax.lax.map(fn, xs)
             return tuple(o.reshape(nb * INNER_BATCH, *o.shape[2:]) for o in out)
 
         if self.mesh is not None:
             from jax.sharding import PartitionSpec as PS
 
-            body = jax.shard_map(body, mesh=self.mesh, in_specs=(PS(), PS("r"), PS("r"), PS("r"), PS("r"), PS()),
+            body = jax.shard_map(body, mesh=self.mesh, in_specs=(PS(), PS(), PS("r"), PS("r"), PS("r"), PS("r"), PS()),
                                  out_specs=PS("r"), check_vma=False)
         t0 = time.perf_counter()
         shapes = [jax.ShapeDtypeStruct((self.padded, *a.shape[1:]), jnp.float64, sharding=self.shard_spec())
                   for a in self._empty()]
         amp = jax.ShapeDtypeStruct((), jnp.float64, sharding=self.rep_spec())
-        prog = jax.jit(body).lower(self.kern, *shapes, amp).compile()
+        prog = jax.jit(body).lower(self.kern, basis, *shapes, amp).compile()
         self.compile_s += time.perf_counter() - t0
-        self._compiled[s] = prog
-        return prog
+        self._compiled[s] = (prog, basis)
+        return self._compiled[s]
 
     def shard_spec(self):
         from jax.sharding import SingleDeviceSharding
@@ -356,12 +374,12 @@ class _ArrayRunner:
     def dispatch(self, task):
         """Start every amplitude of a task (asynchronously)."""
         s, ia0, ia1, r0, r1 = task
-        prog = self._program(s)
+        prog, basis = self._program(s)
         pend = []
         for ia in range(ia0, ia1):
             arrs = [jax.device_put(a, self.shard_spec()) for a in self.inputs(s, ia, r0, r1)]
             amp = jax.device_put(np.float64(self.cfgs[s].amplitudes[ia]), self.rep_spec())
-            pend.append(prog(self.kern, *arrs, amp))
+            pend.append(prog(self.kern, basis, *arrs, amp))
         return task, pend
 
     @staticmethod
@@ -419,8 +437,8 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
     Parameters
     ----------
     pulsars : sequence of :class:`~jaxtiming.pulsar.Pulsar`
-    cfg : :class:`~jaxtiming.sweep.SweepConfig` (plane-wave generator, linear fit; array mode
-        always evaluates the direct path, whatever ``cfg.path``).
+    cfg : :class:`~jaxtiming.sweep.SweepConfig` (plane-wave generator, linear fit; ``cfg.path``
+        "fast" (exact Chebyshev expansion, :mod:`jaxtiming.array_fast`) or "direct").
     spectra : sequence of spectrum strings, optional — several spectral models in one run (a
         leading spectrum axis in the results); default ``(cfg.spectrum,)`` and no such axis.
     chunk : realisations per task (multiple of 50; default :func:`default_chunk`);
@@ -487,7 +505,7 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
                 "executor": executor, "ntoa": info["ntoa"]})
     out["timing"] = {"setup_s": setup_s, "first_task_s": ledger.first_s or 0.0,
                      "total_s": time.perf_counter() - t0, "tasks": len(tasks), "resumed_tasks": len(tasks) - len(todo),
-                     "chunk": chunk, "amp_chunk": amp_chunk, "path": "direct", **extra}
+                     "chunk": chunk, "amp_chunk": amp_chunk, "path": cfg.path, **extra}
     return out
 
 

@@ -1,4 +1,4 @@
-"""Array-mode files: the pulsar list (TOML), the NetCDF results with a ``pulsar`` dimension, and
+"""Array-mode files: the pulsar list (a directory of NAME.par/NAME.tim pairs, or TOML), the NetCDF results with a ``pulsar`` dimension, and
 the ``jaxtiming sweep`` helper for several pulsars.
 
 The TOML list::
@@ -25,7 +25,7 @@ import numpy as np
 from jaxtiming.errors import JaxtimingError, ParseError
 from jaxtiming.results import write_netcdf_atomic
 
-__all__ = ["read_array_toml", "write_array_results", "cmd_sweep_array"]
+__all__ = ["read_array_toml", "read_array_dir", "read_array_spec", "write_array_results", "cmd_sweep_array"]
 
 
 def read_array_toml(path):
@@ -111,13 +111,36 @@ def write_array_results(path, out: dict, *, config_json: str, seed: int, inputs:
     write_netcdf_atomic(ds, path)
 
 
+def read_array_dir(path):
+    """[(par, tim), ...] from a directory holding ``NAME.par`` and ``NAME.tim`` for every pulsar
+    (sorted by name).  A par file without its tim file, or a tim file without its par file, is
+    an error: nothing is silently left out."""
+    path = pathlib.Path(path)
+    pars = {p.stem: p for p in path.glob("*.par") if p.is_file()}
+    tims = {p.stem: p for p in path.glob("*.tim") if p.is_file()}
+    if not pars and not tims:
+        raise ParseError("no NAME.par / NAME.tim pairs in this directory", file=str(path))
+    lone = sorted(f"{n}.par (no {n}.tim)" for n in set(pars) - set(tims))
+    lone += sorted(f"{n}.tim (no {n}.par)" for n in set(tims) - set(pars))
+    if lone:
+        raise ParseError(f"unpaired file(s): {', '.join(lone)}; every pulsar needs NAME.par and NAME.tim",
+                         file=str(path))
+    return [(str(pars[n]), str(tims[n])) for n in sorted(pars)]
+
+
+def read_array_spec(path):
+    """The pulsars of ``--array PATH``: a directory (:func:`read_array_dir`) or a TOML list
+    (:func:`read_array_toml`)."""
+    return read_array_dir(path) if pathlib.Path(path).is_dir() else read_array_toml(path)
+
+
 def _pairs(a):
     """(par, tim) pairs of the command line: --array FILE, or --par/--tim given in order."""
     pars, tims = list(a.par or []), list(a.tim or [])
     if a.array:
         if pars or tims or a.pulsar:
             raise JaxtimingError("give either --array FILE or --par/--tim pairs (or --pulsar), not both")
-        return read_array_toml(a.array)
+        return read_array_spec(a.array)
     if a.pulsar:
         raise JaxtimingError("array mode (several pulsars or --dask) takes --par/--tim pairs or --array FILE, "
                              "not --pulsar")

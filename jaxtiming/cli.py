@@ -343,7 +343,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sweep", help="the Monte-Carlo grid: inject GW backgrounds and refit (NetCDF results)")
     _add_target_and_spectrum(p, multi=True)
-    p.add_argument("--array", help="TOML file of [[pulsar]] tables (par, tim): array mode, one shared background")
+    p.add_argument("--array", help="array mode, one shared background: a directory of NAME.par + NAME.tim pairs, "
+                        "or a TOML file of [[pulsar]] tables (par, tim)")
     p.add_argument("--dask", help="run the tasks on Dask: local:N (N worker processes here) or a scheduler address")
     p.add_argument("--realisations", type=int, default=1000)
     p.add_argument("--sources", type=int, default=1000)

@@ -93,10 +93,11 @@ class PulsarKernel:
         return self.M.shape[0] - self.M.shape[1]
 
 
-def _jacobi_anger_basis(tau, omega_h, tol=1e-12):
+def _jacobi_anger_basis(tau, omega_h, tol=1e-12, *, max_abs_tau=None, n_terms=None):
     """Chebyshev coefficients b_n(τ) of u ↦ e^{i ω_h τ u} on [−1, 1] (DCT at Chebyshev nodes),
-    truncated where every |b_n| < tol beyond n > ω_h max|τ|."""
-    z = omega_h * np.max(np.abs(tau))
+    truncated where every |b_n| < tol beyond n > ω_h max|τ| — or at ``n_terms`` when given
+    (several pulsars sharing one expansion: ``max_abs_tau`` and ``n_terms`` from all of them)."""
+    z = omega_h * (np.max(np.abs(tau)) if max_abs_tau is None else max_abs_tau)
     nodes = int(2 * z + 160)          # > 2 N_c: the aliasing of the truncated terms is < tol
     th = np.pi * (np.arange(nodes) + 0.5) / nodes
     E = np.exp(1j * omega_h * tau[:, None] * np.cos(th)[None, :])
@@ -104,12 +105,35 @@ def _jacobi_anger_basis(tau, omega_h, tol=1e-12):
     Ct = np.cos(n[:, None] * th[None, :]) * (2.0 / nodes)
     Ct[0] *= 0.5
     coef = E @ Ct.T
+    if n_terms is not None:
+        if n_terms > nodes // 2:
+            raise ValueError(f"{n_terms} Chebyshev terms need more than {nodes} nodes")
+        return coef[:, :n_terms]
     mx = np.abs(coef).max(axis=0)
     small = (mx < tol) & (n > z)
     nc = int(np.argmax(small)) + 4
     if not small.any() or nc > nodes // 2:
         raise ValueError(f"Chebyshev expansion did not converge (z = {z:.1f})")
     return coef[:, :nc]
+
+
+def chebyshev_design(tau, band, *, max_abs_tau=None, n_terms=None):
+    """X (N, 2 N_c) with R(τ) = X @ (Re c, Im c) for sources in ``band`` [Hz] (module notes;
+    the mean over the TOAs removed, as the generator does)."""
+    carrier = np.exp(1j * math.pi * (band[0] + band[1]) * tau)[:, None]      # e^{i ω_c τ}
+    B = _jacobi_anger_basis(tau, math.pi * (band[1] - band[0]), max_abs_tau=max_abs_tau,
+                            n_terms=n_terms) * carrier
+    B = B - B.mean(axis=0)
+    return np.concatenate([B.real, -B.imag], axis=1)
+
+
+def compress_fit(X, M, P, w, svd_rtol=1e-15):
+    """(Q, Y) of a linear residual basis X: fitted offsets P X and the SVD-compressed whitened
+    post-fit residual (|Y x|² = χ² of the residual X x)."""
+    Q = P @ X
+    _, S, Vt = np.linalg.svd(np.sqrt(w)[:, None] * (X - M @ Q), full_matrices=False)
+    rank = int(np.sum(S > S[0] * svd_rtol))
+    return Q, S[:rank, None] * Vt[:rank]
 
 
 def build_kernel(M, sigma_s, t_s, band, *, dist_m, svd_rtol=1e-15) -> PulsarKernel:
@@ -127,16 +151,10 @@ def build_kernel(M, sigma_s, t_s, band, *, dist_m, svd_rtol=1e-15) -> PulsarKern
     P, cov, w = (np.asarray(x) for x in (fac.P, fac.cov, fac.weights))
     L = np.linalg.cholesky(cov)
     tau = t - 0.5 * (t.max() + t.min())
-    carrier = np.exp(1j * math.pi * (band[0] + band[1]) * tau)[:, None]      # e^{i ω_c τ}
-    B = _jacobi_anger_basis(tau, math.pi * (band[1] - band[0])) * carrier
-    B = B - B.mean(axis=0)                            # the generator removes the mean
-    X = np.concatenate([B.real, -B.imag], axis=1)     # R = X @ (Re c, Im c)
-    Q = P @ X
-    _, S, Vt = np.linalg.svd(np.sqrt(w)[:, None] * (X - M @ Q), full_matrices=False)
-    rank = int(np.sum(S > S[0] * svd_rtol))
+    Q, Y = compress_fit(chebyshev_design(tau, band), M, P, w, svd_rtol)
     return PulsarKernel(P=jnp.asarray(P), M=jnp.asarray(M), weights=jnp.asarray(w),
                         L=jnp.asarray(L), formal_error=jnp.asarray(np.sqrt(np.diag(cov))),
-                        Q=jnp.asarray(Q), Y=jnp.asarray(S[:rank, None] * Vt[:rank]),
+                        Q=jnp.asarray(Q), Y=jnp.asarray(Y),
                         tau=jnp.asarray(tau), band=tuple(float(b) for b in band), dist_m=float(dist_m))
 
 
@@ -295,13 +313,10 @@ def build_fourier_kernel(M, sigma_s, t_s, band, spectrum, *, pulsar_term: bool, 
     F = np.asarray(fourier_basis(tau, grid.f_fixed))
     F = F - F.mean(axis=0)
     sd = np.repeat(np.sqrt(grid.var_fixed), 2) * (1.0 if pulsar_term else math.sqrt(0.5))
-    Q = P @ F
-    _, S, Vt = np.linalg.svd(np.sqrt(w)[:, None] * (F - M @ Q), full_matrices=False)
-    rank = int(np.sum(S > S[0] * svd_rtol))
+    Q, Y = compress_fit(F, M, P, w, svd_rtol)
     return FourierKernel(P=jnp.asarray(P), M=jnp.asarray(M), weights=jnp.asarray(w),
                          L=jnp.asarray(np.linalg.cholesky(cov)), formal_error=jnp.asarray(np.sqrt(np.diag(cov))),
-                         F=jnp.asarray(F), sd=jnp.asarray(sd), Q=jnp.asarray(Q),
-                         Y=jnp.asarray(S[:rank, None] * Vt[:rank]))
+                         F=jnp.asarray(F), sd=jnp.asarray(sd), Q=jnp.asarray(Q), Y=jnp.asarray(Y))
 
 
 def fourier_fast_batch(kern: FourierKernel, xi, z_par, z_chi, amplitude, *, white: bool):

@@ -107,6 +107,36 @@ def test_results_do_not_depend_on_chunking(small, reference):
         _assert_identical(reference, sweep_array(ps, _cfg(), kernel=kk, devices=1, **opts), opts)
 
 
+@pytest.mark.parametrize("pulsar_term", [False, True])
+def test_fast_path_equals_direct_path(pulsar_term):
+    """The array fast path (shared Chebyshev expansion, per-pulsar basis) against the direct
+    path (every source at every TOA) on unequal spans and cadences from a common origin.
+    Tolerances, relative to each parameter's spread at each amplitude: 1e-11 without the
+    pulsar term (the expansion drops coefficients below 1e-12, summed over ~100 terms); 1e-10
+    with it, where the half-lag phase ω D (1 + cos μ)/2c reaches ~1.6e5 rad and one ulp of it
+    is 2.9e-11 rad — round-off that either program's fusion may round either way."""
+    from dataclasses import replace
+
+    from jaxtiming.array import build_array_kernel, sweep_array
+    from jaxtiming.synthetic import synthetic_array
+
+    ps = synthetic_array(4, span_yr=(5.0, 10.0), cadence_days=(14.0, 30.0))
+    cfg = _cfg(pulsar_term=pulsar_term)
+    kk = build_array_kernel(ps, cfg)
+    fast = sweep_array(ps, cfg, kernel=kk, devices=1)
+    direct = sweep_array(ps, replace(cfg, path="direct"), kernel=kk, devices=1)
+    assert fast["timing"]["path"] == "fast" and direct["timing"]["path"] == "direct"
+    tol = 1e-10 if pulsar_term else 1e-11
+    for k in ("offset", "formal_error_scaled", "chi2", "wrms_us"):
+        spread = np.std(direct[k], axis=2, keepdims=True)
+        rel = np.abs(fast[k] - direct[k]) / spread
+        assert np.nanmax(rel) < tol, (k, np.nanmax(rel))
+    # and the comparison can fail: a 1e-9 change of one amplitude's sources shows
+    moved = sweep_array(ps, replace(cfg, amplitudes=(1e-15, 1e-14 * (1 + 1e-9), 5e-14)), kernel=kk, devices=1)
+    assert np.nanmax(np.abs(moved["offset"][:, 1] - fast["offset"][:, 1])
+                     / np.std(fast["offset"][:, 1], axis=1, keepdims=True)) > tol
+
+
 def test_padding_of_unequal_parameter_sets():
     """A pulsar fitting fewer parameters gets NaN in the padded columns.  The shared sources
     are drawn before the per-pulsar white-noise numbers, so the GWB part (white noise off) of a
@@ -261,12 +291,24 @@ def test_cli_array_mode(tmp_path):
     toml = tmp_path / "array.toml"
     toml.write_text("".join(f'[[pulsar]]\npar = "{par.name}"\ntim = "{tim.name}"\n' for par, tim in pairs))
     assert main(common + ["--array", str(toml), "-o", str(o2)]) == 0
-    a, b = xr.open_dataset(o1), xr.open_dataset(o2)
+    # a directory of NAME.par + NAME.tim pairs: the pulsars in name order
+    folder = tmp_path / "array"
+    folder.mkdir()
+    for par, tim in sorted(pairs):
+        (folder / par.name).write_text(par.read_text())
+        (folder / tim.name).write_text(tim.read_text())
+    o3, o4 = tmp_path / "dir.nc", tmp_path / "sorted.nc"
+    assert main(common + ["--array", str(folder), "-o", str(o3)]) == 0
+    args = [x for par, tim in sorted(pairs) for x in ("--par", str(par), "--tim", str(tim))]
+    assert main(common + args + ["-o", str(o4)]) == 0
+    a, b, c, d = (xr.open_dataset(o) for o in (o1, o2, o3, o4))
     assert a["offset"].dims == ("pulsar", "amplitude", "realisation", "parameter")
     assert list(a["pulsar"].values) == [p.stem for p, _ in pairs]
+    assert list(c["pulsar"].values) == sorted(p.stem for p, _ in pairs)
     assert a.attrs["executor"] == "single" and a.attrs["n_tasks"] == 2
     for k in ("offset", "chi2", "wrms", "formal_error"):
         np.testing.assert_array_equal(a[k].values, b[k].values)
+        np.testing.assert_array_equal(c[k].values, d[k].values)
     assert not pathlib.Path(str(o1) + ".parts").exists()
 
 
@@ -288,12 +330,18 @@ def test_cli_single_par_tim_pair_keeps_single_pulsar_mode(tmp_path):
     (["--array", "missing.toml"], "missing.toml: cannot read the array file"),
     (["--array", "bad.toml"], "bad.toml: [[pulsar]] number 1 needs both par and tim"),
     (["--par", "a.par", "--tim", "a.tim", "--dask", "local:0"], "--dask 'local:0'"),
+    (["--array", "lone"], "lone: unpaired file(s): b.par (no b.tim)"),
+    (["--array", "empty"], "empty: no NAME.par / NAME.tim pairs"),
 ])
 def test_cli_array_errors(tmp_path, capsys, monkeypatch, args, message):
     from jaxtiming.cli import main
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "bad.toml").write_text('[[pulsar]]\npar = "a.par"\n')
+    for d, names in (("lone", ("a.par", "a.tim", "b.par")), ("empty", ())):
+        (tmp_path / d).mkdir()
+        for n in names:
+            (tmp_path / d / n).write_text("")
     assert main(["sweep", *args, "-o", "o.nc"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and message in err, err
