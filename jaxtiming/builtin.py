@@ -5,13 +5,15 @@
 and noise-free TOAs made consistent with it (:func:`jaxtiming.fake.fake_toas`) on a schedule
 with the paper's number of TOAs, MJD range and rms residual.
 
-The schedules are synthetic and deterministic (fixed seed).  Their backend groups, eras,
-frequencies and relative TOA errors are *informed* by the public data (the PPTA legacy set of
-J0437-4715 has 13 ``-f`` groups, 2847 TOAs over 1295–1512 MHz in ~530 observing days of ~5 TOAs;
-PPTA DR1E J1713+0747 to MJD 54546.8 has 20-, 50- and 10-cm groups) but no TOA is copied.  Each
-group but the largest gets a fitted JUMP.  The TOA uncertainties are scaled so that the
-weighted rms of white noise at those uncertainties, sqrt(N/Σσ⁻²), equals the paper's rms
-residual (0.199 µs, 0.198 µs).
+The schedules are synthetic and deterministic (fixed seed).  *When* they observe follows the
+public data: every backend group (``-f`` flag) observes, in every 15-day bin, as many days and
+TOAs as the public set does (:mod:`jaxtiming.builtin_epochs`: the PPTA legacy set of
+J0437-4715, which is the paper's, 2847 TOAs; PPTA DR1E J1713+0747 to MJD 54546.8, thinned at
+random to the paper's 392 TOAs), the days drawn afresh inside the bin as runs of consecutive
+days.  Frequencies and relative TOA errors per group are informed by the same sets; no TOA is
+copied.  Each group but the largest gets a fitted JUMP.  The TOA uncertainties are scaled so
+that the weighted rms of white noise at those uncertainties, sqrt(N/Σσ⁻²), equals the paper's
+rms residual (0.199 µs, 0.198 µs).
 """
 
 from __future__ import annotations
@@ -22,57 +24,55 @@ from jaxtiming.paper_tables import PULSARS, builtin_par_path, published_table, r
 
 __all__ = ["builtin_pulsar", "builtin_schedule", "BACKENDS"]
 
-#: Backend groups (the ``-f`` flags) of the built-in schedules: (group, first MJD, last MJD,
-#: TOAs, observing days, (frequency range [MHz], standard deviation of the frequencies inside an
-#: observing day [MHz]: a day's centre frequency is drawn from the range), median TOA error [µs]
-#: before the overall scaling
-#: to the paper's rms, group observed simultaneously with).  Aggregate statistics of the public
-#: sets (the PPTA legacy set of J0437-4715, which is the paper's; PPTA DR1E J1713+0747 to MJD
-#: 54546.8, groups of at least 5 TOAs; its TOA counts are scaled to the paper's 392); no TOA
-#: is copied.  The eras matter: a fitted JUMP per group absorbs the slow GWB signal of its era,
-#: and the real set's 12 JUMPs bring the orbital error ratios of J0437-4715 at A = 1e-14 from ~8
-#: to ~1.5 (our prediction on the real TOAs, as the paper's Table 1 finds).
+#: Backend groups (the ``-f`` flags) of the built-in schedules: (group, (frequency range [MHz],
+#: standard deviation of the frequencies inside an observing day [MHz]: a day's centre frequency
+#: is drawn from the range), group observed simultaneously with).  Aggregate statistics of the
+#: public sets (see the module notes); when, how often and how precisely each group observes is
+#: in :mod:`jaxtiming.builtin_epochs`.  The
+#: groups matter: a fitted JUMP per group absorbs the slow GWB signal of its era, and the real
+#: set's 12 JUMPs bring the orbital error ratios of J0437-4715 at A = 1e-14 from ~8 to ~1.5 (our
+#: prediction on the real TOAs, as the paper's Table 1 finds).
 BACKENDS = {
     "J0437-4715": [
-        ("H-OH_fptm1", 50191, 50588, 185, 41, (1361, 1501, 7.5), 0.48, None),
-        ("MULTI_fptm1", 50362, 50539, 22, 7, (1295, 1428, 12.6), 0.47, None),
-        ("MULTI_s21", 50640, 50786, 86, 22, (1420, 1420, 0.0), 0.17, None),
-        ("H-OH_s21", 50874, 50878, 14, 4, (1420, 1428, 1.0), 0.16, None),
-        ("H-OH_s22", 50928, 50933, 17, 4, (1420, 1512, 19.2), 0.16, None),
-        ("H-OH_cpsr11", 51045, 51577, 78, 18, (1413, 1418, 0.0), 0.13, None),
-        ("H-OH_cpsr12", 51255, 51479, 106, 22, (1413, 1423, 0.0), 0.26, None),
-        ("MULTI_cpsr12", 51311, 51313, 6, 2, (1413, 1413, 0.0), 0.24, None),
-        ("MULTI_cpsr1", 51619, 52495, 1592, 218, (1413, 1413, 0.0), 0.24, None),
-        ("MULTI_cpsr2m", 52603, 53818, 304, 125, (1341, 1341, 0.0), 0.13, None),
-        ("MULTI_cpsr2n", 52621, 53819.2, 258, 97, (1405, 1405, 1.0), 0.17, "MULTI_cpsr2m"),
-        ("H-OH_cpsr2m", 52902, 53248, 104, 63, (1341, 1341, 0.0), 0.14, None),
-        ("H-OH_cpsr2n", 52902, 53245, 75, 49, (1405, 1405, 0.0), 0.19, "H-OH_cpsr2m"),
+        ("H-OH_fptm1", (1361, 1501, 7.5), None),
+        ("MULTI_fptm1", (1295, 1428, 12.6), None),
+        ("MULTI_s21", (1420, 1420, 0.0), None),
+        ("H-OH_s21", (1420, 1428, 1.0), None),
+        ("H-OH_s22", (1420, 1512, 19.2), None),
+        ("H-OH_cpsr11", (1413, 1418, 0.0), None),
+        ("H-OH_cpsr12", (1413, 1423, 0.0), None),
+        ("MULTI_cpsr12", (1413, 1413, 0.0), None),
+        ("MULTI_cpsr1", (1413, 1413, 0.0), None),
+        ("MULTI_cpsr2m", (1341, 1341, 0.0), None),
+        ("MULTI_cpsr2n", (1405, 1405, 1.0), "MULTI_cpsr2m"),
+        ("H-OH_cpsr2m", (1341, 1341, 0.0), None),
+        ("H-OH_cpsr2n", (1405, 1405, 0.0), "H-OH_cpsr2m"),
     ],
     "J1713+0747": [
-        ("H-OH_fptm", 49421.9, 51577, 77, 42, (1359, 1705, 96.6), 0.77, None),
-        ("MULTI_fptm", 50539, 52217, 26, 20, (1285, 1426, 35.1), 0.88, None),
-        ("MULTI_AFB", 52120, 52847, 16, 12, (1390, 1390, 0.0), 0.47, None),
-        ("MULTI_cpsr2m", 52622, 53532, 34, 31, (1335, 1352, 0.0), 0.25, None),
-        ("MULTI_cpsr2n", 52622, 53532, 34, 32, (1393, 1416, 1.0), 0.25, "MULTI_cpsr2m"),
-        ("H-OH_cpsr2m", 53036, 53249, 15, 15, (1337, 1346, 0.0), 0.32, None),
-        ("H-OH_cpsr2n", 53036, 53249, 18, 17, (1393, 1405, 0.0), 0.29, "H-OH_cpsr2m"),
-        ("50CM_CPSR2", 53431, 54546, 46, 45, (689, 698, 0.0), 1.71, None),
-        ("MULTI_CPSR2m", 53452, 54027, 13, 10, (1341, 1342, 0.0), 0.27, None),
-        ("MULTI_CPSR2n", 53452, 54027, 16, 11, (1404, 1406, 0.0), 0.22, "MULTI_CPSR2m"),
-        ("MULTI_WBCORR", 53483, 53586, 5, 5, (1418, 1429, 0.0), 0.31, None),
-        ("10CM_WBCORR", 53532, 53819, 9, 9, (3102, 3102, 0.0), 0.20, None),
-        ("MULTI_PDFB1", 53548, 54383, 37, 33, (1367, 1426, 0.0), 0.22, None),
-        ("10CM_PDFB1", 53549, 54257, 24, 23, (3100, 3100, 0.0), 0.53, None),
-        ("H-OH_PDFB1", 54086, 54225, 20, 14, (1422, 1431, 1.5), 0.29, None),
-        ("MULTI_PDFB2", 54276, 54547, 34, 28, (1367, 1381, 1.6), 0.23, None),
-        ("10CM_PDFB2", 54294, 54546.8, 16, 15, (3100, 3100, 0.0), 0.41, None),
+        ("H-OH_fptm", (1359, 1705, 96.6), None),
+        ("MULTI_fptm", (1285, 1426, 35.1), None),
+        ("MULTI_AFB", (1390, 1390, 0.0), None),
+        ("MULTI_cpsr2m", (1335, 1352, 0.0), None),
+        ("MULTI_cpsr2n", (1393, 1416, 1.0), "MULTI_cpsr2m"),
+        ("H-OH_cpsr2m", (1337, 1346, 0.0), None),
+        ("H-OH_cpsr2n", (1393, 1405, 0.0), "H-OH_cpsr2m"),
+        ("50CM_CPSR2", (689, 698, 0.0), None),
+        ("MULTI_CPSR2m", (1341, 1342, 0.0), None),
+        ("MULTI_CPSR2n", (1404, 1406, 0.0), "MULTI_CPSR2m"),
+        ("MULTI_WBCORR", (1418, 1429, 0.0), None),
+        ("10CM_WBCORR", (3102, 3102, 0.0), None),
+        ("MULTI_PDFB1", (1367, 1426, 0.0), None),
+        ("10CM_PDFB1", (3100, 3100, 0.0), None),
+        ("H-OH_PDFB1", (1422, 1431, 1.5), None),
+        ("MULTI_PDFB2", (1367, 1381, 1.6), None),
+        ("10CM_PDFB2", (3100, 3100, 0.0), None),
     ],
 }
 
-#: log-normal scatter of the TOA errors inside a group, (between observing days, within a day):
-#: the standard deviations of ln σ measured on the same public sets (J0437-4715: 0.10, 0.10;
-#: J1713+0747: 0.58, 0.12 — its scintillation makes whole days bright or faint)
-ERROR_SCATTER_LN = {"J0437-4715": (0.10, 0.10), "J1713+0747": (0.58, 0.12)}
+#: log-normal scatter of the TOA errors inside an observing day (standard deviation of ln σ),
+#: measured on the same public sets; the scatter between days is the epoch density's (the
+#: weighted-rms error of each group in each 15-day bin)
+ERROR_SCATTER_LN = {"J0437-4715": 0.10, "J1713+0747": 0.12}
 
 _SEEDS = {"J0437-4715": 4715, "J1713+0747": 747}
 
@@ -84,17 +84,34 @@ _PATTERN = {"J0437-4715": dict(run_days=(1, 4), session_hours=3.0),
             "J1713+0747": dict(run_days=(1, 2), session_hours=1.0)}
 
 
-def _run_days(lo, hi, n, run_days, rng):
-    """``n`` distinct integer days in [lo, hi]: runs of consecutive days at random starts."""
-    lo_d, hi_d = int(np.floor(lo)), int(np.floor(hi))
-    n = min(n, hi_d - lo_d + 1)
-    got = {lo_d, hi_d} if n >= 2 else {lo_d}
+def _run_days(lo, hi, n, run_days, rng, exclude=()):
+    """``n`` distinct integer days in [lo, hi] (not in ``exclude``): runs of consecutive days
+    at random starts."""
+    free = np.setdiff1d(np.arange(int(lo), int(hi) + 1), np.asarray(list(exclude), dtype=np.int64))
+    n = min(int(n), free.size)
+    got: set = set()
     while len(got) < n:
-        d0 = int(rng.integers(lo_d, hi_d + 1))
+        d0 = int(rng.choice(free))
         for k in range(int(rng.integers(run_days[0], run_days[1] + 1))):
-            if d0 + k <= hi_d and len(got) < n:
+            if d0 + k <= hi and d0 + k not in exclude and len(got) < n:
                 got.add(d0 + k)
     return np.array(sorted(got), dtype=np.int64)
+
+
+def _slots(name, ntoa, rng):
+    """[(group, bin, days, TOAs, error [µs])] of the epoch density, the TOAs brought to ``ntoa`` (thinned
+    without replacement, or the surplus spread in proportion to the counts)."""
+    from jaxtiming.builtin_epochs import load_epochs
+
+    dens = load_epochs()[name]
+    rows = [(g, b, nd, nt, e) for g, *_ in BACKENDS[name] for b, nd, nt, e in dens["groups"][g]]
+    nt = np.array([r[3] for r in rows])
+    if nt.sum() >= ntoa:
+        kept = rng.multivariate_hypergeometric(nt, ntoa)
+    else:
+        kept = nt + rng.multinomial(ntoa - nt.sum(), nt / nt.sum())
+    return ([(g, b, min(nd, int(k)), int(k), e) for (g, b, nd, _, e), k in zip(rows, kept) if k > 0],
+            dens["bin_days"])
 
 
 def builtin_schedule(name: str, *, seed: int | None = None):
@@ -108,38 +125,35 @@ def builtin_schedule(name: str, *, seed: int | None = None):
     ntoa, (lo, hi) = int(tab["ntoa"]), tab["mjd_range"]
     pat = _PATTERN[name]
     rng = np.random.default_rng(_SEEDS[name] if seed is None else seed)
-    groups = BACKENDS[name]
-    shares = np.array([g[3] for g in groups], dtype=float)
-    counts = np.floor(shares / shares.sum() * ntoa).astype(int)
-    counts[np.argmax(counts)] += ntoa - counts.sum()
-    own_days, starts = {}, {}
+    slots, width = _slots(name, ntoa, rng)
+    spec = {g: (fr, partner) for g, fr, partner in BACKENDS[name]}
+    s_toa = ERROR_SCATTER_LN[name]
+    own_days: dict = {}
+    starts: dict = {}
     mi, mf, freq, err, flags = [], [], [], [], []
-    for (g, g_lo, g_hi, _, ndays, (f_lo, f_hi, f_day), rel, partner), n in zip(groups, counts):
-        ndays = max(1, min(int(ndays), int(n)))
+    for g, b, ndays, n, rel in slots:
+        (f_lo, f_hi, f_day), partner = spec[g]
+        # the bin, inside the published MJD range (so the final stretch onto it moves little)
+        b_lo, b_hi = max(b * width, int(np.floor(lo))), min((b + 1) * width - 1, int(np.floor(hi)))
+        days = np.zeros(0, dtype=np.int64)
         if partner is not None:             # observed simultaneously: the partner's days
-            pool = own_days[partner]
-            pool = pool[(pool >= np.floor(g_lo)) & (pool <= g_hi)]
+            pool = own_days.get(partner, days)
+            pool = pool[(pool >= b_lo) & (pool <= b_hi)]
             days = np.sort(rng.choice(pool, size=min(ndays, pool.size), replace=False))
-        else:
-            days = _run_days(g_lo, g_hi, ndays, pat["run_days"], rng)
-            starts.update({int(d): rng.uniform(0.0, 24.0 - pat["session_hours"]) for d in days
-                           if int(d) not in starts})
-        own_days[g] = days
+        if days.size < ndays:
+            days = np.union1d(days, _run_days(b_lo, b_hi, ndays - days.size, pat["run_days"], rng, exclude=days))
+        own_days[g] = np.union1d(own_days.get(g, days[:0]), days)
         # TOAs per day: at least one, the rest spread at random
-        k = 1 + rng.multinomial(int(n) - days.size, np.full(days.size, 1.0 / days.size))
-        s_day, s_toa = ERROR_SCATTER_LN[name]
-        e_g, f_g = [], []
+        k = 1 + rng.multinomial(n - days.size, np.full(days.size, 1.0 / days.size))
         for d, kk in zip(days, k):
-            e_g.append(rel * np.exp(s_day * rng.standard_normal() + s_toa * rng.standard_normal(kk)))
-            f_g.append(np.clip(rng.uniform(f_lo, f_hi) + f_day * rng.standard_normal(kk), f_lo, f_hi))
+            err.append(rel * np.exp(s_toa * rng.standard_normal(kk)))
+            freq.append(np.clip(rng.uniform(f_lo, f_hi) + f_day * rng.standard_normal(kk), f_lo, f_hi))
             h0 = starts.get(int(d))
             if h0 is None:
                 h0 = starts[int(d)] = rng.uniform(0.0, 24.0 - pat["session_hours"])
             mi.append(np.full(kk, d))
             mf.append((h0 + np.sort(rng.uniform(0.0, pat["session_hours"], kk))) / 24.0)
-        freq.append(np.concatenate(f_g))
-        err.append(np.concatenate(e_g))
-        flags += [{"f": g}] * int(n)
+            flags += [{"f": g}] * int(kk)
     mi, mf = normalise_mjd(np.concatenate(mi), np.concatenate(mf))
     order = np.lexsort((mf, mi))
     err = np.concatenate(err)[order]

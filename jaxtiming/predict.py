@@ -39,32 +39,57 @@ def _weighted_fit(M, sigma_s):
     return P, (Rinv @ Rinv.T) / jnp.outer(d, d)
 
 
-def _quadrature_basis(t_s, spectrum, amplitude, band, pulsar_term, n_bins):
-    """Demeaned sinusoid basis F (N, 2 n_bins n_nodes) and the variance of each column [s²]:
-    Gauss–Legendre nodes in ln f over log-spaced bins, weight w·f·P(f) per node."""
-    t = jnp.asarray(t_s)
-    tau = t - 0.5 * (jnp.max(t) + jnp.min(t))
-    edges = jnp.linspace(jnp.log(band[0]), jnp.log(band[1]), n_bins + 1)
-    half = 0.5 * (edges[1:] - edges[:-1])
-    mid = 0.5 * (edges[1:] + edges[:-1])
-    f = jnp.exp((mid[:, None] + half[:, None] * jnp.asarray(_NODES_X)[None, :]).ravel())
-    var = (half[:, None] * jnp.asarray(_NODES_W)[None, :]).ravel() * f * spectrum.psd(f, amplitude)
-    var = var * (1.0 if pulsar_term else 0.5)
-    ph = 2.0 * math.pi * tau[:, None] * f[None, :]
-    F = jnp.concatenate([jnp.cos(ph), jnp.sin(ph)], axis=1)
-    return F - jnp.mean(F, axis=0), jnp.concatenate([var, var])
-
-
 def gwb_parameter_covariance(M, sigma_s, t_s, *, spectrum, amplitude=1.0, band=(1e-9, 1e-7),
                              pulsar_term=True, n_bins=200):
     """Cov(δp) of the GWB alone [par-file units²] and the white-noise covariance (MᵀWM)⁻¹.
 
     ``band`` edges may be traced (differentiable), and so may ``amplitude`` and ``spectrum.alpha``.
     """
-    F, v = _quadrature_basis(t_s, spectrum, amplitude, band, pulsar_term, n_bins)
+    r = _response(M, sigma_s, t_s, band, n_bins)
+    v = r["q"] * r["f"] * spectrum.psd(r["f"], amplitude) * (1.0 if pulsar_term else 0.5)
+    v = jnp.concatenate([v, v])
+    return (r["G"] * v) @ r["G"].T, r["cov"]
+
+
+def _response(M, sigma_s, t_s, band, n_bins):
+    """What the prediction needs of the fit, for any spectrum over ``band``: the quadrature
+    frequencies f and weights q (ln-f measure), G = P F (npar, 2J), the whitened post-fit norm
+    of every column of F (2J,), the formal covariance and the degrees of freedom."""
+    t = jnp.asarray(t_s)
+    tau = t - 0.5 * (jnp.max(t) + jnp.min(t))
+    edges = jnp.linspace(jnp.log(band[0]), jnp.log(band[1]), n_bins + 1)
+    half = 0.5 * (edges[1:] - edges[:-1])
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    f = jnp.exp((mid[:, None] + half[:, None] * jnp.asarray(_NODES_X)[None, :]).ravel())
+    q = (half[:, None] * jnp.asarray(_NODES_W)[None, :]).ravel()
+    ph = 2.0 * math.pi * tau[:, None] * f[None, :]
+    F = jnp.concatenate([jnp.cos(ph), jnp.sin(ph)], axis=1)
+    F = F - jnp.mean(F, axis=0)
     P, cov = _weighted_fit(M, sigma_s)
     G = P @ F
-    return (G * v) @ G.T, cov
+    post = (F - M @ G) / sigma_s[:, None]
+    return {"f": f, "q": q, "G": G, "post2": jnp.sum(post * post, axis=0), "cov": cov,
+            "dof": M.shape[0] - M.shape[1]}
+
+
+def _predict_from_response(r, amplitudes, spectrum, pulsar_term, white):
+    v = r["q"] * r["f"] * spectrum.psd(r["f"], 1.0) * (1.0 if pulsar_term else 0.5)
+    v = jnp.concatenate([v, v])
+    G, cov, dof = r["G"], r["cov"], r["dof"]
+    C1 = (G * v) @ G.T
+    # expected post-fit χ² of the GWB part: Σ_columns v·|W^½(I − MP)F|²
+    chi2_gw = jnp.sum(r["post2"] * v)
+    A = jnp.asarray(amplitudes)
+    fe = jnp.sqrt(jnp.diag(cov))
+    g2 = A[:, None] ** 2 * jnp.diag(C1)[None, :]
+    s2 = g2 + (fe**2 if white else 0.0)
+    tot = A[:, None, None] ** 2 * C1[None] + (cov[None] if white else 0.0)
+    sd = jnp.sqrt(jnp.diagonal(tot, axis1=1, axis2=2))
+    chi2r = (A**2 * chi2_gw + (dof if white else 0.0)) / dof
+    return {"formal_error": fe, "gwb_std": jnp.sqrt(g2), "ratio": jnp.sqrt(s2) / fe,
+            "covariance": tot, "correlation": tot / (sd[:, :, None] * sd[:, None, :]),
+            "chi2_reduced": chi2r,
+            "p_outside_2sigma": jax.scipy.special.erfc(2.0 * fe / (jnp.sqrt(2.0) * jnp.sqrt(s2)))}
 
 
 def predict(M, sigma_s, t_s, amplitudes, *, spectrum, band=(1e-9, 1e-7), pulsar_term=True,
@@ -77,31 +102,38 @@ def predict(M, sigma_s, t_s, amplitudes, *, spectrum, band=(1e-9, 1e-7), pulsar_
     post-fit reduced χ² (the paper's EFAC claim) and ``p_outside_2sigma`` (A, npar), the Gaussian
     probability that a fitted value lies outside its formal 2σ (the detection curve).
     """
-    F, v = _quadrature_basis(t_s, spectrum, 1.0, band, pulsar_term, n_bins)
-    P, cov = _weighted_fit(M, sigma_s)
-    G = P @ F
-    C1 = (G * v) @ G.T
-    # expected post-fit χ² of the GWB part: Σ_columns v·|W^½(I − MP)F|²
-    post = (F - M @ G) / sigma_s[:, None]
-    chi2_gw = jnp.sum(jnp.sum(post * post, axis=0) * v)
-    A = jnp.asarray(amplitudes)
-    fe = jnp.sqrt(jnp.diag(cov))
-    g2 = A[:, None] ** 2 * jnp.diag(C1)[None, :]
-    s2 = g2 + (fe**2 if white else 0.0)
-    tot = A[:, None, None] ** 2 * C1[None] + (cov[None] if white else 0.0)
-    sd = jnp.sqrt(jnp.diagonal(tot, axis1=1, axis2=2))
-    dof = M.shape[0] - M.shape[1]
-    chi2r = (A**2 * chi2_gw + (dof if white else 0.0)) / dof
-    return {"formal_error": fe, "gwb_std": jnp.sqrt(g2), "ratio": jnp.sqrt(s2) / fe,
-            "covariance": tot, "correlation": tot / (sd[:, :, None] * sd[:, None, :]),
-            "chi2_reduced": chi2r,
-            "p_outside_2sigma": jax.scipy.special.erfc(2.0 * fe / (jnp.sqrt(2.0) * jnp.sqrt(s2)))}
+    return _predict_from_response(_response(M, sigma_s, t_s, band, n_bins), amplitudes, spectrum,
+                                  pulsar_term, white)
+
+
+#: responses of recent (pulsar, design matrix, band, n_bins): the spectrum, amplitudes, pulsar
+#: term and white noise change only the weights, so a pulsar's later predictions over the same
+#: band skip the basis and the fit (the paper command predicts ~10 spectra/switches a pulsar)
+_RESPONSES: dict = {}
+_RESPONSES_MAX = 8
+
+
+def _cached_response(psr, M, t, band, n_bins):
+    try:
+        key = (id(psr), id(M), tuple(float(b) for b in band), int(n_bins))
+    except (TypeError, jax.errors.ConcretizationTypeError):
+        return None                      # traced band edges: no caching
+    hit = _RESPONSES.get(key)
+    if hit is not None and hit[0] is psr and hit[1] is M:
+        return hit[2]
+    r = _response(jnp.asarray(M), psr.sigma_s, t, band, n_bins)
+    if len(_RESPONSES) >= _RESPONSES_MAX:
+        _RESPONSES.pop(next(iter(_RESPONSES)))
+    _RESPONSES[key] = (psr, M, r)
+    return r
 
 
 def predict_from_pulsar(psr, amplitudes, *, spectrum="powerlaw", band=None, pulsar_term=True,
                         white=True, n_bins=200, alpha=None, M=None):
     """:func:`predict` for a :class:`~jaxtiming.pulsar.Pulsar` (TDB seconds from PEPOCH).
-    ``M``: its design matrix, when already at hand (computing it is the slow part)."""
+    ``M``: its design matrix, when already at hand (computing it is the slow part).  With
+    ``M`` given and a concrete band, the fit's response is cached per (pulsar, M, band), so
+    further spectra, amplitudes and switches of the same pulsar cost a few small products."""
     from jaxtiming.spectra import BANDS, as_spectrum
 
     spec = as_spectrum(spectrum)
@@ -109,9 +141,13 @@ def predict_from_pulsar(psr, amplitudes, *, spectrum="powerlaw", band=None, puls
         spec = dataclasses.replace(spec, alpha=alpha)
     band = tuple(band) if band is not None else (spec.band or BANDS["normal"])
     t = psr.data["dt_hi"] + psr.data["dt_lo"]
-    M = psr.design_matrix() if M is None else M
-    return predict(jnp.asarray(M), psr.sigma_s, t, amplitudes, spectrum=spec, band=band,
-                   pulsar_term=pulsar_term, white=white, n_bins=n_bins)
+    r = None
+    if M is not None and not isinstance(M, jax.core.Tracer):
+        r = _cached_response(psr, M, t, band, n_bins)
+    if r is None:
+        M = psr.design_matrix() if M is None else M
+        r = _response(jnp.asarray(M), psr.sigma_s, t, band, n_bins)
+    return _predict_from_response(r, amplitudes, spec, pulsar_term, white)
 
 
 def transfer_functions(M, sigma_s, t_s, freqs):

@@ -114,7 +114,8 @@ def test_transfer_functions(j1713, tmp_path):
     freqs = np.array([1e-12, 1.0 / yr, 1.5 / yr, 2.0 / yr, 2.5 / yr, 1e-7])
     tf = transfer_functions(M, j1713.sigma_s, t, freqs)
     ab = np.asarray(tf["absorbed"])
-    assert np.all((ab >= -1e-12) & (ab <= 1 + 1e-12))
+    # round-off of the projection: κ(W^½M, columns normalised) ε ≈ 3e5 · 2.2e-16 ≈ 7e-11
+    assert np.all((ab >= -1e-10) & (ab <= 1 + 1e-10))
     assert ab[0] > 1 - 1e-6 and ab[1] > 0.9 and ab[5] < 0.5
     names = list(j1713.fit_names)
     px = np.asarray(tf["response"])[:, names.index("PX")]
@@ -176,3 +177,26 @@ def test_upper_limit_gradient_equals_finite_differences(j1713):
         d = lambda hh: (f(hh) - f(-hh)) / (2 * hh)  # noqa: E731
         fd = (4 * d(h / 2) - d(h)) / 3
         assert abs(float(g[k]) - fd) <= 1e-6 * abs(fd) + 1e-9, (k, float(g[k]), fd)
+
+
+def test_cached_response_equals_a_fresh_prediction(j1713):
+    """predict_from_pulsar with M caches the fit's response per (pulsar, M, band): a second
+    spectrum, the pulsar term off and white noise off reuse it and give what a fresh
+    predict() gives (same operations, so equal to round-off: 1e-12 relative)."""
+    from jaxtiming import predict as P
+    from jaxtiming.spectra import as_spectrum
+
+    M = np.asarray(j1713.design_matrix())
+    t = j1713.data["dt_hi"] + j1713.data["dt_lo"]
+    amps = (1e-15, 1e-14)
+    P._RESPONSES.clear()
+    for kw in ({}, {"spectrum": "broken:1e-8,-0.5"}, {"pulsar_term": False}, {"white": False}):
+        got = P.predict_from_pulsar(j1713, amps, M=M, **kw)
+        spec = as_spectrum(kw.get("spectrum", "powerlaw"))
+        want = P.predict(jnp.asarray(M), j1713.sigma_s, t, amps, spectrum=spec, band=(1e-9, 1e-7),
+                         pulsar_term=kw.get("pulsar_term", True), white=kw.get("white", True))
+        for k in ("ratio", "gwb_std", "chi2_reduced", "covariance"):
+            np.testing.assert_allclose(np.asarray(got[k]), np.asarray(want[k]), rtol=1e-12, atol=0)
+    assert len(P._RESPONSES) == 1                       # one response served all four
+    P.predict_from_pulsar(j1713, amps, M=M, band=(1e-10, 1e-7))
+    assert len(P._RESPONSES) == 2                       # a new band is a new response

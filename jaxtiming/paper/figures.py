@@ -24,9 +24,15 @@ def _plt():
     return plt
 
 
+#: how figures are written: the full run at 130 dpi with tight bounding boxes; --quick (the
+#: tests) at 60 dpi without (a tight box draws every figure twice)
+_SAVE = {"dpi": 130, "bbox_inches": "tight"}
+
+
 def _save(fig, out, stem, names):
     for ext in ("png", "pdf"):
-        fig.savefig(out / f"{stem}.{ext}", dpi=130 if ext == "png" else None, bbox_inches="tight")
+        fig.savefig(out / f"{stem}.{ext}", dpi=_SAVE["dpi"] if ext == "png" else None,
+                    bbox_inches=_SAVE["bbox_inches"])
         names.append(f"{stem}.{ext}")
     _plt().close(fig)
 
@@ -38,6 +44,7 @@ def _ratio(res, j):
 def make_all(out, results, cfg, *, log=print):
     names: list = []
     psrs = results["pulsars"]
+    _SAVE.update(dpi=60, bbox_inches=None) if cfg.quick_mode else _SAVE.update(dpi=130, bbox_inches="tight")
     _fig1(out, psrs["J0437-4715"], cfg, names)
     _fig2(out, psrs["J0437-4715"], names)
     _fig3(out, psrs, names)
