@@ -8,10 +8,10 @@ Every pulsar is then fitted with its own linearised WLS.  Two paths give the sam
 (``cfg.path``): the direct path evaluates every source at every TOA (explicit residuals, mean
 over the real TOAs removed, ``δp = P R``); the exact fast path (default,
 :mod:`jaxtiming.array_fast`) expands the shared sources once in Chebyshev polynomials and maps
-them through a small per-pulsar basis (~40x faster on a 65-pulsar array).  White noise is drawn per pulsar and realisation
-where it is exact in distribution, as in :mod:`jaxtiming.sweep_kernel`: its fitted part is
-``L z`` (``L Lᵀ = (MᵀWM)⁻¹``) and χ² = (|u| + z₁)² + χ²_{dof−1}, u the GWB's whitened post-fit
-residual.
+them through a small per-pulsar basis (~40x faster on a 65-pulsar array).  White noise is
+drawn per pulsar and realisation where it is exact in distribution, as in
+:mod:`jaxtiming.sweep_kernel`: its fitted part is ``L z`` (``L Lᵀ = (MᵀWM)⁻¹``) and
+χ² = (|u| + z₁)² + χ²_{dof−1}, u the GWB's whitened post-fit residual.
 
 Layout.  Pulsars with different TOA and parameter counts are padded to (N_max, npar_max):
 padded TOAs have zero weight and zero columns of P, padded parameters zero rows.  Results carry

@@ -1,5 +1,6 @@
-"""Array-mode files: the pulsar list (a directory of NAME.par/NAME.tim pairs, or TOML), the NetCDF results with a ``pulsar`` dimension, and
-the ``jaxtiming sweep`` helper for several pulsars.
+"""Array-mode files: the pulsar list (a directory of NAME.par/NAME.tim pairs, or TOML), the
+NetCDF results with a ``pulsar`` dimension, and the ``jaxtiming sweep`` helper for several
+pulsars.
 
 The TOML list::
 
