@@ -39,6 +39,27 @@ def test_fraction_above_matches_gaussian_probability():
     assert abs(frac - p) < 4 * math.sqrt(p * (1 - p) / n)
 
 
+def test_limit_implied_by_the_published_table_by_sampling():
+    """The closed-form limit implied by the paper's own PX row against direct sampling: at that
+    amplitude, 95% of 200 000 Gaussian draws of the fitted PX give Δ > 2 (binomial σ 0.05%,
+    allow 4σ), and at 0.9 of it fewer than 95% do."""
+    from jaxtiming.paper.compute import fraction_above, grid, limit_implied_by_published_table
+    from jaxtiming.paper_tables import published_table
+
+    rng = np.random.default_rng(3)
+    for name in ("J0437-4715", "J1713+0747"):
+        lim, reached = limit_implied_by_published_table(name, grid((1e-15, 1e-11, 4001)))
+        assert reached
+        row = published_table(name)["PX"]
+        pt, sf, sg = float(row["value"]), row["tempo2_error"] * row["digit"], row["gwb_error"] * row["digit"]
+        tol = 4 * np.sqrt(0.95 * 0.05 / 2e5)
+        for a, cmp in ((lim, lambda f: abs(f - 0.95) < tol), (0.9 * lim, lambda f: f < 0.95)):
+            s = np.sqrt(sf**2 + (a / 1e-14) ** 2 * (sg**2 - sf**2))
+            off = rng.normal(0.0, s, (1, 200_000))
+            f = fraction_above(name, pt, off, np.full_like(off, sf))[0]
+            assert cmp(f), (name, a, f)
+
+
 def test_vlbi_error_side():
     from jaxtiming.paper.compute import vlbi_sigma
 

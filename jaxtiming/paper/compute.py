@@ -224,6 +224,27 @@ def upper_limits_predicted(name, psr, spectrum, band, px_true, amplitudes, *, pu
     return out
 
 
+def limit_implied_by_published_table(name, amplitudes, table_amplitude=1e-14):
+    """The Table 3 limit that the paper's own Table 1/2 parallax row implies under its Δ rule,
+    with no simulation of ours: the fitted PX ~ N(π_T2, s(A)²), s(A)² = σ_f² + (A/A_t)²
+    (σ_g² − σ_f²) (the GWB part of the spread grows linearly with A; σ_f the published Tempo2
+    error, σ_g the published spread at A_t = 1e-14), σ_T2 = σ_f (unscaled; the tables give
+    nothing to scale it with).  Returns (limit or None, reached)."""
+    import jax.numpy as jnp
+
+    from jaxtiming.paper_tables import published_table
+    from jaxtiming.predict import delta_exceedance_probability
+
+    row = published_table(name)["PX"]
+    pt = float(row["value"])
+    sf, sg = row["tempo2_error"] * row["digit"], row["gwb_error"] * row["digit"]
+    a = np.asarray(amplitudes, dtype=float)
+    s = np.sqrt(sf**2 + (a / table_amplitude) ** 2 * (sg**2 - sf**2))
+    v = VLBI_PARALLAX[name][0]
+    p = np.asarray(delta_exceedance_probability(v - pt, jnp.asarray(s), vlbi_sigma(name, pt), sf))
+    return limit_from_fraction(a, p)
+
+
 def limit_mc_error(slope, realisations, level=0.95):
     """Relative Monte-Carlo error of a limit found where a fraction of ``realisations`` crosses
     ``level``: the binomial error of the fraction over the slope dP/d ln A there."""

@@ -9,7 +9,14 @@ import math
 
 import numpy as np
 
-from jaxtiming.paper.compute import ASTROMETRIC, TABLE_PARAMS, limit_mc_error, moments
+from jaxtiming.paper.compute import (
+    ASTROMETRIC,
+    TABLE_PARAMS,
+    grid,
+    limit_implied_by_published_table,
+    limit_mc_error,
+    moments,
+)
 from jaxtiming.paper.config import ECLIPTIC_LATITUDE_PAPER, PUBLISHED_LIMITS, PULSARS, VLBI_PARALLAX
 
 __all__ = ["write_all", "explain_rows", "claims"]
@@ -157,6 +164,8 @@ def _limits_summary(results):
         d = pl[name]
         d["switches_predicted_unscaled"] = results["pulsars"][name].get("limit_switches", {})
         d["predicted_gradient"] = results["pulsars"][name].get("limit_gradient", {})
+        implied, _ = limit_implied_by_published_table(name, grid((1e-15, 1e-11, 4001)))
+        d["implied_by_published_table"] = implied
         pub = PUBLISHED_LIMITS["powerlaw"][name]
         cands = {k: d[k] for k in ("scaled", "unscaled") if d[k] is not None}
         d["nearest_convention"] = (min(cands, key=lambda k: abs(math.log(cands[k] / pub))) if cands else None)
@@ -338,7 +347,11 @@ def _readme(s, md_tables, cfg, results):
                  f"{(e[e['nearest_convention']] / e['published']) if e['nearest_convention'] else float('nan'):.2f} of the published); "
                  "with the χ²-scaled error the 95% is never reached below 1e-12: the scaled error grows with the "
                  "background as fast as the spread does. Predicted (unscaled) limits with one switch: "
-                 + "; ".join(f"{k} {_fmt(v)}" for k, v in sw.items()) + ".")
+                 + "; ".join(f"{k} {_fmt(v)}" for k, v in sw.items()) + ". "
+                 f"The paper's own Table {1 if name == 'J0437-4715' else 2} PX row (value, Tempo2 error and spread at "
+                 "1e-14, the spread's GWB part linear in A, σ_T2 unscaled) implies, by the same Δ rule, "
+                 f"{_fmt(e.get('implied_by_published_table'))} ({(e.get('implied_by_published_table') or float('nan')) / e['published']:.2f} "
+                 "of its Table 3 value).")
     L += ["", "Derivatives of the exact power-law limit (σ_T2 unscaled; implicit function theorem on the Gaussian "
           "P(Δ > 2) = 0.95): how the limit moves with the spectral index, the band edges and the number of TOAs "
           "(n times the TOAs on the same schedule, σ → σ/√n).", ""]

@@ -138,6 +138,11 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
         r["predicted"] = {k: np.asarray(v) for k, v in C.predicted(psr, grid, band=cfg.band).items()
                           if k in ("ratio", "gwb_std", "chi2_reduced", "p_outside_2sigma", "formal_error")}
         r["switches"] = _switches(name, psr, cfg, real.get(name) if real else None, tab)
+        # XDOT's row comes from the fit that includes it: its switches too
+        real_x = C.with_extra_fit(real[name], ("XDOT",)) if real and name in real else None
+        for sw, vals in _switches(name, psrx, cfg, real_x, tabx).items():
+            if "XDOT" in vals:
+                r["switches"].setdefault(sw, {})["XDOT"] = vals["XDOT"]
         timer.mark("predict", t1)
         r["psr"] = psr
         results["pulsars"][name] = r
