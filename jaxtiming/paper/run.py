@@ -193,16 +193,29 @@ def _switches(name, psr, cfg, real_psr, tab):
         out["sampling: the real TOAs (paper's data set)"] = ratios(real_psr, band=cfg.band)
         out["sampling: the real TOAs, Tempo2 default band"] = ratios(
             real_psr, band=tempo2_default_band(span))
-    if any(n.startswith("JUMP") for n in names):
-        from jaxtiming.predict import predict
-
-        keep = [i for i, n in enumerate(names) if not n.startswith("JUMP")]
-        import jax.numpy as jnp
-
-        M = C.design(psr)[:, keep]
-        pr = predict(jnp.asarray(M), psr.sigma_s, t, A, spectrum=_spec("powerlaw"), band=cfg.band)
-        out["no JUMPs (one backend)"] = dict(zip([names[i] for i in keep], map(float, np.asarray(pr["ratio"][0]))))
+    nj = _no_jumps(psr, A, cfg.band)
+    if nj is not None:
+        out["no JUMPs (one backend)"] = nj
+    nj = _no_jumps(real_psr, A, cfg.band) if real_psr is not None else None
+    if nj is not None:
+        out["sampling: the real TOAs, no JUMPs (one backend)"] = nj
     return out
+
+
+def _no_jumps(psr, amplitudes, band):
+    """Predicted ratios of the fit without the pulsar's JUMP columns (None when it has none)."""
+    import jax.numpy as jnp
+
+    from jaxtiming.predict import predict
+
+    names = list(psr.fit_names)
+    keep = [i for i, n in enumerate(names) if not n.startswith("JUMP")]
+    if len(keep) == len(names):
+        return None
+    t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
+    pr = predict(jnp.asarray(C.design(psr)[:, keep]), psr.sigma_s, t, amplitudes, spectrum=_spec("powerlaw"),
+                 band=band)
+    return dict(zip([names[i] for i in keep], map(float, np.asarray(pr["ratio"][0]))))
 
 
 def _schedule_spread(cfg, n):
