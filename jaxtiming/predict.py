@@ -15,6 +15,7 @@ uncertainties), so ``jax.grad``/``jax.jacfwd`` give the derivatives of every err
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import jax
@@ -54,7 +55,16 @@ def gwb_parameter_covariance(M, sigma_s, t_s, *, spectrum, amplitude=1.0, band=(
 def _response(M, sigma_s, t_s, band, n_bins):
     """What the prediction needs of the fit, for any spectrum over ``band``: the quadrature
     frequencies f and weights q (ln-f measure), G = P F (npar, 2J), the whitened post-fit norm
-    of every column of F (2J,), the formal covariance and the degrees of freedom."""
+    of every column of F (2J,), the formal covariance and the degrees of freedom.  One compiled
+    program per shape (run eagerly, its ~25 operations would each compile for every new shape)."""
+    r = _response_jit(jnp.asarray(M), jnp.asarray(sigma_s), jnp.asarray(t_s),
+                      jnp.asarray(band[0], dtype=jnp.float64), jnp.asarray(band[1], dtype=jnp.float64), n_bins)
+    return {**r, "dof": M.shape[0] - M.shape[1]}
+
+
+@functools.partial(jax.jit, static_argnames=("n_bins",))
+def _response_jit(M, sigma_s, t_s, flo, fhi, n_bins):
+    band = (flo, fhi)
     t = jnp.asarray(t_s)
     tau = t - 0.5 * (jnp.max(t) + jnp.min(t))
     edges = jnp.linspace(jnp.log(band[0]), jnp.log(band[1]), n_bins + 1)
@@ -68,18 +78,21 @@ def _response(M, sigma_s, t_s, band, n_bins):
     P, cov = _weighted_fit(M, sigma_s)
     G = P @ F
     post = (F - M @ G) / sigma_s[:, None]
-    return {"f": f, "q": q, "G": G, "post2": jnp.sum(post * post, axis=0), "cov": cov,
-            "dof": M.shape[0] - M.shape[1]}
+    return {"f": f, "q": q, "G": G, "post2": jnp.sum(post * post, axis=0), "cov": cov}
 
 
 def _predict_from_response(r, amplitudes, spectrum, pulsar_term, white):
     v = r["q"] * r["f"] * spectrum.psd(r["f"], 1.0) * (1.0 if pulsar_term else 0.5)
-    v = jnp.concatenate([v, v])
-    G, cov, dof = r["G"], r["cov"], r["dof"]
+    return _moments(r["G"], r["post2"], r["cov"], float(r["dof"]), jnp.concatenate([v, v]),
+                    jnp.atleast_1d(jnp.asarray(amplitudes, dtype=jnp.float64)), white)
+
+
+@functools.partial(jax.jit, static_argnames=("white",))
+def _moments(G, post2, cov, dof, v, A, white):
+    """The predicted moments from a response and the spectrum's per-column variances ``v``."""
     C1 = (G * v) @ G.T
     # expected post-fit χ² of the GWB part: Σ_columns v·|W^½(I − MP)F|²
-    chi2_gw = jnp.sum(r["post2"] * v)
-    A = jnp.asarray(amplitudes)
+    chi2_gw = jnp.sum(post2 * v)
     fe = jnp.sqrt(jnp.diag(cov))
     g2 = A[:, None] ** 2 * jnp.diag(C1)[None, :]
     s2 = g2 + (fe**2 if white else 0.0)
