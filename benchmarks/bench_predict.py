@@ -4,7 +4,8 @@ the median of later calls, timed in one process.
 
     python benchmarks/bench_predict.py [--repeats N]
 
-Writes benchmarks/results/predict.json (machine, versions, sizes, first call vs repeated).
+Writes benchmarks/results/predict.json (machine, versions, sizes, first call vs repeated, and a
+repeat that reuses the cached response of the fit: another spectrum or switch of the same pulsar).
 """
 
 from __future__ import annotations
@@ -41,7 +42,11 @@ def main():
     design_s = time.perf_counter() - t0
     amps = np.geomspace(1e-15, 1e-13, a.amplitudes)
 
-    def once():
+    from jaxtiming import predict as P
+
+    def once(cached=False):
+        if not cached:
+            P._RESPONSES.clear()           # the fit's response is cached per (pulsar, M, band)
         t = time.perf_counter()
         for p, M in zip(psrs, Ms):
             jax.block_until_ready(predict_from_pulsar(p, amps, M=M)["ratio"])
@@ -49,15 +54,19 @@ def main():
 
     first = once()
     runs = [once() for _ in range(a.repeats)]
+    cached = [once(cached=True) for _ in range(a.repeats)]
     res = {"benchmark": "predict", "amplitudes": a.amplitudes,
            "sizes": {p.name: {"ntoa": len(p.toas), "nfit": len(p.fit_names)} for p in psrs},
            "design_matrices_s": design_s, "first_call_s": first, "runs_s": runs,
-           "median_s": statistics.median(runs),
+           "median_s": statistics.median(runs), "cached_runs_s": cached,
+           "cached_median_s": statistics.median(cached),
            "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(), "python": platform.python_version()},
            "versions": {"jax": jax.__version__, "numpy": np.__version__, "jaxtiming": jt.__version__},
            "date": time.strftime("%Y-%m-%d %H:%M:%S")}
-    print(f"{'pulsars':12s} {'amplitudes':>10s} {'first call s':>13s} {'median s':>9s} {'min s':>7s}")
-    print(f"{'both':12s} {a.amplitudes:10d} {first:13.2f} {res['median_s']:9.3f} {min(runs):7.3f}")
+    print(f"{'pulsars':12s} {'amplitudes':>10s} {'first call s':>13s} {'median s':>9s} {'min s':>7s} "
+          f"{'cached median s':>16s}")
+    print(f"{'both':12s} {a.amplitudes:10d} {first:13.2f} {res['median_s']:9.3f} {min(runs):7.3f} "
+          f"{res['cached_median_s']:16.4f}")
     pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     pathlib.Path(a.out).write_text(json.dumps(res, indent=1))
     print(f"wrote {a.out}")
