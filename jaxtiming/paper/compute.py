@@ -76,6 +76,23 @@ def load_real(name, data_dir, *, clock_dir=None):
     return psr, str(path) + (f" (MJD <= {spec['mjd_max']})" if spec["mjd_max"] else "")
 
 
+#: the paper's data were "collected with the Parkes 64-m radio telescope at 20 cm" (its Sect. 2)
+BAND_20CM_MHZ = (1000.0, 2000.0)
+
+
+def twenty_cm(psr):
+    """The same pulsar on its 20-cm TOAs only (JUMPs of the groups left out dropped, the fitted
+    set otherwise kept); None when every TOA is already at 20 cm."""
+    from jaxtiming.pulsar import _select_tim, load_pulsar
+
+    f = np.asarray(psr.tim.freq_mhz)
+    m = (f > BAND_20CM_MHZ[0]) & (f < BAND_20CM_MHZ[1])
+    if m.all() or not m.any():
+        return None
+    sub = _quiet_load(load_pulsar, psr.par, _select_tim(psr.tim, m))
+    return sub.with_fit([n for n in psr.fit_names if n in sub.params])   # the left-out groups' JUMPs go
+
+
 def load_pulsars(data=None, *, clock_dir=None):
     """{name: (Pulsar, source description)} for the built-in pulsars, or for real data."""
     from jaxtiming.builtin import builtin_pulsar

@@ -193,6 +193,11 @@ def _switches(name, psr, cfg, real_psr, tab):
         out["sampling: the real TOAs (paper's data set)"] = ratios(real_psr, band=cfg.band)
         out["sampling: the real TOAs, Tempo2 default band"] = ratios(
             real_psr, band=tempo2_default_band(span))
+    for lab, p in (("frequency coverage: 20-cm TOAs only (the paper's Sect. 2)", psr),
+                   ("sampling: the real TOAs at 20 cm only", real_psr)):
+        sub = C.twenty_cm(p) if p is not None else None
+        if sub is not None:
+            out[lab] = ratios(sub, band=cfg.band)
     nj = _no_jumps(psr, A, cfg.band)
     if nj is not None:
         out["no JUMPs (one backend)"] = nj
