@@ -60,6 +60,24 @@ def test_limit_implied_by_the_published_table_by_sampling():
             assert cmp(f), (name, a, f)
 
 
+def test_twenty_cm_subset():
+    """The frequency-coverage switch's pulsar: only 20-cm TOAs, the left-out groups' JUMPs gone,
+    every other fitted parameter (XDOT included) kept; None where every TOA is at 20 cm."""
+    from jaxtiming.builtin import builtin_pulsar
+    from jaxtiming.paper.compute import twenty_cm, with_extra_fit
+
+    p = with_extra_fit(builtin_pulsar("J1713+0747"), ("XDOT",))
+    sub = twenty_cm(p)
+    f = np.asarray(sub.tim.freq_mhz)
+    assert np.all((f > 1000) & (f < 2000)) and len(sub.toas) < len(p.toas)
+    groups = {fl["f"] for fl in sub.tim.flags}
+    assert not any(g.startswith(("10CM", "50CM")) for g in groups)
+    dropped = [n for n in p.fit_names if n not in sub.fit_names]
+    assert dropped and all(n.startswith("JUMP") for n in dropped)
+    assert "XDOT" in sub.fit_names and len(sub.fit_names) == len(p.fit_names) - len(dropped)
+    assert twenty_cm(builtin_pulsar("J0437-4715")) is None
+
+
 def test_vlbi_error_side():
     from jaxtiming.paper.compute import vlbi_sigma
 
@@ -122,6 +140,14 @@ def test_quick_report_products(quick_builtin):
             for conv in ("scaled", "unscaled"):
                 assert (e[conv] is None) == (not e[f"reached_{conv}"])
     assert s["upper_limits"]["powerlaw"]["J0437-4715"]["published"] == 0.91e-13
+    for psr in ("J0437-4715", "J1713+0747"):
+        assert s["upper_limits"]["powerlaw"][psr]["implied_by_published_table"] > 0
+    sw = s["tables"]["J1713+0747"]["_switches"]
+    # the built-in J1713+0747 has 10/50-cm groups and JUMPs: both switches apply, to XDOT's fit too
+    for key in ("frequency coverage: 20-cm TOAs only (the paper's Sect. 2)", "no JUMPs (one backend)"):
+        assert "PMRA" in sw[key] and "XDOT" in sw[key]
+    if DATA.is_dir():
+        assert "XDOT" in sw["sampling: the real TOAs, no JUMPs (one backend)"]
     for psr in ("J0437-4715", "J1713+0747"):
         g = s["upper_limits"]["powerlaw"][psr]["predicted_gradient"]
         # more TOAs on the same schedule can only tighten the limit; a more negative alpha at
