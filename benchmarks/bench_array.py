@@ -91,6 +91,8 @@ def main(argv=None):
         results[label] = out
         rows.append({"executor": out["executor"], "wall_s": wall, "compile_s": tm["compile_s"], "run_s": tm["run_s"],
                      "tasks": tm["tasks"], "first_task_s": tm["first_task_s"],
+                     # source x TOA evaluations the direct path would make, per second (the fast
+                     # path makes none: it is the equivalent throughput)
                      "G_evals_per_s": evals / wall / 1e9,
                      "full_grid_estimate_s": wall * full_evals / evals})
     if len(results) == 2:

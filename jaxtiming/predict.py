@@ -47,9 +47,15 @@ def gwb_parameter_covariance(M, sigma_s, t_s, *, spectrum, amplitude=1.0, band=(
     ``band`` edges may be traced (differentiable), and so may ``amplitude`` and ``spectrum.alpha``.
     """
     r = _response(M, sigma_s, t_s, band, n_bins)
-    v = r["q"] * r["f"] * spectrum.psd(r["f"], amplitude) * (1.0 if pulsar_term else 0.5)
-    v = jnp.concatenate([v, v])
+    v = _column_variances(r, spectrum, amplitude, pulsar_term)
     return (r["G"] * v) @ r["G"].T, r["cov"]
+
+
+def _column_variances(r, spectrum, amplitude, pulsar_term):
+    """Variance [s²] of each (cos, sin) column of the quadrature basis: weight · f · P(f), halved
+    without the pulsar term."""
+    v = r["q"] * r["f"] * spectrum.psd(r["f"], amplitude) * (1.0 if pulsar_term else 0.5)
+    return jnp.concatenate([v, v])
 
 
 def _response(M, sigma_s, t_s, band, n_bins):
@@ -82,8 +88,7 @@ def _response_jit(M, sigma_s, t_s, flo, fhi, n_bins):
 
 
 def _predict_from_response(r, amplitudes, spectrum, pulsar_term, white):
-    v = r["q"] * r["f"] * spectrum.psd(r["f"], 1.0) * (1.0 if pulsar_term else 0.5)
-    return _moments(r["G"], r["post2"], r["cov"], float(r["dof"]), jnp.concatenate([v, v]),
+    return _moments(r["G"], r["post2"], r["cov"], float(r["dof"]), _column_variances(r, spectrum, 1.0, pulsar_term),
                     jnp.atleast_1d(jnp.asarray(amplitudes, dtype=jnp.float64)), white)
 
 

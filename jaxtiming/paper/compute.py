@@ -23,6 +23,7 @@ ASTROMETRIC = ("RAJ", "DECJ", "PMRA", "PMDEC", "PX")
 
 
 _M_CACHE: dict = {}
+_SUB_CACHE: dict = {}
 
 
 def design(psr):
@@ -34,8 +35,9 @@ def design(psr):
 
 
 def clear_design_cache():
-    """Forget the cached design matrices (and the Pulsars they keep alive)."""
+    """Forget the cached design matrices and 20-cm subsets (and the Pulsars they keep alive)."""
     _M_CACHE.clear()
+    _SUB_CACHE.clear()
 
 
 def predicted(psr, amplitudes, **kw):
@@ -82,14 +84,19 @@ BAND_20CM_MHZ = (1000.0, 2000.0)
 
 def twenty_cm(psr):
     """The same pulsar on its 20-cm TOAs only (JUMPs of the groups left out dropped, the fitted
-    set otherwise kept); None when every TOA is already at 20 cm."""
+    set otherwise kept); None when every TOA is already at 20 cm.  The subset is loaded (and
+    barycentred) once per TOA set: a pulsar that differs only in its fitted set (``with_fit``,
+    e.g. the XDOT fit) reuses it."""
     from jaxtiming.pulsar import _select_tim, load_pulsar
 
     f = np.asarray(psr.tim.freq_mhz)
     m = (f > BAND_20CM_MHZ[0]) & (f < BAND_20CM_MHZ[1])
     if m.all() or not m.any():
         return None
-    sub = _quiet_load(load_pulsar, psr.par, _select_tim(psr.tim, m))
+    key = id(psr.tim)
+    if key not in _SUB_CACHE or _SUB_CACHE[key][0] is not psr.tim:
+        _SUB_CACHE[key] = (psr.tim, _quiet_load(load_pulsar, psr.par, _select_tim(psr.tim, m)))
+    sub = _SUB_CACHE[key][1]
     return sub.with_fit([n for n in psr.fit_names if n in sub.params])   # the left-out groups' JUMPs go
 
 
