@@ -78,6 +78,66 @@ def test_twenty_cm_subset():
     assert twenty_cm(builtin_pulsar("J0437-4715")) is None
 
 
+def test_jump_regrouping():
+    """The JUMP-structure switches: one indicator column per -f group reproduces the model's own
+    JUMP columns (the prediction of every timing parameter to 1e-3: the model's JUMP column is
+    the derivative of the full timing model, 1 − O(v/c) with the Earth's and the binary's
+    Doppler factors, |col| − 1 up to 3.5e-5 here, which the F0/F1 columns amplify; an indicator
+    column is what Tempo2 and PINT use); merging every group into
+    one equals the fit without JUMPs (the model's design matrix with them left out); the
+    instrument map refuses an unknown group by name."""
+    import jax.numpy as jnp
+
+    from jaxtiming.builtin import builtin_pulsar
+    from jaxtiming.errors import JaxtimingError
+    from jaxtiming.paper import compute as C
+    from jaxtiming.paper.config import JUMP_STRUCTURES
+    from jaxtiming.paper.run import _regrouped_ratios
+    from jaxtiming.predict import predict
+    from jaxtiming.spectra import as_spectrum
+
+    psr = builtin_pulsar("J1713+0747")
+    A, band = [1e-14], (1e-9, 1e-7)
+    base = C.predicted(psr, A, band=band)
+    ref = {n: float(v) for n, v in zip(psr.fit_names, np.asarray(base["ratio"][0])) if not n.startswith("JUMP")}
+    same = _regrouped_ratios(psr, C.group_masks(psr, lambda g: g), A, band)
+    assert same.keys() == ref.keys()
+    assert max(abs(same[k] / ref[k] - 1) for k in ref) < 1e-3
+    # one label for every TOA: the largest (only) mask is held fixed -> no JUMP columns
+    M, names = C.regrouped_jumps(psr, C.group_masks(psr, lambda g: "all"))
+    assert not any(n.startswith("JUMP") for n in names)
+    nj = psr.with_fit([n for n in psr.fit_names if not n.startswith("JUMP")])
+    t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
+    direct = predict(jnp.asarray(nj.design_matrix()), psr.sigma_s, t, A, spectrum=as_spectrum("powerlaw"), band=band)
+    merged = _regrouped_ratios(psr, C.group_masks(psr, lambda g: "all"), A, band)
+    assert max(abs(merged[k] / float(v) - 1) for k, v in zip(nj.fit_names, np.asarray(direct["ratio"][0]))) < 1e-9
+    # merging changes the fit: fewer JUMPs, other ratios
+    inst = C.group_masks(psr, JUMP_STRUCTURES["one per instrument"])
+    assert 1 < len(inst) < len(C.group_masks(psr, lambda g: g))
+    with pytest.raises(JaxtimingError, match="MULTI_XYZ"):
+        JUMP_STRUCTURES["one per instrument"]("MULTI_XYZ")
+
+
+@pytest.mark.skipif(not DATA.is_dir(), reason="needs ../shared/data")
+def test_own_par_jumps_of_the_real_sets():
+    """The data sets' own par-file JUMPs on the real TOAs: J0437-4715's IPTA DR2 par jumps each of
+    the 13 legacy -f groups (the default structure); J1713+0747's DR1E par jumps the legacy
+    groups and, by -B, the later 20- and 50-cm TOAs (the 10-cm TOAs are the reference)."""
+    from jaxtiming.paper import compute as C
+
+    psr, _ = C.load_real("J0437-4715", DATA)
+    own = C.own_jump_masks("J0437-4715", DATA, psr)
+    groups = C.group_masks(psr, lambda g: g)
+    assert sorted(int(m.sum()) for m in own.values()) == sorted(int(m.sum()) for m in groups.values())
+    psr, _ = C.load_real("J1713+0747", DATA)
+    own = C.own_jump_masks("J1713+0747", DATA, psr)
+    cover = np.logical_or.reduce(list(own.values()))
+    f = np.array([fl["f"] for fl in psr.tim.flags])
+    assert set(f[~cover]) == {"10CM_PDFB1", "10CM_PDFB2", "10CM_WBCORR"}
+    assert len(own) == 9
+    assert C.own_jump_masks("J1713+0747", DATA / "no-such-dir", psr) is None
+
+
 def test_vlbi_error_side():
     from jaxtiming.paper.compute import vlbi_sigma
 

@@ -100,6 +100,46 @@ def twenty_cm(psr):
     return sub.with_fit([n for n in psr.fit_names if n in sub.params])   # the left-out groups' JUMPs go
 
 
+def regrouped_jumps(psr, masks):
+    """(design matrix, parameter names) of ``psr``'s fit with its JUMP columns replaced by one
+    column per TOA mask of ``masks`` ({label: bool (N,)}; empty: no JUMPs).  When the masks
+    cover every TOA the largest is left out (held fixed: with the offset it would be degenerate),
+    the rule the default fit follows (:func:`jaxtiming.pulsar.with_flag_jumps`).  A JUMP's
+    column is its mask (the design matrix's JUMP columns are ±1 on the selected TOAs)."""
+    M = design(psr)
+    names = list(psr.fit_names)
+    keep = [i for i, n in enumerate(names) if not n.startswith("JUMP")]
+    masks = {k: np.asarray(m, dtype=bool) for k, m in masks.items() if np.any(m)}
+    if masks and np.logical_or.reduce(list(masks.values())).all():
+        masks.pop(max(masks, key=lambda k: int(masks[k].sum())))
+    cols = [M[:, keep]] + [m.astype(float)[:, None] for m in masks.values()]
+    return np.hstack(cols), [names[i] for i in keep] + [f"JUMP[{k}]" for k in masks]
+
+
+def group_masks(psr, label_of):
+    """{label: TOA mask} merging the ``-f`` backend groups of ``psr`` by ``label_of(group)``."""
+    labels = np.array([label_of(fl.get("f")) for fl in psr.tim.flags])
+    return {lab: labels == lab for lab in np.unique(labels)}
+
+
+def own_jump_masks(name, data_dir, psr):
+    """{JUMP name: TOA mask} of the fitted JUMPs in the data set's own par file (the file the
+    real TOAs were published with: IPTA DR2, PPTA DR1E) applied to ``psr``'s TOAs; None when the
+    data directory has no such file.  JUMPs selecting none of these TOAs are dropped."""
+    import pathlib
+
+    from jaxtiming.io.par import read_par
+    from jaxtiming.pulsar import _jump_masks
+
+    cands = [pathlib.Path(data_dir) / p for p in REAL_DATA[name].get("par", ())]
+    path = next((p for p in cands if p.is_file()), None)
+    if path is None:
+        return None
+    par = _quiet_load(read_par, path)
+    masks, _ = _quiet_load(_jump_masks, par, psr.tim)
+    return {j.name: masks[j.name] for j in par.jumps if j.fit and j.name in masks}
+
+
 def load_pulsars(data=None, *, clock_dir=None):
     """{name: (Pulsar, source description)} for the built-in pulsars, or for real data."""
     from jaxtiming.builtin import builtin_pulsar

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from jaxtiming.errors import JaxtimingError
 
 __all__ = ["PaperConfig", "VLBI_PARALLAX", "PUBLISHED_LIMITS", "PULSARS", "ROBUSTNESS_GRID",
-           "REAL_DATA", "ECLIPTIC_LATITUDE_PAPER"]
+           "REAL_DATA", "ECLIPTIC_LATITUDE_PAPER", "INSTRUMENTS", "JUMP_STRUCTURES"]
 
 PULSARS = ("J0437-4715", "J1713+0747")
 
@@ -42,9 +42,42 @@ ROBUSTNESS_GRID = {"f0": (1e-8, 1e-7), "gamma": (-0.5, -2.0)}
 #: MJD cut that makes J1713+0747 resemble the paper's set.
 REAL_DATA = {
     "J0437-4715": {"tim": ("J0437-4715_IPTADR2/tims/J0437-4715_ppta_legacy.tim", "J0437-4715.tim"),
-                   "mjd_max": None},
+                   "par": ("J0437-4715_IPTADR2/J0437-4715.IPTADR2.par",), "mjd_max": None},
     "J1713+0747": {"tim": ("J1713+0747_PPTA_DR1E/J1713+0747.tim", "J1713+0747.tim"),
-                   "mjd_max": 54546.81},
+                   "par": ("J1713+0747_PPTA_DR1E/J1713+0747.par",), "mjd_max": 54546.81},
+}
+
+#: The instrument (backend) behind each backend-group name of the public sets' ``-f`` flags,
+#: ``RECEIVER_BACKEND``: H-OH and MULTI are Parkes' two 20-cm receivers, 10CM/50CM the 10/50-cm
+#: receiver; a trailing ``m``/``n`` is one of CPSR2's two simultaneous 64-MHz bands (1341 and
+#: 1405 MHz), a trailing ``1``/``2`` one of the two bands of FPTM, S2 and CPSR.  Neither paper
+#: nor its sources (Verbiest et al. 2008, 2009) list the JUMPs they fitted, so the JUMP
+#: structure is a switch of the report, not a choice of ours: these names only regroup the groups.
+INSTRUMENTS = {"fptm": "FPTM", "fptm1": "FPTM", "s21": "S2", "s22": "S2", "cpsr1": "CPSR",
+               "cpsr11": "CPSR", "cpsr12": "CPSR", "cpsr2m": "CPSR2", "cpsr2n": "CPSR2",
+               "CPSR2m": "CPSR2", "CPSR2n": "CPSR2", "CPSR2": "CPSR2", "AFB": "AFB",
+               "WBCORR": "WBCORR", "PDFB1": "PDFB1", "PDFB2": "PDFB2", "PDFB3": "PDFB3",
+               "PDFB4": "PDFB4", "APSR": "APSR"}
+
+
+def _receiver_backend(group):
+    rx, _, be = str(group).partition("_")
+    if be not in INSTRUMENTS:
+        raise JaxtimingError(f"backend group {group!r}: instrument unknown (expected RECEIVER_BACKEND "
+                             f"with BACKEND one of {', '.join(sorted(INSTRUMENTS))})")
+    return rx, INSTRUMENTS[be]
+
+
+def _band(rx):
+    return "20CM" if rx in ("H-OH", "MULTI") else rx
+
+
+#: Alternative JUMP structures (switches): the label every ``-f`` group's JUMP is merged into.
+#: The default fit has one JUMP per ``-f`` group (as the IPTA DR2 par file of J0437-4715 has).
+JUMP_STRUCTURES = {
+    "one per instrument": lambda g: _receiver_backend(g)[1],
+    "one per instrument and band": lambda g: (lambda rx, i: f"{_band(rx)}_{i}")(*_receiver_backend(g)),
+    "one per receiver and instrument": lambda g: "_".join(_receiver_backend(g)),
 }
 
 

@@ -16,8 +16,9 @@ from dataclasses import asdict
 
 import numpy as np
 
+from jaxtiming.errors import JaxtimingError
 from jaxtiming.paper import compute as C
-from jaxtiming.paper.config import PULSARS, PaperConfig
+from jaxtiming.paper.config import JUMP_STRUCTURES, PULSARS, PaperConfig
 
 __all__ = ["run_paper"]
 
@@ -137,10 +138,12 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
         t1 = time.perf_counter()
         r["predicted"] = {k: np.asarray(v) for k, v in C.predicted(psr, grid, band=cfg.band).items()
                           if k in ("ratio", "gwb_std", "chi2_reduced", "p_outside_2sigma", "formal_error")}
-        r["switches"] = _switches(name, psr, cfg, real.get(name) if real else None, tab)
+        own = C.own_jump_masks(name, data or switch_data, real[name] if real else psr) \
+            if (data or switch_data) else None
+        r["switches"] = _switches(name, psr, cfg, real.get(name) if real else None, tab, own)
         # XDOT's row comes from the fit that includes it: its switches too
         real_x = C.with_extra_fit(real[name], ("XDOT",)) if real and name in real else None
-        for sw, vals in _switches(name, psrx, cfg, real_x, tabx).items():
+        for sw, vals in _switches(name, psrx, cfg, real_x, tabx, own).items():
             if "XDOT" in vals:
                 r["switches"].setdefault(sw, {})["XDOT"] = vals["XDOT"]
         timer.mark("predict", t1)
@@ -164,7 +167,7 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
     return summary
 
 
-def _switches(name, psr, cfg, real_psr, tab):
+def _switches(name, psr, cfg, real_psr, tab, own_masks=None):
     """Ratios at A = 1e-14 with one assumption changed at a time (exact Gaussian prediction;
     the χ²-scaling switch from the Monte Carlo itself)."""
     from jaxtiming.spectra import tempo2_default_band
@@ -198,29 +201,35 @@ def _switches(name, psr, cfg, real_psr, tab):
         sub = C.twenty_cm(p) if p is not None else None
         if sub is not None:
             out[lab] = ratios(sub, band=cfg.band)
-    nj = _no_jumps(psr, A, cfg.band)
-    if nj is not None:
-        out["no JUMPs (one backend)"] = nj
-    nj = _no_jumps(real_psr, A, cfg.band) if real_psr is not None else None
-    if nj is not None:
-        out["sampling: the real TOAs, no JUMPs (one backend)"] = nj
+    # the JUMP structure (neither the paper nor its sources list the JUMPs they fitted)
+    for pre, p, own in (("", psr, own_masks if real_psr is None else None),
+                        ("sampling: the real TOAs, ", real_psr, own_masks)):
+        if p is None:
+            continue
+        if any(n.startswith("JUMP") for n in p.fit_names):
+            out[pre + "no JUMPs (one backend)"] = _regrouped_ratios(p, {}, A, cfg.band)
+        for lab, label_of in JUMP_STRUCTURES.items():
+            try:
+                masks = C.group_masks(p, label_of)
+            except JaxtimingError:           # a group of unknown instrument: no such switch
+                continue
+            out[f"{pre}JUMPs: {lab}"] = _regrouped_ratios(p, masks, A, cfg.band)
+        if own is not None:
+            out[pre + "JUMPs: the data set's own par file"] = _regrouped_ratios(p, own, A, cfg.band)
     return out
 
 
-def _no_jumps(psr, amplitudes, band):
-    """Predicted ratios of the fit without the pulsar's JUMP columns (None when it has none)."""
+def _regrouped_ratios(psr, masks, amplitudes, band):
+    """Predicted ratios of the fit with the pulsar's JUMPs replaced by one per mask of ``masks``
+    (none: no JUMPs); the timing parameters' rows only."""
     import jax.numpy as jnp
 
     from jaxtiming.predict import predict
 
-    names = list(psr.fit_names)
-    keep = [i for i, n in enumerate(names) if not n.startswith("JUMP")]
-    if len(keep) == len(names):
-        return None
+    M, names = C.regrouped_jumps(psr, masks)
     t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
-    pr = predict(jnp.asarray(C.design(psr)[:, keep]), psr.sigma_s, t, amplitudes, spectrum=_spec("powerlaw"),
-                 band=band)
-    return dict(zip([names[i] for i in keep], map(float, np.asarray(pr["ratio"][0]))))
+    pr = predict(jnp.asarray(M), psr.sigma_s, t, amplitudes, spectrum=_spec("powerlaw"), band=band)
+    return {n: float(v) for n, v in zip(names, np.asarray(pr["ratio"][0])) if not n.startswith("JUMP")}
 
 
 def _schedule_spread(cfg, n):
