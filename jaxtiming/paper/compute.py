@@ -116,6 +116,29 @@ def regrouped_jumps(psr, masks):
     return np.hstack(cols), [names[i] for i in keep] + [f"JUMP[{k}]" for k in masks]
 
 
+def efac_normalised(psr, *, n_iter=4, min_toas=3):
+    """(pulsar, {group: EFAC}): ``psr`` with each ``-f`` group's TOA errors multiplied by the
+    factor that makes its post-fit reduced χ² 1 (iterated ``n_iter`` times, refitting each
+    time), how the paper's timing models were normalised (its Sect. 4.3: "backend specific
+    error-multiplication factors").  Meaningful on real TOAs only; groups of fewer than
+    ``min_toas`` TOAs keep factor 1."""
+    import dataclasses
+
+    grp = np.array([fl.get("f") for fl in psr.tim.flags])
+    s0 = np.asarray(psr.toas.error_us, dtype=float)
+    fac = np.ones_like(s0)
+    q = psr
+    for _ in range(n_iter):
+        r = q.fit(iterations=2).postfit_residuals_s
+        s = np.asarray(q.sigma_s)
+        for g in np.unique(grp):
+            m = grp == g
+            if m.sum() >= min_toas:
+                fac[m] *= math.sqrt(float(np.mean((r[m] / s[m]) ** 2)))
+        q = dataclasses.replace(psr, toas=dataclasses.replace(psr.toas, error_us=s0 * fac))
+    return q, {str(g): float(fac[grp == g][0]) for g in np.unique(grp)}
+
+
 def group_masks(psr, label_of):
     """{label: TOA mask} merging the ``-f`` backend groups of ``psr`` by ``label_of(group)``."""
     labels = np.array([label_of(fl.get("f")) for fl in psr.tim.flags])

@@ -216,6 +216,9 @@ def _switches(name, psr, cfg, real_psr, tab, own_masks=None):
             out[f"{pre}JUMPs: {lab}"] = _regrouped_ratios(p, masks, A, cfg.band)
         if own is not None:
             out[pre + "JUMPs: the data set's own par file"] = _regrouped_ratios(p, own, A, cfg.band)
+        if own is not None:     # real TOAs: white noise as the paper's timing models had it
+            q, _ = C.efac_normalised(p)
+            out[pre + "white noise: per-group EFACs (reduced chi2 = 1 per group)"] = ratios(q, band=cfg.band)
     return out
 
 
