@@ -136,9 +136,11 @@ def test_own_par_jumps_of_the_real_sets():
     assert set(f[~cover]) == {"10CM_PDFB1", "10CM_PDFB2", "10CM_WBCORR"}
     assert len(own) == 9
     assert C.own_jump_masks("J1713+0747", DATA / "no-such-dir", psr) is None
-    # the EFAC switch: after 4 refits every group's post-fit mean (r/σ)² is 1 within 10% (the
-    # fit absorbs part of each group's residual: a group's χ²/N is 1 − O(npar/N) at convergence)
-    q, fac = C.efac_normalised(psr)
+    # the EFAC switch (4 reweighted linearised fits): in an independent, iterated fit with those
+    # factors every group's post-fit mean (r/σ)² is 1 within 10% (the fit absorbs part of each
+    # group's residual: a group's χ²/N is 1 − O(npar/N) at convergence)
+    fac = C.efac_factors(psr)
+    q = C.with_error_factors(psr, fac)
     assert fac["H-OH_fptm"] > 2
     r = q.fit(iterations=2).postfit_residuals_s
     s = np.asarray(q.sigma_s)

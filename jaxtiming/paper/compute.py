@@ -105,7 +105,8 @@ def regrouped_jumps(psr, masks):
     column per TOA mask of ``masks`` ({label: bool (N,)}; empty: no JUMPs).  When the masks
     cover every TOA the largest is left out (held fixed: with the offset it would be degenerate),
     the rule the default fit follows (:func:`jaxtiming.pulsar.with_flag_jumps`).  A JUMP's
-    column is its mask (the design matrix's JUMP columns are ±1 on the selected TOAs)."""
+    column is its mask, as in Tempo2 and PINT (the model's own JUMP column, the derivative of
+    the full timing model, is ±(1 − O(v/c)) on the selected TOAs)."""
     M = design(psr)
     names = list(psr.fit_names)
     keep = [i for i, n in enumerate(names) if not n.startswith("JUMP")]
@@ -116,27 +117,37 @@ def regrouped_jumps(psr, masks):
     return np.hstack(cols), [names[i] for i in keep] + [f"JUMP[{k}]" for k in masks]
 
 
-def efac_normalised(psr, *, n_iter=4, min_toas=3):
-    """(pulsar, {group: EFAC}): ``psr`` with each ``-f`` group's TOA errors multiplied by the
-    factor that makes its post-fit reduced χ² 1 (iterated ``n_iter`` times, refitting each
-    time), how the paper's timing models were normalised (its Sect. 4.3: "backend specific
-    error-multiplication factors").  Meaningful on real TOAs only; groups of fewer than
-    ``min_toas`` TOAs keep factor 1."""
-    import dataclasses
+def efac_factors(psr, *, n_iter=4, min_toas=3):
+    """{``-f`` group: EFAC}: the factor on each group's TOA errors that makes its post-fit
+    reduced χ² 1 (fixed point of ``n_iter`` reweighted linearised fits of the pulsar's residuals,
+    with its cached design matrix), the normalisation the paper's timing models had (its Sect.
+    4.3: "backend specific error-multiplication factors").  Meaningful on real TOAs only;
+    groups of fewer than ``min_toas`` TOAs keep factor 1."""
+    import jax.numpy as jnp
+
+    from jaxtiming.fit import wls_apply, wls_factor
 
     grp = np.array([fl.get("f") for fl in psr.tim.flags])
-    s0 = np.asarray(psr.toas.error_us, dtype=float)
+    r0 = jnp.asarray(psr.residuals())
+    M = jnp.asarray(design(psr))
+    s0 = np.asarray(psr.sigma_s)
     fac = np.ones_like(s0)
-    q = psr
     for _ in range(n_iter):
-        r = q.fit(iterations=2).postfit_residuals_s
-        s = np.asarray(q.sigma_s)
+        s = s0 * fac
+        post = np.asarray(wls_apply(wls_factor(M, jnp.asarray(s)), r0)[1])
         for g in np.unique(grp):
             m = grp == g
             if m.sum() >= min_toas:
-                fac[m] *= math.sqrt(float(np.mean((r[m] / s[m]) ** 2)))
-        q = dataclasses.replace(psr, toas=dataclasses.replace(psr.toas, error_us=s0 * fac))
-    return q, {str(g): float(fac[grp == g][0]) for g in np.unique(grp)}
+                fac[m] *= math.sqrt(float(np.mean((post[m] / s[m]) ** 2)))
+    return {str(g): float(fac[grp == g][0]) for g in np.unique(grp)}
+
+
+def with_error_factors(psr, factors):
+    """The same pulsar with each ``-f`` group's TOA errors multiplied by ``factors[group]``."""
+    import dataclasses
+
+    f = np.array([factors[fl.get("f")] for fl in psr.tim.flags])
+    return dataclasses.replace(psr, toas=dataclasses.replace(psr.toas, error_us=np.asarray(psr.toas.error_us) * f))
 
 
 def group_masks(psr, label_of):

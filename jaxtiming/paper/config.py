@@ -68,17 +68,23 @@ def _receiver_backend(group):
     return rx, INSTRUMENTS[be]
 
 
-def _band(rx):
-    return "20CM" if rx in ("H-OH", "MULTI") else rx
-
-
 #: Alternative JUMP structures (switches): the label every ``-f`` group's JUMP is merged into.
 #: The default fit has one JUMP per ``-f`` group (as the IPTA DR2 par file of J0437-4715 has).
-JUMP_STRUCTURES = {
-    "one per instrument": lambda g: _receiver_backend(g)[1],
-    "one per instrument and band": lambda g: (lambda rx, i: f"{_band(rx)}_{i}")(*_receiver_backend(g)),
-    "one per receiver and instrument": lambda g: "_".join(_receiver_backend(g)),
-}
+def _instrument(group):
+    return _receiver_backend(group)[1]
+
+
+def _band_instrument(group):
+    rx, inst = _receiver_backend(group)
+    return f"{'20CM' if rx in ('H-OH', 'MULTI') else rx}_{inst}"
+
+
+def _receiver_instrument(group):
+    return "_".join(_receiver_backend(group))
+
+
+JUMP_STRUCTURES = {"one per instrument": _instrument, "one per instrument and band": _band_instrument,
+                   "one per receiver and instrument": _receiver_instrument}
 
 
 @dataclass(frozen=True)

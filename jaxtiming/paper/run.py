@@ -138,8 +138,10 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
         t1 = time.perf_counter()
         r["predicted"] = {k: np.asarray(v) for k, v in C.predicted(psr, grid, band=cfg.band).items()
                           if k in ("ratio", "gwb_std", "chi2_reduced", "p_outside_2sigma", "formal_error")}
-        own = C.own_jump_masks(name, data or switch_data, real[name] if real else psr) \
-            if (data or switch_data) else None
+        # of the real TOAs, once for both fits: the data set's own JUMPs and its per-group EFACs
+        real_toas = real[name] if real else (psr if data else None)
+        own = None if real_toas is None else {
+            "jumps": C.own_jump_masks(name, data or switch_data, real_toas), "efac": C.efac_factors(real_toas)}
         r["switches"] = _switches(name, psr, cfg, real.get(name) if real else None, tab, own)
         # XDOT's row comes from the fit that includes it: its switches too
         real_x = C.with_extra_fit(real[name], ("XDOT",)) if real and name in real else None
@@ -167,9 +169,11 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
     return summary
 
 
-def _switches(name, psr, cfg, real_psr, tab, own_masks=None):
+def _switches(name, psr, cfg, real_psr, tab, own=None):
     """Ratios at A = 1e-14 with one assumption changed at a time (exact Gaussian prediction;
-    the χ²-scaling switch from the Monte Carlo itself)."""
+    the χ²-scaling switch from the Monte Carlo itself).  ``own``: of the real TOAs (``real_psr``,
+    or ``psr`` itself when it is real), ``{"jumps": the data set's own JUMP masks or None,
+    "efac": per-group EFACs}``."""
     from jaxtiming.spectra import tempo2_default_band
 
     A = [cfg.table_amplitude]
@@ -202,8 +206,8 @@ def _switches(name, psr, cfg, real_psr, tab, own_masks=None):
         if sub is not None:
             out[lab] = ratios(sub, band=cfg.band)
     # the JUMP structure (neither the paper nor its sources list the JUMPs they fitted)
-    for pre, p, own in (("", psr, own_masks if real_psr is None else None),
-                        ("sampling: the real TOAs, ", real_psr, own_masks)):
+    for pre, p, extra in (("", psr, own if real_psr is None else None),
+                          ("sampling: the real TOAs, ", real_psr, own)):
         if p is None:
             continue
         if any(n.startswith("JUMP") for n in p.fit_names):
@@ -214,11 +218,13 @@ def _switches(name, psr, cfg, real_psr, tab, own_masks=None):
             except JaxtimingError:           # a group of unknown instrument: no such switch
                 continue
             out[f"{pre}JUMPs: {lab}"] = _regrouped_ratios(p, masks, A, cfg.band)
-        if own is not None:
-            out[pre + "JUMPs: the data set's own par file"] = _regrouped_ratios(p, own, A, cfg.band)
-        if own is not None:     # real TOAs: white noise as the paper's timing models had it
-            q, _ = C.efac_normalised(p)
-            out[pre + "white noise: per-group EFACs (reduced chi2 = 1 per group)"] = ratios(q, band=cfg.band)
+        if extra is None:
+            continue
+        if extra["jumps"] is not None:
+            out[pre + "JUMPs: the data set's own par file"] = _regrouped_ratios(p, extra["jumps"], A, cfg.band)
+        # white noise as the paper's timing models had it (its Sect. 4.3)
+        out[pre + "white noise: per-group EFACs (reduced chi2 = 1 per group)"] = ratios(
+            C.with_error_factors(p, extra["efac"]), band=cfg.band)
     return out
 
 
