@@ -17,10 +17,13 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import types
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import scipy.linalg
+import scipy.special
 
 __all__ = ["gwb_parameter_covariance", "predict", "predict_from_pulsar", "transfer_functions",
            "delta_probability", "upper_limit", "upper_limit_gradient",
@@ -29,15 +32,36 @@ __all__ = ["gwb_parameter_covariance", "predict", "predict_from_pulsar", "transf
 _NODES_X, _NODES_W = np.polynomial.legendre.leggauss(8)
 
 
-def _weighted_fit(M, sigma_s):
+_OPS = ("asarray", "concatenate", "cos", "diag", "diagonal", "exp", "eye", "linalg", "linspace", "log", "max",
+        "mean", "min", "outer", "sin", "sqrt", "sum")
+
+
+def _namespace(xp, solve_triangular, erfc):
+    return types.SimpleNamespace(**{k: getattr(xp, k) for k in _OPS}, solve_triangular=solve_triangular, erfc=erfc)
+
+
+#: the few array operations of the response and the moments, on the host (numpy/scipy) and in JAX
+_HostOps = _namespace(np, scipy.linalg.solve_triangular, scipy.special.erfc)
+_JaxOps = _namespace(jnp, jax.scipy.linalg.solve_triangular, jax.scipy.special.erfc)
+
+
+def _ops(*xs):
+    """JAX for traced inputs, else the host: the prediction of concrete inputs is a few dense
+    products that numpy does without compiling an XLA program for every new (TOAs, parameters)
+    shape (the paper command predicts ~80 shapes; compiling them took longer than the rest)."""
+    leaves = jax.tree_util.tree_leaves(xs)
+    return _JaxOps if any(isinstance(x, jax.core.Tracer) for x in leaves) else _HostOps
+
+
+def _weighted_fit(M, sigma_s, xp=_JaxOps):
     """(P, cov) of the WLS fit via a QR factorisation of the whitened, column-normalised design
     matrix (normal equations would square its condition number); differentiable in σ."""
     A = M / sigma_s[:, None]
-    d = jnp.sqrt(jnp.sum(A * A, axis=0))
-    Q, R = jnp.linalg.qr(A / d)
-    Rinv = jax.scipy.linalg.solve_triangular(R, jnp.eye(R.shape[0]), lower=False)
+    d = xp.sqrt(xp.sum(A * A, axis=0))
+    Q, R = xp.linalg.qr(A / d)
+    Rinv = xp.solve_triangular(R, xp.eye(R.shape[0]), lower=False)
     P = (Rinv @ Q.T) / d[:, None] / sigma_s[None, :]
-    return P, (Rinv @ Rinv.T) / jnp.outer(d, d)
+    return P, (Rinv @ Rinv.T) / xp.outer(d, d)
 
 
 def gwb_parameter_covariance(M, sigma_s, t_s, *, spectrum, amplitude=1.0, band=(1e-9, 1e-7),
@@ -61,53 +85,122 @@ def _column_variances(r, spectrum, amplitude, pulsar_term):
 def _response(M, sigma_s, t_s, band, n_bins):
     """What the prediction needs of the fit, for any spectrum over ``band``: the quadrature
     frequencies f and weights q (ln-f measure), G = P F (npar, 2J), the whitened post-fit norm
-    of every column of F (2J,), the formal covariance and the degrees of freedom.  One compiled
-    program per shape (run eagerly, its ~25 operations would each compile for every new shape)."""
-    r = _response_jit(jnp.asarray(M), jnp.asarray(sigma_s), jnp.asarray(t_s),
-                      jnp.asarray(band[0], dtype=jnp.float64), jnp.asarray(band[1], dtype=jnp.float64), n_bins)
+    of every column of F (2J,), the formal covariance and the degrees of freedom.  Traced
+    inputs: one compiled program per shape (run eagerly, its ~25 operations would each compile
+    for every new shape); concrete inputs: on the host (:func:`_ops`), the basis F of a TOA set
+    and band computed once (:func:`_host_basis`)."""
+    if _ops(M, sigma_s, t_s, band) is _HostOps:
+        f, q, F = _host_basis(np.asarray(t_s, dtype=np.float64), float(band[0]), float(band[1]), n_bins)
+        r = {"f": f, "q": q, **_host_fit_response(np.asarray(M, dtype=np.float64),
+                                                  np.asarray(sigma_s, dtype=np.float64), F)}
+    else:
+        r = _response_jit(jnp.asarray(M), jnp.asarray(sigma_s), jnp.asarray(t_s),
+                          jnp.asarray(band[0], dtype=jnp.float64), jnp.asarray(band[1], dtype=jnp.float64), n_bins)
     return {**r, "dof": M.shape[0] - M.shape[1]}
+
+
+def _basis(xp, t_s, flo, fhi, n_bins):
+    """(f, q, F): the quadrature frequencies, their ln-f weights and the demeaned sinusoid basis
+    F (N, 2J) = [cos 2πfτ, sin 2πfτ] at the TOAs (τ from the centre of the TOAs)."""
+    t = xp.asarray(t_s)
+    tau = t - 0.5 * (xp.max(t) + xp.min(t))
+    edges = xp.linspace(xp.log(flo), xp.log(fhi), n_bins + 1)
+    half = 0.5 * (edges[1:] - edges[:-1])
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    f = xp.exp((mid[:, None] + half[:, None] * xp.asarray(_NODES_X)[None, :]).ravel())
+    q = (half[:, None] * xp.asarray(_NODES_W)[None, :]).ravel()
+    ph = 2.0 * math.pi * tau[:, None] * f[None, :]
+    F = xp.concatenate([xp.cos(ph), xp.sin(ph)], axis=1)
+    return f, q, F - xp.mean(F, axis=0)
+
+
+def _fit_response(xp, M, sigma_s, F):
+    """G = P F, the whitened post-fit norm |W^½(I − MP)F_j|² of every column and the formal
+    covariance (traced inputs: explicit and differentiable)."""
+    P, cov = _weighted_fit(M, sigma_s, xp)
+    G = P @ F
+    post = (F - M @ G) / sigma_s[:, None]
+    return {"G": G, "post2": xp.sum(post * post, axis=0), "cov": cov}
+
+
+#: host post-fit norms: columns whose post-fit norm is below this fraction of their norm are
+#: recomputed explicitly (the identity's relative error is ε/fraction, the explicit one's ~ε/√fraction)
+_ABSORBED = 1e-8
+
+
+def _host_fit_response(M, sigma_s, F):
+    """:func:`_fit_response` on the host: with the QR
+    factorisation W^½M/d = QR, |W^½(I − MP)F_j|² = |W^½F_j|² − |Qᵀ W^½F_j|², one (npar, N, 2J)
+    product instead of three passes over F (~25× faster); columns the fit absorbs to within
+    :data:`_ABSORBED` of their norm (frequencies far below 1/T) are recomputed explicitly."""
+    A = M / sigma_s[:, None]
+    d = np.sqrt(np.sum(A * A, axis=0))
+    Q, R = np.linalg.qr(A / d)
+    Rinv = scipy.linalg.solve_triangular(R, np.eye(R.shape[0]), lower=False)
+    Z = (Q / sigma_s[:, None]).T @ F
+    G = (Rinv @ Z) / d[:, None]
+    norm2 = np.einsum("ij,ij,i->j", F, F, sigma_s**-2.0)
+    post2 = norm2 - np.sum(Z * Z, axis=0)
+    bad = np.flatnonzero(post2 < _ABSORBED * norm2)
+    if bad.size:
+        post = (F[:, bad] - M @ G[:, bad]) / sigma_s[:, None]
+        post2[bad] = np.sum(post * post, axis=0)
+    return {"G": G, "post2": post2, "cov": (Rinv @ Rinv.T) / np.outer(d, d)}
 
 
 @functools.partial(jax.jit, static_argnames=("n_bins",))
 def _response_jit(M, sigma_s, t_s, flo, fhi, n_bins):
-    band = (flo, fhi)
-    t = jnp.asarray(t_s)
-    tau = t - 0.5 * (jnp.max(t) + jnp.min(t))
-    edges = jnp.linspace(jnp.log(band[0]), jnp.log(band[1]), n_bins + 1)
-    half = 0.5 * (edges[1:] - edges[:-1])
-    mid = 0.5 * (edges[1:] + edges[:-1])
-    f = jnp.exp((mid[:, None] + half[:, None] * jnp.asarray(_NODES_X)[None, :]).ravel())
-    q = (half[:, None] * jnp.asarray(_NODES_W)[None, :]).ravel()
-    ph = 2.0 * math.pi * tau[:, None] * f[None, :]
-    F = jnp.concatenate([jnp.cos(ph), jnp.sin(ph)], axis=1)
-    F = F - jnp.mean(F, axis=0)
-    P, cov = _weighted_fit(M, sigma_s)
-    G = P @ F
-    post = (F - M @ G) / sigma_s[:, None]
-    return {"f": f, "q": q, "G": G, "post2": jnp.sum(post * post, axis=0), "cov": cov}
+    f, q, F = _basis(_JaxOps, t_s, flo, fhi, n_bins)
+    return {"f": f, "q": q, **_fit_response(_JaxOps, M, sigma_s, F)}
+
+
+#: host bases of recent (TOA times, band, n_bins), up to _BASES_BYTES in all: the paper command's
+#: ~40 switches of a pulsar refit the same TOAs (other JUMPs, errors, fitted sets), and the
+#: sinusoids are most of the cost
+_BASES: dict = {}
+_BASES_BYTES = 768 * 1024**2
+
+
+def _host_basis(t, flo, fhi, n_bins):
+    import hashlib
+
+    key = (hashlib.blake2b(t.tobytes(), digest_size=16).hexdigest(), t.size, flo, fhi, n_bins)
+    hit = _BASES.pop(key, None)
+    if hit is None:
+        hit = _basis(_HostOps, t, flo, fhi, n_bins)
+        while _BASES and sum(b[2].nbytes for b in _BASES.values()) + hit[2].nbytes > _BASES_BYTES:
+            _BASES.pop(next(iter(_BASES)))
+    _BASES[key] = hit                   # most recent last
+    return hit
 
 
 def _predict_from_response(r, amplitudes, spectrum, pulsar_term, white):
-    return _moments(r["G"], r["post2"], r["cov"], float(r["dof"]), _column_variances(r, spectrum, 1.0, pulsar_term),
+    v = _column_variances(r, spectrum, 1.0, pulsar_term)
+    if _ops(r["G"], v, amplitudes) is _HostOps:
+        return _moments_body(_HostOps, r["G"], r["post2"], r["cov"], float(r["dof"]), np.asarray(v),
+                             np.atleast_1d(np.asarray(amplitudes, dtype=np.float64)), white)
+    return _moments(r["G"], r["post2"], r["cov"], float(r["dof"]), v,
                     jnp.atleast_1d(jnp.asarray(amplitudes, dtype=jnp.float64)), white)
 
 
-@functools.partial(jax.jit, static_argnames=("white",))
-def _moments(G, post2, cov, dof, v, A, white):
+def _moments_body(xp, G, post2, cov, dof, v, A, white):
     """The predicted moments from a response and the spectrum's per-column variances ``v``."""
     C1 = (G * v) @ G.T
     # expected post-fit χ² of the GWB part: Σ_columns v·|W^½(I − MP)F|²
-    chi2_gw = jnp.sum(post2 * v)
-    fe = jnp.sqrt(jnp.diag(cov))
-    g2 = A[:, None] ** 2 * jnp.diag(C1)[None, :]
+    chi2_gw = xp.sum(post2 * v)
+    fe = xp.sqrt(xp.diag(cov))
+    g2 = A[:, None] ** 2 * xp.diag(C1)[None, :]
     s2 = g2 + (fe**2 if white else 0.0)
     tot = A[:, None, None] ** 2 * C1[None] + (cov[None] if white else 0.0)
-    sd = jnp.sqrt(jnp.diagonal(tot, axis1=1, axis2=2))
+    sd = xp.sqrt(xp.diagonal(tot, axis1=1, axis2=2))
     chi2r = (A**2 * chi2_gw + (dof if white else 0.0)) / dof
-    return {"formal_error": fe, "gwb_std": jnp.sqrt(g2), "ratio": jnp.sqrt(s2) / fe,
+    return {"formal_error": fe, "gwb_std": xp.sqrt(g2), "ratio": xp.sqrt(s2) / fe,
             "covariance": tot, "correlation": tot / (sd[:, :, None] * sd[:, None, :]),
             "chi2_reduced": chi2r,
-            "p_outside_2sigma": jax.scipy.special.erfc(2.0 * fe / (jnp.sqrt(2.0) * jnp.sqrt(s2)))}
+            "p_outside_2sigma": xp.erfc(2.0 * fe / (math.sqrt(2.0) * xp.sqrt(s2)))}
+
+
+_moments = jax.jit(functools.partial(_moments_body, _JaxOps), static_argnames=("white",))
 
 
 def predict(M, sigma_s, t_s, amplitudes, *, spectrum, band=(1e-9, 1e-7), pulsar_term=True,
@@ -270,6 +363,5 @@ def upper_limit_gradient(prob2, amplitude, theta):
     """d ln A*/dθ of the limit A* defined by prob2(ln A*, θ) = level (implicit function
     theorem: −∂P/∂θ / ∂P/∂ln A at the solution); ``theta`` any pytree of arrays."""
     la = jnp.asarray(math.log(amplitude))
-    g_a = jax.grad(prob2, 0)(la, theta)
-    g_t = jax.grad(prob2, 1)(la, theta)
+    g_a, g_t = jax.grad(prob2, (0, 1))(la, theta)      # one program for both
     return jax.tree_util.tree_map(lambda g: -g / g_a, g_t)

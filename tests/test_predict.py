@@ -200,3 +200,32 @@ def test_cached_response_equals_a_fresh_prediction(j1713):
     assert len(P._RESPONSES) == 1                       # one response served all four
     P.predict_from_pulsar(j1713, amps, M=M, band=(1e-10, 1e-7))
     assert len(P._RESPONSES) == 2                       # a new band is a new response
+
+
+@pytest.mark.parametrize("band", [(1e-9, 1e-7), (1e-12, 1e-9)])
+def test_host_and_traced_responses_agree(j1713, band):
+    """Concrete inputs are predicted on the host with the QR identity for the post-fit norms
+    (with explicit recomputation of the columns the fit absorbs to within 1e-8); traced inputs
+    in JAX with the explicit form.  Same response: G and the covariance to 1e-9 relative (two QR
+    factorisations of a matrix of condition ~1e6; measured ≤ 3e-11).  Post-fit norms: in the
+    normal band every column to 1e-9 relative (identity error ε/absorbed fraction, ≤ 1e-8 of a
+    column's norm left; measured 6e-11); in the ultralow band the fit absorbs all but ~1e-15 of
+    the lowest columns, where both forms are limited by cancellation (the explicit one to
+    ~ε/√1e-15 relative, and worse through G), so those are compared against the largest norm,
+    1e-10 (measured 1e-12)."""
+    from jaxtiming.predict import _response, _response_jit
+
+    M = np.asarray(j1713.design_matrix())
+    t = np.asarray(j1713.data["dt_hi"] + j1713.data["dt_lo"])
+    sig = np.asarray(j1713.sigma_s)
+    host = _response(M, sig, t, band, 200)
+    assert isinstance(host["G"], np.ndarray)
+    ref = {k: np.asarray(v) for k, v in _response_jit(M, sig, t, band[0], band[1], 200).items()}
+    scale = np.abs(ref["G"]).max(axis=1, keepdims=True)
+    assert np.max(np.abs(host["G"] - ref["G"]) / scale) < 1e-9
+    assert np.max(np.abs(host["cov"] - ref["cov"]) / np.sqrt(np.outer(np.diag(ref["cov"]), np.diag(ref["cov"])))) < 1e-9
+    diff = np.abs(host["post2"] - ref["post2"])
+    assert np.all(host["post2"] >= 0)
+    assert np.max(diff) < 1e-10 * ref["post2"].max()
+    if band[0] >= 1e-9:
+        assert np.max(diff / ref["post2"]) < 1e-9
