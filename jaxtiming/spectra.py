@@ -23,6 +23,7 @@ import importlib.resources
 import pathlib
 import tomllib
 
+import jax
 import jax.numpy as jnp
 
 from jaxtiming.constants import DAY_S, F_YR
@@ -30,7 +31,7 @@ from jaxtiming.errors import JaxtimingError
 
 __all__ = [
     "powerlaw", "broken_powerlaw", "broken_powerlaw_h0", "psd_from_hc", "red_noise_psd",
-    "white_noise", "Spectrum", "load_models", "spectrum_from_string", "BANDS",
+    "white_noise", "Spectrum", "SpectrumShape", "load_models", "spectrum_from_string", "BANDS",
     "tempo2_default_band", "band_from", "as_spectrum",
 ]
 
@@ -165,14 +166,48 @@ class Spectrum:
 
     def hc(self, f, A):
         """Characteristic strain h_c(f) for amplitude ``A`` (jit/vmap/grad-safe in f and A)."""
-        if self.kind == "powerlaw":
-            return powerlaw(f, A, self.alpha)
-        if self.kind == "broken":
-            return broken_powerlaw(f, A, self.f0, self.gamma, self.alpha, self.fc)
-        return powerlaw(f, A, 0.5 * (3.0 - self.gamma))
+        return _hc(self.kind, f, A, self.alpha, self.f0, self.gamma, self.fc)
 
     def psd(self, f, A):
         """Residual PSD h_c^2/(12 pi^2 f^3) [s^2/Hz]."""
+        return psd_from_hc(f, self.hc(f, A))
+
+    def shape(self) -> SpectrumShape:
+        """The spectrum as a pytree whose numbers are leaves (only the kind is static): passed
+        as an argument of a jitted function, every spectrum of a kind shares one program."""
+        return SpectrumShape(self.kind, self.alpha, self.f0, self.gamma, self.fc)
+
+
+def _hc(kind, f, A, alpha, f0, gamma, fc):
+    if kind == "powerlaw":
+        return powerlaw(f, A, alpha)
+    if kind == "broken":
+        return broken_powerlaw(f, A, f0, gamma, alpha, fc)
+    return powerlaw(f, A, 0.5 * (3.0 - gamma))
+
+
+@jax.tree_util.register_pytree_node_class
+@dataclasses.dataclass(frozen=True)
+class SpectrumShape:
+    """The numbers of a :class:`Spectrum` as pytree leaves (tracers under jit), its kind static."""
+
+    kind: str
+    alpha: object
+    f0: object
+    gamma: object
+    fc: object
+
+    def tree_flatten(self):
+        return (self.alpha, self.f0, self.gamma, self.fc), self.kind
+
+    @classmethod
+    def tree_unflatten(cls, kind, leaves):
+        return cls(kind, *leaves)
+
+    def hc(self, f, A):
+        return _hc(self.kind, f, A, self.alpha, self.f0, self.gamma, self.fc)
+
+    def psd(self, f, A):
         return psd_from_hc(f, self.hc(f, A))
 
 

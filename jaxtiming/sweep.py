@@ -11,6 +11,7 @@ The draws are made on the host while the previous chunk runs (JAX dispatch is as
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import time
@@ -171,21 +172,36 @@ def _pulsar_distance_m(psr, cfg) -> float:
     return KPC_M / px
 
 
-def _chunk_runner(kern, cfg, spectrum):
+def _chunk_runner(kern, cfg):
+    """The jitted task program of a sweep's options.  The band, the pulsar distance and the
+    spectrum's numbers are arguments (only the spectrum's kind is static) and the kernel's
+    arrays are padded to bucket sizes, so the sweeps of a pulsar with the same fit share one
+    program: the paper's table, grid, limit and leakage sweeps of a pulsar compile ~3 programs,
+    not one each."""
     if cfg.generator == "fourier":
-        fn = fourier_fast_batch if cfg.path == "fast" else fourier_direct_batch
-        kw = dict(white=cfg.white)
+        return _jitted_runner(cfg.generator, cfg.path, (("white", cfg.white),))
+    return _jitted_runner(cfg.generator, cfg.path, (
+        ("pulsar_term", bool(cfg.pulsar_term and float(kern.dist_m) > 0)), ("white", cfg.white),
+        ("n_sources", cfg.sources), ("poly_sine", kern.poly_sine)))
+
+
+@functools.lru_cache(maxsize=64)
+def _jitted_runner(generator, path, static):
+    if generator == "fourier":
+        fn = fourier_fast_batch if path == "fast" else fourier_direct_batch
     else:
-        fn = fast_batch if cfg.path == "fast" else direct_batch
-        kw = dict(band=tuple(cfg.band), spectrum=spectrum, pulsar_term=cfg.pulsar_term, white=cfg.white,
-                  n_sources=cfg.sources)
+        fn = fast_batch if path == "fast" else direct_batch
+    kw = dict(static)
 
     @jax.jit
-    def run(kern, *arrays_and_amplitude):
+    def run(kern, spectrum, *arrays_and_amplitude):
         *arrays, amplitude = arrays_and_amplitude
         nb = arrays[0].shape[0] // INNER_BATCH
         xs = tuple(x.reshape(nb, INNER_BATCH, *x.shape[1:]) for x in arrays)
-        out = jax.lax.map(lambda a: fn(kern, *a, amplitude, **kw), xs)
+        if spectrum is None:
+            out = jax.lax.map(lambda a: fn(kern, *a, amplitude, **kw), xs)
+        else:
+            out = jax.lax.map(lambda a: fn(kern, spectrum, *a, amplitude, **kw), xs)
         return tuple(o.reshape(nb * INNER_BATCH, *o.shape[2:]) for o in out)
 
     return run
@@ -200,7 +216,8 @@ class _TaskRunner:
 
         self.kern, self.cfg = kern, cfg
         self.padded = INNER_BATCH * math.ceil(chunk / INNER_BATCH)
-        self.run = _chunk_runner(kern, cfg, as_spectrum(cfg.spectrum))
+        self.run = _chunk_runner(kern, cfg)
+        self.spectrum = None if cfg.generator == "fourier" else as_spectrum(cfg.spectrum).shape()
         self.npar = kern.M.shape[1]
 
     def inputs(self, task):
@@ -229,7 +246,7 @@ class _TaskRunner:
         """Start a task (asynchronously: JAX returns before the work is done)."""
         arrs = self.inputs(task)
         # device_put, not jnp.asarray: ~4x faster for these host arrays on the CPU backend
-        return task, self.run(self.kern, *[jax.device_put(a) for a in arrs],
+        return task, self.run(self.kern, self.spectrum, *[jax.device_put(a) for a in arrs],
                               jnp.asarray(self.cfg.amplitudes[task[0]]))
 
     @staticmethod
@@ -249,19 +266,20 @@ class _NonlinearRunner(_TaskRunner):
         from jaxtiming.sweep_nonlinear import NonlinearModel, nonlinear_batch
 
         self.kern, self.cfg = kern, cfg
-        self.padded = INNER_BATCH * math.ceil(chunk / INNER_BATCH)
+        self.padded = INNER_BATCH * math.ceil(min(chunk, cfg.realisations) / INNER_BATCH)   # no task is longer
         self.npar = kern.M.shape[1]
         self.ntoa = kern.M.shape[0]
         model = NonlinearModel(psr)
-        kw = dict(band=tuple(cfg.band), spectrum=as_spectrum(cfg.spectrum), pulsar_term=cfg.pulsar_term,
-                  n_sources=cfg.sources, n_iter=cfg.n_iter if cfg.fit == "iterated" else 1,
+        self.spectrum = as_spectrum(cfg.spectrum).shape()
+        kw = dict(pulsar_term=bool(cfg.pulsar_term and float(kern.dist_m) > 0),
+                  poly_sine=kern.poly_sine, n_sources=cfg.sources, n_iter=cfg.n_iter if cfg.fit == "iterated" else 1,
                   phase_wrap=cfg.phase_wrap, with_white=cfg.white)
 
         @jax.jit
-        def run(kern, u, g, white, amplitude):
+        def run(kern, spectrum, u, g, white, amplitude):
             nb = u.shape[0] // INNER_BATCH
             xs = tuple(x.reshape(nb, INNER_BATCH, *x.shape[1:]) for x in (u, g, white))
-            out = jax.lax.map(lambda a: nonlinear_batch(model, kern, *a, amplitude, **kw), xs)
+            out = jax.lax.map(lambda a: nonlinear_batch(model, kern, *a, amplitude, spectrum=spectrum, **kw), xs)
             return tuple(o.reshape(nb * INNER_BATCH, *o.shape[2:]) for o in out)
 
         self.run = run
@@ -357,7 +375,7 @@ def default_workers() -> int:
 
 
 def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progress=None,
-          t_s=None, workers: int = 1):
+          t_s=None, workers: int = 1, M=None):
     """Run the grid for one pulsar.
 
     Parameters
@@ -372,6 +390,7 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     t_s : TOA times [s] (default: TDB seconds from PEPOCH).
     workers : processes to spread the tasks over (1: this process, with the draws of the next
         task overlapping the current one).  Results do not depend on it.
+    M : the pulsar's design matrix (N, npar), when already at hand (default: computed).
 
     Returns
     -------
@@ -388,16 +407,19 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     workers = 1 if cfg.nonlinear else max(1, min(int(workers), n_tasks_max))
     pool = _start_pool(workers) if workers > 1 else None
     try:
-        return _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0)
+        return _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M)
     finally:
         if pool is not None:
             pool.terminate()
 
 
-def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0):
+def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None):
     if t_s is None:
         t_s = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
-    M = psr.design_matrix()
+    M = psr.design_matrix() if M is None else np.asarray(M, dtype=np.float64)
+    if M.shape != (len(psr.toas), len(psr.fit_names)):
+        raise JaxtimingError(f"sweep of {psr.name}: design matrix of shape {M.shape}, expected "
+                             f"({len(psr.toas)}, {len(psr.fit_names)})")
     if cfg.generator == "fourier":
         from jaxtiming.spectra import as_spectrum
 

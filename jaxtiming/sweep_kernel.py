@@ -67,18 +67,18 @@ class PulsarKernel:
     L: jax.Array          # (npar, npar) Cholesky factor of (MᵀWM)⁻¹
     formal_error: jax.Array  # (npar,)
     Q: jax.Array          # (npar, 2 N_c)
-    Y: jax.Array          # (rank, 2 N_c)
+    Y: jax.Array          # (rank, 2 N_c), zero rows past the rank
     tau: jax.Array        # (N,) times from the centre of the TOAs [s]
-    band: tuple           # (flo, fhi) [Hz] of the expansion
-    dist_m: float
+    band: jax.Array       # (2,) (flo, fhi) [Hz] of the expansion (and of the sources)
+    dist_m: jax.Array     # () pulsar distance [m], 0: no pulsar term
 
-    def tree_flatten(self):          # band and distance are static
+    def tree_flatten(self):          # all arrays: kernels of one shape share a compiled program
         return (self.P, self.M, self.weights, self.L, self.formal_error, self.Q, self.Y,
-                self.tau), (self.band, self.dist_m)
+                self.tau, self.band, self.dist_m), None
 
     @classmethod
     def tree_unflatten(cls, aux, ch):
-        return cls(*ch, *aux)
+        return cls(*ch)
 
     @property
     def n_cheb(self) -> int:
@@ -86,7 +86,14 @@ class PulsarKernel:
 
     @property
     def rank(self) -> int:
-        return int(self.Y.shape[0])
+        """Rank of the compressed post-fit residual (rows of Y that are not padding)."""
+        return int(np.count_nonzero(np.any(np.asarray(self.Y) != 0, axis=1)))
+
+    @property
+    def poly_sine(self) -> bool:
+        """Whether the pulsar term's half-phase ω D (1 + cos μ)/2c stays inside the polynomial
+        sine's exact range (|x| < 3e6) over the band (host-side: a static choice)."""
+        return bool(TWO_PI * float(self.band[1]) * float(self.dist_m) / C < 3e6)
 
     @property
     def dof(self) -> int:
@@ -136,11 +143,48 @@ def compress_fit(X, M, P, w, svd_rtol=1e-15):
     return Q, S[:rank, None] * Vt[:rank]
 
 
+_DESIGNS: dict = {}
+
+
+def _cached_chebyshev_design(tau, band):
+    """:func:`chebyshev_design` of recent (TOA times, band) pairs: a pulsar's sweeps with and
+    without XDOT, and over the same band, share it (most of a kernel's set-up)."""
+    import hashlib
+
+    key = (hashlib.blake2b(np.ascontiguousarray(tau).tobytes(), digest_size=16).hexdigest(), tau.size, band)
+    if key not in _DESIGNS:
+        if len(_DESIGNS) >= 16:
+            _DESIGNS.pop(next(iter(_DESIGNS)))
+        _DESIGNS[key] = chebyshev_design(tau, band)
+    return _DESIGNS[key]
+
+
+def _bucket(n, step=32, least=64):
+    """Sizes of the fast-path arrays rounded up (at least ``least``, then multiples of ``step``)
+    so that sweeps over different bands share a compiled program; the padding is zeros, which
+    add nothing to the offsets or to χ² (exactly)."""
+    return max(least, step * math.ceil(n / step))
+
+
+def _padded_expansion(Q, Y, nc):
+    """Q (npar, 2nc) and Y (rank, 2nc) padded to the bucket sizes: zero Chebyshev terms after
+    each of the real and imaginary halves, zero rows after the rank."""
+    n = _bucket(nc)
+
+    def cols(A):
+        z = np.zeros((A.shape[0], n - nc))
+        return np.concatenate([A[:, :nc], z, A[:, nc:], z], axis=1)
+
+    Y = cols(Y)
+    return cols(Q), np.concatenate([Y, np.zeros((_bucket(Y.shape[0]) - Y.shape[0], Y.shape[1]))])
+
+
 def build_kernel(M, sigma_s, t_s, band, *, dist_m, svd_rtol=1e-15) -> PulsarKernel:
     """Host-side set-up for one pulsar: WLS factors and the fast-path bases over ``band``.
 
     ``M`` (N, npar) design matrix, ``sigma_s`` (N,) TOA errors [s], ``t_s`` (N,) TOA times [s]
     (any origin), ``band`` (flo, fhi) [Hz], ``dist_m`` pulsar distance [m] (0: no pulsar term).
+    The Chebyshev terms and the rank are padded with zeros to bucket sizes (:func:`_bucket`).
     """
     from jaxtiming.fit import wls_factor
 
@@ -151,33 +195,40 @@ def build_kernel(M, sigma_s, t_s, band, *, dist_m, svd_rtol=1e-15) -> PulsarKern
     P, cov, w = (np.asarray(x) for x in (fac.P, fac.cov, fac.weights))
     L = np.linalg.cholesky(cov)
     tau = t - 0.5 * (t.max() + t.min())
-    Q, Y = compress_fit(chebyshev_design(tau, band), M, P, w, svd_rtol)
+    X = _cached_chebyshev_design(tau, tuple(float(b) for b in band))
+    Q, Y = _padded_expansion(*compress_fit(X, M, P, w, svd_rtol), X.shape[1] // 2)
     return PulsarKernel(P=jnp.asarray(P), M=jnp.asarray(M), weights=jnp.asarray(w),
                         L=jnp.asarray(L), formal_error=jnp.asarray(np.sqrt(np.diag(cov))),
-                        Q=jnp.asarray(Q), Y=jnp.asarray(Y),
-                        tau=jnp.asarray(tau), band=tuple(float(b) for b in band), dist_m=float(dist_m))
+                        Q=jnp.asarray(Q), Y=jnp.asarray(Y), tau=jnp.asarray(tau),
+                        band=jnp.asarray([float(b) for b in band]), dist_m=jnp.asarray(float(dist_m)))
 
 
-def source_sinusoids(u, g, amplitude, *, band, spectrum, dist_m, pulsar_term: bool, n_sources: int):
+def source_sinusoids(u, g, amplitude, *, band, spectrum, dist_m, pulsar_term: bool, n_sources: int,
+                     poly_sine: bool | None = None):
     """(amp, ω, ψ) of reduced single-pulsar sources from their random inputs.
 
     ``u`` (..., 3, K) uniforms: cos μ = 2u₀ − 1, log-fraction v = u₁ of the band
     (f = flo (fhi/flo)^v), phase ψ = 2π u₂; ``g`` (..., K) standard normals (0 for empty
     slots); ``amplitude`` A; ``n_sources`` the number of sources of a realisation (it sets the
-    per-source variance h_c² ln(fhi/flo)/n_sources, GWbkgrd's normalisation).
+    per-source variance h_c² ln(fhi/flo)/n_sources, GWbkgrd's normalisation).  ``band``,
+    ``dist_m`` and the spectrum's numbers (a :class:`~jaxtiming.spectra.SpectrumShape`) may be
+    traced; ``pulsar_term`` (with a positive distance) and ``poly_sine`` (see
+    :attr:`PulsarKernel.poly_sine`; default: decided from a concrete band and distance) are static.
     """
-    flo, fhi = band
-    lnr = math.log(fhi / flo)
+    flo, fhi = band[0], band[1]
+    lnr = jnp.log(fhi / flo)
     cmu = 2.0 * u[..., 0, :] - 1.0
     f = flo * jnp.exp(lnr * u[..., 1, :])
     psi = TWO_PI * u[..., 2, :]
-    std = spectrum.hc(f, amplitude) * math.sqrt(lnr / n_sources)
+    std = spectrum.hc(f, amplitude) * jnp.sqrt(lnr / n_sources)
     a = 0.5 * (1.0 - cmu) * std * g
     w = TWO_PI * f
-    if pulsar_term and dist_m > 0:
+    if pulsar_term:
+        if poly_sine is None:
+            poly_sine = TWO_PI * float(fhi) * float(dist_m) / C < 3e6
         half = 0.5 * w * dist_m * (1.0 + cmu) / C
         # polynomial sine (exact argument reduction for |x| < 3e6, ~10x faster than XLA's)
-        s_half = sincos(half)[0] if TWO_PI * fhi * dist_m / C < 3e6 else jnp.sin(half)
+        s_half = sincos(half)[0] if poly_sine else jnp.sin(half)
         amp = 2.0 * a * s_half / w
     else:
         amp = a / w
@@ -189,7 +240,7 @@ def _chebyshev_coefficients(amp, w, psi, lo, hi, n_cheb):
     arrays (B, K) → (B, 2 n_cheb)."""
     s_psi, c_psi = sincos(psi)
     ar, ai = amp * c_psi, amp * s_psi
-    wc, wh = math.pi * (lo + hi), math.pi * (hi - lo)
+    wc, wh = jnp.pi * (lo + hi), jnp.pi * (hi - lo)
     u = jnp.clip((w - wc) / wh, -1.0, 1.0)
     tp, tc = jnp.ones_like(u), u
     cr, ci = [jnp.sum(ar, -1)], [jnp.sum(ai, -1)]
@@ -211,16 +262,18 @@ def _finish(kern, dp_gw, chi2_gw, z_par, z_chi, white: bool):
     return dp, scaled, chi2, wrms_us
 
 
-def _sinusoids(kern, u, g, amplitude, band, spectrum, pulsar_term, n_sources):
-    return source_sinusoids(u, g, amplitude, band=band, spectrum=spectrum, dist_m=kern.dist_m,
-                            pulsar_term=pulsar_term, n_sources=n_sources)
+def _sinusoids(kern, u, g, amplitude, spectrum, pulsar_term, n_sources, poly_sine):
+    return source_sinusoids(u, g, amplitude, band=kern.band, spectrum=spectrum, dist_m=kern.dist_m,
+                            pulsar_term=pulsar_term, n_sources=n_sources, poly_sine=poly_sine)
 
 
-def fast_batch(kern: PulsarKernel, u, g, z_par, z_chi, amplitude, *, band, spectrum,
-               pulsar_term: bool, white: bool, n_sources: int):
-    """Fast path for a batch: ``u`` (B, 3, K), ``g`` (B, K), ``z_par`` (B, npar), ``z_chi`` (B, 2)
-    → (offsets (B, npar), scaled formal errors (B, npar), χ² (B,), wrms [µs] (B,))."""
-    amp, w, psi = _sinusoids(kern, u, g, amplitude, band, spectrum, pulsar_term, n_sources)
+def fast_batch(kern: PulsarKernel, spectrum, u, g, z_par, z_chi, amplitude, *, pulsar_term: bool,
+               white: bool, n_sources: int, poly_sine: bool):
+    """Fast path for a batch of sources over the kernel's band: ``spectrum`` a
+    :class:`~jaxtiming.spectra.SpectrumShape` (or Spectrum), ``u`` (B, 3, K), ``g`` (B, K),
+    ``z_par`` (B, npar), ``z_chi`` (B, 2) → (offsets (B, npar), scaled formal errors (B, npar),
+    χ² (B,), wrms [µs] (B,))."""
+    amp, w, psi = _sinusoids(kern, u, g, amplitude, spectrum, pulsar_term, n_sources, poly_sine)
     x = _chebyshev_coefficients(amp, w, psi, *kern.band, kern.n_cheb)
     y = x @ kern.Y.T
     return _finish(kern, x @ kern.Q.T, jnp.sum(y * y, -1), z_par, z_chi, white)
@@ -243,11 +296,11 @@ def direct_residuals(kern: PulsarKernel, amp, w, psi, block: int = 128):
     return R - jnp.mean(R, -1, keepdims=True)
 
 
-def direct_batch(kern: PulsarKernel, u, g, z_par, z_chi, amplitude, *, band, spectrum,
-                 pulsar_term: bool, white: bool, n_sources: int):
+def direct_batch(kern: PulsarKernel, spectrum, u, g, z_par, z_chi, amplitude, *, pulsar_term: bool,
+                 white: bool, n_sources: int, poly_sine: bool):
     """Direct path (explicit residuals at every TOA and an explicit fit) with the same inputs
     and outputs as :func:`fast_batch`."""
-    amp, w, psi = _sinusoids(kern, u, g, amplitude, band, spectrum, pulsar_term, n_sources)
+    amp, w, psi = _sinusoids(kern, u, g, amplitude, spectrum, pulsar_term, n_sources, poly_sine)
     R = direct_residuals(kern, amp, w, psi)
     dp_gw = R @ kern.P.T
     post = R - dp_gw @ kern.M.T

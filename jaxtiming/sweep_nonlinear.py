@@ -12,9 +12,12 @@ of ≲ |v/c|·R ≈ 1e-4 R).  Pulse numbers:
   half a period of the previous one (``jnp.unwrap``).  ``phase_ok`` is false when the tracked pulse
   numbers differ from the true ones by more than one common integer (phase connection lost).
 
-The first Gauss–Newton step is the linearised fit; each later one is halved up to three times
-when it would increase χ² (the best candidate is kept), so χ² never increases after it.
-Transforms: jit/vmap-safe; the design matrix of every iteration is a ``jax.jacfwd``.
+The first Gauss–Newton step is the linearised fit, with the design matrix of the true parameters
+at the unshifted TOAs (the sweep kernel's: the shift changes it by ≲ |R|·|∂M/∂t|/|M|, below 1e-8
+relative for residuals of a few pulse periods, and Tempo2 and PINT take it the same way); each
+later one relinearises (a ``jax.jacfwd`` at the current parameters) and is halved up to three
+times when it would increase χ² (the best candidate is kept), so χ² never increases after it.
+Transforms: jit/vmap-safe.
 """
 
 from __future__ import annotations
@@ -49,7 +52,7 @@ class NonlinearModel:
         return self is other
 
 
-def _refit_one(model: NonlinearModel, r_inj, n_iter: int, phase_wrap: bool):
+def _refit_one(model: NonlinearModel, r_inj, n_iter: int, phase_wrap: bool, fac0):
     from jaxtiming.design import design_matrix
     from jaxtiming.fit import formal_errors, wls_apply, wls_factor
 
@@ -78,8 +81,10 @@ def _refit_one(model: NonlinearModel, r_inj, n_iter: int, phase_wrap: bool):
     chi2 = chi2_of(p)
     for it in range(n_iter):
         r = residuals(p, data, spec=model.spec)
-        M = design_matrix(p, data, spec=model.spec, fit=model.fit)
-        fac = wls_factor(M, model.sigma)
+        if it == 0:
+            fac = fac0
+        else:
+            fac = wls_factor(design_matrix(p, data, spec=model.spec, fit=model.fit), model.sigma)
         dp, _, _ = wls_apply(fac, r)
         if it == 0:                      # the first step is the linearised fit, as Tempo2/PINT take it
             p = {**p, **{k: p[k] + dp[i] for i, k in enumerate(model.fit)}}
@@ -98,15 +103,17 @@ def _refit_one(model: NonlinearModel, r_inj, n_iter: int, phase_wrap: bool):
     return offsets, un, sc, chi2, wrms, ok
 
 
-def nonlinear_batch(model: NonlinearModel, kern, u, g, white, amplitude, *, band, spectrum,
-                    pulsar_term: bool, n_sources: int, n_iter: int, phase_wrap: bool, with_white: bool):
+def nonlinear_batch(model: NonlinearModel, kern, u, g, white, amplitude, *, spectrum, pulsar_term: bool,
+                    poly_sine: bool, n_sources: int, n_iter: int, phase_wrap: bool, with_white: bool):
     """A batch of nonlinear realisations: plane-wave inputs ``u``, ``g`` as the fast path,
     ``white`` (B, N) standard normals for the explicit white noise."""
+    from jaxtiming.fit import WLS
     from jaxtiming.sweep_kernel import direct_residuals, source_sinusoids
 
-    amp, w, psi = source_sinusoids(u, g, amplitude, band=band, spectrum=spectrum, dist_m=kern.dist_m,
-                                   pulsar_term=pulsar_term, n_sources=n_sources)
+    amp, w, psi = source_sinusoids(u, g, amplitude, band=kern.band, spectrum=spectrum, dist_m=kern.dist_m,
+                                   pulsar_term=pulsar_term, n_sources=n_sources, poly_sine=poly_sine)
     R = direct_residuals(kern, amp, w, psi)
     if with_white:
         R = R + white * model.sigma
-    return jax.vmap(lambda r: _refit_one(model, r, n_iter, phase_wrap))(R)
+    fac0 = WLS(P=kern.P, cov=kern.L @ kern.L.T, M=kern.M, weights=kern.weights)
+    return jax.vmap(lambda r: _refit_one(model, r, n_iter, phase_wrap, fac0))(R)
