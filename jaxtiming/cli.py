@@ -406,7 +406,9 @@ def _enable_compilation_cache() -> None:
     path = str(d / "xla")
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", path)     # inherited by worker processes
     jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
+    jax.config.update("jax_persistent_cache_min_compile_time_secs",
+                      float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]))
 
 
 def main(argv=None) -> int:

@@ -12,9 +12,9 @@ import warnings
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
-from jaxtiming.paper.config import PULSARS, REAL_DATA, ROBUSTNESS_GRID, VLBI_PARALLAX
+from jaxtiming.paper.config import REAL_DATA, ROBUSTNESS_GRID, VLBI_PARALLAX
 
-__all__ = ["load_pulsars", "run_sweep", "table_rows", "fraction_above", "limit_from_fraction",
+__all__ = ["load_pulsar_named", "run_sweep", "table_rows", "fraction_above", "limit_from_fraction",
            "upper_limits_mc", "upper_limits_predicted", "spectra_for_limits", "moments"]
 
 TABLE_PARAMS = ("RAJ", "DECJ", "PMRA", "PMDEC", "PX", "DM", "F0", "F1", "PB", "PBDOT", "T0", "A1",
@@ -22,22 +22,40 @@ TABLE_PARAMS = ("RAJ", "DECJ", "PMRA", "PMDEC", "PX", "DM", "F0", "F1", "PB", "P
 ASTROMETRIC = ("RAJ", "DECJ", "PMRA", "PMDEC", "PX")
 
 
-_M_CACHE: dict = {}
+_M_CACHE: dict = {}      # id(data) -> (data, params, fitted names, design matrix)
 _SUB_CACHE: dict = {}
+_ROWS: dict = {}         # id(subset's data) -> (subset's data, parent Pulsar, TOA mask)
 
 
 def design(psr):
-    """The pulsar's design matrix, computed once per Pulsar object."""
-    key = id(psr)
-    if key not in _M_CACHE or _M_CACHE[key][0] is not psr:
-        _M_CACHE[key] = (psr, np.asarray(psr.design_matrix()))
-    return _M_CACHE[key][1]
+    """The pulsar's design matrix, computed once per TOA set (``psr.data``) and model
+    (``psr.params``).  A pulsar that differs from one already computed only in its fitted set
+    (``with_fit``: the XDOT fit, the uniform fit) gets that matrix's columns, and a TOA subset
+    made by :func:`twenty_cm` its parent's rows: a TOA's row depends on nothing but that TOA and
+    the model (PINT's convention, no mean subtracted).  Asking for a superset first (the XDOT
+    fit) therefore costs one design-matrix program per TOA set instead of one per fit."""
+    names = tuple(psr.fit_names)
+    key = id(psr.data)
+    hit = _M_CACHE.get(key)
+    if hit is not None and (hit[0] is not psr.data or hit[1] is not psr.params):
+        hit = None
+    if hit is not None and set(names) <= set(hit[2]):
+        return hit[3][:, [hit[2].index(n) for n in names]]
+    want = tuple(hit[2]) + tuple(n for n in names if n not in hit[2]) if hit is not None else names
+    rows = _ROWS.get(key)
+    if rows is not None and rows[0] is psr.data:
+        M = design(rows[1].with_fit(want))[rows[2]]
+    else:
+        M = np.asarray(psr.design_matrix(fit=want))
+    _M_CACHE[key] = (psr.data, psr.params, want, M)
+    return M[:, [want.index(n) for n in names]]
 
 
 def clear_design_cache():
     """Forget the cached design matrices and 20-cm subsets (and the Pulsars they keep alive)."""
     _M_CACHE.clear()
     _SUB_CACHE.clear()
+    _ROWS.clear()
 
 
 def predicted(psr, amplitudes, **kw):
@@ -96,6 +114,7 @@ def twenty_cm(psr):
     key = id(psr.tim)
     if key not in _SUB_CACHE or _SUB_CACHE[key][0] is not psr.tim:
         _SUB_CACHE[key] = (psr.tim, _quiet_load(load_pulsar, psr.par, _select_tim(psr.tim, m)))
+        _ROWS[id(_SUB_CACHE[key][1].data)] = (_SUB_CACHE[key][1].data, psr, m)
     sub = _SUB_CACHE[key][1]
     return sub.with_fit([n for n in psr.fit_names if n in sub.params])   # the left-out groups' JUMPs go
 
@@ -174,14 +193,13 @@ def own_jump_masks(name, data_dir, psr):
     return {j.name: masks[j.name] for j in par.jumps if j.fit and j.name in masks}
 
 
-def load_pulsars(data=None, *, clock_dir=None):
-    """{name: (Pulsar, source description)} for the built-in pulsars, or for real data."""
+def load_pulsar_named(name, data=None, *, clock_dir=None):
+    """(Pulsar, source description) of the built-in ``name``, or of its real data under ``data``."""
     from jaxtiming.builtin import builtin_pulsar
 
     if data is None:
-        return {name: (builtin_pulsar(name, clock_dir=clock_dir),
-                       "built-in (paper's Table model, synthesised schedule)") for name in PULSARS}
-    return {name: load_real(name, data, clock_dir=clock_dir) for name in PULSARS}
+        return builtin_pulsar(name, clock_dir=clock_dir), "built-in (paper's Table model, synthesised schedule)"
+    return load_real(name, data, clock_dir=clock_dir)
 
 
 def with_extra_fit(psr, extra):
@@ -191,13 +209,16 @@ def with_extra_fit(psr, extra):
 
 def run_sweep(psr, cfg, *, amplitudes, realisations, workers=1, **kw):
     """One sweep (see :func:`jaxtiming.sweep.sweep`) with the paper's options and ``kw``."""
-    from jaxtiming.sweep import SweepConfig, sweep
+    from jaxtiming.sweep import RNG_BLOCK, SweepConfig, sweep
 
     sc = SweepConfig(amplitudes=tuple(float(a) for a in amplitudes), realisations=int(realisations),
                      sources=cfg.sources, generator=cfg.generator, seed=cfg.seed,
                      band=kw.pop("band", cfg.band), **kw)
     big = len(sc.amplitudes) * sc.realisations >= 20_000
-    return sweep(psr, sc, workers=workers if big else 1)
+    # quick mode: tasks of 100 realisations, so that the table's, the grid's and the limits'
+    # sweeps of a pulsar run one compiled program (the chunk does not change the draws)
+    chunk = 2 * RNG_BLOCK if cfg.quick_mode and not sc.nonlinear else None
+    return sweep(psr, sc, workers=workers if big else 1, M=design(psr), chunk=chunk)
 
 
 def grid(spec):

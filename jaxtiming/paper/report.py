@@ -115,7 +115,7 @@ def claims(results, cfg):
                 lin[p] = {"slope_per_1e-14": k * 1e-14, "max_rel_dev": float(np.max(np.abs(gw[m] / (k * amps[m]) - 1))),
                           "points": int(m.sum())}
         # EFAC: mean reduced chi2 against A, MC and exact
-        dof = len(r["psr"].toas) - len(names)
+        dof = r["ntoa"] - len(names)
         chi2r = g["chi2"].mean(axis=1) / dof
         pred = np.asarray(r["predicted"]["chi2_reduced"])
         above2 = np.flatnonzero(chi2r >= 2.0)

@@ -12,7 +12,7 @@ import json
 import math
 import pathlib
 import time
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -54,9 +54,28 @@ def _psr_key(psr):
     return [psr.name, list(psr.fit_names), float(t.sum()), float(np.asarray(psr.sigma_s).sum()), len(t)]
 
 
+@dataclass(frozen=True)
+class _Job:
+    """What every part of a run needs (picklable: a part may run in a process of its own)."""
+
+    outdir: str
+    cfg: PaperConfig
+    data: str | None
+    clock_dir: str | None
+    switch_data: str | None
+    workers: int
+
+
 def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=None, seed=0,
               workers=None, log=print):
-    """Reproduce the paper into ``outdir``; returns the summary dict (also ``summary.json``)."""
+    """Reproduce the paper into ``outdir``; returns the summary dict (also ``summary.json``).
+
+    Each pulsar's part (its sweeps and predictions) is independent of the other's.  In quick
+    mode the sweeps are too small for the worker pool, so with two or more workers the second
+    pulsar's part runs in a process of its own, beside the first; its log lines follow the first
+    pulsar's, and ``timing_s``'s parts add the two processes' times.  (On the 2-core development
+    machine this saves ~10% of a cold quick run: XLA's compiler and runtime already keep the
+    second core busy part of the time.)"""
     from jaxtiming.paper import figures, report
     from jaxtiming.sweep import default_workers
 
@@ -65,100 +84,38 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
     workers = default_workers() if workers is None else int(workers)
     out = pathlib.Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    store = _Store(out / "runs")
+    job = _Job(str(out), cfg, None if data is None else str(data), None if clock_dir is None else str(clock_dir),
+               None if switch_data is None else str(switch_data), workers)
     timer = C.Timer()
-    base = asdict(cfg)
+    names = list(PULSARS)
+    pool = child = None
+    if cfg.quick_mode and workers >= 2:
+        import concurrent.futures
+        import multiprocessing as mp
 
-    def sweep(label, psr, **kw):
-        key = [label, _psr_key(psr), base, {k: str(v) for k, v in kw.items()}]
-        t0 = time.perf_counter()
-        res, cached = store.get(f"{psr.name}-{label}", key,
-                                lambda: C.run_sweep(psr, cfg, workers=workers, **kw))
-        timer.mark("sweeps", t0)
-        log(f"  {psr.name} {label}: {'reused' if cached else f'{time.perf_counter() - t0:.1f} s'}")
-        return res
-
-    t0 = time.perf_counter()
-    log("loading pulsars" + (f" from {data}" if data else " (built-in)"))
-    psrs = C.load_pulsars(data, clock_dir=clock_dir)
-    real = None
-    if data is None and switch_data is not None:
-        real = {n: C.load_real(n, switch_data, clock_dir=clock_dir)[0] for n in PULSARS}
-    timer.mark("load", t0)
-
-    results = {"config": base, "pulsars": {}, "mode": "data" if data else "builtin"}
-    grid = C.grid(cfg.grid_amplitudes)
-    lim_grid = C.grid(cfg.limit_amplitudes)
-    band_grid = C.grid(cfg.band_amplitudes)
-    spectra = C.spectra_for_limits()
-    if cfg.quick_mode:          # the power law, svc08 and one shape of the robustness grid
-        spectra = dict(list(spectra.items())[:3])
-    for name in PULSARS:
-        psr, src = psrs[name]
-        psrx = C.with_extra_fit(psr, ("XDOT",))
-        log(f"{name}: {len(psr.toas)} TOAs, {len(psr.fit_names)} fitted ({src})")
-        r = {"source": src, "ntoa": len(psr.toas), "fit": list(psr.fit_names)}
-        # Tables 1-2: exactly A = 1e-14
-        tab = sweep("table", psr, amplitudes=(cfg.table_amplitude,), realisations=cfg.table_realisations)
-        tabx = sweep("table-xdot", psrx, amplitudes=(cfg.table_amplitude,), realisations=cfg.table_realisations)
-        r["table"] = C.table_rows(name, tab, tabx)
-        r["table_sweep"] = tab
-        # the main grid (Figures 2-4, claims)
-        r["grid"] = sweep("grid", psr, amplitudes=grid, realisations=cfg.realisations)
-        # Table 3 grids, one per spectrum
-        px_true = float(psr.params["PX"])
-        r["limits"] = {}
-        for key, spec in spectra.items():
-            res = sweep(f"limit-{key.replace(':', '_')}", psr, amplitudes=lim_grid,
-                        realisations=cfg.limit_realisations, spectrum=spec)
-            mc = C.upper_limits_mc(name, res, px_true)
-            fine = C.grid((*cfg.limit_amplitudes[:2], 100 if cfg.quick_mode else 400))
-            mc["predicted"] = C.upper_limits_predicted(name, psr, spec, cfg.band, px_true, fine)
-            r["limits"][key] = mc
-        t1 = time.perf_counter()
-        r["limit_gradient"] = _limit_gradient(name, psr, cfg, px_true)
-        timer.mark("predict", t1)
-        r["limit_switches"] = _limit_switches(name, psr, cfg, real.get(name) if real else None, px_true)
-        # Figure 7: PBDOT and XDOT in the normal and ultralow bands (fit with XDOT)
-        r["bands"] = {b: sweep(f"band-{b}", psrx, amplitudes=band_grid, realisations=cfg.band_realisations,
-                               band=rng) for b, rng in (("normal", (1e-9, 1e-7)), ("ultralow", (1e-12, 1e-9)))}
-        # Sect. 4.1: narrow bands around 1/yr and 2/yr
-        yr = 1.0 / (365.25 * 86400.0)
-        r["leakage"] = {}
-        for lab, band in (("normal", cfg.band), ("1/yr", (0.9 * yr, 1.1 * yr)), ("2/yr", (1.9 * yr, 2.1 * yr))):
-            r["leakage"][lab] = sweep(f"leak-{lab.replace('/', '')}", psr, amplitudes=(cfg.leakage_amplitude,),
-                                      realisations=cfg.leakage_realisations, band=band)
-        # phase wrapping in the ultralow band (direct path, residuals modulo the period, tracked)
-        r["wrap"] = sweep("wrap", psr, amplitudes=cfg.wrap_amplitudes, realisations=cfg.wrap_realisations,
-                          band=(1e-12, 1e-9), phase_wrap=True)
-        r["wrap_exceed"] = _exceed_half_period(psr, cfg)
-        r["wrap_linear"] = sweep("wrap-linear", psr, amplitudes=cfg.wrap_amplitudes,
-                                 realisations=cfg.wrap_realisations, band=(1e-12, 1e-9))
-        # exact predictions beside the Monte Carlo
-        t1 = time.perf_counter()
-        r["predicted"] = {k: np.asarray(v) for k, v in C.predicted(psr, grid, band=cfg.band).items()
-                          if k in ("ratio", "gwb_std", "chi2_reduced", "p_outside_2sigma", "formal_error")}
-        # of the real TOAs, once for both fits: the data set's own JUMPs and its per-group EFACs
-        real_toas = real[name] if real else (psr if data else None)
-        own = None if real_toas is None else {
-            "jumps": C.own_jump_masks(name, data or switch_data, real_toas), "efac": C.efac_factors(real_toas)}
-        r["switches"] = _switches(name, psr, cfg, real.get(name) if real else None, tab, own)
-        # XDOT's row comes from the fit that includes it: its switches too
-        real_x = C.with_extra_fit(real[name], ("XDOT",)) if real and name in real else None
-        for sw, vals in _switches(name, psrx, cfg, real_x, tabx, own).items():
-            if "XDOT" in vals:
-                r["switches"].setdefault(sw, {})["XDOT"] = vals["XDOT"]
-        timer.mark("predict", t1)
-        r["psr"] = psr
-        results["pulsars"][name] = r
+        pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
+        name = names.pop()
+        child = (name, pool.submit(_pulsar_part_in_process, name, job))
+    try:
+        log("loading pulsars" + (f" from {data}" if data else " (built-in)"))
+        results = {"config": asdict(cfg), "pulsars": {}, "mode": "data" if data else "builtin"}
+        for name in names:
+            results["pulsars"][name] = _pulsar_part(name, job, log, timer)
+        if child is not None:
+            r, lines, parts = child[1].result()
+            for line in lines:
+                log(line)
+            for k, v in parts.items():
+                timer.parts[k] = timer.parts.get(k, 0.0) + v
+            results["pulsars"][child[0]] = r
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    results["pulsars"] = {n: results["pulsars"][n] for n in PULSARS}
     if data is None:            # how much the built-in results depend on the schedule's draw
-        t1 = time.perf_counter()
-        results["schedule_spread"] = _schedule_spread(cfg, 2 if cfg.quick_mode else 20)
-        timer.mark("predict", t1)
+        results["schedule_spread"] = {n: r.pop("schedule_spread") for n, r in results["pulsars"].items()}
     # the sampling argument (Sect. 4.2): uniform bi-monthly 15-yr schedules
-    t1 = time.perf_counter()
-    results["sampling"] = _sampling(psrs, cfg, real)
-    timer.mark("predict", t1)
+    results["sampling"] = _sampling({n: r.pop("sampling") for n, r in results["pulsars"].items()})
     t1 = time.perf_counter()
     results["figures"] = figures.make_all(out, results, cfg, log=log)
     timer.mark("figures", t1)
@@ -167,6 +124,110 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
     C.clear_design_cache()
     log(f"wrote {out / 'README.md'} and {out / 'summary.json'} in {timer.total:.1f} s")
     return summary
+
+
+def _pulsar_part_in_process(name, job):
+    """:func:`_pulsar_part` in a worker process: (results without the Pulsar, log lines, timer
+    parts)."""
+    lines = []
+    timer = C.Timer()
+    r = _pulsar_part(name, job, lines.append, timer)
+    r.pop("psr")
+    C.clear_design_cache()
+    return r, lines, timer.parts
+
+
+def _pulsar_part(name, job, log, timer):
+    """Everything of one pulsar: its tables, grids, limits, bands, leakage and wrapping sweeps,
+    the exact predictions and switches, its schedule spread and its part of the sampling test."""
+    cfg, data, switch_data = job.cfg, job.data, job.switch_data
+    store = _Store(pathlib.Path(job.outdir) / "runs")
+    base = asdict(cfg)
+
+    def sweep(label, psr, **kw):
+        key = [label, _psr_key(psr), base, {k: str(v) for k, v in kw.items()}]
+        t0 = time.perf_counter()
+        res, cached = store.get(f"{psr.name}-{label}", key,
+                                lambda: C.run_sweep(psr, cfg, workers=job.workers, **kw))
+        timer.mark("sweeps", t0)
+        log(f"  {psr.name} {label}: {'reused' if cached else f'{time.perf_counter() - t0:.1f} s'}")
+        return res
+
+    t0 = time.perf_counter()
+    psr, src = C.load_pulsar_named(name, data, clock_dir=job.clock_dir)
+    real_psr = None
+    if data is None and switch_data is not None:
+        real_psr = C.load_real(name, switch_data, clock_dir=job.clock_dir)[0]
+    timer.mark("load", t0)
+
+    grid = C.grid(cfg.grid_amplitudes)
+    lim_grid = C.grid(cfg.limit_amplitudes)
+    band_grid = C.grid(cfg.band_amplitudes)
+    spectra = C.spectra_for_limits()
+    if cfg.quick_mode:          # the power law, svc08 and one shape of the robustness grid
+        spectra = dict(list(spectra.items())[:3])
+    psrx = C.with_extra_fit(psr, ("XDOT",))
+    real_x = C.with_extra_fit(real_psr, ("XDOT",)) if real_psr is not None else None
+    for p in (psrx, real_x):        # the XDOT fit's design matrix first: the other fit's is its columns
+        if p is not None:
+            C.design(p)
+    log(f"{name}: {len(psr.toas)} TOAs, {len(psr.fit_names)} fitted ({src})")
+    r = {"source": src, "ntoa": len(psr.toas), "fit": list(psr.fit_names)}
+    # Tables 1-2: exactly A = 1e-14
+    tab = sweep("table", psr, amplitudes=(cfg.table_amplitude,), realisations=cfg.table_realisations)
+    tabx = sweep("table-xdot", psrx, amplitudes=(cfg.table_amplitude,), realisations=cfg.table_realisations)
+    r["table"] = C.table_rows(name, tab, tabx)
+    r["table_sweep"] = tab
+    # the main grid (Figures 2-4, claims)
+    r["grid"] = sweep("grid", psr, amplitudes=grid, realisations=cfg.realisations)
+    # Table 3 grids, one per spectrum
+    px_true = float(psr.params["PX"])
+    r["limits"] = {}
+    for key, spec in spectra.items():
+        res = sweep(f"limit-{key.replace(':', '_')}", psr, amplitudes=lim_grid,
+                    realisations=cfg.limit_realisations, spectrum=spec)
+        mc = C.upper_limits_mc(name, res, px_true)
+        fine = C.grid((*cfg.limit_amplitudes[:2], 100 if cfg.quick_mode else 400))
+        mc["predicted"] = C.upper_limits_predicted(name, psr, spec, cfg.band, px_true, fine)
+        r["limits"][key] = mc
+    t1 = time.perf_counter()
+    r["limit_gradient"] = _limit_gradient(name, psr, cfg, px_true)
+    timer.mark("predict", t1)
+    r["limit_switches"] = _limit_switches(name, psr, cfg, real_psr, px_true)
+    # Figure 7: PBDOT and XDOT in the normal and ultralow bands (fit with XDOT)
+    r["bands"] = {b: sweep(f"band-{b}", psrx, amplitudes=band_grid, realisations=cfg.band_realisations,
+                           band=rng) for b, rng in (("normal", (1e-9, 1e-7)), ("ultralow", (1e-12, 1e-9)))}
+    # Sect. 4.1: narrow bands around 1/yr and 2/yr
+    yr = 1.0 / (365.25 * 86400.0)
+    r["leakage"] = {}
+    for lab, band in (("normal", cfg.band), ("1/yr", (0.9 * yr, 1.1 * yr)), ("2/yr", (1.9 * yr, 2.1 * yr))):
+        r["leakage"][lab] = sweep(f"leak-{lab.replace('/', '')}", psr, amplitudes=(cfg.leakage_amplitude,),
+                                  realisations=cfg.leakage_realisations, band=band)
+    # phase wrapping in the ultralow band (direct path, residuals modulo the period, tracked)
+    r["wrap"] = sweep("wrap", psr, amplitudes=cfg.wrap_amplitudes, realisations=cfg.wrap_realisations,
+                      band=(1e-12, 1e-9), phase_wrap=True)
+    r["wrap_exceed"] = _exceed_half_period(psr, cfg)
+    r["wrap_linear"] = sweep("wrap-linear", psr, amplitudes=cfg.wrap_amplitudes,
+                             realisations=cfg.wrap_realisations, band=(1e-12, 1e-9))
+    # exact predictions beside the Monte Carlo
+    t1 = time.perf_counter()
+    r["predicted"] = {k: np.asarray(v) for k, v in C.predicted(psr, grid, band=cfg.band).items()
+                      if k in ("ratio", "gwb_std", "chi2_reduced", "p_outside_2sigma", "formal_error")}
+    # of the real TOAs, once for both fits: the data set's own JUMPs and its per-group EFACs
+    real_toas = real_psr if real_psr is not None else (psr if data else None)
+    own = None if real_toas is None else {
+        "jumps": C.own_jump_masks(name, data or switch_data, real_toas), "efac": C.efac_factors(real_toas)}
+    r["switches"] = _switches(name, psr, cfg, real_psr, tab, own)
+    # XDOT's row comes from the fit that includes it: its switches too
+    for sw, vals in _switches(name, psrx, cfg, real_x, tabx, own).items():
+        if "XDOT" in vals:
+            r["switches"].setdefault(sw, {})["XDOT"] = vals["XDOT"]
+    if data is None:            # how much the built-in results depend on the schedule's draw
+        r["schedule_spread"] = _schedule_spread(name, cfg, 2 if cfg.quick_mode else 20)
+    r["sampling"] = _sampling_one(name, psr, cfg, real_psr)
+    timer.mark("predict", t1)
+    r["psr"] = psr
+    return r
 
 
 def _switches(name, psr, cfg, real_psr, tab, own=None):
@@ -241,31 +302,29 @@ def _regrouped_ratios(psr, masks, amplitudes, band):
     return {n: float(v) for n, v in zip(names, np.asarray(pr["ratio"][0])) if not n.startswith("JUMP")}
 
 
-def _schedule_spread(cfg, n):
-    """Exact predicted error ratios at A = 1e-14 on ``n`` other draws of each built-in schedule
+def _schedule_spread(name, cfg, n):
+    """Exact predicted error ratios at A = 1e-14 on ``n`` other draws of a built-in schedule
     (same backend groups, eras and counts; seeds 1000…): the sampling variance of a synthetic
     schedule, which the single built-in draw cannot show."""
     from jaxtiming.builtin import builtin_schedule
     from jaxtiming.paper_tables import published_table, read_builtin_par
     from jaxtiming.pulsar import load_pulsar, with_flag_jumps
 
-    out = {}
-    for name in PULSARS:
-        par0 = read_builtin_par(name)
-        tab = published_table(name)
-        vals = {}
-        for k in range(n):
-            tim = builtin_schedule(name, seed=1000 + k)
-            psr = C._quiet_load(load_pulsar, with_flag_jumps(par0, tim, "f"), tim)
-            r = np.asarray(C.predicted(psr, [cfg.table_amplitude], band=cfg.band)["ratio"][0])
-            for p, v in zip(psr.fit_names, r):
-                if p in C.TABLE_PARAMS and p in tab:
-                    vals.setdefault(p, []).append(float(v))
-        out[name] = {p: {"median": float(np.median(v)), "min": float(np.min(v)), "max": float(np.max(v)),
-                         "published": float(tab[p]["ratio"]),
-                         "fraction_within_2": float(np.mean([0.5 <= x / tab[p]["ratio"] <= 2 for x in v])),
-                         "draws": len(v)} for p, v in vals.items()}
-    return out
+    par0 = read_builtin_par(name)
+    tab = published_table(name)
+    vals = {}
+    for k in range(n):
+        tim = builtin_schedule(name, seed=1000 + k)
+        psr = C._quiet_load(load_pulsar, with_flag_jumps(par0, tim, "f"), tim)
+        C.design(C.with_extra_fit(psr, ("XDOT",)))   # the built-in XDOT fit's program: no new one
+        r = np.asarray(C.predicted(psr, [cfg.table_amplitude], band=cfg.band)["ratio"][0])
+        for p, v in zip(psr.fit_names, r):
+            if p in C.TABLE_PARAMS and p in tab:
+                vals.setdefault(p, []).append(float(v))
+    return {p: {"median": float(np.median(v)), "min": float(np.min(v)), "max": float(np.max(v)),
+                "published": float(tab[p]["ratio"]),
+                "fraction_within_2": float(np.mean([0.5 <= x / tab[p]["ratio"] <= 2 for x in v])),
+                "draws": len(v)} for p, v in vals.items()}
 
 
 def _limit_gradient(name, psr, cfg, px_true):
@@ -338,12 +397,12 @@ def _exceed_half_period(psr, cfg):
     from jaxtiming.inject import inject_residuals
 
     half = 0.5 / float(psr.params["F0"])
-    out = []
-    for a in cfg.wrap_amplitudes:
-        res, _ = inject_residuals(psr, a, band=(1e-12, 1e-9), sources=cfg.sources,
-                                  realisations=cfg.wrap_realisations, seed=cfg.seed)
-        out.append(float(np.mean(np.max(np.abs(res), axis=1) > half)))
-    return out
+    a0 = cfg.wrap_amplitudes[0]
+    res, _ = inject_residuals(psr, a0, band=(1e-12, 1e-9), sources=cfg.sources,
+                              realisations=cfg.wrap_realisations, seed=cfg.seed)
+    # the same sources at every amplitude: the residuals scale with A (the power law's h_c ∝ A)
+    peak = np.max(np.abs(res), axis=1) / a0
+    return [float(np.mean(peak * a > half)) for a in cfg.wrap_amplitudes]
 
 
 def _spec(s):
@@ -352,31 +411,34 @@ def _spec(s):
     return as_spectrum(s)
 
 
-def _sampling(psrs, cfg, real):
-    """PX error ratios and absolute GWB-induced PX errors at A = 1e-14 on identical uniform
-    schedules, on the study's schedules, and the correlations of both."""
+def _sampling_one(name, study, cfg, real_psr):
+    """PX error ratio and absolute GWB-induced PX error at A = 1e-14 of one pulsar on a uniform
+    schedule, on the study's schedule, and on the real TOAs (fitting the uniform set), with the
+    correlations of each."""
     A = [cfg.table_amplitude]
-    res = {}
-    for name in PULSARS:
-        u = C.uniform_pulsar(name)
-        study = psrs[name][0]
-        same = study.with_fit(C.UNIFORM_FIT)                 # this study's TOAs, the uniform fit
-        pu = C.predicted(u, A, band=cfg.band)
-        ps = C.predicted(same, A, band=cfg.band)
-        ju, js = list(u.fit_names).index("PX"), list(same.fit_names).index("PX")
-        res[name] = {
-            "ecliptic_latitude_deg": C.ecliptic_latitude_deg(psrs[name][0]),
-            "px_mas": float(psrs[name][0].params["PX"]),
-            "uniform": {"px_ratio": float(pu["ratio"][0, ju]), "px_gwb_std_mas": float(pu["gwb_std"][0, ju]),
-                        **C.correlation_summary(u)},
-            "study": {"px_ratio": float(ps["ratio"][0, js]), "px_gwb_std_mas": float(ps["gwb_std"][0, js]),
-                      **C.correlation_summary(same)},
-        }
-        if real is not None:
-            rs = real[name].with_fit(C.UNIFORM_FIT)
-            pr = C.predicted(rs, A, band=cfg.band)
-            jr = list(rs.fit_names).index("PX")
-            res[name]["real"] = {"px_ratio": float(pr["ratio"][0, jr]), **C.correlation_summary(rs)}
+    u = C.uniform_pulsar(name)
+    same = study.with_fit(C.UNIFORM_FIT)                 # this study's TOAs, the uniform fit
+    pu = C.predicted(u, A, band=cfg.band)
+    ps = C.predicted(same, A, band=cfg.band)
+    ju, js = list(u.fit_names).index("PX"), list(same.fit_names).index("PX")
+    res = {
+        "ecliptic_latitude_deg": C.ecliptic_latitude_deg(study),
+        "px_mas": float(study.params["PX"]),
+        "uniform": {"px_ratio": float(pu["ratio"][0, ju]), "px_gwb_std_mas": float(pu["gwb_std"][0, ju]),
+                    **C.correlation_summary(u)},
+        "study": {"px_ratio": float(ps["ratio"][0, js]), "px_gwb_std_mas": float(ps["gwb_std"][0, js]),
+                  **C.correlation_summary(same)},
+    }
+    if real_psr is not None:
+        rs = real_psr.with_fit(C.UNIFORM_FIT)
+        pr = C.predicted(rs, A, band=cfg.band)
+        jr = list(rs.fit_names).index("PX")
+        res["real"] = {"px_ratio": float(pr["ratio"][0, jr]), **C.correlation_summary(rs)}
+    return res
+
+
+def _sampling(res):
+    """The two pulsars' :func:`_sampling_one` and the ratios the paper's argument compares."""
     a, b = res["J0437-4715"], res["J1713+0747"]
     res["expected_cosbeta_over_D"] = (math.cos(math.radians(a["ecliptic_latitude_deg"])) * a["px_mas"]
                                       / (math.cos(math.radians(b["ecliptic_latitude_deg"])) * b["px_mas"]))
