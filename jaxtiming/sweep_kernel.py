@@ -159,10 +159,11 @@ def _cached_chebyshev_design(tau, band):
     return _DESIGNS[key]
 
 
-def _bucket(n, step=32, least=64):
+def _bucket(n, step=8, least=64):
     """Sizes of the fast-path arrays rounded up (at least ``least``, then multiples of ``step``)
-    so that sweeps over different bands share a compiled program; the padding is zeros, which
-    add nothing to the offsets or to χ² (exactly)."""
+    so that sweeps over narrow or low bands (a few dozen Chebyshev terms) share a compiled
+    program, while a normal band's ~200 terms grow by < 5%; the padding is zeros, which add
+    nothing to the offsets or to χ² (exactly)."""
     return max(least, step * math.ceil(n / step))
 
 
