@@ -53,13 +53,18 @@ def _ops(*xs):
     return _JaxOps if any(isinstance(x, jax.core.Tracer) for x in leaves) else _HostOps
 
 
-def _weighted_fit(M, sigma_s, xp=_JaxOps):
-    """(P, cov) of the WLS fit via a QR factorisation of the whitened, column-normalised design
-    matrix (normal equations would square its condition number); differentiable in σ."""
+def _qr_fit(M, sigma_s, xp=_JaxOps):
+    """(Q, R⁻¹, d): QR factorisation of the whitened, column-normalised design matrix
+    W^½M/d = QR (normal equations would square its condition number)."""
     A = M / sigma_s[:, None]
     d = xp.sqrt(xp.sum(A * A, axis=0))
     Q, R = xp.linalg.qr(A / d)
-    Rinv = xp.solve_triangular(R, xp.eye(R.shape[0]), lower=False)
+    return Q, xp.solve_triangular(R, xp.eye(R.shape[0]), lower=False), d
+
+
+def _weighted_fit(M, sigma_s, xp=_JaxOps):
+    """(P, cov) of the WLS fit from :func:`_qr_fit`; differentiable in σ."""
+    Q, Rinv, d = _qr_fit(M, sigma_s, xp)
     P = (Rinv @ Q.T) / d[:, None] / sigma_s[None, :]
     return P, (Rinv @ Rinv.T) / xp.outer(d, d)
 
@@ -133,10 +138,7 @@ def _host_fit_response(M, sigma_s, F):
     factorisation W^½M/d = QR, |W^½(I − MP)F_j|² = |W^½F_j|² − |Qᵀ W^½F_j|², one (npar, N, 2J)
     product instead of three passes over F (~25× faster); columns the fit absorbs to within
     :data:`_ABSORBED` of their norm (frequencies far below 1/T) are recomputed explicitly."""
-    A = M / sigma_s[:, None]
-    d = np.sqrt(np.sum(A * A, axis=0))
-    Q, R = np.linalg.qr(A / d)
-    Rinv = scipy.linalg.solve_triangular(R, np.eye(R.shape[0]), lower=False)
+    Q, Rinv, d = _qr_fit(M, sigma_s, _HostOps)
     Z = (Q / sigma_s[:, None]).T @ F
     G = (Rinv @ Z) / d[:, None]
     norm2 = np.einsum("ij,ij,i->j", F, F, sigma_s**-2.0)
