@@ -280,7 +280,7 @@ def _cmd_paper(a):
 
     switch = a.switch_data or os.environ.get("JAXTIMING_DATA") or None
     run_paper(a.output, quick=a.quick, data=a.data, clock_dir=a.clock_dir, switch_data=switch if not a.data else None,
-              seed=a.seed, workers=a.workers, log=lambda m: print(m, flush=True))
+              seed=a.seed, workers=a.workers, jumps=a.jumps, log=lambda m: print(m, flush=True))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -386,6 +386,11 @@ def build_parser() -> argparse.ArgumentParser:
                                          "(default $JAXTIMING_DATA; none: that switch is not tried)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, help="processes for the large sweeps (default: the CPU cores)")
+    from jaxtiming.paper.config import JUMP_STRUCTURES
+
+    p.add_argument("--jumps", default="infer", choices=("infer", *JUMP_STRUCTURES),
+                   help="JUMP structure of the fit (the paper's is unpublished; default: inferred from "
+                        "its tables' binary and DM rows)")
     _add_clock(p)
     p.set_defaults(func=_cmd_paper)
     return ap

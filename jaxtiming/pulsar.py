@@ -159,6 +159,38 @@ class Pulsar:
             raise ModelError(f"cannot fit {', '.join(bad)}: not a parameter of the {self.name} model")
         return replace(self, fit_names=("Offset", *req))
 
+    def with_jumps(self, masks) -> Pulsar:
+        """The same pulsar fitting one new JUMP per TOA mask of ``masks`` ({label: bool (N,)})
+        instead of its own JUMPs, which stay in the model at their values, held fixed (so the
+        residuals do not change); nothing is read or barycentred again.
+
+        Masks selecting no TOA are dropped; when the masks cover every TOA the largest gets no
+        JUMP (with the offset it would be degenerate), the rule of :func:`with_flag_jumps`.  The
+        new JUMPs are named ``JUMPn`` after the existing ones, in the order of ``masks``.
+        """
+        from dataclasses import replace
+
+        n = len(self.toas)
+        ms = {}
+        for k, m in masks.items():
+            m = np.asarray(m, dtype=bool)
+            if m.shape != (n,):
+                raise ModelError(f"{self.name}: JUMP mask {k!r} has shape {m.shape}, expected ({n},)")
+            if m.any():
+                ms[k] = m
+        if ms and np.logical_or.reduce(list(ms.values())).all():
+            ms.pop(max(ms, key=lambda k: int(ms[k].sum())))
+        old = tuple(self.spec.jumps)
+        start = 1 + max((int(k[4:]) for k in old if k[4:].isdigit()), default=0)
+        new = tuple(f"JUMP{start + i}" for i in range(len(ms)))
+        data = dict(self.data)
+        rows = ([np.asarray(data["jump_masks"])] if old else []) + [m.astype(np.float64)[None] for m in ms.values()]
+        if rows:
+            data["jump_masks"] = jnp.asarray(np.vstack(rows))
+        fit = [k for k in self.fit_names if k != "Offset" and k not in old] + list(new)
+        return replace(self, params={**self.params, **dict.fromkeys(new, 0.0)}, data=data,
+                       spec=replace(self.spec, jumps=old + new), fit_names=("Offset", *fit))
+
     def fit(self, *, fit=None, iterations: int = 1) -> FitResult:
         """Weighted least-squares fit, relinearised ``iterations`` times (1 = linearised fit)."""
         names = tuple(self.fit_names if fit is None else fit)

@@ -35,3 +35,43 @@ def test_with_fit_equals_a_reloaded_pulsar():
     assert np.array_equal(a.design_matrix(), b.design_matrix())
     with pytest.raises(ModelError, match="NOPE"):
         psr.with_fit(("F0", "NOPE"))
+
+
+def test_with_jumps_equals_a_pulsar_loaded_with_those_jumps():
+    """Pulsar.with_jumps (regrouped JUMPs, no reloading): the same design matrix and residuals
+    as the files loaded with one JUMP per merged group (a new tim flag, ``with_flag_jumps``) and
+    the old JUMPs removed (their values are 0 here); the old JUMPs leave the fit but stay in the
+    model; empty masks are dropped, covering masks lose the largest, a wrong shape is an error."""
+    import dataclasses
+
+    import numpy as np
+    import pytest
+
+    from jaxtiming.errors import ModelError
+    from jaxtiming.paper.config import JUMP_STRUCTURES
+    from jaxtiming.pulsar import load_pulsar, with_flag_jumps
+
+    psr = jt.builtin_pulsar("J1713+0747")
+    lab = np.array([JUMP_STRUCTURES["one per instrument"](fl["f"]) for fl in psr.tim.flags])
+    masks = {k: lab == k for k in np.unique(lab)}
+    a = psr.with_jumps({**masks, "empty": np.zeros(len(lab), bool)})
+    tim2 = dataclasses.replace(psr.tim, flags=tuple({**fl, "inst": k} for fl, k in zip(psr.tim.flags, lab)))
+    par0 = dataclasses.replace(psr.par, jumps=(),
+                               params={k: v for k, v in psr.par.params.items() if not k.startswith("JUMP")},
+                               fit=frozenset(k for k in psr.par.fit if not k.startswith("JUMP")))
+    b = load_pulsar(with_flag_jumps(par0, tim2, "inst"), tim2)
+    ja = [n for n in a.fit_names if n.startswith("JUMP")]
+    jb = [n for n in b.fit_names if n.startswith("JUMP")]
+    assert len(ja) == len(jb) == len(masks) - 1           # the largest group is the reference
+    assert not set(ja) & set(psr.spec.jumps) and set(psr.spec.jumps) <= set(a.spec.jumps)
+    Ma, Mb = a.design_matrix(), b.design_matrix()
+    col_a = dict(zip(a.fit_names, Ma.T))
+    col_b = dict(zip(b.fit_names, Mb.T))
+    for n in a.fit_names:
+        if not n.startswith("JUMP"):
+            np.testing.assert_allclose(col_a[n], col_b[n], rtol=1e-12, atol=0)
+    for x, y in zip(ja, jb):
+        np.testing.assert_allclose(col_a[x], col_b[y], rtol=1e-12, atol=0)
+    assert np.array_equal(a.residuals(), psr.residuals())
+    with pytest.raises(ModelError, match="shape"):
+        psr.with_jumps({"bad": np.ones(3, bool)})

@@ -92,7 +92,6 @@ def test_jump_regrouping():
     from jaxtiming.errors import JaxtimingError
     from jaxtiming.paper import compute as C
     from jaxtiming.paper.config import JUMP_STRUCTURES
-    from jaxtiming.paper.run import _regrouped_ratios
     from jaxtiming.predict import predict
     from jaxtiming.spectra import as_spectrum
 
@@ -100,7 +99,7 @@ def test_jump_regrouping():
     A, band = [1e-14], (1e-9, 1e-7)
     base = C.predicted(psr, A, band=band)
     ref = {n: float(v) for n, v in zip(psr.fit_names, np.asarray(base["ratio"][0])) if not n.startswith("JUMP")}
-    same = _regrouped_ratios(psr, C.group_masks(psr, lambda g: g), A, band)
+    same = C.regrouped_ratios(psr, C.group_masks(psr, lambda g: g), A, band)
     assert same.keys() == ref.keys()
     assert max(abs(same[k] / ref[k] - 1) for k in ref) < 1e-3
     # one label for every TOA: the largest (only) mask is held fixed -> no JUMP columns
@@ -109,13 +108,59 @@ def test_jump_regrouping():
     nj = psr.with_fit([n for n in psr.fit_names if not n.startswith("JUMP")])
     t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
     direct = predict(jnp.asarray(nj.design_matrix()), psr.sigma_s, t, A, spectrum=as_spectrum("powerlaw"), band=band)
-    merged = _regrouped_ratios(psr, C.group_masks(psr, lambda g: "all"), A, band)
+    merged = C.regrouped_ratios(psr, C.group_masks(psr, lambda g: "all"), A, band)
     assert max(abs(merged[k] / float(v) - 1) for k, v in zip(nj.fit_names, np.asarray(direct["ratio"][0]))) < 1e-9
     # merging changes the fit: fewer JUMPs, other ratios
     inst = C.group_masks(psr, JUMP_STRUCTURES["one per instrument"])
     assert 1 < len(inst) < len(C.group_masks(psr, lambda g: g))
     with pytest.raises(JaxtimingError, match="MULTI_XYZ"):
         JUMP_STRUCTURES["one per instrument"]("MULTI_XYZ")
+
+
+def test_jump_structure_inference_scores():
+    """The inference's score is the rms of ln(ours/published) over the binary and DM rows
+    (computed here by hand from the published Table 2), the astrometric rows do not enter it,
+    and the structure with the lowest score is adopted."""
+    from jaxtiming.paper import compute as C
+    from jaxtiming.paper_tables import published_table
+
+    tab = published_table("J1713+0747")
+    rows = ("DM", "PB", "PBDOT", "T0", "A1", "OM", "KOM", "KIN", "M2", "ECC")   # no OMDOT in Table 2
+    pub = {p: float(tab[p]["ratio"]) for p in rows + C.ASTROMETRIC}
+    good = {p: 1.1 * v for p, v in pub.items()}
+    bad = {**{p: 2.0 * v for p, v in pub.items()}, "PMRA": pub["PMRA"]}
+    out = C.infer_jump_structure("J1713+0747", {"a": bad, "b": good})
+    assert out["adopted"] == "b"
+    assert out["scores"]["b"] == pytest.approx(math.log(1.1), rel=1e-12)
+    assert out["scores"]["a"] == pytest.approx(math.log(2.0), rel=1e-12)
+    assert set(out["rows"]) == set(rows)
+    # the astrometric rows do not move the score
+    moved = {**good, **{p: 100 * pub[p] for p in C.ASTROMETRIC}}
+    assert C.infer_jump_structure("J1713+0747", {"b": moved})["scores"]["b"] == out["scores"]["b"]
+
+
+def test_inferred_jump_structures_of_the_built_in_pulsars():
+    """The structure inferred for each built-in pulsar (exact prediction at A = 1e-14) and the
+    test the inference leaves out: that structure's astrometric rows within a factor 2 of the
+    published ratios (exact prediction: no Monte-Carlo error)."""
+    from jaxtiming.builtin import builtin_pulsar
+    from jaxtiming.paper import compute as C
+    from jaxtiming.paper_tables import published_table
+
+    for name, want in (("J0437-4715", "one per -f group"), ("J1713+0747", "none")):
+        psr = builtin_pulsar(name)
+        ratios = C.jump_structure_ratios(psr, 1e-14, (1e-9, 1e-7))
+        assert set(ratios) == {"one per -f group", "none", "one per instrument", "one per instrument and band",
+                               "one per receiver and instrument"}
+        inf = C.infer_jump_structure(name, ratios)
+        assert inf["adopted"] == want, inf["scores"]
+        fitted = C.with_jump_structure(psr, want)
+        pr = dict(zip(fitted.fit_names, np.asarray(C.predicted(fitted, [1e-14], band=(1e-9, 1e-7))["ratio"][0])))
+        tab = published_table(name)
+        for p in C.ASTROMETRIC:
+            assert 0.5 <= pr[p] / tab[p]["ratio"] <= 2.0, (name, p, pr[p])
+            # the regrouped prediction the inference used is the fitted pulsar's
+            assert ratios[want][p] == pytest.approx(pr[p], rel=1e-3)
 
 
 @pytest.mark.skipif(not DATA.is_dir(), reason="needs ../shared/data")
@@ -215,11 +260,19 @@ def test_quick_report_products(quick_builtin):
     for psr in ("J0437-4715", "J1713+0747"):
         assert s["upper_limits"]["powerlaw"][psr]["implied_by_published_table"] > 0
     sw = s["tables"]["J1713+0747"]["_switches"]
-    # the built-in J1713+0747 has 10/50-cm groups and JUMPs: both switches apply, to XDOT's fit too
-    for key in ("frequency coverage: 20-cm TOAs only (the paper's Sect. 2)", "no JUMPs (one backend)"):
+    # the fitted JUMP structure is the best-scoring one; the others are switches, to XDOT's fit too
+    for psr in ("J0437-4715", "J1713+0747"):
+        js = s["jump_structure"][psr]
+        assert js["chosen_by"] == "inferred" and js["adopted"] == min(js["scores"], key=js["scores"].get)
+        others = [k for k in js["scores"] if k != js["adopted"]]
+        assert len(others) == 4
+        for k in others:
+            assert "PMRA" in s["tables"][psr]["_switches"][f"JUMPs: {k}"]
+    # the built-in J1713+0747 has 10/50-cm groups: the coverage switch applies, to XDOT's fit too
+    for key in ("frequency coverage: 20-cm TOAs only (the paper's Sect. 2)", "JUMPs: one per -f group"):
         assert "PMRA" in sw[key] and "XDOT" in sw[key]
     if DATA.is_dir():
-        assert "XDOT" in sw["sampling: the real TOAs, no JUMPs (one backend)"]
+        assert "XDOT" in sw["sampling: the real TOAs, JUMPs: one per -f group"]
     for psr in ("J0437-4715", "J1713+0747"):
         g = s["upper_limits"]["powerlaw"][psr]["predicted_gradient"]
         # more TOAs on the same schedule can only tighten the limit; a more negative alpha at
@@ -255,15 +308,17 @@ def test_quick_rerun_reuses_stored_sweeps(quick_builtin, capsys):
 
 @pytest.mark.skipif(not DATA.is_dir(), reason="shared data not available")
 def test_quick_on_real_data(tmp_path):
-    """`--data` runs the same analysis on the paper's real TOAs; the astrometric rows come out
-    within a factor 2 of the published ratios (a Monte-Carlo error of 5% at 200 realisations
-    cannot move a ratio by a factor 2)."""
+    """`--data` runs the same analysis on the paper's real TOAs (the JUMP structures inferred
+    there too); the astrometric rows come out within a factor 2 of the published ratios (the
+    nearest edge is J1713+0747's RAJ at 0.66 in the exact prediction; a Monte-Carlo error of 5%
+    at 200 realisations cannot move a ratio that far)."""
     from jaxtiming.cli import main
 
     assert main(["paper", "--quick", "--data", str(DATA), "-o", str(tmp_path)]) == 0
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["mode"] == "data"
-    for psr in ("J0437-4715",):
+    assert s["jump_structure"]["J1713+0747"]["adopted"] == "none"
+    for psr in ("J0437-4715", "J1713+0747"):
         for p in ("RAJ", "DECJ", "PMRA", "PMDEC", "PX"):
             row = s["tables"][psr][p]
             assert 0.5 <= row["ratio"] / row["published_ratio"] <= 2.0, (psr, p, row["ratio"])

@@ -12,7 +12,7 @@ import warnings
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
-from jaxtiming.paper.config import REAL_DATA, ROBUSTNESS_GRID, VLBI_PARALLAX
+from jaxtiming.paper.config import JUMP_EVIDENCE_ROWS, JUMP_STRUCTURES, REAL_DATA, ROBUSTNESS_GRID, VLBI_PARALLAX
 
 __all__ = ["load_pulsar_named", "run_sweep", "table_rows", "fraction_above", "limit_from_fraction",
            "upper_limits_mc", "upper_limits_predicted", "spectra_for_limits", "moments"]
@@ -173,6 +173,78 @@ def group_masks(psr, label_of):
     """{label: TOA mask} merging the ``-f`` backend groups of ``psr`` by ``label_of(group)``."""
     labels = np.array([label_of(fl.get("f")) for fl in psr.tim.flags])
     return {lab: labels == lab for lab in np.unique(labels)}
+
+
+def structure_masks(psr, label):
+    """{label: TOA mask} of JUMP structure ``label`` (:data:`JUMP_STRUCTURES`) on ``psr``'s
+    ``-f`` groups ({} for ``"none"``); raises :class:`JaxtimingError` where a group's
+    instrument is unknown or a TOA has no ``-f`` flag."""
+    if label not in JUMP_STRUCTURES:
+        raise JaxtimingError(f"unknown JUMP structure {label!r} (known: {', '.join(JUMP_STRUCTURES)})")
+    rule = JUMP_STRUCTURES[label]
+    if rule is None:
+        return {}
+    if any("f" not in fl for fl in psr.tim.flags):
+        raise JaxtimingError(f"{psr.tim.path}: JUMP structure {label!r} needs a -f flag on every TOA")
+    return group_masks(psr, rule)
+
+
+def with_jump_structure(psr, label):
+    """``psr`` fitting JUMP structure ``label``: one per ``-f`` group is how a data set is
+    loaded (returned as it is), ``"none"`` fits no JUMP, the others merge groups
+    (:meth:`~jaxtiming.pulsar.Pulsar.with_jumps`; the loaded JUMPs stay, held fixed)."""
+    if label == "one per -f group":
+        return psr
+    if label == "none":
+        return psr.with_fit([n for n in psr.fit_names if not n.startswith("JUMP")])
+    return psr.with_jumps(structure_masks(psr, label))
+
+
+def regrouped_ratios(psr, masks, amplitudes, band):
+    """Predicted ratios of the fit with the pulsar's JUMPs replaced by one per mask of ``masks``
+    (none: no JUMPs); the timing parameters' rows only."""
+    import jax.numpy as jnp
+
+    from jaxtiming.predict import predict
+    from jaxtiming.spectra import as_spectrum
+
+    M, names = regrouped_jumps(psr, masks)
+    t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
+    pr = predict(jnp.asarray(M), psr.sigma_s, t, amplitudes, spectrum=as_spectrum("powerlaw"), band=band)
+    return {n: float(v) for n, v in zip(names, np.asarray(pr["ratio"][0])) if not n.startswith("JUMP")}
+
+
+def jump_structure_ratios(psr, amplitude, band):
+    """{structure label: predicted ratios at ``amplitude``} for every JUMP structure that applies
+    to ``psr``'s ``-f`` groups (exact Gaussian prediction); {} when a TOA has no ``-f`` flag
+    (the structures are made of the groups)."""
+    out = {}
+    if any("f" not in fl for fl in psr.tim.flags):
+        return out
+    for label in JUMP_STRUCTURES:
+        try:
+            masks = structure_masks(psr, label)
+        except JaxtimingError:             # no -f flags, or a group of unknown instrument
+            continue
+        out[label] = regrouped_ratios(psr, masks, [amplitude], band)
+    return out
+
+
+def infer_jump_structure(name, ratios):
+    """The JUMP structure of the paper's fit, inferred from its table: the structure whose
+    predicted ratios (``ratios``: :func:`jump_structure_ratios`) lie nearest the published ones
+    over :data:`JUMP_EVIDENCE_ROWS`, by the rms of ln(ours / published).  The astrometric rows
+    are not used: they test the choice.  Returns {"adopted", "scores", "rows"}; "adopted" is
+    None when no structure applies."""
+    from jaxtiming.paper_tables import published_table
+
+    tab = published_table(name)
+    scores = {}
+    for label, r in ratios.items():
+        rows = [p for p in JUMP_EVIDENCE_ROWS if p in tab and p in r and r[p] > 0]
+        scores[label] = float(np.sqrt(np.mean([math.log(r[p] / float(tab[p]["ratio"])) ** 2 for p in rows])))
+    rows = [p for p in JUMP_EVIDENCE_ROWS if p in tab]
+    return {"adopted": min(scores, key=scores.get) if scores else None, "scores": scores, "rows": rows}
 
 
 def own_jump_masks(name, data_dir, psr):

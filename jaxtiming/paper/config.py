@@ -11,7 +11,8 @@ from dataclasses import dataclass
 from jaxtiming.errors import JaxtimingError
 
 __all__ = ["PaperConfig", "VLBI_PARALLAX", "PUBLISHED_LIMITS", "PULSARS", "ROBUSTNESS_GRID",
-           "REAL_DATA", "ECLIPTIC_LATITUDE_PAPER", "INSTRUMENTS", "JUMP_STRUCTURES"]
+           "REAL_DATA", "ECLIPTIC_LATITUDE_PAPER", "INSTRUMENTS", "JUMP_STRUCTURES",
+           "JUMP_EVIDENCE_ROWS"]
 
 PULSARS = ("J0437-4715", "J1713+0747")
 
@@ -51,8 +52,8 @@ REAL_DATA = {
 #: ``RECEIVER_BACKEND``: H-OH and MULTI are Parkes' two 20-cm receivers, 10CM/50CM the 10/50-cm
 #: receiver; a trailing ``m``/``n`` is one of CPSR2's two simultaneous 64-MHz bands (1341 and
 #: 1405 MHz), a trailing ``1``/``2`` one of the two bands of FPTM, S2 and CPSR.  Neither paper
-#: nor its sources (Verbiest et al. 2008, 2009) list the JUMPs they fitted, so the JUMP
-#: structure is a switch of the report, not a choice of ours: these names only regroup the groups.
+#: nor its sources (Verbiest et al. 2008, 2009) list the JUMPs they fitted: the report infers
+#: the structure from the published table (:data:`JUMP_STRUCTURES`); these names only regroup the groups.
 INSTRUMENTS = {"fptm": "FPTM", "fptm1": "FPTM", "s21": "S2", "s22": "S2", "cpsr1": "CPSR",
                "cpsr11": "CPSR", "cpsr12": "CPSR", "cpsr2m": "CPSR2", "cpsr2n": "CPSR2",
                "CPSR2m": "CPSR2", "CPSR2n": "CPSR2", "CPSR2": "CPSR2", "AFB": "AFB",
@@ -68,8 +69,16 @@ def _receiver_backend(group):
     return rx, INSTRUMENTS[be]
 
 
-#: Alternative JUMP structures (switches): the label every ``-f`` group's JUMP is merged into.
-#: The default fit has one JUMP per ``-f`` group (as the IPTA DR2 par file of J0437-4715 has).
+#: The JUMP structures considered for the paper's fit (neither the paper nor its sources list the
+#: JUMPs they fitted): the label every ``-f`` group's JUMP is merged into, or None for no fitted
+#: JUMP.  One per ``-f`` group is how a data set is loaded (as the IPTA DR2 par file of
+#: J0437-4715 has it).  Which one a run fits is inferred from the published table
+#: (:func:`jaxtiming.paper.compute.infer_jump_structure`) unless ``PaperConfig.jumps`` names one;
+#: the others are switches of the report.
+def _group(group):
+    return group
+
+
 def _instrument(group):
     return _receiver_backend(group)[1]
 
@@ -83,8 +92,14 @@ def _receiver_instrument(group):
     return "_".join(_receiver_backend(group))
 
 
-JUMP_STRUCTURES = {"one per instrument": _instrument, "one per instrument and band": _band_instrument,
+JUMP_STRUCTURES = {"one per -f group": _group, "none": None, "one per instrument": _instrument,
+                   "one per instrument and band": _band_instrument,
                    "one per receiver and instrument": _receiver_instrument}
+
+#: Table rows the JUMP structure is inferred from: the binary and DM rows, which the JUMPs move
+#: most.  Left out: the astrometric rows (the test of the inference), F0 and F1 (set by the
+#: band's low edge, see the band switch) and XDOT (a separate fit).
+JUMP_EVIDENCE_ROWS = ("DM", "PB", "PBDOT", "T0", "A1", "OM", "OMDOT", "KOM", "KIN", "M2", "ECC")
 
 
 @dataclass(frozen=True)
@@ -109,16 +124,20 @@ class PaperConfig:
     generator: str = "planewave"
     band: tuple = (1e-9, 1e-7)                         # the "normal" band (Figure 7 caption)
     quick_mode: bool = False
+    jumps: str = "infer"                               # a JUMP_STRUCTURES label, or inferred
 
     @classmethod
-    def quick(cls, seed: int = 0) -> PaperConfig:
+    def quick(cls, seed: int = 0, jumps: str = "infer") -> PaperConfig:
         return cls(grid_amplitudes=(1e-15, 1e-13, 8), realisations=100, sources=300,
                    table_realisations=200, limit_amplitudes=(1e-14, 1e-12, 9), limit_realisations=100,
                    band_amplitudes=(1e-15, 1e-13, 5), band_realisations=100,
                    leakage_realisations=100, wrap_amplitudes=(3e-14, 1e-13), wrap_realisations=8,
-                   seed=seed, quick_mode=True)
+                   seed=seed, quick_mode=True, jumps=jumps)
 
     def validate(self) -> None:
+        if self.jumps != "infer" and self.jumps not in JUMP_STRUCTURES:
+            raise JaxtimingError(f"paper config: jumps must be 'infer' or one of "
+                                 f"{', '.join(repr(k) for k in JUMP_STRUCTURES)}, not {self.jumps!r}")
         for name in ("realisations", "sources", "table_realisations", "limit_realisations",
                      "band_realisations", "leakage_realisations", "wrap_realisations"):
             if getattr(self, name) < 2:

@@ -17,7 +17,13 @@ from jaxtiming.paper.compute import (
     limit_mc_error,
     moments,
 )
-from jaxtiming.paper.config import ECLIPTIC_LATITUDE_PAPER, PUBLISHED_LIMITS, PULSARS, VLBI_PARALLAX
+from jaxtiming.paper.config import (
+    ECLIPTIC_LATITUDE_PAPER,
+    JUMP_STRUCTURES,
+    PUBLISHED_LIMITS,
+    PULSARS,
+    VLBI_PARALLAX,
+)
 
 __all__ = ["write_all", "explain_rows", "claims"]
 
@@ -231,7 +237,9 @@ def write_all(out, results, cfg):
                           "sources": cfg.sources, "generator": cfg.generator, "band": list(cfg.band),
                           "seed": cfg.seed, "quick": cfg.quick_mode, "table_amplitude": cfg.table_amplitude,
                           "table_realisations": cfg.table_realisations,
-                          "limit_amplitudes": list(cfg.limit_amplitudes), "limit_realisations": cfg.limit_realisations}}
+                          "limit_amplitudes": list(cfg.limit_amplitudes), "limit_realisations": cfg.limit_realisations,
+                          "jumps": cfg.jumps},
+               "jump_structure": {n: psrs[n]["jumps"] for n in PULSARS}}
     md_tables = []
     for name in PULSARS:
         rows = explain_rows(psrs[name]["table"], psrs[name]["switches"])
@@ -291,6 +299,17 @@ def _table3_md(ul):
     return "\n".join(lines)
 
 
+def _jumps_md(js):
+    """The JUMP-structure scores (rms ln(ours/published) over the evidence rows), the fitted one bold."""
+    labels = [k for k in JUMP_STRUCTURES if any(k in v["scores"] for v in js.values())]
+    lines = ["| PSR | " + " | ".join(labels) + " | fitted |", "| --- " * (len(labels) + 2) + "|"]
+    for name, v in js.items():
+        cells = [("**{:.3f}**" if k == v["adopted"] else "{:.3f}").format(v["scores"][k]) if k in v["scores"] else "—"
+                 for k in labels]
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {v['adopted'] or 'as loaded'} ({v['chosen_by']}) |")
+    return "\n".join(lines)
+
+
 def _readme(s, md_tables, cfg, results):
     cl = s["claims"]
     samp = s["sampling"]
@@ -308,7 +327,14 @@ def _readme(s, md_tables, cfg, results):
          f"{cfg.limit_amplitudes[2]} amplitudes over 1e-14–1e-12 per spectrum for Table 3). The switch values "
          "that explain a row, the predicted upper limits, Figure 8's lines and the sampling test come from the exact "
          "Gaussian prediction (`jaxtiming predict`), which agrees with the Monte Carlo (Figure 8).", "",
-         "## Tables 1 and 2 (A = 1e-14)", ""]
+         "## The fit's JUMP structure", "",
+         "Neither the paper nor its sources (Verbiest et al. 2008, 2009) list the JUMPs (backend offsets) they "
+         "fitted, and the JUMPs change the error ratios (a JUMP per backend era absorbs that era's slow GWB signal). "
+         "Unless `--jumps` names one, each pulsar's structure is inferred from the published table: of the structures "
+         "below, the one whose predicted ratios (exact prediction, A = 1e-14) lie nearest the paper's over the binary "
+         "and DM rows (" + ", ".join(s["jump_structure"][PULSARS[0]]["rows"]) + " where the table has them), by the "
+         "rms of ln(ours/published). The astrometric rows are not used: they test the choice. The other structures are "
+         "switches (`JUMPs: …`).", "", _jumps_md(s["jump_structure"]), "", "## Tables 1 and 2 (A = 1e-14)", ""]
     L += md_tables
     L += ["", "A row outside a factor 2 of the paper's ratio is explained when one switch (one assumption changed, "
           "value from the exact prediction unless marked Monte Carlo) brings it within a factor 2; every switch tried "

@@ -16,9 +16,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from jaxtiming.errors import JaxtimingError
 from jaxtiming.paper import compute as C
-from jaxtiming.paper.config import JUMP_STRUCTURES, PULSARS, PaperConfig
+from jaxtiming.paper.config import PULSARS, PaperConfig
 
 __all__ = ["run_paper"]
 
@@ -67,7 +66,7 @@ class _Job:
 
 
 def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=None, seed=0,
-              workers=None, log=print):
+              workers=None, jumps="infer", log=print):
     """Reproduce the paper into ``outdir``; returns the summary dict (also ``summary.json``).
 
     Each pulsar's part (its sweeps and predictions) is independent of the other's.  In quick
@@ -79,7 +78,7 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
     from jaxtiming.paper import figures, report
     from jaxtiming.sweep import default_workers
 
-    cfg = PaperConfig.quick(seed=seed) if quick else PaperConfig(seed=seed)
+    cfg = PaperConfig.quick(seed=seed, jumps=jumps) if quick else PaperConfig(seed=seed, jumps=jumps)
     cfg.validate()
     workers = default_workers() if workers is None else int(workers)
     out = pathlib.Path(outdir)
@@ -159,6 +158,17 @@ def _pulsar_part(name, job, log, timer):
     if data is None and switch_data is not None:
         real_psr = C.load_real(name, switch_data, clock_dir=job.clock_dir)[0]
     timer.mark("load", t0)
+    # the fit's JUMP structure (unpublished): inferred from the table's binary and DM rows
+    t0 = time.perf_counter()
+    structures = C.jump_structure_ratios(psr, cfg.table_amplitude, cfg.band)
+    jumps = {**C.infer_jump_structure(name, structures), "chosen_by": "inferred"}
+    if cfg.jumps != "infer":
+        jumps.update(adopted=cfg.jumps, chosen_by="--jumps")
+    label = jumps["adopted"]
+    if label is not None:
+        psr = C.with_jump_structure(psr, label)
+        real_psr = C.with_jump_structure(real_psr, label) if real_psr is not None else None
+    timer.mark("predict", t0)
 
     grid = C.grid(cfg.grid_amplitudes)
     lim_grid = C.grid(cfg.limit_amplitudes)
@@ -171,8 +181,9 @@ def _pulsar_part(name, job, log, timer):
     for p in (psrx, real_x):        # the XDOT fit's design matrix first: the other fit's is its columns
         if p is not None:
             C.design(p)
-    log(f"{name}: {len(psr.toas)} TOAs, {len(psr.fit_names)} fitted ({src})")
-    r = {"source": src, "ntoa": len(psr.toas), "fit": list(psr.fit_names)}
+    log(f"{name}: {len(psr.toas)} TOAs, {len(psr.fit_names)} fitted ({src}); JUMPs: "
+        + (f"{label} ({jumps['chosen_by']})" if label else "as loaded (no -f groups)"))
+    r = {"source": src, "ntoa": len(psr.toas), "fit": list(psr.fit_names), "jumps": jumps}
     # Tables 1-2: exactly A = 1e-14
     tab = sweep("table", psr, amplitudes=(cfg.table_amplitude,), realisations=cfg.table_realisations)
     tabx = sweep("table-xdot", psrx, amplitudes=(cfg.table_amplitude,), realisations=cfg.table_realisations)
@@ -217,24 +228,26 @@ def _pulsar_part(name, job, log, timer):
     real_toas = real_psr if real_psr is not None else (psr if data else None)
     own = None if real_toas is None else {
         "jumps": C.own_jump_masks(name, data or switch_data, real_toas), "efac": C.efac_factors(real_toas)}
-    r["switches"] = _switches(name, psr, cfg, real_psr, tab, own)
+    r["switches"] = _switches(name, psr, cfg, real_psr, tab, own, label, structures)
     # XDOT's row comes from the fit that includes it: its switches too
-    for sw, vals in _switches(name, psrx, cfg, real_x, tabx, own).items():
+    for sw, vals in _switches(name, psrx, cfg, real_x, tabx, own, label).items():
         if "XDOT" in vals:
             r["switches"].setdefault(sw, {})["XDOT"] = vals["XDOT"]
     if data is None:            # how much the built-in results depend on the schedule's draw
-        r["schedule_spread"] = _schedule_spread(name, cfg, 2 if cfg.quick_mode else 20)
+        r["schedule_spread"] = _schedule_spread(name, cfg, 2 if cfg.quick_mode else 20, label)
     r["sampling"] = _sampling_one(name, psr, cfg, real_psr)
     timer.mark("predict", t1)
     r["psr"] = psr
     return r
 
 
-def _switches(name, psr, cfg, real_psr, tab, own=None):
+def _switches(name, psr, cfg, real_psr, tab, own=None, label=None, structures=None):
     """Ratios at A = 1e-14 with one assumption changed at a time (exact Gaussian prediction;
     the χ²-scaling switch from the Monte Carlo itself).  ``own``: of the real TOAs (``real_psr``,
     or ``psr`` itself when it is real), ``{"jumps": the data set's own JUMP masks or None,
-    "efac": per-group EFACs}``."""
+    "efac": per-group EFACs}``.  ``label``: the fit's JUMP structure (the others are switches);
+    ``structures``: :func:`~jaxtiming.paper.compute.jump_structure_ratios` of ``psr``, when
+    already computed."""
     from jaxtiming.spectra import tempo2_default_band
 
     A = [cfg.table_amplitude]
@@ -265,47 +278,29 @@ def _switches(name, psr, cfg, real_psr, tab, own=None):
                    ("sampling: the real TOAs at 20 cm only", real_psr)):
         sub = C.twenty_cm(p) if p is not None else None
         if sub is not None:
-            out[lab] = ratios(sub, band=cfg.band)
+            out[lab] = ratios(sub if label is None else C.with_jump_structure(sub, label), band=cfg.band)
     # the JUMP structure (neither the paper nor its sources list the JUMPs they fitted)
-    for pre, p, extra in (("", psr, own if real_psr is None else None),
-                          ("sampling: the real TOAs, ", real_psr, own)):
+    for pre, p, extra, done in (("", psr, own if real_psr is None else None, structures),
+                                ("sampling: the real TOAs, ", real_psr, own, None)):
         if p is None:
             continue
-        if any(n.startswith("JUMP") for n in p.fit_names):
-            out[pre + "no JUMPs (one backend)"] = _regrouped_ratios(p, {}, A, cfg.band)
-        for lab, label_of in JUMP_STRUCTURES.items():
-            try:
-                masks = C.group_masks(p, label_of)
-            except JaxtimingError:           # a group of unknown instrument: no such switch
-                continue
-            out[f"{pre}JUMPs: {lab}"] = _regrouped_ratios(p, masks, A, cfg.band)
+        for lab, vals in (done if done is not None else C.jump_structure_ratios(p, A[0], cfg.band)).items():
+            if lab != label:
+                out[f"{pre}JUMPs: {lab}"] = vals
         if extra is None:
             continue
         if extra["jumps"] is not None:
-            out[pre + "JUMPs: the data set's own par file"] = _regrouped_ratios(p, extra["jumps"], A, cfg.band)
+            out[pre + "JUMPs: the data set's own par file"] = C.regrouped_ratios(p, extra["jumps"], A, cfg.band)
         # white noise as the paper's timing models had it (its Sect. 4.3)
         out[pre + "white noise: per-group EFACs (reduced chi2 = 1 per group)"] = ratios(
             C.with_error_factors(p, extra["efac"]), band=cfg.band)
     return out
 
 
-def _regrouped_ratios(psr, masks, amplitudes, band):
-    """Predicted ratios of the fit with the pulsar's JUMPs replaced by one per mask of ``masks``
-    (none: no JUMPs); the timing parameters' rows only."""
-    import jax.numpy as jnp
-
-    from jaxtiming.predict import predict
-
-    M, names = C.regrouped_jumps(psr, masks)
-    t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
-    pr = predict(jnp.asarray(M), psr.sigma_s, t, amplitudes, spectrum=_spec("powerlaw"), band=band)
-    return {n: float(v) for n, v in zip(names, np.asarray(pr["ratio"][0])) if not n.startswith("JUMP")}
-
-
-def _schedule_spread(name, cfg, n):
+def _schedule_spread(name, cfg, n, label=None):
     """Exact predicted error ratios at A = 1e-14 on ``n`` other draws of a built-in schedule
-    (same backend groups, eras and counts; seeds 1000…): the sampling variance of a synthetic
-    schedule, which the single built-in draw cannot show."""
+    (same backend groups, eras and counts; seeds 1000…; the JUMP structure ``label``): the
+    sampling variance of a synthetic schedule, which the single built-in draw cannot show."""
     from jaxtiming.builtin import builtin_schedule
     from jaxtiming.paper_tables import published_table, read_builtin_par
     from jaxtiming.pulsar import load_pulsar, with_flag_jumps
@@ -317,6 +312,8 @@ def _schedule_spread(name, cfg, n):
         tim = builtin_schedule(name, seed=1000 + k)
         psr = C._quiet_load(load_pulsar, with_flag_jumps(par0, tim, "f"), tim)
         C.design(C.with_extra_fit(psr, ("XDOT",)))   # the built-in XDOT fit's program: no new one
+        if label is not None:
+            psr = C.with_jump_structure(psr, label)
         r = np.asarray(C.predicted(psr, [cfg.table_amplitude], band=cfg.band)["ratio"][0])
         for p, v in zip(psr.fit_names, r):
             if p in C.TABLE_PARAMS and p in tab:
@@ -403,12 +400,6 @@ def _exceed_half_period(psr, cfg):
     # the same sources at every amplitude: the residuals scale with A (the power law's h_c ∝ A)
     peak = np.max(np.abs(res), axis=1) / a0
     return [float(np.mean(peak * a > half)) for a in cfg.wrap_amplitudes]
-
-
-def _spec(s):
-    from jaxtiming.spectra import as_spectrum
-
-    return as_spectrum(s)
 
 
 def _sampling_one(name, study, cfg, real_psr):
