@@ -159,8 +159,24 @@ def test_inferred_jump_structures_of_the_built_in_pulsars():
         tab = published_table(name)
         for p in C.ASTROMETRIC:
             assert 0.5 <= pr[p] / tab[p]["ratio"] <= 2.0, (name, p, pr[p])
-            # the regrouped prediction the inference used is the fitted pulsar's
+            # the regrouped prediction the inference used is the fitted pulsar's (1e-3: the
+            # model's JUMP columns are 1 − O(v/c), see test_jump_regrouping)
             assert ratios[want][p] == pytest.approx(pr[p], rel=1e-3)
+    # a merged structure fitted through Pulsar.with_jumps predicts what the regrouping did
+    merged = C.with_jump_structure(psr, "one per instrument")
+    assert sum(n.startswith("JUMP") for n in merged.fit_names) == len(C.structure_masks(psr, "one per instrument")) - 1
+    pm = dict(zip(merged.fit_names, np.asarray(C.predicted(merged, [1e-14], band=(1e-9, 1e-7))["ratio"][0])))
+    for p, v in ratios["one per instrument"].items():
+        assert v == pytest.approx(pm[p], rel=1e-3), p
+
+
+def test_jumps_option_is_checked():
+    from jaxtiming.errors import JaxtimingError
+    from jaxtiming.paper.config import PaperConfig
+
+    PaperConfig(jumps="none").validate()
+    with pytest.raises(JaxtimingError, match="one per instrument"):
+        PaperConfig.quick(jumps="per backend").validate()
 
 
 @pytest.mark.skipif(not DATA.is_dir(), reason="needs ../shared/data")
