@@ -157,6 +157,9 @@ def _pulsar_part(name, job, log, timer):
     real_psr = None
     if data is None and switch_data is not None:
         real_psr = C.load_real(name, switch_data, clock_dir=job.clock_dir)[0]
+    for p in (psr, real_psr):       # the XDOT fit's design matrix first: every other fit's is its columns
+        if p is not None:
+            C.design(C.with_extra_fit(p, ("XDOT",)))
     timer.mark("load", t0)
     # the fit's JUMP structure (unpublished): inferred from the table's binary and DM rows
     t0 = time.perf_counter()
@@ -178,7 +181,7 @@ def _pulsar_part(name, job, log, timer):
         spectra = dict(list(spectra.items())[:3])
     psrx = C.with_extra_fit(psr, ("XDOT",))
     real_x = C.with_extra_fit(real_psr, ("XDOT",)) if real_psr is not None else None
-    for p in (psrx, real_x):        # the XDOT fit's design matrix first: the other fit's is its columns
+    for p in (psrx, real_x):        # a cache hit unless the structure made new JUMPs
         if p is not None:
             C.design(p)
     log(f"{name}: {len(psr.toas)} TOAs, {len(psr.fit_names)} fitted ({src}); JUMPs: "
