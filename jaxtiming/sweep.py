@@ -26,12 +26,14 @@ from jaxtiming.errors import JaxtimingError
 from jaxtiming.results import TaskLedger
 from jaxtiming.sweep_kernel import (
     N_UNIFORM,
+    PulsarKernel,
     build_fourier_kernel,
     build_kernel,
     direct_batch,
     fast_batch,
     fourier_direct_batch,
     fourier_fast_batch,
+    pad_kernel,
 )
 
 __all__ = ["SweepConfig", "sweep", "amplitude_grid", "draw_inputs", "draw_gaussian_inputs", "default_workers",
@@ -211,14 +213,19 @@ class _TaskRunner:
     """Runs tasks (amplitude index, first, last realisation) of one sweep; lives in the main
     process or in a worker process."""
 
-    def __init__(self, kern, cfg: SweepConfig, chunk: int):
+    def __init__(self, kern, cfg: SweepConfig, chunk: int, *, share: bool = False, npar: int | None = None,
+                 dof: int | None = None):
         from jaxtiming.spectra import as_spectrum
 
+        # npar/dof given: ``kern`` is already a shared-program kernel (a worker's copy)
+        self.npar = kern.M.shape[1] if npar is None else int(npar)
+        self.dof = int(kern.dof) if dof is None else int(dof)
+        if share and npar is None and isinstance(kern, PulsarKernel):
+            kern = _shared_program_kernel(kern)
         self.kern, self.cfg = kern, cfg
         self.padded = INNER_BATCH * math.ceil(chunk / INNER_BATCH)
         self.run = _chunk_runner(kern, cfg)
         self.spectrum = None if cfg.generator == "fourier" else as_spectrum(cfg.spectrum).shape()
-        self.npar = kern.M.shape[1]
 
     def inputs(self, task):
         ia, r0, r1 = task
@@ -233,27 +240,31 @@ class _TaskRunner:
             seg = tuple(a[sl] for a in arrs)
             if cfg.generator == "fourier":
                 draw_gaussian_inputs(cfg.seed, 0 if cfg.common_random else ia, b, self.kern.n_coef,
-                                     self.npar, self.kern.dof, out=seg)
+                                     self.npar, self.dof, out=seg)
             else:
-                draw_inputs(cfg.seed, 0 if cfg.common_random else ia, b, K, self.npar, self.kern.dof, out=seg)
+                draw_inputs(cfg.seed, 0 if cfg.common_random else ia, b, K, self.npar, self.dof, out=seg)
         n = r1 - r0
         for a in arrs:                              # rows past the task's last realisation
             a[n:] = 0.0
         arrs[-1][n:, 1] = 1.0                       # harmless χ² padding
-        return [a[:self.padded] for a in arrs]
+        arrs = [a[:self.padded] for a in arrs]
+        extra = self.kern.M.shape[1] - self.npar    # a shared-program kernel's zero parameters
+        if extra:
+            arrs[-2] = np.pad(arrs[-2], ((0, 0), (0, extra)))
+        return arrs
 
     def dispatch(self, task):
         """Start a task (asynchronously: JAX returns before the work is done)."""
         arrs = self.inputs(task)
         # device_put, not jnp.asarray: ~4x faster for these host arrays on the CPU backend
         return task, self.run(self.kern, self.spectrum, *[jax.device_put(a) for a in arrs],
-                              jnp.asarray(self.cfg.amplitudes[task[0]]))
+                              jnp.asarray(self.cfg.amplitudes[task[0]])), self.npar
 
     @staticmethod
     def collect(pending):
-        task, res = pending
+        task, res, k = pending
         n = task[2] - task[1]
-        return task, {"offset": np.asarray(res[0])[:n], "formal_error_scaled": np.asarray(res[1])[:n],
+        return task, {"offset": np.asarray(res[0])[:n, :k], "formal_error_scaled": np.asarray(res[1])[:n, :k],
                       "chi2": np.asarray(res[2])[:n], "wrms_us": np.asarray(res[3])[:n]}
 
 
@@ -268,6 +279,7 @@ class _NonlinearRunner(_TaskRunner):
         self.kern, self.cfg = kern, cfg
         self.padded = INNER_BATCH * math.ceil(min(chunk, cfg.realisations) / INNER_BATCH)   # no task is longer
         self.npar = kern.M.shape[1]
+        self.dof = int(kern.dof)
         self.ntoa = kern.M.shape[0]
         model = NonlinearModel(psr)
         self.spectrum = as_spectrum(cfg.spectrum).shape()
@@ -297,7 +309,7 @@ class _NonlinearRunner(_TaskRunner):
 
     @staticmethod
     def collect(pending):
-        task, res = pending
+        task, res = pending[:2]
         n = task[2] - task[1]
         names = ("offset", "formal_error", "formal_error_scaled", "chi2", "wrms_us", "phase_ok")
         return task, {k: np.asarray(v)[:n] for k, v in zip(names, res)}
@@ -313,11 +325,11 @@ def _worker_init():
 def _worker_tasks(job):
     """Run a list of tasks in a worker, drawing the inputs of the next task while the current
     one runs.  The kernel travels with the job and is cached per sweep."""
-    key, kind, arrays, static, cfg_json, chunk, tasks = job
+    key, kind, arrays, static, cfg_json, chunk, (npar, dof), tasks = job
     if key not in _WORKER:
         _WORKER.clear()
         kern = kind.tree_unflatten(static, [jax.tree_util.tree_map(jnp.asarray, a) for a in arrays])
-        _WORKER[key] = _TaskRunner(kern, SweepConfig.from_json(cfg_json), chunk)
+        _WORKER[key] = _TaskRunner(kern, SweepConfig.from_json(cfg_json), chunk, npar=npar, dof=dof)
     runner = _WORKER[key]
     done, pending = [], None
     for task in list(tasks) + [None]:
@@ -375,7 +387,7 @@ def default_workers() -> int:
 
 
 def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progress=None,
-          t_s=None, workers: int = 1, M=None):
+          t_s=None, workers: int = 1, M=None, share_programs: bool = False):
     """Run the grid for one pulsar.
 
     Parameters
@@ -391,6 +403,9 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     workers : processes to spread the tasks over (1: this process, with the draws of the next
         task overlapping the current one).  Results do not depend on it.
     M : the pulsar's design matrix (N, npar), when already at hand (default: computed).
+    share_programs : pad the plane-wave kernel (zeros: exact) so that this pulsar's sweeps over
+        other bands and fits run one compiled program (:func:`_shared_program_kernel`): fewer
+        compilations for many small sweeps, more work for a narrow band's.  Results do not depend on it.
 
     Returns
     -------
@@ -407,13 +422,13 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     workers = 1 if cfg.nonlinear else max(1, min(int(workers), n_tasks_max))
     pool = _start_pool(workers) if workers > 1 else None
     try:
-        return _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M)
+        return _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M, share_programs)
     finally:
         if pool is not None:
             pool.terminate()
 
 
-def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None):
+def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, share=False):
     if t_s is None:
         t_s = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
     M = psr.design_matrix() if M is None else np.asarray(M, dtype=np.float64)
@@ -442,7 +457,8 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None):
     todo, finish, setup_s = ledger.todo, ledger.finish, ledger.setup_s
 
     if cfg.nonlinear or pool is None or len(todo) <= 1:
-        runner = _NonlinearRunner(psr, kern, cfg, chunk) if cfg.nonlinear else _TaskRunner(kern, cfg, chunk)
+        runner = (_NonlinearRunner(psr, kern, cfg, chunk) if cfg.nonlinear
+                  else _TaskRunner(kern, cfg, chunk, share=share))
         pending = None
         for task in todo + [None]:
             nxt = runner.dispatch(task) if task is not None else None
@@ -453,12 +469,15 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None):
         if jax.config.jax_compilation_cache_dir:
             # compile the task program here, while the workers import; they find it in the
             # persistent cache instead of compiling it twice side by side
-            _TaskRunner(kern, cfg, chunk).dispatch(todo[0])
-        leaves, static = kern.tree_flatten()
+            runner = _TaskRunner(kern, cfg, chunk, share=share)
+            runner.dispatch(todo[0])
+        else:
+            runner = _TaskRunner(kern, cfg, chunk, share=share)
+        leaves, static = runner.kern.tree_flatten()
         arrays = [jax.tree_util.tree_map(np.asarray, x) for x in leaves]
         per = max(1, min(8, len(todo) // (4 * workers)))     # tasks per job: pipelined inside
         key = f"{id(kern)}-{time.time()}"
-        jobs = [(key, type(kern), arrays, static, cfg.to_json(), chunk, todo[i:i + per])
+        jobs = [(key, type(kern), arrays, static, cfg.to_json(), chunk, (runner.npar, runner.dof), todo[i:i + per])
                 for i in range(0, len(todo), per)]
         for parts in pool.imap_unordered(_worker_tasks, jobs):
             for task, part in parts:
@@ -470,6 +489,29 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None):
                      "rank": kern.rank, "tasks": len(tasks),
                      **({"n_cheb": kern.n_cheb} if hasattr(kern, "n_cheb") else {"n_coef": kern.n_coef})}
     return out
+
+
+#: (n_cheb, rank) of the largest plane-wave expansion built for each recent TOA set (the times'
+#: hash and count), for :func:`_shared_program_kernel`
+_SHARED_SHAPES: dict = {}
+
+
+def _shared_program_kernel(kern):
+    """``kern`` padded (:func:`~jaxtiming.sweep_kernel.pad_kernel`) to a multiple of 8
+    parameters and to the Chebyshev terms and rank of the largest expansion built for the same
+    TOAs so far: a pulsar's sweeps with and without XDOT and over narrow or ultralow bands then
+    run the program of its first, normal-band sweep."""
+    import hashlib
+
+    tau = np.asarray(kern.tau)
+    key = (hashlib.blake2b(tau.tobytes(), digest_size=16).hexdigest(), tau.size)
+    nc, rk = _SHARED_SHAPES.get(key, (0, 0))
+    nc, rk = max(nc, kern.n_cheb), max(rk, int(kern.Y.shape[0]))
+    _SHARED_SHAPES.pop(key, None)
+    while len(_SHARED_SHAPES) >= 64:
+        _SHARED_SHAPES.pop(next(iter(_SHARED_SHAPES)))
+    _SHARED_SHAPES[key] = (nc, rk)
+    return pad_kernel(kern, 8 * math.ceil(kern.M.shape[1] / 8), nc, rk)
 
 
 def _put(out, task, part):

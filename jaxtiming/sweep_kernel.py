@@ -42,7 +42,7 @@ import numpy as np
 from jaxtiming.constants import C
 from jaxtiming.gwb.fourier import sincos
 
-__all__ = ["PulsarKernel", "build_kernel", "source_sinusoids", "fast_batch", "direct_batch",
+__all__ = ["PulsarKernel", "build_kernel", "pad_kernel", "source_sinusoids", "fast_batch", "direct_batch",
            "direct_residuals", "N_UNIFORM"]
 
 TWO_PI = 2.0 * math.pi
@@ -71,10 +71,11 @@ class PulsarKernel:
     tau: jax.Array        # (N,) times from the centre of the TOAs [s]
     band: jax.Array       # (2,) (flo, fhi) [Hz] of the expansion (and of the sources)
     dist_m: jax.Array     # () pulsar distance [m], 0: no pulsar term
+    dof: jax.Array        # () degrees of freedom of the fit, N − npar (npar before any padding)
 
     def tree_flatten(self):          # all arrays: kernels of one shape share a compiled program
         return (self.P, self.M, self.weights, self.L, self.formal_error, self.Q, self.Y,
-                self.tau, self.band, self.dist_m), None
+                self.tau, self.band, self.dist_m, self.dof), None
 
     @classmethod
     def tree_unflatten(cls, aux, ch):
@@ -95,9 +96,6 @@ class PulsarKernel:
         sine's exact range (|x| < 3e6) over the band (host-side: a static choice)."""
         return bool(TWO_PI * float(self.band[1]) * float(self.dist_m) / C < 3e6)
 
-    @property
-    def dof(self) -> int:
-        return self.M.shape[0] - self.M.shape[1]
 
 
 def _jacobi_anger_basis(tau, omega_h, tol=1e-12, *, max_abs_tau=None, n_terms=None):
@@ -167,17 +165,38 @@ def _bucket(n, step=8, least=64):
     return max(least, step * math.ceil(n / step))
 
 
+def _pad_terms(A, nc, n):
+    """A (rows, 2nc) with zero Chebyshev terms after each of its real and imaginary halves: (rows, 2n)."""
+    z = np.zeros((A.shape[0], n - nc))
+    return np.concatenate([A[:, :nc], z, A[:, nc:], z], axis=1)
+
+
 def _padded_expansion(Q, Y, nc):
     """Q (npar, 2nc) and Y (rank, 2nc) padded to the bucket sizes: zero Chebyshev terms after
     each of the real and imaginary halves, zero rows after the rank."""
     n = _bucket(nc)
+    Y = _pad_terms(Y, nc, n)
+    return _pad_terms(Q, nc, n), np.concatenate([Y, np.zeros((_bucket(Y.shape[0]) - Y.shape[0], Y.shape[1]))])
 
-    def cols(A):
-        z = np.zeros((A.shape[0], n - nc))
-        return np.concatenate([A[:, :nc], z, A[:, nc:], z], axis=1)
 
-    Y = cols(Y)
-    return cols(Q), np.concatenate([Y, np.zeros((_bucket(Y.shape[0]) - Y.shape[0], Y.shape[1]))])
+def pad_kernel(kern: PulsarKernel, n_par: int, n_cheb: int, rank: int) -> PulsarKernel:
+    """``kern`` grown to ``n_par`` parameters (zero rows of P, Q and L, zero columns of M and L,
+    zero formal errors), ``n_cheb`` Chebyshev terms and ``rank`` rows of Y (zeros), so that
+    kernels of other fits and bands run one compiled program.  Exact: the zeros add nothing to
+    the real parameters' offsets, to χ² or to the white noise (given zero-padded ``z_par``); the
+    padded parameters' offsets are 0.  ``dof`` stays the real fit's."""
+    import dataclasses
+
+    P, M, L, fe, Q, Y = (np.asarray(x) for x in (kern.P, kern.M, kern.L, kern.formal_error, kern.Q, kern.Y))
+    npar, nc, rk = P.shape[0], Q.shape[1] // 2, Y.shape[0]
+    if n_par < npar or n_cheb < nc or rank < rk:
+        raise ValueError(f"pad_kernel: ({n_par}, {n_cheb}, {rank}) is smaller than the kernel's ({npar}, {nc}, {rk})")
+    d = n_par - npar
+    return dataclasses.replace(
+        kern, P=jnp.asarray(np.pad(P, ((0, d), (0, 0)))), M=jnp.asarray(np.pad(M, ((0, 0), (0, d)))),
+        L=jnp.asarray(np.pad(L, ((0, d), (0, d)))), formal_error=jnp.asarray(np.pad(fe, (0, d))),
+        Q=jnp.asarray(np.pad(_pad_terms(Q, nc, n_cheb), ((0, d), (0, 0)))),
+        Y=jnp.asarray(np.pad(_pad_terms(Y, nc, n_cheb), ((0, rank - rk), (0, 0)))))
 
 
 def build_kernel(M, sigma_s, t_s, band, *, dist_m, svd_rtol=1e-15) -> PulsarKernel:
@@ -201,7 +220,8 @@ def build_kernel(M, sigma_s, t_s, band, *, dist_m, svd_rtol=1e-15) -> PulsarKern
     return PulsarKernel(P=jnp.asarray(P), M=jnp.asarray(M), weights=jnp.asarray(w),
                         L=jnp.asarray(L), formal_error=jnp.asarray(np.sqrt(np.diag(cov))),
                         Q=jnp.asarray(Q), Y=jnp.asarray(Y), tau=jnp.asarray(tau),
-                        band=jnp.asarray([float(b) for b in band]), dist_m=jnp.asarray(float(dist_m)))
+                        band=jnp.asarray([float(b) for b in band]), dist_m=jnp.asarray(float(dist_m)),
+                        dof=jnp.asarray(float(M.shape[0] - M.shape[1])))
 
 
 def source_sinusoids(u, g, amplitude, *, band, spectrum, dist_m, pulsar_term: bool, n_sources: int,

@@ -56,6 +56,36 @@ def test_results_do_not_depend_on_chunk_size_or_workers(j1713):
             assert np.max(np.abs(other[k] - ref[k])) <= 1e-12 * scale, (opts, k)
 
 
+def test_shared_programs_give_the_same_results(j1713):
+    """share_programs pads the kernel with zeros (parameters to a multiple of 8, Chebyshev terms
+    and rank to the largest expansion of the same TOAs): a narrow-band sweep after a normal-band
+    one, and a fit without XDOT after one with it, equal the unpadded sweeps to rounding (1e-12
+    of each quantity's largest value: the padded products add exact zeros, only the summation
+    order may change), on the fast path, the direct path and across worker processes."""
+    from jaxtiming.paper.compute import with_extra_fit
+    from jaxtiming.sweep import SweepConfig, _shared_program_kernel, build_kernel, sweep
+
+    yr = 1.0 / (365.25 * 86400.0)
+    psrx = with_extra_fit(j1713, ("XDOT",))
+    sweep(psrx, SweepConfig(amplitudes=(1e-14,), realisations=50, sources=40), share_programs=True)
+    for path, workers in (("fast", 1), ("direct", 1), ("fast", 2)):
+        cfg = SweepConfig(amplitudes=(1e-14, 4e-14), realisations=100, sources=60, seed=5, path=path,
+                          band=(0.9 * yr, 1.1 * yr))
+        ref = sweep(j1713, cfg, workers=workers)
+        got = sweep(j1713, cfg, workers=workers, share_programs=True)
+        assert got["offset"].shape == ref["offset"].shape
+        for k in ("offset", "formal_error_scaled", "chi2", "wrms_us"):
+            scale = np.max(np.abs(ref[k]))
+            assert np.max(np.abs(got[k] - ref[k])) <= 1e-12 * scale, (path, workers, k)
+    # the narrow band's kernel was grown to the normal band's expansion and to 24 parameters
+    t = np.asarray(j1713.data["dt_hi"] + j1713.data["dt_lo"])
+    narrow = build_kernel(j1713.design_matrix(), j1713.sigma_s, t, (0.9 * yr, 1.1 * yr), dist_m=1e19)
+    normal = build_kernel(psrx.design_matrix(), psrx.sigma_s, t, (1e-9, 1e-7), dist_m=1e19)
+    shared = _shared_program_kernel(narrow)
+    assert narrow.n_cheb < normal.n_cheb == shared.n_cheb
+    assert shared.M.shape[1] == 8 * -(-len(j1713.fit_names) // 8) and float(shared.dof) == float(narrow.dof)
+
+
 def test_white_noise_alone_gives_error_ratio_one(j1713):
     """At a negligible GWB amplitude the spread of every fitted parameter equals its formal error:
     with R = 2000 realisations the relative error of a standard deviation is 1/sqrt(2R) = 1.6%;

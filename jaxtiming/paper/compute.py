@@ -287,10 +287,12 @@ def run_sweep(psr, cfg, *, amplitudes, realisations, workers=1, **kw):
                      sources=cfg.sources, generator=cfg.generator, seed=cfg.seed,
                      band=kw.pop("band", cfg.band), **kw)
     big = len(sc.amplitudes) * sc.realisations >= 20_000
-    # quick mode: tasks of 100 realisations, so that the table's, the grid's and the limits'
-    # sweeps of a pulsar run one compiled program (the chunk does not change the draws)
-    chunk = 2 * RNG_BLOCK if cfg.quick_mode and not sc.nonlinear else None
-    return sweep(psr, sc, workers=workers if big else 1, M=design(psr), chunk=chunk)
+    # quick mode: tasks of 100 realisations and kernels padded to the pulsar's largest, so that
+    # all its linear sweeps of one spectrum kind run one compiled program (neither changes the
+    # results); at full size a narrow band's padded expansion would cost more than a compilation
+    quick = cfg.quick_mode and not sc.nonlinear
+    return sweep(psr, sc, workers=workers if big else 1, M=design(psr), chunk=2 * RNG_BLOCK if quick else None,
+                 share_programs=quick)
 
 
 def grid(spec):
