@@ -346,3 +346,29 @@ def test_paper_data_dir_without_files_is_one_line_error(tmp_path, capsys):
     assert main(["paper", "--quick", "--data", str(tmp_path), "-o", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert "no TOAs for J0437-4715" in err and "\n" not in err
+
+
+def test_quick_compiles_at_llvm_o0_only_before_the_backend_starts(tmp_path, monkeypatch):
+    """`paper --quick` asks XLA for -O0 (compile-bound) when it starts the backend itself (a new
+    process); in a process whose backend already runs (this one) XLA_FLAGS is left alone."""
+    import os
+    import subprocess
+    import sys
+
+    import jax.numpy as jnp
+
+    import jaxtiming.paper as P
+    from jaxtiming.cli import QUICK_XLA_FLAG, main
+
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    for opts, want in ((["--quick"], QUICK_XLA_FLAG), ([], "")):      # the full run keeps -O2
+        code = ("import os, jaxtiming.paper as P, jaxtiming.cli as c\n"
+                "P.run_paper = lambda *a, **k: print('FLAGS=' + os.environ.get('XLA_FLAGS', ''))\n"
+                f"c.main(['paper', *{opts!r}, '-o', {str(tmp_path / 'a')!r}])\n")
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        assert out.stdout.strip() == f"FLAGS={want}"
+    jnp.ones(1).block_until_ready()                    # this process's backend is running
+    monkeypatch.setattr(P, "run_paper", lambda *a, **k: None)
+    before = os.environ.get("XLA_FLAGS")
+    assert main(["paper", "--quick", "-o", str(tmp_path / "c")]) == 0
+    assert os.environ.get("XLA_FLAGS") == before
