@@ -27,7 +27,7 @@ __all__ = ["write_netcdf_atomic", "TaskLedger", "PartStore", "write_results", "f
 VARIABLE_UNITS = {"offset": "par-file unit of the parameter (fitted minus true)",
                   "formal_error": "par-file unit of the parameter",
                   "formal_error_scaled": "par-file unit of the parameter",
-                  "chi2": "1", "wrms": "us", "phase_ok": "1"}
+                  "chi2": "1", "wrms": "us", "phase_ok": "1", "peak_gwb": "s"}
 
 
 def file_sha256(path) -> str:
@@ -119,12 +119,17 @@ def write_results(path, out: dict, *, config_json: str, seed: int, inputs: dict,
         "wrms": (dims2, out["wrms_us"]),
         "phase_ok": (dims2, out["phase_ok"].astype(np.int8)),
     }
+    if "peak_gwb_s" in out:         # nonlinear sweeps only
+        data["peak_gwb"] = (dims2, out["peak_gwb_s"])
     ds = xr.Dataset(data, coords=coords)
     for k, u in VARIABLE_UNITS.items():
-        ds[k].attrs["units"] = u
+        if k in ds:
+            ds[k].attrs["units"] = u
     ds["amplitude"].attrs["units"] = "1 (h_c at f = 1/yr)"
     ds["offset"].attrs["description"] = "fitted minus true parameter value"
     ds["formal_error_scaled"].attrs["description"] = "formal error times sqrt(reduced chi2) (Tempo2's report)"
+    if "peak_gwb" in ds:
+        ds["peak_gwb"].attrs["description"] = "largest |GWB residual| over the TOAs (nonlinear sweeps)"
     ds.attrs.update({
         "title": f"jaxtiming sweep: {pulsar}", "pulsar": pulsar, "config": config_json,
         "seed": int(seed), "versions": json.dumps(_versions()), "inputs": json.dumps(inputs),

@@ -311,7 +311,7 @@ class _NonlinearRunner(_TaskRunner):
     def collect(pending):
         task, res = pending[:2]
         n = task[2] - task[1]
-        names = ("offset", "formal_error", "formal_error_scaled", "chi2", "wrms_us", "phase_ok")
+        names = ("offset", "formal_error", "formal_error_scaled", "chi2", "wrms_us", "phase_ok", "peak_gwb_s")
         return task, {k: np.asarray(v)[:n] for k, v in zip(names, res)}
 
 
@@ -410,7 +410,9 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     Returns
     -------
     dict of numpy arrays: ``offset``, ``formal_error``, ``formal_error_scaled`` (A, R, npar),
-    ``chi2``, ``wrms_us``, ``phase_ok`` (A, R), plus ``parameters``, ``amplitudes``, ``timing``.
+    ``chi2``, ``wrms_us``, ``phase_ok`` (A, R), plus ``parameters``, ``amplitudes``, ``timing``;
+    with the nonlinear options also ``peak_gwb_s`` (A, R): the largest |GWB residual| over the
+    TOAs of each realisation [s] (where residuals taken modulo the period wrap: > half a period).
     """
     cfg.validate()
     cfg = cfg.resolved()
@@ -451,6 +453,8 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
     out = {k: np.empty((A, R, npar)) for k in ("offset", "formal_error_scaled", "formal_error")}
     out.update({k: np.empty((A, R)) for k in ("chi2", "wrms_us")})
     out["phase_ok"] = np.ones((A, R), dtype=bool)
+    if cfg.nonlinear:           # its residuals are explicit: their largest |value| too
+        out["peak_gwb_s"] = np.zeros((A, R))
     if not cfg.nonlinear:       # the linearised fit's formal errors are the same everywhere
         out["formal_error"][...] = np.asarray(kern.formal_error)
     ledger = TaskLedger(tasks, lambda t, part: _put(out, t, part), store=store, progress=progress, t0=t0)

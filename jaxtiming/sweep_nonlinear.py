@@ -106,14 +106,16 @@ def _refit_one(model: NonlinearModel, r_inj, n_iter: int, phase_wrap: bool, fac0
 def nonlinear_batch(model: NonlinearModel, kern, u, g, white, amplitude, *, spectrum, pulsar_term: bool,
                     poly_sine: bool, n_sources: int, n_iter: int, phase_wrap: bool, with_white: bool):
     """A batch of nonlinear realisations: plane-wave inputs ``u``, ``g`` as the fast path,
-    ``white`` (B, N) standard normals for the explicit white noise."""
+    ``white`` (B, N) standard normals for the explicit white noise → (offsets, formal errors,
+    scaled formal errors, χ², wrms, phase_ok, largest |GWB residual| over the TOAs [s])."""
     from jaxtiming.fit import WLS
     from jaxtiming.sweep_kernel import direct_residuals, source_sinusoids
 
     amp, w, psi = source_sinusoids(u, g, amplitude, band=kern.band, spectrum=spectrum, dist_m=kern.dist_m,
                                    pulsar_term=pulsar_term, n_sources=n_sources, poly_sine=poly_sine)
     R = direct_residuals(kern, amp, w, psi)
+    peak = jnp.max(jnp.abs(R), axis=-1)           # the GWB's largest |residual| (before the white noise)
     if with_white:
         R = R + white * model.sigma
     fac0 = WLS(P=kern.P, cov=kern.L @ kern.L.T, M=kern.M, weights=kern.weights)
-    return jax.vmap(lambda r: _refit_one(model, r, n_iter, phase_wrap, fac0))(R)
+    return (*jax.vmap(lambda r: _refit_one(model, r, n_iter, phase_wrap, fac0))(R), peak)

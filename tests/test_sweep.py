@@ -203,3 +203,12 @@ def test_iterated_fit_and_phase_wrap(j1713):
     wrap = _run(j1713, amplitudes=(1e-14, 3e-10), fit="iterated", n_iter=1, phase_wrap=True, **kw)
     assert wrap["phase_ok"][0].all() and not wrap["phase_ok"][1].any()
     np.testing.assert_array_equal(wrap["offset"][0], it1["offset"][0])
+    # the largest |GWB residual| of each realisation: with the same sources at both amplitudes it
+    # scales with A (h_c ∝ A), and it lies below half a period where the phase is kept, above it
+    # where it is lost
+    same = _run(j1713, amplitudes=(1e-14, 3e-10), fit="iterated", n_iter=1, phase_wrap=True,
+                common_random=True, **kw)
+    half = 0.5 / float(j1713.params["F0"])
+    peak = same["peak_gwb_s"]
+    assert np.all(peak[0] < half) and np.all(peak[1] > half)
+    np.testing.assert_allclose(peak[1] / peak[0], 3e4, rtol=1e-9)

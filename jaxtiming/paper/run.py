@@ -220,7 +220,7 @@ def _pulsar_part(name, job, log, timer):
     # phase wrapping in the ultralow band (direct path, residuals modulo the period, tracked)
     r["wrap"] = sweep("wrap", psr, amplitudes=cfg.wrap_amplitudes, realisations=cfg.wrap_realisations,
                       band=(1e-12, 1e-9), phase_wrap=True)
-    r["wrap_exceed"] = _exceed_half_period(psr, cfg)
+    r["wrap_exceed"] = _exceed_half_period(psr, r["wrap"])
     r["wrap_linear"] = sweep("wrap-linear", psr, amplitudes=cfg.wrap_amplitudes,
                              realisations=cfg.wrap_realisations, band=(1e-12, 1e-9))
     # exact predictions beside the Monte Carlo
@@ -391,18 +391,14 @@ def _limit_switches(name, psr, cfg, real_psr, px_true):
     return out
 
 
-def _exceed_half_period(psr, cfg):
-    """Fraction of ultralow-band realisations whose GWB residual exceeds half a pulse period at
-    some TOA (where residuals taken modulo the period wrap), per wrap amplitude."""
-    from jaxtiming.inject import inject_residuals
-
+def _exceed_half_period(psr, wrap):
+    """Fraction of the phase-wrap sweep's realisations whose GWB residual exceeds half a pulse
+    period at some TOA (where residuals taken modulo the period wrap), per amplitude: the same
+    realisations as its ``phase_ok`` (None for a sweep stored without ``peak_gwb_s``)."""
+    if "peak_gwb_s" not in wrap:
+        return [None] * len(wrap["amplitudes"])
     half = 0.5 / float(psr.params["F0"])
-    a0 = cfg.wrap_amplitudes[0]
-    res, _ = inject_residuals(psr, a0, band=(1e-12, 1e-9), sources=cfg.sources,
-                              realisations=cfg.wrap_realisations, seed=cfg.seed)
-    # the same sources at every amplitude: the residuals scale with A (the power law's h_c ∝ A)
-    peak = np.max(np.abs(res), axis=1) / a0
-    return [float(np.mean(peak * a > half)) for a in cfg.wrap_amplitudes]
+    return [float(x) for x in np.mean(np.asarray(wrap["peak_gwb_s"]) > half, axis=1)]
 
 
 def _sampling_one(name, study, cfg, real_psr):
