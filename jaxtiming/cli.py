@@ -276,9 +276,9 @@ def _cmd_residuals(a):
 
 
 #: XLA flag of ``paper --quick`` (a compile-bound run: ~170 small programs, each run a few
-#: times): LLVM at -O0 compiles them ~2x faster; results agree with -O2 to rounding (measured
-#: ≤ 6e-6 relative, in the phase-wrap sweep's tracked ratios, which amplify rounding; the
-#: tables to 2e-16)
+#: times): LLVM at -O0 took the cold run from 47 s to 41 s (``benchmarks/bench_paper.py``,
+#: 2026-12-15); results agree with -O2 to rounding (measured ≤ 6e-6 relative, in the phase-wrap
+#: sweep's tracked ratios, which amplify rounding; the tables to 2e-16)
 QUICK_XLA_FLAG = "--xla_backend_optimization_level=0"
 
 
@@ -288,11 +288,13 @@ def _cmd_paper(a):
     switch = a.switch_data or os.environ.get("JAXTIMING_DATA") or None
     old = os.environ.get("XLA_FLAGS", "")
     if a.quick and "xla_backend_optimization_level" not in old:
-        from jax._src import xla_bridge
-
+        try:
+            from jax._src.xla_bridge import backends_are_initialized
+        except ImportError:                 # a JAX without it: keep -O2 rather than guess
+            backends_are_initialized = lambda: True  # noqa: E731
         # read when the backend starts (here, and in the spawned pulsar part); left set, so that
         # the persistent cache keys of this process's programs say how they were compiled
-        if not xla_bridge.backends_are_initialized():
+        if not backends_are_initialized():
             os.environ["XLA_FLAGS"] = f"{old} {QUICK_XLA_FLAG}".strip()
     run_paper(a.output, quick=a.quick, data=a.data, clock_dir=a.clock_dir, switch_data=switch if not a.data else None,
               seed=a.seed, workers=a.workers, jumps=a.jumps, log=lambda m: print(m, flush=True))

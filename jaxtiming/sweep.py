@@ -470,13 +470,11 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
                 finish(*runner.collect(pending))
             pending = nxt
     else:
+        runner = _TaskRunner(kern, cfg, chunk, share=share)     # the workers get its (padded) kernel
         if jax.config.jax_compilation_cache_dir:
             # compile the task program here, while the workers import; they find it in the
             # persistent cache instead of compiling it twice side by side
-            runner = _TaskRunner(kern, cfg, chunk, share=share)
             runner.dispatch(todo[0])
-        else:
-            runner = _TaskRunner(kern, cfg, chunk, share=share)
         leaves, static = runner.kern.tree_flatten()
         arrays = [jax.tree_util.tree_map(np.asarray, x) for x in leaves]
         per = max(1, min(8, len(todo) // (4 * workers)))     # tasks per job: pipelined inside

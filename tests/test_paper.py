@@ -372,3 +372,17 @@ def test_quick_compiles_at_llvm_o0_only_before_the_backend_starts(tmp_path, monk
     before = os.environ.get("XLA_FLAGS")
     assert main(["paper", "--quick", "-o", str(tmp_path / "c")]) == 0
     assert os.environ.get("XLA_FLAGS") == before
+
+
+def test_stored_sweep_key_tells_jump_structures_apart():
+    """Two JUMP structures with the same parameter names (JUMPn) but other TOAs get other store
+    keys, so a rerun into the same directory never reuses the other structure's sweeps."""
+    from jaxtiming.builtin import builtin_pulsar
+    from jaxtiming.paper.run import _psr_key
+
+    psr = builtin_pulsar("J1713+0747")
+    n = len(psr.toas)
+    first, second = np.arange(n) < n // 3, np.arange(n) >= 2 * n // 3
+    a, b = psr.with_jumps({"x": first}), psr.with_jumps({"x": second})
+    assert a.fit_names == b.fit_names
+    assert _psr_key(a) != _psr_key(b) and _psr_key(a) == _psr_key(psr.with_jumps({"y": first}))

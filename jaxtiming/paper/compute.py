@@ -224,7 +224,7 @@ def jump_structure_ratios(psr, amplitude, band):
     for label in JUMP_STRUCTURES:
         try:
             masks = structure_masks(psr, label)
-        except JaxtimingError:             # no -f flags, or a group of unknown instrument
+        except JaxtimingError:             # a group of unknown instrument: no such structure
             continue
         out[label] = regrouped_ratios(psr, masks, [amplitude], band)
     return out

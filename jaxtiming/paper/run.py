@@ -49,8 +49,13 @@ class _Store:
 
 
 def _psr_key(psr):
+    """What a stored sweep depends on: the fit (names, and which TOAs each fitted JUMP selects:
+    two JUMP structures can give the same names) and the TOAs."""
     t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
-    return [psr.name, list(psr.fit_names), float(t.sum()), float(np.asarray(psr.sigma_s).sum()), len(t)]
+    fitted = [i for i, k in enumerate(psr.spec.jumps) if k in psr.fit_names]
+    jumps = (hashlib.sha256(np.asarray(psr.data["jump_masks"])[fitted].tobytes()).hexdigest()[:16]
+             if fitted else None)
+    return [psr.name, list(psr.fit_names), jumps, float(t.sum()), float(np.asarray(psr.sigma_s).sum()), len(t)]
 
 
 @dataclass(frozen=True)
