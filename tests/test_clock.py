@@ -1,6 +1,8 @@
 """Clock files and chains, checked against the raw numbers of the shared tempo2 files."""
 
+import re
 import warnings
+
 
 import numpy as np
 import pytest
@@ -116,8 +118,12 @@ def test_out_of_range_warns_and_clamps(clock_dir):
 def test_tt_clock_names(clock_dir):
     assert clock.resolve_tt_clock("tt(tai)") == "TT(TAI)"
     assert clock.resolve_tt_clock("TT(BIPM2013)") == "TT(BIPM2013)"
-    with pytest.warns(UserWarning, match="newest available, TT\\(BIPM2015\\)"):
-        assert clock.resolve_tt_clock("TT(BIPM)", clock_dir) == "TT(BIPM2015)"
+    # the newest tai2tt_bipmYYYY.clk in the folder, read off the file names (the shared folder
+    # gains realisations over time: BIPM2015 once, BIPM2025 now)
+    newest = max(int(m.group(1)) for f in clock_dir.glob("tai2tt_bipm*.clk")
+                 if (m := re.fullmatch(r"tai2tt_bipm(\d{4})\.clk", f.name)))
+    with pytest.warns(UserWarning, match=f"newest available, TT\\(BIPM{newest}\\)"):
+        assert clock.resolve_tt_clock("TT(BIPM)", clock_dir) == f"TT(BIPM{newest})"
     with pytest.raises(JaxtimingError, match="unknown clock"):
         clock.resolve_tt_clock("TT(GPS)")
     with pytest.raises(ValueError):
