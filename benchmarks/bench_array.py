@@ -3,7 +3,7 @@ wall time in one process and on a Dask LocalCluster, and the speed-up.
 
 The issue's grid: 65 pulsars (spin + astrometry + DM: 10 fitted parameters each; spans 5/10/15
 yr, cadences 14/28 d, two frequencies an epoch), 50 amplitudes x 1000 realisations of 1000
-sources.  The default is the exact fast path (:mod:`jaxtiming.array_fast`; equal to the direct
+sources.  The default is the exact fast path (:mod:`jaxtiming.montecarlo._array_fast`; equal to the direct
 path to 1e-10 of each parameter's spread, tests/test_array.py), which runs the full grid in
 minutes.  ``--path direct`` evaluates every source at every TOA of every pulsar (65 x ~390 TOAs
 x 1000 sources x 50 000 realisations ~ 1.3e12 source-TOA evaluations, hours of CPU): with
@@ -65,9 +65,9 @@ def main(argv=None):
     if a.small:
         a.amplitudes, a.realisations, a.chunk = 2, 100, a.chunk or 50
 
-    from jaxtiming.array import build_array_kernel, sweep_array
-    from jaxtiming.sweep import SweepConfig, amplitude_grid
-    from jaxtiming.synthetic import synthetic_array
+    from jaxtiming.montecarlo._array import build_array_kernel, sweep_array
+    from jaxtiming.montecarlo._sweep import SweepConfig, amplitude_grid
+    from jaxtiming.simulate.synthetic import synthetic_array
 
     cfg = SweepConfig(amplitudes=amplitude_grid(f"1e-15:1e-13:{a.amplitudes}"), realisations=a.realisations,
                       sources=a.sources, seed=1, path=a.path)

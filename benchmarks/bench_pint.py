@@ -59,11 +59,10 @@ TopoObs("parkes", aliases=["pks"], tempo_code="7", itoa_code="PK",
 import jax  # noqa: E402
 
 import jaxtiming  # noqa: E402,F401  (float64)
-from jaxtiming.builtin import builtin_pulsar  # noqa: E402
 from jaxtiming.constants import KPC_M  # noqa: E402
 from jaxtiming.gwb.planewave import simulate_planewave  # noqa: E402
 from jaxtiming.io.tim import write_tim  # noqa: E402
-from jaxtiming.paper_tables import builtin_par_path  # noqa: E402
+from jaxtiming.paper.builtin import builtin_par_path, builtin_pulsar  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
 PULSARS = ("J0437-4715", "J1713+0747")
@@ -140,7 +139,7 @@ def bench_jax(psr, realisations, chunk):
     """sweep() jits afresh per call; its first task's time holds the compile (``first_task_s``,
     ``compile_s`` in older versions: both include that task's run), so the steady-state cost is
     (total - setup - first) / (realisations - chunk)."""
-    from jaxtiming.sweep import SweepConfig, sweep
+    from jaxtiming.montecarlo import SweepConfig, sweep
     t0 = time.perf_counter()
     out = sweep(psr, SweepConfig(amplitudes=(1e-14,), realisations=realisations), chunk=chunk)
     wall = time.perf_counter() - t0

@@ -8,9 +8,11 @@ The public API (imported lazily, so that ``import jaxtiming`` stays cheap)::
 
     load_pulsar, builtin_pulsar          # par + tim → Pulsar (model, design matrix, fit)
     read_par, write_par, read_tim, write_tim
-    sweep, SweepConfig                   # the Monte-Carlo grid
+    sweep, SweepConfig, sweep_array      # the Monte-Carlo grid (one pulsar; an array)
     inject_residuals                     # GW-background residuals of one pulsar
-    predict_from_pulsar                  # exact Gaussian prediction of the error ratios
+    predict, predict_from_pulsar         # exact Gaussian prediction of the error ratios
+    clear_caches                         # drop every in-memory cache (see jaxtiming.caches)
+    JaxtimingError, ParseError, ModelError, FitError, DegenerateFitError
     run_paper                            # the whole reproduction (``jaxtiming paper``)
     wls_factor, wls_apply, formal_errors # the batched WLS fit
 """
@@ -21,22 +23,24 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
-from jaxtiming.errors import DegenerateFitError, FitError, ModelError, ParseError  # noqa: E402
+from jaxtiming.caches import clear_caches  # noqa: E402
+from jaxtiming.errors import DegenerateFitError, FitError, JaxtimingError, ModelError, ParseError  # noqa: E402
 
 __version__ = "0.1.0"
 
 _LAZY = {
     "load_pulsar": "jaxtiming.pulsar", "Pulsar": "jaxtiming.pulsar",
-    "builtin_pulsar": "jaxtiming.builtin",
+    "builtin_pulsar": "jaxtiming.paper.builtin",
     "read_par": "jaxtiming.io.par", "write_par": "jaxtiming.io.par",
     "read_tim": "jaxtiming.io.tim", "write_tim": "jaxtiming.io.tim",
-    "sweep": "jaxtiming.sweep", "SweepConfig": "jaxtiming.sweep",
-    "inject_residuals": "jaxtiming.inject",
+    "sweep": "jaxtiming.montecarlo", "SweepConfig": "jaxtiming.montecarlo", "sweep_array": "jaxtiming.montecarlo",
+    "inject_residuals": "jaxtiming.gwb.inject",
     "wls_factor": "jaxtiming.fit", "wls_apply": "jaxtiming.fit", "formal_errors": "jaxtiming.fit",
-    "predict_from_pulsar": "jaxtiming.predict", "run_paper": "jaxtiming.paper",
+    "predict": "jaxtiming.predict", "predict_from_pulsar": "jaxtiming.predict", "run_paper": "jaxtiming.paper",
 }
 
-__all__ = ["ParseError", "ModelError", "FitError", "DegenerateFitError", "__version__", *_LAZY]
+__all__ = ["JaxtimingError", "ParseError", "ModelError", "FitError", "DegenerateFitError", "clear_caches",
+           "__version__", *_LAZY]
 
 
 def __getattr__(name):

@@ -18,6 +18,8 @@ import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from jaxtiming.errors import JaxtimingError  # noqa: E402
+
 __all__ = ["main"]
 
 
@@ -52,10 +54,10 @@ def _fit_list(s):
 
 
 def _cmd_fake(a):
-    from jaxtiming.fake import fake_toas, make_timfile
     from jaxtiming.io.par import read_par
     from jaxtiming.io.tim import read_tim, write_tim
-    from jaxtiming.schedule import session_schedule, uniform_schedule
+    from jaxtiming.simulate.fake import fake_toas, make_timfile
+    from jaxtiming.simulate.schedule import session_schedule, uniform_schedule
 
     par = read_par(a.par)
     rng = np.random.default_rng(a.seed)
@@ -66,7 +68,7 @@ def _cmd_fake(a):
             site=like.site[0], flags=like.flags, names=like.names)
     else:
         if a.mjd is None or a.ntoa is None or a.error_us is None:
-            raise SystemExit("jaxtiming fake: --mjd START END, --ntoa N and --error-us S are required without --like")
+            raise JaxtimingError("--mjd START END, --ntoa N and --error-us S are required without --like")
         if a.schedule == "uniform":
             mi, mf = uniform_schedule(a.mjd[0], a.mjd[1], a.ntoa)
         else:
@@ -116,24 +118,23 @@ def _band(s):
     try:
         lo, hi = (float(x) for x in s.split(":"))
     except ValueError:
-        raise SystemExit(f"jaxtiming: --band must be FLO:FHI in Hz, got {s!r}") from None
+        raise JaxtimingError(f"--band must be FLO:FHI in Hz, got {s!r}") from None
     return (lo, hi)
 
 
 def _load_target(a):
     """(Pulsar, description of the inputs with checksums) from --pulsar or --par/--tim."""
-    from jaxtiming.results import file_sha256
+    from jaxtiming.io.results import file_sha256
 
     if a.pulsar:
         if a.par or a.tim:
-            raise SystemExit("jaxtiming: give either --pulsar or --par/--tim, not both")
-        from jaxtiming.builtin import builtin_pulsar
-        from jaxtiming.paper_tables import builtin_par_path
+            raise JaxtimingError("give either --pulsar or --par/--tim, not both")
+        from jaxtiming.paper.builtin import builtin_par_path, builtin_pulsar
 
         psr = builtin_pulsar(a.pulsar, clock_dir=a.clock_dir)
         return psr, {"pulsar": f"builtin:{a.pulsar}", "par_sha256": file_sha256(builtin_par_path(a.pulsar))}
     if not (a.par and a.tim):
-        raise SystemExit("jaxtiming: give --pulsar NAME or both --par and --tim")
+        raise JaxtimingError("give --pulsar NAME or both --par and --tim")
     from jaxtiming.pulsar import load_pulsar
 
     psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=_fit_list(getattr(a, "fit_params", None)))
@@ -165,12 +166,67 @@ class _Progress:
         sys.stderr.flush()
 
 
+def _array_pairs(a):
+    """(par, tim) pairs of the command line: --array FILE, or --par/--tim given in order."""
+    pars, tims = list(a.par or []), list(a.tim or [])
+    if a.array:
+        if pars or tims or a.pulsar:
+            raise JaxtimingError("give either --array FILE or --par/--tim pairs (or --pulsar), not both")
+        from jaxtiming.io.array_spec import read_array_spec
+
+        return read_array_spec(a.array)
+    if a.pulsar:
+        raise JaxtimingError("array mode (several pulsars or --dask) takes --par/--tim pairs or --array FILE, "
+                             "not --pulsar")
+    if len(pars) != len(tims) or not pars:
+        raise JaxtimingError(f"--par and --tim must come in pairs: got {len(pars)} --par and {len(tims)} --tim")
+    return list(zip(pars, tims))
+
+
+def _cmd_sweep_array(a, cfg, t_start: float) -> None:
+    """``jaxtiming sweep`` with several pulsars, ``--array`` or ``--dask``."""
+    import hashlib
+    import time
+
+    from jaxtiming.io.array_spec import write_array_results
+    from jaxtiming.io.results import file_sha256
+    from jaxtiming.montecarlo import ArrayPartStore, sweep_array
+    from jaxtiming.pulsar import load_pulsar
+
+    t0 = time.perf_counter()
+    if a.dask:
+        from jaxtiming.montecarlo import parse_dask
+
+        parse_dask(a.dask)                  # a malformed --dask fails before the set-up
+    pairs = _array_pairs(a)
+    fit = None if getattr(a, "fit_params", None) is None else a.fit_params
+    pulsars, inputs = [], []
+    for par, tim in pairs:
+        pulsars.append(load_pulsar(par, tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=fit))
+        inputs.append({"par": str(par), "par_sha256": file_sha256(par), "tim": str(tim),
+                       "tim_sha256": file_sha256(tim)})
+    inputs = {"pulsars": inputs}
+    fp = hashlib.sha256((cfg.to_json() + json.dumps(inputs, sort_keys=True) + "array").encode()).hexdigest()
+    store = ArrayPartStore(str(a.output) + ".parts", fp)
+    resumed = store.n_parts
+    out = sweep_array(pulsars, cfg, chunk=a.chunk, store=store, dask=a.dask)
+    tm = out["timing"]
+    tm["startup_s"] = t0 - t_start
+    tm["command_s"] = time.perf_counter() - t_start
+    write_array_results(a.output, out, config_json=cfg.to_json(), seed=cfg.seed, inputs=inputs,
+                        extra_attrs={"resumed_tasks": resumed})
+    store.remove()
+    print(f"array of {len(pulsars)} pulsars: {len(cfg.amplitudes)} amplitudes x {cfg.realisations} realisations x "
+          f"{cfg.sources} sources -> {a.output} ({tm['command_s']:.1f} s, executor {out['executor']}, "
+          f"{tm['tasks']} tasks{f', {resumed} resumed' if resumed else ''})")
+
+
 def _cmd_sweep(a):
     import hashlib
     import time
 
-    from jaxtiming.results import PartStore, write_results
-    from jaxtiming.sweep import SweepConfig, amplitude_grid, default_workers, sweep
+    from jaxtiming.io.results import PartStore, write_results
+    from jaxtiming.montecarlo import SweepConfig, amplitude_grid, default_workers, sweep
 
     t0 = time.perf_counter()
     cfg = SweepConfig(amplitudes=amplitude_grid(a.amplitudes), realisations=a.realisations,
@@ -181,9 +237,7 @@ def _cmd_sweep(a):
     cfg.validate()
     cfg = cfg.resolved()
     if a.array or a.dask or len(a.par or []) > 1 or len(a.tim or []) > 1:
-        from jaxtiming.array_io import cmd_sweep_array
-
-        return cmd_sweep_array(a, cfg, _T_START)
+        return _cmd_sweep_array(a, cfg, _T_START)
     a.par, a.tim = (a.par or [None])[0], (a.tim or [None])[0]
     psr, inputs = _load_target(a)
     fp = hashlib.sha256((cfg.to_json() + json.dumps(inputs, sort_keys=True)).encode()).hexdigest()
@@ -206,13 +260,13 @@ def _cmd_sweep(a):
 
 
 def _cmd_inject(a):
-    from jaxtiming.inject import config_json, inject_residuals, shifted_tim
+    from jaxtiming.gwb.inject import config_json, inject_residuals, shifted_tim
     from jaxtiming.io.tim import write_tim
     from jaxtiming.pulsar import load_pulsar
 
     out = str(a.output)
     if not out.endswith((".tim", ".npz")):
-        raise SystemExit("jaxtiming inject: -o must end in .tim (TOAs with the background added) or .npz (residuals)")
+        raise JaxtimingError("-o must end in .tim (TOAs with the background added) or .npz (residuals)")
     psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem)
     res, cfg = inject_residuals(psr, a.amplitude, spectrum=a.spectrum, band=_band(a.band), sources=a.sources,
                                 generator=a.generator, pulsar_term=not a.no_pulsar_term,
@@ -230,8 +284,8 @@ def _cmd_inject(a):
 
 
 def _cmd_predict(a):
+    from jaxtiming.montecarlo import amplitude_grid
     from jaxtiming.predict import predict_from_pulsar
-    from jaxtiming.sweep import amplitude_grid
 
     a.fit_params = a.fit
     psr, _ = _load_target(a)
@@ -275,10 +329,10 @@ def _cmd_residuals(a):
         print(f"wrote {a.output}")
 
 
-#: XLA flag of ``paper --quick`` (a compile-bound run: ~170 small programs, each run a few
-#: times): LLVM at -O0 took the cold run from 47 s to 41 s (``benchmarks/bench_paper.py``,
-#: 2026-12-15); results agree with -O2 to rounding (measured ≤ 6e-6 relative, in the phase-wrap
-#: sweep's tracked ratios, which amplify rounding; the tables to 2e-16)
+#: XLA flag of ``paper --quick``, a compile-bound run (~170 small programs, each run a few times):
+#: LLVM at -O0 cuts its cold time by about 15% (``benchmarks/bench_paper.py``); results agree with
+#: -O2 to rounding (≤ 6e-6 relative in the phase-wrap sweep's ratios, which amplify rounding;
+#: the tables to 2e-16).
 QUICK_XLA_FLAG = "--xla_backend_optimization_level=0"
 
 
@@ -286,16 +340,6 @@ def _cmd_paper(a):
     from jaxtiming.paper import run_paper
 
     switch = a.switch_data or os.environ.get("JAXTIMING_DATA") or None
-    old = os.environ.get("XLA_FLAGS", "")
-    if a.quick and "xla_backend_optimization_level" not in old:
-        try:
-            from jax._src.xla_bridge import backends_are_initialized
-        except ImportError:                 # a JAX without it: keep -O2 rather than guess
-            backends_are_initialized = lambda: True  # noqa: E731
-        # read when the backend starts (here, and in the spawned pulsar part); left set, so that
-        # the persistent cache keys of this process's programs say how they were compiled
-        if not backends_are_initialized():
-            os.environ["XLA_FLAGS"] = f"{old} {QUICK_XLA_FLAG}".strip()
     run_paper(a.output, quick=a.quick, data=a.data, clock_dir=a.clock_dir, switch_data=switch if not a.data else None,
               seed=a.seed, workers=a.workers, jumps=a.jumps, log=lambda m: print(m, flush=True))
 
@@ -418,7 +462,7 @@ def _enable_compilation_cache() -> None:
     command skips compilation (``JAXTIMING_NO_XLA_CACHE=1`` turns this off)."""
     if os.environ.get("JAXTIMING_NO_XLA_CACHE"):
         return
-    from jaxtiming.builtin import cache_dir
+    from jaxtiming.paper.builtin import cache_dir
 
     d = cache_dir()
     if d is None:
@@ -433,20 +477,51 @@ def _enable_compilation_cache() -> None:
                       float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]))
 
 
+def _process_environment(args) -> dict:
+    """Environment variables this command sets for itself and its worker processes (restored by
+    :func:`main` when the command ends): the persistent-cache knobs, and for ``paper --quick``
+    :data:`QUICK_XLA_FLAG` (XLA reads ``XLA_FLAGS`` when its backend starts, so it takes effect in
+    a fresh process — the command line's — and in the pulsar parts it spawns)."""
+    env = {}
+    if getattr(args, "command", None) == "paper" and args.quick:
+        old = os.environ.get("XLA_FLAGS", "")
+        if "xla_backend_optimization_level" not in old:
+            env["XLA_FLAGS"] = f"{old} {QUICK_XLA_FLAG}".strip()
+    return env
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"warning: {message}", file=sys.stderr if file is None else file)
+
+
 def main(argv=None) -> int:
+    """Run one command.  User errors (:class:`~jaxtiming.errors.JaxtimingError`, a file that cannot
+    be read or written) print one line and return 2; anything else is a bug and raises with its
+    traceback.  Process-wide settings (environment variables for workers, the warning format)
+    are scoped to the call and restored afterwards."""
     args = build_parser().parse_args(argv)
-    _enable_compilation_cache()
+    env = _process_environment(args)
+    saved = {k: os.environ.get(k) for k in (*env, "JAX_COMPILATION_CACHE_DIR",
+                                            "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS")}
+    os.environ.update(env)
     try:
+        _enable_compilation_cache()
         with warnings.catch_warnings():
             warnings.simplefilter("default")
-            warnings.formatwarning = lambda m, c, *a, **k: f"warning: {m}\n"
+            warnings.showwarning = _show_warning
             args.func(args)
-    except (ValueError, OSError, KeyError) as e:
+    except (JaxtimingError, OSError) as e:
         if os.environ.get("JAXTIMING_DEBUG"):
             raise
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"jaxtiming {args.command}: error: {msg}", file=sys.stderr)
         return 2
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     return 0
 
 

@@ -123,7 +123,7 @@ def fit_iterated(params, data, *, spec, fit: tuple, sigma_s, n_iter: int = 4):
     Returns the fitted parameter dict, the last factorisation and the post-fit χ².
     Pure apart from the Python loop over a fixed number of iterations (jit-able as a whole).
     """
-    from jaxtiming.design import design_matrix
+    from jaxtiming.model.design import design_matrix
     from jaxtiming.model.timing import residuals
 
     p = dict(params)

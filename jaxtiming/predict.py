@@ -247,7 +247,7 @@ def predict_from_pulsar(psr, amplitudes, *, spectrum="powerlaw", band=None, puls
     ``M``: its design matrix, when already at hand (computing it is the slow part).  With
     ``M`` given and a concrete band, the fit's response is cached per (pulsar, M, band), so
     further spectra, amplitudes and switches of the same pulsar cost a few small products."""
-    from jaxtiming.spectra import BANDS, as_spectrum
+    from jaxtiming.gwb.spectra import BANDS, as_spectrum
 
     spec = as_spectrum(spectrum)
     if alpha is not None:

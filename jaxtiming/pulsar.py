@@ -2,7 +2,7 @@
 
 This is where files meet the pure functions: :func:`load_pulsar` parses, barycentres and
 builds ``(params, data, spec)``; :class:`Pulsar` methods call the JAX functions of
-:mod:`jaxtiming.model.timing`, :mod:`jaxtiming.design` and :mod:`jaxtiming.fit`.
+:mod:`jaxtiming.model.timing`, :mod:`jaxtiming.model.design` and :mod:`jaxtiming.fit`.
 """
 
 from __future__ import annotations
@@ -16,12 +16,13 @@ from dataclasses import dataclass, field
 import jax.numpy as jnp
 import numpy as np
 
-from jaxtiming.design import column_unit, design_matrix
 from jaxtiming.errors import ModelError
 from jaxtiming.fit import check_degeneracy, formal_errors, wls_apply, wls_factor
+from jaxtiming.model.design import column_unit, design_matrix
 from jaxtiming.model.timing import build_model, residuals
 
-__all__ = ["Pulsar", "FitResult", "load_pulsar", "toas_from_tim", "FITTABLE", "default_fit"]
+__all__ = ["Pulsar", "FitResult", "load_pulsar", "toas_from_tim", "FITTABLE", "default_fit", "select_tim", "jump_masks",
+           "with_flag_jumps", "apply_noise"]
 
 #: Parameters the timing model implements and can fit, in design-matrix column order
 #: (JUMPs follow them).
@@ -41,9 +42,9 @@ def is_fittable(name: str) -> bool:
 
 
 def toas_from_tim(tim, *, ephem: str = "DE421", clock: str = "TT(TAI)", clock_dir=None):
-    """Barycentre the TOAs of a :class:`~jaxtiming.io.tim.TimFile` → :class:`~jaxtiming.data.Toas`."""
-    from jaxtiming.barycentre import build_toas
-    from jaxtiming.observatory import get_site
+    """Barycentre the TOAs of a :class:`~jaxtiming.io.tim.TimFile` → :class:`~jaxtiming.toas.container.Toas`."""
+    from jaxtiming.toas.barycentre import build_toas
+    from jaxtiming.toas.observatory import get_site
 
     codes = np.asarray(tim.site)
     uniq = {c: get_site(c) for c in np.unique(codes)}
@@ -217,7 +218,7 @@ class Pulsar:
                          prefit_wrms_us=prefit, postfit_residuals_s=post, prefit_residuals_s=r0)
 
 
-def _jump_masks(par, tim):
+def jump_masks(par, tim):
     """Masks of the par file's JUMPs; JUMPs selecting no TOA are dropped with a warning, and when
     the fitted JUMPs cover every TOA the JUMP of the largest group is held fixed (warned)."""
     masks, fitted = {}, []
@@ -282,13 +283,13 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
         warnings.warn(f"{par.path}: ecliptic coordinates (ECL {par.settings.get('ECL', 'IERS2003')}) "
                       "converted to RAJ/DECJ/PMRA/PMDEC; the fit is equatorial", stacklevel=2)
     if mjd_range is not None:
-        tim = _select_tim(tim, (tim.mjd >= mjd_range[0]) & (tim.mjd <= mjd_range[1]))
+        tim = select_tim(tim, (tim.mjd >= mjd_range[0]) & (tim.mjd <= mjd_range[1]))
     noise_report = {}
     if noise and par.noise:
         tim, noise_report = apply_noise(par, tim)
     clock = par.clock or "TT(TAI)"
     toas = toas_from_tim(tim, ephem=ephem or par.ephem or "DE421", clock=clock, clock_dir=clock_dir)
-    masks, fitted_jumps = _jump_masks(par, tim)
+    masks, fitted_jumps = jump_masks(par, tim)
     params = {k: v for k, v in par.params.items() if not k.startswith("JUMP") or k in masks}
     dmx, dmoff = _dmx_ranges(par), None
     if par.dmmodel is not None:
@@ -433,7 +434,7 @@ def ecliptic_to_equatorial(par):
                    value_text={})
 
 
-def _select_tim(tim, mask):
+def select_tim(tim, mask):
     from dataclasses import replace
 
     idx = np.flatnonzero(mask)

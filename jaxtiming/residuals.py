@@ -2,7 +2,7 @@
 delay component, and the residual plot (``jaxtiming residuals``).
 
 Which uncertainties: every weighted quantity here (weighted rms, χ², the WLS fit) uses the TOA
-uncertainties σ of :attr:`jaxtiming.data.Toas.error_us`, that is the tim file's errors after its
+uncertainties σ of :attr:`jaxtiming.toas.container.Toas.error_us`, that is the tim file's errors after its
 own EFAC/EQUAD/T2EFAC/T2EQUAD/GLOBAL_EFAC commands **and** the par file's white-noise terms
 (``T2EFAC``/``T2EQUAD``, TempoNest ``TNEF``/``TNEQ``; see :func:`jaxtiming.pulsar.apply_noise`).
 ``ECORR`` and red-noise terms are reported but not in the weights.  The weighted rms is taken about

@@ -16,8 +16,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxtiming as jt
+from jaxtiming.gwb.spectra import as_spectrum
 from jaxtiming.predict import predict
-from jaxtiming.spectra import as_spectrum
 
 QUICK = bool(os.environ.get("JAXTIMING_QUICK"))
 psrs = {name: jt.builtin_pulsar(name) for name in ("J0437-4715", "J1713+0747")}

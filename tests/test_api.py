@@ -1,4 +1,5 @@
-"""The package-level API: every lazily exported name resolves, also after its module is imported."""
+"""The package-level API: every lazily exported name resolves, also after its module is imported;
+the cache registry empties every cache."""
 
 import jaxtiming as jt
 
@@ -8,9 +9,15 @@ def test_every_exported_name_resolves():
         assert getattr(jt, name) is not None
 
 
-def test_sweep_stays_callable_after_its_module_is_imported():
-    import jaxtiming.sweep  # noqa: F401  (sets the package attribute to the module)
+def test_sweep_is_the_function_after_the_montecarlo_package_is_imported():
+    """``jaxtiming.sweep`` is the function (no module of that name shadows it), before and after
+    the Monte-Carlo package and its private modules are imported."""
+    import inspect
 
+    import jaxtiming.montecarlo
+    import jaxtiming.montecarlo._sweep  # noqa: F401
+
+    assert inspect.isfunction(jt.sweep) and jt.sweep is jaxtiming.montecarlo.sweep
     cfg = jt.SweepConfig(amplitudes=(1e-14,), realisations=2, sources=10)
     psr = jt.builtin_pulsar("J1713+0747")
     out = jt.sweep(psr, cfg)
@@ -75,3 +82,29 @@ def test_with_jumps_equals_a_pulsar_loaded_with_those_jumps():
     assert np.array_equal(a.residuals(), psr.residuals())
     with pytest.raises(ModelError, match="shape"):
         psr.with_jumps({"bad": np.ones(3, bool)})
+
+
+def test_clear_caches_empties_every_registered_cache():
+    """After a pulsar is built and swept, some registered caches hold entries; clear_caches()
+    reports them and leaves every cache empty."""
+    from jaxtiming.caches import cache_info
+
+    psr = jt.builtin_pulsar("J1713+0747")
+    jt.sweep(psr, jt.SweepConfig(amplitudes=(1e-14,), realisations=2, sources=10))
+    before = cache_info()
+    assert sum(before.values()) > 0
+    dropped = jt.clear_caches()
+    assert dropped == before
+    assert set(cache_info().values()) == {0}
+
+
+def test_fingerprint_is_by_content():
+    import numpy as np
+
+    from jaxtiming.caches import fingerprint
+
+    a = np.arange(5.0)
+    assert fingerprint(a, {"x": 1}) == fingerprint(a.copy(), {"x": 1})
+    assert fingerprint(a) != fingerprint(a + 1e-16 * 0 + np.array([0, 0, 0, 0, 1e-12]))
+    assert fingerprint(np.array(["a", "b"], dtype=object)) == fingerprint(np.array(["a", "b"], dtype=object))
+    assert fingerprint(np.array(["a", "b"], dtype=object)) != fingerprint(np.array(["a", "c"], dtype=object))

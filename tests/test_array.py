@@ -26,7 +26,7 @@ SMALL = dict(n=4, span_yr=(5.0, 8.0), cadence_days=(30.0,))
 
 
 def _cfg(**kw):
-    from jaxtiming.sweep import SweepConfig
+    from jaxtiming.montecarlo import SweepConfig
 
     base = dict(amplitudes=(1e-15, 1e-14, 5e-14), realisations=150, sources=200, seed=5)
     return SweepConfig(**{**base, **kw})
@@ -35,8 +35,8 @@ def _cfg(**kw):
 @pytest.fixture(scope="module")
 def small():
     """4 synthetic pulsars (spin + astrometry + DM, 2 TOA counts) and their array kernel."""
-    from jaxtiming.array import build_array_kernel
-    from jaxtiming.synthetic import synthetic_array
+    from jaxtiming.montecarlo._array import build_array_kernel
+    from jaxtiming.simulate.synthetic import synthetic_array
 
     ps = synthetic_array(**SMALL)
     return ps, build_array_kernel(ps, _cfg())
@@ -44,7 +44,7 @@ def small():
 
 @pytest.fixture(scope="module")
 def reference(small):
-    from jaxtiming.array import sweep_array
+    from jaxtiming.montecarlo import sweep_array
 
     ps, kk = small
     return sweep_array(ps, _cfg(), kernel=kk, devices=1)
@@ -59,7 +59,7 @@ def _assert_identical(a, b, what):
 
 
 def test_synthetic_array():
-    from jaxtiming.synthetic import isotropic_directions, synthetic_array
+    from jaxtiming.simulate.synthetic import isotropic_directions, synthetic_array
 
     ps = synthetic_array(3, span_yr=(5.0, 10.0), cadence_days=30.0, error_us=0.3)
     assert len({p.name for p in ps}) == 3
@@ -78,7 +78,7 @@ def test_synthetic_array():
 
 def test_synthetic_consistent_toas():
     """``consistent=True`` moves the TOAs onto the model: noise-free residuals < 1 ns."""
-    from jaxtiming.synthetic import synthetic_array
+    from jaxtiming.simulate.synthetic import synthetic_array
 
     [p] = synthetic_array(1, span_yr=3.0, cadence_days=60.0, consistent=True)
     assert np.max(np.abs(p.residuals())) < 1e-9
@@ -100,7 +100,7 @@ def test_layout_and_white_noise(small, reference):
 
 
 def test_results_do_not_depend_on_chunking(small, reference):
-    from jaxtiming.array import sweep_array
+    from jaxtiming.montecarlo import sweep_array
 
     ps, kk = small
     for opts in ({"chunk": 50}, {"chunk": 100, "amp_chunk": 2}):
@@ -117,8 +117,8 @@ def test_fast_path_equals_direct_path(pulsar_term):
     is 2.9e-11 rad — round-off that either program's fusion may round either way."""
     from dataclasses import replace
 
-    from jaxtiming.array import build_array_kernel, sweep_array
-    from jaxtiming.synthetic import synthetic_array
+    from jaxtiming.montecarlo._array import build_array_kernel, sweep_array
+    from jaxtiming.simulate.synthetic import synthetic_array
 
     ps = synthetic_array(4, span_yr=(5.0, 10.0), cadence_days=(14.0, 30.0))
     cfg = _cfg(pulsar_term=pulsar_term)
@@ -141,9 +141,9 @@ def test_padding_of_unequal_parameter_sets():
     """A pulsar fitting fewer parameters gets NaN in the padded columns.  The shared sources
     are drawn before the per-pulsar white-noise numbers, so the GWB part (white noise off) of a
     pulsar does not depend on which other pulsars share the background."""
-    from jaxtiming.array import sweep_array
+    from jaxtiming.montecarlo import sweep_array
     from jaxtiming.pulsar import load_pulsar
-    from jaxtiming.synthetic import synthetic_array
+    from jaxtiming.simulate.synthetic import synthetic_array
 
     a, b = synthetic_array(2, span_yr=5.0, cadence_days=30.0)
     b = load_pulsar(b.par, b.tim, fit=("F0", "F1", "DM"))
@@ -163,9 +163,9 @@ def test_padding_of_unequal_parameter_sets():
 SHARDED_SCRIPT = textwrap.dedent("""
     import sys, numpy as np, jax
     import jaxtiming
-    from jaxtiming.array import sweep_array
-    from jaxtiming.sweep import SweepConfig
-    from jaxtiming.synthetic import synthetic_array
+    from jaxtiming.montecarlo import sweep_array
+    from jaxtiming.montecarlo import SweepConfig
+    from jaxtiming.simulate.synthetic import synthetic_array
     assert len(jax.local_devices()) == 2, jax.local_devices()
     KEYS = ("offset", "formal_error_scaled", "chi2", "wrms_us")
     cfg = SweepConfig(amplitudes=(1e-15, 1e-14, 5e-14), realisations=150, sources=200, seed=5)
@@ -187,7 +187,7 @@ def test_sharded_over_two_host_devices_equals_single(tmp_path, reference):
 
 def test_dask_local2_equals_single(small, reference):
     pytest.importorskip("distributed")
-    from jaxtiming.array import sweep_array
+    from jaxtiming.montecarlo import sweep_array
 
     ps, kk = small
     out = sweep_array(ps, _cfg(), kernel=kk, dask="local:2", chunk=50)
@@ -199,7 +199,7 @@ def test_dask_worker_killed_mid_run_equals_clean_run(small, reference):
     """SIGKILL a worker while it holds a task: the scheduler reschedules the lost task (the nanny
     restarts the worker) and the run completes with the clean run's results."""
     distributed = pytest.importorskip("distributed")
-    from jaxtiming.array import sweep_array
+    from jaxtiming.montecarlo import sweep_array
 
     ps, kk = small
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
@@ -238,9 +238,9 @@ def test_injected_residuals_follow_hellings_downs():
     se = std_r(ψ̄)/sqrt(R).  Each bin must agree within 4 se (6 bins: false-alarm ~4e-4); the
     test has power: se < 0.01 against |HD| > 0.04 in every bin.
     """
-    from jaxtiming.array import build_array_kernel, injected_residuals
     from jaxtiming.gwb.orf import hd
-    from jaxtiming.synthetic import synthetic_array
+    from jaxtiming.montecarlo._array import build_array_kernel, injected_residuals
+    from jaxtiming.simulate.synthetic import synthetic_array
 
     ps = synthetic_array(24, span_yr=5.0, cadence_days=30.0, jitter=0.0)
     for pulsar_term in (True, False):
@@ -281,7 +281,7 @@ def _write_pair(tmp_path, psr):
 def test_cli_array_mode(tmp_path):
     xr = pytest.importorskip("xarray")
     from jaxtiming.cli import main
-    from jaxtiming.synthetic import synthetic_array
+    from jaxtiming.simulate.synthetic import synthetic_array
 
     pairs = [_write_pair(tmp_path, p) for p in synthetic_array(2, span_yr=5.0, cadence_days=60.0)]
     common = ["sweep", "--amplitudes", "1e-15,1e-14", "--realisations", "50", "--sources", "100", "--seed", "2"]
@@ -315,7 +315,7 @@ def test_cli_array_mode(tmp_path):
 def test_cli_single_par_tim_pair_keeps_single_pulsar_mode(tmp_path):
     xr = pytest.importorskip("xarray")
     from jaxtiming.cli import main
-    from jaxtiming.synthetic import synthetic_array
+    from jaxtiming.simulate.synthetic import synthetic_array
 
     par, tim = _write_pair(tmp_path, synthetic_array(1, span_yr=5.0, cadence_days=60.0)[0])
     out = tmp_path / "one.nc"
@@ -348,8 +348,8 @@ def test_cli_array_errors(tmp_path, capsys, monkeypatch, args, message):
 
 
 def test_bad_configuration():
-    from jaxtiming.array import sweep_array
     from jaxtiming.errors import JaxtimingError
+    from jaxtiming.montecarlo import sweep_array
 
     with pytest.raises(JaxtimingError, match="plane-wave"):
         sweep_array([], _cfg(generator="fourier"))
@@ -361,8 +361,8 @@ def test_several_spectra(tmp_path, small):
     """Several spectral models in one run: a leading spectrum axis; spectrum 0 equals the
     single-spectrum run (its random numbers depend only on (seed, 0, amplitude, block))."""
     xr = pytest.importorskip("xarray")
-    from jaxtiming.array import sweep_array
-    from jaxtiming.array_io import write_array_results
+    from jaxtiming.io.array_spec import write_array_results
+    from jaxtiming.montecarlo import sweep_array
 
     ps, kk = small
     cfg = _cfg(realisations=50)

@@ -9,12 +9,12 @@ import pytest
 from astropy.time import Time
 from astropy.utils import iers
 
-from jaxtiming import clock
-from jaxtiming.barycentre import barycentre, build_toas, utc_time
 from jaxtiming.constants import DAY_S, C
-from jaxtiming.data import Toas
-from jaxtiming.ephemeris import earth_posvel, get_ephemeris, sun_posvel
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.toas import clock
+from jaxtiming.toas.barycentre import barycentre, build_toas, utc_time
+from jaxtiming.toas.container import Toas
+from jaxtiming.toas.ephemeris import earth_posvel, get_ephemeris, sun_posvel
 
 PARKES_ITRF_M = np.array([-4554231.5, 2816759.1, -3454036.3])
 # Tolerances against PINT.  Same algorithms (ERFA dtdb with the topocentric term, astropy

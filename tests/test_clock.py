@@ -3,12 +3,11 @@
 import re
 import warnings
 
-
 import numpy as np
 import pytest
 
-from jaxtiming import clock
 from jaxtiming.errors import JaxtimingError, ParseError
+from jaxtiming.toas import clock
 
 # Interpolating the same table twice in float64 differs by rounding only.
 INTERP_ATOL_S = 1e-15
@@ -162,7 +161,7 @@ def test_astropy_leap_seconds_match_utc2tai_file(clock_dir):
     """UTC -> TAI is left to astropy/ERFA; cross-check it against tempo2's utc2tai.clk."""
     from astropy.time import Time
 
-    import jaxtiming.barycentre  # noqa: F401  (sets astropy offline)
+    import jaxtiming.toas.barycentre  # noqa: F401  (sets astropy offline)
 
     m, o = raw_columns(clock_dir / "utc2tai.clk")
     mjd = np.array([41500.3, 45000.5, 50000.5, 50630.2, 53736.7, 57000.5, 57754.1, 60500.5])

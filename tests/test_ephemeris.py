@@ -5,8 +5,8 @@ import warnings
 import numpy as np
 import pytest
 
-from jaxtiming import ephemeris as E
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.toas import ephemeris as E
 
 # PINT read DE421 from the SPK file de421.bsp; we read the PyPI de421 coefficient package.
 # Same coefficients: measured 0.12 mm (a few float64 ulps of 1 AU) and 3e-14 km/s.  The bound

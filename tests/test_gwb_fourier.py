@@ -27,7 +27,7 @@ from test_gwb_planewave import (
 import jaxtiming  # noqa: F401
 from jaxtiming.constants import F_YR, YEAR_S
 from jaxtiming.gwb import fourier as fo
-from jaxtiming.spectra import load_models
+from jaxtiming.gwb.spectra import load_models
 
 
 def simulate(n_real, band, t, *, seed, dirs=None, chunk=4000, **kw):

@@ -19,7 +19,7 @@ from jaxtiming.constants import F_YR, KPC_M, YEAR_S, C
 from jaxtiming.gwb import planewave as pw
 from jaxtiming.gwb.fourier import sum_sinusoids
 from jaxtiming.gwb.orf import hd
-from jaxtiming.spectra import Spectrum, band_from
+from jaxtiming.gwb.spectra import Spectrum, band_from
 
 Z = 4.5
 P_MIN = 6.3e-5

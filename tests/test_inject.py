@@ -45,9 +45,9 @@ def test_generators_agree_on_fitted_parameters_of_j0437():
     """Plane-wave (GWbkgrd) and Gaussian Fourier realisations of the same spectrum, fitted with
     J0437-4715's full model on the built-in schedule: the spreads of F0, F1, PX and PMRA agree
     within 4 combined standard errors (Monte-Carlo error, kurtosis-aware)."""
-    from jaxtiming.builtin import builtin_pulsar
     from jaxtiming.fit import wls_factor
-    from jaxtiming.inject import inject_residuals
+    from jaxtiming.gwb.inject import inject_residuals
+    from jaxtiming.paper.builtin import builtin_pulsar
 
     psr = builtin_pulsar("J0437-4715")
     P = np.asarray(wls_factor(psr.design_matrix(), psr.sigma_s).P)

@@ -44,7 +44,7 @@ def test_limit_implied_by_the_published_table_by_sampling():
     amplitude, 95% of 200 000 Gaussian draws of the fitted PX give Δ > 2 (binomial σ 0.05%,
     allow 4σ), and at 0.9 of it fewer than 95% do."""
     from jaxtiming.paper.compute import fraction_above, grid, limit_implied_by_published_table
-    from jaxtiming.paper_tables import published_table
+    from jaxtiming.paper.tables import published_table
 
     rng = np.random.default_rng(3)
     for name in ("J0437-4715", "J1713+0747"):
@@ -63,7 +63,7 @@ def test_limit_implied_by_the_published_table_by_sampling():
 def test_twenty_cm_subset():
     """The frequency-coverage switch's pulsar: only 20-cm TOAs, the left-out groups' JUMPs gone,
     every other fitted parameter (XDOT included) kept; None where every TOA is at 20 cm."""
-    from jaxtiming.builtin import builtin_pulsar
+    from jaxtiming.paper.builtin import builtin_pulsar
     from jaxtiming.paper.compute import twenty_cm, with_extra_fit
 
     p = with_extra_fit(builtin_pulsar("J1713+0747"), ("XDOT",))
@@ -88,12 +88,12 @@ def test_jump_regrouping():
     instrument map refuses an unknown group by name."""
     import jax.numpy as jnp
 
-    from jaxtiming.builtin import builtin_pulsar
     from jaxtiming.errors import JaxtimingError
+    from jaxtiming.gwb.spectra import as_spectrum
     from jaxtiming.paper import compute as C
+    from jaxtiming.paper.builtin import builtin_pulsar
     from jaxtiming.paper.config import JUMP_STRUCTURES
     from jaxtiming.predict import predict
-    from jaxtiming.spectra import as_spectrum
 
     psr = builtin_pulsar("J1713+0747")
     A, band = [1e-14], (1e-9, 1e-7)
@@ -122,7 +122,7 @@ def test_jump_structure_inference_scores():
     (computed here by hand from the published Table 2), the astrometric rows do not enter it,
     and the structure with the lowest score is adopted."""
     from jaxtiming.paper import compute as C
-    from jaxtiming.paper_tables import published_table
+    from jaxtiming.paper.tables import published_table
 
     tab = published_table("J1713+0747")
     rows = ("DM", "PB", "PBDOT", "T0", "A1", "OM", "KOM", "KIN", "M2", "ECC")   # no OMDOT in Table 2
@@ -143,9 +143,9 @@ def test_inferred_jump_structures_of_the_built_in_pulsars():
     """The structure inferred for each built-in pulsar (exact prediction at A = 1e-14) and the
     test the inference leaves out: that structure's astrometric rows within a factor 2 of the
     published ratios (exact prediction: no Monte-Carlo error)."""
-    from jaxtiming.builtin import builtin_pulsar
     from jaxtiming.paper import compute as C
-    from jaxtiming.paper_tables import published_table
+    from jaxtiming.paper.builtin import builtin_pulsar
+    from jaxtiming.paper.tables import published_table
 
     for name, want in (("J0437-4715", "one per -f group"), ("J1713+0747", "none")):
         psr = builtin_pulsar(name)
@@ -231,7 +231,7 @@ def test_moments_of_gaussian_and_skewed_samples():
 
 def test_broken_shape_spectrum_string():
     from jaxtiming.errors import JaxtimingError
-    from jaxtiming.spectra import as_spectrum, broken_powerlaw
+    from jaxtiming.gwb.spectra import as_spectrum, broken_powerlaw
 
     s = as_spectrum("broken:1e-08,-2")
     f = np.array([5e-9, 2e-8, 5e-8])
@@ -377,7 +377,7 @@ def test_quick_compiles_at_llvm_o0_only_before_the_backend_starts(tmp_path, monk
 def test_stored_sweep_key_tells_jump_structures_apart():
     """Two JUMP structures with the same parameter names (JUMPn) but other TOAs get other store
     keys, so a rerun into the same directory never reuses the other structure's sweeps."""
-    from jaxtiming.builtin import builtin_pulsar
+    from jaxtiming.paper.builtin import builtin_pulsar
     from jaxtiming.paper.run import _psr_key
 
     psr = builtin_pulsar("J1713+0747")

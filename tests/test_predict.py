@@ -14,7 +14,7 @@ import jaxtiming  # noqa: F401
 
 @pytest.fixture(scope="module")
 def j1713():
-    from jaxtiming.builtin import builtin_pulsar
+    from jaxtiming.paper.builtin import builtin_pulsar
 
     return builtin_pulsar("J1713+0747")
 
@@ -25,9 +25,9 @@ def test_prediction_matches_gaussian_monte_carlo(name):
     R = 4000 Gaussian-generator realisations at three amplitudes: the sample σ of a Gaussian has
     relative error 1/sqrt(2R) = 1.1%; with ~25 parameters × 3 amplitudes compared, allow 4σ.
     The expected reduced χ² is compared with the mean over the realisations (4σ of its MC error)."""
-    from jaxtiming.builtin import builtin_pulsar
+    from jaxtiming.montecarlo import SweepConfig, sweep
+    from jaxtiming.paper.builtin import builtin_pulsar
     from jaxtiming.predict import predict_from_pulsar
-    from jaxtiming.sweep import SweepConfig, sweep
 
     psr = builtin_pulsar(name)
     amps = (3e-15, 1e-14, 5e-14)
@@ -50,8 +50,8 @@ def test_gradients_equal_finite_differences(j1713):
     finite difference resolves against the ~1e-12 rounding of the prediction, so the per-TOA
     gradient is checked through Σ_i σ_i ∂r/∂σ_i = d r(s σ)/ds at s = 1 (chain rule), and for the
     TOA with the largest effect on its own.  Bound: 1e-6 relative."""
+    from jaxtiming.gwb.spectra import as_spectrum
     from jaxtiming.predict import predict
-    from jaxtiming.spectra import as_spectrum
 
     M = jnp.asarray(j1713.design_matrix())
     t = j1713.data["dt_hi"] + j1713.data["dt_lo"]
@@ -143,9 +143,9 @@ def test_upper_limit_gradient_equals_finite_differences(j1713):
     re-solved limit: with respect to α, ln f_lo and an overall scale of the TOA uncertainties
     (i.e. the observing density: n times the TOAs scales σ by 1/√n).  The root's tolerance
     (1e-13) over the steps (1e-3) bounds the difference's error by ~1e-10; bound 1e-6 relative."""
+    from jaxtiming.gwb.spectra import as_spectrum
     from jaxtiming.paper.config import VLBI_PARALLAX
     from jaxtiming.predict import delta_probability, upper_limit, upper_limit_gradient
-    from jaxtiming.spectra import as_spectrum
 
     M = jnp.asarray(j1713.design_matrix())
     t = j1713.data["dt_hi"] + j1713.data["dt_lo"]
@@ -184,7 +184,7 @@ def test_cached_response_equals_a_fresh_prediction(j1713):
     spectrum, the pulsar term off and white noise off reuse it and give what a fresh
     predict() gives (same operations, so equal to round-off: 1e-12 relative)."""
     from jaxtiming import predict as P
-    from jaxtiming.spectra import as_spectrum
+    from jaxtiming.gwb.spectra import as_spectrum
 
     M = np.asarray(j1713.design_matrix())
     t = j1713.data["dt_hi"] + j1713.data["dt_lo"]

@@ -28,7 +28,7 @@ ALLOWED = (0.5, 2.0)
 
 def _errors(psr_name, tim, jumps=True):
     from jaxtiming.fit import formal_errors, wls_factor
-    from jaxtiming.paper_tables import read_builtin_par
+    from jaxtiming.paper.builtin import read_builtin_par
     from jaxtiming.pulsar import load_pulsar, with_flag_jumps
 
     par = read_builtin_par(psr_name)
@@ -42,7 +42,7 @@ def _errors(psr_name, tim, jumps=True):
 
 
 def _ratios(psr_name, errors):
-    from jaxtiming.paper_tables import published_error, published_table
+    from jaxtiming.paper.tables import published_error, published_table
 
     tab = published_table(psr_name)
     return {k: errors[k] / published_error(psr_name, k) for k in errors if k in tab and isinstance(tab[k], dict)}
@@ -50,7 +50,7 @@ def _ratios(psr_name, errors):
 
 def _tim(name, cut=None, band=None):
     from jaxtiming.io.tim import read_tim
-    from jaxtiming.pulsar import _select_tim
+    from jaxtiming.pulsar import select_tim
 
     tim = read_tim(DATA / name)
     mask = np.ones(len(tim.names), dtype=bool)
@@ -58,11 +58,11 @@ def _tim(name, cut=None, band=None):
         mask &= tim.mjd <= cut
     if band is not None:
         mask &= (tim.freq_mhz > band[0]) & (tim.freq_mhz < band[1])
-    return _select_tim(tim, mask)
+    return select_tim(tim, mask)
 
 
 def _report(psr_name, ratios, errors):
-    from jaxtiming.paper_tables import published_error
+    from jaxtiming.paper.tables import published_error
 
     print(f"\n{psr_name}: parameter  ours  paper(Tempo2)  ratio")
     for k, r in ratios.items():

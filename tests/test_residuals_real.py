@@ -87,13 +87,13 @@ def test_paper_table_solution_on_the_real_toas(shared_data, name):
     (pre-fit wrms above 1 ms; measured 1.66 ms and 1.21 ms: random phases)."""
     from jaxtiming.io.par import parse_par
     from jaxtiming.io.tim import read_tim
-    from jaxtiming.paper_tables import builtin_par_path, read_builtin_par
-    from jaxtiming.pulsar import _select_tim, with_flag_jumps
+    from jaxtiming.paper.builtin import builtin_par_path, read_builtin_par
+    from jaxtiming.pulsar import select_tim, with_flag_jumps
     from jaxtiming.residuals import residuals_report
 
     tim = read_tim(J0437_TIM if name == "J0437-4715" else J1713_TIM)
     if name == "J1713+0747":
-        tim = _select_tim(tim, tim.mjd <= 54546.81)
+        tim = select_tim(tim, tim.mjd <= 54546.81)
     par = with_flag_jumps(read_builtin_par(name), tim, "f")
     rep = residuals_report(_load(par, tim), fit=True, iterations=3)
     lo, hi = (0.0, J0437_WRMS_MAX_US) if name == "J0437-4715" else J1713_WRMS_US
@@ -219,8 +219,8 @@ def test_dm_series_fd_dmx_dmmodel():
 
 def test_dmx_and_dmmodel_in_the_model():
     from jaxtiming.constants import DM_CONST
-    from jaxtiming.data import Toas
     from jaxtiming.model.timing import build_model, delays
+    from jaxtiming.toas.container import Toas
 
     n = 5
     mjd = np.array([55000, 55001, 55002, 55003, 55004])
@@ -241,8 +241,8 @@ def test_dmx_and_dmmodel_in_the_model():
 
 def test_jump_sign_is_tempo2s():
     """A positive JUMP adds to the residuals of its TOAs (Tempo2, PINT): r(J) − r(0) = +J."""
-    from jaxtiming.data import Toas
     from jaxtiming.model.timing import build_model, residuals
+    from jaxtiming.toas.container import Toas
 
     n = 4
     mjd = np.array([55000, 55001, 55002, 55003])

@@ -9,7 +9,7 @@ import pytest
 
 import jaxtiming  # noqa: F401  (float64)
 from jaxtiming.constants import DAY_S, F_YR
-from jaxtiming.spectra import (
+from jaxtiming.gwb.spectra import (
     BANDS,
     Spectrum,
     as_spectrum,

@@ -17,13 +17,13 @@ from conftest import std_and_se
 
 @pytest.fixture(scope="module")
 def j1713():
-    from jaxtiming.builtin import builtin_pulsar
+    from jaxtiming.paper.builtin import builtin_pulsar
 
     return builtin_pulsar("J1713+0747")
 
 
 def _run(psr, **kw):
-    from jaxtiming.sweep import SweepConfig, sweep
+    from jaxtiming.montecarlo import SweepConfig, sweep
 
     opts = {k: kw.pop(k) for k in ("chunk", "workers", "store") if k in kw}
     return sweep(psr, SweepConfig(**kw), **opts)
@@ -62,8 +62,8 @@ def test_shared_programs_give_the_same_results(j1713):
     one, and a fit without XDOT after one with it, equal the unpadded sweeps to rounding (1e-12
     of each quantity's largest value: the padded products add exact zeros, only the summation
     order may change), on the fast path, the direct path and across worker processes."""
+    from jaxtiming.montecarlo._sweep import SweepConfig, _shared_program_kernel, build_kernel, sweep
     from jaxtiming.paper.compute import with_extra_fit
-    from jaxtiming.sweep import SweepConfig, _shared_program_kernel, build_kernel, sweep
 
     yr = 1.0 / (365.25 * 86400.0)
     psrx = with_extra_fit(j1713, ("XDOT",))

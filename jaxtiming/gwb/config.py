@@ -5,7 +5,7 @@
 
     [gwb]
     generator = "planewave"        # or "fourier"
-    spectrum = "broken:svc08"      # see jaxtiming.spectra.spectrum_from_string
+    spectrum = "broken:svc08"      # see jaxtiming.gwb.spectra.spectrum_from_string
     band = "normal"                # [flo, fhi] in Hz, a preset name, or omitted (Tempo2 default)
     n_sources = 1000
     pulsar_term = true
@@ -25,7 +25,7 @@ import numpy as np
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.gwb import fourier, planewave
 from jaxtiming.gwb.orf import ORFS
-from jaxtiming.spectra import Spectrum, as_spectrum, band_from, spectrum_from_string
+from jaxtiming.gwb.spectra import Spectrum, as_spectrum, band_from, spectrum_from_string
 
 __all__ = ["GWBConfig", "simulate_gwb"]
 

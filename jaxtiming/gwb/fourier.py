@@ -53,7 +53,7 @@ from jax import lax
 
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.gwb.orf import orf_cholesky
-from jaxtiming.spectra import as_spectrum, band_from
+from jaxtiming.gwb.spectra import as_spectrum, band_from
 
 __all__ = [
     "FourierGrid", "fourier_grid", "fourier_basis", "draw_frequencies", "simulate_fourier",

@@ -46,12 +46,12 @@ import numpy as np
 from jaxtiming.constants import C
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.gwb.fourier import concrete_times, demean, scan_blocks, sincos, sum_kernel, sum_plan
-from jaxtiming.spectra import as_spectrum, band_from
+from jaxtiming.gwb.spectra import as_spectrum, band_from
 
 __all__ = [
     "Sources", "ReducedSources", "draw_sources", "draw_reduced_sources", "antenna_patterns",
     "planewave_residuals", "planewave_residuals_reduced", "planewave_residuals_array",
-    "simulate_planewave", "METHODS",
+    "simulate_planewave", "METHODS", "reduced_amplitude", "source_bracket", "gwbkgrd_sources",
 ]
 
 METHODS = ("direct", "bracket", "polycos", "chebyshev", "auto")
@@ -162,7 +162,7 @@ def antenna_patterns(cos_theta, phi, psr_dir):
     return jnp.where(ok, (p * p - q * q) / den, 0.0), jnp.where(ok, 2.0 * p * q / den, 0.0), cmu
 
 
-def _reduced_amplitude(src, psr_dir):
+def reduced_amplitude(src, psr_dir):
     """(cos mu, a) with a = (1 - cos mu)/2 (A+ cos 2b + Ax sin 2b): the pulsar-frame identity."""
     p, q, cmu = _dots(src.cos_theta, src.phi, psr_dir)
     s2 = p * p + q * q
@@ -172,7 +172,7 @@ def _reduced_amplitude(src, psr_dir):
     return cmu, 0.5 * (1.0 - cmu) * pol
 
 
-def _bracket(cmu, a, f, phase, dist, pulsar_term):
+def source_bracket(cmu, a, f, phase, dist, pulsar_term):
     """amp, omega, psi with R(t) = sum amp cos(omega t + psi) (earth - pulsar bracket identity)."""
     w = TWO_PI * f
     if pulsar_term:
@@ -231,8 +231,8 @@ def planewave_residuals_reduced(sources, t_s, psr_dir, psr_dist_m, *, pulsar_ter
     if isinstance(sources, ReducedSources):
         cmu, a = sources.cos_mu, sources.a
     else:
-        cmu, a = _reduced_amplitude(sources, psr_dir)
-    amp, w, psi = _bracket(cmu, a, sources.f, sources.phase, psr_dist_m, pulsar_term)
+        cmu, a = reduced_amplitude(sources, psr_dir)
+    amp, w, psi = source_bracket(cmu, a, sources.f, sources.phase, psr_dist_m, pulsar_term)
     f_max = _fmax_of(fmax, sources.f) if method in ("chebyshev", "auto") else None
     method, plan, st = sum_plan(method, t_s, f_max, tol, amp.shape[-1])
     t = jnp.asarray(t_s, dtype=float) if plan is None else None
@@ -283,8 +283,8 @@ def planewave_residuals_array(sources, t_s, psr_dirs, psr_dists_m, *, pulsar_ter
         t = jnp.asarray(t_s, dtype=float)
         r = jax.vmap(lambda tt, d, dd: _direct(sources, tt, d, dd, pulsar_term, block))(t, dirs, dists)
         return demean(r, mask) if subtract_mean else r
-    cmu, a = jax.vmap(lambda d: _reduced_amplitude(sources, d))(dirs)
-    amp, w, psi = jax.vmap(lambda c, aa, dd: _bracket(c, aa, sources.f, sources.phase, dd, pulsar_term))(
+    cmu, a = jax.vmap(lambda d: reduced_amplitude(sources, d))(dirs)
+    amp, w, psi = jax.vmap(lambda c, aa, dd: source_bracket(c, aa, sources.f, sources.phase, dd, pulsar_term))(
         cmu, a, dists)
     f_max = _fmax_of(fmax, sources.f) if method in ("chebyshev", "auto") else None
     method, plan, st = sum_plan(method, t_s, f_max, tol, amp.shape[-1])
@@ -317,3 +317,17 @@ def simulate_planewave(key, t_s, psr_dir, psr_dist_m, spectrum, amplitude, *, ba
         return planewave_residuals_reduced(src, t_s, psr_dir, psr_dist_m, **kw)
     src = draw_sources(key, n_sources, band, spectrum, amplitude, spacing=spacing)
     return planewave_residuals(src, t_s, psr_dir, psr_dist_m, **kw)
+
+
+def gwbkgrd_sources(u, g, amplitude, band, spectrum, n_sources):
+    """GWbkgrd sources (B, K) from their inputs (Tempo2 ``GWbackground``, log spacing).
+
+    ``u`` (..., 4, K) uniforms on [0, 1) (cos θ, φ, log f, phase), ``g`` (..., 2, K) standard normals
+    (the + and × amplitudes); ``band`` (flo, fhi) [Hz]; each source's amplitude has standard
+    deviation h_c(f)·√(ln(fhi/flo)/n_sources) (GWbkgrd's normalisation).  JAX; jit/vmap-safe."""
+    flo, fhi = band
+    lnr = math.log(fhi / flo)
+    f = flo * jnp.exp(lnr * u[..., 2, :])
+    std = spectrum.hc(f, amplitude) * math.sqrt(lnr / n_sources)
+    return Sources(cos_theta=2.0 * u[..., 0, :] - 1.0, phi=TWO_PI * u[..., 1, :], f=f,
+                   phase=TWO_PI * u[..., 3, :], a_plus=std * g[..., 0, :], a_cross=std * g[..., 1, :])

@@ -224,7 +224,7 @@ class Jump:
             x = tim.mjd_int + tim.mjd_frac if self.kind == "mjd" else np.asarray(tim.freq_mhz)
             return (x >= float(sel[1])) & (x < float(sel[2]))
         if self.kind == "tel":
-            from jaxtiming.observatory import get_site
+            from jaxtiming.toas.observatory import get_site
             return np.asarray(tim.site) == get_site(sel[1]).code
         return np.array([sel[1] in s for s in tim.names], dtype=bool)
 

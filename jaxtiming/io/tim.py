@@ -38,7 +38,7 @@ import numpy as np
 
 from jaxtiming.errors import ParseError
 from jaxtiming.io.par import format_mjd, split_mjd
-from jaxtiming.observatory import SiteTable, UnknownSiteError, load_sites
+from jaxtiming.toas.observatory import SiteTable, UnknownSiteError, load_sites
 
 __all__ = ["TimFile", "read_tim", "write_tim", "TIM_COMMANDS"]
 
@@ -62,7 +62,7 @@ class TimFile:
     mjd_int, mjd_frac : (N,) int64, float64 — site arrival MJD = int + frac, 0 <= frac < 1,
         TIME offsets included
     error_us, error_us_raw : (N,) float64 — σ [µs] after / before EFAC, EQUAD, T2EFAC, …
-    site : (N,) str — canonical observatory code (:func:`jaxtiming.observatory.get_site`)
+    site : (N,) str — canonical observatory code (:func:`jaxtiming.toas.observatory.get_site`)
     flags : tuple of dict — ``{flag: value}`` per TOA, flag without ``-``, in file order
     lineno : (N,) int64 — line in ``file``
     file : (N,) str — the file each TOA came from
@@ -289,7 +289,7 @@ def read_tim(path, *, sites: SiteTable | None = None) -> TimFile:
     ----------
     path : str or path-like
     sites : SiteTable, optional, keyword-only
-        Observatory table (default :func:`jaxtiming.observatory.load_sites`).
+        Observatory table (default :func:`jaxtiming.toas.observatory.load_sites`).
 
     Raises
     ------

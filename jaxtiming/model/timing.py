@@ -4,7 +4,7 @@ Order (as PINT and Tempo2): solar-system Roemer + parallax → solar Shapiro →
 the Doppler-shifted barycentric frequency: DM polynomial or Tempo2 DMMODEL, DMX, solar wind)
 → FD profile-evolution delay → JUMPs → binary → spin phase.
 
-Host side, :func:`build_model` turns parameters and :class:`~jaxtiming.data.Toas` into
+Host side, :func:`build_model` turns parameters and :class:`~jaxtiming.toas.container.Toas` into
 ``(params, data, spec)``: ``params`` a dict of float64 scalars in par-file units (the only
 thing that is differentiated), ``data`` a dict of arrays (traced, never differentiated),
 ``spec`` a frozen, hashable :class:`ModelSpec` (static under ``jit``).
@@ -102,7 +102,7 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
         Values in par-file units (RAJ hours, DECJ degrees, PBDOT s/s, ...).
     epochs : dict
         PEPOCH (required), POSEPOCH, DMEPOCH, T0 as exact (int, frac) MJD pairs or floats.
-    toas : jaxtiming.data.Toas
+    toas : jaxtiming.toas.container.Toas
     binary : str or None
         BINARY of the par file.
     jumps : dict name -> boolean mask over the TOAs, optional.

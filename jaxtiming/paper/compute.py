@@ -1,5 +1,5 @@
 """The computations of `jaxtiming paper`: every number of the report, from the Monte-Carlo sweep
-(:func:`jaxtiming.sweep.sweep`) or, where stated, from the exact Gaussian prediction
+(:func:`jaxtiming.montecarlo._sweep.sweep`) or, where stated, from the exact Gaussian prediction
 (:mod:`jaxtiming.predict`).  Pure host-side orchestration; the batched work is the sweep's.
 """
 
@@ -76,8 +76,8 @@ def load_real(name, data_dir, *, clock_dir=None):
     import pathlib
 
     from jaxtiming.io.tim import read_tim
-    from jaxtiming.paper_tables import read_builtin_par
-    from jaxtiming.pulsar import _select_tim, load_pulsar, with_flag_jumps
+    from jaxtiming.paper.builtin import read_builtin_par
+    from jaxtiming.pulsar import load_pulsar, select_tim, with_flag_jumps
 
     data_dir = pathlib.Path(data_dir)
     spec = REAL_DATA[name]
@@ -88,7 +88,7 @@ def load_real(name, data_dir, *, clock_dir=None):
                              f"{', '.join(str(p) for p in cands)})")
     tim = read_tim(path)
     if spec["mjd_max"] is not None:
-        tim = _select_tim(tim, tim.mjd <= spec["mjd_max"])
+        tim = select_tim(tim, tim.mjd <= spec["mjd_max"])
     par = read_builtin_par(name)
     if all("f" in f for f in tim.flags):
         par = with_flag_jumps(par, tim, "f")
@@ -105,7 +105,7 @@ def twenty_cm(psr):
     set otherwise kept); None when every TOA is already at 20 cm.  The subset is loaded (and
     barycentred) once per TOA set: a pulsar that differs only in its fitted set (``with_fit``,
     e.g. the XDOT fit) reuses it."""
-    from jaxtiming.pulsar import _select_tim, load_pulsar
+    from jaxtiming.pulsar import load_pulsar, select_tim
 
     f = np.asarray(psr.tim.freq_mhz)
     m = (f > BAND_20CM_MHZ[0]) & (f < BAND_20CM_MHZ[1])
@@ -113,7 +113,7 @@ def twenty_cm(psr):
         return None
     key = id(psr.tim)
     if key not in _SUB_CACHE or _SUB_CACHE[key][0] is not psr.tim:
-        _SUB_CACHE[key] = (psr.tim, _quiet_load(load_pulsar, psr.par, _select_tim(psr.tim, m)))
+        _SUB_CACHE[key] = (psr.tim, _quiet_load(load_pulsar, psr.par, select_tim(psr.tim, m)))
         _ROWS[id(_SUB_CACHE[key][1].data)] = (_SUB_CACHE[key][1].data, psr, m)
     sub = _SUB_CACHE[key][1]
     return sub.with_fit([n for n in psr.fit_names if n in sub.params])   # the left-out groups' JUMPs go
@@ -205,8 +205,8 @@ def regrouped_ratios(psr, masks, amplitudes, band):
     (none: no JUMPs); the timing parameters' rows only."""
     import jax.numpy as jnp
 
+    from jaxtiming.gwb.spectra import as_spectrum
     from jaxtiming.predict import predict
-    from jaxtiming.spectra import as_spectrum
 
     M, names = regrouped_jumps(psr, masks)
     t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
@@ -236,7 +236,7 @@ def infer_jump_structure(name, ratios):
     over :data:`JUMP_EVIDENCE_ROWS`, by the rms of ln(ours / published).  The astrometric rows
     are not used: they test the choice.  Returns {"adopted", "scores", "rows"}; "adopted" is
     None when no structure applies."""
-    from jaxtiming.paper_tables import published_table
+    from jaxtiming.paper.tables import published_table
 
     tab = published_table(name)
     scores = {}
@@ -254,20 +254,20 @@ def own_jump_masks(name, data_dir, psr):
     import pathlib
 
     from jaxtiming.io.par import read_par
-    from jaxtiming.pulsar import _jump_masks
+    from jaxtiming.pulsar import jump_masks
 
     cands = [pathlib.Path(data_dir) / p for p in REAL_DATA[name].get("par", ())]
     path = next((p for p in cands if p.is_file()), None)
     if path is None:
         return None
     par = _quiet_load(read_par, path)
-    masks, _ = _quiet_load(_jump_masks, par, psr.tim)
+    masks, _ = _quiet_load(jump_masks, par, psr.tim)
     return {j.name: masks[j.name] for j in par.jumps if j.fit and j.name in masks}
 
 
 def load_pulsar_named(name, data=None, *, clock_dir=None):
     """(Pulsar, source description) of the built-in ``name``, or of its real data under ``data``."""
-    from jaxtiming.builtin import builtin_pulsar
+    from jaxtiming.paper.builtin import builtin_pulsar
 
     if data is None:
         return builtin_pulsar(name, clock_dir=clock_dir), "built-in (paper's Table model, synthesised schedule)"
@@ -280,8 +280,8 @@ def with_extra_fit(psr, extra):
 
 
 def run_sweep(psr, cfg, *, amplitudes, realisations, workers=1, **kw):
-    """One sweep (see :func:`jaxtiming.sweep.sweep`) with the paper's options and ``kw``."""
-    from jaxtiming.sweep import RNG_BLOCK, SweepConfig, sweep
+    """One sweep (see :func:`jaxtiming.montecarlo._sweep.sweep`) with the paper's options and ``kw``."""
+    from jaxtiming.montecarlo import RNG_BLOCK, SweepConfig, sweep
 
     sc = SweepConfig(amplitudes=tuple(float(a) for a in amplitudes), realisations=int(realisations),
                      sources=cfg.sources, generator=cfg.generator, seed=cfg.seed,
@@ -317,7 +317,7 @@ def moments(x):
 
 def table_rows(name, out, out_xdot):
     """Rows of Table 1/2 from the A = 1e-14 sweeps (fit without XDOT; with it for its row)."""
-    from jaxtiming.paper_tables import published_error, published_table
+    from jaxtiming.paper.tables import published_error, published_table
 
     tab = published_table(name)
     rows = {}
@@ -425,7 +425,7 @@ def limit_implied_by_published_table(name, amplitudes, table_amplitude=1e-14):
     nothing to scale it with).  Returns (limit or None, reached)."""
     import jax.numpy as jnp
 
-    from jaxtiming.paper_tables import published_table
+    from jaxtiming.paper.tables import published_table
     from jaxtiming.predict import delta_exceedance_probability
 
     row = published_table(name)["PX"]
@@ -449,7 +449,7 @@ def limit_mc_error(slope, realisations, level=0.95):
 def spectra_for_limits():
     """Table-3 rows {key: spectrum string}: the power law, the one known broken fit (svc08),
     and the robustness grid of broken shapes (``broken:F0,GAMMA``)."""
-    from jaxtiming.spectra import load_models
+    from jaxtiming.gwb.spectra import load_models
 
     rows = {"powerlaw": "powerlaw"}
     for name in load_models():
@@ -482,10 +482,10 @@ def uniform_pulsar(name, *, years=15.0, per_year=6, error_us=0.2):
     """The paper's sampling test: the built-in timing model on a uniform bi-monthly schedule of
     ``years`` centred on the par file's PEPOCH, one TOA an epoch at 1400 MHz, equal errors,
     fitting :data:`UNIFORM_FIT`."""
-    from jaxtiming.fake import make_timfile
-    from jaxtiming.paper_tables import read_builtin_par
+    from jaxtiming.paper.builtin import read_builtin_par
     from jaxtiming.pulsar import load_pulsar
-    from jaxtiming.schedule import uniform_schedule
+    from jaxtiming.simulate.fake import make_timfile
+    from jaxtiming.simulate.schedule import uniform_schedule
 
     par = read_builtin_par(name)
     pe = par.params["PEPOCH"]

@@ -62,7 +62,7 @@ def _fig1(out, r, cfg, names):
     """Residuals of J0437-4715: no GWB; post-fit with A = 5e-13; no GWB but with the GW-induced
     PX and proper motion; no GWB but with the GW-induced PBDOT, OM and OMDOT."""
     import jaxtiming as jt
-    from jaxtiming.inject import inject_residuals
+    from jaxtiming.gwb.inject import inject_residuals
 
     psr = r["psr"]
     plt = _plt()
@@ -167,8 +167,8 @@ def _fig4(out, psrs, names):
 
 
 def _fig5(out, cfg, names):
+    from jaxtiming.gwb.spectra import as_spectrum
     from jaxtiming.paper.compute import spectra_for_limits
-    from jaxtiming.spectra import as_spectrum
 
     plt = _plt()
     f = np.geomspace(1e-9, 1e-7, 300)
@@ -190,7 +190,7 @@ def _fig6(out, cfg, names):
     import jax
 
     from jaxtiming.gwb.planewave import draw_sources
-    from jaxtiming.spectra import as_spectrum, load_models
+    from jaxtiming.gwb.spectra import as_spectrum, load_models
 
     plt = _plt()
     A = 1e-14

@@ -80,8 +80,8 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
     pulsar's, and ``timing_s``'s parts add the two processes' times.  (On the 2-core development
     machine this saves ~10% of a cold quick run: XLA's compiler and runtime already keep the
     second core busy part of the time.)"""
+    from jaxtiming.montecarlo import default_workers
     from jaxtiming.paper import figures, report
-    from jaxtiming.sweep import default_workers
 
     cfg = PaperConfig.quick(seed=seed, jumps=jumps) if quick else PaperConfig(seed=seed, jumps=jumps)
     cfg.validate()
@@ -256,7 +256,7 @@ def _switches(name, psr, cfg, real_psr, tab, own=None, label=None, structures=No
     "efac": per-group EFACs}``.  ``label``: the fit's JUMP structure (the others are switches);
     ``structures``: :func:`~jaxtiming.paper.compute.jump_structure_ratios` of ``psr``, when
     already computed."""
-    from jaxtiming.spectra import tempo2_default_band
+    from jaxtiming.gwb.spectra import tempo2_default_band
 
     A = [cfg.table_amplitude]
     t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
@@ -309,8 +309,8 @@ def _schedule_spread(name, cfg, n, label=None):
     """Exact predicted error ratios at A = 1e-14 on ``n`` other draws of a built-in schedule
     (same backend groups, eras and counts; seeds 1000…; the JUMP structure ``label``): the
     sampling variance of a synthetic schedule, which the single built-in draw cannot show."""
-    from jaxtiming.builtin import builtin_schedule
-    from jaxtiming.paper_tables import published_table, read_builtin_par
+    from jaxtiming.paper.builtin import builtin_schedule, read_builtin_par
+    from jaxtiming.paper.tables import published_table
     from jaxtiming.pulsar import load_pulsar, with_flag_jumps
 
     par0 = read_builtin_par(name)
@@ -341,8 +341,8 @@ def _limit_gradient(name, psr, cfg, px_true):
     import jax
     import jax.numpy as jnp
 
+    from jaxtiming.gwb.spectra import as_spectrum
     from jaxtiming.predict import delta_probability, upper_limit, upper_limit_gradient
-    from jaxtiming.spectra import as_spectrum
 
     M = jnp.asarray(C.design(psr))
     t = psr.data["dt_hi"] + psr.data["dt_lo"]
@@ -380,7 +380,7 @@ def _limit_gradient(name, psr, cfg, px_true):
 
 def _limit_switches(name, psr, cfg, real_psr, px_true):
     """Predicted power-law limits (unscaled σ_T2) with one assumption changed at a time."""
-    from jaxtiming.spectra import tempo2_default_band
+    from jaxtiming.gwb.spectra import tempo2_default_band
 
     t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
     fine = C.grid((*cfg.limit_amplitudes[:2], 100 if cfg.quick_mode else 400))

@@ -1,10 +1,10 @@
-"""Dask executor of :func:`jaxtiming.array.sweep_array` (optional extra ``jaxtiming[dask]``).
+"""Dask executor of :func:`jaxtiming.montecarlo._array.sweep_array` (optional extra ``jaxtiming[dask]``).
 
 ``dask="local:N"`` starts a ``LocalCluster`` of N single-threaded worker processes on the
 loopback interface for the run (and stops it afterwards); any other string is the address of an
 existing scheduler; a ``distributed.Client`` is used as it is.  The array kernel (numpy arrays)
 is scattered to every worker once; each task (spectrum, amplitude range, realisation range)
-draws its own random numbers from the run's seed (see :mod:`jaxtiming.array`), so a task is
+draws its own random numbers from the run's seed (see :mod:`jaxtiming.montecarlo._array`), so a task is
 the same computation wherever and whenever it runs.  Results come back to this process, the one
 writer: each part is merged (and checkpointed in the caller's store) as it completes.  A worker
 that dies loses only the tasks it held: the scheduler reschedules them on the restarted or the
@@ -14,8 +14,9 @@ other workers (``distributed.scheduler.allowed-failures``), and a task that rais
 Memory allocator.  Dask's nanny starts workers with ``MALLOC_TRIM_THRESHOLD_=65536``; setting it
 switches off glibc's dynamic mmap threshold, so every XLA buffer above 128 kB is mmap'ed and
 unmapped afresh and the kernel runs ~6x slower (measured: 50.8 s against 8.8 s for the same
-tasks).  The local cluster is started without that variable, and a worker of any cluster
-restores heap reuse with ``mallopt`` before its first task (:func:`_fix_malloc`).
+tasks).  The local cluster is started without that variable (Dask's own configuration, no libc
+calls); for an external cluster, start its workers without ``MALLOC_TRIM_THRESHOLD_`` (Dask's
+``distributed.nanny.pre-spawn-environ`` setting) for the same speed.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import hashlib
 import os
 import time
 
+from jaxtiming.caches import BoundedCache
 from jaxtiming.errors import JaxtimingError
 
 __all__ = ["run_dask", "parse_dask", "RETRIES"]
@@ -31,7 +33,7 @@ __all__ = ["run_dask", "parse_dask", "RETRIES"]
 #: retries of a task that raises (a killed worker is handled by the scheduler, not by these)
 RETRIES = 3
 
-_CACHE: dict = {}
+_CACHE = BoundedCache("montecarlo.dask_worker_runner", max_items=1)
 
 
 def parse_dask(spec: str):
@@ -72,34 +74,14 @@ def _client(dask):
         raise JaxtimingError(f"--dask {val}: cannot reach the Dask scheduler ({e})") from None
 
 
-def _fix_malloc() -> None:
-    """glibc only: mmap threshold 64 MiB and trim threshold 256 MiB (heap reuse for XLA's
-    buffers), undoing the effect of ``MALLOC_TRIM_THRESHOLD_``; a no-op elsewhere."""
-    import ctypes
-
-    try:
-        libc = ctypes.CDLL("libc.so.6")
-        libc.mallopt(-3, 64 << 20)      # M_MMAP_THRESHOLD
-        libc.mallopt(-1, 256 << 20)     # M_TRIM_THRESHOLD
-    except (OSError, AttributeError):
-        pass
-
-
-def _task(payload, task):
-    """Run one task in a worker (the runner, hence the compiled program, is cached per run)."""
+def _task(payload, task, build_runner):
+    """Run one task in a worker: ``build_runner(payload)`` makes the runner (hence the compiled
+    program) once per run and worker; it is cached here."""
     import numpy as np
-
-    from jaxtiming.array import ArrayKernel, _ArrayRunner
-    from jaxtiming.sweep import SweepConfig
 
     key = payload["key"]
     if key not in _CACHE:
-        if not _CACHE:
-            _fix_malloc()
-        _CACHE.clear()
-        kern = ArrayKernel.from_numpy(payload["kernel"])
-        _CACHE[key] = _ArrayRunner(kern, SweepConfig.from_json(payload["cfg"]), payload["spectra"],
-                                   payload["chunk"], 1)
+        _CACHE.put(key, build_runner(payload))
     runner = _CACHE[key]
     c0, t0 = runner.compile_s, time.perf_counter()
     task, part = runner.collect(runner.dispatch(tuple(task)))
@@ -108,9 +90,11 @@ def _task(payload, task):
     return task, {k: np.asarray(v) for k, v in part.items()}, meta
 
 
-def run_dask(dask, kern, cfg, spectra, chunk, todo, finish):
+def run_dask(dask, kern, cfg, spectra, chunk, todo, finish, *, build_runner):
     """Run ``todo`` tasks on Dask, calling ``finish(task, part)`` in this process as each
-    completes.  Returns (executor string, timing dict)."""
+    completes.  ``build_runner(payload)`` — a module-level function, pickled by reference — makes a
+    worker's task runner from the scattered payload (``kernel`` as numpy arrays, ``cfg`` JSON,
+    ``spectra``, ``chunk``).  Returns (executor string, timing dict)."""
     import jaxtiming
 
     client, cluster, executor, own = _client(dask)
@@ -126,7 +110,7 @@ def run_dask(dask, kern, cfg, spectra, chunk, todo, finish):
                    "version": jaxtiming.__version__}
         t0 = time.perf_counter()
         [pay] = client.scatter([payload], broadcast=True, hash=False)
-        futs = [client.submit(_task, pay, t, retries=RETRIES, pure=False,
+        futs = [client.submit(_task, pay, t, build_runner, retries=RETRIES, pure=False,
                               key=f"jaxtiming-{key}-{'-'.join(map(str, t))}") for t in todo]
         compile_s, run_s, pids = 0.0, 0.0, set()
         for fut in as_completed(futs):

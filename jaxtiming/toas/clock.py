@@ -36,6 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from jaxtiming.caches import register
 from jaxtiming.constants import DAY_S
 from jaxtiming.errors import JaxtimingError, ParseError
 
@@ -56,7 +57,7 @@ _EQUIVALENT = {"UTC(USNO)": "UTC"}
 _SITE_ALIASES = {"pks": "PKS", "parkes": "PKS", "pk": "PKS", "7": "PKS", "ao": "AO",
                  "arecibo": "AO", "aoutc": "AO", "3": "AO", "gbt": "GBT", "gb": "GBT", "1": "GBT"}
 # Sites whose TOAs carry no observatory clock (barycentric or geocentric TOAs).
-# (the keys of jaxtiming.observatory's BARYCENTRE_KEYS and GEOCENTRE_KEYS)
+# (the keys of jaxtiming.toas.observatory's BARYCENTRE_KEYS and GEOCENTRE_KEYS)
 _NO_CLOCK_SITES = {"@", "bat", "ssb", "bary", "barycenter", "barycentre", "coe", "geo",
                    "geocenter", "geocentre", "0", "o"}
 
@@ -372,3 +373,6 @@ def clock_correction_s(mjd_int, mjd_frac, site_code, *, clock: str = "TT(TAI)",
             sel = sites == site
             site_corr[sel] = _evaluate_chain(chain, mjd[sel])
     return ClockCorrection(site_corr, tt_bipm_correction_s(mjd, 0.0, clock=clock, clock_dir=d))
+
+
+register("toas.clock_files", _parse)

@@ -2,10 +2,10 @@
 basis per pulsar.
 
 Source k of a realisation contributes amp_pk cos(ω_k τ + ψ_pk) to pulsar p's residuals
-(:func:`jaxtiming.gwb.planewave._bracket`; τ from the array's common origin): the frequency is
+(:func:`jaxtiming.gwb.planewave.source_bracket`; τ from the array's common origin): the frequency is
 shared by the array, the amplitude and phase are the pulsar's (antenna pattern, pulsar term).
 With u_k = (ω_k − ω_c)/ω_h over the band, the Jacobi–Anger expansion of
-:mod:`jaxtiming.sweep_kernel` gives R_p = X_p x_p with per-pulsar coefficients
+:mod:`jaxtiming.montecarlo._kernel` gives R_p = X_p x_p with per-pulsar coefficients
 
     x_p = (Re c_p, Im c_p),   c_pn = Σ_k amp_pk e^{iψ_pk} T_n(u_k),
 
@@ -15,7 +15,7 @@ linearised fit needs is linear in x_p: the offsets Q_p x_p and χ² = |Y_p x_p|�
 ``Y_p`` the SVD compression of the whitened post-fit residual, :func:`compress_fit`).  One
 N_c serves every pulsar (set by the largest |τ| of the array: ~ω_h max|τ| + 35 terms, every
 neglected coefficient below 1e-12), so the expansion is exact to the same precision as the
-single-pulsar fast path; the direct path (:func:`jaxtiming.array.array_batch`) is its reference
+single-pulsar fast path; the direct path (:func:`jaxtiming.montecarlo._array.array_batch`) is its reference
 (tests/test_array.py).  Cost per realisation: P·K·N_c multiply-adds instead of P·K·N_toa sines.
 
 Layout: ``Q`` (P, npar_max, 2 N_c) and ``Y`` (P, rank_max, 2 N_c), zero-padded (padded rows add
@@ -33,8 +33,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxtiming.gwb.fourier import sincos
-from jaxtiming.gwb.planewave import _bracket, _reduced_amplitude
-from jaxtiming.sweep_kernel import _jacobi_anger_basis, chebyshev_design, compress_fit
+from jaxtiming.gwb.planewave import gwbkgrd_sources, reduced_amplitude, source_bracket
+from jaxtiming.montecarlo._kernel import _jacobi_anger_basis, chebyshev_design, compress_fit
 
 __all__ = ["ArrayBasis", "build_array_basis", "array_fast_batch"]
 
@@ -67,7 +67,7 @@ def _n_terms(tau_all, band) -> int:
 
 
 def build_array_basis(kern, band, svd_rtol: float = 1e-15) -> ArrayBasis:
-    """Host-side set-up of the fast path for an :class:`~jaxtiming.array.ArrayKernel` over
+    """Host-side set-up of the fast path for an :class:`~jaxtiming.montecarlo._array.ArrayKernel` over
     ``band`` (flo, fhi) [Hz]."""
     d = kern.to_numpy()
     masks = d["mask"] > 0
@@ -106,15 +106,13 @@ def _chebyshev_values(w, band, n):
 
 def array_fast_batch(kern, basis: ArrayBasis, u, g, z_par, z_chi, amplitude, *, band, spectrum,
                      pulsar_term: bool, white: bool, n_sources: int):
-    """Fast path with the inputs and outputs of :func:`jaxtiming.array.array_batch`."""
-    from jaxtiming.array import _sources
-
-    src = _sources(u, g, amplitude, band, spectrum, n_sources)
+    """Fast path with the inputs and outputs of :func:`jaxtiming.montecarlo._array.array_batch`."""
+    src = gwbkgrd_sources(u, g, amplitude, band, spectrum, n_sources)
     T = _chebyshev_values(2.0 * math.pi * src.f, basis.band, basis.n_cheb)      # (B, K, N_c)
 
     def coefficients(d, dist):
-        cmu, a = _reduced_amplitude(src, d)
-        amp, _, psi = _bracket(cmu, a, src.f, src.phase, dist, pulsar_term)
+        cmu, a = reduced_amplitude(src, d)
+        amp, _, psi = source_bracket(cmu, a, src.f, src.phase, dist, pulsar_term)
         s, c = sincos(psi)
         return amp * c, amp * s
 

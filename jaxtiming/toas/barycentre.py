@@ -43,11 +43,11 @@ from astropy.time import Time
 from astropy.utils import iers
 from astropy.utils.exceptions import AstropyWarning
 
-from jaxtiming.clock import clock_correction_s, resolve_clock_dir, tt_bipm_correction_s, tt_clock_name
 from jaxtiming.constants import DAY_S, C
-from jaxtiming.data import Toas
-from jaxtiming.ephemeris import earth_posvel, get_ephemeris, sun_posvel
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.toas.clock import clock_correction_s, resolve_clock_dir, tt_bipm_correction_s, tt_clock_name
+from jaxtiming.toas.container import Toas
+from jaxtiming.toas.ephemeris import earth_posvel, get_ephemeris, sun_posvel
 
 __all__ = ["KINDS", "configure_offline", "utc_time", "barycentre", "build_toas"]
 
@@ -158,11 +158,11 @@ def barycentre(mjd_int, mjd_frac, site_itrf_m, *, kind, ephem: str = "DE421",
     kind : (N,) array_like of str, or str
         ``'ground'``, ``'geocentre'`` or ``'barycentre'`` per TOA.
     ephem : str
-        JPL ephemeris (see :func:`jaxtiming.ephemeris.get_ephemeris`).
+        JPL ephemeris (see :func:`jaxtiming.toas.ephemeris.get_ephemeris`).
     clock : str
         ``'TT(TAI)'`` or ``'TT(BIPMyyyy)'`` / ``'TT(BIPM)'``.
     clock_corr_s : (N,) array_like, optional
-        Site clock → UTC correction [s] (from :func:`jaxtiming.clock.clock_correction_s`),
+        Site clock → UTC correction [s] (from :func:`jaxtiming.toas.clock.clock_correction_s`),
         added to the arrival time first.  Not applied to barycentric TOAs.
     bipm_corr_s : (N,) array_like, optional
         ``TT(clock) − TT(TAI)`` [s], added to TT.  When omitted and ``clock`` is a BIPM scale,
@@ -259,7 +259,7 @@ def barycentre(mjd_int, mjd_frac, site_itrf_m, *, kind, ephem: str = "DE421",
 def build_toas(*, mjd_int, mjd_frac, freq_mhz, error_us, site_codes, site_itrf_m, site_kind,
                flags=(), names=None, ephem: str = "DE421", clock: str = "TT(TAI)",
                clock_dir=None, source: str = "") -> Toas:
-    """A filled :class:`jaxtiming.data.Toas`: clock corrections, then :func:`barycentre`.
+    """A filled :class:`jaxtiming.toas.container.Toas`: clock corrections, then :func:`barycentre`.
 
     Parameters
     ----------
@@ -284,7 +284,7 @@ def build_toas(*, mjd_int, mjd_frac, freq_mhz, error_us, site_codes, site_itrf_m
 
     Returns
     -------
-    jaxtiming.data.Toas
+    jaxtiming.toas.container.Toas
     """
     mi, mf = _split_mjd(np.atleast_1d(mjd_int), np.atleast_1d(mjd_frac))
     n = mi.shape[0]

@@ -39,6 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxtiming.caches import BoundedCache, fingerprint
 from jaxtiming.constants import C
 from jaxtiming.gwb.fourier import sincos
 
@@ -141,19 +142,15 @@ def compress_fit(X, M, P, w, svd_rtol=1e-15):
     return Q, S[:rank, None] * Vt[:rank]
 
 
-_DESIGNS: dict = {}
+_DESIGNS = BoundedCache("montecarlo.chebyshev_design", max_items=16)
 
 
 def _cached_chebyshev_design(tau, band):
     """:func:`chebyshev_design` of recent (TOA times, band) pairs: a pulsar's sweeps with and
     without XDOT, and over the same band, share it (most of a kernel's set-up)."""
-    import hashlib
-
-    key = (hashlib.blake2b(np.ascontiguousarray(tau).tobytes(), digest_size=16).hexdigest(), tau.size, band)
+    key = (fingerprint(np.asarray(tau)), band)
     if key not in _DESIGNS:
-        if len(_DESIGNS) >= 16:
-            _DESIGNS.pop(next(iter(_DESIGNS)))
-        _DESIGNS[key] = chebyshev_design(tau, band)
+        _DESIGNS.put(key, chebyshev_design(tau, band))
     return _DESIGNS[key]
 
 
@@ -232,7 +229,7 @@ def source_sinusoids(u, g, amplitude, *, band, spectrum, dist_m, pulsar_term: bo
     (f = flo (fhi/flo)^v), phase ψ = 2π u₂; ``g`` (..., K) standard normals (0 for empty
     slots); ``amplitude`` A; ``n_sources`` the number of sources of a realisation (it sets the
     per-source variance h_c² ln(fhi/flo)/n_sources, GWbkgrd's normalisation).  ``band``,
-    ``dist_m`` and the spectrum's numbers (a :class:`~jaxtiming.spectra.SpectrumShape`) may be
+    ``dist_m`` and the spectrum's numbers (a :class:`~jaxtiming.gwb.spectra.SpectrumShape`) may be
     traced; ``pulsar_term`` (with a positive distance) and ``poly_sine`` (see
     :attr:`PulsarKernel.poly_sine`; default: decided from a concrete band and distance) are static.
     """
@@ -291,7 +288,7 @@ def _sinusoids(kern, u, g, amplitude, spectrum, pulsar_term, n_sources, poly_sin
 def fast_batch(kern: PulsarKernel, spectrum, u, g, z_par, z_chi, amplitude, *, pulsar_term: bool,
                white: bool, n_sources: int, poly_sine: bool):
     """Fast path for a batch of sources over the kernel's band: ``spectrum`` a
-    :class:`~jaxtiming.spectra.SpectrumShape` (or Spectrum), ``u`` (B, 3, K), ``g`` (B, K),
+    :class:`~jaxtiming.gwb.spectra.SpectrumShape` (or Spectrum), ``u`` (B, 3, K), ``g`` (B, K),
     ``z_par`` (B, npar), ``z_chi`` (B, 2) → (offsets (B, npar), scaled formal errors (B, npar),
     χ² (B,), wrms [µs] (B,))."""
     amp, w, psi = _sinusoids(kern, u, g, amplitude, spectrum, pulsar_term, n_sources, poly_sine)

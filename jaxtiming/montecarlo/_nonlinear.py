@@ -53,8 +53,8 @@ class NonlinearModel:
 
 
 def _refit_one(model: NonlinearModel, r_inj, n_iter: int, phase_wrap: bool, fac0):
-    from jaxtiming.design import design_matrix
     from jaxtiming.fit import formal_errors, wls_apply, wls_factor
+    from jaxtiming.model.design import design_matrix
 
     # the TOA arrives r_inj later: the emission time, hence the phase, moves by +r_inj
     data = dict(model.data, dt_lo=model.data["dt_lo"] + r_inj)
@@ -109,7 +109,7 @@ def nonlinear_batch(model: NonlinearModel, kern, u, g, white, amplitude, *, spec
     ``white`` (B, N) standard normals for the explicit white noise → (offsets, formal errors,
     scaled formal errors, χ², wrms, phase_ok, largest |GWB residual| over the TOAs [s])."""
     from jaxtiming.fit import WLS
-    from jaxtiming.sweep_kernel import direct_residuals, source_sinusoids
+    from jaxtiming.montecarlo._kernel import direct_residuals, source_sinusoids
 
     amp, w, psi = source_sinusoids(u, g, amplitude, band=kern.band, spectrum=spectrum, dist_m=kern.dist_m,
                                    pulsar_term=pulsar_term, n_sources=n_sources, poly_sine=poly_sine)

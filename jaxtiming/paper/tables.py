@@ -7,7 +7,9 @@ import importlib.resources as ir
 import tomllib
 from functools import cache
 
-__all__ = ["published_table", "published_error", "builtin_par_path", "read_builtin_par", "PULSARS"]
+from jaxtiming.caches import register
+
+__all__ = ["published_table", "published_error", "PULSARS"]
 
 PULSARS = ("J0437-4715", "J1713+0747")
 
@@ -35,20 +37,4 @@ def published_error(psr: str, param: str, which: str = "tempo2_error") -> float:
     return row[which] * row["digit"] * _TO_PAR_UNITS.get(param, 1.0)
 
 
-def builtin_par_path(psr: str):
-    """Path of the built-in par file with the paper's timing model of ``psr``."""
-    if psr not in PULSARS:
-        raise ValueError(f"no built-in pulsar {psr}; known: {', '.join(PULSARS)}")
-    return ir.files("jaxtiming") / "data" / "pulsars" / f"{psr}.par"
-
-
-def read_builtin_par(psr: str):
-    """The built-in par file of ``psr``, read: its Tempo2 (TCB) values converted to TDB without
-    the conversion warning, which is expected here (the file says why it is TCB)."""
-    import warnings
-
-    from jaxtiming.io.par import TCBConversionWarning, read_par
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", TCBConversionWarning)
-        return read_par(builtin_par_path(psr))
+register("paper.published_tables", _tables)

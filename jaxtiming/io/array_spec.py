@@ -1,6 +1,5 @@
 """Array-mode files: the pulsar list (a directory of NAME.par/NAME.tim pairs, or TOML), the
-NetCDF results with a ``pulsar`` dimension, and the ``jaxtiming sweep`` helper for several
-pulsars.
+NetCDF results with a ``pulsar`` dimension.
 
 The TOML list::
 
@@ -12,7 +11,7 @@ The results file: dimensions (pulsar, amplitude, realisation, parameter) — wit
 a leading ``spectrum`` — coordinate ``pulsar`` = the pulsar names; ``parameter`` is the names
 when every pulsar fits the same parameters, else an index, with the names in the variable
 ``parameter_name`` (pulsar, parameter; "" on padding, where the values are NaN).  Global
-attributes as the single-pulsar file (:func:`jaxtiming.results.write_results`) plus
+attributes as the single-pulsar file (:func:`jaxtiming.io.results.write_results`) plus
 ``executor``, ``n_tasks`` and ``ref_mjd`` (the common time origin of the background).
 """
 
@@ -23,10 +22,10 @@ import pathlib
 
 import numpy as np
 
-from jaxtiming.errors import JaxtimingError, ParseError
-from jaxtiming.results import write_netcdf_atomic
+from jaxtiming.errors import ParseError
+from jaxtiming.io.results import write_netcdf_atomic
 
-__all__ = ["read_array_toml", "read_array_dir", "read_array_spec", "write_array_results", "cmd_sweep_array"]
+__all__ = ["read_array_toml", "read_array_dir", "read_array_spec", "write_array_results"]
 
 
 def read_array_toml(path):
@@ -63,10 +62,10 @@ def read_array_toml(path):
 
 def write_array_results(path, out: dict, *, config_json: str, seed: int, inputs: dict,
                         extra_attrs: dict | None = None) -> None:
-    """Write the results of :func:`jaxtiming.array.sweep_array` to NetCDF-4 (atomically)."""
+    """Write the results of :func:`jaxtiming.montecarlo._array.sweep_array` to NetCDF-4 (atomically)."""
     import xarray as xr
 
-    from jaxtiming.results import VARIABLE_UNITS, _versions
+    from jaxtiming.io.results import VARIABLE_UNITS, _versions
 
     names = list(out["pulsars"])
     params = out["parameters"]
@@ -133,55 +132,3 @@ def read_array_spec(path):
     """The pulsars of ``--array PATH``: a directory (:func:`read_array_dir`) or a TOML list
     (:func:`read_array_toml`)."""
     return read_array_dir(path) if pathlib.Path(path).is_dir() else read_array_toml(path)
-
-
-def _pairs(a):
-    """(par, tim) pairs of the command line: --array FILE, or --par/--tim given in order."""
-    pars, tims = list(a.par or []), list(a.tim or [])
-    if a.array:
-        if pars or tims or a.pulsar:
-            raise JaxtimingError("give either --array FILE or --par/--tim pairs (or --pulsar), not both")
-        return read_array_spec(a.array)
-    if a.pulsar:
-        raise JaxtimingError("array mode (several pulsars or --dask) takes --par/--tim pairs or --array FILE, "
-                             "not --pulsar")
-    if len(pars) != len(tims) or not pars:
-        raise JaxtimingError(f"--par and --tim must come in pairs: got {len(pars)} --par and {len(tims)} --tim")
-    return list(zip(pars, tims))
-
-
-def cmd_sweep_array(a, cfg, t_start: float) -> None:
-    """``jaxtiming sweep`` with several pulsars, ``--array`` or ``--dask``."""
-    import hashlib
-    import time
-
-    from jaxtiming.array import ArrayPartStore, sweep_array
-    from jaxtiming.pulsar import load_pulsar
-    from jaxtiming.results import file_sha256
-
-    t0 = time.perf_counter()
-    if a.dask:
-        from jaxtiming.array_dask import parse_dask
-
-        parse_dask(a.dask)                  # a malformed --dask fails before the set-up
-    pairs = _pairs(a)
-    fit = None if getattr(a, "fit_params", None) is None else a.fit_params
-    pulsars, inputs = [], []
-    for par, tim in pairs:
-        pulsars.append(load_pulsar(par, tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=fit))
-        inputs.append({"par": str(par), "par_sha256": file_sha256(par), "tim": str(tim),
-                       "tim_sha256": file_sha256(tim)})
-    inputs = {"pulsars": inputs}
-    fp = hashlib.sha256((cfg.to_json() + json.dumps(inputs, sort_keys=True) + "array").encode()).hexdigest()
-    store = ArrayPartStore(str(a.output) + ".parts", fp)
-    resumed = store.n_parts
-    out = sweep_array(pulsars, cfg, chunk=a.chunk, store=store, dask=a.dask)
-    tm = out["timing"]
-    tm["startup_s"] = t0 - t_start
-    tm["command_s"] = time.perf_counter() - t_start
-    write_array_results(a.output, out, config_json=cfg.to_json(), seed=cfg.seed, inputs=inputs,
-                        extra_attrs={"resumed_tasks": resumed})
-    store.remove()
-    print(f"array of {len(pulsars)} pulsars: {len(cfg.amplitudes)} amplitudes x {cfg.realisations} realisations x "
-          f"{cfg.sources} sources -> {a.output} ({tm['command_s']:.1f} s, executor {out['executor']}, "
-          f"{tm['tasks']} tasks{f', {resumed} resumed' if resumed else ''})")

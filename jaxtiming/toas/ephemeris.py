@@ -31,6 +31,7 @@ import warnings
 import numpy as np
 from jplephem.ephem import Ephemeris
 
+from jaxtiming.caches import register
 from jaxtiming.constants import DAY_S
 from jaxtiming.errors import JaxtimingError
 
@@ -169,3 +170,6 @@ def sun_posvel(eph: Ephemeris, tdb_jd_int, tdb_jd_frac) -> tuple[np.ndarray, np.
     """
     p, v = _posvel(eph, "sun", tdb_jd_int, tdb_jd_frac)
     return p.T.copy(), (v / DAY_S).T.copy()
+
+
+register("toas.ephemeris_kernels", _load)

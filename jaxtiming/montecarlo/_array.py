@@ -7,10 +7,10 @@ Hellings–Downs correlated across the array (earth term; the pulsar terms add t
 Every pulsar is then fitted with its own linearised WLS.  Two paths give the same numbers
 (``cfg.path``): the direct path evaluates every source at every TOA (explicit residuals, mean
 over the real TOAs removed, ``δp = P R``); the exact fast path (default,
-:mod:`jaxtiming.array_fast`) expands the shared sources once in Chebyshev polynomials and maps
+:mod:`jaxtiming.montecarlo._array_fast`) expands the shared sources once in Chebyshev polynomials and maps
 them through a small per-pulsar basis (~40x faster on a 65-pulsar array).  White noise is
 drawn per pulsar and realisation where it is exact in distribution, as in
-:mod:`jaxtiming.sweep_kernel`: its fitted part is ``L z`` (``L Lᵀ = (MᵀWM)⁻¹``) and
+:mod:`jaxtiming.montecarlo._kernel`: its fitted part is ``L z`` (``L Lᵀ = (MᵀWM)⁻¹``) and
 χ² = (|u| + z₁)² + χ²_{dof−1}, u the GWB's whitened post-fit residual.
 
 Layout.  Pulsars with different TOA and parameter counts are padded to (N_max, npar_max):
@@ -29,7 +29,7 @@ exactly the union of its blocks, so the results do not depend on the chunking, t
 
 Executors.  ``devices`` shards the realisation axis of every task over the local JAX devices
 (``jax.shard_map`` over a 1-D mesh, kernel arrays replicated); ``dask`` (see
-:mod:`jaxtiming.array_dask`) sends the tasks to Dask workers.  Transforms: the batch functions
+:mod:`jaxtiming.montecarlo._dask`) sends the tasks to Dask workers.  Transforms: the batch functions
 are pure and jit/vmap-safe; the kernel is built on the host once.
 """
 
@@ -45,9 +45,9 @@ import numpy as np
 
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.gwb.fourier import demean, sincos
-from jaxtiming.gwb.planewave import Sources, _bracket, _reduced_amplitude
-from jaxtiming.results import PartStore, TaskLedger
-from jaxtiming.sweep import INNER_BATCH, RNG_BLOCK
+from jaxtiming.gwb.planewave import gwbkgrd_sources, reduced_amplitude, source_bracket
+from jaxtiming.io.results import PartStore, TaskLedger
+from jaxtiming.montecarlo._sweep import INNER_BATCH, RNG_BLOCK
 
 __all__ = ["ArrayKernel", "build_array_kernel", "sweep_array", "array_batch", "array_residuals",
            "draw_array_inputs", "injected_residuals", "ArrayPartStore", "array_tasks"]
@@ -123,7 +123,7 @@ def build_array_kernel(pulsars, cfg, *, ref_mjd: float | None = None):
     """
     from jaxtiming.fit import check_degeneracy, wls_factor
     from jaxtiming.gwb.orf import unit_vector
-    from jaxtiming.sweep import _pulsar_distance_m
+    from jaxtiming.montecarlo._sweep import _pulsar_distance_m
 
     pulsars = list(pulsars)
     if not pulsars:
@@ -193,22 +193,12 @@ def draw_array_inputs(seed: int, s: int, ia: int, block: int, n_sources: int, do
     return out
 
 
-def _sources(u, g, amplitude, band, spectrum, n_sources):
-    """GWbkgrd sources (B, K) from their inputs (Tempo2 ``GWbackground``, log spacing)."""
-    flo, fhi = band
-    lnr = math.log(fhi / flo)
-    f = flo * jnp.exp(lnr * u[..., 2, :])
-    std = spectrum.hc(f, amplitude) * math.sqrt(lnr / n_sources)
-    return Sources(cos_theta=2.0 * u[..., 0, :] - 1.0, phi=TWO_PI * u[..., 1, :], f=f,
-                   phase=TWO_PI * u[..., 3, :], a_plus=std * g[..., 0, :], a_cross=std * g[..., 1, :])
-
-
 def _pulsar_residuals(src, tau, mask, psr_dir, dist, pulsar_term, block=64):
     """Residuals (B, N) [s] of one pulsar for a batch of source sets (B, K): the earth − pulsar
-    bracket of every source (:func:`jaxtiming.gwb.planewave._bracket`), summed over sources in
+    bracket of every source (:func:`jaxtiming.gwb.planewave.source_bracket`), summed over sources in
     ``lax.scan`` blocks, mean over the real TOAs removed (padding → 0)."""
-    cmu, a = _reduced_amplitude(src, psr_dir)
-    amp, w, psi = _bracket(cmu, a, src.f, src.phase, dist, pulsar_term)
+    cmu, a = reduced_amplitude(src, psr_dir)
+    amp, w, psi = source_bracket(cmu, a, src.f, src.phase, dist, pulsar_term)
     K = amp.shape[-1]
     nb = -(-K // block)
     pad = nb * block - K
@@ -231,7 +221,7 @@ def _per_pulsar(kern):
 
 def array_residuals(kern: ArrayKernel, u, g, amplitude, *, band, spectrum, pulsar_term: bool, n_sources: int):
     """Injected GWB residuals (B, P, N) [s] of every pulsar for B shared source sets."""
-    src = _sources(u, g, amplitude, band, spectrum, n_sources)
+    src = gwbkgrd_sources(u, g, amplitude, band, spectrum, n_sources)
 
     def one(xs):
         tau, mask, *_, d, dist = xs
@@ -244,7 +234,7 @@ def array_batch(kern: ArrayKernel, u, g, z_par, z_chi, amplitude, *, band, spect
                 white: bool, n_sources: int):
     """B realisations of the whole array: inputs as :func:`draw_array_inputs` (B rows) →
     offsets (B, P, npar), scaled formal errors (B, P, npar), χ² (B, P), wrms [µs] (B, P)."""
-    src = _sources(u, g, amplitude, band, spectrum, n_sources)
+    src = gwbkgrd_sources(u, g, amplitude, band, spectrum, n_sources)
 
     def one(xs):
         tau, mask, Pm, M, w, L, fe, dof, d, dist, zp, zc = xs
@@ -276,7 +266,7 @@ class _ArrayRunner:
     """Runs tasks of one array sweep on ``ndev`` local devices (the realisation axis sharded)."""
 
     def __init__(self, kern: ArrayKernel, cfg, spectra, chunk: int, ndev: int = 1):
-        from jaxtiming.spectra import as_spectrum
+        from jaxtiming.gwb.spectra import as_spectrum
 
         devs = jax.local_devices()
         if not 1 <= ndev <= len(devs):
@@ -300,7 +290,7 @@ class _ArrayRunner:
         self.kern = jax.device_put(kern, self.rep)
         self.bases = {}                             # band → fast-path basis (array_fast)
         if cfg.path == "fast":
-            from jaxtiming.array_fast import build_array_basis
+            from jaxtiming.montecarlo._array_fast import build_array_basis
 
             for c in self.cfgs:
                 if tuple(c.band) not in self.bases:
@@ -323,7 +313,7 @@ class _ArrayRunner:
             if basis is None:
                 fn = lambda a: array_batch(kern, *a, amplitude, **kw)               # noqa: E731
             else:
-                from jaxtiming.array_fast import array_fast_batch
+                from jaxtiming.montecarlo._array_fast import array_fast_batch
 
                 fn = lambda a: array_fast_batch(kern, basis, *a, amplitude, **kw)  # noqa: E731
             out = jax.lax.map(fn, xs)
@@ -412,7 +402,7 @@ def injected_residuals(kern: ArrayKernel, cfg, *, amplitude_index: int = 0, r0: 
 
 
 class ArrayPartStore(PartStore):
-    """:class:`~jaxtiming.results.PartStore` of an array sweep: one ``.npz`` per task
+    """:class:`~jaxtiming.io.results.PartStore` of an array sweep: one ``.npz`` per task
     (spectrum, amplitude range, realisation range)."""
 
     def _path(self, task):
@@ -429,6 +419,14 @@ def default_chunk(cfg) -> int:
     return int(min(500, RNG_BLOCK * math.ceil(cfg.realisations / RNG_BLOCK)))
 
 
+def _dask_runner(payload):
+    """A Dask worker's task runner, from the payload :func:`~jaxtiming.montecarlo._dask.run_dask` scatters."""
+    from jaxtiming.montecarlo._sweep import SweepConfig
+
+    kern = ArrayKernel.from_numpy(payload["kernel"])
+    return _ArrayRunner(kern, SweepConfig.from_json(payload["cfg"]), payload["spectra"], payload["chunk"], 1)
+
+
 def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chunk: int = 1, store=None,
                 progress=None, devices: int | None = None, dask=None, ref_mjd: float | None = None,
                 kernel=None):
@@ -437,8 +435,8 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
     Parameters
     ----------
     pulsars : sequence of :class:`~jaxtiming.pulsar.Pulsar`
-    cfg : :class:`~jaxtiming.sweep.SweepConfig` (plane-wave generator, linear fit; ``cfg.path``
-        "fast" (exact Chebyshev expansion, :mod:`jaxtiming.array_fast`) or "direct").
+    cfg : :class:`~jaxtiming.montecarlo._sweep.SweepConfig` (plane-wave generator, linear fit; ``cfg.path``
+        "fast" (exact Chebyshev expansion, :mod:`jaxtiming.montecarlo._array_fast`) or "direct").
     spectra : sequence of spectrum strings, optional — several spectral models in one run (a
         leading spectrum axis in the results); default ``(cfg.spectrum,)`` and no such axis.
     chunk : realisations per task (multiple of 50; default :func:`default_chunk`);
@@ -448,7 +446,7 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
     progress : callable(done, total), optional.
     devices : local JAX devices to shard the realisation axis over (default: all).
     dask : None, ``"local:N"``, a scheduler address or a ``distributed.Client``
-        (:mod:`jaxtiming.array_dask`); then ``devices`` is ignored (each worker uses one).
+        (:mod:`jaxtiming.montecarlo._dask`); then ``devices`` is ignored (each worker uses one).
     ref_mjd : common time origin (TDB MJD), default: the middle of all TOAs.
     kernel : ``(ArrayKernel, info)`` from :func:`build_array_kernel`, to skip the set-up.
 
@@ -478,9 +476,9 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
     todo, finish, setup_s = ledger.todo, ledger.finish, ledger.setup_s
 
     if dask is not None:
-        from jaxtiming.array_dask import run_dask
+        from jaxtiming.montecarlo._dask import run_dask
 
-        executor, extra = run_dask(dask, kern, cfg, spectra, chunk, todo, finish)
+        executor, extra = run_dask(dask, kern, cfg, spectra, chunk, todo, finish, build_runner=_dask_runner)
     else:
         ndev = len(jax.local_devices()) if devices is None else int(devices)
         runner = _ArrayRunner(kern, cfg, spectra, chunk, ndev)

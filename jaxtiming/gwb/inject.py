@@ -29,8 +29,8 @@ def inject_residuals(psr, amplitude: float, *, spectrum="powerlaw", band=None, s
     """
     from jaxtiming.gwb.fourier import simulate_fourier
     from jaxtiming.gwb.planewave import simulate_planewave
+    from jaxtiming.gwb.spectra import BANDS, as_spectrum, band_from
     from jaxtiming.model.astrometry import tangent_basis
-    from jaxtiming.spectra import BANDS, as_spectrum, band_from
 
     spec = as_spectrum(spectrum)
     band = band_from(band) if band is not None else (spec.band or BANDS["normal"])
@@ -69,7 +69,7 @@ def inject_residuals(psr, amplitude: float, *, spectrum="powerlaw", band=None, s
 def shifted_tim(tim, residual_s):
     """A copy of ``tim`` whose arrival times are later by ``residual_s`` (what Tempo2's GWbkgrd
     plugin writes: the background added to the TOAs)."""
-    from jaxtiming.schedule import normalise_mjd
+    from jaxtiming.simulate.schedule import normalise_mjd
 
     mi, mf = normalise_mjd(tim.mjd_int, np.asarray(tim.mjd_frac) + np.asarray(residual_s) / DAY_S)
     return replace(tim, mjd_int=mi, mjd_frac=mf)

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from jaxtiming.caches import register
 from jaxtiming.errors import JaxtimingError
 
 __all__ = ["Site", "SiteTable", "UnknownSiteError", "get_site", "load_sites",
@@ -345,3 +346,6 @@ def get_site(name: str, table: SiteTable | None = None) -> Site:
     ('pks', 'pks', 'barycentre')
     """
     return (table or load_sites()).get(name)
+
+
+register("toas.site_tables", _cached)

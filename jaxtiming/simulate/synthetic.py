@@ -6,7 +6,7 @@ PX, DM, DM1, all fitted) and a regular schedule: one observing epoch every ``cad
 (±20 % jitter by default) over ``span_yr`` ending at a common ``end_mjd``, each epoch with one TOA at
 1400 MHz and one at ``dm_freq_mhz`` (so DM is measurable), TOA errors ``error_us``.
 
-The TOAs are used as they are (not moved onto the model with :func:`jaxtiming.fake.fake_toas`):
+The TOAs are used as they are (not moved onto the model with :func:`jaxtiming.simulate.fake.fake_toas`):
 the Monte-Carlo sweeps use only the design matrix, which is evaluated at the par file's
 parameters and does not depend on the pre-fit residuals.  Pass ``consistent=True`` to move them
 onto the model anyway (slower: a few timing-model evaluations per pulsar).
@@ -87,8 +87,8 @@ def synthetic_tim(span_yr, cadence_days, error_us, *, end_mjd, dm_freq_mhz=820.0
                   site="pks", jitter=0.2):
     """TimFile: epochs every ``cadence_days`` (± ``jitter`` × cadence) over the last ``span_yr`` years
     before ``end_mjd``, two TOAs each (1400 MHz and ``dm_freq_mhz``, 10 minutes apart)."""
-    from jaxtiming.fake import make_timfile
-    from jaxtiming.schedule import normalise_mjd
+    from jaxtiming.simulate.fake import make_timfile
+    from jaxtiming.simulate.schedule import normalise_mjd
 
     start = end_mjd - span_yr * 365.25
     n_ep = max(2, int(round(span_yr * 365.25 / cadence_days)) + 1)
@@ -151,7 +151,7 @@ def synthetic_array(n: int = 65, *, span_yr=(5.0, 10.0, 15.0), cadence_days=(14.
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)     # no clock directory: none wanted
             if consistent:
-                from jaxtiming.fake import fake_toas
+                from jaxtiming.simulate.fake import fake_toas
 
                 tim, _ = fake_toas(par, tim, noise=False)
             out.append(load_pulsar(par, tim))

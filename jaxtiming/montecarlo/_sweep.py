@@ -5,7 +5,7 @@ noise) and the full timing model is refitted.  This is the one place that jits t
 Randomness: every block of :data:`RNG_BLOCK` realisations of amplitude index ``ia`` draws its
 inputs from ``numpy.random.Generator(PCG64(SeedSequence(seed, spawn_key=(ia, block))))``
 (``ia`` replaced by 0 with ``common_random``), so the results do not depend on the chunk size,
-the order of the chunks, or an interruption (see :mod:`jaxtiming.results` for checkpoints).
+the order of the chunks, or an interruption (see :mod:`jaxtiming.io.results` for checkpoints).
 The draws are made on the host while the previous chunk runs (JAX dispatch is asynchronous).
 """
 
@@ -21,10 +21,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxtiming.caches import BoundedCache, fingerprint, register
 from jaxtiming.constants import KPC_M
 from jaxtiming.errors import JaxtimingError
-from jaxtiming.results import TaskLedger
-from jaxtiming.sweep_kernel import (
+from jaxtiming.io.results import TaskLedger
+from jaxtiming.montecarlo._kernel import (
     N_UNIFORM,
     PulsarKernel,
     build_fourier_kernel,
@@ -109,7 +110,7 @@ class SweepConfig:
         """The configuration with the band filled in (explicit > the spectrum's > normal)."""
         from dataclasses import replace
 
-        from jaxtiming.spectra import BANDS, as_spectrum
+        from jaxtiming.gwb.spectra import BANDS, as_spectrum
 
         if self.band is not None:
             return replace(self, band=tuple(float(b) for b in self.band))
@@ -215,7 +216,7 @@ class _TaskRunner:
 
     def __init__(self, kern, cfg: SweepConfig, chunk: int, *, share: bool = False, npar: int | None = None,
                  dof: int | None = None):
-        from jaxtiming.spectra import as_spectrum
+        from jaxtiming.gwb.spectra import as_spectrum
 
         # npar/dof given: ``kern`` is already a shared-program kernel (a worker's copy)
         self.npar = kern.M.shape[1] if npar is None else int(npar)
@@ -273,8 +274,8 @@ class _NonlinearRunner(_TaskRunner):
     noise (its own random stream, spawn_key (ia, block, 1)), iterated refits."""
 
     def __init__(self, psr, kern, cfg, chunk):
-        from jaxtiming.spectra import as_spectrum
-        from jaxtiming.sweep_nonlinear import NonlinearModel, nonlinear_batch
+        from jaxtiming.gwb.spectra import as_spectrum
+        from jaxtiming.montecarlo._nonlinear import NonlinearModel, nonlinear_batch
 
         self.kern, self.cfg = kern, cfg
         self.padded = INNER_BATCH * math.ceil(min(chunk, cfg.realisations) / INNER_BATCH)   # no task is longer
@@ -315,7 +316,7 @@ class _NonlinearRunner(_TaskRunner):
         return task, {k: np.asarray(v)[:n] for k, v in zip(names, res)}
 
 
-_WORKER = {}
+_WORKER = register("montecarlo.worker_runners", {})
 
 
 def _worker_init():
@@ -396,7 +397,7 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     cfg : SweepConfig
     chunk : realisations per task (a multiple of RNG_BLOCK; default :func:`auto_chunk`, from the
         free memory, at most all realisations of one amplitude).
-    store : :class:`jaxtiming.results.PartStore`, optional — completed tasks are written there
+    store : :class:`jaxtiming.io.results.PartStore`, optional — completed tasks are written there
         and tasks already there are loaded instead of recomputed (checkpoint/resume).
     progress : callable(done, total), optional.
     t_s : TOA times [s] (default: TDB seconds from PEPOCH).
@@ -438,7 +439,7 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
         raise JaxtimingError(f"sweep of {psr.name}: design matrix of shape {M.shape}, expected "
                              f"({len(psr.toas)}, {len(psr.fit_names)})")
     if cfg.generator == "fourier":
-        from jaxtiming.spectra import as_spectrum
+        from jaxtiming.gwb.spectra import as_spectrum
 
         kern = build_fourier_kernel(M, psr.toas.error_us * 1e-6, t_s, tuple(cfg.band), as_spectrum(cfg.spectrum),
                                     pulsar_term=cfg.pulsar_term, n_freqs=cfg.n_freqs)
@@ -495,24 +496,18 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
 
 #: (n_cheb, rank) of the largest plane-wave expansion built for each recent TOA set (the times'
 #: hash and count), for :func:`_shared_program_kernel`
-_SHARED_SHAPES: dict = {}
+_SHARED_SHAPES = BoundedCache("montecarlo.shared_program_shapes", max_items=64)
 
 
 def _shared_program_kernel(kern):
-    """``kern`` padded (:func:`~jaxtiming.sweep_kernel.pad_kernel`) to a multiple of 8
+    """``kern`` padded (:func:`~jaxtiming.montecarlo._kernel.pad_kernel`) to a multiple of 8
     parameters and to the Chebyshev terms and rank of the largest expansion built for the same
     TOAs so far: a pulsar's sweeps with and without XDOT and over narrow or ultralow bands then
     run the program of its first, normal-band sweep."""
-    import hashlib
-
-    tau = np.asarray(kern.tau)
-    key = (hashlib.blake2b(tau.tobytes(), digest_size=16).hexdigest(), tau.size)
+    key = fingerprint(np.asarray(kern.tau))
     nc, rk = _SHARED_SHAPES.get(key, (0, 0))
     nc, rk = max(nc, kern.n_cheb), max(rk, int(kern.Y.shape[0]))
-    _SHARED_SHAPES.pop(key, None)
-    while len(_SHARED_SHAPES) >= 64:
-        _SHARED_SHAPES.pop(next(iter(_SHARED_SHAPES)))
-    _SHARED_SHAPES[key] = (nc, rk)
+    _SHARED_SHAPES.put(key, (nc, rk))
     return pad_kernel(kern, 8 * math.ceil(kern.M.shape[1] / 8), nc, rk)
 
 
@@ -522,13 +517,4 @@ def _put(out, task, part):
         out[k][ia, r0:r1] = v
 
 
-class _CallableModule(__import__("types").ModuleType):
-    """Importing ``jaxtiming.sweep`` makes the package attribute ``jaxtiming.sweep`` this module
-    (the import system sets it), which would hide the lazily exported function of the same
-    name; calling the module calls :func:`sweep`, so ``jaxtiming.sweep(psr, cfg)`` always works."""
-
-    def __call__(self, *args, **kwargs):
-        return sweep(*args, **kwargs)
-
-
-__import__("sys").modules[__name__].__class__ = _CallableModule
+register("montecarlo.jitted_runners", _jitted_runner)

@@ -99,7 +99,7 @@ def _versions() -> dict:
 
 def write_results(path, out: dict, *, config_json: str, seed: int, inputs: dict, executor: str,
                   pulsar: str, extra_attrs: dict | None = None) -> None:
-    """Write the arrays of :func:`jaxtiming.sweep.sweep` to a NetCDF-4 file (atomically).
+    """Write the arrays of :func:`jaxtiming.montecarlo._sweep.sweep` to a NetCDF-4 file (atomically).
 
     ``inputs`` maps input names to checksums (or descriptions for built-in data).
     """

@@ -2,12 +2,12 @@
 
 ``builtin_pulsar("J0437-4715")`` and ``builtin_pulsar("J1713+0747")`` give a
 :class:`~jaxtiming.pulsar.Pulsar` with the par file of Table 1 or 2 (``BINARY T2``, IAU KIN/KOM)
-and noise-free TOAs made consistent with it (:func:`jaxtiming.fake.fake_toas`) on a schedule
+and noise-free TOAs made consistent with it (:func:`jaxtiming.simulate.fake.fake_toas`) on a schedule
 with the paper's number of TOAs, MJD range and rms residual.
 
 The schedules are synthetic and deterministic (fixed seed).  *When* they observe follows the
 public data: every backend group (``-f`` flag) observes, in every 15-day bin, as many days and
-TOAs as the public set does (:mod:`jaxtiming.builtin_epochs`: the PPTA legacy set of
+TOAs as the public set does (:mod:`jaxtiming.paper.builtin_epochs`: the PPTA legacy set of
 J0437-4715, which is the paper's, 2847 TOAs; PPTA DR1E J1713+0747 to MJD 54546.8, thinned at
 random to the paper's 392 TOAs), the days drawn afresh inside the bin as runs of consecutive
 days.  Frequencies and relative TOA errors per group are informed by the same sets; no TOA is
@@ -18,17 +18,19 @@ rms residual (0.199 µs, 0.198 µs).
 
 from __future__ import annotations
 
+import importlib.resources as ir
+
 import numpy as np
 
-from jaxtiming.paper_tables import PULSARS, builtin_par_path, published_table, read_builtin_par
+from jaxtiming.paper.tables import PULSARS, published_table
 
-__all__ = ["builtin_pulsar", "builtin_schedule", "BACKENDS"]
+__all__ = ["builtin_pulsar", "builtin_schedule", "builtin_par_path", "read_builtin_par", "BACKENDS"]
 
 #: Backend groups (the ``-f`` flags) of the built-in schedules: (group, (frequency range [MHz],
 #: standard deviation of the frequencies inside an observing day [MHz]: a day's centre frequency
 #: is drawn from the range), group observed simultaneously with).  Aggregate statistics of the
 #: public sets (see the module notes); when, how often and how precisely each group observes is
-#: in :mod:`jaxtiming.builtin_epochs`.  The
+#: in :mod:`jaxtiming.paper.builtin_epochs`.  The
 #: groups matter: a fitted JUMP per group absorbs the slow GWB signal of its era, and the real
 #: set's 12 JUMPs bring the orbital error ratios of J0437-4715 at A = 1e-14 from ~8 to ~1.5 (our
 #: prediction on the real TOAs, as the paper's Table 1 finds).
@@ -84,6 +86,25 @@ _PATTERN = {"J0437-4715": dict(run_days=(1, 4), session_hours=3.0),
             "J1713+0747": dict(run_days=(1, 2), session_hours=1.0)}
 
 
+def builtin_par_path(psr: str):
+    """Path of the built-in par file with the paper's timing model of ``psr``."""
+    if psr not in PULSARS:
+        raise ValueError(f"no built-in pulsar {psr}; known: {', '.join(PULSARS)}")
+    return ir.files("jaxtiming") / "data" / "pulsars" / f"{psr}.par"
+
+
+def read_builtin_par(psr: str):
+    """The built-in par file of ``psr``, read: its Tempo2 (TCB) values converted to TDB without
+    the conversion warning, which is expected here (the file says why it is TCB)."""
+    import warnings
+
+    from jaxtiming.io.par import TCBConversionWarning, read_par
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TCBConversionWarning)
+        return read_par(builtin_par_path(psr))
+
+
 def _run_days(lo, hi, n, run_days, rng, exclude=()):
     """``n`` distinct integer days in [lo, hi] (not in ``exclude``): runs of consecutive days
     at random starts."""
@@ -101,7 +122,7 @@ def _run_days(lo, hi, n, run_days, rng, exclude=()):
 def _slots(name, ntoa, rng):
     """[(group, bin, days, TOAs, error [µs])] of the epoch density, the TOAs brought to ``ntoa`` (thinned
     without replacement, or the surplus spread in proportion to the counts)."""
-    from jaxtiming.builtin_epochs import load_epochs
+    from jaxtiming.paper.builtin_epochs import load_epochs
 
     dens = load_epochs()[name]
     rows = [(g, b, nd, nt, e) for g, *_ in BACKENDS[name] for b, nd, nt, e in dens["groups"][g]]
@@ -116,8 +137,8 @@ def _slots(name, ntoa, rng):
 
 def builtin_schedule(name: str, *, seed: int | None = None):
     """The synthesised TimFile (before being moved onto the model) of a built-in pulsar."""
-    from jaxtiming.fake import make_timfile
-    from jaxtiming.schedule import normalise_mjd
+    from jaxtiming.simulate.fake import make_timfile
+    from jaxtiming.simulate.schedule import normalise_mjd
 
     if name not in PULSARS:
         raise ValueError(f"no built-in pulsar {name!r}; known: {', '.join(PULSARS)}")
@@ -184,19 +205,54 @@ def cache_dir():
     return pathlib.Path(d)
 
 
+#: the code that turns a schedule into TOAs consistent with a model: its sources key the disk cache
+_GENERATOR_SOURCES = ("simulate/fake.py", "pulsar.py", "io/par.py", "io/tim.py", "constants.py", "model", "toas")
+
+
+def _generator_code_hash() -> str:
+    """sha256 of the source files of the TOA generator (:data:`_GENERATOR_SOURCES`): a change to
+    the timing model, the barycentring or the fake-TOA code gives new cache entries."""
+    import hashlib
+    import pathlib
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for rel in _GENERATOR_SOURCES:
+        q = root / rel
+        for f in sorted(q.rglob("*.py")) if q.is_dir() else [q]:
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _clock_dir_hash(clock_dir) -> str:
+    """sha256 of the clock directory's ``*.clk`` files (names and contents); "" for none."""
+    import hashlib
+    import pathlib
+
+    if clock_dir is None:
+        return ""
+    h = hashlib.sha256()
+    for f in sorted(pathlib.Path(clock_dir).glob("*.clk")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
 def _cached_consistent_toas(name, par, tim, clock_dir):
-    """The schedule moved onto the model (fake_toas), cached by a hash of everything it depends
-    on (package version, par file, schedule, clock directory)."""
+    """The schedule moved onto the model (fake_toas), cached on disk by a hash of everything it
+    depends on: the generator's code (:func:`_generator_code_hash`), the par file, the schedule
+    (site MJDs, frequencies, sites) and the clock files."""
     import hashlib
     import os
     from dataclasses import replace
 
-    import jaxtiming
-    from jaxtiming.fake import fake_toas
+    from jaxtiming.simulate.fake import fake_toas
 
     h = hashlib.sha256()
-    for part in (jaxtiming.__version__, builtin_par_path(name).read_text(), str(clock_dir),
-                 tim.mjd_int.tobytes(), tim.mjd_frac.tobytes(), tim.freq_mhz.tobytes()):
+    for part in (_generator_code_hash(), builtin_par_path(name).read_text(), _clock_dir_hash(clock_dir),
+                 tim.mjd_int.tobytes(), tim.mjd_frac.tobytes(), tim.freq_mhz.tobytes(),
+                 "|".join(map(str, tim.site))):
         h.update(part if isinstance(part, bytes) else part.encode())
     d = cache_dir()
     path = None if d is None else d / f"builtin-{name}-{h.hexdigest()[:16]}.npz"

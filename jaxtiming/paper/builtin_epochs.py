@@ -1,7 +1,7 @@
 """Epoch densities of the built-in schedules: how many observing days and TOAs each backend group
 of the public data sets has in every 15-day bin, and their weighted-rms uncertainty.
 
-The built-in pulsars (:mod:`jaxtiming.builtin`) synthesise their TOAs; these densities say
+The built-in pulsars (:mod:`jaxtiming.paper.builtin`) synthesise their TOAs; these densities say
 *when* a schedule like the paper's observes.  They are aggregate statistics of the public sets
 (the PPTA legacy set of J0437-4715, which is the paper's own data, and PPTA DR1E J1713+0747 to
 MJD 54546.81), stored in ``jaxtiming/data/builtin_epochs.json`` with the source file's SHA-256;
@@ -19,7 +19,7 @@ over 3.3–9.0 (20 draws); bins of days and TOAs alone gave 11–13 / 4.9–9.2 
 10.6–14.9 (20 draws, ``jaxtiming paper``'s schedule-spread table; the paper: 19 and 14; the
 real TOAs: 12.6 and 8.8).
 
-Re-derive with ``python -m jaxtiming.builtin_epochs ../shared/data`` (the tests check that the
+Re-derive with ``python -m jaxtiming.paper.builtin_epochs ../shared/data`` (the tests check that the
 stored file equals the derivation from the shared data).
 """
 
@@ -41,7 +41,7 @@ BIN_DAYS = 15
 #: backend groups with fewer TOAs are left out of the built-in schedules (J1713+0747: two
 #: one-TOA groups of DR1E)
 MIN_GROUP_TOAS = 5
-EPOCHS_PATH = pathlib.Path(__file__).parent / "data" / "builtin_epochs.json"
+EPOCHS_PATH = pathlib.Path(__file__).resolve().parents[1] / "data" / "builtin_epochs.json"
 
 
 def epoch_density(tim, flag: str = "f", bin_days: int = BIN_DAYS) -> dict:
@@ -70,10 +70,10 @@ def epoch_density(tim, flag: str = "f", bin_days: int = BIN_DAYS) -> dict:
 
 def derive(data_dir, bin_days: int = BIN_DAYS) -> dict:
     """The densities of both built-in pulsars from the shared-data layout under ``data_dir``."""
+    from jaxtiming.io.results import file_sha256
     from jaxtiming.io.tim import read_tim
     from jaxtiming.paper.config import REAL_DATA
-    from jaxtiming.pulsar import _select_tim
-    from jaxtiming.results import file_sha256
+    from jaxtiming.pulsar import select_tim
 
     out = {}
     for name, spec in REAL_DATA.items():
@@ -83,7 +83,7 @@ def derive(data_dir, bin_days: int = BIN_DAYS) -> dict:
             raise JaxtimingError(f"{path}: not found (the public TOAs of {name})")
         tim = read_tim(path)
         if spec["mjd_max"] is not None:
-            tim = _select_tim(tim, tim.mjd <= spec["mjd_max"])
+            tim = select_tim(tim, tim.mjd <= spec["mjd_max"])
         dens = epoch_density(tim, "f", bin_days)
         dropped = {g: sum(r[2] for r in rows) for g, rows in dens.items()
                    if sum(r[2] for r in rows) < MIN_GROUP_TOAS}

@@ -1,0 +1,25 @@
+"""The Monte-Carlo grid: inject GW backgrounds into one pulsar or an array and refit, batched.
+
+Public API (everything else here is private to the package):
+
+* :func:`sweep` and :class:`SweepConfig` — one pulsar, amplitudes × realisations;
+* :func:`sweep_array` — an array with one shared (Hellings–Downs correlated) background;
+* :func:`amplitude_grid`, :func:`default_workers`, :func:`auto_chunk`, :func:`parse_dask`;
+  :class:`ArrayPartStore` (an array sweep's checkpoint parts); :data:`RNG_BLOCK` (realisations per
+  random-number block: a constant of the algorithm).
+
+Layout (private modules, imports run downwards): ``_sweep`` (config, RNG blocks, task runner,
+process pool) → ``_kernel`` (per-pulsar compiled kernels: fast and direct paths) and
+``_nonlinear`` (iterated fits, phase wrap); ``_array`` (array kernels and runner) →
+``_array_fast`` (the array's exact fast path) and ``_dask`` (Dask executor).
+
+The package is called ``montecarlo`` rather than ``sweep`` so that ``jaxtiming.sweep`` is simply the
+function.
+"""
+
+from jaxtiming.montecarlo._array import ArrayPartStore, build_array_kernel, sweep_array
+from jaxtiming.montecarlo._dask import parse_dask
+from jaxtiming.montecarlo._sweep import RNG_BLOCK, SweepConfig, amplitude_grid, auto_chunk, default_workers, sweep
+
+__all__ = ["sweep", "SweepConfig", "sweep_array", "build_array_kernel", "amplitude_grid", "default_workers",
+           "auto_chunk", "parse_dask", "ArrayPartStore", "RNG_BLOCK"]
