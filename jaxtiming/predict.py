@@ -25,6 +25,8 @@ import numpy as np
 import scipy.linalg
 import scipy.special
 
+from jaxtiming.caches import BoundedCache, fingerprint
+
 __all__ = ["gwb_parameter_covariance", "predict", "predict_from_pulsar", "transfer_functions",
            "delta_probability", "upper_limit", "upper_limit_gradient",
            "delta_exceedance_probability", "plot_transfer_functions"]
@@ -159,21 +161,15 @@ def _response_jit(M, sigma_s, t_s, flo, fhi, n_bins):
 #: host bases of recent (TOA times, band, n_bins), up to _BASES_BYTES in all: the paper command's
 #: ~40 switches of a pulsar refit the same TOAs (other JUMPs, errors, fitted sets), and the
 #: sinusoids are most of the cost
-_BASES: dict = {}
-_BASES_BYTES = 768 * 1024**2
+_BASES = BoundedCache("predict.host_bases", max_bytes=768 * 1024**2, sizeof=lambda b: b[2].nbytes)
 
 
 def _host_basis(t, flo, fhi, n_bins):
-    import hashlib
-
-    key = (hashlib.blake2b(t.tobytes(), digest_size=16).hexdigest(), t.size, flo, fhi, n_bins)
+    key = (fingerprint(np.asarray(t)), flo, fhi, n_bins)
     hit = _BASES.pop(key, None)
     if hit is None:
         hit = _basis(_HostOps, t, flo, fhi, n_bins)
-        while _BASES and sum(b[2].nbytes for b in _BASES.values()) + hit[2].nbytes > _BASES_BYTES:
-            _BASES.pop(next(iter(_BASES)))
-    _BASES[key] = hit                   # most recent last
-    return hit
+    return _BASES.put(key, hit)         # most recent last
 
 
 def _predict_from_response(r, amplitudes, spectrum, pulsar_term, white):
@@ -222,23 +218,19 @@ def predict(M, sigma_s, t_s, amplitudes, *, spectrum, band=(1e-9, 1e-7), pulsar_
 #: responses of recent (pulsar, design matrix, band, n_bins): the spectrum, amplitudes, pulsar
 #: term and white noise change only the weights, so a pulsar's later predictions over the same
 #: band skip the basis and the fit (the paper command predicts ~10 spectra/switches a pulsar)
-_RESPONSES: dict = {}
-_RESPONSES_MAX = 8
+_RESPONSES = BoundedCache("predict.responses", max_items=8)
 
 
 def _cached_response(psr, M, t, band, n_bins):
     try:
-        key = (id(psr), id(M), tuple(float(b) for b in band), int(n_bins))
-    except (TypeError, jax.errors.ConcretizationTypeError):
-        return None                      # traced band edges: no caching
+        edges = tuple(float(b) for b in band)
+        key = (psr.toa_key, fingerprint(np.asarray(M)), fingerprint(np.asarray(t)), edges, int(n_bins))
+    except (TypeError, jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError):
+        return None                      # traced inputs: no caching
     hit = _RESPONSES.get(key)
-    if hit is not None and hit[0] is psr and hit[1] is M:
-        return hit[2]
-    r = _response(jnp.asarray(M), psr.sigma_s, t, band, n_bins)
-    if len(_RESPONSES) >= _RESPONSES_MAX:
-        _RESPONSES.pop(next(iter(_RESPONSES)))
-    _RESPONSES[key] = (psr, M, r)
-    return r
+    if hit is not None:
+        return hit
+    return _RESPONSES.put(key, _response(jnp.asarray(M), psr.sigma_s, t, band, n_bins))
 
 
 def predict_from_pulsar(psr, amplitudes, *, spectrum="powerlaw", band=None, pulsar_term=True,

@@ -12,14 +12,22 @@ import os
 import re
 import warnings
 from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING
 
 import jax.numpy as jnp
 import numpy as np
 
+from jaxtiming.caches import fingerprint
 from jaxtiming.errors import ModelError
 from jaxtiming.fit import check_degeneracy, formal_errors, wls_apply, wls_factor
 from jaxtiming.model.design import column_unit, design_matrix
-from jaxtiming.model.timing import build_model, residuals
+from jaxtiming.model.timing import ModelSpec, build_model, residuals
+
+if TYPE_CHECKING:
+    from jaxtiming.io.par import ParFile
+    from jaxtiming.io.tim import TimFile
+    from jaxtiming.toas import Toas
 
 __all__ = ["Pulsar", "FitResult", "load_pulsar", "toas_from_tim", "FITTABLE", "default_fit", "select_tim", "jump_masks",
            "with_flag_jumps", "apply_noise"]
@@ -111,26 +119,47 @@ def weighted_rms(r, sigma):
     return float(np.sqrt(np.sum(w * (r - mean) ** 2) / np.sum(w)))
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class Pulsar:
     """A pulsar ready to time: parsed files, barycentred TOAs and the model's pieces.
 
+    Immutable: ``with_fit``/``with_jumps`` and :func:`dataclasses.replace` return new pulsars.
+    Compared and hashed by identity; :attr:`model_key` and :attr:`toa_key` are content
+    fingerprints for caches (equal inputs, equal keys).
+
     Attributes
     ----------
-    name, par, tim, toas
+    name : str
+    par : ParFile
+    tim : TimFile
+    toas : Toas
     params, data, spec : the inputs of the pure model functions
     fit_names : tuple, the design-matrix columns (``Offset`` first)
+    noise : dict, what :func:`apply_noise` applied
     """
 
     name: str
-    par: object
-    tim: object
-    toas: object
+    par: ParFile
+    tim: TimFile
+    toas: Toas
     params: dict
     data: dict
-    spec: object
+    spec: ModelSpec
     fit_names: tuple
     noise: dict = field(default_factory=dict)
+
+    @cached_property
+    def toa_key(self) -> str:
+        """Fingerprint of the TOAs (barycentric times, frequencies, uncertainties, sites, flags)."""
+        t = self.toas
+        return fingerprint(t.tdb_int, t.tdb_frac, t.freq_mhz, t.error_us, np.asarray(self.tim.site, dtype=object),
+                           np.asarray(self.tim.flags, dtype=object))
+
+    @cached_property
+    def model_key(self) -> str:
+        """Fingerprint of the model evaluated at the TOAs: :attr:`toa_key`, parameters, the model's
+        data arrays and spec (not the fitted set).  Equal keys: equal residuals and design-matrix rows."""
+        return fingerprint(self.toa_key, self.params, self.data, repr(self.spec))
 
     @property
     def sigma_s(self) -> jnp.ndarray:

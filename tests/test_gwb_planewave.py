@@ -391,29 +391,24 @@ def test_errors_and_defaults():
     assert F_YR == 1 / YEAR_S
 
 
-def test_config_and_dispatch(tmp_path):
-    from jaxtiming.gwb.config import GWBConfig, simulate_gwb
+def test_sweep_config_from_toml_and_validation(tmp_path):
+    """SweepConfig (which absorbed the former GWBConfig) reads a [sweep] TOML table, is
+    hashable, and rejects every bad value when it is built."""
+    from jaxtiming.montecarlo import SweepConfig
+
     p = tmp_path / "run.toml"
-    p.write_text('[gwb]\ngenerator = "planewave"\nspectrum = "broken:svc08"\nband = [1e-9, 1e-7]\n'
-                 'n_sources = 50\nmethod = "polycos"\n')
-    cfg = GWBConfig.from_toml(p)
-    assert cfg.spectrum.name == "svc08" and cfg.band == (1e-9, 1e-7)
-    assert hash(cfg) == hash(GWBConfig.from_toml(p))
-    assert GWBConfig(band="ultralow").resolve_band() == (1e-12, 1e-9)
-    assert GWBConfig().resolve_band(T) == (0.01 / T, 1 / 86400)
-    bads = (dict(generator="x"), dict(method="fft"), dict(orf="quad"), dict(n_sources=0), dict(band=(2, 1)))
+    p.write_text('[sweep]\ngenerator = "planewave"\nspectrum = "broken:svc08"\nband = [1e-9, 1e-7]\n'
+                 'sources = 50\namplitudes = "1e-15:1e-14:3"\n')
+    cfg = SweepConfig.from_toml(p)
+    assert cfg.spectrum == "broken:svc08" and cfg.band == (1e-9, 1e-7) and cfg.sources == 50
+    np.testing.assert_allclose(cfg.amplitudes, (1e-15, 10**-14.5, 1e-14), rtol=1e-15)
+    assert hash(cfg) == hash(SweepConfig.from_toml(p))
+    assert SweepConfig(spectrum="ultralow").resolved().band == (1e-12, 1e-9)
+    bads = (dict(generator="x"), dict(sources=0), dict(band=(2, 1)), dict(amplitudes=(float("inf"),)),
+            dict(realisations=-3), dict(spectrum="powerlaw:nan"), dict(distance_kpc=0.0), dict(seed=-1))
     for bad in bads:
         with pytest.raises(ValueError):
-            GWBConfig(**bad)
+            SweepConfig(**bad)
     with pytest.raises(ValueError, match="unknown"):
-        GWBConfig.from_dict({"colour": "red"})
-    t = times(30)
-    key = jax.random.key(0)
-    one = simulate_gwb(key, t, PSR, KPC_M, A15, config=cfg)
-    src = pw.draw_sources(key, 50, (1e-9, 1e-7), cfg.spectrum, A15)
-    np.testing.assert_allclose(one, pw.planewave_residuals(src, t, PSR, KPC_M, method="polycos"), atol=1e-22)
-    dirs = fibonacci_sphere(3)
-    tt = np.broadcast_to(t, (3, 30))
-    assert simulate_gwb(key, tt, dirs, np.full(3, KPC_M), A15, config=cfg).shape == (3, 30)
-    four = GWBConfig(generator="fourier", band="normal", n_freqs=20)
-    assert simulate_gwb(key, tt, dirs, None, A15, config=four).shape == (3, 30)
+        SweepConfig.from_dict({"colour": "red"})
+

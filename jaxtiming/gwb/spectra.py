@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.resources
+import math
 import pathlib
 import tomllib
 
@@ -303,9 +304,12 @@ def spectrum_from_string(text, *, path=None):
 
 def _float(s, text):
     try:
-        return float(s)
+        v = float(s)
     except ValueError:
         raise JaxtimingError(f"cannot parse the number in spectrum {text!r}") from None
+    if not math.isfinite(v):
+        raise JaxtimingError(f"spectrum {text!r}: numbers must be finite")
+    return v
 
 
 def as_spectrum(spectrum):

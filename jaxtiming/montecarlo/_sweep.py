@@ -71,6 +71,15 @@ class SweepConfig:
     Defaults are the paper's: 200 amplitudes log-spaced over 1e-15–1e-13, 1000 realisations of
     1000 plane-wave sources each, power law α = −2/3 over the "normal" band 1e-9–1e-7 Hz, pulsar
     term on, fresh white noise, independent realisations per amplitude, linearised fit.
+
+    Validated when built (a bad value is a one-line :class:`~jaxtiming.errors.JaxtimingError`);
+    :meth:`from_toml` reads a ``[sweep]`` table whose keys are these fields, e.g.::
+
+        [sweep]
+        amplitudes = "1e-15:1e-13:50"   # or a list of amplitudes
+        realisations = 1000
+        spectrum = "broken:svc08"
+        band = [1e-9, 1e-7]
     """
 
     amplitudes: tuple = field(default_factory=lambda: amplitude_grid("1e-15:1e-13:200"))
@@ -90,9 +99,26 @@ class SweepConfig:
     phase_wrap: bool = False            # emulate phase wrapping + phase tracking (iterated path)
     n_iter: int = 3                     # Gauss-Newton iterations of fit = "iterated"
 
+    def __post_init__(self):
+        if isinstance(self.amplitudes, str):
+            object.__setattr__(self, "amplitudes", amplitude_grid(self.amplitudes))
+        object.__setattr__(self, "amplitudes", tuple(float(a) for a in self.amplitudes))
+        if self.band is not None:
+            object.__setattr__(self, "band", tuple(float(b) for b in self.band))
+        self.validate()
+
     def validate(self) -> None:
-        if self.realisations < 1 or self.sources < 1:
-            raise JaxtimingError("realisations and sources must be at least 1")
+        """Check every field (run when the configuration is built)."""
+        if not self.amplitudes or not all(math.isfinite(a) and a > 0 for a in self.amplitudes):
+            raise JaxtimingError(f"amplitudes must be finite and > 0, got {self.amplitudes[:4]}")
+        for name in ("realisations", "sources", "n_freqs", "n_iter"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise JaxtimingError(f"{name} must be a whole number >= 1, got {v!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise JaxtimingError(f"seed must be a whole number >= 0, got {self.seed!r}")
+        if self.distance_kpc is not None and not (math.isfinite(self.distance_kpc) and self.distance_kpc > 0):
+            raise JaxtimingError(f"distance_kpc must be finite and > 0, got {self.distance_kpc}")
         if self.generator not in ("planewave", "fourier"):
             raise JaxtimingError(f"unknown generator {self.generator!r} (planewave, fourier)")
         if self.fit not in ("linear", "iterated"):
@@ -103,8 +129,12 @@ class SweepConfig:
             raise JaxtimingError("n_iter must be at least 1")
         if self.path not in ("fast", "direct"):
             raise JaxtimingError(f"path must be 'fast' or 'direct', got {self.path!r}")
-        if self.band is not None and not 0 < self.band[0] < self.band[1]:
+        if self.band is not None and not (len(self.band) == 2 and all(map(math.isfinite, self.band))
+                                          and 0 < self.band[0] < self.band[1]):
             raise JaxtimingError(f"band must satisfy 0 < flo < fhi, got {self.band}")
+        from jaxtiming.gwb.spectra import as_spectrum
+
+        as_spectrum(self.spectrum)          # an unknown or malformed spectrum fails here
 
     def resolved(self) -> SweepConfig:
         """The configuration with the band filled in (explicit > the spectrum's > normal)."""
@@ -124,6 +154,27 @@ class SweepConfig:
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> SweepConfig:
+        """Build from a mapping (a TOML ``[sweep]`` table); unknown keys are an error."""
+        from dataclasses import fields
+
+        unknown = sorted(set(d) - {f.name for f in fields(cls)})
+        if unknown:
+            raise JaxtimingError(f"unknown [sweep] keys {unknown}")
+        return cls(**dict(d))
+
+    @classmethod
+    def from_toml(cls, path, table: str = "sweep") -> SweepConfig:
+        """Read the ``[table]`` of a TOML file."""
+        import tomllib
+
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+        if table not in doc:
+            raise JaxtimingError(f"{path}: no [{table}] table")
+        return cls.from_dict(doc[table])
 
     @classmethod
     def from_json(cls, text: str) -> SweepConfig:

@@ -11,6 +11,7 @@ import warnings
 
 import numpy as np
 
+from jaxtiming.caches import BoundedCache, fingerprint
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.paper.config import JUMP_EVIDENCE_ROWS, JUMP_STRUCTURES, REAL_DATA, ROBUSTNESS_GRID, VLBI_PARALLAX
 
@@ -22,32 +23,37 @@ TABLE_PARAMS = ("RAJ", "DECJ", "PMRA", "PMDEC", "PX", "DM", "F0", "F1", "PB", "P
 ASTROMETRIC = ("RAJ", "DECJ", "PMRA", "PMDEC", "PX")
 
 
-_M_CACHE: dict = {}      # id(data) -> (data, params, fitted names, design matrix)
-_SUB_CACHE: dict = {}
-_ROWS: dict = {}         # id(subset's data) -> (subset's data, parent Pulsar, TOA mask)
+#: model_key -> (fitted names, design matrix)
+_M_CACHE = BoundedCache("paper.design_matrices", max_items=64)
+#: (toa_key, par fingerprint) -> the 20-cm subset Pulsar
+_SUB_CACHE = BoundedCache("paper.twenty_cm_subsets", max_items=16)
+#: a subset's model_key -> (parent Pulsar, TOA mask)
+_ROWS = BoundedCache("paper.subset_rows", max_items=16)
+
+
+def _par_key(par) -> str:
+    return fingerprint(par.params, repr(par.jumps), sorted(par.fit), repr(par.noise))
 
 
 def design(psr):
-    """The pulsar's design matrix, computed once per TOA set (``psr.data``) and model
-    (``psr.params``).  A pulsar that differs from one already computed only in its fitted set
-    (``with_fit``: the XDOT fit, the uniform fit) gets that matrix's columns, and a TOA subset
-    made by :func:`twenty_cm` its parent's rows: a TOA's row depends on nothing but that TOA and
-    the model (PINT's convention, no mean subtracted).  Asking for a superset first (the XDOT
-    fit) therefore costs one design-matrix program per TOA set instead of one per fit."""
+    """The pulsar's design matrix, computed once per TOA set and model (``psr.model_key``).  A
+    pulsar that differs from one already computed only in its fitted set (``with_fit``: the XDOT
+    fit, the uniform fit) gets that matrix's columns, and a TOA subset made by :func:`twenty_cm`
+    its parent's rows: a TOA's row depends on nothing but that TOA and the model (PINT's
+    convention, no mean subtracted).  Asking for a superset first (the XDOT fit) therefore costs
+    one design-matrix program per TOA set instead of one per fit."""
     names = tuple(psr.fit_names)
-    key = id(psr.data)
+    key = psr.model_key
     hit = _M_CACHE.get(key)
-    if hit is not None and (hit[0] is not psr.data or hit[1] is not psr.params):
-        hit = None
-    if hit is not None and set(names) <= set(hit[2]):
-        return hit[3][:, [hit[2].index(n) for n in names]]
-    want = tuple(hit[2]) + tuple(n for n in names if n not in hit[2]) if hit is not None else names
+    if hit is not None and set(names) <= set(hit[0]):
+        return hit[1][:, [hit[0].index(n) for n in names]]
+    want = tuple(hit[0]) + tuple(n for n in names if n not in hit[0]) if hit is not None else names
     rows = _ROWS.get(key)
-    if rows is not None and rows[0] is psr.data:
-        M = design(rows[1].with_fit(want))[rows[2]]
+    if rows is not None:
+        M = design(rows[0].with_fit(want))[rows[1]]
     else:
         M = np.asarray(psr.design_matrix(fit=want))
-    _M_CACHE[key] = (psr.data, psr.params, want, M)
+    _M_CACHE.put(key, (want, M))
     return M[:, [want.index(n) for n in names]]
 
 
@@ -111,11 +117,11 @@ def twenty_cm(psr):
     m = (f > BAND_20CM_MHZ[0]) & (f < BAND_20CM_MHZ[1])
     if m.all() or not m.any():
         return None
-    key = id(psr.tim)
-    if key not in _SUB_CACHE or _SUB_CACHE[key][0] is not psr.tim:
-        _SUB_CACHE[key] = (psr.tim, _quiet_load(load_pulsar, psr.par, select_tim(psr.tim, m)))
-        _ROWS[id(_SUB_CACHE[key][1].data)] = (_SUB_CACHE[key][1].data, psr, m)
-    sub = _SUB_CACHE[key][1]
+    key = (psr.toa_key, _par_key(psr.par))
+    if key not in _SUB_CACHE:
+        sub = _SUB_CACHE.put(key, _quiet_load(load_pulsar, psr.par, select_tim(psr.tim, m)))
+        _ROWS.put(sub.model_key, (psr, m))
+    sub = _SUB_CACHE[key]
     return sub.with_fit([n for n in psr.fit_names if n in sub.params])   # the left-out groups' JUMPs go
 
 
