@@ -34,7 +34,7 @@ _LAZY = {
     "read_par": "jaxtiming.io.par", "write_par": "jaxtiming.io.par",
     "read_tim": "jaxtiming.io.tim", "write_tim": "jaxtiming.io.tim",
     "sweep": "jaxtiming.montecarlo", "SweepConfig": "jaxtiming.montecarlo", "sweep_array": "jaxtiming.montecarlo",
-    "inject_residuals": "jaxtiming.gwb.inject",
+    "inject_residuals": "jaxtiming.montecarlo",
     "wls_factor": "jaxtiming.fit", "wls_apply": "jaxtiming.fit", "formal_errors": "jaxtiming.fit",
     "predict": "jaxtiming.predict", "predict_from_pulsar": "jaxtiming.predict", "run_paper": "jaxtiming.paper",
 }

@@ -260,7 +260,7 @@ def _cmd_sweep(a):
 
 
 def _cmd_inject(a):
-    from jaxtiming.gwb.inject import config_json, inject_residuals, shifted_tim
+    from jaxtiming.montecarlo import config_json, inject_residuals, shifted_tim
     from jaxtiming.io.tim import write_tim
     from jaxtiming.pulsar import load_pulsar
 

@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxtiming as jt  # noqa: E402
-from jaxtiming.gwb.inject import inject_residuals  # noqa: E402
+from jaxtiming.montecarlo import inject_residuals  # noqa: E402
 from jaxtiming.predict import predict_from_pulsar  # noqa: E402
 
 QUICK = bool(os.environ.get("JAXTIMING_QUICK"))

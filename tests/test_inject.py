@@ -37,8 +37,8 @@ def test_inject_rejects_bad_output(tmp_path, capsys, shared_data):
     from jaxtiming.cli import main
 
     par, tim = PINT_REF / "J1713_like.input.par", PINT_REF / "J1713_like.tim"
-    with pytest.raises(SystemExit):
-        main(["inject", "--par", str(par), "--tim", str(tim), "--amplitude", "1e-14", "-o", str(tmp_path / "x.txt")])
+    assert main(["inject", "--par", str(par), "--tim", str(tim), "--amplitude", "1e-14",
+                 "-o", str(tmp_path / "x.txt")]) == 2
 
 
 def test_generators_agree_on_fitted_parameters_of_j0437():
@@ -46,7 +46,7 @@ def test_generators_agree_on_fitted_parameters_of_j0437():
     J0437-4715's full model on the built-in schedule: the spreads of F0, F1, PX and PMRA agree
     within 4 combined standard errors (Monte-Carlo error, kurtosis-aware)."""
     from jaxtiming.fit import wls_factor
-    from jaxtiming.gwb.inject import inject_residuals
+    from jaxtiming.montecarlo import inject_residuals
     from jaxtiming.paper.builtin import builtin_pulsar
 
     psr = builtin_pulsar("J0437-4715")
@@ -61,3 +61,27 @@ def test_generators_agree_on_fitted_parameters_of_j0437():
     z = (sp - sf) / np.sqrt(ep**2 + ef**2)
     print("\nstd ratio planewave/fourier (F0, F1, PX, PMRA):", np.round(sp / sf, 3), "z:", np.round(z, 2))
     assert np.all(np.abs(z) < 4), z
+
+
+@pytest.mark.parametrize("generator", ["planewave", "fourier"])
+def test_inject_and_sweep_draw_the_same_backgrounds(generator):
+    """One random-number convention: the residuals ``inject_residuals(seed=S)`` returns, fitted by
+    the sweep's own linear fit, give the offsets ``sweep(seed=S)`` reports (direct path, no white
+    noise) for every realisation, at the first amplitude and — with ``common_random`` — at the
+    others.  Tolerance: both are the same float64 sums in a different order (1e-9 of the spread)."""
+    from jaxtiming.fit import wls_factor
+    from jaxtiming.montecarlo import SweepConfig, inject_residuals, sweep
+    from jaxtiming.paper.builtin import builtin_pulsar
+
+    psr = builtin_pulsar("J1713+0747")
+    amps = (1e-14, 3e-14)
+    cfg = SweepConfig(amplitudes=amps, realisations=60, sources=40, generator=generator, white=False,
+                      path="direct", seed=7, common_random=True, n_freqs=30)
+    out = sweep(psr, cfg, workers=1)
+    P = np.asarray(wls_factor(psr.design_matrix(), psr.sigma_s).P)
+    for ia, a in enumerate(amps):
+        r, _ = inject_residuals(psr, a, realisations=60, sources=40, generator=generator, seed=7, n_freqs=30)
+        dp = r @ P.T
+        spread = out["offset"][ia].std(axis=0)
+        np.testing.assert_allclose(dp, out["offset"][ia], rtol=0, atol=1e-9 * spread.max())
+        assert np.all(np.abs(dp - out["offset"][ia]) <= 1e-9 * spread)

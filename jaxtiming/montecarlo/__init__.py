@@ -4,11 +4,13 @@ Public API (everything else here is private to the package):
 
 * :func:`sweep` and :class:`SweepConfig` — one pulsar, amplitudes × realisations;
 * :func:`sweep_array` — an array with one shared (Hellings–Downs correlated) background;
+* :func:`inject_residuals` — the backgrounds a sweep injects, as residuals at the TOAs (one
+  random-number convention: equal seeds, equal backgrounds), and :func:`shifted_tim`;
 * :func:`amplitude_grid`, :func:`default_workers`, :func:`auto_chunk`, :func:`parse_dask`;
   :class:`ArrayPartStore` (an array sweep's checkpoint parts); :data:`RNG_BLOCK` (realisations per
   random-number block: a constant of the algorithm).
 
-Layout (private modules, imports run downwards): ``_sweep`` (config, RNG blocks, task runner,
+Layout (private modules, imports run downwards): ``_inject`` → ``_sweep`` (config, RNG blocks, task runner,
 process pool) → ``_kernel`` (per-pulsar compiled kernels: fast and direct paths) and
 ``_nonlinear`` (iterated fits, phase wrap); ``_array`` (array kernels and runner) →
 ``_array_fast`` (the array's exact fast path) and ``_dask`` (Dask executor).
@@ -19,7 +21,8 @@ function.
 
 from jaxtiming.montecarlo._array import ArrayPartStore, build_array_kernel, sweep_array
 from jaxtiming.montecarlo._dask import parse_dask
+from jaxtiming.montecarlo._inject import config_json, inject_residuals, shifted_tim
 from jaxtiming.montecarlo._sweep import RNG_BLOCK, SweepConfig, amplitude_grid, auto_chunk, default_workers, sweep
 
 __all__ = ["sweep", "SweepConfig", "sweep_array", "build_array_kernel", "amplitude_grid", "default_workers",
-           "auto_chunk", "parse_dask", "ArrayPartStore", "RNG_BLOCK"]
+           "auto_chunk", "parse_dask", "ArrayPartStore", "RNG_BLOCK", "inject_residuals", "shifted_tim", "config_json"]

@@ -62,7 +62,7 @@ def _fig1(out, r, cfg, names):
     """Residuals of J0437-4715: no GWB; post-fit with A = 5e-13; no GWB but with the GW-induced
     PX and proper motion; no GWB but with the GW-induced PBDOT, OM and OMDOT."""
     import jaxtiming as jt
-    from jaxtiming.gwb.inject import inject_residuals
+    from jaxtiming.montecarlo import inject_residuals
 
     psr = r["psr"]
     plt = _plt()
