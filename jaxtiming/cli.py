@@ -260,8 +260,8 @@ def _cmd_sweep(a):
 
 
 def _cmd_inject(a):
-    from jaxtiming.montecarlo import config_json, inject_residuals, shifted_tim
     from jaxtiming.io.tim import write_tim
+    from jaxtiming.montecarlo import config_json, inject_residuals, shifted_tim
     from jaxtiming.pulsar import load_pulsar
 
     out = str(a.output)
