@@ -25,3 +25,18 @@ def std_and_se(x):
     s = x.std(axis=0)
     k = np.mean((x - x.mean(axis=0)) ** 4, axis=0) / s**4
     return s, s * np.sqrt((k - 1) / (4 * x.shape[0]))
+
+
+def pytest_configure(config):
+    """Persistent XLA compilation cache for the test session, shared by the xdist workers and the
+    worker processes that sweeps start: a program compiled once (by any of them, in this run or an
+    earlier one on this machine) is loaded instead of compiled again.  The directory is
+    ``$JAXTIMING_TEST_XLA_CACHE``, else ``.pytest_cache/xla`` under the repository (git-ignored)."""
+    path = os.environ.get("JAXTIMING_TEST_XLA_CACHE") or str(pathlib.Path(__file__).resolve().parents[1]
+                                                              / ".pytest_cache" / "xla")
+    os.makedirs(path, exist_ok=True)
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", path)           # inherited by worker processes
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+    jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs",
+                      float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]))

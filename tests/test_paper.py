@@ -253,6 +253,8 @@ def quick_builtin(tmp_path_factory):
 
 
 def test_quick_report_products(quick_builtin):
+    from jaxtiming.paper.tables import published_error
+
     out = quick_builtin
     s = json.loads((out / "summary.json").read_text())
     for psr in ("J0437-4715", "J1713+0747"):
@@ -261,6 +263,11 @@ def test_quick_report_products(quick_builtin):
                   "OM", "KOM", "KIN", "M2", "ECC"):
             row = t[p]
             assert row["formal_error"] > 0 and row["gwb_error"] > 0
+            if p in ("RAJ", "DECJ", "PMRA", "PMDEC", "PX"):
+                # against the paper's own Tempo2 errors (Table 1/2): the built-in schedule has the
+                # paper's TOA count, span and rms, and an astrometric error is set by those and
+                # the sky geometry, so ours is within a factor 2 of the published one
+                assert 0.5 <= row["formal_error"] / published_error(psr, p) <= 2, (psr, p)
             # white noise is on: the spread can only exceed the formal error (MC error at 200 draws: 5%·4)
             assert row["ratio"] > 0.8
             assert row["published_ratio"] > 0

@@ -94,7 +94,10 @@ def test_uncertainty_and_flag_columns():
     pf = quiet(parse_par, "PSRJ X\nRAJ 01:00:00 1 0.36\nDECJ 10:00:00 1 3.6\nF0 1\n")
     assert pf.uncertainties["RAJ"] == pytest.approx(0.36 / 3600, rel=REL)  # s -> hours
     assert pf.uncertainties["DECJ"] == pytest.approx(3.6 / 3600, rel=REL)  # arcsec -> deg
-    pf = quiet(read_par, DATA / "J0437-4715_PPTA_DR1E" / "J0437-4715.par")
+
+
+def test_flag_columns_of_a_real_par(shared_data):
+    pf = quiet(read_par, shared_data / "J0437-4715_PPTA_DR1E" / "J0437-4715.par")
     assert "DM" not in pf.fit and pf.flags["START"] == 1 and "START" not in pf.fit
 
 

@@ -31,19 +31,20 @@ def _run(psr, **kw):
 
 def test_fast_path_equals_direct_path(j1713):
     """Same random inputs, explicit residuals at every TOA and an explicit fit against the
-    Jacobi–Anger/Chebyshev fast path: ≤ 1e-6 of each parameter's spread (the issue's bound; the
-    expansion is truncated at 1e-14, so the agreement is ~1e-12)."""
+    Jacobi–Anger/Chebyshev fast path: ≤ 1e-10 of each parameter's spread.  The bound: the
+    expansion drops terms below 1e-14 of the largest and the basis is orthogonalised to 1e-15,
+    so the two paths differ by rounding summed over ~100 terms and 1000 sources (measured ~1e-12)."""
     kw = dict(amplitudes=(3e-15, 3e-14), realisations=100, seed=3)
     fast = _run(j1713, path="fast", **kw)
     direct = _run(j1713, path="direct", **kw)
     spread = direct["offset"].std(axis=1, keepdims=True)
     dev = np.max(np.abs(fast["offset"] - direct["offset"]) / spread)
     print(f"\nmax |fast − direct| / std = {dev:.1e}")
-    assert dev < 1e-6
+    assert dev < 1e-10
     assert np.allclose(fast["chi2"], direct["chi2"], rtol=1e-9)
     nowhite = dict(kw, white=False)
     f0, d0 = _run(j1713, path="fast", **nowhite), _run(j1713, path="direct", **nowhite)
-    assert np.max(np.abs(f0["offset"] - d0["offset"]) / d0["offset"].std(axis=1, keepdims=True)) < 1e-6
+    assert np.max(np.abs(f0["offset"] - d0["offset"]) / d0["offset"].std(axis=1, keepdims=True)) < 1e-10
 
 
 def test_results_do_not_depend_on_chunk_size_or_workers(j1713):
@@ -171,14 +172,15 @@ def test_bad_sweep_options_are_one_line_errors(tmp_path, capsys):
 
 
 def test_gaussian_generator_in_the_sweep(j1713):
-    """The Gaussian generator: fast = direct (≤ 1e-6 of the spread), and its spreads agree with
+    """The Gaussian generator: fast = direct (≤ 1e-10 of the spread: the fast path is the same
+    linear map compressed by an SVD at 1e-15, so only rounding differs), and its spreads agree with
     the plane-wave generator's within 4 combined standard errors (kurtosis-aware) for PX, PMRA,
     F0, F1 at A = 2e-14 (2000 realisations each, white noise off)."""
     kw = dict(amplitudes=(2e-14,), realisations=2000, white=False)
     gf = _run(j1713, generator="fourier", seed=1, **kw)
     gd = _run(j1713, generator="fourier", path="direct", seed=1, **dict(kw, realisations=100))
     sd = gd["offset"].std(axis=1, keepdims=True)
-    assert np.max(np.abs(gf["offset"][:, :100] - gd["offset"]) / sd) < 1e-6
+    assert np.max(np.abs(gf["offset"][:, :100] - gd["offset"]) / sd) < 1e-10
     pw = _run(j1713, generator="planewave", seed=2, **kw)
     names = list(j1713.fit_names)
     cols = [names.index(k) for k in ("PX", "PMRA", "F0", "F1")]

@@ -22,6 +22,7 @@ import importlib.resources as ir
 
 import numpy as np
 
+from jaxtiming.caches import BoundedCache
 from jaxtiming.paper.tables import PULSARS, published_table
 
 __all__ = ["builtin_pulsar", "builtin_schedule", "builtin_par_path", "read_builtin_par", "BACKENDS"]
@@ -267,9 +268,22 @@ def _cached_consistent_toas(name, par, tim, clock_dir):
     return tim
 
 
+_PULSARS = BoundedCache("paper.builtin_pulsars", max_items=8)
+
+
 def builtin_pulsar(name: str, *, fit=None, clock_dir=None):
     """A built-in pulsar ready to time: the paper's model, a synthesised schedule consistent with
-    it (noise-free residuals < 1 ns), a fitted JUMP for every backend group but the largest."""
+    it (noise-free residuals < 1 ns), a fitted JUMP for every backend group but the largest.
+
+    Pulsars are immutable, so each (name, fit, clock directory) is built once per process and
+    kept in a registered cache (:func:`jaxtiming.clear_caches` drops it)."""
+    key = (name, None if fit is None else tuple(fit), None if clock_dir is None else str(clock_dir))
+    if key not in _PULSARS:
+        _PULSARS.put(key, _build_builtin_pulsar(name, fit=fit, clock_dir=clock_dir))
+    return _PULSARS[key]
+
+
+def _build_builtin_pulsar(name, *, fit, clock_dir):
     import warnings
 
     from jaxtiming.pulsar import load_pulsar, with_flag_jumps
