@@ -225,8 +225,8 @@ def _cmd_sweep(a):
     import hashlib
     import time
 
-    from jaxtiming.io.results import PartStore, write_results
-    from jaxtiming.montecarlo import SweepConfig, amplitude_grid, default_workers, sweep
+    from jaxtiming.io.results import write_results
+    from jaxtiming.montecarlo import PartStore, SweepConfig, amplitude_grid, default_workers, sweep
 
     t0 = time.perf_counter()
     cfg = SweepConfig(amplitudes=amplitude_grid(a.amplitudes), realisations=a.realisations,

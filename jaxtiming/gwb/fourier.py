@@ -238,6 +238,29 @@ def scan_blocks(fn, init, arrays, fills, block):
     return out
 
 
+def batched_sinusoid_sum(amp, w, psi, tau, block: int = 128):
+    """R[..., n] = Σ_k amp[..., k] cos(w[..., k] τ_n + ψ[..., k]) for batches of source sets.
+
+    ``amp``, ``w`` [rad/s], ``psi`` (..., K); ``tau`` (N,) [s].  The sources are summed in
+    ``lax.scan`` blocks of ``block`` (padded with zero amplitudes, which add exact zeros), so memory
+    is O(batch · N · block).  The one direct sinusoid sum of the sweep kernels (single pulsar and
+    array).  JAX; jit/vmap-safe.
+    """
+    K = amp.shape[-1]
+    nb = -(-K // block)
+    pad = nb * block - K
+    amp, w, psi = (jnp.pad(x, [(0, 0)] * (x.ndim - 1) + [(0, pad)]) for x in (amp, w, psi))
+
+    def body(acc, blk):
+        a, ww, ps = blk
+        ph = ww[..., None, :] * tau[:, None] + ps[..., None, :]
+        return acc + jnp.sum(a[..., None, :] * sincos(ph)[1], -1), None
+
+    split = [jnp.moveaxis(x.reshape(*x.shape[:-1], nb, block), -2, 0) for x in (amp, w, psi)]
+    R, _ = lax.scan(body, jnp.zeros(amp.shape[:-1] + tau.shape), split)
+    return R
+
+
 def chebyshev_order(z, tol):
     """Smallest M with 4 sum_{m>=M} (z/2)^m / m! <= tol: the M-point Chebyshev interpolant of
     e^{i z x} on [-1, 1] then errs by at most ``tol`` (|a_m| = 2|J_m(z)| <= 2 (z/2)^m/m!)."""

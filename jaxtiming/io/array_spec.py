@@ -65,7 +65,7 @@ def write_array_results(path, out: dict, *, config_json: str, seed: int, inputs:
     """Write the results of :func:`jaxtiming.montecarlo._array.sweep_array` to NetCDF-4 (atomically)."""
     import xarray as xr
 
-    from jaxtiming.io.results import VARIABLE_UNITS, _versions
+    from jaxtiming.io.results import VARIABLE_UNITS, versions
 
     names = list(out["pulsars"])
     params = out["parameters"]
@@ -99,7 +99,7 @@ def write_array_results(path, out: dict, *, config_json: str, seed: int, inputs:
     ds["formal_error"].attrs["description"] = "linearised fit's formal error (the same in every realisation)"
     ds.attrs.update({
         "title": f"jaxtiming array sweep: {len(names)} pulsars", "pulsars": json.dumps(names),
-        "config": config_json, "seed": int(seed), "versions": json.dumps(_versions()),
+        "config": config_json, "seed": int(seed), "versions": json.dumps(versions()),
         "inputs": json.dumps(inputs), "executor": out["executor"], "n_tasks": int(out["timing"]["tasks"]),
         "ref_mjd": float(out["ref_mjd"]), "spectra": json.dumps(list(out["spectra"])),
         "timing": json.dumps(out.get("timing", {})),

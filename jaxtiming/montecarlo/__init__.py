@@ -20,9 +20,11 @@ function.
 """
 
 from jaxtiming.montecarlo._array import ArrayPartStore, build_array_kernel, sweep_array
+from jaxtiming.montecarlo._checkpoint import PartStore, TaskLedger
 from jaxtiming.montecarlo._dask import parse_dask
 from jaxtiming.montecarlo._inject import config_json, inject_residuals, shifted_tim
 from jaxtiming.montecarlo._sweep import RNG_BLOCK, SweepConfig, amplitude_grid, auto_chunk, default_workers, sweep
 
 __all__ = ["sweep", "SweepConfig", "sweep_array", "build_array_kernel", "amplitude_grid", "default_workers",
-           "auto_chunk", "parse_dask", "ArrayPartStore", "RNG_BLOCK", "inject_residuals", "shifted_tim", "config_json"]
+           "auto_chunk", "parse_dask", "ArrayPartStore", "RNG_BLOCK", "PartStore", "TaskLedger",
+           "inject_residuals", "shifted_tim", "config_json"]

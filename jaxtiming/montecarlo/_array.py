@@ -44,9 +44,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
-from jaxtiming.gwb.fourier import demean, sincos
+from jaxtiming.gwb.fourier import batched_sinusoid_sum, demean
 from jaxtiming.gwb.planewave import gwbkgrd_sources, reduced_amplitude, source_bracket
-from jaxtiming.io.results import PartStore, TaskLedger
+from jaxtiming.montecarlo._checkpoint import PartStore, TaskLedger
+from jaxtiming.montecarlo._kernel import white_finish
 from jaxtiming.montecarlo._sweep import INNER_BATCH, RNG_BLOCK
 
 __all__ = ["ArrayKernel", "build_array_kernel", "sweep_array", "array_batch", "array_residuals",
@@ -199,18 +200,7 @@ def _pulsar_residuals(src, tau, mask, psr_dir, dist, pulsar_term, block=64):
     ``lax.scan`` blocks, mean over the real TOAs removed (padding → 0)."""
     cmu, a = reduced_amplitude(src, psr_dir)
     amp, w, psi = source_bracket(cmu, a, src.f, src.phase, dist, pulsar_term)
-    K = amp.shape[-1]
-    nb = -(-K // block)
-    pad = nb * block - K
-    amp, w, psi = (jnp.pad(x, [(0, 0), (0, pad)], constant_values=c) for x, c in ((amp, 0.0), (w, 1.0), (psi, 0.0)))
-
-    def body(acc, blk):
-        aa, ww, ps = blk
-        ph = ww[:, None, :] * tau[None, :, None] + ps[:, None, :]
-        return acc + jnp.sum(aa[:, None, :] * sincos(ph)[1], -1), None
-
-    split = [jnp.moveaxis(x.reshape(x.shape[0], nb, block), 1, 0) for x in (amp, w, psi)]
-    R, _ = jax.lax.scan(body, jnp.zeros((amp.shape[0], tau.shape[0])), split)
+    R = batched_sinusoid_sum(amp, w, psi, tau, block)
     return demean(R, mask)
 
 
@@ -242,10 +232,7 @@ def array_batch(kern: ArrayKernel, u, g, z_par, z_chi, amplitude, *, band, spect
         dp = R @ Pm.T
         post = R - dp @ M.T
         chi2 = jnp.sum(post * post * w, -1)
-        if white:
-            dp = dp + zp @ L.T
-            chi2 = (jnp.sqrt(chi2) + zc[:, 0]) ** 2 + zc[:, 1]
-        return dp, fe * jnp.sqrt(chi2 / dof)[:, None], chi2, jnp.sqrt(chi2 / jnp.sum(w)) * 1e6
+        return white_finish(dp, chi2, zp @ L.T if white else None, zc, fe, dof, jnp.sum(w), white)
 
     out = jax.lax.map(one, (*_per_pulsar(kern), jnp.moveaxis(z_par, 1, 0), jnp.moveaxis(z_chi, 1, 0)))
     return tuple(jnp.moveaxis(o, 0, 1) for o in out)

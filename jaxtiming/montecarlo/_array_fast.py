@@ -34,7 +34,7 @@ import numpy as np
 
 from jaxtiming.gwb.fourier import sincos
 from jaxtiming.gwb.planewave import gwbkgrd_sources, reduced_amplitude, source_bracket
-from jaxtiming.montecarlo._kernel import _jacobi_anger_basis, chebyshev_design, compress_fit
+from jaxtiming.montecarlo._kernel import _jacobi_anger_basis, chebyshev_design, compress_fit, white_finish
 
 __all__ = ["ArrayBasis", "build_array_basis", "array_fast_batch"]
 
@@ -121,9 +121,5 @@ def array_fast_batch(kern, basis: ArrayBasis, u, g, z_par, z_chi, amplitude, *, 
     dp = jnp.einsum("bpn,pjn->bpj", x, basis.Q)
     y = jnp.einsum("bpn,prn->bpr", x, basis.Y)
     chi2 = jnp.sum(y * y, -1)
-    if white:
-        dp = dp + jnp.einsum("bpk,pjk->bpj", z_par, kern.L)
-        chi2 = (jnp.sqrt(chi2) + z_chi[..., 0]) ** 2 + z_chi[..., 1]
-    scaled = kern.formal_error[None] * jnp.sqrt(chi2 / kern.dof)[..., None]
-    wrms = jnp.sqrt(chi2 / jnp.sum(kern.weights, -1)) * 1e6
-    return dp, scaled, chi2, wrms
+    return white_finish(dp, chi2, jnp.einsum("bpk,pjk->bpj", z_par, kern.L) if white else None, z_chi,
+                        kern.formal_error[None], kern.dof, jnp.sum(kern.weights, -1), white)

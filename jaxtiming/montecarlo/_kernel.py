@@ -41,7 +41,7 @@ import numpy as np
 
 from jaxtiming.caches import BoundedCache, fingerprint
 from jaxtiming.constants import C
-from jaxtiming.gwb.fourier import sincos
+from jaxtiming.gwb.fourier import batched_sinusoid_sum, sincos
 
 __all__ = ["PulsarKernel", "build_kernel", "pad_kernel", "source_sinusoids", "fast_batch", "direct_batch",
            "direct_residuals", "N_UNIFORM"]
@@ -269,15 +269,27 @@ def _chebyshev_coefficients(amp, w, psi, lo, hi, n_cheb):
     return jnp.stack(cr + ci, axis=-1)
 
 
-def _finish(kern, dp_gw, chi2_gw, z_par, z_chi, white: bool):
+def white_finish(dp_gw, chi2_gw, dp_white, z_chi, formal_error, dof, weight_sum, white: bool):
+    """Add white noise in parameter space and return (offsets, scaled formal errors, χ², wrms [µs]).
+
+    The fit of white noise at the TOA uncertainties is exactly Gaussian in parameter space:
+    ``dp_white`` = z·Lᵀ with L the Cholesky factor of the formal covariance, and the post-fit χ²
+    becomes (√χ²_gw + z₁)² + χ²(dof − 1) with z₁ ~ N(0, 1) (``z_chi[..., 0]``, ``z_chi[..., 1]``),
+    the white residual's component along the GWB's post-fit residual and the rest.  One function
+    for the single-pulsar and array kernels (``formal_error``, ``dof``, ``weight_sum`` broadcast
+    against χ²'s batch shape)."""
     if white:
-        dp = dp_gw + z_par @ kern.L.T
+        dp = dp_gw + dp_white
         chi2 = (jnp.sqrt(chi2_gw) + z_chi[..., 0]) ** 2 + z_chi[..., 1]
     else:
         dp, chi2 = dp_gw, chi2_gw
-    scaled = kern.formal_error * jnp.sqrt(chi2 / kern.dof)[..., None]
-    wrms_us = jnp.sqrt(chi2 / jnp.sum(kern.weights)) * 1e6
-    return dp, scaled, chi2, wrms_us
+    scaled = formal_error * jnp.sqrt(chi2 / dof)[..., None]
+    return dp, scaled, chi2, jnp.sqrt(chi2 / weight_sum) * 1e6
+
+
+def _finish(kern, dp_gw, chi2_gw, z_par, z_chi, white: bool):
+    return white_finish(dp_gw, chi2_gw, z_par @ kern.L.T if white else None, z_chi, kern.formal_error,
+                        kern.dof, jnp.sum(kern.weights), white)
 
 
 def _sinusoids(kern, u, g, amplitude, spectrum, pulsar_term, n_sources, poly_sine):
@@ -299,18 +311,7 @@ def fast_batch(kern: PulsarKernel, spectrum, u, g, z_par, z_chi, amplitude, *, p
 
 def direct_residuals(kern: PulsarKernel, amp, w, psi, block: int = 128):
     """R(τ) = Σ_k amp_k cos(ω_k τ + ψ_k) at every TOA, mean removed; (B, K) → (B, N)."""
-    K = amp.shape[-1]
-    nb = -(-K // block)
-    pad = nb * block - K
-    amp, w, psi = (jnp.pad(x, [(0, 0)] * (x.ndim - 1) + [(0, pad)]) for x in (amp, w, psi))
-
-    def body(acc, blk):
-        a, ww, ps = blk
-        ph = ww[..., None, :] * kern.tau[:, None] + ps[..., None, :]
-        return acc + jnp.sum(a[..., None, :] * sincos(ph)[1], -1), None
-
-    split = [jnp.moveaxis(x.reshape(*x.shape[:-1], nb, block), -2, 0) for x in (amp, w, psi)]
-    R, _ = jax.lax.scan(body, jnp.zeros(amp.shape[:-1] + kern.tau.shape), split)
+    R = batched_sinusoid_sum(amp, w, psi, kern.tau, block)
     return R - jnp.mean(R, -1, keepdims=True)
 
 

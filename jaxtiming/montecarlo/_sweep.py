@@ -24,7 +24,7 @@ import numpy as np
 from jaxtiming.caches import BoundedCache, fingerprint, register
 from jaxtiming.constants import KPC_M
 from jaxtiming.errors import JaxtimingError
-from jaxtiming.io.results import TaskLedger
+from jaxtiming.montecarlo._checkpoint import TaskLedger
 from jaxtiming.montecarlo._kernel import (
     N_UNIFORM,
     PulsarKernel,

@@ -23,6 +23,7 @@ import importlib.resources as ir
 import numpy as np
 
 from jaxtiming.caches import BoundedCache
+from jaxtiming.errors import JaxtimingError
 from jaxtiming.paper.tables import PULSARS, published_table
 
 __all__ = ["builtin_pulsar", "builtin_schedule", "builtin_par_path", "read_builtin_par", "BACKENDS"]
@@ -90,7 +91,7 @@ _PATTERN = {"J0437-4715": dict(run_days=(1, 4), session_hours=3.0),
 def builtin_par_path(psr: str):
     """Path of the built-in par file with the paper's timing model of ``psr``."""
     if psr not in PULSARS:
-        raise ValueError(f"no built-in pulsar {psr}; known: {', '.join(PULSARS)}")
+        raise JaxtimingError(f"no built-in pulsar {psr}; known: {', '.join(PULSARS)}")
     return ir.files("jaxtiming") / "data" / "pulsars" / f"{psr}.par"
 
 
@@ -142,7 +143,7 @@ def builtin_schedule(name: str, *, seed: int | None = None):
     from jaxtiming.simulate.schedule import normalise_mjd
 
     if name not in PULSARS:
-        raise ValueError(f"no built-in pulsar {name!r}; known: {', '.join(PULSARS)}")
+        raise JaxtimingError(f"no built-in pulsar {name!r}; known: {', '.join(PULSARS)}")
     tab = published_table(name)
     ntoa, (lo, hi) = int(tab["ntoa"]), tab["mjd_range"]
     pat = _PATTERN[name]

@@ -8,6 +8,7 @@ import tomllib
 from functools import cache
 
 from jaxtiming.caches import register
+from jaxtiming.errors import JaxtimingError
 
 __all__ = ["published_table", "published_error", "PULSARS"]
 
@@ -28,7 +29,7 @@ def published_table(psr: str) -> dict:
     try:
         return _tables()[psr]
     except KeyError:
-        raise ValueError(f"no published table for {psr}; known: {', '.join(PULSARS)}") from None
+        raise JaxtimingError(f"no published table for {psr}; known: {', '.join(PULSARS)}") from None
 
 
 def published_error(psr: str, param: str, which: str = "tempo2_error") -> float:

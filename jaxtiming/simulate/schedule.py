@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from jaxtiming.errors import JaxtimingError
+
 __all__ = ["uniform_schedule", "session_schedule", "split_mjd", "normalise_mjd"]
 
 
@@ -29,9 +31,9 @@ def split_mjd(mjd):
 def uniform_schedule(start_mjd: float, end_mjd: float, ntoa: int):
     """``ntoa`` TOAs evenly spaced from ``start_mjd`` to ``end_mjd`` inclusive."""
     if ntoa < 1:
-        raise ValueError(f"ntoa must be at least 1, got {ntoa}")
+        raise JaxtimingError(f"ntoa must be at least 1, got {ntoa}")
     if not end_mjd > start_mjd and ntoa > 1:
-        raise ValueError(f"end MJD {end_mjd} must be after start MJD {start_mjd}")
+        raise JaxtimingError(f"end MJD {end_mjd} must be after start MJD {start_mjd}")
     i0 = int(np.floor(start_mjd))
     frac = (start_mjd - i0) + np.linspace(0.0, end_mjd - start_mjd, ntoa)
     return normalise_mjd(np.full(ntoa, i0), frac)
@@ -49,7 +51,7 @@ def session_schedule(start_mjd: float, end_mjd: float, ntoa: int, *, rng: np.ran
     """
     span = end_mjd - start_mjd
     if span <= 0 or ntoa < 2:
-        raise ValueError("session_schedule needs end > start and at least 2 TOAs")
+        raise JaxtimingError("session_schedule needs end > start and at least 2 TOAs")
     # never more sessions than the TOAs can fill with at least per_session[0] each
     n_sess_nominal = max(2, min(int(span / cadence_days), ntoa // max(1, per_session[0])))
     centres = start_mjd + np.arange(n_sess_nominal) * span / (n_sess_nominal - 1)
