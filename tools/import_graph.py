@@ -127,20 +127,12 @@ def find_cycles(edges: dict[str, set[str]]) -> list[list[str]]:
     return out
 
 
-def package_edges(edges: dict[str, set[str]], modules: dict[str, Path]) -> set[tuple[str, str]]:
-    """Edges between a module and a package's ``__init__`` of which it is part are not a cycle:
-    ``pkg/__init__`` re-exports its modules, and they import siblings directly, never the package."""
-    return set()
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
     modules = {module_name(p): p for p in sorted((ROOT / PKG).rglob("*.py"))}
     edges, private = collect(modules)
-    # A package's __init__ imports its own modules; a module importing its own package's __init__
-    # would close a loop through it, which is a real cycle and is reported like any other.
     if not a.quiet:
         for m in sorted(edges):
             print(f"{m} -> {', '.join(sorted(edges[m])) or '(nothing)'}")

@@ -1,0 +1,136 @@
+"""Regenerate the table in ``benchmarks/README.md`` from ``benchmarks/results/*.json``.
+
+    python benchmarks/make_table.py          # rewrite the table between the README's markers
+    python benchmarks/make_table.py --check  # exit 1 if the README's table is out of date
+
+Each results file gets one row: the benchmark, its date (the file's ``date``, else "—"), the
+machine (CPU count and platform as recorded), the sizes, and the headline medians.  A file whose
+layout is not known here still gets a row (its ``benchmark`` name and any top-level medians), so
+a new benchmark never disappears from the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import statistics
+import sys
+
+HERE = pathlib.Path(__file__).resolve().parent
+README = HERE / "README.md"
+BEGIN, END = "<!-- table: benchmarks/make_table.py -->", "<!-- end of table -->"
+
+
+def _machine(d) -> str:
+    m = d.get("machine", {})
+    cpus = m.get("cpu_count", m.get("cpus"))
+    plat = str(m.get("platform", "")).split("-with-")[0]
+    dev = m.get("devices") or m.get("jax_devices")
+    out = f"{cpus} CPUs" if cpus else "?"
+    if plat:
+        out += f", {plat}"
+    if dev:
+        out += f", {'/'.join(dev)}"
+    return out
+
+
+def _s(x) -> str:
+    return "—" if x is None else (f"{x:.3g} s" if x < 100 else f"{x:.0f} s")
+
+
+def _row_array(d):
+    z = d["sizes"]
+    sizes = (f"{z['pulsars']} pulsars, {z['toas_total']} TOAs, {z['amplitudes']} × {z['realisations']} × "
+             f"{z['sources']} sources, {z.get('path', 'direct' if z.get('small') else 'fast')} path")
+    runs = "; ".join(f"{r['executor']} {_s(r['wall_s'])} (compile {_s(r['compile_s'])})" for r in d["runs"])
+    return sizes, runs + f"; executors agree to {d['max_relative_difference']:.1e}"
+
+
+def _row_paper(d):
+    med = d["median_wall_s"]
+    return (f"`paper --quick`{' with --switch-data' if d.get('switch_data') else ''}",
+            f"cold {_s(med['cold'])}, warm {_s(med['warm'])} (medians of {len(d['runs']['cold'])})")
+
+
+def _row_pint(d):
+    parts = []
+    for name, p in d["pulsars"].items():
+        parts.append(f"{name} ({p['ntoa']} TOAs, {p['nfit_jaxtiming']} fitted): PINT/jaxtiming "
+                     f"{d['ratio_pint_over_jaxtiming'][name]:.3g}×")
+    return "one inject + WLS refit realisation", "; ".join(parts)
+
+
+def _row_planewave(d):
+    z = d["sizes"]
+    best = max((r for r in d["results"] if "g_evals_per_s" in r), key=lambda r: r["g_evals_per_s"])
+    return (f"{z['n_toa']} TOAs × {z['n_src']} sources × {z['realisations']} realisations",
+            f"best {best['g_evals_per_s']:.3g} G source-TOA evaluations/s ({best['method']}, {best['band']}); "
+            f"{len(d['results'])} configurations")
+
+
+def _row_predict(d):
+    z = d.get("sizes", {})
+    size = ", ".join(f"{k} {v}" for k, v in z.items()) if isinstance(z, dict) else str(z)
+    return (f"{d['amplitudes']} amplitudes; {size}",
+            f"median {_s(d['median_s'])}, cached {_s(d['cached_median_s'])}, first call {_s(d['first_call_s'])}")
+
+
+def _row_sweep(d):
+    per = []
+    for name, p in d["pulsars"].items():
+        walls = [r["wall_s"] for r in p["runs"]]
+        per.append(f"{name} {_s(statistics.median(walls))}")
+    return (f"{d['grid']} × {d['realisations']} × {d['sources']} sources; cache: {d['cache']}",
+            f"both pulsars {_s(d['both_median_wall_s'])} (median); " + ", ".join(per))
+
+
+def _row_generic(d):
+    meds = {k: v for k, v in d.items() if isinstance(v, (int, float)) and ("median" in k or k.endswith("_s"))}
+    sizes = d.get("sizes")
+    sizes = ", ".join(f"{k} {v}" for k, v in sizes.items()) if isinstance(sizes, dict) else (sizes or "—")
+    return str(sizes), ", ".join(f"{k} {_s(v)}" for k, v in meds.items()) or "see the file"
+
+
+ROWS = {"array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,
+        "pint_comparison.json": _row_pint, "planewave.json": _row_planewave, "predict.json": _row_predict,
+        "sweep.json": _row_sweep, "sweep_cold.json": _row_sweep}
+
+
+def table() -> str:
+    lines = ["| results file | benchmark | date | machine | sizes | medians |", "| --- | --- | --- | --- | --- | --- |"]
+    for f in sorted((HERE / "results").glob("*.json")):
+        d = json.loads(f.read_text())
+        try:
+            sizes, med = ROWS.get(f.name, _row_generic)(d)
+        except (KeyError, TypeError, ValueError):
+            sizes, med = _row_generic(d)
+        name = d.get("benchmark", f.stem)
+        cells = [f"`results/{f.name}`", str(name), str(d.get("date", "—"))[:10], _machine(d), sizes, med]
+        lines.append("| " + " | ".join(c.replace("|", "/") for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true")
+    a = ap.parse_args(argv)
+    text = README.read_text()
+    if BEGIN not in text or END not in text:
+        print(f"{README}: markers {BEGIN!r} / {END!r} not found", file=sys.stderr)
+        return 1
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    new = f"{head}{BEGIN}\n{table()}\n{END}{tail}"
+    if a.check:
+        if new != text:
+            print("benchmarks/README.md is out of date: run python benchmarks/make_table.py", file=sys.stderr)
+            return 1
+        return 0
+    README.write_text(new)
+    print(table())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
