@@ -19,18 +19,25 @@ import numpy as np
 from jaxtiming.design import column_unit, design_matrix
 from jaxtiming.errors import ModelError
 from jaxtiming.fit import check_degeneracy, formal_errors, wls_apply, wls_factor
+from jaxtiming.model.binary import check_binary
 from jaxtiming.model.timing import build_model, residuals
 
 __all__ = ["Pulsar", "FitResult", "load_pulsar", "toas_from_tim", "FITTABLE", "default_fit"]
 
 #: Parameters the timing model implements and can fit, in design-matrix column order
 #: (JUMPs follow them).
+#: Binary columns: the orbit (PB or FB0, FB1…; PBDOT), its epoch (T0 or TASC), the projected
+#: axis (A1, XDOT = the par file's A1DOT), the eccentricity in DD/BT form (OM, OMDOT, ECC, EDOT)
+#: or ELL1 form (EPS1, EPS2, EPS1DOT, EPS2DOT), then the Shapiro (M2, SINI; H3, H4, STIG) and
+#: Kopeikin (KIN, KOM) parameters and GAMMA.
 FITTABLE = ("RAJ", "DECJ", "PMRA", "PMDEC", "PX", "F0", "F1", "F2", "DM", "DM1", "DM2",
-            "PB", "PBDOT", "T0", "A1", "XDOT", "OM", "OMDOT", "ECC", "EDOT", "M2", "SINI",
+            "PB", "FB0", "FB1", "FB2", "FB3", "PBDOT", "T0", "TASC", "A1", "XDOT", "OM", "OMDOT",
+            "ECC", "EDOT", "EPS1", "EPS2", "EPS1DOT", "EPS2DOT", "M2", "SINI", "H3", "H4", "STIG",
             "KIN", "KOM", "GAMMA")
 #: Prefixed fittable parameters (after the fixed ones, in par-file order): DMX values, FD terms,
-#: Tempo2 DMMODEL nodes (``DMOFF_0001``…; fitted only when asked for by name).
-FITTABLE_PREFIXED = re.compile(r"^(DMX_\d+|FD[1-9]|DMOFF_\d+)$")
+#: higher orbital-frequency derivatives (FB4…), Tempo2 DMMODEL nodes (``DMOFF_0001``…; fitted
+#: only when asked for by name).
+FITTABLE_PREFIXED = re.compile(r"^(DMX_\d+|FD[1-9]|FB([4-9]|\d\d+)|DMOFF_\d+)$")
 #: Obliquity of the ecliptic for ``ECL`` (arcsec; PINT's table, IERS2003 is tempo2's default).
 ECL_OBLIQUITY_ARCSEC = {"IERS2003": 84381.4059, "IERS2010": 84381.406}
 
@@ -275,6 +282,7 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
 
     if not isinstance(par, ParFile):
         par = read_par(os.fspath(par), tcb=tcb)
+    check_binary(par.binary, set(par.params) | set(par.epochs), source=par.path)
     if not isinstance(tim, TimFile):
         tim = read_tim(os.fspath(tim))
     if par.coords != "equatorial":
@@ -389,10 +397,15 @@ def ecliptic_to_equatorial(par):
 
     The ecliptic frame is ICRS rotated about x by the obliquity of ``ECL`` (IERS2003 default;
     PINT's ``PulsarEcliptic``).  Position and proper motion are rotated exactly; fit flags and
-    uncertainties (scaled by the local Jacobian's diagonal, approximate) move with them.  For
-    ``BINARY DDK`` the node KOM, measured from ecliptic north, is turned by the position angle
-    of ecliptic north at the pulsar, so that the orbit's orientation on the sky is unchanged.
-    Host-side numpy.
+    uncertainties (scaled by the local Jacobian's diagonal, approximate) move with them.
+
+    For ``BINARY DDK`` the node KOM is turned so that the orbit's orientation on the sky is
+    unchanged.  Let ψ be the position angle (north through east) of ecliptic north at the pulsar,
+    seen in the equatorial frame: n_ecl = cos ψ n_eq + sin ψ e_eq, e_ecl = −sin ψ n_eq + cos ψ e_eq
+    (both frames right-handed about the line of sight), so any position angle θ goes to θ + ψ.
+    DDK's KOM (DT92 convention, PINT) enters the Kopeikin terms through the sky vector
+    cos KOM·e + sin KOM·n (measured from east toward north, KOM = 90° − θ), hence
+    KOM_eq = 90° − (θ_ecl + ψ) = KOM_ecl − ψ.  Host-side numpy.
     """
     from dataclasses import replace
 
@@ -422,7 +435,10 @@ def ecliptic_to_equatorial(par):
     north_ecl = rot @ no_ecl
     psi = math.degrees(math.atan2(north_ecl @ e_eq, north_ecl @ no_eq))
     if (par.binary or "").upper() == "DDK" and "KOM" in p:
-        p["KOM"] = p["KOM"] + psi
+        # DDK's KOM is measured from east toward north (the node direction is
+        # cos KOM·east + sin KOM·north, see model.binary_ddk), i.e. KOM = 90° − PA; a position
+        # angle turns by +ψ between the frames, so KOM turns by −ψ.
+        p["KOM"] = p["KOM"] - psi
     ren = {"ELONG": "RAJ", "ELAT": "DECJ", "PMELONG": "PMRA", "PMELAT": "PMDEC"}
     fit = frozenset(ren.get(k, k) for k in par.fit)
     unc = {ren.get(k, k): v for k, v in par.uncertainties.items()}

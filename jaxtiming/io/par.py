@@ -2,11 +2,11 @@
 
 The unit table of the package: :attr:`ParFile.params` are in par-file (tempo2) units except
 RAJ → hours and DECJ → degrees (parsed exactly from the sexagesimal string, rounded once to
-float64), PBDOT/XDOT with tempo2's rule ``|value| > 1e-7`` → units of 1e-12, and JUMPs in
+float64), PBDOT/XDOT/EPS1DOT/EPS2DOT with tempo2's rule ``|value| > 1e-7`` → units of 1e-12, and JUMPs in
 seconds.  Uncertainties use the same units (the file's RAJ/DECJ errors, seconds of time and
 arcsec, are converted).  Epochs are also kept exactly as ``(int, frac)``.  Aliases are
 normalised: ``E``→ECC, ``A1DOT``→XDOT, ``LAMBDA``/``BETA``/``PMLAMBDA``/``PMBETA``→ELONG/ELAT/
-PMELONG/PMELAT, ``TZRFREQ``→TZRFRQ, ``RA``/``DEC``→RAJ/DECJ, ``SOLARN0``/``NE1AU``→NE_SW,
+PMELONG/PMELAT, ``STIGMA``/``VARSIGMA``→STIG, ``TZRFREQ``→TZRFRQ, ``RA``/``DEC``→RAJ/DECJ, ``SOLARN0``/``NE1AU``→NE_SW,
 ``CLOCK``→CLK, ``PSRJ``/``PSRB``→PSR.
 
 Columns follow tempo2's ``readValue``: after the value a token that is exactly ``0``, ``1`` or
@@ -43,27 +43,33 @@ IFTE_K = 1.0 + IFTE_KM1
 EPOCH_KEYS = ("PEPOCH", "POSEPOCH", "DMEPOCH", "T0", "TASC", "TZRMJD", "START", "FINISH")
 NUMERIC_KEYS = frozenset(EPOCH_KEYS) | frozenset(
     "RAJ DECJ ELONG ELAT PMRA PMDEC PMELONG PMELAT PX F0 F1 F2 F3 DM DM1 DM2 PB PBDOT A1 XDOT "
-    "OM OMDOT ECC EDOT M2 SINI KIN KOM GAMMA EPS1 EPS2 TZRFRQ NE_SW".split())
+    "OM OMDOT ECC EDOT M2 SINI KIN KOM GAMMA EPS1 EPS2 EPS1DOT EPS2DOT H3 H4 STIG NHARMS "
+    "TZRFRQ NE_SW".split())
 SETTING_KEYS = frozenset("PSR BINARY EPHEM CLK UNITS TZRSITE NTOA MODE TRES CHI2R NITS "
                          "DILATEFREQ TIMEEPH T2CMETHOD CORRECT_TROPOSPHERE PLANET_SHAPIRO DMX ECL "
                          "EPHVER K96 SWM".split())
-_NOT_FITTABLE = frozenset("PEPOCH POSEPOCH DMEPOCH TZRMJD TZRFRQ START FINISH NE_SW".split())
+_NOT_FITTABLE = frozenset("PEPOCH POSEPOCH DMEPOCH TZRMJD TZRFRQ START FINISH NE_SW NHARMS".split())
 #: Prefixed numeric keys: DMX ranges (``DMX_0001`` fittable; the range ends, epoch and
-#: frequencies not) and the FD profile-evolution terms ``FD1``…``FD9`` (fittable).
-_PREFIXED = re.compile(r"^(DMX_|DMXR1_|DMXR2_|DMXEP_|DMXF1_|DMXF2_)\d+$|^FD[1-9]$")
+#: frequencies not), the FD profile-evolution terms ``FD1``…``FD9`` and the orbital frequency
+#: and its derivatives ``FB0``, ``FB1``, … [Hz, Hz/s, …] (fittable).
+_PREFIXED = re.compile(r"^(DMX_|DMXR1_|DMXR2_|DMXEP_|DMXF1_|DMXF2_)\d+$|^FD[1-9]$|^FB\d+$")
 _PREFIXED_NOT_FITTABLE = re.compile(r"^(DMXR1_|DMXR2_|DMXEP_|DMXF1_|DMXF2_)\d+$")
 #: White-noise keys read from the par file (``KEY -flag value x``), see :class:`NoiseTerm`.
 NOISE_KEYS = frozenset("EFAC EQUAD T2EFAC T2EQUAD TNEF TNEQ ECORR TNECORR".split())
 _UNMODELLED = re.compile(r"^(CONSTRAIN|TNRED.*|TNDM.*|TNSUBTRACT.*|RNAMP|RNIDX|INFO)$")
 _ALIASES = {"PSRJ": "PSR", "PSRB": "PSR", "E": "ECC", "A1DOT": "XDOT", "LAMBDA": "ELONG",
             "BETA": "ELAT", "PMLAMBDA": "PMELONG", "PMBETA": "PMELAT", "TZRFREQ": "TZRFRQ",
-            "CLOCK": "CLK", "RA": "RAJ", "DEC": "DECJ", "SOLARN0": "NE_SW", "NE1AU": "NE_SW"}
-_E12 = ("PBDOT", "XDOT")
+            "CLOCK": "CLK", "RA": "RAJ", "DEC": "DECJ", "SOLARN0": "NE_SW", "NE1AU": "NE_SW",
+            "STIGMA": "STIG", "VARSIGMA": "STIG"}
+#: tempo2's readParfile rule: |value| > 1e-7 means units of 1e-12 (PINT: always 1e-12 for
+#: EPS1DOT/EPS2DOT, the same for every value a real par file holds, ~1e-3 … 1e2).
+_E12 = ("PBDOT", "XDOT", "EPS1DOT", "EPS2DOT")
 _NUM = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eEdD][+-]?\d+)?$")
 # TCB → TDB: x_tdb = x_tcb · IFTE_K**p, p = −(effective time dimension), PINT's rule
 _TCB_POWER = {"F0": 1, "F1": 2, "F2": 3, "F3": 4, "DM": 1, "DM1": 2, "DM2": 3, "PMRA": 1,
               "PMDEC": 1, "PMELONG": 1, "PMELAT": 1, "PX": 1, "PB": -1, "A1": -1, "OMDOT": 1,
-              "EDOT": 1, "M2": -1, "GAMMA": -1}
+              "EDOT": 1, "M2": -1, "GAMMA": -1, "EPS1DOT": 1, "EPS2DOT": 1, "H3": -1, "H4": -1,
+              **{f"FB{k}": k + 1 for k in range(20)}}
 _TCB_EPOCHS = ("PEPOCH", "POSEPOCH", "DMEPOCH", "T0", "TASC")
 
 
@@ -452,8 +458,8 @@ def convert_tcb_to_tdb(parfile: ParFile) -> ParFile:
     tempo2): epochs PEPOCH, POSEPOCH, DMEPOCH, T0, TASC go to ``(t − IFTE_MJD0)/IFTE_K +
     IFTE_MJD0`` (exactly, on the ``(int, frac)`` pair); a quantity whose effective dimension
     is time**n goes to ``x·IFTE_K**(−n)``: F_k (n = −k−1), DM_k (n = −k−1: DMconst·DM),
-    PMRA/PMDEC/PMELONG/PMELAT, PX (PX·c/AU), OMDOT, EDOT (n = −1), PB, A1 (A1/c), M2
-    (GM2/c³), GAMMA (n = 1); uncertainties alike.  Left as they are: RAJ/DECJ and other
+    PMRA/PMDEC/PMELONG/PMELAT, PX (PX·c/AU), OMDOT, EDOT, EPS1DOT, EPS2DOT (n = −1), FB_k
+    (n = −k−1), PB, A1 (A1/c), M2 (GM2/c³), GAMMA, H3, H4 (n = 1); uncertainties alike.  Left as they are: RAJ/DECJ and other
     dimensionless values, TZRMJD, TZRFRQ, START/FINISH (site times/frequencies), JUMPs
     (TOA-side offsets; ≤ 1e-14 s either way), NE_SW, and the unused keys (DMX…, FD…, noise).
     The result is approximate: refit.  A par file already in TDB is returned unchanged.

@@ -20,7 +20,8 @@ import math
 
 import jax.numpy as jnp
 
-from jaxtiming.constants import DAY_S, DEG_RAD, T_SUN_S, YEAR_S
+from jaxtiming.constants import DEG_RAD, T_SUN_S, YEAR_S
+from jaxtiming.model.binary_orbit import orbit_count
 from jaxtiming.model.kepler import eccentric_anomaly
 
 __all__ = ["orbit_anomalies", "dd_delay_components", "dd_delay"]
@@ -41,7 +42,8 @@ def orbit_anomalies(tt0_s, params):
     tt0_s : (N,) array
         Binary-model time minus T0 [s].
     params : dict
-        PB [day], optional PBDOT [s/s], ECC [1], EDOT [1/s].
+        PB [day] and optional PBDOT [s/s] (or FB0, FB1, …, see
+        :func:`~jaxtiming.model.binary_orbit.orbit_count`), optional ECC [1], EDOT [1/s].
 
     Returns
     -------
@@ -53,7 +55,7 @@ def orbit_anomalies(tt0_s, params):
 
     Notes
     -----
-    orbits = tt0/PB − ½ PBDOT (tt0/PB)² (PINT's ``OrbitPB``); M = 2π frac(orbits), so the
+    orbits = tt0/PB − ½ PBDOT (tt0/PB)² (PINT's ``OrbitPB``; or the FB series); M = 2π frac(orbits), so the
     Kepler solve runs on a reduced angle (precision) and the true anomaly is rebuilt
     continuously from floor(orbits).  ν − E = 2 atan2(β sin E, 1 − β cos E) with
     β = e/(1 + √(1 − e²)), an identity equivalent to DD eqs. 17b–c that has no branch cut.
@@ -62,17 +64,14 @@ def orbit_anomalies(tt0_s, params):
     ----------
     Damour & Deruelle (1986), eqs. 17a–c.
     """
-    pb_s = params["PB"] * DAY_S
-    pbdot = _get(params, "PBDOT")
-    x = tt0_s / pb_s
-    orbits = x - 0.5 * pbdot * x * x
+    orbits, pb_t, _ = orbit_count(tt0_s, params)
     norb = jnp.floor(orbits)
     M = _TWO_PI * (orbits - norb)
     ecc = params.get("ECC", 0.0) + _get(params, "EDOT") * tt0_s
     E = eccentric_anomaly(M, ecc)
     beta = ecc / (1.0 + jnp.sqrt(1.0 - ecc * ecc))
     nu = _TWO_PI * norb + E + 2.0 * jnp.arctan2(beta * jnp.sin(E), 1.0 - beta * jnp.cos(E))
-    return dict(orbits=orbits, M=M, E=E, nu=nu, ecc=ecc, pb_s=pb_s + pbdot * tt0_s)
+    return dict(orbits=orbits, M=M, E=E, nu=nu, ecc=ecc, pb_s=pb_t)
 
 
 def dd_delay_components(tt0_s, params, *, a1=None, d_omega=0.0, sini=None):

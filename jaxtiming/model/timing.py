@@ -1,8 +1,18 @@
 """The full timing model: components composed in a fixed order, each seeing the delay so far.
 
-Order (as PINT and Tempo2): solar-system Roemer + parallax → solar Shapiro → dispersion (at
-the Doppler-shifted barycentric frequency: DM polynomial or Tempo2 DMMODEL, DMX, solar wind)
-→ FD profile-evolution delay → JUMPs → binary → spin phase.
+Order (PINT 1.1.8's ``DEFAULT_ORDER`` in ``pint/models/timing_model.py``, which we follow):
+solar-system Roemer + parallax → solar Shapiro → dispersion (at the Doppler-shifted
+barycentric frequency: DM polynomial or Tempo2 DMMODEL, DMX, solar wind) → **binary** → FD
+profile-evolution delay → JUMPs → spin phase.  The binary is evaluated at the barycentric time
+minus the delays *before* it (astrometry, solar Shapiro, dispersion, solar wind) only: FD comes
+after the binary in PINT (``frequency_dependent`` follows ``pulsar_system``), and JUMPs are
+phase offsets (PINT ``PhaseJump``, ``phase_jump`` after ``spindown``; Tempo2 also applies JUMPs
+as offsets of the residual, outside the barycentric time its binary model sees).  A JUMP of J
+seconds enters here as a −J delay after the binary, i.e. a phase of +J·F0 cycles, which is
+PINT's ``PhaseJump`` to first order in the (ns) binary-delay derivative that a phase offset
+avoids.  The earlier order (FD and JUMPs before the binary) shifted the binary's time by the
+FD/JUMP delay and so changed its delay by (that delay) × d(binary)/dt — up to 147 ns for
+J1640+2224 in the NANOGrav 9-year set.
 
 Host side, :func:`build_model` turns parameters and :class:`~jaxtiming.data.Toas` into
 ``(params, data, spec)``: ``params`` a dict of float64 scalars in par-file units (the only
@@ -24,6 +34,7 @@ import numpy as np
 from jaxtiming.constants import DAY_S, JULIAN_YEAR_D
 from jaxtiming.errors import ModelError
 from jaxtiming.model.astrometry import pulsar_direction, roemer_parallax_delay, tangent_basis
+from jaxtiming.model.binary import SUPPORTED_BINARIES, binary_delay, binary_epoch_key, check_binary
 from jaxtiming.model.dispersion import (
     DM_SERIES,
     barycentric_frequency,
@@ -38,8 +49,7 @@ from jaxtiming.model.spin import MAX_DAYS_FROM_PEPOCH, f0_split_scale, spin_phas
 __all__ = ["ModelSpec", "build_model", "delays", "phase", "residuals", "EPOCH_KEYS", "SUPPORTED_BINARIES"]
 
 #: Epoch-like parameters that may be fitted (their reference values are split exactly on the host).
-EPOCH_KEYS = ("T0",)
-SUPPORTED_BINARIES = ("DD", "DDK", "T2")
+EPOCH_KEYS = ("T0", "TASC")
 
 
 @dataclass(frozen=True)
@@ -48,9 +58,12 @@ class ModelSpec:
 
     Attributes
     ----------
-    binary : None or "DD", "DDK", "T2"
-        Binary model; "T2" means KIN/KOM in the IAU convention (Tempo2), "DDK" the DT92
-        convention (PINT, tempo).  "T2" without KIN is evaluated as "DD" (SINI given).
+    binary : None or a model of :data:`jaxtiming.model.binary.BINARY_MODELS`
+        The resolved binary model (:func:`~jaxtiming.model.binary.resolve_binary`): "T2"
+        means DDK with KIN/KOM in the IAU convention (Tempo2), "DDK" the DT92 convention
+        (PINT, tempo); a par file's T2 without KIN is "DD", with EPS1/EPS2/TASC "ELL1".
+    nharms : int or None
+        NHARMS of an ELL1H model (static; used with H4).
     jumps : tuple of str
         Names of the JUMP parameters, in the order of ``data["jump_masks"]`` rows.
     f0_scale : float
@@ -71,6 +84,7 @@ class ModelSpec:
     """
 
     binary: str | None
+    nharms: int | None = None
     jumps: tuple = ()
     f0_scale: float = 1.0
     dm_series: str = "taylor"
@@ -101,7 +115,7 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
     params : dict
         Values in par-file units (RAJ hours, DECJ degrees, PBDOT s/s, ...).
     epochs : dict
-        PEPOCH (required), POSEPOCH, DMEPOCH, T0 as exact (int, frac) MJD pairs or floats.
+        PEPOCH (required), POSEPOCH, DMEPOCH, T0, TASC as exact (int, frac) MJD pairs or floats.
     toas : jaxtiming.data.Toas
     binary : str or None
         BINARY of the par file.
@@ -128,17 +142,10 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
             raise ModelError(f"{key} is missing: equatorial coordinates are required")
     if "PEPOCH" not in epochs:
         raise ModelError("PEPOCH is missing")
-    if binary is not None:
-        binary = binary.upper()
-        if binary not in SUPPORTED_BINARIES:
-            raise ModelError(f"BINARY {binary} is not supported (supported: {', '.join(SUPPORTED_BINARIES)})")
-        if binary == "T2" and "KIN" not in params:
-            binary = "DD"
-        if binary in ("DDK",) and "KIN" not in params:
-            raise ModelError("BINARY DDK needs KIN")
-        for key in ("PB", "A1", "T0"):
-            if key not in params and key not in epochs:
-                raise ModelError(f"BINARY {binary} needs {key}")
+    binary = check_binary(binary, set(params) | set(epochs))
+    nharms = params.get("NHARMS")
+    nharms = None if nharms is None else int(nharms)
+    params = {k: v for k, v in params.items() if k != "NHARMS"}
     p = {k: float(v) for k, v in params.items()}
     pep_i, pep_f = _split_epoch(epochs["PEPOCH"])
     pos_i, pos_f = _split_epoch(epochs.get("POSEPOCH", epochs["PEPOCH"]))
@@ -196,7 +203,7 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
                             key=lambda k: int(k[2:])))
     solar_wind = float(p.get("NE_SW", 0.0)) != 0.0
     p.setdefault("Offset", 0.0)
-    spec = ModelSpec(binary=binary, jumps=jump_names, f0_scale=f0_split_scale(p["F0"]),
+    spec = ModelSpec(binary=binary, nharms=nharms, jumps=jump_names, f0_scale=f0_split_scale(p["F0"]),
                      dm_series=dm_series, dmx=dmx_names, dmoff=dmoff_names, fd=fd_names,
                      solar_wind=solar_wind)
     return p, data, spec
@@ -227,26 +234,27 @@ def delays(params, data, *, spec: ModelSpec):
     if spec.solar_wind:
         out["solar_wind"] = dispersion_delay(
             params, data["dt_dm_yr"], f_bary, dm=solar_wind_dm(data["obs_sun_pos_ls"], n_t, params["NE_SW"]))
+    for k in spec.off:
+        if k in out:
+            out[k] = jnp.zeros_like(out[k])
+    if spec.binary is not None:
+        # the binary sees the barycentric time minus the delays so far (PINT's order)
+        acc = sum(out.values())
+        tt = data["dt_hi"] + data["dt_lo"] - acc - _epoch_seconds(params, data, binary_epoch_key(spec.binary))
+        n0, east, north = tangent_basis(params)
+        geom = {"ssb_obs_pos_ls": data["ssb_obs_pos_ls"], "psr_dir": n0, "east": east, "north": north}
+        out["binary"] = binary_delay(tt, params, geom, model=spec.binary, nharms=spec.nharms)
     if spec.fd:
         out["fd"] = fd_delay(params, f_bary, spec.fd)
     if spec.jumps:
         # Tempo2/PINT sign: a positive JUMP moves the selected TOAs later (adds to their
-        # residuals before the fit), i.e. it is a negative delay.
+        # residuals before the fit), i.e. it is a negative delay; a phase offset (after the
+        # binary), as PINT's PhaseJump.
         jv = jnp.stack([params[k] for k in spec.jumps])
         out["jump"] = -(jv @ data["jump_masks"])
     for k in spec.off:
         if k in out:
             out[k] = jnp.zeros_like(out[k])
-    if spec.binary is not None:
-        from jaxtiming.model.binary_ddk import binary_delay
-
-        acc = sum(out.values())
-        tt0 = data["dt_hi"] + data["dt_lo"] - acc - _epoch_seconds(params, data, "T0")
-        n0, east, north = tangent_basis(params)
-        geom = {"ssb_obs_pos_ls": data["ssb_obs_pos_ls"], "psr_dir": n0, "east": east, "north": north}
-        out["binary"] = binary_delay(tt0, params, geom, model=spec.binary)
-        if "binary" in spec.off:
-            out["binary"] = jnp.zeros_like(out["binary"])
     return out
 
 

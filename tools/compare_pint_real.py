@@ -1,0 +1,72 @@
+"""PINT 1.1.8 vs jaxtiming pre-fit residuals on real data (not a test; prints a table).
+
+Usage::
+
+    PYTHONPATH=. python tools/compare_pint_real.py pint OUT.npz     # PINT residuals → OUT.npz
+    PYTHONPATH=. python tools/compare_pint_real.py ours OUT.npz     # compare ours with OUT.npz
+
+Both codes use DE421 and the shared clock files.  Residuals are compared after removing each
+code's (unweighted) mean; PINT's pulse numbers are its nearest integers, as are ours.
+"""
+
+import sys
+import warnings
+
+import numpy as np
+
+D = "/work/shared/data"
+CASES = {
+    "J1909-3744": (f"{D}/NANOGrav_9yv1/J1909-3744_NANOGrav_9yv1.gls.par", f"{D}/NANOGrav_9yv1/J1909-3744_NANOGrav_9yv1.tim"),
+    "J1614-2230": (f"{D}/NANOGrav_9yv1/J1614-2230_NANOGrav_9yv1.gls.par", f"{D}/NANOGrav_9yv1/J1614-2230_NANOGrav_9yv1.tim"),
+    "J1640+2224": (f"{D}/NANOGrav_9yv1/J1640+2224_NANOGrav_9yv1.gls.par", f"{D}/NANOGrav_9yv1/J1640+2224_NANOGrav_9yv1.tim"),
+    "B1855+09": (f"{D}/NANOGrav_9yv1/B1855+09_NANOGrav_9yv1.gls.par", f"{D}/NANOGrav_9yv1/B1855+09_NANOGrav_9yv1.tim"),
+    "J1713+0747": (f"{D}/J1713+0747_NANOGrav_11yv0_short/J1713+0747_NANOGrav_11yv0_short.gls.par",
+                   f"{D}/J1713+0747_NANOGrav_11yv0_short/J1713+0747_NANOGrav_11yv0_short.tim"),
+}
+
+
+def run_pint(out):
+    sys.path.insert(0, "tools")
+    from pint_offline import setup
+
+    setup()
+    import pint.models
+    import pint.residuals
+
+    res = {}
+    for name, (par, tim) in CASES.items():
+        if len(sys.argv) > 3 and name not in sys.argv[3:]:
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            m, t = pint.models.get_model_and_toas(par, tim, ephem="DE421")
+            r = pint.residuals.Residuals(t, m, subtract_mean=False).time_resids.to_value("s")
+        res[f"{name}_r"] = np.asarray(r, dtype=np.float64)
+        res[f"{name}_mjd"] = np.asarray(t.get_mjds().value, dtype=np.float64)
+        print(name, len(r), flush=True)
+    np.savez_compressed(out, **res)
+
+
+def run_ours(ref):
+    from jaxtiming.pulsar import load_pulsar
+
+    z = np.load(ref)
+    print(f"{'pulsar':12s} {'N':>6s} {'rms ns':>8s} {'max ns':>8s}")
+    for name, (par, tim) in CASES.items():
+        if f"{name}_r" not in z:
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            psr = load_pulsar(par, tim, clock_dir=f"{D}/clock", ephem="DE421")
+        r = psr.residuals()
+        rp = z[f"{name}_r"]
+        # PINT sorts nothing by default; align by MJD order in case
+        mo = np.asarray(psr.toas.mjd_int, float) + np.asarray(psr.toas.mjd_frac)
+        io, ip = np.argsort(mo, kind="stable"), np.argsort(z[f"{name}_mjd"], kind="stable")
+        d = r[io] - rp[ip]
+        d = (d - d.mean()) * 1e9
+        print(f"{name:12s} {len(d):6d} {np.sqrt(np.mean(d**2)):8.3f} {np.max(np.abs(d)):8.3f}")
+
+
+if __name__ == "__main__":
+    (run_pint if sys.argv[1] == "pint" else run_ours)(sys.argv[2])
