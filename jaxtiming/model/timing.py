@@ -8,9 +8,8 @@ minus the delays *before* it (astrometry, solar Shapiro, dispersion, solar wind)
 after the binary in PINT (``frequency_dependent`` follows ``pulsar_system``), and JUMPs are
 phase offsets (PINT ``PhaseJump``, ``phase_jump`` after ``spindown``; Tempo2 also applies JUMPs
 as offsets of the residual, outside the barycentric time its binary model sees).  A JUMP of J
-seconds enters here as a −J delay after the binary, i.e. a phase of +J·F0 cycles, which is
-PINT's ``PhaseJump`` to first order in the (ns) binary-delay derivative that a phase offset
-avoids.  The earlier order (FD and JUMPs before the binary) shifted the binary's time by the
+seconds enters here as a −J delay after the binary: the spin phase moves by J·F(t), PINT's
+``PhaseJump`` J·F0 up to J·F1·(t − PEPOCH) (< 1e-10 cycles for a 1 ms JUMP).  The earlier order (FD and JUMPs before the binary) shifted the binary's time by the
 FD/JUMP delay and so changed its delay by (that delay) × d(binary)/dt — up to 147 ns for
 J1640+2224 in the NANOGrav 9-year set.
 
