@@ -23,7 +23,9 @@ COLUMN_UNITS = {
     "PX": "mas", "F0": "Hz", "F1": "Hz/s", "F2": "Hz/s^2", "DM": "pc/cm^3", "DM1": "pc/cm^3/yr",
     "DM2": "pc/cm^3/yr^2", "PB": "d", "PBDOT": "s/s", "A1": "lt-s", "XDOT": "lt-s/s",
     "ECC": "1", "EDOT": "1/s", "T0": "d", "OM": "deg", "OMDOT": "deg/yr", "M2": "Msun", "SINI": "1",
-    "KIN": "deg", "KOM": "deg", "GAMMA": "s",
+    "KIN": "deg", "KOM": "deg", "GAMMA": "s", "TASC": "d", "EPS1": "1", "EPS2": "1",
+    "EPS1DOT": "1/s", "EPS2DOT": "1/s", "H3": "s", "H4": "s", "STIG": "1",
+    **{f"FB{k}": "Hz" if k == 0 else f"Hz/s^{k}" if k > 1 else "Hz/s" for k in range(20)},
 }
 
 

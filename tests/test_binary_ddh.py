@@ -3,9 +3,15 @@ DD, autodiff.  Reference case ``ddh`` (tests/data/pint_binary/): PB = 3.12 d ove
 (≈ 350 orbits), ECC 0.3, OMDOT, PBDOT, A1DOT, GAMMA, H3 1.5 µs, STIG 0.7."""
 
 import numpy as np
-
-from pint_binary_cases import (FD_RTOL, PINT_TOL_S, load_case, load_case_pulsar, max_fd_error,
-                               our_binary_delay, residual_difference_s)
+from pint_binary_cases import (
+    FD_RTOL,
+    PINT_TOL_S,
+    load_case,
+    load_case_pulsar,
+    max_fd_error,
+    our_binary_delay,
+    residual_difference_s,
+)
 
 from jaxtiming.constants import T_SUN_S
 

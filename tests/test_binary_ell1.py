@@ -12,9 +12,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
-from pint_binary_cases import (FD_RTOL, PINT_TOL_S, load_case, load_case_pulsar, max_fd_error,
-                               our_binary_delay, residual_difference_s)
+from pint_binary_cases import (
+    FD_RTOL,
+    PINT_TOL_S,
+    load_case,
+    load_case_pulsar,
+    max_fd_error,
+    our_binary_delay,
+    residual_difference_s,
+)
 
 from jaxtiming.constants import DAY_S, DEG_RAD
 from jaxtiming.errors import ModelError

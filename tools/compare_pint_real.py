@@ -2,7 +2,7 @@
 
 Usage::
 
-    PYTHONPATH=. python tools/compare_pint_real.py pint OUT.npz     # PINT residuals → OUT.npz
+    PYTHONPATH=. python tools/compare_pint_real.py pint OUT.npz [PSR ...]  # PINT → OUT.npz
     PYTHONPATH=. python tools/compare_pint_real.py ours OUT.npz     # compare ours with OUT.npz
 
 Both codes use DE421 and the shared clock files.  Residuals are compared after removing each
@@ -15,14 +15,14 @@ import warnings
 import numpy as np
 
 D = "/work/shared/data"
-CASES = {
-    "J1909-3744": (f"{D}/NANOGrav_9yv1/J1909-3744_NANOGrav_9yv1.gls.par", f"{D}/NANOGrav_9yv1/J1909-3744_NANOGrav_9yv1.tim"),
-    "J1614-2230": (f"{D}/NANOGrav_9yv1/J1614-2230_NANOGrav_9yv1.gls.par", f"{D}/NANOGrav_9yv1/J1614-2230_NANOGrav_9yv1.tim"),
-    "J1640+2224": (f"{D}/NANOGrav_9yv1/J1640+2224_NANOGrav_9yv1.gls.par", f"{D}/NANOGrav_9yv1/J1640+2224_NANOGrav_9yv1.tim"),
-    "B1855+09": (f"{D}/NANOGrav_9yv1/B1855+09_NANOGrav_9yv1.gls.par", f"{D}/NANOGrav_9yv1/B1855+09_NANOGrav_9yv1.tim"),
-    "J1713+0747": (f"{D}/J1713+0747_NANOGrav_11yv0_short/J1713+0747_NANOGrav_11yv0_short.gls.par",
-                   f"{D}/J1713+0747_NANOGrav_11yv0_short/J1713+0747_NANOGrav_11yv0_short.tim"),
-}
+NG9 = f"{D}/NANOGrav_9yv1"
+ELL1_9YR = ("J1909-3744", "J1614-2230", "J0023+0923", "J0613-0200", "J1012+5307", "J1738+0333",
+            "J1741+1351", "J1918-0642", "J1949+3106", "J2017+0603", "J2317+1439")
+DD_9YR = ("J1640+2224", "B1855+09", "J1455-3330", "J1600-3053", "J1643-1224", "J1903+0327",
+          "J1910+1256", "J2145-0750", "J2302+4442")
+CASES = {n: (f"{NG9}/{n}_NANOGrav_9yv1.gls.par", f"{NG9}/{n}_NANOGrav_9yv1.tim") for n in ELL1_9YR + DD_9YR}
+CASES["J1713+0747"] = (f"{D}/J1713+0747_NANOGrav_11yv0_short/J1713+0747_NANOGrav_11yv0_short.gls.par",
+                       f"{D}/J1713+0747_NANOGrav_11yv0_short/J1713+0747_NANOGrav_11yv0_short.tim")
 
 
 def run_pint(out):
@@ -51,7 +51,7 @@ def run_ours(ref):
     from jaxtiming.pulsar import load_pulsar
 
     z = np.load(ref)
-    print(f"{'pulsar':12s} {'N':>6s} {'rms ns':>8s} {'max ns':>8s}")
+    print(f"{'pulsar':12s} {'binary':7s} {'N':>6s} {'rms ns':>8s} {'max ns':>8s}")
     for name, (par, tim) in CASES.items():
         if f"{name}_r" not in z:
             continue
@@ -65,7 +65,8 @@ def run_ours(ref):
         io, ip = np.argsort(mo, kind="stable"), np.argsort(z[f"{name}_mjd"], kind="stable")
         d = r[io] - rp[ip]
         d = (d - d.mean()) * 1e9
-        print(f"{name:12s} {len(d):6d} {np.sqrt(np.mean(d**2)):8.3f} {np.max(np.abs(d)):8.3f}")
+        print(f"{name:12s} {psr.spec.binary:7s} {len(d):6d} {np.sqrt(np.mean(d**2)):8.3f} "
+              f"{np.max(np.abs(d)):8.3f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -459,7 +459,8 @@ def convert_tcb_to_tdb(parfile: ParFile) -> ParFile:
     IFTE_MJD0`` (exactly, on the ``(int, frac)`` pair); a quantity whose effective dimension
     is time**n goes to ``x·IFTE_K**(−n)``: F_k (n = −k−1), DM_k (n = −k−1: DMconst·DM),
     PMRA/PMDEC/PMELONG/PMELAT, PX (PX·c/AU), OMDOT, EDOT, EPS1DOT, EPS2DOT (n = −1), FB_k
-    (n = −k−1), PB, A1 (A1/c), M2 (GM2/c³), GAMMA, H3, H4 (n = 1); uncertainties alike.  Left as they are: RAJ/DECJ and other
+    (n = −k−1), PB, A1 (A1/c), M2 (GM2/c³), GAMMA, H3, H4 (n = 1); uncertainties alike.
+    Left as they are: RAJ/DECJ and other
     dimensionless values, TZRMJD, TZRFRQ, START/FINISH (site times/frequencies), JUMPs
     (TOA-side offsets; ≤ 1e-14 s either way), NE_SW, and the unused keys (DMX…, FD…, noise).
     The result is approximate: refit.  A par file already in TDB is returned unchanged.

@@ -1,17 +1,17 @@
 """The full timing model: components composed in a fixed order, each seeing the delay so far.
 
 Order (PINT 1.1.8's ``DEFAULT_ORDER`` in ``pint/models/timing_model.py``, which we follow):
-solar-system Roemer + parallax → solar Shapiro → dispersion (at the Doppler-shifted
-barycentric frequency: DM polynomial or Tempo2 DMMODEL, DMX, solar wind) → **binary** → FD
-profile-evolution delay → JUMPs → spin phase.  The binary is evaluated at the barycentric time
-minus the delays *before* it (astrometry, solar Shapiro, dispersion, solar wind) only: FD comes
-after the binary in PINT (``frequency_dependent`` follows ``pulsar_system``), and JUMPs are
-phase offsets (PINT ``PhaseJump``, ``phase_jump`` after ``spindown``; Tempo2 also applies JUMPs
-as offsets of the residual, outside the barycentric time its binary model sees).  A JUMP of J
-seconds enters here as a −J delay after the binary: the spin phase moves by J·F(t), PINT's
-``PhaseJump`` J·F0 up to J·F1·(t − PEPOCH) (< 1e-10 cycles for a 1 ms JUMP).  The earlier order (FD and JUMPs before the binary) shifted the binary's time by the
-FD/JUMP delay and so changed its delay by (that delay) × d(binary)/dt — up to 147 ns for
-J1640+2224 in the NANOGrav 9-year set.
+solar-system Roemer + parallax → solar Shapiro → dispersion (at the Doppler-shifted barycentric
+frequency: DM polynomial or Tempo2 DMMODEL, DMX, solar wind) → **binary** → FD profile-
+evolution delay → JUMPs → spin phase. The binary is evaluated at the barycentric time minus the
+delays *before* it (astrometry, solar Shapiro, dispersion, solar wind) only: FD comes after the
+binary in PINT (``frequency_dependent`` follows ``pulsar_system``), and JUMPs are phase offsets
+(PINT ``PhaseJump``, ``phase_jump`` after ``spindown``; Tempo2 also applies JUMPs as offsets of
+the residual, outside the barycentric time its binary model sees). A JUMP of J seconds enters
+here as a −J delay after the binary: the spin phase moves by J·F(t), PINT's ``PhaseJump`` J·F0
+up to J·F1·(t − PEPOCH) (< 1e-10 cycles for a 1 ms JUMP). The earlier order (FD and JUMPs
+before the binary) shifted the binary's time by the FD/JUMP delay and so changed its delay by
+(that delay) × d(binary)/dt — up to 147 ns for J1640+2224 in the NANOGrav 9-year set.
 
 Host side, :func:`build_model` turns parameters and :class:`~jaxtiming.data.Toas` into
 ``(params, data, spec)``: ``params`` a dict of float64 scalars in par-file units (the only
