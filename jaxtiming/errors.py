@@ -3,7 +3,8 @@ with a one-line message a user can act on."""
 
 from __future__ import annotations
 
-__all__ = ["JaxtimingError", "ParseError", "ModelError", "FitError", "DegenerateFitError"]
+__all__ = ["JaxtimingError", "ParseError", "ModelError", "FitError", "DegenerateFitError",
+           "NoiseError"]
 
 
 class JaxtimingError(ValueError):
@@ -37,3 +38,9 @@ class FitError(JaxtimingError):
 class DegenerateFitError(FitError):
     """The normalised design matrix is (numerically) singular; the message names the parameters
     of the null direction."""
+
+
+class NoiseError(JaxtimingError):
+    """A noise model cannot be built or used: an impossible value (negative EFAC, ECORR), a term
+    that applies to nothing where that is an error, or a covariance that is not positive
+    definite.  The message names the key (with its file and line, or JSON key) or the pulsar."""

@@ -1,0 +1,47 @@
+"""Red and DM noise as Fourier-basis Gaussian processes with a power-law spectrum.
+
+The basis has 2n columns sin(2π f_k t), cos(2π f_k t) (alternating, PINT's and enterprise's
+order) at f_k = k/T, k = 1..n, T the span of the TOAs; each pair has prior variance
+φ_k = P(f_k) Δf with Δf = 1/T and
+
+    P(f) = A² / (12π²) · f_yr^(γ−3) · f^(−γ)   [s² Hz⁻¹],   f_yr = 1/(365.25 d),
+
+the one-sided timing-residual PSD of a power law of characteristic strain amplitude A at 1/yr
+(enterprise ``utils.powerlaw``; PINT ``noise_model.powerlaw`` × ``df``; Lentati et al. 2013,
+PRD 87, 104021, eq. 11; van Haasteren & Vallisneri 2014, MNRAS 446, 1170, eq. 31).  DM noise
+has each row of its basis scaled by (1400 MHz/ν)² (ν the observing frequency).
+Covariance C = F diag(φ) Fᵀ; it depends on t only through differences, so the time origin is
+free.  Transforms: every function here is pure JAX (jit, vmap, grad safe in A, γ).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from jaxtiming.constants import F_YR
+
+__all__ = ["fourier_basis", "powerlaw", "chromatic_scale", "DM_REF_MHZ"]
+
+#: Reference frequency [MHz] of the DM-noise basis scaling (enterprise ``createfourierdesignmatrix_dm``).
+DM_REF_MHZ = 1400.0
+
+
+def fourier_basis(t_s, nmodes: int, tspan_s):
+    """Fourier design matrix (N, 2·nmodes) and its frequencies f_k = k/T [Hz] (nmodes,)."""
+    f = jnp.arange(1, nmodes + 1) / tspan_s
+    ph = 2.0 * jnp.pi * jnp.asarray(t_s)[:, None] * f[None, :]
+    F = jnp.stack([jnp.sin(ph), jnp.cos(ph)], axis=-1).reshape(ph.shape[0], 2 * nmodes)
+    return F, f
+
+
+def powerlaw(f, df, log10_A, gamma):
+    """Prior variance [s²] of each Fourier coefficient: A²/(12π²) f_yr^(γ−3) f^(−γ) Δf,
+    repeated for the sin and cos of each frequency (2·len(f),)."""
+    p = (10.0 ** (2.0 * log10_A) / (12.0 * jnp.pi**2) * F_YR ** (gamma - 3.0)
+         * f ** (-gamma) * df)
+    return jnp.repeat(p, 2)
+
+
+def chromatic_scale(freq_mhz, index: float = 2.0, ref_mhz: float = DM_REF_MHZ):
+    """(ref/ν)^index per TOA: the DM-noise (index 2) row scaling of the Fourier basis."""
+    return (ref_mhz / jnp.asarray(freq_mhz)) ** index

@@ -1,0 +1,230 @@
+"""Noise specifications (what a par/noise/JSON file says) and noise models (bound to TOAs).
+
+A :class:`NoiseSpec` is read once on the host (:mod:`jaxtiming.noise.readers`); binding it to a
+pulsar's TOAs (:func:`build_noise_model`, :func:`noise_model_for`) gives a frozen
+:class:`NoiseModel` holding arrays only: white σ per TOA, the ECORR epoch index per TOA and
+weight per epoch, and the Fourier basis F with prior Φ (red, DM and common-process blocks).
+The covariance it describes is C = N + U J Uᵀ + F Φ Fᵀ.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from jaxtiming.errors import NoiseError
+from jaxtiming.noise.ecorr import ecorr_epochs
+from jaxtiming.noise.white import white_arrays
+
+__all__ = ["WhiteTerm", "PowerLaw", "NoiseSpec", "NoiseModel", "NoiseWarning",
+           "build_noise_model", "noise_model_for", "WHITE_KINDS", "DEFAULT_NMODES"]
+
+#: White-term kinds and the unit of ``x``: T2EFAC, TNEF (-), T2EQUAD [µs], TNEQ [log10 s], ECORR [µs].
+WHITE_KINDS = ("T2EFAC", "T2EQUAD", "TNEF", "TNEQ", "ECORR")
+#: Fourier modes when the input names none (PINT's ``TNREDC`` default and enterprise's
+#: ``red_noise_block`` use 30; enterprise's ``FourierBasisGP`` defaults to 20).
+DEFAULT_NMODES = 30
+
+
+class NoiseWarning(UserWarning):
+    """Noise terms that apply to no TOA (listed in one warning)."""
+
+
+@dataclass(frozen=True)
+class WhiteTerm:
+    """One white or ECORR term selecting the TOAs whose tim flag ``-flag`` equals ``value``.
+
+    ``x`` is in the unit of its kind (:data:`WHITE_KINDS`); ``origin`` says where it was read
+    (``file:line`` or a JSON key) for messages.
+    """
+
+    kind: str
+    flag: str
+    value: str
+    x: float
+    origin: str
+
+    def __post_init__(self):
+        if self.kind not in WHITE_KINDS:
+            raise NoiseError(f"{self.origin}: unknown noise kind {self.kind!r} ({', '.join(WHITE_KINDS)})")
+        if not np.isfinite(self.x):
+            raise NoiseError(f"{self.origin}: {self.kind} -{self.flag} {self.value} is not finite ({self.x})")
+        if self.kind in ("T2EFAC", "TNEF") and not self.x > 0:
+            raise NoiseError(f"{self.origin}: {self.kind} -{self.flag} {self.value} = {self.x}: EFAC must be > 0")
+        if self.kind in ("T2EQUAD", "ECORR") and self.x < 0:
+            raise NoiseError(f"{self.origin}: {self.kind} -{self.flag} {self.value} = {self.x}: must be ≥ 0 µs")
+
+    def selects(self, flags) -> np.ndarray:
+        return np.array([f.get(self.flag) == self.value for f in flags], dtype=bool)
+
+
+@dataclass(frozen=True)
+class PowerLaw:
+    """A power-law Fourier-basis process: log10 A, γ (P ∝ f^−γ), ``nmodes`` modes k/T."""
+
+    log10_A: float
+    gamma: float
+    nmodes: int = DEFAULT_NMODES
+    origin: str = ""
+
+    def __post_init__(self):
+        if not (np.isfinite(self.log10_A) and np.isfinite(self.gamma)):
+            raise NoiseError(f"{self.origin}: power law log10_A={self.log10_A}, gamma={self.gamma} not finite")
+        if int(self.nmodes) != self.nmodes or self.nmodes < 1:
+            raise NoiseError(f"{self.origin}: number of Fourier modes must be a positive integer, got {self.nmodes}")
+
+
+@dataclass(frozen=True)
+class NoiseSpec:
+    """The noise of one pulsar as read: white/ECORR terms, red, DM and common (GW) power laws."""
+
+    white: tuple = ()
+    red: PowerLaw | None = None
+    dm: PowerLaw | None = None
+    gw: PowerLaw | None = None
+    source: str = ""
+
+    def replace(self, **kw) -> NoiseSpec:
+        from dataclasses import replace
+        return replace(self, **kw)
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """A noise model bound to N TOAs (host arrays; every method returns arrays for JAX).
+
+    Attributes
+    ----------
+    psr : pulsar name (for messages).
+    sigma_raw_s : (N,) tim-file σ [s]; efac, t2equad_s, tnequad_s : (N,) white terms.
+    ecorr_epoch : (N,) int, ECORR epoch of each TOA (−1 none); ecorr_s : (n_epoch,) ECORR [s].
+    F : (N, k) Fourier basis (all blocks); phi_s2 : (k,) prior variances [s²].
+    blocks : ((name, start, stop), …) the column range of each GP (``red``, ``dm``, ``gw``).
+    t_s : (N,) times [s] used for the basis; tspan_s : T [s].
+    """
+
+    psr: str
+    sigma_raw_s: np.ndarray
+    efac: np.ndarray
+    t2equad_s: np.ndarray
+    tnequad_s: np.ndarray
+    ecorr_epoch: np.ndarray
+    ecorr_s: np.ndarray
+    F: np.ndarray
+    phi_s2: np.ndarray
+    blocks: tuple = ()
+    t_s: np.ndarray = field(default=None, repr=False)
+    tspan_s: float = 0.0
+
+    @property
+    def ntoa(self) -> int:
+        return len(self.sigma_raw_s)
+
+    def sigma_s(self) -> np.ndarray:
+        """White σ [s] per TOA (N,)."""
+        return np.sqrt(self.efac**2 * (self.sigma_raw_s**2 + self.t2equad_s**2) + self.tnequad_s**2)
+
+    def ecorr(self):
+        """(epoch index (N,), −1 none; weights J = ECORR² [s²] (n_epoch,)): U as index arrays."""
+        return self.ecorr_epoch, self.ecorr_s**2
+
+    def basis(self, components=None):
+        """Fourier basis F (N, k) and prior Φ (k,) [s²], all blocks or those named."""
+        if components is None:
+            return self.F, self.phi_s2
+        cols = np.concatenate([np.arange(a, b) for n, a, b in self.blocks if n in components]
+                              or [np.zeros(0, dtype=int)])
+        return self.F[:, cols], self.phi_s2[cols]
+
+    def components(self) -> tuple:
+        """Names of the components present: ``white``, ``ecorr`` and the GP blocks."""
+        return ("white",) + (("ecorr",) if len(self.ecorr_s) else ()) + tuple(b[0] for b in self.blocks)
+
+    def covariance(self, components=None) -> np.ndarray:
+        """Dense covariance (N, N) [s²] of all or the named components (small N only: tests)."""
+        comps = self.components() if components is None else tuple(components)
+        if self.ntoa > 5000:
+            raise NoiseError(f"{self.psr}: dense {self.ntoa}×{self.ntoa} covariance refused; use the GLS factor")
+        C = np.zeros((self.ntoa, self.ntoa))
+        if "white" in comps:
+            C += np.diag(self.sigma_s() ** 2)
+        if "ecorr" in comps and len(self.ecorr_s):
+            e = self.ecorr_epoch
+            same = (e[:, None] == e[None, :]) & (e[:, None] >= 0)
+            C += np.where(same, (self.ecorr_s**2)[np.maximum(e, 0)][:, None], 0.0)
+        gp = [c for c in comps if c not in ("white", "ecorr")]
+        if gp:
+            F, phi = self.basis(gp)
+            C += (F * phi) @ F.T
+        return C
+
+
+def _gp_block(name, pl, t, tspan, freq_mhz):
+    from jaxtiming.noise.fourier import chromatic_scale, fourier_basis, powerlaw
+
+    F, f = fourier_basis(t, int(pl.nmodes), tspan)
+    F = np.asarray(F)
+    if name == "dm":
+        F = F * np.asarray(chromatic_scale(freq_mhz))[:, None]
+    phi = np.asarray(powerlaw(f, 1.0 / tspan, pl.log10_A, pl.gamma))
+    return F, phi
+
+
+def build_noise_model(spec: NoiseSpec, *, t_s, sigma_s, flags, freq_mhz, psr: str = "",
+                      tspan_s: float | None = None, strict: bool = False) -> NoiseModel:
+    """Bind ``spec`` to TOAs: times ``t_s`` (N,) [s] (TDB; any origin), raw σ ``sigma_s`` [s],
+    tim ``flags`` (tuple of dict), observing frequencies ``freq_mhz`` (N,).
+
+    Terms selecting no TOA are listed in one :class:`NoiseWarning` (``strict``: a
+    :class:`~jaxtiming.errors.NoiseError`).  T defaults to max(t) − min(t) (PINT, enterprise).
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    sig = np.asarray(sigma_s, dtype=np.float64)
+    n = len(t)
+    if not (sig.shape == (n,) and len(flags) == n and np.shape(freq_mhz) == (n,)):
+        raise NoiseError(f"{psr}: t_s, sigma_s, flags and freq_mhz must all have {n} entries")
+    if np.any(~(sig > 0)):
+        raise NoiseError(f"{psr}: TOA uncertainties must be positive ({int(np.sum(~(sig > 0)))} are not)")
+    white = [w for w in spec.white if w.kind != "ECORR"]
+    ecorr = [w for w in spec.white if w.kind == "ECORR"]
+    wm = [w.selects(flags) for w in white]
+    em = [w.selects(flags) for w in ecorr]
+    unmatched = [f"{w.kind} -{w.flag} {w.value} ({w.origin})" for w, m in zip(white + ecorr, wm + em)
+                 if not m.any()]
+    if unmatched:
+        msg = (f"{psr}: {len(unmatched)} noise term(s) of {spec.source or 'the noise model'} select no TOA: "
+               + "; ".join(unmatched))
+        if strict:
+            raise NoiseError(msg)
+        warnings.warn(msg, NoiseWarning, stacklevel=3)
+    efac, q, e = white_arrays(white, wm) if white else (np.ones(n), np.zeros(n), np.zeros(n))
+    epoch, owner = ecorr_epochs(t, em, names=[f"-{w.flag} {w.value}" for w in ecorr])
+    ecorr_s = np.array([ecorr[j].x * 1e-6 for j in owner], dtype=np.float64)
+    T = float(t.max() - t.min()) if tspan_s is None else float(tspan_s)
+    Fs, phis, blocks, col = [], [], [], 0
+    for name in ("red", "dm", "gw"):
+        pl = getattr(spec, name)
+        if pl is None:
+            continue
+        if not T > 0:
+            raise NoiseError(f"{psr}: {name} noise needs TOAs spanning a positive time")
+        F, phi = _gp_block(name, pl, t, T, np.asarray(freq_mhz, dtype=np.float64))
+        Fs.append(F), phis.append(phi)
+        blocks.append((name, col, col + F.shape[1]))
+        col += F.shape[1]
+    F = np.hstack(Fs) if Fs else np.zeros((n, 0))
+    phi = np.concatenate(phis) if phis else np.zeros(0)
+    return NoiseModel(psr=psr, sigma_raw_s=sig, efac=efac, t2equad_s=q, tnequad_s=e,
+                      ecorr_epoch=epoch, ecorr_s=ecorr_s, F=F, phi_s2=phi, blocks=tuple(blocks),
+                      t_s=t, tspan_s=T)
+
+
+def noise_model_for(psr, spec: NoiseSpec, *, strict: bool = False, tspan_s=None) -> NoiseModel:
+    """:func:`build_noise_model` for a :class:`~jaxtiming.pulsar.Pulsar`: its TDB times from
+    PEPOCH, the tim file's σ (before any par-file noise), flags and observing frequencies."""
+    t = np.asarray(psr.data["dt_hi"]) + np.asarray(psr.data["dt_lo"])
+    return build_noise_model(spec, t_s=t, sigma_s=np.asarray(psr.tim.error_us) * 1e-6,
+                             flags=psr.tim.flags, freq_mhz=np.asarray(psr.tim.freq_mhz),
+                             psr=psr.name, tspan_s=tspan_s, strict=strict)
