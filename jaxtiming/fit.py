@@ -140,3 +140,219 @@ def fit_iterated(params, data, *, spec, fit: tuple, sigma_s, n_iter: int = 4):
 
 def warn(msg: str) -> None:
     warnings.warn(msg, stacklevel=3)
+
+
+# ---------------------------------------------------------------------------------------------
+# Generalised least squares: C = N + U J Uᵀ + F Φ Fᵀ, factored once, applied to a batch.
+# ---------------------------------------------------------------------------------------------
+#
+# N is diagonal (white σ²), U J Uᵀ block diagonal (one rank-one block j 11ᵀ per ECORR epoch),
+# F Φ Fᵀ low rank (k Fourier columns).  With D = N + U J Uᵀ, Sherman–Morrison per epoch gives
+#     D⁻¹x = x/d − d⁻¹ c_e Σ_{i∈e} x_i/d_i,   c_e = j_e / (1 + j_e Σ_{i∈e} 1/d_i)      (O(N))
+# and Woodbury gives C⁻¹ = D⁻¹ − G Σ⁻¹ Gᵀ with G = D⁻¹F, Σ = Φ⁻¹ + Fᵀ D⁻¹ F (k × k):
+# O(N k²) work, no N × N matrix.  The GLS estimate is Δp = (MᵀC⁻¹M)⁻¹ MᵀC⁻¹ r = P r.
+# PINT's GLSFitter instead appends [U, F] to M as extra columns with prior Φ⁻¹ (and J⁻¹) and
+# solves the augmented normal equations; the timing block of that solution is the Schur
+# complement MᵀD₀⁻¹M − … = MᵀC⁻¹M, so both give the same Δp, covariance and χ².
+
+__all__ += ["GLS", "gls_factor", "gls_apply", "gls_cinv", "gls_formal_errors",
+            "fit_covariance", "gls_fit", "GLSResult"]
+
+
+@jax.tree_util.register_pytree_node_class
+@dataclass(frozen=True)
+class GLS:
+    """A factored GLS problem (all arrays; a pytree, so it passes through jit/vmap).
+
+    Attributes
+    ----------
+    P : (npar, N) residuals [s] → Δp (par-file units).
+    cov : (npar, npar) parameter covariance (MᵀC⁻¹M)⁻¹.
+    M : (N, npar) design matrix.
+    d : (N,) white variances [s²]; epoch : (N,) ECORR epoch (n_epoch for none);
+    c : (n_epoch + 1,) Sherman–Morrison coefficients; G : (N, k) D⁻¹F; Lsig : (k, k)
+    Cholesky factor of the Jacobi-scaled Σ; ssc : (k,) that scaling.
+    """
+
+    P: jax.Array
+    cov: jax.Array
+    M: jax.Array
+    d: jax.Array
+    epoch: jax.Array
+    c: jax.Array
+    G: jax.Array
+    Lsig: jax.Array
+    ssc: jax.Array
+
+    def tree_flatten(self):
+        return (self.P, self.cov, self.M, self.d, self.epoch, self.c, self.G, self.Lsig, self.ssc), None
+
+    @classmethod
+    def tree_unflatten(cls, aux, children):
+        return cls(*children)
+
+    @property
+    def npar(self) -> int:
+        return self.M.shape[1]
+
+    @property
+    def ntoa(self) -> int:
+        return self.M.shape[0]
+
+
+def _dinv(x, d, epoch, c):
+    """D⁻¹ x for x (N, m): white + ECORR inverse by Sherman–Morrison per epoch."""
+    y = x / d[:, None]
+    z = jax.ops.segment_sum(y, epoch, num_segments=c.shape[0])            # Σ_{i∈e} x_i/d_i
+    return y - (c[:, None] * z)[epoch] / d[:, None]
+
+
+def _cinv_cols(x, d, epoch, c, G, Lsig, ssc):
+    """C⁻¹ x for x (N, m) (Woodbury on top of D⁻¹)."""
+    y = _dinv(x, d, epoch, c)
+    if G.shape[1] == 0:
+        return y
+    b = (G.T @ x) / ssc[:, None]
+    s = jax.scipy.linalg.cho_solve((Lsig, True), b) / ssc[:, None]
+    return y - G @ s
+
+
+@jax.jit
+def gls_factor(M, sigma_s, ecorr_epoch, ecorr_weight_s2, F, phi_s2) -> GLS:
+    """Factor the GLS problem.
+
+    Parameters
+    ----------
+    M : (N, npar) design matrix [s per par-file unit].
+    sigma_s : (N,) white σ [s].
+    ecorr_epoch : (N,) int, ECORR epoch per TOA, −1 for none; ecorr_weight_s2 : (n_epoch,) J [s²].
+    F : (N, k) GP basis; phi_s2 : (k,) its prior variances [s²] (k may be 0).
+
+    Notes
+    -----
+    Jit/vmap safe; a non-positive-definite input gives NaNs (:func:`gls_fit` checks).
+    """
+    d = sigma_s**2
+    ne = ecorr_weight_s2.shape[0]
+    epoch = jnp.where(ecorr_epoch < 0, ne, ecorr_epoch)
+    J = jnp.concatenate([ecorr_weight_s2, jnp.zeros(1)])
+    s_e = jax.ops.segment_sum(1.0 / d, epoch, num_segments=ne + 1)
+    c = J / (1.0 + J * s_e)
+    k = F.shape[1]
+    if k:
+        G = _dinv(F, d, epoch, c)
+        Sig = jnp.diag(1.0 / phi_s2) + F.T @ G
+        ssc = jnp.sqrt(jnp.diag(Sig))
+        Lsig = jnp.linalg.cholesky(Sig / jnp.outer(ssc, ssc))
+    else:
+        G, Lsig, ssc = jnp.zeros((M.shape[0], 0)), jnp.zeros((0, 0)), jnp.zeros(0)
+    CM = _cinv_cols(M, d, epoch, c, G, Lsig, ssc)                         # C⁻¹M (N, npar)
+    A = M.T @ CM
+    A = 0.5 * (A + A.T)
+    norms = jnp.sqrt(jnp.abs(jnp.diag(A)))
+    norms = jnp.where(norms > 0, norms, 1.0)
+    w, V = jnp.linalg.eigh(A / jnp.outer(norms, norms))
+    Ainv = (V / w) @ V.T
+    cov = Ainv / jnp.outer(norms, norms)
+    P = cov @ CM.T
+    return GLS(P=P, cov=cov, M=M, d=d, epoch=epoch, c=c, G=G, Lsig=Lsig, ssc=ssc)
+
+
+def gls_cinv(fac: GLS, x):
+    """C⁻¹ x for a batch x (…, N) [s] → (…, N) [1/s]."""
+    x = jnp.asarray(x)
+    flat = x.reshape(-1, x.shape[-1]).T
+    out = _cinv_cols(flat, fac.d, fac.epoch, fac.c, fac.G, fac.Lsig, fac.ssc)
+    return out.T.reshape(x.shape)
+
+
+def gls_apply(fac: GLS, r):
+    """Fit residuals ``r`` (…, N) [s]: Δp (…, npar), post-fit residuals (…, N) and
+    χ² = postᵀ C⁻¹ post (…)."""
+    dp = jnp.einsum("pn,...n->...p", fac.P, r)
+    post = r - jnp.einsum("np,...p->...n", fac.M, dp)
+    chi2 = jnp.sum(post * gls_cinv(fac, post), axis=-1)
+    return dp, post, chi2
+
+
+def gls_formal_errors(fac: GLS):
+    """Formal errors sqrt(diag (MᵀC⁻¹M)⁻¹) (PINT's GLSFitter uncertainties; not χ²-scaled)."""
+    return jnp.sqrt(jnp.diag(fac.cov))
+
+
+def fit_covariance(P, *, white_var=None, ecorr=None, bases=(), dense=None):
+    """Exact covariance of fitted offsets Δp = P r when r has covariance C_true: P C_true Pᵀ.
+
+    Any linear fit (WLS or GLS, ``fac.P``) is a fixed map of the residuals, so this holds for
+    every C_true; it is assembled from the structure without an N × N matrix:
+    ``white_var`` (N,) [s²]: P diag(v) Pᵀ; ``ecorr`` = (epoch (N,), J (n_epoch,)): (PU) J (PU)ᵀ;
+    ``bases`` = [(F (N, k), φ (k,)), …]: (PF) Φ (PF)ᵀ; ``dense`` (N, N): P C Pᵀ.
+    """
+    P = jnp.asarray(P)
+    out = jnp.zeros((P.shape[0], P.shape[0]))
+    if white_var is not None:
+        out = out + (P * white_var) @ P.T
+    if ecorr is not None:
+        ep, J = ecorr
+        ep = jnp.asarray(ep)
+        ne = len(J)
+        PU = jax.ops.segment_sum(P.T, jnp.where(ep < 0, ne, ep), num_segments=ne + 1)[:ne]
+        out = out + (PU.T * J) @ PU
+    for F, phi in bases:
+        PF = P @ F
+        out = out + (PF * phi) @ PF.T
+    if dense is not None:
+        out = out + P @ dense @ P.T
+    return out
+
+
+@dataclass(frozen=True)
+class GLSResult:
+    """A GLS fit of a pulsar: names, fitted values, offsets Δp, formal errors, χ², dof,
+    post-fit residuals [s] and the factor (for :func:`gls_apply` on more residual vectors)."""
+
+    names: tuple
+    values: dict
+    offsets: np.ndarray
+    formal_error: np.ndarray
+    chi2: float
+    dof: int
+    postfit_residuals_s: np.ndarray
+    factor: GLS
+
+
+def gls_fit(psr, noise, *, fit=None) -> GLSResult:
+    """One linearised GLS step of ``psr`` (a :class:`~jaxtiming.pulsar.Pulsar`) from its
+    parameter values with a :class:`~jaxtiming.noise.NoiseModel` ``noise`` (PINT's
+    ``GLSFitter.fit_toas(maxiter=1)``).
+
+    Raises :class:`~jaxtiming.errors.NoiseError` when the noise covariance (or MᵀC⁻¹M) is not
+    positive definite, naming the pulsar.
+    """
+    from jaxtiming.errors import NoiseError
+
+    names = tuple(psr.fit_names if fit is None else fit)
+    if noise.ntoa != len(psr.toas):
+        raise NoiseError(f"{psr.name}: noise model has {noise.ntoa} TOAs, the pulsar {len(psr.toas)}")
+    sig = noise.sigma_s()
+    ep, J = noise.ecorr()
+    F, phi = noise.basis()
+    bad = [what for what, ok in (("white σ", np.all(sig > 0) and np.all(np.isfinite(sig))),
+                                 ("ECORR weights", np.all(J >= 0) and np.all(np.isfinite(J))),
+                                 ("GP prior Φ", np.all(phi > 0) and np.all(np.isfinite(phi))))
+           if not ok]
+    if bad:
+        raise NoiseError(f"{psr.name}: noise covariance is not positive definite: {', '.join(bad)} "
+                         "not all positive and finite")
+    r = jnp.asarray(psr.residuals())
+    M = jnp.asarray(psr.design_matrix(fit=names))
+    fac = gls_factor(M, jnp.asarray(sig), jnp.asarray(ep), jnp.asarray(J), jnp.asarray(F), jnp.asarray(phi))
+    dp, post, chi2 = gls_apply(fac, r)
+    err = np.asarray(gls_formal_errors(fac))
+    if not (np.all(np.isfinite(np.asarray(fac.Lsig))) and np.all(np.isfinite(err)) and np.isfinite(float(chi2))):
+        raise NoiseError(f"{psr.name}: noise covariance (or MᵀC⁻¹M) is not positive definite: "
+                         "the Cholesky/eigen factor failed")
+    dp = np.asarray(dp)
+    return GLSResult(names=names, values={k: psr.params[k] + dp[i] for i, k in enumerate(names)},
+                     offsets=dp, formal_error=err, chi2=float(chi2), dof=len(r) - len(names),
+                     postfit_residuals_s=np.asarray(post), factor=fac)
