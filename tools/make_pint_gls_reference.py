@@ -1,0 +1,145 @@
+"""Make the PINT 1.1.8 GLS reference outputs stored under ``tests/data/pint_gls/``.
+
+For B1855+09 and B1937+21 of the NANOGrav 9-year set (``/work/shared/data/NANOGrav_9yv1``) the
+release's ``PSR_noise.txt`` is written into the par file as PINT noise lines (``EFAC -f be x``;
+``EQUAD -f be 10^q·1e6`` µs, PINT's EQUAD is added before EFAC, Tempo2's T2EQUAD;
+``ECORR -f be 10^j·1e6`` µs; ``TNREDAMP``, ``TNREDGAM``, ``TNREDC 30``), the model is moved to
+equatorial coordinates (``as_ICRS``, as jaxtiming's loader does) and one linearised
+``GLSFitter.fit_toas(maxiter=1)`` step is taken from the par file's values, with ``EPHEM DE421``
+(the par files name DE430, which is not installed).
+
+Stored per pulsar (``<PSR>.npz``, compressed): the free parameter names, PINT's fitted offsets
+Δp (new − old, in PINT's par-file units, computed in longdouble), formal errors, the post-fit χ²
+(PINT's ``calc_chi2`` of the updated model), the pre-fit residuals [s], the scaled TOA σ [s], the
+ECORR epoch index of every TOA (−1: in no epoch) with the ECORR weights [s²], the red-noise basis
+weights [s²] and T_span [s], the file order of PINT's TOA table, and the fit's wall time.
+
+Run (about a minute per pulsar)::
+
+    PYTHONPATH=. python tools/make_pint_gls_reference.py /work/shared/data tests/data/pint_gls
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+PULSARS = ("B1855+09", "B1937+21")
+NMODES = 30
+
+
+def offline_pint(clock_dir):
+    """PINT without network, as /work/shared/reference/pint-offline.md prescribes."""
+    import astropy
+    from astropy.utils import iers
+    iers.conf.auto_download = False
+    iers.conf.auto_max_age = None
+    astropy.utils.data.conf.allow_internet = False
+    import skyfield_data
+    import pint.solar_system_ephemerides as sse
+    sse.load_kernel("de421", path=os.path.join(os.path.dirname(skyfield_data.__file__), "data", "de421.bsp"))
+    import pint
+    import pint.observatory as pobs
+    from pint.observatory.clock_file import ClockFile
+    from pint.observatory.topo_obs import TopoObs
+    C = str(clock_dir)
+    for y in [2013] + list(range(2015, 2026)):
+        v = f"bipm{y}"
+        if os.path.exists(f"{C}/tai2tt_{v}.clk"):
+            pobs._bipm_clock_versions[v] = ClockFile.read(f"{C}/tai2tt_{v}.clk", format="tempo2",
+                                                          bogus_last_correction=(v <= "bipm2019"))
+    pobs._gps_clock = ClockFile.read(f"{C}/gps2utc.clk", format="tempo2")
+    obs = json.load(open(os.path.join(os.path.dirname(pint.__file__), "data/runtime/observatories.json")))
+    for name, clk in (("arecibo", "ao2gps.clk"), ("gbt", "gbt2gps.clk"), ("parkes", "pks2gps.clk")):
+        o = obs[name]
+        TopoObs(name, tempo_code=o.get("tempo_code"), itoa_code=o.get("itoa_code"), aliases=o.get("aliases"),
+                itrf_xyz=o["itrf_xyz"], clock_file=clk, clock_fmt="tempo2", clock_dir=C,
+                apply_gps2utc=True, overwrite=True, origin="local tempo2 clock file")
+
+
+def noise_lines(noise_txt):
+    """PINT par lines for a NANOGrav ``PSR_noise.txt``."""
+    out = []
+    for ln in Path(noise_txt).read_text().split("\n"):
+        if not ln.strip():
+            continue
+        key, val = ln.split()
+        v = float(val)
+        if key.startswith("efac-"):
+            out.append(f"EFAC -f {key[5:]} {v!r}")
+        elif key.startswith("equad-"):
+            out.append(f"EQUAD -f {key[6:]} {10.0**v * 1e6!r}")
+        elif key.startswith("jitter_q-"):
+            out.append(f"ECORR -f {key[9:]} {10.0**v * 1e6!r}")
+        elif key == "RN-Amplitude":
+            out.append(f"TNREDAMP {v!r}")
+        elif key == "RN-spectral-index":
+            out.append(f"TNREDGAM {v!r}")
+        else:
+            raise ValueError(f"{noise_txt}: unknown key {key}")
+    if any(x.startswith("TNREDAMP") for x in out):
+        out.append(f"TNREDC {NMODES}")
+    return out
+
+
+def one(psr, data, outdir):
+    import numpy as np
+    import astropy.units as u
+    import pint.fitter
+    import pint.models
+    import pint.toa
+
+    d = Path(data) / "NANOGrav_9yv1"
+    text = (d / f"{psr}_NANOGrav_9yv1.gls.par").read_text().rstrip("\n").split("\n")
+    text = [t for t in text if not t.split()[:1] == ["EPHEM"]] + ["EPHEM DE421"]
+    text += noise_lines(d / f"{psr}_noise.txt")
+    par = Path(outdir) / f"_{psr}.par"
+    par.write_text("\n".join(text) + "\n")
+    try:
+        model = pint.models.get_model(str(par))
+    finally:
+        par.unlink()
+    model = model.as_ICRS()
+    toas = pint.toa.get_TOAs(str(d / f"{psr}_NANOGrav_9yv1.tim"), model=model, ephem="DE421",
+                             planets=False)
+    f = pint.fitter.GLSFitter(toas, model)
+    r0 = f.resids.time_resids.to_value(u.s)
+    free = list(model.free_params)
+    old = {k: getattr(model, k).value for k in free}
+    old_ld = {k: np.longdouble(getattr(model, k).value) for k in free}
+    t0 = time.perf_counter()
+    chi2 = f.fit_toas(maxiter=1)
+    wall = time.perf_counter() - t0
+    m = f.model
+    dp = np.array([float(np.longdouble(getattr(m, k).value) - old_ld[k]) for k in free])
+    err = np.array([getattr(m, k).uncertainty_value for k in free])
+    U = model.components["EcorrNoise"].get_noise_basis(toas)
+    J = model.components["EcorrNoise"].get_noise_weights(toas)
+    ep = np.where(U.any(axis=1), U.argmax(axis=1), -1).astype(np.int32)
+    rn = model.components.get("PLRedNoise")
+    phi_rn = rn.get_noise_weights(toas) if rn is not None else np.zeros(0)
+    t = toas.get_tdb_seconds(dtype=np.float64)
+    sig = model.scaled_toa_uncertainty(toas).to_value(u.s)
+    out = Path(outdir) / f"{psr}.npz"
+    np.savez_compressed(out, names=np.array(free), dp=dp, err=err, chi2=float(chi2),
+                        values=np.array([float(old[k]) for k in free]),
+                        prefit_resid_s=r0, sigma_s=sig, ecorr_epoch=ep, ecorr_weight_s2=J,
+                        rn_weight_s2=phi_rn, tspan_s=float(t.max() - t.min()),
+                        toa_index=np.asarray(toas.table["index"], dtype=np.int32),
+                        fit_wall_s=wall, ntoa=len(toas), pint_version=pint.__version__)
+    print(f"{psr}: {len(toas)} TOAs, {len(free)} free, chi2 {float(chi2):.6f}, fit {wall:.1f} s -> {out}")
+
+
+def main(argv):
+    data, outdir = Path(argv[0]), Path(argv[1])
+    outdir.mkdir(parents=True, exist_ok=True)
+    offline_pint(data / "clock")
+    for psr in PULSARS:
+        one(psr, data, outdir)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:] or ["/work/shared/data", "tests/data/pint_gls"])
