@@ -2,7 +2,8 @@
 
 A schedule of site-arrival times is moved, by a few fixed-point iterations, until the
 noise-free residuals of the model are zero (≤ 1 ns; in practice ~1e-11 s), then optional
-white noise at the TOA uncertainties is added.  Host-side (it barycentres), JAX for the model.
+white noise is added at the σ of the par file's white-noise model (EFAC/EQUAD in both
+conventions; ECORR and red noise are not drawn here: :func:`jaxtiming.noise.draw_noise`).  Host-side (it barycentres), JAX for the model.
 """
 
 from __future__ import annotations
@@ -79,6 +80,10 @@ def fake_toas(par, tim, *, noise: bool = True, seed: int | None = 0, clock_dir=N
     if worst > 1e-9:
         raise JaxtimingError(f"fake TOAs did not converge: largest residual {worst:.2e} s after {n_iter} iterations")
     if noise:
+        # white noise at the σ of the par file's noise model (T2EFAC/T2EQUAD/TNEF/TNEQ applied
+        # by load_pulsar to psr.toas), as PINT's make_fake_toas(add_noise=True) does; the tim
+        # file written keeps the raw uncertainties
+        sigma_us = np.asarray(psr.toas.error_us, dtype=np.float64)
         rng = np.random.default_rng(seed)
-        mi, mf = normalise_mjd(mi, mf + rng.normal(size=len(mi)) * tim.error_us * 1e-6 / 86400.0)
+        mi, mf = normalise_mjd(mi, mf + rng.normal(size=len(mi)) * sigma_us * 1e-6 / 86400.0)
     return replace(tim, mjd_int=mi, mjd_frac=mf), worst

@@ -117,6 +117,9 @@ class Pulsar:
     Attributes
     ----------
     name, par, tim, toas
+        ``tim`` is the tim file as read (σ before the par file's white-noise terms, so writing
+        it back or loading it again does not apply them twice); ``toas.error_us`` (and
+        :attr:`sigma_s`) carry the σ after them.
     params, data, spec : the inputs of the pure model functions
     fit_names : tuple, the design-matrix columns (``Offset`` first)
     """
@@ -284,10 +287,11 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
     if mjd_range is not None:
         tim = _select_tim(tim, (tim.mjd >= mjd_range[0]) & (tim.mjd <= mjd_range[1]))
     noise_report = {}
+    tim_noised = tim                       # psr.tim keeps the tim file's σ; psr.toas the par's
     if noise and par.noise:
-        tim, noise_report = apply_noise(par, tim)
+        tim_noised, noise_report = apply_noise(par, tim)
     clock = par.clock or "TT(TAI)"
-    toas = toas_from_tim(tim, ephem=ephem or par.ephem or "DE421", clock=clock, clock_dir=clock_dir)
+    toas = toas_from_tim(tim_noised, ephem=ephem or par.ephem or "DE421", clock=clock, clock_dir=clock_dir)
     masks, fitted_jumps = _jump_masks(par, tim)
     params = {k: v for k, v in par.params.items() if not k.startswith("JUMP") or k in masks}
     dmx, dmoff = _dmx_ranges(par), None
