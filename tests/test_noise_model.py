@@ -189,3 +189,27 @@ def test_incomplete_power_law_is_an_error(tmp_path):
     par.write_text("PSRJ J0000+0000\nRAJ 01:00:00\nDECJ 10:00:00\nF0 100\nPEPOCH 55000\nTNRedAmp -13\n")
     with pytest.raises(NoiseError, match="rn.par: TNRed noise needs both TNRedAmp and TNRedGam"):
         noise_from_par(par)
+
+
+def test_white_sigma_equals_apply_noise(tmp_path):
+    """The noise model's σ equals the loader's :func:`apply_noise` on mixed T2/TN terms
+    (several lines on one TOA), so WLS and GLS weight the same white noise."""
+    from jaxtiming.io.par import read_par
+    from jaxtiming.io.tim import read_tim
+    from jaxtiming.noise import build_noise_model, noise_from_par
+    from jaxtiming.pulsar import apply_noise
+
+    tim = tmp_path / "n.tim"
+    tim.write_text("FORMAT 1\na 1400 55000.1 1.0 pks -g A -h X\nb 1400 55000.2 2.0 pks -g B -h X\n"
+                   "c 1400 55000.3 3.0 pks -g C\nd 1400 55000.4 0.7 pks -g A\n")
+    par = tmp_path / "n.par"
+    par.write_text("PSRJ J0000+0000\nRAJ 00:00:00\nDECJ 00:00:00\nF0 100\nPEPOCH 55000\n"
+                   "T2EQUAD -g A 2.0\nT2EFAC -g A 1.5\nT2EFAC -h X 1.1\nTNEF -g B 0.5\nTNEQ -g B -6\n"
+                   "TNEQ -h X -7\nTNEF -h X 0.9\nECORR -g C 0.3\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pf, tf = read_par(par), read_tim(tim)
+        ref, _ = apply_noise(pf, tf)
+        nm = build_noise_model(noise_from_par(pf), t_s=np.arange(4.0), sigma_s=tf.error_us * 1e-6,
+                               flags=tf.flags, freq_mhz=tf.freq_mhz)
+    assert np.allclose(nm.sigma_s(), ref.error_us * 1e-6, rtol=TOL_EXACT, atol=0)

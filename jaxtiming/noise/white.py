@@ -5,7 +5,7 @@ Per TOA with raw uncertainty σ [s]:
 * Tempo2 ``T2EFAC`` f, ``T2EQUAD`` q [s]:  σ'² = f² (σ² + q²)   (EQUAD added before EFAC);
 * TempoNest ``TNEF`` f, ``TNEQ`` e [s]:     σ'² = f² σ² + e²     (EQUAD added after EFAC).
 
-Both combine into σ'² = f² (σ² + q²) + e² with f the product of the TOA's EFACs
+Both combine into σ'² = f² (σ² + q²) + e², f = (Π T2EFAC)·TNEF (see :func:`white_arrays`)
 (:func:`white_sigma`).  Note PINT 1.1.8 reads ``TNEQ`` as an EQUAD added *before* EFAC
 (``ScaleToaError.setup`` turns it into an ``EQUAD``); enterprise's ``MeasurementNoise`` with
 ``tnequad=True`` and TempoNest add it after, as here.
@@ -28,16 +28,19 @@ def white_sigma(sigma_s, efac, t2equad_s, tnequad_s):
 def white_arrays(terms, masks):
     """Host side: per-TOA efac, T2EQUAD [s] and TNEQ [s] from white terms and their TOA masks.
 
-    Several terms of one kind on one TOA combine as Tempo2 applies them in turn: EFACs
-    multiply, EQUADs add in quadrature.
+    Several terms on one TOA combine as :func:`jaxtiming.pulsar.apply_noise` (and Tempo2)
+    applies them: T2EFACs multiply, T2EQUADs add in quadrature, and for TNEF and TNEQ the last
+    matching line wins; then efac = (Π T2EFAC) · TNEF.
     """
     n = len(masks[0]) if masks else 0
-    efac, q2, e2 = np.ones(n), np.zeros(n), np.zeros(n)
+    t2f, tnf, q2, e = np.ones(n), np.ones(n), np.zeros(n), np.zeros(n)
     for t, m in zip(terms, masks):
-        if t.kind in ("T2EFAC", "TNEF"):
-            efac[m] *= t.x
+        if t.kind == "T2EFAC":
+            t2f[m] *= t.x
+        elif t.kind == "TNEF":
+            tnf[m] = t.x
         elif t.kind == "T2EQUAD":
             q2[m] += (t.x * 1e-6) ** 2                       # µs → s
         elif t.kind == "TNEQ":
-            e2[m] += (10.0 ** t.x) ** 2                      # log10 s → s
-    return efac, np.sqrt(q2), np.sqrt(e2)
+            e[m] = 10.0 ** t.x                               # log10 s → s
+    return t2f * tnf, np.sqrt(q2), e
