@@ -116,3 +116,15 @@ def test_unknown_component_is_an_error(model):
     bare = replace(model, F=model.F[:, :0], phi_s2=model.phi_s2[:0], blocks=())
     with pytest.raises(NoiseError, match="TEST: noise model has no component.*red"):
         draw_noise(jax.random.PRNGKey(0), bare, ("red",))
+
+
+def test_batched_draws_equal_single_draws(model):
+    """inject_noise (vmap over realisations) = draw_noise with fold_in(key, i), one by one."""
+    from jaxtiming.noise import draw_noise, inject_noise
+
+    key = jax.random.PRNGKey(11)
+    batch = inject_noise(key, model, 3)
+    for i in range(3):
+        one = draw_noise(jax.random.fold_in(key, i), model)
+        for k in one:
+            assert np.allclose(np.asarray(batch[k][i]), np.asarray(one[k]), rtol=1e-13, atol=1e-22)
