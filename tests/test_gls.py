@@ -194,3 +194,30 @@ def test_gls_matches_pint_own_residuals_b1855(shared_data):
     assert abs(res.chi2 / float(ref["chi2"]) - 1) < TOL_CHI2
     assert np.abs(de).max() < TOL_ERR
     assert np.abs(dz).max() < TOL_DP_SIGMA
+
+
+@pytest.mark.parametrize("drop", ["gp", "ecorr", "both"])
+def test_gls_without_gp_or_ecorr_equals_dense(drop):
+    """The k = 0 (no Fourier GP) and n_epoch = 0 (no ECORR) branches; with neither, GLS = WLS."""
+    from dataclasses import replace
+
+    from jaxtiming.fit import gls_apply, wls_apply, wls_factor
+
+    nm, M, rng = _toy()
+    if drop in ("gp", "both"):
+        nm = replace(nm, F=nm.F[:, :0], phi_s2=nm.phi_s2[:0], blocks=())
+    if drop in ("ecorr", "both"):
+        nm = replace(nm, ecorr_epoch=np.full(nm.ntoa, -1), ecorr_s=np.zeros(0))
+    C = nm.covariance()
+    r = rng.normal(size=len(C)) * 1e-6
+    Ci = np.linalg.inv(C)
+    cov = np.linalg.inv(M.T @ Ci @ M)
+    dp_ref = cov @ M.T @ Ci @ r
+    fac = _factor(nm, M)
+    dp, post, chi2 = gls_apply(fac, jnp.asarray(r))
+    assert np.all(np.abs(np.asarray(dp) - dp_ref) < TOL_DENSE * np.sqrt(np.diag(cov)))
+    assert abs(float(chi2) / (np.asarray(post) @ Ci @ np.asarray(post)) - 1) < TOL_DENSE
+    if drop == "both":
+        dpw, _, chiw = wls_apply(wls_factor(jnp.asarray(M), jnp.asarray(nm.sigma_s())), jnp.asarray(r))
+        assert np.all(np.abs(np.asarray(dp) - np.asarray(dpw)) < TOL_DENSE * np.sqrt(np.diag(cov)))
+        assert abs(float(chi2) / float(chiw) - 1) < TOL_DENSE
