@@ -221,3 +221,26 @@ def test_gls_without_gp_or_ecorr_equals_dense(drop):
         dpw, _, chiw = wls_apply(wls_factor(jnp.asarray(M), jnp.asarray(nm.sigma_s())), jnp.asarray(r))
         assert np.all(np.abs(np.asarray(dp) - np.asarray(dpw)) < TOL_DENSE * np.sqrt(np.diag(cov)))
         assert abs(float(chi2) / float(chiw) - 1) < TOL_DENSE
+
+
+def test_gls_chi2_is_differentiable_in_the_noise_parameters():
+    """jax.grad of the post-fit χ² through powerlaw → gls_factor → gls_apply equals a central
+    finite difference (step 1e-4 in log10 A, γ: truncation error ~1e-8 relative; tolerance 1e-5)."""
+    from jaxtiming.fit import gls_apply, gls_factor
+    from jaxtiming.noise import fourier_basis, powerlaw
+
+    nm, M, rng = _toy()
+    r = jnp.asarray(rng.normal(size=nm.ntoa) * 2e-6)
+    ep, J = nm.ecorr()
+    F, f = fourier_basis(nm.t_s - nm.t_s.mean(), 8, nm.tspan_s)
+
+    def chi2(x):
+        phi = powerlaw(f, 1.0 / nm.tspan_s, x[0], x[1])
+        fac = gls_factor(jnp.asarray(M), jnp.asarray(nm.sigma_s()), jnp.asarray(ep), jnp.asarray(J), F, phi)
+        return gls_apply(fac, r)[2]
+
+    x0 = jnp.array([-13.5, 4.0])
+    g = np.asarray(jax.grad(chi2)(x0))
+    h = 1e-4
+    fd = [(float(chi2(x0.at[i].add(h))) - float(chi2(x0.at[i].add(-h)))) / (2 * h) for i in range(2)]
+    assert np.allclose(g, fd, rtol=1e-5)
