@@ -126,18 +126,26 @@ def test_non_positive_definite_covariance_is_an_error():
         gls_fit(_Psr(), bad)
 
 
-def _pint_case(psr, shared_data):
-    from jaxtiming.noise import noise_from_nanograv, noise_model_for
+#: the DM-GP test inputs of tools/make_pint_gls_reference.py (CASES), not a noise estimate
+DMGP = {"B1937+21_dmgp": (-13.5, 2.5, 30)}
+
+
+def _pint_case(case, shared_data):
+    from jaxtiming.noise import PowerLaw, noise_from_nanograv, noise_model_for
     from jaxtiming.pulsar import load_pulsar
 
+    psr = case.split("_")[0]
     d = shared_data / "NANOGrav_9yv1"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         p = load_pulsar(d / f"{psr}_NANOGrav_9yv1.gls.par", d / f"{psr}_NANOGrav_9yv1.tim",
                         clock_dir=shared_data / "clock", ephem="DE421", noise=False)
-    ref = dict(np.load(REF / f"{psr}.npz"))
+    ref = dict(np.load(REF / f"{case}.npz"))
     assert np.array_equal(ref["toa_index"], np.arange(len(p.toas)))     # same TOA order
-    return p, noise_model_for(p, noise_from_nanograv(d / f"{psr}_noise.txt")), ref
+    spec = noise_from_nanograv(d / f"{psr}_noise.txt")
+    if case in DMGP:
+        spec = spec.replace(dm=PowerLaw(*DMGP[case]))
+    return p, noise_model_for(p, spec), ref
 
 
 def _compare(res, ref, dp_ours, label):
@@ -154,7 +162,7 @@ def _compare(res, ref, dp_ours, label):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("psr", ["B1855+09", "B1937+21"])
+@pytest.mark.parametrize("psr", ["B1855+09", "B1937+21", "B1937+21_dmgp"])
 def test_gls_matches_pint(psr, shared_data):
     """Noise model = PINT's (σ, ECORR epochs and weights, red-noise weights), then the GLS step
     on PINT's own pre-fit residuals (isolates the GLS algebra and our design matrix) and, for
@@ -167,6 +175,12 @@ def test_gls_matches_pint(psr, shared_data):
     assert np.array_equal(ep, ref["ecorr_epoch"])                       # PINT's ECORR groups
     assert np.allclose(J, ref["ecorr_weight_s2"], rtol=1e-12, atol=0)
     assert np.allclose(nm.basis(("red",))[1], ref["rn_weight_s2"], rtol=1e-10, atol=0)
+    if "dm_weight_s2" in ref:
+        # PINT's PLDMNoise: same power law, basis scaled by (1400 MHz / ν_bary)²; ν_bary agrees
+        # with PINT's to the Doppler factor's precision (~1e-9 relative here)
+        assert np.allclose(nm.basis(("dm",))[1], ref["dm_weight_s2"], rtol=1e-10, atol=0)
+        Fd, Fr = nm.basis(("dm",))[0], nm.basis(("red",))[0]
+        assert np.allclose(np.sum(Fd * Fr, axis=1) / np.sum(Fr * Fr, axis=1), ref["dm_scale"], rtol=1e-8, atol=0)
     res = gls_fit(p, nm)
     dp_pr, _, chi2_pr = gls_apply(res.factor, jnp.asarray(ref["prefit_resid_s"]))
     dz, de = _compare(res, ref, dp_pr, f"{psr} (PINT residuals)")
@@ -174,7 +188,7 @@ def test_gls_matches_pint(psr, shared_data):
     assert np.abs(dz).max() < TOL_DP_SIGMA
     assert np.abs(de).max() < TOL_ERR
     assert abs(float(chi2_pr) / float(ref["chi2"]) - 1) < TOL_CHI2
-    if psr == "B1937+21":
+    if psr.startswith("B1937+21"):
         dz, _ = _compare(res, ref, res.offsets, f"{psr} (our residuals)")
         assert np.abs(dz).max() < TOL_DP_SIGMA
         assert abs(res.chi2 / float(ref["chi2"]) - 1) < TOL_CHI2

@@ -8,11 +8,12 @@ equatorial coordinates (``as_ICRS``, as jaxtiming's loader does) and one lineari
 ``GLSFitter.fit_toas(maxiter=1)`` step is taken from the par file's values, with ``EPHEM DE421``
 (the par files name DE430, which is not installed).
 
-Stored per pulsar (``<PSR>.npz``, compressed): the free parameter names, PINT's fitted offsets
+Stored per case (``<case>.npz``, compressed; cases in :data:`CASES`): the free parameter names, PINT's fitted offsets
 Δp (new − old, in PINT's par-file units, computed in longdouble), formal errors, the post-fit χ²
 (PINT's ``calc_chi2`` of the updated model), the pre-fit residuals [s], the scaled TOA σ [s], the
 ECORR epoch index of every TOA (−1: in no epoch) with the ECORR weights [s²], the red-noise basis
-weights [s²] and T_span [s], the file order of PINT's TOA table, and the fit's wall time.
+weights [s²] and T_span [s], the file order of PINT's TOA table, the fit's wall time, and for the DM-GP case the DM
+weights [s²] and PINT's basis scaling (1400 MHz/ν_bary)² per TOA.
 
 Run (about a minute per pulsar)::
 
@@ -27,8 +28,12 @@ import sys
 import time
 from pathlib import Path
 
-PULSARS = ("B1855+09", "B1937+21")
 NMODES = 30
+#: (case, pulsar, extra par lines).  ``B1937+21_dmgp`` adds a power-law DM Gaussian process
+#: (PINT ``PLDMNoise``) to check the DM basis scaling and weights: its log10 A = −13.5, γ = 2.5
+#: are test inputs, not a noise estimate of this pulsar (the release models DM with DMX only).
+CASES = (("B1855+09", "B1855+09", ()), ("B1937+21", "B1937+21", ()),
+         ("B1937+21_dmgp", "B1937+21", ("TNDMAMP -13.5", "TNDMGAM 2.5", f"TNDMC {NMODES}")))
 
 
 def offline_pint(clock_dir):
@@ -85,7 +90,7 @@ def noise_lines(noise_txt):
     return out
 
 
-def one(psr, data, outdir):
+def one(case, psr, extra, data, outdir):
     import numpy as np
     import astropy.units as u
     import pint.fitter
@@ -95,8 +100,8 @@ def one(psr, data, outdir):
     d = Path(data) / "NANOGrav_9yv1"
     text = (d / f"{psr}_NANOGrav_9yv1.gls.par").read_text().rstrip("\n").split("\n")
     text = [t for t in text if not t.split()[:1] == ["EPHEM"]] + ["EPHEM DE421"]
-    text += noise_lines(d / f"{psr}_noise.txt")
-    par = Path(outdir) / f"_{psr}.par"
+    text += noise_lines(d / f"{psr}_noise.txt") + list(extra)
+    par = Path(outdir) / f"_{case}.par"
     par.write_text("\n".join(text) + "\n")
     try:
         model = pint.models.get_model(str(par))
@@ -121,24 +126,36 @@ def one(psr, data, outdir):
     ep = np.where(U.any(axis=1), U.argmax(axis=1), -1).astype(np.int32)
     rn = model.components.get("PLRedNoise")
     phi_rn = rn.get_noise_weights(toas) if rn is not None else np.zeros(0)
+    dmn = model.components.get("PLDMNoise")
+    extra_out = {}
+    if dmn is not None:
+        F0 = dmn.get_noise_basis(toas)
+        from pint.models.noise_model import create_fourier_design_matrix
+        t_, f_ = dmn.get_time_frequencies(toas)
+        Fa = create_fourier_design_matrix(t_, f_)
+        extra_out = {"dm_weight_s2": dmn.get_noise_weights(toas),
+                     # (1400 MHz / ν)² per TOA: the least-squares ratio of the scaled basis to the plain one
+                     "dm_scale": np.sum(F0 * Fa, axis=1) / np.sum(Fa * Fa, axis=1)}
     t = toas.get_tdb_seconds(dtype=np.float64)
     sig = model.scaled_toa_uncertainty(toas).to_value(u.s)
-    out = Path(outdir) / f"{psr}.npz"
+    out = Path(outdir) / f"{case}.npz"
     np.savez_compressed(out, names=np.array(free), dp=dp, err=err, chi2=float(chi2),
                         values=np.array([float(old[k]) for k in free]),
                         prefit_resid_s=r0, sigma_s=sig, ecorr_epoch=ep, ecorr_weight_s2=J,
                         rn_weight_s2=phi_rn, tspan_s=float(t.max() - t.min()),
                         toa_index=np.asarray(toas.table["index"], dtype=np.int32),
-                        fit_wall_s=wall, ntoa=len(toas), pint_version=pint.__version__)
-    print(f"{psr}: {len(toas)} TOAs, {len(free)} free, chi2 {float(chi2):.6f}, fit {wall:.1f} s -> {out}")
+                        fit_wall_s=wall, ntoa=len(toas), pint_version=pint.__version__, **extra_out)
+    print(f"{case}: {len(toas)} TOAs, {len(free)} free, chi2 {float(chi2):.6f}, fit {wall:.1f} s -> {out}")
 
 
 def main(argv):
-    data, outdir = Path(argv[0]), Path(argv[1])
+    """``DATA OUTDIR [CASE ...]`` (default: every case)."""
+    data, outdir, only = Path(argv[0]), Path(argv[1]), set(argv[2:])
     outdir.mkdir(parents=True, exist_ok=True)
     offline_pint(data / "clock")
-    for psr in PULSARS:
-        one(psr, data, outdir)
+    for case, psr, extra in CASES:
+        if not only or case in only:
+            one(case, psr, extra, data, outdir)
 
 
 if __name__ == "__main__":

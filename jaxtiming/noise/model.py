@@ -175,7 +175,7 @@ def _gp_block(name, pl, t, tspan, freq_mhz):
 def build_noise_model(spec: NoiseSpec, *, t_s, sigma_s, flags, freq_mhz, psr: str = "",
                       tspan_s: float | None = None, strict: bool = False) -> NoiseModel:
     """Bind ``spec`` to TOAs: times ``t_s`` (N,) [s] (TDB; any origin), raw σ ``sigma_s`` [s],
-    tim ``flags`` (tuple of dict), observing frequencies ``freq_mhz`` (N,).
+    tim ``flags`` (tuple of dict), radio frequencies ``freq_mhz`` (N,) [MHz] scaling the DM basis.
 
     Terms selecting no TOA are listed in one :class:`NoiseWarning` (``strict``: a
     :class:`~jaxtiming.errors.NoiseError`).  T defaults to max(t) − min(t) (PINT, enterprise).
@@ -221,10 +221,23 @@ def build_noise_model(spec: NoiseSpec, *, t_s, sigma_s, flags, freq_mhz, psr: st
                       t_s=t, tspan_s=T)
 
 
-def noise_model_for(psr, spec: NoiseSpec, *, strict: bool = False, tspan_s=None) -> NoiseModel:
+def noise_model_for(psr, spec: NoiseSpec, *, strict: bool = False, tspan_s=None,
+                    dm_frequency: str = "barycentric") -> NoiseModel:
     """:func:`build_noise_model` for a :class:`~jaxtiming.pulsar.Pulsar`: its TDB times from
-    PEPOCH, the tim file's σ (before any par-file noise), flags and observing frequencies."""
+    PEPOCH, the tim file's σ (before any par-file noise), flags, and the radio frequency at
+    which the DM basis is scaled: ``"barycentric"`` (Doppler-shifted, as PINT's ``PLDMNoise``
+    and our dispersion delay) or ``"topocentric"`` (enterprise's ``psr.freqs``); they differ
+    by the Doppler factor, |v/c| ≤ 1e-4."""
     t = np.asarray(psr.data["dt_hi"]) + np.asarray(psr.data["dt_lo"])
+    freq = np.asarray(psr.tim.freq_mhz, dtype=np.float64)
+    if dm_frequency == "barycentric":
+        from jaxtiming.model.astrometry import pulsar_direction
+        from jaxtiming.model.dispersion import barycentric_frequency
+
+        n_t = pulsar_direction(psr.params, psr.data["dt_pos_yr"])
+        freq = np.asarray(barycentric_frequency(psr.data["freq_mhz"], psr.data["ssb_obs_vel_c"], n_t))
+    elif dm_frequency != "topocentric":
+        raise NoiseError(f"dm_frequency must be 'barycentric' or 'topocentric', got {dm_frequency!r}")
     return build_noise_model(spec, t_s=t, sigma_s=np.asarray(psr.tim.error_us) * 1e-6,
-                             flags=psr.tim.flags, freq_mhz=np.asarray(psr.tim.freq_mhz),
-                             psr=psr.name, tspan_s=tspan_s, strict=strict)
+                             flags=psr.tim.flags, freq_mhz=freq, psr=psr.name, tspan_s=tspan_s,
+                             strict=strict)
