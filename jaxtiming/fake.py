@@ -3,7 +3,8 @@
 A schedule of site-arrival times is moved, by a few fixed-point iterations, until the
 noise-free residuals of the model are zero (≤ 1 ns; in practice ~1e-11 s), then optional
 white noise is added at the σ of the par file's white-noise model (EFAC/EQUAD in both
-conventions; ECORR and red noise are not drawn here: :func:`jaxtiming.noise.draw_noise`).  Host-side (it barycentres), JAX for the model.
+conventions; ECORR and red noise are not drawn here: :func:`jaxtiming.noise.draw_noise`).
+Host-side (it barycentres), JAX for the model.
 """
 
 from __future__ import annotations

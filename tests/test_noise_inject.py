@@ -16,7 +16,6 @@ plus 8 single TOAs, three radio frequencies) are compared with the model covaria
   The draws must have no component outside that range (≤ 1e-9 of the smallest kept sd).
 """
 
-import math
 
 import jax
 import numpy as np

@@ -152,7 +152,8 @@ def test_term_selecting_no_toa_warns_once_or_raises():
     from jaxtiming.errors import NoiseError
     from jaxtiming.noise import NoiseSpec, NoiseWarning, WhiteTerm
 
-    spec = NoiseSpec(white=(WhiteTerm("T2EFAC", "be", "X", 1.2, "a.par:3"), WhiteTerm("T2EFAC", "be", "GONE", 1.2, "a.par:4"),
+    spec = NoiseSpec(white=(WhiteTerm("T2EFAC", "be", "X", 1.2, "a.par:3"),
+                            WhiteTerm("T2EFAC", "be", "GONE", 1.2, "a.par:4"),
                             WhiteTerm("ECORR", "be", "ALSO_GONE", 1.0, "a.par:5")), source="a.par")
     with pytest.warns(NoiseWarning, match=r"PSR: 2 noise term\(s\) of a.par select no TOA: T2EFAC -be GONE "
                       r"\(a.par:4\); ECORR -be ALSO_GONE \(a.par:5\)"):

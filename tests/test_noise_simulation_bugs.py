@@ -12,7 +12,6 @@ import warnings
 from dataclasses import replace
 
 import numpy as np
-import pytest
 
 from conftest import PINT_REF
 

@@ -43,8 +43,8 @@ def offline_pint(clock_dir):
     iers.conf.auto_download = False
     iers.conf.auto_max_age = None
     astropy.utils.data.conf.allow_internet = False
-    import skyfield_data
     import pint.solar_system_ephemerides as sse
+    import skyfield_data
     sse.load_kernel("de421", path=os.path.join(os.path.dirname(skyfield_data.__file__), "data", "de421.bsp"))
     import pint
     import pint.observatory as pobs
@@ -91,8 +91,8 @@ def noise_lines(noise_txt):
 
 
 def one(case, psr, extra, data, outdir):
-    import numpy as np
     import astropy.units as u
+    import numpy as np
     import pint.fitter
     import pint.models
     import pint.toa

@@ -8,8 +8,16 @@ into a :class:`NoiseModel`, fit with :func:`jaxtiming.fit.gls_fit`, draw with :f
 from jaxtiming.noise.ecorr import ECORR_DT_S, ECORR_NMIN, ecorr_epochs
 from jaxtiming.noise.fourier import DM_REF_MHZ, chromatic_scale, fourier_basis, powerlaw
 from jaxtiming.noise.inject import COMPONENT_IDS, draw_noise, inject_noise
-from jaxtiming.noise.model import (DEFAULT_NMODES, NoiseModel, NoiseSpec, NoiseWarning, PowerLaw,
-                                   WhiteTerm, build_noise_model, noise_model_for)
+from jaxtiming.noise.model import (
+                                   DEFAULT_NMODES,
+                                   NoiseModel,
+                                   NoiseSpec,
+                                   NoiseWarning,
+                                   PowerLaw,
+                                   WhiteTerm,
+                                   build_noise_model,
+                                   noise_model_for,
+)
 from jaxtiming.noise.readers import RNAMP_FACTOR, noise_from_json, noise_from_nanograv, noise_from_par
 from jaxtiming.noise.white import white_arrays, white_sigma
 
