@@ -16,7 +16,7 @@ import numpy as np
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.schedule import normalise_mjd
 
-__all__ = ["fake_toas", "make_timfile"]
+__all__ = ["fake_toas", "make_timfile", "correlated_noise"]
 
 
 def make_timfile(mjd_int, mjd_frac, *, freq_mhz, error_us, site="pks", flags=None, names=None,
@@ -43,9 +43,13 @@ def make_timfile(mjd_int, mjd_frac, *, freq_mhz, error_us, site="pks", flags=Non
 
 
 def fake_toas(par, tim, *, noise: bool = True, seed: int | None = 0, clock_dir=None,
-              ephem: str | None = None, n_iter: int = 4, tol_s: float = 1e-10):
+              ephem: str | None = None, n_iter: int = 4, tol_s: float = 1e-10,
+              correlated: bool = False):
     """Move the TOAs of ``tim`` (a TimFile: schedule, frequencies, errors, sites, flags) onto the
-    model of ``par`` and optionally add white noise.
+    model of ``par`` and optionally add white noise (``noise``) at the σ of the par file's
+    white-noise model and (``correlated``) its ECORR, red and DM noise
+    (:func:`jaxtiming.noise.noise_from_par`, drawn by :func:`jaxtiming.noise.draw_noise` from
+    ``jax.random.PRNGKey(seed)``; PINT's ``make_fake_toas(add_correlated_noise=True)``).
 
     Returns
     -------
@@ -87,4 +91,19 @@ def fake_toas(par, tim, *, noise: bool = True, seed: int | None = 0, clock_dir=N
         sigma_us = np.asarray(psr.toas.error_us, dtype=np.float64)
         rng = np.random.default_rng(seed)
         mi, mf = normalise_mjd(mi, mf + rng.normal(size=len(mi)) * sigma_us * 1e-6 / 86400.0)
+        if correlated:
+            mi, mf = normalise_mjd(mi, mf + correlated_noise(par, psr, seed) / 86400.0)
     return replace(tim, mjd_int=mi, mjd_frac=mf), worst
+
+
+def correlated_noise(par, psr, seed) -> np.ndarray:
+    """One draw [s] of the par file's ECORR + red + DM noise at ``psr``'s TOAs (zeros if none)."""
+    import jax
+
+    from jaxtiming.noise import draw_noise, noise_from_par, noise_model_for
+
+    nm = noise_model_for(psr, noise_from_par(par))
+    comps = [c for c in nm.components() if c != "white"]
+    if not comps:
+        return np.zeros(nm.ntoa)
+    return np.asarray(draw_noise(jax.random.PRNGKey(0 if seed is None else seed), nm, comps)["total"])

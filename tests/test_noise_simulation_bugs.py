@@ -74,3 +74,32 @@ def test_fake_draws_at_the_noise_model_sigma(tmp_path, shared_data):
     print(f"\nΣ(r/σ_model)²/N = {stat:.3f} (expect 1 ± {math.sqrt(2 / n):.3f}; raw σ would give {1 / efac**2:.3f})")
     assert abs(stat - 1) < Z * math.sqrt(2 / n)
     assert np.array_equal(out.error_us, timf.error_us)        # the tim file keeps raw σ
+
+
+def test_fake_correlated_noise_is_the_noise_models_draw(tmp_path, shared_data):
+    """fake(correlated=True) − fake(correlated=False), same seed (same white draw), equals the
+    red draw of the par file's noise model, up to the Doppler factor by which a shift of
+    arrival time becomes residual (``DOPPLER``: Earth's orbit 0.994e-4 + rotation 0.016e-4 +
+    J1713's orbit 2π a₁/P_b = 0.347e-4, so 1.36e-4) plus 1 ns (the 1e-10 s convergence floor
+    of each of the two fakes, and the residuals' rounding)."""
+    import jax
+
+    from jaxtiming.fake import fake_toas
+    from jaxtiming.io.par import read_par
+    from jaxtiming.io.tim import read_tim
+    from jaxtiming.noise import draw_noise, noise_from_par, noise_model_for
+    from jaxtiming.pulsar import load_pulsar
+
+    par, tim = _par_tim(tmp_path, 1.0)
+    par.write_text(par.read_text() + "TNRedAmp -12.5\nTNRedGam 4.0\nTNRedC 10\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        parf, timf = read_par(str(par)), read_tim(tim)
+        a, _ = fake_toas(parf, timf, noise=True, seed=3)
+        b, _ = fake_toas(parf, timf, noise=True, seed=3, correlated=True)
+        ra, rb = load_pulsar(parf, a).residuals(), load_pulsar(parf, b).residuals()
+        p0 = load_pulsar(parf, timf)
+    want = np.asarray(draw_noise(jax.random.PRNGKey(3), noise_model_for(p0, noise_from_par(parf)), ("red",))["red"])
+    assert np.std(want) > 1e-6                            # the red noise is well above the white
+    DOPPLER = 1.36e-4
+    assert np.max(np.abs((rb - ra) - want)) < DOPPLER * np.max(np.abs(want)) + 1e-9
