@@ -8,6 +8,8 @@ The dense comparison is exact algebra, held to ``TOL_DENSE`` = 1e-8 relative (do
 times the condition number of the small test problem, ~1e6).
 """
 
+import functools
+import pathlib
 import warnings
 
 import jax
@@ -19,7 +21,7 @@ TOL_DP_SIGMA = 0.01
 TOL_ERR = 0.01
 TOL_CHI2 = 1e-3
 TOL_DENSE = 1e-8
-REF = __import__("pathlib").Path(__file__).parent / "data" / "pint_gls"
+REF = pathlib.Path(__file__).parent / "data" / "pint_gls"
 
 
 def _toy(n=120, seed=3):
@@ -132,20 +134,28 @@ DMGP = {"B1937+21_dmgp": (-13.5, 2.5, 30)}
 
 def _pint_case(case, shared_data):
     from jaxtiming.noise import PowerLaw, noise_from_nanograv, noise_model_for
-    from jaxtiming.pulsar import load_pulsar
 
     psr = case.split("_")[0]
     d = shared_data / "NANOGrav_9yv1"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        p = load_pulsar(d / f"{psr}_NANOGrav_9yv1.gls.par", d / f"{psr}_NANOGrav_9yv1.tim",
-                        clock_dir=shared_data / "clock", ephem="DE421", noise=False)
+    p = _load_nanograv(psr, str(shared_data))
     ref = dict(np.load(REF / f"{case}.npz"))
     assert np.array_equal(ref["toa_index"], np.arange(len(p.toas)))     # same TOA order
     spec = noise_from_nanograv(d / f"{psr}_noise.txt")
     if case in DMGP:
         spec = spec.replace(dm=PowerLaw(*DMGP[case]))
     return p, noise_model_for(p, spec), ref
+
+
+@functools.lru_cache(maxsize=2)
+def _load_nanograv(psr, data):
+    """Each pulsar read and barycentred once per test session (the Pulsar is immutable)."""
+    from jaxtiming.pulsar import load_pulsar
+
+    d = pathlib.Path(data) / "NANOGrav_9yv1"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return load_pulsar(d / f"{psr}_NANOGrav_9yv1.gls.par", d / f"{psr}_NANOGrav_9yv1.tim",
+                           clock_dir=pathlib.Path(data) / "clock", ephem="DE421", noise=False)
 
 
 def _compare(res, ref, dp_ours, label):
@@ -195,8 +205,9 @@ def test_gls_matches_pint(psr, shared_data):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="B1855+09 (DD): our residuals differ from PINT's by up to "
-                   "19 ns (the DD delay-order bug fixed elsewhere); PB, A1, ECC then move by "
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="B1855+09 (DD): our residuals differ from PINT's by up to 19 ns "
+                   "(the DD delay-order bug fixed elsewhere); PB, A1, ECC then move by "
                    "0.012–0.016 σ, above the 0.01 σ tolerance.  Remove this mark with that fix.")
 def test_gls_matches_pint_own_residuals_b1855(shared_data):
     from jaxtiming.fit import gls_fit
