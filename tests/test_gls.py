@@ -176,7 +176,15 @@ def _compare(res, ref, dp_ours, label):
 def test_gls_matches_pint(psr, shared_data):
     """Noise model = PINT's (σ, ECORR epochs and weights, red-noise weights), then the GLS step
     on PINT's own pre-fit residuals (isolates the GLS algebra and our design matrix) and, for
-    B1937+21, on ours (end to end; our residuals agree with PINT's to 0.2 ns there)."""
+    B1937+21, on ours (end to end; our residuals agree with PINT's to 0.2 ns there).
+
+    Measured: B1937+21 Δp within 1e-5 σ (PINT residuals) / 0.001 σ (ours), errors 1e-7, χ² 1e-6.
+    B1855+09: Δp within 0.0073 σ and errors within 1.7e-4, all in the DMX values; the cause is
+    the design matrix, not the GLS: our autodiff JUMP and FD columns carry the factor
+    1 + 5.4e-5 (B1855+09's orbital v/c = 2π a₁/P_b: shifting an arrival time moves the binary
+    delay), PINT's analytic columns do not (its JUMP column is exactly ±1).  A dense Cholesky
+    GLS with PINT's design matrix (checked outside the suite) matches PINT to 2e-5 in the errors.
+    """
     from jaxtiming.fit import gls_apply, gls_fit
 
     p, nm, ref = _pint_case(psr, shared_data)
