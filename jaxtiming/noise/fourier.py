@@ -7,8 +7,9 @@ order) at f_k = k/T, k = 1..n, T the span of the TOAs; each pair has prior varia
     P(f) = A² / (12π²) · f_yr^(γ−3) · f^(−γ)   [s² Hz⁻¹],   f_yr = 1/(365.25 d),
 
 the one-sided timing-residual PSD of a power law of characteristic strain amplitude A at 1/yr
-(enterprise ``utils.powerlaw``; PINT ``noise_model.powerlaw`` × ``df``; Lentati et al. 2013,
-PRD 87, 104021, eq. 11; van Haasteren & Vallisneri 2014, MNRAS 446, 1170, eq. 31).  DM noise
+(enterprise ``utils.powerlaw``; PINT 1.1.8 ``noise_model.powerlaw`` × ``df`` in
+``PLRedNoise.get_noise_weights``, which cites Lentati et al. 2014, MNRAS 437, 3004 and
+van Haasteren & Vallisneri 2014, MNRAS 446, 1170).  DM noise
 has each row of its basis scaled by (1400 MHz/ν)² (ν the observing frequency).
 Covariance C = F diag(φ) Fᵀ; it depends on t only through differences, so the time origin is
 free.  Transforms: every function here is pure JAX (jit, vmap, grad safe in A, γ).
