@@ -7,8 +7,9 @@ Per TOA with raw uncertainty σ [s]:
 
 Both combine into σ'² = f² (σ² + q²) + e², f = (Π T2EFAC)·TNEF (see :func:`white_arrays`)
 (:func:`white_sigma`).  Note PINT 1.1.8 reads ``TNEQ`` as an EQUAD added *before* EFAC
-(``ScaleToaError.setup`` turns it into an ``EQUAD``); enterprise's ``MeasurementNoise`` with
-``tnequad=True`` and TempoNest add it after, as here.
+(``ScaleToaError.setup`` turns it into an ``EQUAD``); TempoNest and enterprise's separate
+``TNEquadNoise`` signal (``log10_tnequad``, beside ``MeasurementNoise``'s EFAC) add it after,
+as here; enterprise's ``log10_t2equad`` is the Tempo2 form.
 Transforms: :func:`white_sigma` is pure JAX (jit, vmap, grad safe).
 """
 
