@@ -5,8 +5,10 @@ a 60-parameter design matrix (polynomial, annual terms, DMX-like step columns), 
 EFAC/EQUAD, ECORR on both backends, red and DM power laws.  Timed separately: the factor
 (:func:`jaxtiming.fit.gls_factor`: compile, then the median of repeats) and applying it to a
 batch of residual vectors (:func:`jaxtiming.fit.gls_apply`).  PINT 1.1.8's ``GLSFitter.fit_toas``
-time on B1937+21 (9,730 TOAs, 117 parameters, ECORR, 30 red modes; one step, including its
-residual update), measured by ``tools/make_pint_gls_reference.py``, is printed beside it.
+time on B1937+21 (9,730 TOAs, 118 columns, ECORR, 30 red modes; one step, including its
+design matrix and residual update), measured by ``tools/make_pint_gls_reference.py``, is printed
+beside our :func:`jaxtiming.fit.gls_fit` of the same pulsar (residuals, autodiff design matrix,
+noise model, factor; first and second call).
 
     python benchmarks/bench_gls.py [--repeats N] [--batch B]
 
@@ -53,11 +55,33 @@ def problem(n_toa=10_000, n_par=60, nmodes=30, seed=0):
     return nm, M, rng
 
 
+def real_pulsar(data, clock):
+    """gls_fit of B1937+21 (NANOGrav 9-yr noise, 30 red modes) end to end: first and second call."""
+    import warnings
+
+    from jaxtiming.fit import gls_fit
+    from jaxtiming.noise import noise_from_nanograv, noise_model_for
+    from jaxtiming.pulsar import load_pulsar
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = load_pulsar(data / "B1937+21_NANOGrav_9yv1.gls.par", data / "B1937+21_NANOGrav_9yv1.tim",
+                        clock_dir=clock, ephem="DE421", noise=False)
+    out = {"ntoa": len(p.toas), "npar": len(p.fit_names)}
+    for k in ("first_s", "second_s"):
+        t0 = time.perf_counter()
+        gls_fit(p, noise_model_for(p, noise_from_nanograv(data / "B1937+21_noise.txt")))
+        out[k] = time.perf_counter() - t0
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--batch", type=int, default=100)
     ap.add_argument("--out", default=str(HERE / "results" / "bench_gls.json"))
+    ap.add_argument("--shared", default=str(HERE.parents[1] / "shared" / "data"),
+                    help="shared data folder (for the B1937+21 end-to-end timing; skipped if absent)")
     a = ap.parse_args()
 
     import jax
@@ -87,6 +111,10 @@ def main():
         t0 = time.perf_counter()
         jax.block_until_ready(app(fac, R))
         ta.append(time.perf_counter() - t0)
+    real = None
+    data = pathlib.Path(a.shared) / "NANOGrav_9yv1"
+    if data.is_dir():
+        real = real_pulsar(data, pathlib.Path(a.shared) / "clock")
     pint_s = None
     ref = HERE.parent / "tests" / "data" / "pint_gls" / "B1937+21.npz"
     if ref.exists():
@@ -97,6 +125,7 @@ def main():
            "factor_first_call_s": first, "factor_median_s": statistics.median(times),
            "apply_batch": a.batch, "apply_median_s": statistics.median(ta),
            "apply_per_vector_ms": 1e3 * statistics.median(ta) / a.batch, "pint": pint_s,
+           "b1937_gls_fit": real,
            "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "device": str(jax.devices()[0]),
                        "jax": jax.__version__, "numpy": np.__version__}}
     print(f"GLS, {nm.ntoa} TOAs, {M.shape[1]} parameters, {len(J)} ECORR epochs, {F.shape[1]} Fourier columns")
@@ -104,6 +133,10 @@ def main():
     print(f"{'gls_factor, first call (compile)':34s} {first:9.3f} s")
     print(f"{'gls_factor, compiled (median)':34s} {statistics.median(times):9.3f} s")
     print(f"{f'gls_apply, batch of {a.batch}':34s} {statistics.median(ta):9.3f} s")
+    if real:
+        print(f"{'gls_fit B1937+21, first call':34s} {real['first_s']:9.3f} s  (residuals, autodiff design "
+              f"matrix, noise model, factor)")
+        print(f"{'gls_fit B1937+21, second call':34s} {real['second_s']:9.3f} s")
     if pint_s:
         print(f"{'PINT GLSFitter.fit_toas (B1937+21)':34s} {pint_s['fit_toas_s']:9.3f} s  ({pint_s['ntoa']} TOAs, "
               f"{pint_s['npar']} parameters; stored)")
