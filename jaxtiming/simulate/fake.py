@@ -2,7 +2,9 @@
 
 A schedule of site-arrival times is moved, by a few fixed-point iterations, until the
 noise-free residuals of the model are zero (≤ 1 ns; in practice ~1e-11 s), then optional
-white noise at the TOA uncertainties is added.  Host-side (it barycentres), JAX for the model.
+white noise is added at the σ of the par file's white-noise model (EFAC/EQUAD in both
+conventions; ECORR and red noise are not drawn here: :func:`jaxtiming.noise.draw_noise`).
+Host-side (it barycentres), JAX for the model.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import numpy as np
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.simulate.schedule import normalise_mjd
 
-__all__ = ["fake_toas", "make_timfile"]
+__all__ = ["fake_toas", "make_timfile", "correlated_noise"]
 
 
 def make_timfile(mjd_int, mjd_frac, *, freq_mhz, error_us, site="pks", flags=None, names=None,
@@ -41,9 +43,13 @@ def make_timfile(mjd_int, mjd_frac, *, freq_mhz, error_us, site="pks", flags=Non
 
 
 def fake_toas(par, tim, *, noise: bool = True, seed: int | None = 0, clock_dir=None,
-              ephem: str | None = None, n_iter: int = 4, tol_s: float = 1e-10):
+              ephem: str | None = None, n_iter: int = 4, tol_s: float = 1e-10,
+              correlated: bool = False):
     """Move the TOAs of ``tim`` (a TimFile: schedule, frequencies, errors, sites, flags) onto the
-    model of ``par`` and optionally add white noise.
+    model of ``par`` and optionally add white noise (``noise``) at the σ of the par file's
+    white-noise model and (``correlated``) its ECORR, red and DM noise
+    (:func:`jaxtiming.noise.noise_from_par`, drawn by :func:`jaxtiming.noise.draw_noise` from
+    ``jax.random.PRNGKey(seed)``; PINT's ``make_fake_toas(add_correlated_noise=True)``).
 
     Returns
     -------
@@ -79,6 +85,25 @@ def fake_toas(par, tim, *, noise: bool = True, seed: int | None = 0, clock_dir=N
     if worst > 1e-9:
         raise JaxtimingError(f"fake TOAs did not converge: largest residual {worst:.2e} s after {n_iter} iterations")
     if noise:
+        # white noise at the σ of the par file's noise model (T2EFAC/T2EQUAD/TNEF/TNEQ applied
+        # by load_pulsar to psr.toas), as PINT's make_fake_toas(add_noise=True) does; the tim
+        # file written keeps the raw uncertainties
+        sigma_us = np.asarray(psr.toas.error_us, dtype=np.float64)
         rng = np.random.default_rng(seed)
-        mi, mf = normalise_mjd(mi, mf + rng.normal(size=len(mi)) * tim.error_us * 1e-6 / 86400.0)
+        mi, mf = normalise_mjd(mi, mf + rng.normal(size=len(mi)) * sigma_us * 1e-6 / 86400.0)
+        if correlated:
+            mi, mf = normalise_mjd(mi, mf + correlated_noise(par, psr, seed) / 86400.0)
     return replace(tim, mjd_int=mi, mjd_frac=mf), worst
+
+
+def correlated_noise(par, psr, seed) -> np.ndarray:
+    """One draw [s] of the par file's ECORR + red + DM noise at ``psr``'s TOAs (zeros if none)."""
+    import jax
+
+    from jaxtiming.noise import draw_noise, noise_from_par, noise_model_for
+
+    nm = noise_model_for(psr, noise_from_par(par))
+    comps = [c for c in nm.components() if c != "white"]
+    if not comps:
+        return np.zeros(nm.ntoa)
+    return np.asarray(draw_noise(jax.random.PRNGKey(0 if seed is None else seed), nm, comps)["total"])
