@@ -96,13 +96,30 @@ def _cmd_design(a):
     print(f"wrote design matrix {M.shape[0]} × {M.shape[1]} ({', '.join(psr.fit_names)}) to {a.output}")
 
 
+def _noise_spec(a, psr):
+    """The noise model of ``--noise``: ``par`` (the par file's noise keys), a JSON noise dictionary
+    (``.json``), or a NANOGrav ``PSR_noise.txt`` file (anything else)."""
+    from jaxtiming.noise import noise_from_json, noise_from_nanograv, noise_from_par
+
+    src = a.noise
+    if src is None or src == "par":
+        return noise_from_par(psr.par, nmodes=a.nmodes)
+    if str(src).endswith(".json"):
+        return noise_from_json(src, psr.name, nmodes=a.nmodes)
+    return noise_from_nanograv(src, nmodes=a.nmodes)
+
+
 def _cmd_fit(a):
     from jaxtiming.pulsar import load_pulsar
 
     psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=_fit_list(a.fit))
+    if a.fitter == "gls":
+        return _cmd_fit_gls(a, psr)
+    if a.noise not in (None, "par"):
+        raise JaxtimingError("--noise FILE needs --fitter gls (the WLS fit weights by the par file's white noise)")
     res = psr.fit(iterations=a.iterations)
     if a.json:
-        print(json.dumps(res.to_dict(), indent=2))
+        print(json.dumps({**res.to_dict(), "fitter": "wls"}, indent=2))
         return
     print(f"PSR {psr.name}: {len(psr.toas)} TOAs, {len(res.names)} fitted parameters")
     print(f"{'parameter':10s} {'value':>26s} {'formal error':>14s} {'scaled error':>14s}")
@@ -110,6 +127,33 @@ def _cmd_fit(a):
         print(f"{k:10s} {res.values[k]:26.17g} {e:14.4e} {s:14.4e}")
     print(f"pre-fit wrms {res.prefit_wrms_us:.4f} us; post-fit wrms {res.wrms_us:.4f} us; "
           f"reduced chi2 {res.chi2_reduced:.4f} ({res.dof} dof)")
+
+
+def _cmd_fit_gls(a, psr):
+    """One linearised GLS step with the noise model of ``--noise`` (white, ECORR, red, DM)."""
+    from jaxtiming.fit import gls_fit
+    from jaxtiming.noise import noise_model_for
+
+    if a.iterations != 1:
+        raise JaxtimingError("--fitter gls is one linearised step (PINT's GLSFitter.fit_toas(maxiter=1)); "
+                             "drop --iterations")
+    nm = noise_model_for(psr, _noise_spec(a, psr))
+    res = gls_fit(psr, nm)
+    chi2r = res.chi2 / res.dof if res.dof > 0 else float("nan")
+    scaled = np.asarray(res.formal_error) * np.sqrt(chi2r)
+    if a.json:
+        print(json.dumps({"fitter": "gls", "noise": str(a.noise or "par"),
+                          "parameters": {k: {"value": float(res.values[k]), "formal_error": float(e),
+                                             "formal_error_scaled": float(sc)}
+                                         for k, e, sc in zip(res.names, res.formal_error, scaled)},
+                          "chi2": float(res.chi2), "dof": int(res.dof), "chi2_reduced": float(chi2r)}, indent=2))
+        return
+    print(f"PSR {psr.name}: {len(psr.toas)} TOAs, {len(res.names)} fitted parameters, GLS "
+          f"(noise: {a.noise or 'par'})")
+    print(f"{'parameter':10s} {'value':>26s} {'formal error':>14s}")
+    for k, e in zip(res.names, res.formal_error):
+        print(f"{k:10s} {res.values[k]:26.17g} {e:14.4e}")
+    print(f"chi2 {res.chi2:.4f} ({res.dof} dof; reduced {chi2r:.4f})")
 
 
 def _band(s):
@@ -371,9 +415,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_clock(p)
     p.set_defaults(func=_cmd_design)
 
-    p = sub.add_parser("fit", help="weighted least-squares fit")
+    p = sub.add_parser("fit", help="weighted (wls) or generalised (gls) least-squares fit")
     _add_par_tim_fit(p)
     p.add_argument("--iterations", type=int, default=1, help="Gauss–Newton iterations (1: linearised fit)")
+    p.add_argument("--fitter", default="wls", choices=["wls", "gls"],
+                   help="wls: white noise only; gls: with the noise model's ECORR, red and DM noise")
+    p.add_argument("--noise", help="noise model for gls: 'par' (the par file's keys; default), "
+                                   "a NANOGrav PSR_noise.txt file, or an enterprise JSON noise dictionary")
+    p.add_argument("--nmodes", type=int, default=30, help="Fourier modes of red/DM noise without TNRedC/TNDMC")
     p.add_argument("--json", action="store_true")
     _add_clock(p)
     p.set_defaults(func=_cmd_fit)

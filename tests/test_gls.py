@@ -9,6 +9,7 @@ times the condition number of the small test problem, ~1e6).
 """
 
 import functools
+import json
 import pathlib
 import warnings
 
@@ -277,3 +278,25 @@ def test_gls_chi2_is_differentiable_in_the_noise_parameters():
     h = 1e-4
     fd = [(float(chi2(x0.at[i].add(h))) - float(chi2(x0.at[i].add(-h)))) / (2 * h) for i in range(2)]
     assert np.allclose(g, fd, rtol=1e-5)
+
+
+def test_cli_fit_gls_json_matches_pint(shared_data, capsys):
+    """``jaxtiming fit --fitter gls --noise PSR_noise.txt --json`` on B1937+21: the WLS command's
+    JSON layout, χ² within 0.1% of PINT 1.1.8's GLSFitter (stored reference) and every formal
+    error within 1% (the tolerances of the library comparison above)."""
+    from jaxtiming.cli import main
+
+    ref = dict(np.load(REF / "B1937+21.npz"))
+    d = shared_data / "NANOGrav_9yv1"
+    assert main(["fit", "--par", str(d / "B1937+21_NANOGrav_9yv1.gls.par"), "--tim", str(d / "B1937+21_NANOGrav_9yv1.tim"),
+                 "--fitter", "gls", "--noise", str(d / "B1937+21_noise.txt"), "--clock-dir", str(shared_data / "clock"),
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["fitter"] == "gls" and set(out) >= {"parameters", "chi2", "dof", "chi2_reduced"}
+    assert abs(out["chi2"] / float(ref["chi2"]) - 1) < 1e-3
+    names = [str(n) for n in ref["names"]]
+    for n, e in zip(names, ref["err"]):
+        if n in out["parameters"]:
+            assert abs(out["parameters"][n]["formal_error"] / float(e) - 1) < 1e-2, n
+    assert main(["fit", "--par", str(d / "B1937+21_NANOGrav_9yv1.gls.par"), "--tim", str(d / "B1937+21_NANOGrav_9yv1.tim"),
+                 "--noise", str(d / "B1937+21_noise.txt")]) == 2
