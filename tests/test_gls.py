@@ -288,8 +288,8 @@ def test_cli_fit_gls_json_matches_pint(shared_data, capsys):
 
     ref = dict(np.load(REF / "B1937+21.npz"))
     d = shared_data / "NANOGrav_9yv1"
-    assert main(["fit", "--par", str(d / "B1937+21_NANOGrav_9yv1.gls.par"), "--tim", str(d / "B1937+21_NANOGrav_9yv1.tim"),
-                 "--fitter", "gls", "--noise", str(d / "B1937+21_noise.txt"), "--clock-dir", str(shared_data / "clock"),
+    files = ["--par", str(d / "B1937+21_NANOGrav_9yv1.gls.par"), "--tim", str(d / "B1937+21_NANOGrav_9yv1.tim")]
+    assert main(["fit", *files, "--fitter", "gls", "--noise", str(d / "B1937+21_noise.txt"), "--clock-dir", str(shared_data / "clock"),
                  "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["fitter"] == "gls" and set(out) >= {"parameters", "chi2", "dof", "chi2_reduced"}
@@ -298,5 +298,4 @@ def test_cli_fit_gls_json_matches_pint(shared_data, capsys):
     for n, e in zip(names, ref["err"]):
         if n in out["parameters"]:
             assert abs(out["parameters"][n]["formal_error"] / float(e) - 1) < 1e-2, n
-    assert main(["fit", "--par", str(d / "B1937+21_NANOGrav_9yv1.gls.par"), "--tim", str(d / "B1937+21_NANOGrav_9yv1.tim"),
-                 "--noise", str(d / "B1937+21_noise.txt")]) == 2
+    assert main(["fit", *files, "--noise", str(d / "B1937+21_noise.txt")]) == 2
