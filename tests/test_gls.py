@@ -289,7 +289,8 @@ def test_cli_fit_gls_json_matches_pint(shared_data, capsys):
     ref = dict(np.load(REF / "B1937+21.npz"))
     d = shared_data / "NANOGrav_9yv1"
     files = ["--par", str(d / "B1937+21_NANOGrav_9yv1.gls.par"), "--tim", str(d / "B1937+21_NANOGrav_9yv1.tim")]
-    assert main(["fit", *files, "--fitter", "gls", "--noise", str(d / "B1937+21_noise.txt"), "--clock-dir", str(shared_data / "clock"),
+    assert main(["fit", *files, "--fitter", "gls", "--noise", str(d / "B1937+21_noise.txt"),
+                 "--clock-dir", str(shared_data / "clock"),
                  "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["fitter"] == "gls" and set(out) >= {"parameters", "chi2", "dof", "chi2_reduced"}
