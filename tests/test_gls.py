@@ -214,10 +214,8 @@ def test_gls_matches_pint(psr, shared_data):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="B1855+09 (DD): our residuals differ from PINT's by up to 19 ns "
-                   "(the DD delay-order bug fixed elsewhere); PB, A1, ECC then move by "
-                   "0.012–0.016 σ, above the 0.01 σ tolerance.  Remove this mark with that fix.")
+# measured: max |Δp − PINT| = 0.0001 σ (FD3, DMX), errors within 3.1e-5, χ² within 4.4e-6 (was 0.016 σ
+# before the DD delay-order fix: the JUMPs and FD entered the binary's time)
 def test_gls_matches_pint_own_residuals_b1855(shared_data):
     from jaxtiming.fit import gls_fit
 
