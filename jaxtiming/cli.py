@@ -12,6 +12,7 @@ _T_START = _time.perf_counter()
 
 import argparse  # noqa: E402
 import json  # noqa: E402
+import math  # noqa: E402
 import os  # noqa: E402
 import sys  # noqa: E402
 import warnings  # noqa: E402
@@ -49,6 +50,22 @@ def _add_target_and_spectrum(p, multi=False):
     p.add_argument("--no-pulsar-term", action="store_true")
 
 
+def _output_file(path, *suffixes) -> str:
+    """``path`` as an output file: not a directory, in an existing writable directory, with one of
+    ``suffixes`` when given; checked before any work is done."""
+    p = os.fspath(path)
+    if suffixes and not p.endswith(suffixes):
+        raise JaxtimingError(f"-o {p}: the file name must end in {' or '.join(suffixes)}")
+    if os.path.isdir(p):
+        raise JaxtimingError(f"-o {p}: is a directory; give a file name")
+    parent = os.path.dirname(os.path.abspath(p))
+    if not os.path.isdir(parent):
+        raise JaxtimingError(f"-o {p}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise JaxtimingError(f"-o {p}: directory {parent} is not writable")
+    return p
+
+
 def _fit_list(s):
     return None if s is None else tuple(x for x in s.split(",") if x)
 
@@ -59,6 +76,7 @@ def _cmd_fake(a):
     from jaxtiming.simulate.fake import fake_toas, make_timfile
     from jaxtiming.simulate.schedule import session_schedule, uniform_schedule
 
+    _output_file(a.output, ".tim")
     par = read_par(a.par)
     rng = np.random.default_rng(a.seed)
     if a.like:
@@ -85,6 +103,7 @@ def _cmd_fake(a):
 def _cmd_design(a):
     from jaxtiming.pulsar import load_pulsar
 
+    _output_file(a.output, ".npz")
     psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=_fit_list(a.fit))
     M = psr.design_matrix()
     from jaxtiming.fit import formal_errors, wls_factor
@@ -163,6 +182,8 @@ def _band(s):
         lo, hi = (float(x) for x in s.split(":"))
     except ValueError:
         raise JaxtimingError(f"--band must be FLO:FHI in Hz, got {s!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+        raise JaxtimingError(f"--band {s}: need 0 < FLO < FHI (finite, Hz)")
     return (lo, hi)
 
 
@@ -278,8 +299,8 @@ def _cmd_sweep(a):
                       white=not a.no_white, pulsar_term=not a.no_pulsar_term,
                       common_random=a.common_random, fit=a.fit, path=a.path, seed=a.seed,
                       distance_kpc=a.distance_kpc, n_freqs=a.n_freqs, phase_wrap=a.phase_wrap)
-    cfg.validate()
     cfg = cfg.resolved()
+    _output_file(a.output)
     if a.array or a.dask or len(a.par or []) > 1 or len(a.tim or []) > 1:
         return _cmd_sweep_array(a, cfg, _T_START)
     a.par, a.tim = (a.par or [None])[0], (a.tim or [None])[0]
@@ -308,9 +329,7 @@ def _cmd_inject(a):
     from jaxtiming.montecarlo import config_json, inject_residuals, shifted_tim
     from jaxtiming.pulsar import load_pulsar
 
-    out = str(a.output)
-    if not out.endswith((".tim", ".npz")):
-        raise JaxtimingError("-o must end in .tim (TOAs with the background added) or .npz (residuals)")
+    out = _output_file(a.output, ".tim", ".npz")
     psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem)
     res, cfg = inject_residuals(psr, a.amplitude, spectrum=a.spectrum, band=_band(a.band), sources=a.sources,
                                 generator=a.generator, pulsar_term=not a.no_pulsar_term,
@@ -388,22 +407,72 @@ def _cmd_paper(a):
               seed=a.seed, workers=a.workers, jumps=a.jumps, log=lambda m: print(m, flush=True))
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``jaxtiming CMD: error: ...``, exit status 2), like every
+    other user error of the command line."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _count(text: str) -> int:
+    """A whole number >= 1 (realisations, sources, workers, ...)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return v
+
+
+def _positive(text: str) -> float:
+    """A finite number > 0 (amplitudes, distances, uncertainties, frequencies)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} must be finite and > 0")
+    return v
+
+
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} must be finite")
+    return v
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="jaxtiming", description="JAX-vectorised, differentiable pulsar-timing simulator")
-    sub = ap.add_subparsers(dest="command", required=True)
+    ap = _Parser(prog="jaxtiming", description="JAX-vectorised, differentiable pulsar-timing simulator")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("fake", help="fake TOAs consistent with a par file")
     p.add_argument("--par", required=True)
-    p.add_argument("--mjd", nargs=2, type=float, metavar=("START", "END"))
-    p.add_argument("--ntoa", type=int)
-    p.add_argument("--error-us", type=float, help="TOA uncertainty [µs]")
-    p.add_argument("--freq-mhz", type=float, nargs="+",
+    p.add_argument("--mjd", nargs=2, type=_finite, metavar=("START", "END"))
+    p.add_argument("--ntoa", type=_count)
+    p.add_argument("--error-us", type=_positive, help="TOA uncertainty [µs]")
+    p.add_argument("--freq-mhz", type=_positive, nargs="+",
                    help="observing frequencies, cycled over the TOAs (default 1400)")
     p.add_argument("--site", default="pks")
     p.add_argument("--schedule", choices=["uniform", "sessions"], default="uniform",
                    help="evenly spaced (default) or observing sessions with gaps")
     p.add_argument("--like", help="copy the schedule, frequencies, sites and flags of this tim file")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--no-noise", action="store_true", help="noise-free TOAs")
     p.add_argument("-o", "--output", required=True)
     _add_clock(p)
@@ -417,12 +486,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("fit", help="weighted (wls) or generalised (gls) least-squares fit")
     _add_par_tim_fit(p)
-    p.add_argument("--iterations", type=int, default=1, help="Gauss–Newton iterations (1: linearised fit)")
+    p.add_argument("--iterations", type=_count, default=1, help="Gauss–Newton iterations (1: linearised fit)")
     p.add_argument("--fitter", default="wls", choices=["wls", "gls"],
                    help="wls: white noise only; gls: with the noise model's ECORR, red and DM noise")
     p.add_argument("--noise", help="noise model for gls: 'par' (the par file's keys; default), "
                                    "a NANOGrav PSR_noise.txt file, or an enterprise JSON noise dictionary")
-    p.add_argument("--nmodes", type=int, default=30, help="Fourier modes of red/DM noise without TNRedC/TNDMC")
+    p.add_argument("--nmodes", type=_count, default=30, help="Fourier modes of red/DM noise without TNRedC/TNDMC")
     p.add_argument("--json", action="store_true")
     _add_clock(p)
     p.set_defaults(func=_cmd_fit)
@@ -430,15 +499,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("inject", help="add a GW background to the TOAs (.tim) or write its residuals (.npz)")
     p.add_argument("--par", required=True)
     p.add_argument("--tim", required=True)
-    p.add_argument("--amplitude", type=float, required=True, help="A of h_c at f = 1/yr")
+    p.add_argument("--amplitude", type=_positive, required=True, help="A of h_c at f = 1/yr")
     p.add_argument("--spectrum", default="powerlaw", help="powerlaw | broken:MODEL | ultralow")
     p.add_argument("--band", help="FLO:FHI [Hz] (default: the spectrum's band, else 1e-9:1e-7)")
-    p.add_argument("--sources", type=int, default=1000)
+    p.add_argument("--sources", type=_count, default=1000)
     p.add_argument("--generator", default="planewave", choices=["planewave", "fourier"])
     p.add_argument("--no-pulsar-term", action="store_true")
-    p.add_argument("--distance-kpc", type=float, help="pulsar distance (default 1/PX)")
-    p.add_argument("--realisations", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--distance-kpc", type=_positive, help="pulsar distance (default 1/PX)")
+    p.add_argument("--realisations", type=_count, default=1)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("-o", "--output", required=True)
     _add_clock(p)
     p.set_defaults(func=_cmd_inject)
@@ -456,11 +525,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--array", help="array mode, one shared background: a directory of NAME.par + NAME.tim pairs, "
                         "or a TOML file of [[pulsar]] tables (par, tim)")
     p.add_argument("--dask", help="run the tasks on Dask: local:N (N worker processes here) or a scheduler address")
-    p.add_argument("--realisations", type=int, default=1000)
-    p.add_argument("--sources", type=int, default=1000)
+    p.add_argument("--realisations", type=_count, default=1000)
+    p.add_argument("--sources", type=_count, default=1000)
     p.add_argument("--generator", default="planewave", choices=["planewave", "fourier"])
-    p.add_argument("--n-freqs", type=int, default=200, help="Fourier bins of the Gaussian generator")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-freqs", type=_count, default=200, help="Fourier bins of the Gaussian generator")
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--no-white", action="store_true", help="no white noise")
     p.add_argument("--common-random", action="store_true",
                    help="the same random numbers at every amplitude (default: independent, as the paper)")
@@ -468,9 +537,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--phase-wrap", action="store_true")
     p.add_argument("--path", default="fast", choices=["fast", "direct"],
                    help="exact fast path (default) or explicit residuals at every TOA")
-    p.add_argument("--distance-kpc", type=float, help="pulsar distance for the pulsar term (default 1/PX)")
-    p.add_argument("--chunk", type=int, help="realisations per task (multiple of 50; default all of one amplitude)")
-    p.add_argument("--workers", type=int, help="processes (default: the CPU cores)")
+    p.add_argument("--distance-kpc", type=_positive, help="pulsar distance for the pulsar term (default 1/PX)")
+    p.add_argument("--chunk", type=_count, help="realisations per task (multiple of 50; default all of one amplitude)")
+    p.add_argument("--workers", type=_count, help="processes (default: the CPU cores)")
     p.add_argument("-o", "--output", required=True, help="results file (NetCDF-4)")
     _add_clock(p)
     p.set_defaults(func=_cmd_sweep)
@@ -479,7 +548,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--par", required=True)
     p.add_argument("--tim", required=True)
     p.add_argument("--fit", action="store_true", help="fit the par file's fitted parameters and JUMPs")
-    p.add_argument("--iterations", type=int, default=2, help="Gauss–Newton iterations of the fit")
+    p.add_argument("--iterations", type=_count, default=2, help="Gauss–Newton iterations of the fit")
     p.add_argument("--no-noise", action="store_true",
                    help="ignore the par file's T2EFAC/T2EQUAD/TNEF/TNEQ (tim-file errors only)")
     p.add_argument("-o", "--output", help="residual plot (PNG/PDF): against MJD and orbital phase")
@@ -494,8 +563,8 @@ def build_parser() -> argparse.ArgumentParser:
                                   "instead of the built-in pulsars")
     p.add_argument("--switch-data", help="real data (same layout) for the 'sampling' switch of a built-in run "
                                          "(default $JAXTIMING_DATA; none: that switch is not tried)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, help="processes for the large sweeps (default: the CPU cores)")
+    p.add_argument("--seed", type=_seed, default=0)
+    p.add_argument("--workers", type=_count, help="processes for the large sweeps (default: the CPU cores)")
     from jaxtiming.paper.config import JUMP_STRUCTURES
 
     p.add_argument("--jumps", default="infer", choices=("infer", *JUMP_STRUCTURES),
@@ -548,7 +617,10 @@ def main(argv=None) -> int:
     be read or written) print one line and return 2; anything else is a bug and raises with its
     traceback.  Process-wide settings (environment variables for workers, the warning format)
     are scoped to the call and restored afterwards."""
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as e:                 # --help (0) or a malformed command line (2, one line)
+        return int(e.code or 0)
     env = _process_environment(args)
     saved = {k: os.environ.get(k) for k in (*env, "JAX_COMPILATION_CACHE_DIR",
                                             "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS")}

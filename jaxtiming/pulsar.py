@@ -345,10 +345,17 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
         names = default_fit(par, fitted_jumps)
     else:
         req = [k.strip() for k in fit if k.strip() and k.strip() != "Offset"]
+        dup = sorted({k for k in req if req.count(k) > 1})
+        if dup:
+            raise ModelError(f"{par.path}: fit list names {', '.join(dup)} more than once")
         bad = [k for k in req if not is_fittable(k) and k not in masks]
         if bad:
             raise ModelError(f"cannot fit {', '.join(bad)}: not a parameter of this timing model "
                              f"(fittable: {', '.join(FITTABLE)}, DMX_nnnn, FDn, DMOFF_nnnn, JUMPn)")
+        if spec.binary is None:
+            orbital = [k for k in req if k in FITTABLE[FITTABLE.index("PB"):]]
+            if orbital:
+                raise ModelError(f"{par.path}: cannot fit {', '.join(orbital)}: the par file has no BINARY model")
         missing = [k for k in req if k not in p]
         for k in missing:
             p[k] = 0.0

@@ -23,6 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxtiming.constants import DAY_S
+from jaxtiming.errors import JaxtimingError
 from jaxtiming.montecarlo._kernel import N_UNIFORM, direct_residuals, source_sinusoids
 from jaxtiming.montecarlo._sweep import RNG_BLOCK, SweepConfig, _pulsar_distance_m, draw_gaussian_inputs, draw_inputs
 
@@ -81,6 +82,9 @@ def inject_residuals(psr, amplitude: float, *, spectrum="powerlaw", band=None, s
             draw_gaussian_inputs(cfg.seed, amplitude_index, b, F.shape[1], 1, 2,
                                  out=(xi[sl], np.empty((RNG_BLOCK, 1)), np.empty((RNG_BLOCK, 2))))
         res = (cfg.amplitudes[0] * sd * xi[:n]) @ F.T
+    if not np.all(np.isfinite(res)):
+        raise JaxtimingError(f"{psr.name}: the injected residuals overflowed at amplitude {amplitude:g} "
+                             "(not finite); use a physical amplitude")
     config = {"amplitude": float(amplitude), "spectrum": spec.name or str(spectrum), "band": list(cfg.band),
               "sources": cfg.sources, "generator": cfg.generator, "pulsar_term": cfg.pulsar_term,
               "realisations": R, "seed": cfg.seed, "amplitude_index": int(amplitude_index), "distance_m": dist,
