@@ -82,8 +82,9 @@ def _real(name, par, tim, shared_data):
         psr = load_pulsar(par, tim, clock_dir=CLOCK, ephem="DE421")
     ours = psr.residuals()
     mjd = np.asarray(psr.toas.mjd_int, float) + np.asarray(psr.toas.mjd_frac)
-    assert np.allclose(np.sort(mjd), np.sort(z["mjd"]), rtol=0, atol=1e-9)
-    d = ours[np.argsort(mjd, kind="stable")] - z["residual_s"][np.argsort(z["mjd"], kind="stable")]
+    # both codes keep the tim file's order; PINT's MJDs include the clock corrections (~30 µs)
+    assert len(mjd) == len(z["mjd"]) and np.max(np.abs(mjd - z["mjd"])) * 86400 < 1e-3
+    d = ours - z["residual_s"]
     d = d - d.mean()
     print(name, f"rms {np.sqrt(np.mean(d**2)):.2e} s, max {np.max(np.abs(d)):.2e} s")
     return psr, d

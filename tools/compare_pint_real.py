@@ -43,6 +43,7 @@ def run_pint(out):
             r = pint.residuals.Residuals(t, m, subtract_mean=False).time_resids.to_value("s")
         res[f"{name}_r"] = np.asarray(r, dtype=np.float64)
         res[f"{name}_mjd"] = np.asarray(t.get_mjds().value, dtype=np.float64)
+        res[f"{name}_freq"] = np.asarray(t.get_freqs().to_value("MHz"), dtype=np.float64)
         print(name, len(r), flush=True)
     np.savez_compressed(out, **res)
 
@@ -60,9 +61,11 @@ def run_ours(ref):
             psr = load_pulsar(par, tim, clock_dir=f"{D}/clock", ephem="DE421")
         r = psr.residuals()
         rp = z[f"{name}_r"]
-        # PINT sorts nothing by default; align by MJD order in case
+        # both codes keep the tim file's order (PINT's get_mjds include the clock corrections,
+        # ~30 µs, so they are compared loosely)
         mo = np.asarray(psr.toas.mjd_int, float) + np.asarray(psr.toas.mjd_frac)
-        io, ip = np.argsort(mo, kind="stable"), np.argsort(z[f"{name}_mjd"], kind="stable")
+        assert len(mo) == len(rp) and np.max(np.abs(mo - z[f"{name}_mjd"])) * 86400 < 1e-3
+        io = ip = np.arange(len(mo))
         d = r[io] - rp[ip]
         d = (d - d.mean()) * 1e9
         print(f"{name:12s} {psr.spec.binary:7s} {len(d):6d} {np.sqrt(np.mean(d**2)):8.3f} "
