@@ -61,11 +61,12 @@ def run_ours(ref):
             psr = load_pulsar(par, tim, clock_dir=f"{D}/clock", ephem="DE421")
         r = psr.residuals()
         rp = z[f"{name}_r"]
-        # both codes keep the tim file's order (PINT's get_mjds include the clock corrections,
-        # ~30 µs, so they are compared loosely)
+        # align by frequency, then MJD (TOAs may share an MJD, and PINT may reorder an
+        # observation's channels); PINT's MJDs include the clock corrections (~30 µs)
         mo = np.asarray(psr.toas.mjd_int, float) + np.asarray(psr.toas.mjd_frac)
-        assert len(mo) == len(rp) and np.max(np.abs(mo - z[f"{name}_mjd"])) * 86400 < 1e-3
-        io = ip = np.arange(len(mo))
+        io = np.lexsort((mo, np.asarray(psr.toas.freq_mhz)))
+        ip = np.lexsort((z[f"{name}_mjd"], z[f"{name}_freq"]))
+        assert len(io) == len(ip) and np.max(np.abs(mo[io] - z[f"{name}_mjd"][ip])) * 86400 < 1e-3
         d = r[io] - rp[ip]
         d = (d - d.mean()) * 1e9
         print(f"{name:12s} {psr.spec.binary:7s} {len(d):6d} {np.sqrt(np.mean(d**2)):8.3f} "

@@ -6,8 +6,8 @@ frequency: DM polynomial or Tempo2 DMMODEL, DMX, solar wind) → **binary** → 
 evolution delay → JUMPs → spin phase. The binary is evaluated at the barycentric time minus the
 delays *before* it (astrometry, solar Shapiro, dispersion, solar wind) only: FD comes after the
 binary in PINT (``frequency_dependent`` follows ``pulsar_system``), and JUMPs are phase offsets
-(PINT ``PhaseJump``, ``phase_jump`` after ``spindown``; Tempo2 also applies JUMPs as offsets of
-the residual, outside the barycentric time its binary model sees). A JUMP of J seconds enters
+(PINT ``PhaseJump``, ``phase_jump`` after ``spindown``; Tempo2's ``formResiduals`` likewise
+evaluates the binary delay at the barycentric time and adds each JUMP as a phase JUMP·F0). A JUMP of J seconds enters
 here as a −J delay after the binary: the spin phase moves by J·F(t), PINT's ``PhaseJump`` J·F0
 up to J·F1·(t − PEPOCH) (< 1e-10 cycles for a 1 ms JUMP). The earlier order (FD and JUMPs
 before the binary) shifted the binary's time by the FD/JUMP delay and so changed its delay by
