@@ -1,4 +1,7 @@
-"""DDK (Kopeikin-corrected DD) and Tempo2-T2 binary delays, and the binary dispatcher.
+"""DDK (Kopeikin-corrected DD) and Tempo2-T2 binary delays, and the DD-family dispatcher.
+
+The dispatcher over every model (ELL1, ELL1H, BT, DDH too) is
+:func:`jaxtiming.model.binary.binary_delay`.
 
 Parameters: the DD set (see :mod:`jaxtiming.model.binary_dd`) plus KIN [deg], KOM [deg],
 PX [mas], PMRA [mas/yr] (= μ_α cos δ), PMDEC [mas/yr].  SINI is not used by DDK/T2 (it is
