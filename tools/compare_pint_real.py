@@ -61,12 +61,13 @@ def run_ours(ref):
             psr = load_pulsar(par, tim, clock_dir=f"{D}/clock", ephem="DE421")
         r = psr.residuals()
         rp = z[f"{name}_r"]
-        # align by frequency, then MJD (TOAs may share an MJD, and PINT may reorder an
-        # observation's channels); PINT's MJDs include the clock corrections (~30 µs)
+        # align by frequency, then MJD (TOAs may share an MJD).  PINT's get_mjds() differ from
+        # the tim file's by the clock corrections (~30 µs) and, on MJD 56108 (the day after the
+        # 2012 leap second), by frac × 1 s in its float MJD: a loose check only
         mo = np.asarray(psr.toas.mjd_int, float) + np.asarray(psr.toas.mjd_frac)
         io = np.lexsort((mo, np.asarray(psr.toas.freq_mhz)))
         ip = np.lexsort((z[f"{name}_mjd"], z[f"{name}_freq"]))
-        assert len(io) == len(ip) and np.max(np.abs(mo[io] - z[f"{name}_mjd"][ip])) * 86400 < 1e-3
+        assert len(io) == len(ip) and np.max(np.abs(mo[io] - z[f"{name}_mjd"][ip])) * 86400 < 1.0
         d = r[io] - rp[ip]
         d = (d - d.mean()) * 1e9
         print(f"{name:12s} {psr.spec.binary:7s} {len(d):6d} {np.sqrt(np.mean(d**2)):8.3f} "
