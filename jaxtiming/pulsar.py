@@ -340,7 +340,8 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
         dmoff = {f"DMOFF_{i + 1:04d}": d.mjd for i, d in enumerate(par.dmoff)}
         params.update({f"DMOFF_{i + 1:04d}": d.value for i, d in enumerate(par.dmoff)})
     p, data, spec = build_model(params, par.epochs, toas, binary=par.binary, jumps=masks, dmx=dmx,
-                                dmoff_mjd=dmoff, dm_series=dm_series or dm_series_of(par))
+                                dmoff_mjd=dmoff, dm_series=dm_series or dm_series_of(par),
+                                f0_lo=f0_remainder(par))
     if fit is None:
         names = default_fit(par, fitted_jumps)
     else:
@@ -362,6 +363,21 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
         names = ("Offset", *req)
     return Pulsar(name=par.psr, par=par, tim=tim, toas=toas, params=p, data=data, spec=spec,
                   fit_names=tuple(names), noise=noise_report)
+
+
+def f0_remainder(par) -> float:
+    """The par file's decimal F0 minus its float64 value [Hz] (0 when F0 was converted or is
+    exactly a float64): what the float64 ``params["F0"]`` drops, kept by the spin phase."""
+    from fractions import Fraction
+
+    text = par.value_text.get("F0")
+    if text is None or "F0" not in par.params:
+        return 0.0
+    try:
+        exact = Fraction(text.replace("D", "e").replace("d", "e"))
+    except (ValueError, ZeroDivisionError):
+        return 0.0
+    return float(exact - Fraction(par.params["F0"]))
 
 
 def dm_series_of(par) -> str:

@@ -53,3 +53,33 @@ def test_phase_gradient_is_time():
     dt = np.asarray(dt_hi + dt_lo)
     assert np.allclose(np.asarray(g0), dt, rtol=1e-15)
     assert np.allclose(np.asarray(g1), dt**2 / 2, rtol=1e-15)
+
+
+def test_decimal_f0_beyond_float64_is_kept_in_the_phase():
+    """A par file's F0 that float64 cannot hold: the spin phase uses the exact decimal (as Tempo2
+    and PINT in extended precision).  Checked against exact rational arithmetic, Fraction(F0) ·
+    Δt, over ±10 years: the fractional phase agrees to 1e-9 cycles (the documented precision of
+    spin_phase); with the float64 F0 alone it would be off by |F0 − float64(F0)|·Δt ≈ 3e-6 cycles."""
+    from fractions import Fraction
+
+    import numpy as np
+
+    from jaxtiming.io.par import parse_par
+    from jaxtiming.model.spin import f0_split_scale, spin_phase
+    from jaxtiming.pulsar import f0_remainder
+
+    text = "173.68794581218113"
+    pf = parse_par(f"PSRJ X\nRAJ 01:00:00\nDECJ 10:00:00\nF0 {text} 1\nPEPOCH 55000\n")
+    lo = f0_remainder(pf)
+    assert lo == float(Fraction(text) - Fraction(pf.params["F0"])) and lo != 0.0
+    days = np.array([-3652.0, -1000.0, 0.0, 1234.0, 3652.0])
+    dt_hi = days * 86400.0
+    dt_lo = np.array([0.123456789, 4567.891, 0.0, 86399.5, 12.25])
+    big, small = spin_phase({"F0": pf.params["F0"]}, dt_hi, dt_lo, f0_split_scale(pf.params["F0"]), lo)
+    for b, s, h, l in zip(np.asarray(big), np.asarray(small), dt_hi, dt_lo):
+        exact = Fraction(text) * (Fraction(float(h)) + Fraction(float(l)))
+        ours = Fraction(float(b)) + Fraction(float(s))
+        assert abs(float(ours - exact)) < 1e-9
+    nolo_big, nolo_small = spin_phase({"F0": pf.params["F0"]}, dt_hi, dt_lo, f0_split_scale(pf.params["F0"]))
+    drift = abs(float(nolo_small[-1] - small[-1]))
+    assert 1e-6 < drift < 1e-5          # what the float64 F0 alone would lose at 10 yr

@@ -25,7 +25,7 @@ def f0_split_scale(f0: float) -> float:
     return 2.0 ** (20 - math.ceil(math.log2(abs(f0))))
 
 
-def spin_phase(params, dt_hi, dt_lo, f0_scale):
+def spin_phase(params, dt_hi, dt_lo, f0_scale, f0_lo=0.0):
     """Pulse phase φ(t) = F0 Δt + F1 Δt²/2 + F2 Δt³/6, as (integer-like part, small part) [cycles].
 
     Parameters
@@ -38,6 +38,10 @@ def spin_phase(params, dt_hi, dt_lo, f0_scale):
         The rest of (emission time − PEPOCH) [s] (day fractions minus all delays), |dt_lo| ≲ 1e5 s.
     f0_scale : float
         From :func:`f0_split_scale` (static per pulsar).
+    f0_lo : float
+        The par file's decimal F0 minus its nearest float64 ``params["F0"]`` [Hz] (≤ half an ulp,
+        ~1e-14 Hz): the phase uses F0 + f0_lo, as Tempo2 and PINT, which hold F0 in extended
+        precision (over 10 yr half an ulp of a 200 Hz F0 is ~1e-5 cycles, ~50 ns).  A constant.
 
     Returns
     -------
@@ -56,6 +60,6 @@ def spin_phase(params, dt_hi, dt_lo, f0_scale):
     f0b = f0 - f0a
     big = f0a * dt_hi
     dt = dt_hi + dt_lo
-    small = f0b * dt_hi + f0 * dt_lo
+    small = f0b * dt_hi + f0 * dt_lo + f0_lo * dt
     small = small + params.get("F1", 0.0) * dt * dt / 2.0 + params.get("F2", 0.0) * dt * dt * dt / 6.0
     return big, small

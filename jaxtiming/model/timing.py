@@ -106,7 +106,7 @@ def _split_epoch(value) -> tuple[int, float]:
 def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
                 jumps: dict | None = None, pulse_numbers: np.ndarray | None = None,
                 dmx: dict | None = None, dmoff_mjd: dict | None = None,
-                dm_series: str = "taylor"):
+                dm_series: str = "taylor", f0_lo: float = 0.0):
     """Host-side set-up of a timing model for one pulsar.
 
     Parameters
@@ -129,6 +129,9 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
         interpolation of the nodes in site MJD, held constant outside them.
     dm_series : {"taylor", "tempo2"}
         Meaning of DM1, DM2, … (see :data:`~jaxtiming.model.dispersion.DM_SERIES`).
+    f0_lo : float
+        Exact F0 minus ``params["F0"]`` [Hz] (the par file's decimal beyond float64; see
+        :func:`~jaxtiming.model.spin.spin_phase`); 0 when F0 is a float64.
 
     Returns
     -------
@@ -202,6 +205,8 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
                             key=lambda k: int(k[2:])))
     solar_wind = float(p.get("NE_SW", 0.0)) != 0.0
     p.setdefault("Offset", 0.0)
+    if f0_lo:
+        data["f0_lo"] = jnp.asarray(float(f0_lo))
     spec = ModelSpec(binary=binary, nharms=nharms, jumps=jump_names, f0_scale=f0_split_scale(p["F0"]),
                      dm_series=dm_series, dmx=dmx_names, dmoff=dmoff_names, fd=fd_names,
                      solar_wind=solar_wind)
@@ -260,7 +265,7 @@ def delays(params, data, *, spec: ModelSpec):
 def phase(params, data, *, spec: ModelSpec):
     """Model pulse phase at the TOAs as (big, small) [cycles]; φ = big + small, see spin_phase."""
     total = sum(delays(params, data, spec=spec).values())
-    return spin_phase(params, data["dt_hi"], data["dt_lo"] - total, spec.f0_scale)
+    return spin_phase(params, data["dt_hi"], data["dt_lo"] - total, spec.f0_scale, data.get("f0_lo", 0.0))
 
 
 def residuals(params, data, *, spec: ModelSpec):
