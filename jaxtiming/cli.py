@@ -415,46 +415,23 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _count(text: str) -> int:
-    """A whole number >= 1 (realisations, sources, workers, ...)."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
-    return v
+def _number(kind, ok, need: str):
+    """An argparse type: ``kind(text)`` (int or float) that satisfies ``ok``, else a one-line error."""
+    def parse(text: str):
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a {'whole ' if kind is int else ''}number") from None
+        if not ok(v):
+            raise argparse.ArgumentTypeError(f"{text!r} must be {need}")
+        return v
+    return parse
 
 
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return v
-
-
-def _positive(text: str) -> float:
-    """A finite number > 0 (amplitudes, distances, uncertainties, frequencies)."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be finite and > 0")
-    return v
-
-
-def _finite(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"{text!r} must be finite")
-    return v
+_count = _number(int, lambda v: v >= 1, "at least 1")                  # realisations, sources, workers, ...
+_seed = _number(int, lambda v: v >= 0, ">= 0")
+_positive = _number(float, lambda v: math.isfinite(v) and v > 0, "finite and > 0")   # amplitudes, distances
+_finite = _number(float, math.isfinite, "finite")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -11,7 +11,7 @@ The degeneracy check and JUMP bookkeeping are host-side.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import jax
 import jax.numpy as jnp
@@ -26,9 +26,29 @@ __all__ = ["WLS", "wls_factor", "wls_apply", "check_degeneracy", "DEGENERACY_THR
 DEGENERACY_THRESHOLD = 1e-12
 
 
+class _Factor:
+    """A factored fit (WLS or GLS): a pytree of its array fields (jit/vmap pass it through), with
+    ``P`` (npar, N) mapping residuals to offsets, ``cov`` and the design matrix ``M``."""
+
+    def tree_flatten(self):
+        return tuple(getattr(self, f.name) for f in fields(self)), None
+
+    @classmethod
+    def tree_unflatten(cls, aux, children):
+        return cls(*children)
+
+    @property
+    def npar(self) -> int:
+        return self.M.shape[1]
+
+    @property
+    def ntoa(self) -> int:
+        return self.M.shape[0]
+
+
 @jax.tree_util.register_pytree_node_class
 @dataclass(frozen=True)
-class WLS:
+class WLS(_Factor):
     """A factored weighted least-squares problem.
 
     Attributes
@@ -44,20 +64,6 @@ class WLS:
     M: jax.Array
     weights: jax.Array
 
-    def tree_flatten(self):
-        return (self.P, self.cov, self.M, self.weights), None
-
-    @classmethod
-    def tree_unflatten(cls, aux, children):
-        return cls(*children)
-
-    @property
-    def npar(self) -> int:
-        return self.M.shape[1]
-
-    @property
-    def ntoa(self) -> int:
-        return self.M.shape[0]
 
 
 @jax.jit
@@ -161,7 +167,7 @@ __all__ += ["GLS", "gls_factor", "gls_apply", "gls_cinv", "gls_formal_errors",
 
 @jax.tree_util.register_pytree_node_class
 @dataclass(frozen=True)
-class GLS:
+class GLS(_Factor):
     """A factored GLS problem (all arrays; a pytree, so it passes through jit/vmap).
 
     Attributes
@@ -184,20 +190,6 @@ class GLS:
     Lsig: jax.Array
     ssc: jax.Array
 
-    def tree_flatten(self):
-        return (self.P, self.cov, self.M, self.d, self.epoch, self.c, self.G, self.Lsig, self.ssc), None
-
-    @classmethod
-    def tree_unflatten(cls, aux, children):
-        return cls(*children)
-
-    @property
-    def npar(self) -> int:
-        return self.M.shape[1]
-
-    @property
-    def ntoa(self) -> int:
-        return self.M.shape[0]
 
 
 def _dinv(x, d, epoch, c):

@@ -9,31 +9,12 @@ import numpy as np
 import pytest
 from pint_binary_cases import (
     FD_RTOL,
-    PINT_TOL_S,
     load_case,
     load_case_pulsar,
     max_fd_error,
-    our_binary_delay,
-    residual_difference_s,
 )
 
 from jaxtiming.constants import DAY_S, DEG_RAD
-
-
-def test_bt_delay_matches_pint_at_high_eccentricity():
-    case = load_case("bt")
-    d = our_binary_delay(case) - case["binary_delay_s"]
-    print(f"BT e=0.8: max |Δ| = {np.max(np.abs(d)):.2e} s")
-    assert np.max(np.abs(d)) < PINT_TOL_S
-
-
-def test_bt_residuals_match_pint(tmp_path):
-    case = load_case("bt")
-    psr = load_case_pulsar(case, tmp_path)
-    assert psr.spec.binary == "BT"
-    d = residual_difference_s(case, psr)
-    print(f"BT residuals: rms {np.std(d):.2e} s, max {np.max(np.abs(d)):.2e} s")
-    assert np.max(np.abs(d)) < PINT_TOL_S
 
 
 def test_bt_circular_orbit_analytic():

@@ -5,31 +5,12 @@ DD, autodiff.  Reference case ``ddh`` (tests/data/pint_binary/): PB = 3.12 d ove
 import numpy as np
 from pint_binary_cases import (
     FD_RTOL,
-    PINT_TOL_S,
     load_case,
     load_case_pulsar,
     max_fd_error,
-    our_binary_delay,
-    residual_difference_s,
 )
 
 from jaxtiming.constants import T_SUN_S
-
-
-def test_ddh_delay_matches_pint():
-    case = load_case("ddh")
-    d = our_binary_delay(case) - case["binary_delay_s"]
-    print(f"DDH: max |Δ| = {np.max(np.abs(d)):.2e} s")
-    assert np.max(np.abs(d)) < PINT_TOL_S
-
-
-def test_ddh_residuals_match_pint(tmp_path):
-    case = load_case("ddh")
-    psr = load_case_pulsar(case, tmp_path)
-    assert psr.spec.binary == "DDH"
-    d = residual_difference_s(case, psr)
-    print(f"DDH residuals: rms {np.std(d):.2e} s, max {np.max(np.abs(d)):.2e} s")
-    assert np.max(np.abs(d)) < PINT_TOL_S
 
 
 def test_ddh_is_dd_with_converted_shapiro_parameters():

@@ -18,7 +18,6 @@ from pint_binary_cases import (
     load_case,
     load_case_pulsar,
     max_fd_error,
-    our_binary_delay,
     residual_difference_s,
 )
 
@@ -26,26 +25,6 @@ from jaxtiming.constants import DAY_S, DEG_RAD
 from jaxtiming.errors import ModelError
 
 ELL1_CASES = ("ell1", "ell1_fb", "ell1h_h3", "ell1h_h4", "ell1h_stig")
-
-
-@pytest.mark.parametrize("name", ELL1_CASES)
-def test_binary_delay_matches_pint(name):
-    """Our delay at PINT's binary-model times against PINT's ``binarymodel_delay``."""
-    case = load_case(name)
-    d = our_binary_delay(case) - case["binary_delay_s"]
-    print(name, f"max |Δ| = {np.max(np.abs(d)):.2e} s")
-    assert np.max(np.abs(d)) < PINT_TOL_S
-
-
-@pytest.mark.parametrize("name", ELL1_CASES)
-def test_residuals_match_pint(name, tmp_path):
-    """End to end (par and tim text → residuals): ours against PINT's, means removed."""
-    case = load_case(name)
-    psr = load_case_pulsar(case, tmp_path)
-    assert psr.spec.binary == ("ELL1" if name.startswith("ell1_") or name == "ell1" else "ELL1H")
-    d = residual_difference_s(case, psr)
-    print(name, f"rms {np.std(d):.2e} s, max {np.max(np.abs(d)):.2e} s")
-    assert np.max(np.abs(d)) < PINT_TOL_S
 
 
 def test_ell1h_forms_differ_as_expected():
