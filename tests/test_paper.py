@@ -311,6 +311,7 @@ def test_quick_report_products(quick_builtin):
     for stem in ("table1_J0437-4715", "table2_J1713+0747"):
         for ext in ("md", "tex", "csv"):
             assert (out / f"{stem}.{ext}").stat().st_size > 200
+    assert "implied by the paper's Table 1/2 rows" in (out / "table3_limits.md").read_text()
     readme = (out / "README.md").read_text()
     assert "Table 3" in readme and "sampling argument" in readme and "√2" in readme
 
@@ -393,3 +394,37 @@ def test_stored_sweep_key_tells_jump_structures_apart():
     a, b = psr.with_jumps({"x": first}), psr.with_jumps({"x": second})
     assert a.fit_names == b.fit_names
     assert _psr_key(a) != _psr_key(b) and _psr_key(a) == _psr_key(psr.with_jumps({"y": first}))
+
+
+def test_implied_limit_is_the_closed_form_root():
+    """Table 3's "implied by the paper's Table 1/2 rows": the report's grid-and-interpolate limit
+    equals the closed-form root of docs/paper.md — P(Δ > 2) = ½ erfc((c − μ)/(√2 s)) +
+    ½ erfc((c + μ)/(√2 s)) = 0.95 solved for s by scipy's brentq, then A = A_t √((s² − σ_f²)/(σ_g² −
+    σ_f²)) — from the published PX rows alone, to 1e-5 relative (the grid's 4001 points in ln A
+    interpolate the crossing to ~1e-6).  J0437-4715 ≈ 4.0e-14, J1713+0747 ≈ 2.25e-13."""
+    import math
+
+    from scipy.optimize import brentq
+    from scipy.special import erfc
+
+    from jaxtiming.paper import compute as C
+    from jaxtiming.paper.config import VLBI_PARALLAX
+    from jaxtiming.paper.tables import published_table
+
+    expected = {"J0437-4715": (3.9e-14, 4.1e-14), "J1713+0747": (2.2e-13, 2.3e-13)}
+    for name, (lo, hi) in expected.items():
+        row = published_table(name)["PX"]
+        pt, sf, sg = float(row["value"]), row["tempo2_error"] * row["digit"], row["gwb_error"] * row["digit"]
+        v, up, down = VLBI_PARALLAX[name]
+        mu, c = v - pt, 2 * ((up if pt > v else down) + sf)
+
+        def p95(s):
+            return 0.5 * erfc((c - mu) / (math.sqrt(2) * s)) + 0.5 * erfc((c + mu) / (math.sqrt(2) * s)) - 0.95
+
+        ss = np.geomspace(sf, 1e3 * sf, 4000)
+        i = int(np.argmax([p95(s) >= 0 for s in ss]))          # the first crossing above s(0) = σ_f
+        s95 = brentq(p95, ss[i - 1], ss[i], xtol=1e-15)
+        closed = 1e-14 * math.sqrt((s95**2 - sf**2) / (sg**2 - sf**2))
+        ours, reached = C.limit_implied_by_published_table(name, C.grid((1e-15, 1e-11, 4001)))
+        assert reached and abs(ours / closed - 1) < 1e-5, (name, ours, closed)
+        assert lo < closed < hi, (name, closed)

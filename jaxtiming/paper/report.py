@@ -285,8 +285,8 @@ def _json_default(x):
 
 
 def _table3_md(ul):
-    lines = ["| spectrum | PSR | σ_T2 scaled | σ_T2 unscaled (± Monte-Carlo error) | predicted (scaled / unscaled) | published | broken / power law (MC unscaled; exact) |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines = ["| spectrum | PSR | σ_T2 scaled | σ_T2 unscaled (± Monte-Carlo error) | predicted (scaled / unscaled) | published | implied by the paper's Table 1/2 rows | broken / power law (MC unscaled; exact) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for key, d in ul.items():
         for name in PULSARS:
             e = d[name]
@@ -295,7 +295,8 @@ def _table3_md(ul):
             if e["reached_unscaled"] and e.get("mc_rel_error_unscaled"):
                 us += f" (± {e['mc_rel_error_unscaled']:.0%})"
             lines.append(f"| {key} | {name} | {sc} | {us} | {_fmt(e['predicted_scaled'])} / {_fmt(e['predicted_unscaled'])} | "
-                         f"{_fmt(e['published'])} | {_fmt(e['relative_to_powerlaw_unscaled'])}; {_fmt(e.get('predicted_relative_to_powerlaw_unscaled'))} |")
+                         f"{_fmt(e['published'])} | {_fmt(e.get('implied_by_published_table'))} | "
+                         f"{_fmt(e['relative_to_powerlaw_unscaled'])}; {_fmt(e.get('predicted_relative_to_powerlaw_unscaled'))} |")
     return "\n".join(lines)
 
 
@@ -362,7 +363,10 @@ def _readme(s, md_tables, cfg, results):
           f"J1713+0747 {VLBI_PARALLAX['J1713+0747'][0]} +{VLBI_PARALLAX['J1713+0747'][1]}/−{VLBI_PARALLAX['J1713+0747'][2]} mas; "
           "the error on the side of the timing value). σ_T2 is the realisation's χ²-scaled error (Tempo2's report) or "
           "the unscaled one. The robustness grid rows (`broken:F0,GAMMA`) are shapes, not published models; VHM, KBD, "
-          "BVRhf and VHMhopk cannot be recomputed (their parameters are not available).", ""]
+          "BVRhf and VHMhopk cannot be recomputed (their parameters are not available). The column \"implied by the "
+          "paper's Table 1/2 rows\" is the power-law limit the paper's own PX row gives under its Δ rule (PX ~ "
+          "N(π_T2, s(A)²), s² = σ_T2² + (kA)², k from the row's spread at 1e-14; derived in docs/paper.md): the "
+          "comparison for our limits, since the published Table 3 is not what its Tables 1–2 imply.", ""]
     L.append(_table3_md(ul))
     L.append("")
     for name in PULSARS:
