@@ -272,8 +272,17 @@ def test_quick_report_products(quick_builtin):
             assert row["ratio"] > 0.8
             assert row["published_ratio"] > 0
             ex = row["explained"]
-            assert ex is None or (set(ex) == {"switch", "value_with_switch"}
-                                  and 0.5 <= ex["value_with_switch"] / row["published_ratio"] <= 2)
+            assert ex is not None and ex["data_set"] == "built-in", (psr, p)    # no row without a verdict
+            if row["within_factor_2"]:
+                assert ex["verdict"] == "within a factor 2"
+            elif ex["verdict"] == "switch found":
+                assert not ex["switch"].startswith("sampling:")               # on the row's own TOAs
+                assert 0.5 <= ex["value_with_switch"] / row["published_ratio"] <= 2
+                assert row["switches_tried"][ex["switch"]] == ex["value_with_switch"]
+            else:
+                assert ex["verdict"] == "no single switch found" and row["switches_tried"]
+                assert all(not 0.5 <= v / row["published_ratio"] <= 2 for k, v in row["switches_tried"].items()
+                           if not k.startswith("sampling:"))
         for key in ("powerlaw", "broken:svc08"):
             e = s["upper_limits"][key][psr]
             assert set(e) >= {"scaled", "unscaled", "published", "reached_scaled", "reached_unscaled"}

@@ -34,26 +34,44 @@ def _within(a, b, factor=FACTOR):
     return a > 0 and b > 0 and 1.0 / factor <= a / b <= factor
 
 
-def explain_rows(rows, switches):
-    """For every row outside a factor 2 of the published ratio, the switch whose value comes
-    nearest the published ratio, if it lands within a factor 2 (else None)."""
+#: switches that replace the row's TOAs (they show what another data set gives, not a cause on
+#: this one): listed among the switches tried, never used to explain a row
+OTHER_DATA_SWITCH = "sampling:"
+
+
+def explain_rows(rows, switches, data_set: str):
+    """Every row gets ``explained``: within a factor 2 of the published ratio; else the switch on
+    the row's own data set (``data_set``) whose value comes nearest the published ratio, if one
+    lands within a factor 2; else ``"no single switch found"`` with the nearest switch tried.
+    ``switches_tried`` lists every switch's value for the row (those on other TOAs included)."""
     for p, row in rows.items():
         row["within_factor_2"] = _within(row["ratio"], row["published_ratio"])
-        row["explained"] = None
         row["switches_tried"] = {}
         if row["within_factor_2"]:
+            row["explained"] = {"verdict": "within a factor 2", "switch": None, "value_with_switch": None,
+                                "data_set": data_set}
             continue
-        best = None
+        best = nearest = None
         for sw, vals in switches.items():
             if sw.startswith("exact prediction") or p not in vals:
                 continue
             v = vals[p]
             row["switches_tried"][sw] = v
+            if sw.startswith(OTHER_DATA_SWITCH):
+                continue
             d = abs(math.log(v / row["published_ratio"])) if v > 0 else math.inf
+            if nearest is None or d < nearest[0]:
+                nearest = (d, sw, v)
             if _within(v, row["published_ratio"]) and (best is None or d < best[0]):
                 best = (d, sw, v)
         if best is not None:
-            row["explained"] = {"switch": best[1], "value_with_switch": best[2]}
+            row["explained"] = {"verdict": "switch found", "switch": best[1], "value_with_switch": best[2],
+                                "data_set": data_set}
+        else:
+            row["explained"] = {"verdict": "no single switch found", "switch": None, "value_with_switch": None,
+                                "data_set": data_set,
+                                "nearest_switch": None if nearest is None else nearest[1],
+                                "nearest_value": None if nearest is None else nearest[2]}
     return rows
 
 
@@ -206,7 +224,9 @@ def _table_md(name, rows):
         d = r["digit_par_units"]
         ex = r["explained"]
         exs = "within 2×" if r["within_factor_2"] else (
-            f"{ex['switch']}: {ex['value_with_switch']:.3g}" if ex else "not explained")
+            f"{ex['switch']}: {ex['value_with_switch']:.3g}" if ex["switch"] else
+            "no single switch found" + (f" (nearest: {ex['nearest_switch']}, {ex['nearest_value']:.3g})"
+                                        if ex.get("nearest_switch") else ""))
         lines.append(f"| {p}{' (c)' if p == 'XDOT' else ''} | {r['value']} | {r['formal_error'] / d:.3g} / "
                      f"{r['published_formal_error'] / d:.3g} | {r['gwb_error'] / d:.3g} / {r['published_gwb_error'] / d:.3g} | "
                      f"{r['ratio']:.3g} | {r['published_ratio']:g} | {r['ratio'] / r['published_ratio']:.2f} | {exs} |")
@@ -242,7 +262,8 @@ def write_all(out, results, cfg):
                "jump_structure": {n: psrs[n]["jumps"] for n in PULSARS}}
     md_tables = []
     for name in PULSARS:
-        rows = explain_rows(psrs[name]["table"], psrs[name]["switches"])
+        rows = explain_rows(psrs[name]["table"], psrs[name]["switches"],
+                            "built-in" if summary["mode"] == "builtin" else "real TOAs")
         summary["tables"][name] = {p: {k: rows[p][k] for k in ("value", "formal_error", "gwb_error", "ratio",
                                                                "published_ratio", "explained", "ratio_scaled",
                                                                "within_factor_2", "switches_tried")}
@@ -258,10 +279,11 @@ def write_all(out, results, cfg):
             for p in TABLE_PARAMS:
                 if p in rows:
                     r = rows[p]
-                    ex = r["explained"] or {}
+                    ex = r["explained"]
                     w.writerow([p, r["value"], r["formal_error"], r["gwb_error"], r["ratio"],
                                 r["published_formal_error"], r["published_gwb_error"], r["published_ratio"],
-                                ex.get("switch", ""), ex.get("value_with_switch", "")])
+                                ex["switch"] or ("" if r["within_factor_2"] else ex["verdict"]),
+                                "" if ex["value_with_switch"] is None else ex["value_with_switch"]])
         summary["tables"][name]["_switches"] = psrs[name]["switches"]
     summary["upper_limits"] = _limits_summary(results)
     summary["claims"] = claims(results, cfg)
@@ -338,11 +360,13 @@ def _readme(s, md_tables, cfg, results):
          "switches (`JUMPs: …`).", "", _jumps_md(s["jump_structure"]), "", "## Tables 1 and 2 (A = 1e-14)", ""]
     L += md_tables
     L += ["", "A row outside a factor 2 of the paper's ratio is explained when one switch (one assumption changed, "
-          "value from the exact prediction unless marked Monte Carlo) brings it within a factor 2; every switch tried "
-          "is listed in `summary.json` (`tables.<PSR>.<PARAM>.switches_tried`, and `_switches` for all rows).", ""]
+          "on the row's own data set; value from the exact prediction unless marked Monte Carlo) brings it within a "
+          "factor 2; otherwise it says \"no single switch found\" with the nearest. Switches that replace the TOAs "
+          "(`sampling: …`) show what another data set gives and are listed, never used as a cause. Every switch tried "
+          "is in `summary.json` (`tables.<PSR>.<PARAM>.switches_tried`, and `_switches` for all rows).", ""]
     for name in PULSARS:
         bad = [p for p, r in s["tables"][name].items() if not p.startswith("_") and not r["within_factor_2"]]
-        unexpl = [p for p in bad if s["tables"][name][p]["explained"] is None]
+        unexpl = [p for p in bad if s["tables"][name][p]["explained"]["switch"] is None]
         L.append(f"* {name}: {len([p for p in s['tables'][name] if not p.startswith('_')]) - len(bad)} rows within a "
                  f"factor 2; outside: {', '.join(bad) or 'none'}; not explained by any single switch: {', '.join(unexpl) or 'none'}.")
     if "schedule_spread" in s:
