@@ -437,3 +437,32 @@ def test_implied_limit_is_the_closed_form_root():
         ours, reached = C.limit_implied_by_published_table(name, C.grid((1e-15, 1e-11, 4001)))
         assert reached and abs(ours / closed - 1) < 1e-5, (name, ours, closed)
         assert lo < closed < hi, (name, closed)
+
+
+def test_figure1_binary_panel_is_physically_bounded():
+    """Figure 1, bottom right: the GW-induced offsets of the whole binary block applied together.
+    The bound: the fitted model's change is the W-orthogonal projection of the injected residual
+    (GWB + white) onto the design matrix's columns, a contraction in the weighted norm, and the
+    binary block's share is (nearly) the projection onto its own columns — so its weighted rms
+    cannot exceed the injected residual's.  The earlier panel (PBDOT, OM, OMDOT and T0 alone, each
+    degenerate with the others at e ≈ 2e-5) breaks that bound by orders of magnitude."""
+    import jaxtiming as jt
+    from jaxtiming.paper import compute as C
+    from jaxtiming.paper.figures import fig1_panels
+
+    psr = jt.builtin_pulsar("J0437-4715")
+    M = C.design(psr)
+    p = fig1_panels(psr, M, seed=1, sources=1000, band=(1e-9, 1e-7))
+    w = np.asarray(psr.sigma_s) ** -2.0
+
+    def wrms(x):
+        return float(np.sqrt(np.sum(w * (x - np.sum(w * x) / np.sum(w)) ** 2) / np.sum(w)))
+
+    bound = wrms(p["gwb"] + p["white"])
+    assert wrms(p["binary"] - p["white"]) <= bound
+    names = list(psr.fit_names)
+    fac = jt.wls_factor(M, psr.sigma_s)
+    dp = np.asarray(jt.wls_apply(fac, p["white"] + p["gwb"])[0])
+    idx = [names.index(k) for k in ("PBDOT", "OM", "OMDOT", "T0")]
+    old = -M[:, idx] @ dp[idx]
+    assert wrms(old) > 10 * bound

@@ -58,26 +58,30 @@ def make_all(out, results, cfg, *, log=print):
     return names
 
 
-def _fig1(out, r, cfg, names):
-    """Residuals of J0437-4715: no GWB; post-fit with A = 5e-13; no GWB but with the GW-induced
-    PX and proper motion; no GWB but with the GW-induced PBDOT, OM and OMDOT."""
+#: the binary block of Figure 1's last panel: at e ≈ 2e-5 the orbit's phase is set by the
+#: combination of T0, OM, PB, OMDOT, PBDOT (each alone shifts it by up to ~1e4 µs, and they cancel),
+#: so the GW-induced offsets are applied together, as the fit found them
+BINARY_BLOCK = ("PB", "PBDOT", "T0", "A1", "XDOT", "OM", "OMDOT", "ECC", "EDOT", "M2", "SINI", "KIN", "KOM",
+                "GAMMA", "EPS1", "EPS2", "TASC", "H3", "H4", "STIG")
+
+
+def fig1_panels(psr, M, *, seed, sources, band, amplitude=5e-13):
+    """Figure 1's four residual series [s] of one pulsar: the post-fit residuals of white noise
+    alone; of white noise plus one GWB realisation at ``amplitude``; white noise plus the change
+    the GW-induced astrometric offsets (PX, PMRA, PMDEC) make; and white noise plus the change the
+    GW-induced offsets of the whole binary block (:data:`BINARY_BLOCK`) make together.  Also the
+    injected GWB residuals (``"gwb"``), for scale."""
     import jaxtiming as jt
     from jaxtiming.montecarlo import inject_residuals
 
-    psr = r["psr"]
-    plt = _plt()
     sigma = np.asarray(psr.sigma_s)
-    from jaxtiming.paper.compute import design
-
-    M = design(psr)
     fac = jt.wls_factor(M, sigma)
-    rng = np.random.default_rng(cfg.seed + 1)
+    rng = np.random.default_rng(seed)
     white = sigma * rng.standard_normal(sigma.size)
-    gw, _ = inject_residuals(psr, 5e-13, sources=cfg.sources, seed=cfg.seed + 1, band=cfg.band)
+    gw, _ = inject_residuals(psr, amplitude, sources=sources, seed=seed, band=band)
     dp, post_gw, _ = (np.asarray(x) for x in jt.wls_apply(fac, white + gw[0]))
     _, post_white, _ = (np.asarray(x) for x in jt.wls_apply(fac, white))
     names_p = list(psr.fit_names)
-
     w = sigma**-2.0
 
     def induced(params):
@@ -85,13 +89,23 @@ def _fig1(out, r, cfg, names):
         d = -M[:, idx] @ dp[idx]                     # M = -dr/dp: residual change is -M dp
         return white + d - np.sum(w * d) / np.sum(w)  # the mean goes into the offset
 
-    mjd = np.asarray(psr.toas.mjd_tdb) if hasattr(psr.toas, "mjd_tdb") else None
-    if mjd is None:
-        mjd = float(psr.params["PEPOCH"]) + np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"]) / 86400.0
-    panels = [("no GWB (post-fit)", post_white), (r"post-fit, $A = 5\times10^{-13}$", post_gw),
-              (r"no GWB, GW-induced $\pi$, $\mu_\alpha$, $\mu_\delta$", induced(("PX", "PMRA", "PMDEC"))),
-              (r"no GWB, GW-induced $\dot P_b$, $\omega$, $\dot\omega$"
-               r" (and $T_0$, degenerate with $\omega$ at $e \approx 0$)", induced(("PBDOT", "OM", "OMDOT", "T0")))]
+    return {"no_gwb": post_white, "gwb_postfit": post_gw, "astrometric": induced(("PX", "PMRA", "PMDEC")),
+            "binary": induced(BINARY_BLOCK), "gwb": gw[0], "white": white}
+
+
+def _fig1(out, r, cfg, names):
+    """Residuals of J0437-4715 (:func:`fig1_panels`)."""
+    from jaxtiming.paper.compute import design
+
+    psr = r["psr"]
+    plt = _plt()
+    sigma = np.asarray(psr.sigma_s)
+    pan = fig1_panels(psr, design(psr), seed=cfg.seed + 1, sources=cfg.sources, band=cfg.band)
+    mjd = float(psr.params["PEPOCH"]) + np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"]) / 86400.0
+    panels = [("no GWB (post-fit)", pan["no_gwb"]), (r"post-fit, $A = 5\times10^{-13}$", pan["gwb_postfit"]),
+              (r"no GWB, GW-induced $\pi$, $\mu_\alpha$, $\mu_\delta$", pan["astrometric"]),
+              (r"no GWB, GW-induced binary parameters together ($\dot P_b$, $\omega$, $\dot\omega$, $T_0$, ...)",
+               pan["binary"])]
     fig, axs = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
     for ax, (title, res) in zip(axs.ravel(), panels):
         ax.errorbar(mjd, res * 1e6, yerr=sigma * 1e6, fmt=".", ms=2, lw=0.3, alpha=0.6)
@@ -99,7 +113,8 @@ def _fig1(out, r, cfg, names):
         ax.set_ylabel(r"residual [$\mu$s]")
     for ax in axs[1]:
         ax.set_xlabel("MJD")
-    fig.suptitle("PSR J0437-4715 (Figure 1)", fontsize=10)
+    fig.suptitle("PSR J0437-4715 (Figure 1; bottom right: the offsets of the whole binary block the fit found, "
+                 "applied together — at e ≈ 2e-5 ω, T0 and PB are degenerate alone)", fontsize=8)
     _save(fig, out, "fig1_residuals", names)
 
 
