@@ -69,29 +69,38 @@ def _canon(name: str) -> str:
 @functools.lru_cache(maxsize=64)
 def _parse(path: str, _mtime_ns: int, _size: int):
     """Parse one .clk file -> (clock_from, clock_to, badness, mjd, offset). Cached per version."""
-    with open(path, encoding="utf-8", errors="replace") as fh:
-        lines = fh.read().splitlines()
-    if not lines or not lines[0].startswith("#"):
+    from jaxtiming.io.par import MJD_LIMIT, check_characters, parse_float, text_lines, tokens
+
+    with open(path, encoding="utf-8", errors="replace", newline="") as fh:
+        lines = text_lines(fh.read())
+    if not lines[0].startswith("#"):
         raise ParseError("first line must be '# CLOCK_FROM CLOCK_TO [badness]'", path, 1)
-    head = lines[0][1:].split()
+    check_characters(lines[0], path, 1)
+    head = tokens(lines[0][1:])
     if len(head) < 2:
         raise ParseError("first line must be '# CLOCK_FROM CLOCK_TO [badness]'", path, 1)
-    try:
-        badness = float(head[2]) if len(head) > 2 else 1.0
-    except ValueError:
-        badness = 1.0
+    badness = 1.0  # tempo2's default; a non-numeric third word is a comment
+    if len(head) > 2:
+        try:
+            badness = parse_float(head[2], "the badness", path, 1)
+        except ParseError:
+            pass
+        if badness < 0:  # a negative weight could make the chain search loop for ever
+            raise ParseError(f"badness {head[2]} must be >= 0", path, 1)
     mjd, off = [], []
     for lineno, line in enumerate(lines[1:], start=2):
-        s = line.strip()
-        if not s or s.startswith("#"):
+        tok = tokens(line)
+        if not tok or tok[0].startswith("#"):
             continue
-        tok = s.split()
-        try:
-            m, o = float(tok[0]), float(tok[1])
-        except (ValueError, IndexError):
-            raise ParseError(f"expected 'MJD offset_seconds', got {s[:60]!r}", path, lineno) from None
+        check_characters(line, path, lineno)
+        if len(tok) < 2:
+            raise ParseError(f"expected 'MJD offset_seconds', got {line.strip()[:60]!r}", path,
+                             lineno)
+        m = parse_float(tok[0], "the clock-file MJD", path, lineno)
+        if not abs(m) < MJD_LIMIT:
+            raise ParseError(f"MJD {tok[0]} is outside ±{MJD_LIMIT:.0e}", path, lineno)
         mjd.append(m)
-        off.append(o)
+        off.append(parse_float(tok[1], "the clock offset (s)", path, lineno))
     if not mjd:
         raise ParseError("no 'MJD offset' rows", path)
     mjd = np.asarray(mjd, dtype=np.float64)

@@ -22,6 +22,7 @@ import dataclasses
 import math
 import os
 import re
+import unicodedata
 import warnings
 from dataclasses import dataclass, field
 from decimal import Decimal
@@ -35,7 +36,8 @@ __all__ = ["ParLine", "Jump", "ParFile", "read_par", "parse_par", "parse_par_lin
            "interpret_par", "write_par", "convert_tcb_to_tdb", "canonical_key", "parse_number",
            "split_mjd", "format_mjd", "UnusedParameterWarning", "TCBConversionWarning",
            "NUMERIC_KEYS", "EPOCH_KEYS", "SETTING_KEYS", "IFTE_K", "IFTE_MJD0", "NoiseTerm",
-           "DmOffset", "is_numeric_key", "NOISE_KEYS"]
+           "DmOffset", "is_numeric_key", "NOISE_KEYS", "parse_float", "text_lines", "tokens",
+           "check_characters", "MAX_NUMBER_CHARS", "MJD_LIMIT"]
 
 IFTE_MJD0 = Fraction("43144.0003725")  # Irwin & Fukushima (1999), as tempo2 and PINT use
 IFTE_KM1 = 1.55051979176e-8
@@ -59,7 +61,15 @@ _ALIASES = {"PSRJ": "PSR", "PSRB": "PSR", "E": "ECC", "A1DOT": "XDOT", "LAMBDA":
             "BETA": "ELAT", "PMLAMBDA": "PMELONG", "PMBETA": "PMELAT", "TZRFREQ": "TZRFRQ",
             "CLOCK": "CLK", "RA": "RAJ", "DEC": "DECJ", "SOLARN0": "NE_SW", "NE1AU": "NE_SW"}
 _E12 = ("PBDOT", "XDOT")
-_NUM = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eEdD][+-]?\d+)?$")
+#: A decimal number: ASCII digits only (``re.ASCII``: ``\\d`` would accept Arabic-Indic digits,
+#: which ``int``/``Fraction`` read), an optional ``e``/``E``/``D``/``d`` exponent (Fortran).
+_NUM = re.compile(r"([+-]?)([0-9]+\.?[0-9]*|\.[0-9]+)(?:[eEdD]([+-]?[0-9]+))?", re.ASCII)
+#: Longest number token read.  Par/tim values carry at most ~30 significant digits (an MJD to
+#: 1e-20 d); the bound keeps every conversion linear in the token length (Python refuses
+#: ``int`` of > 4300 digits anyway, with a message naming neither file nor line).
+MAX_NUMBER_CHARS = 200
+_F64_MAX = Fraction(np.finfo(np.float64).max)
+_F64_TINY = Fraction(np.finfo(np.float64).tiny)  # smallest normal float64, 2.2e-308
 # TCB → TDB: x_tdb = x_tcb · IFTE_K**p, p = −(effective time dimension), PINT's rule
 _TCB_POWER = {"F0": 1, "F1": 2, "F2": 3, "F3": 4, "DM": 1, "DM1": 2, "DM2": 3, "PMRA": 1,
               "PMDEC": 1, "PMELONG": 1, "PMELAT": 1, "PX": 1, "PB": -1, "A1": -1, "OMDOT": 1,
@@ -109,7 +119,16 @@ def _parse_noise(k, ln, file) -> NoiseTerm:
     if len(t) < 3 or not t[0].startswith("-") or len(t[0]) < 2:
         raise ParseError(f"{ln.key} must be '{ln.key} -flag value number'", file=file, line=ln.lineno)
     x = float(parse_number(t[2], ln.key, file, ln.lineno))
-    return NoiseTerm(_NOISE_CANON.get(k, k), t[0][1:], t[1], x, ln.lineno)
+    kind = _NOISE_CANON.get(k, k)
+    if kind in ("T2EFAC", "TNEF") and not x > 0:
+        raise ParseError(f"{ln.key} {t[2]} must be > 0 (a factor on the TOA uncertainties)",
+                         file=file, line=ln.lineno)
+    if kind in ("T2EQUAD", "ECORR") and x < 0:
+        raise ParseError(f"{ln.key} {t[2]} must be >= 0 (us)", file=file, line=ln.lineno)
+    if kind == "TNEQ" and not -300 <= x <= 300:  # 10**x s in µs must be a finite float64
+        raise ParseError(f"{ln.key} {t[2]} (log10 s) must be within ±300", file=file,
+                         line=ln.lineno)
+    return NoiseTerm(kind, t[0][1:], t[1], x, ln.lineno)
 
 
 def _parse_dmoff(ln, file) -> DmOffset:
@@ -136,20 +155,70 @@ def canonical_key(key: str) -> str:
 
 
 def parse_number(tok: str, what: str, file=None, line=None) -> Fraction:
-    """Exact value of a decimal string (Fortran ``D`` exponents allowed); ParseError if bad."""
-    if not _NUM.match(tok):
-        raise ParseError(f"malformed number '{tok}' for {what}", file=file, line=line)
-    return Fraction(tok.replace("D", "e").replace("d", "e"))
+    """Exact value of a decimal string (Fortran ``D`` exponents allowed); ParseError if bad.
+
+    Exact (a :class:`~fractions.Fraction`) because epochs and F0 carry more digits than a
+    float64 holds: :func:`split_mjd` and the unit conversions round once, at the end.  The
+    cost is bounded before any exact arithmetic: at most :data:`MAX_NUMBER_CHARS` characters,
+    ASCII digits only, and the magnitude must be a normal float64 (zero, or 2.2e-308 ≤ |x| ≤
+    1.8e308), so ``1e99999999`` is refused from its exponent alone instead of building a
+    10**99999999 numerator, and ``1e999``/``1e-400`` are errors rather than inf/0.
+    """
+    def bad(why):
+        short = tok if len(tok) <= 40 else tok[:37] + "..."
+        return ParseError(f"{why} '{short}' for {what}", file=file, line=line)
+
+    if len(tok) > MAX_NUMBER_CHARS:
+        raise bad(f"number longer than {MAX_NUMBER_CHARS} characters")
+    m = _NUM.fullmatch(tok)
+    if m is None:
+        raise bad("malformed number")
+    sign, mant, exp = m.group(1), m.group(2), int(m.group(3) or 0)
+    ip, _, fp = mant.partition(".")
+    digits = (ip + fp).lstrip("0")
+    if not digits:
+        return Fraction(0)
+    e10 = exp - len(fp)                 # value = int(digits) · 10**e10
+    lead = e10 + len(digits) - 1        # 10**lead <= |value| < 10**(lead + 1)
+    if lead > 308:
+        raise bad("number too large for float64")
+    if lead < -309:
+        raise bad("number too small for float64 (underflows to 0)")
+    x = Fraction(int(digits)) * (Fraction(10) ** e10)
+    if x > _F64_MAX:
+        raise bad("number too large for float64")
+    if x < _F64_TINY:
+        raise bad("number too small for float64 (underflows to 0)")
+    return -x if sign == "-" else x
+
+
+def parse_float(tok: str, what: str, file=None, line=None) -> float:
+    """:func:`parse_number` rounded to float64 (always finite; ParseError if bad)."""
+    return float(parse_number(tok, what, file, line))
+
+
+#: Widest MJD accepted: beyond the span of any JPL ephemeris (DE441: years −13200 to +17191,
+#: about MJD ±6e6), and small enough that ``int`` MJDs fit int64 with room for offsets.
+MJD_LIMIT = 10**7
 
 
 def split_mjd(tok: str, what: str = "MJD", file=None, line=None) -> tuple[int, float]:
     """``(int, frac)`` of an MJD string, ``0 <= frac < 1`` the correctly rounded float64 of the
-    exact fractional part (no digit lost to the integer part)."""
-    if re.match(r"^\d+(\.\d*)?$", tok):
+    exact fractional part (no digit lost to the integer part); ``|MJD| < MJD_LIMIT``."""
+    if len(tok) <= MAX_NUMBER_CHARS and re.fullmatch(r"[0-9]{1,8}(\.[0-9]*)?", tok, re.ASCII):
         ip, _, fp = tok.partition(".")
-        return int(ip), float("0." + (fp or "0"))
-    v = parse_number(tok, what, file, line)
-    return math.floor(v), float(v - math.floor(v))
+        i, f = int(ip), float("0." + (fp or "0"))
+    else:
+        v = parse_number(tok, what, file, line)
+        if abs(v) >= MJD_LIMIT:
+            raise ParseError(f"{what} {tok} is outside ±{MJD_LIMIT:.0e} (no ephemeris spans it)",
+                             file=file, line=line)
+        i = math.floor(v)
+        f = float(v - i)
+    if i >= MJD_LIMIT:
+        raise ParseError(f"{what} {tok} is outside ±{MJD_LIMIT:.0e} (no ephemeris spans it)",
+                         file=file, line=line)
+    return (i + 1, 0.0) if f == 1.0 else (i, f)
 
 
 def format_mjd(mjd_int: int, mjd_frac: float, min_decimals: int = 20) -> str:
@@ -161,13 +230,25 @@ def format_mjd(mjd_int: int, mjd_frac: float, min_decimals: int = 20) -> str:
     return f"{mjd_int}.{digits.ljust(min_decimals, '0')}"
 
 
+_SEX_INT = re.compile(r"[0-9]+", re.ASCII)
+_SEX_LAST = re.compile(r"[0-9]+\.?[0-9]*|\.[0-9]+", re.ASCII)
+
+
 def _sexagesimal(tok: str, what: str, file=None, line=None) -> Fraction:
-    parts = tok.lstrip("+-").split(":")
-    if not 1 <= len(parts) <= 3 or "" in parts:
-        raise ParseError(f"malformed sexagesimal '{tok}' for {what}", file=file, line=line)
+    """Exact value of ``[±]h[:m[:s.s]]`` (or ``d:m:s``): one sign at most, every field but the
+    last an unsigned integer, the last an unsigned decimal without exponent, minutes and
+    seconds < 60."""
+    body = tok[1:] if tok[:1] in ("+", "-") else tok
+    parts = body.split(":")
+    if len(tok) > MAX_NUMBER_CHARS or not 1 <= len(parts) <= 3 \
+            or not all(_SEX_INT.fullmatch(p) for p in parts[:-1]) \
+            or not _SEX_LAST.fullmatch(parts[-1]):
+        raise ParseError(f"malformed sexagesimal '{tok[:40]}' for {what} (expected [+-]hh:mm:ss.s"
+                         " with one sign, integer hours/degrees and minutes)", file=file, line=line)
     vals = [parse_number(p, what, file, line) for p in parts]
-    if any(v < 0 for v in vals) or any(v >= 60 for v in vals[1:]):
-        raise ParseError(f"'{tok}' for {what}: fields out of range", file=file, line=line)
+    if any(v >= 60 for v in vals[1:]):
+        raise ParseError(f"'{tok}' for {what}: fields out of range (minutes and seconds must be < 60)", file=file,
+                         line=line)
     return (-1 if tok.startswith("-") else 1) * sum(v / 60**i for i, v in enumerate(vals))
 
 
@@ -292,11 +373,63 @@ class ParFile:
         return " ".join((hits[0].key,) + hits[0].raw_tokens)
 
 
-def parse_par_lines(text: str) -> list[ParLine]:
-    """Stage 1: par text → :class:`ParLine` list (blank, ``#…`` and ``C …`` lines dropped)."""
-    return [ParLine(t[0], tuple(t[1:]), i) for i, t in enumerate(
-        (ln.split() for ln in text.splitlines()), 1) if t and not t[0].startswith("#")
-        and t[0] != "C"]
+_TOKEN = re.compile(r"[^ \t\r\v\f]+")
+_ASCII_BAD = re.compile(r"[\x00-\x08\x0e-\x1f\x7f]")
+_KEYWORD = re.compile(r"[A-Za-z][A-Za-z0-9_]*", re.ASCII)
+
+
+def text_lines(text: str) -> list[str]:
+    """Lines of a par/tim/clock file as tempo2 reads them (``fgets``): split at ``\\n`` only.
+
+    ``str.splitlines`` would also split at ``\\v \\f \\x1c-\\x1e \\x85 U+2028 U+2029`` and
+    at a lone ``\\r`` (so a comment could hide a live line, and line numbers would drift); a
+    ``\\r`` before the ``\\n`` (CRLF) and any other ``\\r`` are whitespace, as in tempo2.
+    """
+    return text.split("\n")
+
+
+def tokens(line: str) -> list[str]:
+    """Whitespace-separated tokens, whitespace being C's ``isspace`` (space, ``\\t \\r \\v
+    \\f``) only: ``str.split()`` would also split at U+00A0, U+2028, ``\\x1c``…"""
+    return _TOKEN.findall(line)
+
+
+def check_characters(line: str, file=None, lineno=None) -> None:
+    """ParseError naming the first character of a (non-comment) line that cannot belong in a
+    par/tim/clock line: ASCII control characters other than whitespace, Unicode control,
+    format (e.g. U+200F right-to-left mark), separator, private-use or unassigned characters,
+    and U+FFFD (an undecodable byte of a non-UTF-8 file)."""
+    if line.isascii():
+        m = _ASCII_BAD.search(line)
+        bad = None if m is None else m.start()
+    else:
+        bad = next((i for i, c in enumerate(line) if (c == "\ufffd" or (
+            unicodedata.category(c)[0] in "CZ" and c not in " \t\r\v\f"))), None)
+    if bad is not None:
+        c = line[bad]
+        name = "undecodable byte" if c == "\ufffd" else unicodedata.name(c, unicodedata.category(c))
+        raise ParseError(f"invalid character U+{ord(c):04X} ({name}) in column {bad + 1}",
+                         file=file, line=lineno)
+
+
+def parse_par_lines(text: str, path=None) -> list[ParLine]:
+    """Stage 1: par text → :class:`ParLine` list (blank, ``#…`` and ``C …`` lines dropped).
+
+    Lines split as :func:`text_lines`, tokens as :func:`tokens`; ParseError (``path:line``)
+    for an invalid character (:func:`check_characters`) or a keyword that is not a letter
+    followed by letters, digits and ``_`` (e.g. ``-DMXR1_0047``, ``1e99999``)."""
+    file = None if path is None else str(path)
+    out = []
+    for i, ln in enumerate(text_lines(text), 1):
+        t = tokens(ln)
+        if not t or t[0].startswith("#") or t[0] == "C":
+            continue
+        check_characters(ln, file, i)
+        if not _KEYWORD.fullmatch(t[0]):
+            raise ParseError(f"invalid keyword '{t[0][:40]}' (a par keyword is a letter followed "
+                             "by letters, digits or '_')", file=file, line=i)
+        out.append(ParLine(t[0], tuple(t[1:]), i))
+    return out
 
 
 def _value_flag_unc(k, toks, file, line):
@@ -360,6 +493,19 @@ def _numeric(k, ln, file, out):
         flags[k] = flag
 
 
+#: Integer settings (EPHVER is not one: real files say ``EPHVER TEMPO2``; TRES and CHI2R are
+#: a previous fit's report, kept as text).
+_INT_SETTINGS = frozenset("MODE NTOA NITS".split())
+
+
+def _check_setting(k, ln, file) -> None:
+    """MODE, NTOA and NITS must be non-negative integers."""
+    v = ln.raw_tokens[0]
+    if k in _INT_SETTINGS and not re.fullmatch(r"[0-9]{1,12}", v, re.ASCII):
+        raise ParseError(f"{ln.key} must be a non-negative integer, not '{v[:40]}'", file=file,
+                         line=ln.lineno)
+
+
 def interpret_par(lines: list[ParLine], path=None) -> ParFile:
     """Stage 2: :class:`ParLine` list → :class:`ParFile` (validated; no TCB conversion)."""
     file = None if path is None else str(path)
@@ -386,11 +532,12 @@ def interpret_par(lines: list[ParLine], path=None) -> ParFile:
             val = None if t[0].upper() == "DM" else float(parse_number(t[0], "DMMODEL", file, ln.lineno))
             dmmodel = (val, len(t) > 1 and t[1] in ("1", "2"))
             continue
-        if (is_numeric_key(k) or k in SETTING_KEYS) and k != "PSR":
-            if k in seen:
-                raise ParseError(f"{ln.key} given twice (first on line {seen[k]})",
+        if is_numeric_key(k) or k in SETTING_KEYS:
+            dk = ln.key.upper() if k == "PSR" else k  # PSRJ and PSRB may both be given
+            if dk in seen:
+                raise ParseError(f"{ln.key} given twice (first on line {seen[dk]})",
                                  file=file, line=ln.lineno)
-            seen[k] = ln.lineno
+            seen[dk] = ln.lineno
         if k == "SINI" and ln.raw_tokens[:1] and ln.raw_tokens[0].upper() == "KIN":
             sini_kin = True
         elif is_numeric_key(k):
@@ -401,6 +548,7 @@ def interpret_par(lines: list[ParLine], path=None) -> ParFile:
             if k == "PSR":
                 names.setdefault(ln.key.upper(), ln.raw_tokens[0])
             else:
+                _check_setting(k, ln, file)
                 settings[k] = " ".join(ln.raw_tokens)
         else:
             unused.append(ln)
@@ -483,7 +631,7 @@ def parse_par(text: str, *, path=None, tcb: str = "convert") -> ParFile:
     """Parse par-file text (``path`` is only used in messages); see :func:`read_par`."""
     if tcb not in ("convert", "refuse"):
         raise ValueError(f"tcb must be 'convert' or 'refuse', not {tcb!r}")
-    pf = interpret_par(parse_par_lines(text), path)
+    pf = interpret_par(parse_par_lines(text, path), path)
     if pf.units == "TCB":
         line = next((ln.lineno for ln in pf.lines if ln.key.upper() == "UNITS"), None)
         if tcb == "refuse":
@@ -520,7 +668,7 @@ def read_par(path, *, tcb: str = "convert") -> ParFile:
         PB ≤ 0, ECC ∉ [0, 1), SINI ∉ [0, 1], KIN ∉ [0, 180]), bad columns, duplicate key.
     """
     try:
-        with open(path, encoding="utf-8", errors="replace") as fh:
+        with open(path, encoding="utf-8", errors="replace", newline="") as fh:
             text = fh.read()
     except OSError as exc:
         raise ParseError(f"cannot read par file: {exc.strerror}", file=str(path)) from None

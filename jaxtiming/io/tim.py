@@ -37,7 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from jaxtiming.errors import ParseError
-from jaxtiming.io.par import format_mjd, split_mjd
+from jaxtiming.io.par import (MJD_LIMIT, check_characters, format_mjd, parse_float, split_mjd,
+                              text_lines, tokens)
 from jaxtiming.observatory import SiteTable, UnknownSiteError, load_sites
 
 __all__ = ["TimFile", "read_tim", "write_tim", "TIM_COMMANDS"]
@@ -45,7 +46,9 @@ __all__ = ["TimFile", "read_tim", "write_tim", "TIM_COMMANDS"]
 TIM_COMMANDS = frozenset("FORMAT MODE INCLUDE EFAC EQUAD T2EFAC T2EQUAD GLOBAL_EFAC SIGMA ESET "
                          "EFLOOR EMAX EMIN FMAX FMIN TIME SKIP NOSKIP JUMP END INFO "
                          "PROFILE_DIR PHASE".split())
-_FLOAT = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eEdD][+-]?\d+)?$")
+_FLOAT = re.compile(r"^[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eEdD][+-]?[0-9]+)?$", re.ASCII)
+#: Deepest INCLUDE nesting followed (a chain this deep is a loop through renamed copies).
+MAX_INCLUDE_DEPTH = 32
 _FIXED = ("Princeton/Parkes fixed-column TOA format is not supported, convert with "
           "tempo2 -gr transform or PINT")
 
@@ -118,9 +121,8 @@ class _Ctx:
 
 
 def _num(tok, what, file, line) -> float:
-    if not _FLOAT.match(tok):
-        raise ParseError(f"malformed number '{tok}' for {what}", file=file, line=line)
-    return float(tok.replace("D", "e").replace("d", "e"))
+    """A finite float64 (:func:`jaxtiming.io.par.parse_float`: bounded, ASCII digits)."""
+    return parse_float(tok, what, file, line)
 
 
 def _args(tok, n, file, line) -> list[str]:
@@ -143,10 +145,19 @@ def _command(tok, st, ctx, file, lineno, stack):
             raise ParseError(f"unsupported FORMAT {tok[1]} (only FORMAT 1, tempo2's)",
                              file=file, line=lineno)
     elif cmd == "MODE":
-        ctx.mode = int(_num(_args(tok, 1, file, lineno)[0], "MODE", file, lineno))
+        arg = _args(tok, 1, file, lineno)[0]
+        if not re.fullmatch(r"[0-9]{1,3}", arg, re.ASCII):
+            raise ParseError(f"MODE must be a small non-negative integer, not '{arg[:40]}'",
+                             file=file, line=lineno)
+        ctx.mode = int(arg)
     elif cmd in ("EFAC", "EQUAD", "SIGMA", "ESET", "EFLOOR", "EMAX", "EMIN", "FMAX", "FMIN",
                  "GLOBAL_EFAC", "TIME"):
         v = _num(_args(tok, 1, file, lineno)[0], cmd, file, lineno)
+        if cmd in ("EFAC", "GLOBAL_EFAC") and not v > 0:
+            raise ParseError(f"{cmd} {tok[1]} must be > 0 (tempo2 would scale the errors by it)",
+                             file=file, line=lineno)
+        if cmd == "EQUAD" and v < 0:
+            raise ParseError(f"EQUAD {tok[1]} must be >= 0", file=file, line=lineno)
         if cmd == "GLOBAL_EFAC":
             ctx.global_efac = v
         elif cmd == "TIME":
@@ -157,11 +168,14 @@ def _command(tok, st, ctx, file, lineno, stack):
         flag, val, x = _args(tok, 3, file, lineno)
         if not flag.startswith("-"):
             raise ParseError(f"{cmd} needs '-flag value {cmd[2:].lower()}'", file=file, line=lineno)
-        (ctx.t2efac if cmd == "T2EFAC" else ctx.t2equad).append(
-            (flag[1:], val, _num(x, cmd, file, lineno)))
+        v = _num(x, cmd, file, lineno)
+        if (v <= 0) if cmd == "T2EFAC" else (v < 0):
+            raise ParseError(f"{cmd} {x} must be " + ("> 0" if cmd == "T2EFAC" else ">= 0"),
+                             file=file, line=lineno)
+        (ctx.t2efac if cmd == "T2EFAC" else ctx.t2equad).append((flag[1:], val, v))
     elif cmd == "INFO":
         arg = _args(tok, 1, file, lineno)[0]
-        if re.match(r"^[+-]?\d+$", arg):
+        if re.fullmatch(r"[+-]?[0-9]{1,18}", arg, re.ASCII):
             ctx.info = str(int(arg))
     elif cmd == "PROFILE_DIR":
         st["PROFILE_DIR"] = _args(tok, 1, file, lineno)[0]
@@ -175,11 +189,14 @@ def _command(tok, st, ctx, file, lineno, stack):
         name = _args(tok, 1, file, lineno)[0]
         target = os.path.join(os.path.dirname(os.path.realpath(file)), name)
         real = os.path.realpath(target)
+        if len(stack) > MAX_INCLUDE_DEPTH:
+            raise ParseError(f"INCLUDE nested deeper than {MAX_INCLUDE_DEPTH} files", file=file,
+                             line=lineno)
         if real in stack:
             raise ParseError(f"INCLUDE {name} would include itself (recursion)", file=file,
                              line=lineno)
         try:
-            with open(real, encoding="utf-8", errors="replace") as fh:
+            with open(real, encoding="utf-8", errors="replace", newline="") as fh:
                 text = fh.read()
         except OSError as exc:
             raise ParseError(f"cannot read INCLUDE file '{tok[1]}' ({target}): {exc.strerror}",
@@ -224,7 +241,7 @@ def _toa(tok, st, ctx, file, lineno):
     if st["SKIP"]:
         ctx.skipped += 1
         return
-    sig = math.sqrt(err**2 + st["EQUAD"] ** 2)
+    sig = math.sqrt(err * err + st["EQUAD"] * st["EQUAD"])  # * gives inf, ** would raise
     sig = (st["SIGMA"] if st["SIGMA"] else sig) * st["EFAC"]
     sig = st["ESET"] if st["ESET"] is not None else sig
     sig = max(sig, st["EFLOOR"]) if st["EFLOOR"] is not None else sig
@@ -238,6 +255,9 @@ def _toa(tok, st, ctx, file, lineno):
         offset += _num(flags["to"], "the -to time offset (s)", file, lineno)
     if offset:
         mf += offset / 86400.0
+        if not abs(mf) < MJD_LIMIT:
+            raise ParseError(f"TIME/-to offset {offset!r} s takes the MJD outside ±{MJD_LIMIT:.0e}",
+                             file=file, line=lineno)
         whole = math.floor(mf)
         mi, mf = mi + whole, mf - whole
     if st["PROFILE_DIR"]:
@@ -249,10 +269,10 @@ def _toa(tok, st, ctx, file, lineno):
 def _read_text(text: str, file: str, ctx: _Ctx, stack: frozenset) -> None:
     st = {"EFAC": 1.0, "EQUAD": 0.0, "SIGMA": 0.0, "ESET": None, "EFLOOR": None, "EMAX": None,
           "EMIN": None, "FMAX": None, "FMIN": None, "TIME": 0.0, "SKIP": False, "PROFILE_DIR": ""}
-    lines = text.splitlines()
-    has_format = any(ln.split()[:1] == ["FORMAT"] for ln in lines)
+    lines = text_lines(text)
+    has_format = any(tokens(ln)[:1] == ["FORMAT"] for ln in lines)
     for lineno, line in enumerate(lines, 1):
-        tok = line.split()
+        tok = tokens(line)
         if not tok or line.startswith("#") or tok[0].startswith("#"):
             continue
         if line.startswith("C"):
@@ -260,6 +280,7 @@ def _read_text(text: str, file: str, ctx: _Ctx, stack: frozenset) -> None:
                 ctx.odd.setdefault("line starting with 'C' read as a comment, as tempo2 does",
                                    []).append(f"{file}:{lineno}")
             continue
+        check_characters(line, file, lineno)
         cmd = tok[0].upper()
         if st["SKIP"] and cmd in TIM_COMMANDS:
             st["SKIP"] = cmd != "NOSKIP"
@@ -300,7 +321,7 @@ def read_tim(path, *, sites: SiteTable | None = None) -> TimFile:
     """
     path = os.fspath(path)
     try:
-        with open(path, encoding="utf-8", errors="replace") as fh:
+        with open(path, encoding="utf-8", errors="replace", newline="") as fh:
             text = fh.read()
     except OSError as exc:
         raise ParseError(f"cannot read tim file: {exc.strerror}", file=path) from None
@@ -324,6 +345,12 @@ def read_tim(path, *, sites: SiteTable | None = None) -> TimFile:
                     if k == fk and v == fv:
                         s *= f
             err[i] = s * ctx.global_efac
+    bad = ~(np.isfinite(err) & (err > 0))
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ParseError(f"TOA uncertainty {float(err[i])!r} us after EFAC/EQUAD/T2EFAC/T2EQUAD/"
+                         f"GLOBAL_EFAC must be finite and > 0 ({int(bad.sum())} such TOA(s))",
+                         file=ctx.rows[i][9], line=ctx.rows[i][8])
     col = list(zip(*ctx.rows))
     return TimFile(path=path, names=np.array(col[0], dtype=str),
                    freq_mhz=np.array(col[1], dtype=np.float64),
