@@ -272,6 +272,7 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
     """
     from jaxtiming.io.par import ParFile, read_par
     from jaxtiming.io.tim import TimFile, read_tim
+    from jaxtiming.model.validate import check_fit_size, validate_inputs
 
     if not isinstance(par, ParFile):
         par = read_par(os.fspath(par), tcb=tcb)
@@ -297,6 +298,7 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
             params["DM"] = par.dmmodel[0]
         dmoff = {f"DMOFF_{i + 1:04d}": d.mjd for i, d in enumerate(par.dmoff)}
         params.update({f"DMOFF_{i + 1:04d}": d.value for i, d in enumerate(par.dmoff)})
+    validate_inputs(par, tim, params)
     p, data, spec = build_model(params, par.epochs, toas, binary=par.binary, jumps=masks, dmx=dmx,
                                 dmoff_mjd=dmoff, dm_series=dm_series or dm_series_of(par))
     if fit is None:
@@ -311,6 +313,7 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
         for k in missing:
             p[k] = 0.0
         names = ("Offset", *req)
+    check_fit_size(len(tim.names), names, str(tim.path))
     return Pulsar(name=par.psr, par=par, tim=tim, toas=toas, params=p, data=data, spec=spec,
                   fit_names=tuple(names), noise=noise_report)
 
