@@ -443,3 +443,10 @@ def test_clock_out_of_range_warns_with_count_and_range(tmp_path):
                       r"49000\.00-52000\.00 are outside it and use the end value"):
         v = cf.evaluate(np.array([49000.0, 50500.0, 52000.0]))
     assert v.tolist() == [1e-6, 1.5e-6, 2e-6]
+
+
+def test_jump_mjd_range_with_fortran_exponent(tmp_path):
+    # the reader accepted 'JUMP MJD 55000.5D0 …' but Jump.selects called float(), a bare ValueError
+    pf = parse_par(B + "JUMP MJD 55000.5D0 5.5002D4 1e-6 1\n", path="b.par")
+    tim = read_tim(_tim(tmp_path, T))
+    assert pf.jumps[0].selects(tim).tolist() == [False, True]

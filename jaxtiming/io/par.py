@@ -303,7 +303,8 @@ class Jump:
             return np.array([f.get(sel[0][1:]) == sel[1] for f in tim.flags], dtype=bool)
         if self.kind in ("mjd", "freq"):
             x = tim.mjd_int + tim.mjd_frac if self.kind == "mjd" else np.asarray(tim.freq_mhz)
-            return (x >= float(sel[1])) & (x < float(sel[2]))
+            lo, hi = (parse_float(v, f"the JUMP {sel[0]} range") for v in sel[1:3])
+            return (x >= lo) & (x < hi)  # parse_float: float() would refuse Fortran '55000D0'
         if self.kind == "tel":
             from jaxtiming.observatory import get_site
             return np.asarray(tim.site) == get_site(sel[1]).code
