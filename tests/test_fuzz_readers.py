@@ -123,7 +123,8 @@ _NUM_TOKEN = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eEdD][+-]?\d+)?")
 HOSTILE_NUMBERS = ["1e999", "1D+400", "-1e999", "1e99999999", "1e-400", "0e99999999", "nan",
                    "NaN", "inf", "-inf", "Infinity", "1" + "0" * 5000, "9" * 400, "1e30", "1e300",
                    "-0", "0", "-1", "+-1", "--2", "1e", ".", "1..2", "0x10", "1_000", "١٠",
-                   "１２", "1e+", "3e1", "0.0000000000000000000000001", "-1.5", "1D-3"]
+                   "１２", "1e+", "3e1", "0.0000000000000000000000001", "-1.5", "1D-3",
+                   "1.7976931348623157e308", "2.2250738585072014e-308", "4.9e-324"]
 HOSTILE_CHARS = ["\x00", "\x01", "\x1b", "\x1c", "\x1d", "\x1e", "\x1f", "\x7f", "\x85", "\u2028",
                  "\u2029", "\u200f", "\u200b", "\ufeff", "\xa0", "\u3000", "\ufffd", "\v", "\f",
                  "\r", "\t", "é", "٣", "\U0001F600", "\ud800"]
@@ -344,6 +345,9 @@ def _par_error(text):
     ("DM 10.0", "DM 10.0\nT2EQUAD -f x 1e999", "b.par:7: number too large for float64 '1e999'"),
     ("DM 10.0", "DM 10.0\nTNEQ -f x 400", "b.par:7: TNEQ 400 (log10 s) must be within ±300"),
     ("DM 10.0", "DM 10.0\nMODE 1e999", "b.par:7: MODE must be a non-negative integer, not '1e999'"),
+    ("F0 100.0", "F0 1.7976931348623157e308\nUNITS TCB",
+     "b.par:4: F0 overflows float64 in the TCB -> TDB conversion"),
+    ("DM 10.0", "DM 4.9e-324", "b.par:6: number too small for float64 (underflows to 0)"),
 ])
 def test_par_regressions(old, new, msg):
     t0 = time.perf_counter()

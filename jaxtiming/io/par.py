@@ -616,6 +616,10 @@ def convert_tcb_to_tdb(parfile: ParFile) -> ParFile:
             params[k] *= IFTE_K**p
             unc.update({k: unc[k] * IFTE_K**p} if k in unc else {})
             text.pop(k, None)
+            if not (math.isfinite(params[k]) and math.isfinite(unc.get(k, 0.0))):
+                line = next((ln.lineno for ln in parfile.lines if canonical_key(ln.key) == k), None)
+                raise ParseError(f"{k} overflows float64 in the TCB -> TDB conversion",
+                                 file=parfile.path, line=line)
     for k in _TCB_EPOCHS:
         if k in epochs:
             i, f = epochs[k]
