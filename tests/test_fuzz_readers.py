@@ -45,7 +45,7 @@ LONG_EXAMPLES = 10_000
 DEADLINE = timedelta(seconds=3)
 HARD_TIMEOUT_S = 20
 
-_common = dict(deadline=DEADLINE, derandomize=False, print_blob=True,
+_common = dict(deadline=DEADLINE, derandomize=False, print_blob=True, database=None,
                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                       HealthCheck.function_scoped_fixture])
 settings.register_profile("jaxtiming-ci", max_examples=CI_EXAMPLES, **_common)

@@ -668,7 +668,9 @@ def read_par(path, *, tcb: str = "convert") -> ParFile:
     Raises
     ------
     ParseError
-        One ``"<file>:<line>: <reason>"``: malformed number, missing required key (name, F0,
+        One ``"<file>:<line>: <reason>"``: malformed number (:func:`parse_number`: ASCII
+        digits, ≤ 200 characters, within the normal float64 range), invalid character or
+        keyword (:func:`parse_par_lines`), MJD outside ±1e7, missing required key (name, F0,
         RAJ/DECJ or ELONG/ELAT, PEPOCH when F1 is set), empty file, impossible value (F0 ≤ 0,
         PB ≤ 0, ECC ∉ [0, 1), SINI ∉ [0, 1], KIN ∉ [0, 180]), bad columns, duplicate key.
     """

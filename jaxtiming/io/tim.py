@@ -23,7 +23,9 @@ INCLUDEd file, while MODE, T2EFAC/T2EQUAD, GLOBAL_EFAC, INFO and the JUMP counte
   and blank lines are comments.  Any other command word is an error.
 
 Flags are stored without their leading ``-`` (``flags[i]["fe"]``), values as strings.  A
-frequency of 0 means infinite frequency and becomes ``inf``.
+frequency of 0 means infinite frequency and becomes ``inf``.  Lines end at ``\\n`` only and
+tokens are separated by C whitespace only, as tempo2 reads them
+(:func:`jaxtiming.io.par.text_lines`, :func:`~jaxtiming.io.par.tokens`).
 """
 
 from __future__ import annotations
@@ -315,7 +317,10 @@ def read_tim(path, *, sites: SiteTable | None = None) -> TimFile:
     Raises
     ------
     ParseError
-        ``"<file>:<line>: <reason>"``: malformed number, unknown site, too few columns,
+        ``"<file>:<line>: <reason>"``: malformed or out-of-range number (as
+        :func:`jaxtiming.io.par.parse_number`), MJD outside ±1e7 (TIME offsets included),
+        invalid character, EFAC/GLOBAL_EFAC/T2EFAC ≤ 0 or EQUAD/T2EQUAD < 0, a TOA whose
+        uncertainty after all commands is not finite and > 0, unknown site, too few columns,
         unknown command, unreadable INCLUDE (naming the including file and line), a file
         without TOAs, or fixed-column (Princeton/Parkes) TOAs.
     """
