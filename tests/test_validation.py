@@ -159,3 +159,11 @@ def test_no_toas_left(tim):
     empty = dataclasses.replace(tim, names=tim.names[:0], error_us=tim.error_us[:0])
     with pytest.raises(ModelError, match=r"t\.tim: no TOAs left to model"):
         check_toas(empty)
+
+
+def test_duplicate_toas_in_published_data(shared_data):
+    """NANOGrav 9-yr J1738+0333 repeats 57 TOA lines (e.g. lines 2115 and 2335 are identical;
+    counted independently with ``awk '{print $2, $3, $5}' | sort | uniq -d``): accepted, warned."""
+    tim = read_tim(shared_data / "NANOGrav_9yv1" / "J1738+0333_NANOGrav_9yv1.tim")
+    with pytest.warns(DuplicateToaWarning, match=r"57 duplicate TOA\(s\) .* first \S+\.tim:2115,"):
+        check_toas(tim)
