@@ -349,6 +349,7 @@ def _par_error(text):
      "b.par:4: F0 overflows float64 in the TCB -> TDB conversion"),
     ("DM 10.0", "DM 4.9e-324", "b.par:6: number too small for float64 (underflows to 0)"),
 ])
+@pytest.mark.filterwarnings("ignore::jaxtiming.io.par.TCBConversionWarning")
 def test_par_regressions(old, new, msg):
     t0 = time.perf_counter()
     assert msg in _par_error(B.replace(old, new))

@@ -39,8 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from jaxtiming.errors import ParseError
-from jaxtiming.io.par import (MJD_LIMIT, check_characters, format_mjd, parse_float, split_mjd,
-                              text_lines, tokens)
+from jaxtiming.io.par import MJD_LIMIT, check_characters, format_mjd, parse_float, split_mjd, text_lines, tokens
 from jaxtiming.observatory import SiteTable, UnknownSiteError, load_sites
 
 __all__ = ["TimFile", "read_tim", "write_tim", "TIM_COMMANDS"]
