@@ -167,3 +167,13 @@ def test_duplicate_toas_in_published_data(shared_data):
     tim = read_tim(shared_data / "NANOGrav_9yv1" / "J1738+0333_NANOGrav_9yv1.tim")
     with pytest.warns(DuplicateToaWarning, match=r"57 duplicate TOA\(s\) .* first \S+\.tim:2115,"):
         check_toas(tim)
+
+
+def test_cli_fit_with_negative_dof_fails(tmp_path, capsys):
+    # the issue: 3 TOAs and 5 fitted parameters exited 0 with dof -2 and NaN errors
+    from jaxtiming.cli import main
+
+    (tmp_path / "b.par").write_text(B.replace("DM 10.0", "DM 10.0 1"))
+    (tmp_path / "t.tim").write_text("FORMAT 1\n" + "".join(TOAS.splitlines(keepends=True)[:3]))
+    assert main(["fit", "--par", str(tmp_path / "b.par"), "--tim", str(tmp_path / "t.tim")]) == 2
+    assert "5 fitted parameters (Offset, RAJ, DECJ, F0, DM) but only 3 TOAs" in capsys.readouterr().err
