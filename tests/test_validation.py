@@ -124,8 +124,8 @@ def test_duplicate_toas_warn_naming_them(tmp_path):
     p = tmp_path / "d.tim"
     p.write_text("FORMAT 1\n" + TOAS + "t3again 1400.0 55030.0 1.5 pks -f y\n")
     with pytest.warns(DuplicateToaWarning, match=r"d\.tim: 1 duplicate TOA\(s\) \(same site, "
-                      r"frequency and MJD as another; each is counted in the fit\), first "
-                      r".*d\.tim:5"):
+                      r"frequency and MJD as an earlier one; each is counted in the fit\), first "
+                      r"\S*d\.tim:10 \(as \S*d\.tim:5\)$"):
         psr = _load(parse_par(B, path="b.par"), read_tim(p))
     assert len(psr.tim) == 9  # accepted, as tempo2 and PINT accept it
 
@@ -165,7 +165,7 @@ def test_duplicate_toas_in_published_data(shared_data):
     """NANOGrav 9-yr J1738+0333 repeats 57 TOA lines (e.g. lines 2115 and 2335 are identical;
     counted independently with ``awk '{print $2, $3, $5}' | sort | uniq -d``): accepted, warned."""
     tim = read_tim(shared_data / "NANOGrav_9yv1" / "J1738+0333_NANOGrav_9yv1.tim")
-    with pytest.warns(DuplicateToaWarning, match=r"57 duplicate TOA\(s\) .* first \S+\.tim:2115,"):
+    with pytest.warns(DuplicateToaWarning, match=r"57 duplicate TOA\(s\) .* first \S+\.tim:2335 \(as \S+\.tim:2115\),"):
         check_toas(tim)
 
 

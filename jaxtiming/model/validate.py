@@ -118,13 +118,14 @@ def check_toas(tim) -> None:
     key = np.rec.fromarrays([np.asarray(tim.site, dtype=str), np.asarray(tim.freq_mhz, dtype=float),
                              np.asarray(tim.mjd_int, dtype=np.int64),
                              np.asarray(tim.mjd_frac, dtype=float)])
-    _, first, counts = np.unique(key, return_index=True, return_counts=True)
-    dup = np.sort(first[counts > 1])
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    dup = np.flatnonzero(first[inverse.ravel()] != np.arange(n))  # repeats of an earlier TOA
     if dup.size:
-        where = ", ".join(f"{tim.file[i]}:{tim.lineno[i]}" for i in dup[:3])
-        warnings.warn(f"{tim.path}: {int((counts[counts > 1] - 1).sum())} duplicate TOA(s) (same "
-                      f"site, frequency and MJD as another; each is counted in the fit), first "
-                      f"{where}", DuplicateToaWarning, stacklevel=3)
+        where = ", ".join(f"{tim.file[i]}:{tim.lineno[i]} (as {tim.file[first[inverse[i]]]}:"
+                          f"{tim.lineno[first[inverse[i]]]})" for i in dup[:3])
+        warnings.warn(f"{tim.path}: {dup.size} duplicate TOA(s) (same site, frequency and MJD as "
+                      f"an earlier one; each is counted in the fit), first {where}",
+                      DuplicateToaWarning, stacklevel=3)
 
 
 def check_fit_size(ntoa: int, fit_names, source: str = "") -> None:
