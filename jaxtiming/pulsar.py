@@ -193,7 +193,10 @@ class Pulsar:
 
     def fit(self, *, fit=None, iterations: int = 1) -> FitResult:
         """Weighted least-squares fit, relinearised ``iterations`` times (1 = linearised fit)."""
+        from jaxtiming.model.validate import check_fit_size
+
         names = tuple(self.fit_names if fit is None else fit)
+        check_fit_size(len(self.tim.names), names, str(self.tim.path))
         sigma = self.sigma_s
         p = dict(self.params)
         r0 = self.residuals(p)

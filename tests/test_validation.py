@@ -177,3 +177,9 @@ def test_cli_fit_with_negative_dof_fails(tmp_path, capsys):
     (tmp_path / "t.tim").write_text("FORMAT 1\n" + "".join(TOAS.splitlines(keepends=True)[:3]))
     assert main(["fit", "--par", str(tmp_path / "b.par"), "--tim", str(tmp_path / "t.tim")]) == 2
     assert "5 fitted parameters (Offset, RAJ, DECJ, F0, DM) but only 3 TOAs" in capsys.readouterr().err
+
+
+def test_fit_with_too_many_parameters(tim):
+    psr = _load(parse_par(B, path="b.par"), tim)
+    with pytest.raises(FitError, match="9 fitted parameters .* but only 8 TOAs"):
+        psr.fit(fit=("Offset", "RAJ", "DECJ", "F0", "F1", "F2", "DM", "DM1", "DM2"))
