@@ -131,11 +131,14 @@ def _noise_spec(a, psr):
 def _cmd_fit(a):
     from jaxtiming.pulsar import load_pulsar
 
+    if a.fitter != "gls" and a.noise not in (None, "par"):
+        raise JaxtimingError("--noise FILE needs --fitter gls (the WLS fit weights by the par file's white noise)")
+    if a.fitter == "gls" and a.iterations != 1:
+        raise JaxtimingError("--fitter gls is one linearised step (PINT's GLSFitter.fit_toas(maxiter=1)); "
+                             "drop --iterations")
     psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=_fit_list(a.fit))
     if a.fitter == "gls":
         return _cmd_fit_gls(a, psr)
-    if a.noise not in (None, "par"):
-        raise JaxtimingError("--noise FILE needs --fitter gls (the WLS fit weights by the par file's white noise)")
     res = psr.fit(iterations=a.iterations)
     if a.json:
         print(json.dumps({**res.to_dict(), "fitter": "wls"}, indent=2))
@@ -153,9 +156,6 @@ def _cmd_fit_gls(a, psr):
     from jaxtiming.fit import gls_fit
     from jaxtiming.noise import noise_model_for
 
-    if a.iterations != 1:
-        raise JaxtimingError("--fitter gls is one linearised step (PINT's GLSFitter.fit_toas(maxiter=1)); "
-                             "drop --iterations")
     nm = noise_model_for(psr, _noise_spec(a, psr))
     res = gls_fit(psr, nm)
     chi2r = res.chi2 / res.dof if res.dof > 0 else float("nan")
