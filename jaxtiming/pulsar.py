@@ -350,7 +350,11 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
     if fit is None:
         names = default_fit(par, fitted_jumps)
     else:
-        req = [k.strip() for k in fit if k.strip() and k.strip() != "Offset"]
+        from jaxtiming.io.par import canonical_key
+
+        # par-file aliases name the model's parameter (A1DOT → XDOT, E → ECC, ...)
+        req = [canonical_key(k) if canonical_key(k) != k.upper() else k
+               for k in (k.strip() for k in fit) if k and k != "Offset"]
         dup = sorted({k for k in req if req.count(k) > 1})
         if dup:
             raise ModelError(f"{par.path}: fit list names {', '.join(dup)} more than once")

@@ -183,3 +183,17 @@ def test_fit_with_too_many_parameters(tim):
     psr = _load(parse_par(B, path="b.par"), tim)
     with pytest.raises(FitError, match="9 fitted parameters .* but only 8 TOAs"):
         psr.fit(fit=("Offset", "RAJ", "DECJ", "F0", "F1", "F2", "DM", "DM1", "DM2"))
+
+
+def test_fit_list_takes_par_file_aliases():
+    """A fit list may name a parameter by its par-file alias (A1DOT is XDOT, E is ECC)."""
+    import warnings
+
+    import jaxtiming as jt
+    from jaxtiming.pulsar import load_pulsar
+
+    p = jt.builtin_pulsar("J1713+0747")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        q = load_pulsar(p.par, p.tim, fit=["F0", "A1DOT", "E"])
+    assert q.fit_names == ("Offset", "F0", "XDOT", "ECC")
