@@ -130,6 +130,9 @@ class Pulsar:
     spec: object
     fit_names: tuple
     noise: dict = field(default_factory=dict)
+    #: The ephemeris used: ``{"par": the par's EPHEM or None, "used": name or kernel path,
+    #: "substituted": True when an explicit ``ephem=`` replaced the par file's}``.
+    ephemeris: dict = field(default_factory=dict)
 
     @property
     def sigma_s(self) -> jnp.ndarray:
@@ -252,8 +255,11 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
     par, tim : path or ParFile/TimFile
     clock_dir : path, optional
         tempo2 clock files (default ``$JAXTIMING_CLOCK_DIR``; none: no observatory clock correction).
-    ephem : str, optional
-        Override the par file's EPHEM (default: the par's, else DE421).
+    ephem : str or path, optional
+        Override the par file's EPHEM: an installed ``DEnnn`` or the path of a JPL SPK kernel
+        (``.bsp``).  Default: the par's EPHEM, else DE421.  A par-file EPHEM that is not
+        installed is an error (:class:`~jaxtiming.ephemeris.EphemerisError`) unless ``ephem``
+        is given; a substitution is warned and recorded in ``Pulsar.ephemeris``.
     fit : sequence of str, optional
         Parameters to fit (``Offset`` is always added first); default: the par file's fit flags.
     mjd_range : (lo, hi), optional
@@ -287,7 +293,8 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
     if noise and par.noise:
         tim, noise_report = apply_noise(par, tim)
     clock = par.clock or "TT(TAI)"
-    toas = toas_from_tim(tim, ephem=ephem or par.ephem or "DE421", clock=clock, clock_dir=clock_dir)
+    ephem_used = _resolve_ephem(par, ephem)
+    toas = toas_from_tim(tim, ephem=ephem_used["used"], clock=clock, clock_dir=clock_dir)
     masks, fitted_jumps = _jump_masks(par, tim)
     params = {k: v for k, v in par.params.items() if not k.startswith("JUMP") or k in masks}
     dmx, dmoff = _dmx_ranges(par), None
@@ -312,7 +319,26 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
             p[k] = 0.0
         names = ("Offset", *req)
     return Pulsar(name=par.psr, par=par, tim=tim, toas=toas, params=p, data=data, spec=spec,
-                  fit_names=tuple(names), noise=noise_report)
+                  fit_names=tuple(names), noise=noise_report, ephemeris=ephem_used)
+
+
+def _resolve_ephem(par, ephem) -> dict:
+    """Which ephemeris :func:`load_pulsar` uses (checked before any barycentring): the explicit
+    ``ephem`` (a substitution of the par's EPHEM is warned), else the par's EPHEM, else DE421."""
+    from jaxtiming.ephemeris import EphemerisError, resolve_ephemeris_name
+
+    if ephem is None:
+        try:
+            used = resolve_ephemeris_name(par.ephem or "DE421")
+        except EphemerisError as e:
+            raise EphemerisError(f"{par.path}: EPHEM {par.ephem}: {e}") from None
+        return {"par": par.ephem, "used": used, "substituted": False}
+    used = resolve_ephemeris_name(ephem)
+    name = os.path.basename(used).split(".")[0].upper()      # "DE421", or "DE440" of .../de440.bsp
+    same = par.ephem is None or name == str(par.ephem).strip().upper()
+    if not same:
+        warnings.warn(f"{par.path}: EPHEM {par.ephem} replaced by {used} (explicit ephem)", stacklevel=3)
+    return {"par": par.ephem, "used": used, "substituted": not same}
 
 
 def dm_series_of(par) -> str:

@@ -1,4 +1,4 @@
-"""JPL ephemerides from the de405/de421 packages."""
+"""JPL ephemerides from the de405/de421 packages and from SPK kernels."""
 
 import warnings
 
@@ -26,14 +26,55 @@ def test_names_case_insensitive_and_cached():
     assert E.resolve_ephemeris_name("DE421") == "DE421"
 
 
-@pytest.mark.parametrize("name, used", [("DE436", "DE421"), ("de440", "DE421"), ("DE430t", "DE421"),
-                                        ("DE200", "DE405"), ("DE410", "DE405")])
-def test_fallback_warns_naming_both(name, used):
-    with pytest.warns(UserWarning) as rec:
-        eph = E.get_ephemeris(name)
-    msg = str(rec[0].message)
-    assert name.upper() in msg and used in msg
-    assert eph.name == used
+@pytest.mark.parametrize("name", ["DE436", "de440", "DE430t", "DE200", "DE410"])
+def test_missing_ephemeris_is_an_error_saying_how_to_supply_it(name):
+    """No silent substitution: a DEnnn that is not installed is a one-line error naming it,
+    the kernel-path remedy and the explicit-substitution remedy."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                 # and no warning-and-substitute either
+        with pytest.raises(E.EphemerisError) as exc:
+            E.get_ephemeris(name)
+    msg = str(exc.value)
+    key = name.upper()
+    assert "\n" not in msg and key in msg and f"{key.lower()}.bsp" in msg and "ephem='DE421'" in msg
+
+
+#: The SPK kernel PINT reads (skyfield-data's de421.bsp) holds the same DE421 coefficients as
+#: the de421 package, but Earth comes from its EMB -> Earth segment instead of EMB − Moon/(1+EMRAT)
+#: (JPL's own rounding of that difference): measured 0.075 mm, 2e-14 km/s; bound 1 mm, far below
+#: the 1.7-2.1 km DE405-DE421 difference a wrong kernel would show.
+SPK_POS_TOL_KM = 1e-6
+SPK_VEL_TOL_KM_S = 1e-12
+
+
+def _de421_bsp():
+    skyfield_data = pytest.importorskip("skyfield_data")
+    import pathlib
+
+    path = pathlib.Path(skyfield_data.__file__).parent / "data" / "de421.bsp"
+    if not path.is_file():
+        pytest.skip(f"{path} not found")
+    return path
+
+
+def test_spk_kernel_path_gives_the_same_ephemeris():
+    path = _de421_bsp()
+    spk = E.get_ephemeris(path)
+    assert isinstance(spk, E.SpkEphemeris) and E.get_ephemeris(str(path)) is spk
+    pkg = E.get_ephemeris("DE421")
+    jd = np.linspace(2445000.5, 2462000.5, 5001) + 0.123456789
+    for f in (E.earth_posvel, E.sun_posvel):
+        a, va = f(spk, jd, 0.0)
+        b, vb = f(pkg, jd, 0.0)
+        assert np.abs(a - b).max() < SPK_POS_TOL_KM
+        assert np.abs(va - vb).max() < SPK_VEL_TOL_KM_S
+    with pytest.raises(E.EphemerisError, match="de421.bsp covers JD"):
+        E.earth_posvel(spk, [2200000.5], [0.0])
+
+
+def test_missing_kernel_path_is_an_error(tmp_path):
+    with pytest.raises(E.EphemerisError, match="not found"):
+        E.get_ephemeris(tmp_path / "de440.bsp")
 
 
 @pytest.mark.parametrize("name", ["nonsense", "", "DE", "JPL421"])

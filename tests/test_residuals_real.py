@@ -1,7 +1,7 @@
 """Real data, end to end: phase-connected post-fit residuals (issue 7).
 
 Measured states (this machine, DE421 for every set; the IPTA DR2 par asks for DE436, which is
-not installed, so DE421 is used with a warning):
+not installed, so the J0437 fixture substitutes DE421 explicitly, ``ephem="DE421"``):
 
 * J0437-4715 legacy TOAs (2847, the paper's set) with the IPTA DR2 par refitted (its 31 fitted
   JUMPs, 13 of which select legacy TOAs, one held fixed), clock chain PKS → GPS → UTC → TT(BIPM2015),
@@ -52,7 +52,7 @@ def _load(par, tim, **kw):
 
 @pytest.fixture(scope="module")
 def j0437(shared_data):
-    return _load(J0437_PAR, J0437_TIM)
+    return _load(J0437_PAR, J0437_TIM, ephem="DE421")      # the par's DE436 is not installed
 
 
 def test_j0437_legacy_ipta_dr2_refitted(j0437):
