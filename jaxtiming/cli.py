@@ -253,8 +253,34 @@ def _cmd_predict(a):
     print("expected reduced chi2: " + " ".join(f"{c:.3g}" for c in pr["chi2_reduced"][:6]))
 
 
+def _cmd_residuals_array(a):
+    from jaxtiming.release import load_release
+
+    if a.par or a.tim or a.output:
+        raise SystemExit("jaxtiming residuals: --array replaces --par/--tim (and has no plot, -o)")
+    prog = _Progress("release")
+    rows = load_release(a.array, noise_dir=a.noise, ephem=a.ephem, clock_dir=a.clock_dir,
+                        progress=lambda i, n, name: prog(i, n))
+    if a.json:
+        print(json.dumps({"pulsars": [r.to_dict() for r in rows]}, indent=1))
+        return
+    print(f"{'pulsar':12s} {'binary':6s} {'NTOA':>6s} {'pre wrms us':>12s} {'post wrms us':>12s} "
+          f"{'chi2r':>7s} {'nfit':>5s} {'s':>5s}  ephemeris / warnings")
+    for r in rows:
+        print(f"{r.pulsar:12s} {r.binary:6s} {r.ntoa:6d} {r.prefit_wrms_us:12.4f} {r.postfit_wrms_us:12.4f} "
+              f"{r.chi2_reduced:7.3f} {r.nfit:5d} {r.seconds:5.1f}  {r.ephem}; {len(r.warnings)} warning(s)")
+    for r in rows:
+        for w in r.warnings:
+            print(f"warning: {r.pulsar}: {w}")
+
+
 def _cmd_residuals(a):
     from jaxtiming.pulsar import load_pulsar
+
+    if a.array:
+        return _cmd_residuals_array(a)
+    if not (a.par and a.tim):
+        raise SystemExit("jaxtiming residuals: give --par and --tim, or --array DIR")
     from jaxtiming.residuals import plot_residuals, residuals_report
 
     psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, noise=not a.no_noise)
@@ -382,9 +408,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_clock(p)
     p.set_defaults(func=_cmd_sweep)
 
-    p = sub.add_parser("residuals", help="pre- and post-fit residuals, weighted rms, reduced chi2, plot")
-    p.add_argument("--par", required=True)
-    p.add_argument("--tim", required=True)
+    p = sub.add_parser("residuals", help="pre- and post-fit residuals, weighted rms, reduced chi2, plot "
+                                         "(one pulsar, or a whole release with --array)")
+    p.add_argument("--par", help="par file (required without --array)")
+    p.add_argument("--tim", help="tim file (required without --array)")
+    p.add_argument("--array", metavar="DIR",
+                   help="every par/tim pair of DIR (X*.par with X*.tim, X = the name up to its first dot): "
+                        "load, one WLS fit each, print the table")
+    p.add_argument("--noise", metavar="DIR", help="with --array: NANOGrav PSR_noise.txt files (EFAC/EQUAD applied)")
     p.add_argument("--fit", action="store_true", help="fit the par file's fitted parameters and JUMPs")
     p.add_argument("--iterations", type=int, default=2, help="Gauss–Newton iterations of the fit")
     p.add_argument("--no-noise", action="store_true",
