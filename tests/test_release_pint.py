@@ -1,0 +1,318 @@
+"""The whole NANOGrav 9-year release (30 pulsars) and the J1713+0747 11-yr excerpt against PINT 1.1.8.
+
+PINT's outputs are stored in ``tests/data/pint_release/`` by ``tools/make_pint_release_reference.py``
+(PINT offline, DE421, the shared tempo2 clock files); this file never runs PINT.  Both codes use
+DE421: the 9-year par files name ``EPHEM DE430``, which is not installed here, so it is
+substituted explicitly (``ephem="DE421"``) on both sides; the excerpt names DE421 itself.
+
+Checks, per data set:
+
+* pre-fit residuals: ours − PINT's, after removing the mean difference (the two codes put phase
+  zero at different epochs: PINT at the par file's TZR TOA, ours at PEPOCH, so the difference has
+  an arbitrary constant; PINT's are stored with ``subtract_mean=False``, so no weighted mean was
+  taken out on its side and an unweighted mean of the difference is all that is removed), ≤ 1 ns
+  rms and ≤ 3 ns max.  The bound is the issue's; it leaves room for the barycentring differences
+  measured earlier (< 1 ns of TDB, < 1 mm of position) and nothing else;
+* design matrix (J1909-3744, J1614-2230 ELL1; B1855+09, J1640+2224 DD; B1937+21 isolated; J1713+0747
+  DDK): every non-DMX column within 1e-5 of the column's largest value of PINT's analytic column
+  (exact up to PINT's longdouble arithmetic; stored as float32, 6e-8 relative), PINT's columns
+  computed on ``model.as_ICRS()`` so that they are RAJ/DECJ/PMRA/PMDEC like ours.  DDK's PX, PMRA,
+  PMDEC against PINT's central finite differences instead (its analytic columns leave out the
+  Kopeikin terms), within 1e-4 (the finite differences' noise floor, see ``test_design_pint.py``);
+* post-fit weighted rms of one linearised WLS fit of the par file's fitted parameters, with the
+  release's EFAC/EQUAD (``PSR_noise.txt``, :func:`jaxtiming.release.read_noise_file`), within 2 %
+  of PINT's one-iteration ``WLSFitter`` (the 2 % is the issue's; measured agreement is ~1e-5).
+
+Pulsars whose binary model is not in :data:`jaxtiming.model.timing.SUPPORTED_BINARIES` are strict
+xfails (the mark lifts itself when the model lands); DD pulsars still off because of the known
+DD delay-order bug are listed in :data:`DD_ORDER_BUG`.  Each data set is loaded once per session.
+"""
+
+from __future__ import annotations
+
+import functools
+import pathlib
+import warnings
+
+import numpy as np
+import pytest
+
+from conftest import DATA
+
+REF = pathlib.Path(__file__).parent / "data" / "pint_release"
+NG9 = DATA / "NANOGrav_9yv1"
+J1713_DIR = DATA / "J1713+0747_NANOGrav_11yv0_short"
+CLOCK = DATA / "clock"
+
+#: The issue's bounds on the pre-fit residual difference (mean difference removed).
+RMS_TOL_S = 1e-9
+MAX_TOL_S = 3e-9
+#: Design-matrix columns: fraction of the column's largest value (see the module docstring).
+DESIGN_TOL = 1e-5
+DESIGN_FD_TOL = 1e-4
+#: Post-fit weighted rms: relative.
+WRMS_RTOL = 0.02
+
+#: Pulsars whose pre-fit residuals still differ from PINT's because of the known delay-order bug
+#: in ``jaxtiming.model.timing.delays``: the binary model is evaluated at the TOA minus *every*
+#: delay accumulated so far, FD and JUMP included, whereas PINT applies FD after the binary and
+#: JUMPs as a phase term, so its binary sees neither.  Shown on B1855+09 by leaving FD and JUMP
+#: out of the binary's time in a scratch copy: 5.34 ns rms / 19.4 ns max → 0.091 / 0.195 ns.
+#: Being fixed in ``model/`` by the binary-model work; empty this list when it lands (the xfails
+#: are strict, so they fail loudly then).
+DD_ORDER_BUG: tuple = ("B1855+09",)
+DD_ORDER_REASON = ("known delay-order bug: the binary sees FD and JUMP delays, PINT's does not "
+                   "(B1855+09: 5.3 ns rms, 0.09 ns without them)")
+
+NAMES = sorted(p.stem for p in REF.glob("*.npz"))
+DESIGN = [n for n in NAMES if "design" in np.load(REF / f"{n}.npz").files]
+
+
+def _binary(name) -> str:
+    return str(np.load(REF / f"{name}.npz")["binary"])
+
+
+def _marks(name):
+    from jaxtiming.model.timing import SUPPORTED_BINARIES
+
+    b = _binary(name)
+    if b != "none" and b.upper() not in SUPPORTED_BINARIES:
+        return [pytest.mark.xfail(strict=True, raises=ValueError,
+                                  reason=f"BINARY {b} is not supported yet (SUPPORTED_BINARIES: "
+                                         f"{', '.join(SUPPORTED_BINARIES)})")]
+    if name in DD_ORDER_BUG:
+        return [pytest.mark.xfail(strict=True, reason=DD_ORDER_REASON)]
+    return []
+
+
+def _params(names):
+    return [pytest.param(n, marks=_marks(n), id=n) for n in names]
+
+
+def _files(name):
+    from jaxtiming.release import find_pairs
+
+    if name == "J1713+0747":
+        stem = "J1713+0747_NANOGrav_11yv0_short"
+        from jaxtiming.release import PulsarFiles
+
+        return PulsarFiles(stem=stem, par=J1713_DIR / f"{stem}.gls.par", tim=J1713_DIR / f"{stem}.tim")
+    return next(f for f in find_pairs(NG9, noise_dir=NG9) if f.stem.split("_")[0] == name)
+
+
+@functools.cache
+def _pulsar(name):
+    from jaxtiming.release import check_release, load_release_pulsar
+
+    f = _files(name)
+    [par] = check_release([f], ephem="DE421")          # an unsupported BINARY fails here, fast
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return load_release_pulsar(f, par=par, ephem="DE421", clock_dir=CLOCK)
+
+
+@functools.cache
+def _fit(name):
+    return _pulsar(name).fit(iterations=1)
+
+
+def residual_difference(ours, pint, period_s):
+    """ours − PINT [s] with the mean removed, whole pulse periods folded (pulse numbering is
+    relative to different zero epochs); returns (difference, number of TOAs folded)."""
+    d = np.asarray(ours) - np.asarray(pint)
+    d = d - np.median(d)
+    k = np.round(d / period_s)
+    d = d - k * period_s
+    return d - d.mean(), int(np.count_nonzero(k))
+
+
+def _ref(name):
+    return np.load(REF / f"{name}.npz")
+
+
+def test_reference_files_present():
+    assert len(NAMES) == 31, NAMES
+    assert {_binary(n) for n in NAMES} == {"none", "DD", "ELL1", "DDK"}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", _params(NAMES))
+def test_prefit_residuals_match_pint(name, shared_data):
+    psr = _pulsar(name)
+    ref = _ref(name)
+    assert len(psr.toas) == len(ref["mjd"])
+    # same TOAs in the same order: PINT's MJD column holds the clock-corrected arrival time
+    # (site clock → UTC, up to 0.23 s for some Arecibo backends), ours the tim file's
+    assert np.max(np.abs(psr.tim.mjd - ref["mjd"])) * 86400 < 1.0
+    assert np.array_equal(psr.tim.freq_mhz, ref["freq_mhz"])
+    d, folded = residual_difference(psr.residuals(), ref["resid_s"], 1.0 / psr.params["F0"])
+    rms, mx = float(np.sqrt(np.mean(d**2))), float(np.max(np.abs(d)))
+    print(f"\n{name}: {len(d)} TOAs, rms {rms * 1e9:.3f} ns, max {mx * 1e9:.3f} ns, {folded} folded")
+    assert rms <= RMS_TOL_S and mx <= MAX_TOL_S, (rms, mx)
+
+
+def _our_name(pint_name):
+    return {"A1DOT": "XDOT", "E": "ECC"}.get(pint_name, pint_name)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", _params(DESIGN))
+def test_design_matrix_matches_pint(name, shared_data):
+    psr = _pulsar(name)
+    ref = _ref(name)
+    cols = [_our_name(str(c)) for c in ref["design_names"]]
+    M = psr.design_matrix(fit=tuple(cols))
+    P = ref["design"].astype(np.float64)
+    fd = dict(zip((str(c) for c in ref["design_fd_names"]), ref["design_fd"].T)) if "design_fd" in ref.files else {}
+    bad = []
+    for i, k in enumerate(cols):
+        refcol, tol = (fd[k], DESIGN_FD_TOL) if k in fd else (P[:, i], DESIGN_TOL)
+        dev = float(np.max(np.abs(M[:, i] - refcol)) / np.max(np.abs(refcol)))
+        print(f"  {name} {k:9s} {dev:.2e}{' (FD)' if k in fd else ''}")
+        if not dev <= tol:
+            bad.append((k, dev))
+    assert not bad, bad
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", _params(NAMES))
+def test_postfit_wrms_matches_pint(name, shared_data):
+    ref = _ref(name)
+    res = _fit(name)
+    ours, pint = res.wrms_us, float(ref["postfit_wrms_us"])
+    print(f"\n{name}: post-fit wrms {ours:.6f} us, PINT {pint:.6f} us ({ours / pint - 1:+.2e}); "
+          f"{len(res.names)} vs {len(ref['fit_params']) + 1} fitted")
+    # the same fitted set (PINT lists free parameters without Offset; ecliptic names there)
+    assert len(res.names) == len(ref["fit_params"]) + 1
+    assert abs(ours / pint - 1) <= WRMS_RTOL
+
+
+def test_noise_file_reader(tmp_path):
+    from jaxtiming.errors import ParseError
+    from jaxtiming.release import read_noise_file
+
+    f = tmp_path / "X_noise.txt"
+    f.write_text("efac-A 1.5\nequad-A -6\njitter_q-A -7\nRN-Amplitude -14\nRN-spectral-index 4.3\n")
+    n = read_noise_file(f)
+    assert n["efac"] == {"A": 1.5} and n["red"] == {"log10_A": -14.0, "gamma": 4.3}
+    assert n["equad_s"]["A"] == pytest.approx(1e-6, rel=1e-15)
+    assert n["ecorr_s"]["A"] == pytest.approx(1e-7, rel=1e-15)
+    f.write_text("efac-A 1.5\nequad-A x\n")
+    with pytest.raises(ParseError, match=r"X_noise.txt:2: equad-A"):
+        read_noise_file(f)
+    f.write_text("efac-A 1.5\nbogus 3\n")
+    with pytest.raises(ParseError, match=r"X_noise.txt:2: unknown key 'bogus'"):
+        read_noise_file(f)
+
+
+def test_white_noise_is_t2equad_then_efac():
+    """σ' = EFAC √(σ² + EQUAD²) per -f value (hand-computed numbers); unknown backends warned."""
+    from dataclasses import dataclass
+
+    from jaxtiming.release import apply_white_noise
+
+    @dataclass(frozen=True)
+    class T:
+        error_us: np.ndarray
+        flags: tuple
+
+    t = T(np.array([3.0, 3.0, 1.0]), ({"f": "A"}, {"f": "B"}, {"f": "C"}))
+    noise = {"efac": {"A": 2.0, "B": 1.0, "Z": 1.1}, "equad_s": {"A": 4e-6}, "ecorr_s": {}, "red": {}}
+    with pytest.warns(UserWarning) as rec:
+        out, rep = apply_white_noise(t, noise, source="x")
+    np.testing.assert_allclose(out.error_us, [10.0, 3.0, 1.0], rtol=1e-15)
+    assert rep["unmatched"] == ["Z"] and rep["no_efac"] == 1
+    assert any("select no TOA: Z" in str(w.message) for w in rec)
+
+
+def _link_release(tmp_path, names):
+    d = tmp_path / "rel"
+    d.mkdir()
+    for n in names:
+        for suffix in ("_NANOGrav_9yv1.gls.par", "_NANOGrav_9yv1.tim", "_noise.txt"):
+            (d / f"{n}{suffix}").symlink_to(NG9 / f"{n}{suffix}")
+    return d
+
+
+def test_pairing_errors_name_the_files(tmp_path):
+    from jaxtiming.errors import JaxtimingError
+    from jaxtiming.release import find_pairs
+
+    (tmp_path / "A.gls.par").write_text("PSR A\n")
+    (tmp_path / "A.tim").write_text("FORMAT 1\n")
+    (tmp_path / "B.par").write_text("PSR B\n")
+    (tmp_path / "C.tim").write_text("FORMAT 1\n")
+    (tmp_path / "C.x.tim").write_text("FORMAT 1\n")
+    with pytest.raises(JaxtimingError) as exc:
+        find_pairs(tmp_path)
+    msg = str(exc.value)
+    assert "\n" not in msg and "B.par has no tim file" in msg and "C.tim, C.x.tim" in msg
+    (tmp_path / "B.par").unlink()
+    for f in ("C.tim", "C.x.tim"):
+        (tmp_path / f).unlink()
+    [f] = find_pairs(tmp_path)
+    assert (f.stem, f.par.name, f.tim.name) == ("A", "A.gls.par", "A.tim")
+
+
+def test_unsupported_binaries_reported_at_once_before_barycentring(tmp_path, shared_data):
+    """Every unsupported BINARY of a release in one message, from the par files alone (< 1 s)."""
+    import time
+
+    from jaxtiming.cli import main
+    from jaxtiming.errors import ModelError
+    from jaxtiming.model.timing import SUPPORTED_BINARIES
+    from jaxtiming.release import check_release, find_pairs
+
+    ell1 = ["J0023+0923", "J1909-3744"]
+    if "ELL1" in SUPPORTED_BINARIES:
+        pytest.skip("ELL1 is supported now: no unsupported binary in the release to report")
+    d = _link_release(tmp_path, ell1 + ["J0030+0451"])
+    files = find_pairs(d, noise_dir=d)
+    t0 = time.perf_counter()
+    with pytest.raises(ModelError) as exc:
+        check_release(files, ephem="DE421")
+    assert time.perf_counter() - t0 < 1.0
+    msg = str(exc.value)
+    assert "2 of 3 pulsars" in msg and all(n in msg for n in ell1) and "J0030" not in msg
+    # without an explicit ephemeris, the par files' DE430 is reported too, in the same message
+    with pytest.raises(ModelError, match=r"EPHEM DE430 \(3: "):
+        check_release(files)
+    assert main(["residuals", "--array", str(d), "--noise", str(d), "--ephem", "DE421"]) == 2
+
+
+@pytest.mark.slow
+def test_cli_array_table_matches_pint(tmp_path, shared_data, capsys):
+    """``jaxtiming residuals --array DIR --noise DIR --json`` on two isolated pulsars: the rows'
+    post-fit wrms agree with PINT's stored ones (same 2 % bound as above) and the ephemeris
+    substitution is recorded."""
+    import json
+
+    from jaxtiming.cli import main
+
+    d = _link_release(tmp_path, ["J0030+0451", "J1024-0719"])
+    assert main(["residuals", "--array", str(d), "--noise", str(d), "--ephem", "DE421",
+                 "--clock-dir", str(CLOCK), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["pulsars"]
+    assert [r["pulsar"] for r in rows] == ["J0030+0451", "J1024-0719"]
+    for r in rows:
+        ref = _ref(r["pulsar"])
+        assert r["ntoa"] == len(ref["mjd"]) and r["ephem"] == "DE421 (replaces DE430)"
+        assert abs(r["postfit_wrms_us"] / float(ref["postfit_wrms_us"]) - 1) <= WRMS_RTOL
+        assert any("replaced by DE421" in w for w in r["warnings"])
+
+
+def test_missing_par_ephemeris_is_one_line_error_before_barycentring(shared_data, monkeypatch):
+    import jaxtiming.pulsar
+    from jaxtiming.ephemeris import EphemerisError
+    from jaxtiming.pulsar import load_pulsar
+
+    def no_barycentring(*a, **k):
+        raise AssertionError("barycentring started before the ephemeris was checked")
+
+    monkeypatch.setattr(jaxtiming.pulsar, "toas_from_tim", no_barycentring)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(EphemerisError) as exc:
+            load_pulsar(NG9 / "J0030+0451_NANOGrav_9yv1.gls.par", NG9 / "J0030+0451_NANOGrav_9yv1.tim")
+    msg = str(exc.value)
+    assert "\n" not in msg and "J0030+0451_NANOGrav_9yv1.gls.par: EPHEM DE430" in msg and "de430.bsp" in msg
