@@ -80,11 +80,15 @@ for n in names:
         warnings.simplefilter("ignore")
         t = time.perf_counter(); model, toas = pint.models.get_model_and_toas(fh.name, tim, ephem="DE421")
         t_load = time.perf_counter() - t
-        t = time.perf_counter(); f = pint.fitter.WLSFitter(toas, model); f.fit_toas(maxiter=1)
+        t = time.perf_counter(); f = pint.fitter.WLSFitter(toas, model)
+        try:
+            f.fit_toas(maxiter=1); wrms = f.resids.rms_weighted().to_value("us")
+        except Exception:           # J1741+1351: PINT's step takes SINI above 1
+            wrms = float("nan")
         t_fit = time.perf_counter() - t
     os.unlink(fh.name)
     rows.append({"pulsar": n, "ntoa": len(toas), "load_s": t_load, "fit_s": t_fit,
-                 "wrms_us": f.resids.rms_weighted().to_value("us")})
+                 "wrms_us": wrms})
 print(json.dumps({"import_s": t_import, "rows": rows, "total_s": time.perf_counter() - t0}))
 """
 

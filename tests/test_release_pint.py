@@ -56,13 +56,14 @@ WRMS_RTOL = 0.02
 #: Pulsars whose pre-fit residuals still differ from PINT's because of the known delay-order bug
 #: in ``jaxtiming.model.timing.delays``: the binary model is evaluated at the TOA minus *every*
 #: delay accumulated so far, FD and JUMP included, whereas PINT applies FD after the binary and
-#: JUMPs as a phase term, so its binary sees neither.  Shown on B1855+09 by leaving FD and JUMP
-#: out of the binary's time in a scratch copy: 5.34 ns rms / 19.4 ns max → 0.091 / 0.195 ns.
+#: JUMPs as a phase term, so its binary sees neither.  Shown by leaving FD and JUMP out of the
+#: binary's time in a scratch copy: B1855+09 5.34 ns rms / 19.4 ns max → 0.091 / 0.195 ns (FD
+#: alone: 0.31 ns); J1640+2224 90.6 / 147 ns → 0.091 / 0.194 ns (JUMP alone: 0.24 ns).
 #: Being fixed in ``model/`` by the binary-model work; empty this list when it lands (the xfails
 #: are strict, so they fail loudly then).
-DD_ORDER_BUG: tuple = ("B1855+09",)
+DD_ORDER_BUG: tuple = ("B1855+09", "J1640+2224")
 DD_ORDER_REASON = ("known delay-order bug: the binary sees FD and JUMP delays, PINT's does not "
-                   "(B1855+09: 5.3 ns rms, 0.09 ns without them)")
+                   "(B1855+09 5.3 ns rms, J1640+2224 91 ns; both 0.09 ns without them)")
 
 NAMES = sorted(p.stem for p in REF.glob("*.npz"))
 DESIGN = [n for n in NAMES if "design" in np.load(REF / f"{n}.npz").files]
@@ -180,6 +181,8 @@ def test_postfit_wrms_matches_pint(name, shared_data):
     ref = _ref(name)
     res = _fit(name)
     ours, pint = res.wrms_us, float(ref["postfit_wrms_us"])
+    if not np.isfinite(pint):
+        pytest.skip(f"PINT's own fit failed, no reference: {ref['fit_error']}")
     print(f"\n{name}: post-fit wrms {ours:.6f} us, PINT {pint:.6f} us ({ours / pint - 1:+.2e}); "
           f"{len(res.names)} vs {len(ref['fit_params']) + 1} fitted")
     # the same fitted set (PINT lists free parameters without Offset; ecliptic names there)

@@ -32,6 +32,8 @@ REF = ROOT / "tests" / "data" / "pint_release"
 CAUSES: dict = {
     "B1855+09": "delay order: our binary is evaluated at t minus the FD and JUMP delays too, PINT's is "
                 "not (FD after the binary, JUMP a phase); without them 0.091 ns rms / 0.195 ns max",
+    "J1640+2224": "delay order, as B1855+09 (mostly the JUMPs): without FD and JUMP in the binary's time "
+                  "0.091 ns rms / 0.194 ns max",
 }
 
 
@@ -105,7 +107,8 @@ def main(argv=None):
     d = data / s
     sets["J1713+0747"] = PulsarFiles(stem=s, par=d / f"{s}.gls.par", tim=d / f"{s}.tim")
     rows = []
-    hdr = f"{'pulsar':11s} {'binary':6s} {'NTOA':>6s} {'rms ns':>7s} {'max ns':>7s} {'wrms us':>9s} {'PINT us':>9s} {'rel':>9s}  structure / cause"
+    hdr = (f"{'pulsar':11s} {'binary':6s} {'NTOA':>6s} {'rms ns':>7s} {'max ns':>7s} {'wrms us':>9s} "
+           f"{'PINT us':>9s} {'rel':>9s}  structure / cause")
     print(hdr)
     for name in sorted(sets):
         if a.only and name not in a.only:

@@ -26,7 +26,9 @@ Per data set, one ``NAME.npz`` (``np.savez_compressed``) holding
   ``WLSFitter.fit_toas(maxiter=1)`` on the par file's fitted parameters, with the release's white
   noise: ``efac-<f>`` → ``T2EFAC -f <f>``, ``equad-<f>`` (log10 s) → ``T2EQUAD -f <f>`` [µs]
   (PINT's ``ScaleToaError``: σ' = EFAC·√(σ² + EQUAD²), Tempo2's T2EQUAD sense; ECORR and red
-  noise are left out of a WLS fit).  The J1713 excerpt keeps its par file's own T2EFAC/T2EQUAD;
+  noise are left out of a WLS fit).  The J1713 excerpt keeps its par file's own T2EFAC/T2EQUAD.
+  Where PINT's fit fails (J1741+1351: the linearised step takes SINI above 1 and PINT refuses to
+  evaluate the new model), ``postfit_wrms_us`` is NaN and ``fit_error`` holds PINT's message;
 * ``pint_load_s``, ``pint_fit_s``: PINT's wall-clock times for ``get_model_and_toas`` and the fit;
 * for the design-matrix pulsars (:data:`DESIGN_PULSARS`): ``design`` (N, k) **float32** (ample for
   a 1e-5-relative check: float32 keeps 6e-8), ``design_names``, ``design_units``: PINT's
@@ -169,18 +171,21 @@ def one(name, par, tim, noise, out_dir):
             res["design_fd"] = np.asarray(fd_columns(icrs, toas, fdn), dtype=np.float32)
             res["design_fd_names"] = np.array(fdn)
     pre = pint.residuals.Residuals(toas, model)
+    res.update(prefit_wrms_us=pre.rms_weighted().to_value("us"), pint_load_s=t_load,
+               fit_params=np.array(list(model.free_params)))
     t0 = time.perf_counter()
     f = pint.fitter.WLSFitter(toas, model)
-    f.fit_toas(maxiter=1)
-    t_fit = time.perf_counter() - t0
-    res.update(prefit_wrms_us=pre.rms_weighted().to_value("us"),
-               postfit_wrms_us=f.resids.rms_weighted().to_value("us"),
-               postfit_chi2=float(f.resids.chi2), fit_dof=int(f.resids.dof),
-               fit_params=np.array(list(f.model.free_params)),
-               pint_load_s=t_load, pint_fit_s=t_fit)
+    try:
+        f.fit_toas(maxiter=1)
+        res.update(postfit_wrms_us=f.resids.rms_weighted().to_value("us"),
+                   postfit_chi2=float(f.resids.chi2), fit_dof=int(f.resids.dof))
+    except Exception as e:          # e.g. J1741+1351: the step takes SINI above 1 (PINT refuses)
+        res.update(postfit_wrms_us=np.nan, fit_error=np.array(f"{type(e).__name__}: {e}"))
+    res["pint_fit_s"] = time.perf_counter() - t0
     np.savez_compressed(pathlib.Path(out_dir) / f"{name}.npz", **res)
     return {"pulsar": name, "binary": str(res["binary"]), "ntoa": len(res["mjd"]),
-            "postfit_wrms_us": res["postfit_wrms_us"], "load_s": t_load, "fit_s": t_fit}
+            "postfit_wrms_us": float(res["postfit_wrms_us"]), "load_s": t_load, "fit_s": res["pint_fit_s"],
+            "fit_error": str(res.get("fit_error", ""))}
 
 
 def main(argv=None):
@@ -188,6 +193,7 @@ def main(argv=None):
     ap.add_argument("--data", default="/work/shared/data")
     ap.add_argument("--out", default="tests/data/pint_release")
     ap.add_argument("--only", nargs="*", help="pulsar names (default: all 31)")
+    ap.add_argument("--skip-existing", action="store_true", help="keep data sets already in --out")
     a = ap.parse_args(argv)
     setup_pint_offline(pathlib.Path(a.data) / "clock")
     import pint
@@ -199,15 +205,19 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     summary = []
     for name, par, tim, noise in datasets(a.data):
-        if a.only and name not in a.only:
+        if (a.only and name not in a.only) or (a.skip_existing and (out / f"{name}.npz").is_file()):
             continue
         row = one(name, par, tim, noise, out)
         print(json.dumps(row), flush=True)
-        summary.append(row)
+    for f in sorted(out.glob("*.npz")):
+        z = np.load(f)
+        summary.append({"pulsar": f.stem, "binary": str(z["binary"]), "ntoa": len(z["mjd"]),
+                        "postfit_wrms_us": float(z["postfit_wrms_us"]), "pint_load_s": float(z["pint_load_s"]),
+                        "pint_fit_s": float(z["pint_fit_s"]),
+                        "fit_error": str(z["fit_error"]) if "fit_error" in z.files else ""})
     meta = {"pint": pint.__version__, "python": sys.version.split()[0], "numpy": np.__version__,
             "ephem": "DE421 (skyfield-data de421.bsp)", "datasets": summary}
-    if not a.only:
-        (out / "summary.json").write_text(json.dumps(meta, indent=1) + "\n")
+    (out / "summary.json").write_text(json.dumps(meta, indent=1) + "\n")
 
 
 if __name__ == "__main__":
