@@ -4,7 +4,9 @@
 whole release at once (one message listing every pulsar) when a model is not supported or a
 named ephemeris is missing — before any TOA is read or barycentred — and :func:`load_release`
 loads, barycentres and fits each pulsar (one linearised weighted least-squares fit), returning
-per pulsar its NTOA, pre/post-fit weighted rms, reduced χ² and the warnings it raised.
+per pulsar its NTOA, pre/post-fit weighted rms (post-fit: the model re-evaluated at the fitted
+values, as PINT's ``WLSFitter`` reports it), reduced χ² (of the linearised fit) and the warnings
+it raised.
 
 :func:`read_noise_file` reads the white-noise lines of a NANOGrav release ``PSR_noise.txt``
 (``efac-<f>``, ``equad-<f>``) and :func:`apply_white_noise` scales the TOA uncertainties with
@@ -278,11 +280,15 @@ def load_release(directory, *, noise_dir=None, ephem=None, clock_dir=None, fit: 
         if noise_dir is not None and f.noise is None:
             msgs.append(f"no noise file {f.stem.split('_', 1)[0]}_noise.txt in {noise_dir}: "
                         "tim-file uncertainties used")
-        pre = res.prefit_wrms_us if res else weighted_rms(psr.residuals(), psr.toas.error_us * 1e-6) * 1e6
+        sigma = psr.toas.error_us * 1e-6
+        pre = res.prefit_wrms_us if res else weighted_rms(psr.residuals(), sigma) * 1e6
+        # post-fit: the model re-evaluated at the fitted values (what PINT and Tempo2 report;
+        # equal to the linearised r − MΔp unless the step is nonlinear, e.g. DDK's KIN)
+        post = weighted_rms(psr.residuals({**psr.params, **res.values}), sigma) * 1e6 if res else float("nan")
         eph = psr.ephemeris
         rows.append(ReleaseRow(
             pulsar=psr.name, binary=par.binary or "none", ntoa=len(psr.toas), prefit_wrms_us=pre,
-            postfit_wrms_us=res.wrms_us if res else float("nan"),
+            postfit_wrms_us=post,
             chi2_reduced=res.chi2_reduced if res else float("nan"), dof=res.dof if res else 0,
             nfit=len(res.names) if res else 0,
             ephem=eph["used"] + (f" (replaces {eph['par']})" if eph.get("substituted") else ""),

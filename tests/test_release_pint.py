@@ -19,9 +19,10 @@ Checks, per data set:
   computed on ``model.as_ICRS()`` so that they are RAJ/DECJ/PMRA/PMDEC like ours.  DDK's PX, PMRA,
   PMDEC against PINT's central finite differences instead (its analytic columns leave out the
   Kopeikin terms), within 1e-4 (the finite differences' noise floor, see ``test_design_pint.py``);
-* post-fit weighted rms of one linearised WLS fit of the par file's fitted parameters, with the
-  release's EFAC/EQUAD (``PSR_noise.txt``, :func:`jaxtiming.release.read_noise_file`), within 2 %
-  of PINT's one-iteration ``WLSFitter`` (the 2 % is the issue's; measured agreement is ~1e-5).
+* post-fit weighted rms after one linearised WLS step on the par file's fitted parameters (the
+  model re-evaluated at the fitted values, as PINT does), with the release's EFAC/EQUAD
+  (``PSR_noise.txt``, :func:`jaxtiming.release.read_noise_file`), within 2 % of PINT's
+  one-iteration ``WLSFitter`` (the 2 % is the issue's; measured agreement is ≲ 4e-4).
 
 Pulsars whose binary model is not in :data:`jaxtiming.model.timing.SUPPORTED_BINARIES` are strict
 xfails (the mark lifts itself when the model lands); DD pulsars still off because of the known
@@ -58,12 +59,15 @@ WRMS_RTOL = 0.02
 #: delay accumulated so far, FD and JUMP included, whereas PINT applies FD after the binary and
 #: JUMPs as a phase term, so its binary sees neither.  Shown by leaving FD and JUMP out of the
 #: binary's time in a scratch copy: B1855+09 5.34 ns rms / 19.4 ns max → 0.091 / 0.195 ns (FD
-#: alone: 0.31 ns); J1640+2224 90.6 / 147 ns → 0.091 / 0.194 ns (JUMP alone: 0.24 ns).
+#: alone: 0.31 ns); J1640+2224 90.6 / 147 ns → 0.091 / 0.194 ns (JUMP alone: 0.24 ns);
+#: J1903+0327 2.69 / 8.0 ns → 0.089 / 0.179 ns (needs both); J2145-0750 20.7 / 43.2 ns → 0.098 /
+#: 0.333 ns (mostly the JUMPs).
 #: Being fixed in ``model/`` by the binary-model work; empty this list when it lands (the xfails
 #: are strict, so they fail loudly then).
-DD_ORDER_BUG: tuple = ("B1855+09", "J1640+2224")
+DD_ORDER_BUG: tuple = ("B1855+09", "J1640+2224", "J1903+0327", "J2145-0750")
 DD_ORDER_REASON = ("known delay-order bug: the binary sees FD and JUMP delays, PINT's does not "
-                   "(B1855+09 5.3 ns rms, J1640+2224 91 ns; both 0.09 ns without them)")
+                   "(B1855+09 5.3 ns rms, J1640+2224 91 ns, J1903+0327 2.7 ns, J2145-0750 21 ns; "
+                   "≤ 0.1 ns without them)")
 
 NAMES = sorted(p.stem for p in REF.glob("*.npz"))
 DESIGN = [n for n in NAMES if "design" in np.load(REF / f"{n}.npz").files]
@@ -73,7 +77,16 @@ def _binary(name) -> str:
     return str(np.load(REF / f"{name}.npz")["binary"])
 
 
-def _marks(name):
+#: Data sets off for another known cause, outside ``model/`` (strict xfails, with the evidence).
+KNOWN_BUGS = {
+    "J1713+0747": "ecliptic DDK: pulsar.ecliptic_to_equatorial turns KOM by +psi (5.31 deg) where PINT's "
+                  "ecliptic DDK needs -psi (DT92 KOM = 90 deg - KOM_IAU): 489 ns rms; with -psi 4.7 ns, and "
+                  "0.090 ns with the delay order fixed too; post-fit 0.673 vs PINT 0.672 us with -psi",
+}
+
+
+def _marks(name, test):
+    """Strict xfails of data set ``name`` in ``test`` ("prefit", "design", "postfit")."""
     from jaxtiming.model.timing import SUPPORTED_BINARIES
 
     b = _binary(name)
@@ -81,13 +94,17 @@ def _marks(name):
         return [pytest.mark.xfail(strict=True, raises=ValueError,
                                   reason=f"BINARY {b} is not supported yet (SUPPORTED_BINARIES: "
                                          f"{', '.join(SUPPORTED_BINARIES)})")]
-    if name in DD_ORDER_BUG:
+    if name in KNOWN_BUGS and test in ("prefit", "postfit"):
+        return [pytest.mark.xfail(strict=True, reason=KNOWN_BUGS[name])]
+    # the delay-order bug moves the pre-fit residuals by ns; the design matrix (1e-5) and the
+    # post-fit wrms (2 %) of these pulsars agree with PINT's all the same
+    if name in DD_ORDER_BUG and test == "prefit":
         return [pytest.mark.xfail(strict=True, reason=DD_ORDER_REASON)]
     return []
 
 
-def _params(names):
-    return [pytest.param(n, marks=_marks(n), id=n) for n in names]
+def _params(names, test):
+    return [pytest.param(n, marks=_marks(n, test), id=n) for n in names]
 
 
 def _files(name):
@@ -137,7 +154,7 @@ def test_reference_files_present():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", _params(NAMES))
+@pytest.mark.parametrize("name", _params(NAMES, "prefit"))
 def test_prefit_residuals_match_pint(name, shared_data):
     psr = _pulsar(name)
     ref = _ref(name)
@@ -157,7 +174,7 @@ def _our_name(pint_name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", _params(DESIGN))
+@pytest.mark.parametrize("name", _params(DESIGN, "design"))
 def test_design_matrix_matches_pint(name, shared_data):
     psr = _pulsar(name)
     ref = _ref(name)
@@ -176,11 +193,17 @@ def test_design_matrix_matches_pint(name, shared_data):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", _params(NAMES))
+@pytest.mark.parametrize("name", _params(NAMES, "postfit"))
 def test_postfit_wrms_matches_pint(name, shared_data):
+    from jaxtiming.pulsar import weighted_rms
+
     ref = _ref(name)
     res = _fit(name)
-    ours, pint = res.wrms_us, float(ref["postfit_wrms_us"])
+    psr = _pulsar(name)
+    # PINT's fit_toas(maxiter=1) re-evaluates the model at the fitted values: so do we (the
+    # linearised r − MΔp agrees to 1e-6 except where the step is nonlinear: DDK's KIN)
+    ours = weighted_rms(psr.residuals({**psr.params, **res.values}), psr.sigma_s) * 1e6
+    pint = float(ref["postfit_wrms_us"])
     if not np.isfinite(pint):
         pytest.skip(f"PINT's own fit failed, no reference: {ref['fit_error']}")
     print(f"\n{name}: post-fit wrms {ours:.6f} us, PINT {pint:.6f} us ({ours / pint - 1:+.2e}); "

@@ -7,7 +7,8 @@ Usage::
 Reads PINT's stored outputs (``tests/data/pint_release/``, made by
 ``make_pint_release_reference.py``), loads each data set with jaxtiming (DE421, the shared clock
 files, the release's EFAC/EQUAD) and prints, per pulsar: binary model, NTOA, rms and max of the
-pre-fit residual difference (mean removed) [ns], post-fit WLS wrms of both codes [µs], and a
+pre-fit residual difference (mean removed) [ns], post-fit WLS wrms of both codes [µs] (the model
+re-evaluated after one linearised step, as PINT's ``fit_toas(maxiter=1)`` reports it), and a
 structure diagnosis of the difference: the fraction of its variance explained by (a) one constant
 per ``-f`` backend, (b) a ν⁻² (dispersion-like) term, (c) the first orbital harmonic
 (sin/cos of the orbital phase, binaries), next to a known cause where one was found.  Writes the
@@ -34,6 +35,11 @@ CAUSES: dict = {
                 "not (FD after the binary, JUMP a phase); without them 0.091 ns rms / 0.195 ns max",
     "J1640+2224": "delay order, as B1855+09 (mostly the JUMPs): without FD and JUMP in the binary's time "
                   "0.091 ns rms / 0.194 ns max",
+    "J1903+0327": "delay order, as B1855+09 (FD and JUMP both): without them 0.089 ns rms / 0.179 ns max",
+    "J2145-0750": "delay order, as B1855+09 (mostly the JUMPs): without them 0.098 ns rms / 0.333 ns max",
+    "J1713+0747": "ecliptic par, DDK: pulsar.ecliptic_to_equatorial turns KOM by +psi (5.31 deg), PINT's ecliptic "
+                  "DDK needs -psi (DT92 KOM = 90 deg - KOM_IAU): with -psi 4.7 ns rms, and 0.090 ns / 0.198 ns "
+                  "max with the delay order fixed too",
 }
 
 
@@ -61,6 +67,7 @@ def structure(psr, d):
 
 
 def compare(name, files, clock_dir):
+    from jaxtiming.pulsar import weighted_rms
     from jaxtiming.release import check_release, load_release_pulsar
 
     ref = np.load(REF / f"{name}.npz")
@@ -81,8 +88,9 @@ def compare(name, files, clock_dir):
     d = d - k / psr.params["F0"]
     d = d - d.mean()
     res = psr.fit(iterations=1)
+    post = weighted_rms(psr.residuals({**psr.params, **res.values}), psr.toas.error_us * 1e-6) * 1e6
     row.update(rms_ns=float(np.sqrt(np.mean(d**2)) * 1e9), max_ns=float(np.max(np.abs(d)) * 1e9),
-               folded=int(np.count_nonzero(k)), postfit_wrms_us=float(res.wrms_us),
+               folded=int(np.count_nonzero(k)), postfit_wrms_us=float(post), linear_postfit_wrms_us=float(res.wrms_us),
                wrms_rel=float(res.wrms_us / row["pint_postfit_wrms_us"] - 1),
                structure=structure(psr, d), cause=CAUSES.get(name, ""),
                seconds=time.perf_counter() - t0)
