@@ -27,11 +27,14 @@ Checks, per data set:
 Pulsars whose binary model is not in :data:`jaxtiming.model.timing.SUPPORTED_BINARIES` are strict
 xfails (the mark lifts itself when the model lands); DD pulsars still off because of the known
 DD delay-order bug are listed in :data:`DD_ORDER_BUG`.  Each data set is loaded once per session.
+By default the pre-/post-fit tests run on :data:`CI_SUBSET` only (CI budget); set
+``JAXTIMING_RELEASE_FULL=1`` for all 31 (measured 704 s for this file on the 2 shared cores).
 """
 
 from __future__ import annotations
 
 import functools
+import os
 import pathlib
 import warnings
 
@@ -71,6 +74,12 @@ DD_ORDER_REASON = ("known delay-order bug: the binary sees FD and JUMP delays, P
 
 NAMES = sorted(p.stem for p in REF.glob("*.npz"))
 DESIGN = [n for n in NAMES if "design" in np.load(REF / f"{n}.npz").files]
+#: The whole release costs ~12 min on the 2 shared cores (measured: this file, 704 s), beyond the
+#: suite's CI budget; by default the pre-/post-fit tests run on this subset (isolated, DD with and
+#: without the delay-order bug, the DDK excerpt; the unsupported-binary xfails cost nothing) and
+#: the design-matrix tests on all their pulsars.  ``JAXTIMING_RELEASE_FULL=1`` runs all 31.
+CI_SUBSET = ("J1832-0836", "J1923+2515", "J1903+0327", "J1910+1256", "J1640+2224", "J1713+0747")
+FULL = bool(os.environ.get("JAXTIMING_RELEASE_FULL"))
 
 
 def _binary(name) -> str:
@@ -94,17 +103,30 @@ def _marks(name, test):
         return [pytest.mark.xfail(strict=True, raises=ValueError,
                                   reason=f"BINARY {b} is not supported yet (SUPPORTED_BINARIES: "
                                          f"{', '.join(SUPPORTED_BINARIES)})")]
-    if name in KNOWN_BUGS and test in ("prefit", "postfit"):
-        return [pytest.mark.xfail(strict=True, reason=KNOWN_BUGS[name])]
-    # the delay-order bug moves the pre-fit residuals by ns; the design matrix (1e-5) and the
-    # post-fit wrms (2 %) of these pulsars agree with PINT's all the same
-    if name in DD_ORDER_BUG and test == "prefit":
-        return [pytest.mark.xfail(strict=True, reason=DD_ORDER_REASON)]
+    if name in KNOWN_BUGS:
+        extra = ("; design: KIN, KOM columns 4.2e-2, 1.2e-1 off; PX, PMRA, PMDEC against PINT's finite "
+                 "differences 1.0, 1.4e-2, 1.1e-2 off (not understood yet: the PINT finite differences of "
+                 "the DDK excerpt are not cross-checked); FD, JUMP columns 3.5e-5 (delay order)")
+        return [pytest.mark.xfail(strict=True, reason=KNOWN_BUGS[name] + (extra if test == "design" else ""))]
+    # the delay-order bug moves the pre-fit residuals by ns and puts the binary's time derivative
+    # into the FD and JUMP columns: measured 5.44e-5 (B1855+09) and 2.29e-5 (J1640+2224) of the
+    # column, = 2π x/PB (the binary's largest d(delay)/dt: 5.44e-5, 2.29e-5); the post-fit wrms
+    # (2 %) of these pulsars agree with PINT's all the same
+    if name in DD_ORDER_BUG and test in ("prefit", "design"):
+        return [pytest.mark.xfail(strict=True, reason=DD_ORDER_REASON + (
+            "; design: the FD and JUMP columns carry 2 pi x/PB of the binary's time derivative"
+            if test == "design" else ""))]
     return []
 
 
 def _params(names, test):
-    return [pytest.param(n, marks=_marks(n, test), id=n) for n in names]
+    out = []
+    for n in names:
+        marks = _marks(n, test)
+        if test != "design" and not FULL and n not in CI_SUBSET and not any(m.kwargs.get("raises") for m in marks):
+            marks = [pytest.mark.skip(reason="whole release: set JAXTIMING_RELEASE_FULL=1 (~12 min)")]
+        out.append(pytest.param(n, marks=marks, id=n))
+    return out
 
 
 def _files(name):

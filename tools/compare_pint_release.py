@@ -91,7 +91,7 @@ def compare(name, files, clock_dir):
     post = weighted_rms(psr.residuals({**psr.params, **res.values}), psr.toas.error_us * 1e-6) * 1e6
     row.update(rms_ns=float(np.sqrt(np.mean(d**2)) * 1e9), max_ns=float(np.max(np.abs(d)) * 1e9),
                folded=int(np.count_nonzero(k)), postfit_wrms_us=float(post), linear_postfit_wrms_us=float(res.wrms_us),
-               wrms_rel=float(res.wrms_us / row["pint_postfit_wrms_us"] - 1),
+               wrms_rel=float(post / row["pint_postfit_wrms_us"] - 1),
                structure=structure(psr, d), cause=CAUSES.get(name, ""),
                seconds=time.perf_counter() - t0)
     return row
