@@ -113,7 +113,7 @@ def find_pairs(directory, *, noise_dir=None) -> list[PulsarFiles]:
     return out
 
 
-def check_release(files, *, ephem=None) -> list:
+def check_release(files, *, ephem=None, warnings_out=None) -> list:
     """Read every par file and check that its model can be built, before any barycentring.
 
     Every unsupported ``BINARY`` and every named-but-missing ephemeris (when ``ephem`` is not
@@ -121,17 +121,25 @@ def check_release(files, *, ephem=None) -> list:
 
     Returns
     -------
-    list of ParFile, in the order of ``files``.
+    list of ParFile, in the order of ``files``.  The warnings raised while reading each par file
+    are appended to ``warnings_out`` (one list of messages per file) when it is given, else
+    re-issued.
     """
     from jaxtiming.ephemeris import EphemerisError, resolve_ephemeris_name
     from jaxtiming.io.par import read_par
     from jaxtiming.model.timing import SUPPORTED_BINARIES
 
     pars, bad_binary, bad_ephem = [], [], []
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        for f in files:
+    for f in files:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
             pars.append(read_par(os.fspath(f.par)))
+        msgs = list(dict.fromkeys(str(w.message) for w in caught))
+        if warnings_out is not None:
+            warnings_out.append(msgs)
+        else:
+            for m in msgs:
+                warnings.warn(m, stacklevel=2)
     for f, par in zip(files, pars):
         b = (par.binary or "").upper()
         if b and b not in SUPPORTED_BINARIES:
@@ -268,15 +276,16 @@ def load_release(directory, *, noise_dir=None, ephem=None, clock_dir=None, fit: 
     list of :class:`ReleaseRow`
     """
     files = find_pairs(directory, noise_dir=noise_dir)
-    pars = check_release(files, ephem=ephem)
+    par_warnings = []
+    pars = check_release(files, ephem=ephem, warnings_out=par_warnings)
     rows = []
-    for i, (f, par) in enumerate(zip(files, pars)):
+    for i, (f, par, pw) in enumerate(zip(files, pars, par_warnings)):
         t0 = time.perf_counter()
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             psr = load_release_pulsar(f, par=par, ephem=ephem, clock_dir=clock_dir)
             res = psr.fit(iterations=1) if fit else None
-        msgs = list(dict.fromkeys(str(w.message) for w in caught))
+        msgs = list(dict.fromkeys(pw + [str(w.message) for w in caught]))
         if noise_dir is not None and f.noise is None:
             msgs.append(f"no noise file {f.stem.split('_', 1)[0]}_noise.txt in {noise_dir}: "
                         "tim-file uncertainties used")

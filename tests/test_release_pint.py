@@ -145,9 +145,9 @@ def _pulsar(name):
     from jaxtiming.release import check_release, load_release_pulsar
 
     f = _files(name)
-    [par] = check_release([f], ephem="DE421")          # an unsupported BINARY fails here, fast
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
+        [par] = check_release([f], ephem="DE421")      # an unsupported BINARY fails here, fast
         return load_release_pulsar(f, par=par, ephem="DE421", clock_dir=CLOCK)
 
 

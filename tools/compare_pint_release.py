@@ -75,9 +75,9 @@ def compare(name, files, clock_dir):
            "pint_postfit_wrms_us": float(ref["postfit_wrms_us"])}
     t0 = time.perf_counter()
     try:
-        [par] = check_release([files], ephem="DE421")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
+            [par] = check_release([files], ephem="DE421")
             psr = load_release_pulsar(files, par=par, ephem="DE421", clock_dir=clock_dir)
     except ValueError as e:
         row["error"] = str(e).splitlines()[0]
