@@ -37,9 +37,14 @@ CAUSES: dict = {
                   "0.091 ns rms / 0.194 ns max",
     "J1903+0327": "delay order, as B1855+09 (FD and JUMP both): without them 0.089 ns rms / 0.179 ns max",
     "J2145-0750": "delay order, as B1855+09 (mostly the JUMPs): without them 0.098 ns rms / 0.333 ns max",
+    "J1600-3053": "within tolerance; the orbital structure is the same delay order: without FD and JUMP in the "
+                  "binary's time 0.089 ns rms / 0.207 ns max",
+    "J2302+4442": "within tolerance; the orbital structure is the same delay order: without FD and JUMP in the "
+                  "binary's time 0.090 ns rms / 0.182 ns max",
     "J1713+0747": "ecliptic par, DDK: pulsar.ecliptic_to_equatorial turns KOM by +psi (5.31 deg), PINT's ecliptic "
-                  "DDK needs -psi (DT92 KOM = 90 deg - KOM_IAU): with -psi 4.7 ns rms, and 0.090 ns / 0.198 ns "
-                  "max with the delay order fixed too",
+                  "DDK needs -psi (DT92 KOM = 90 deg - KOM_IAU; PINT's own as_ICRS gives KOM 77.788 deg, ours "
+                  "88.412): with -psi 4.7 ns rms, and 0.090 ns / 0.198 ns max with the delay order fixed too; "
+                  "post-fit 0.673 us (PINT 0.672) with -psi",
 }
 
 
