@@ -104,9 +104,9 @@ def _marks(name, test):
                                   reason=f"BINARY {b} is not supported yet (SUPPORTED_BINARIES: "
                                          f"{', '.join(SUPPORTED_BINARIES)})")]
     if name in KNOWN_BUGS:
-        extra = ("; design: KIN, KOM columns 4.2e-2, 1.2e-1 off; PX, PMRA, PMDEC against PINT's finite "
-                 "differences 1.0, 1.4e-2, 1.1e-2 off (not understood yet: the PINT finite differences of "
-                 "the DDK excerpt are not cross-checked); FD, JUMP columns 3.5e-5 (delay order)")
+        extra = ("; design: KIN, KOM columns 4.2e-2, 1.2e-1 off (KOM sign), FD, JUMP 3.5e-5 (delay order); with "
+                 "both fixed in a scratch copy every column is within 5e-6 of PINT's analytic one and PX, PMRA, "
+                 "PMDEC within 2.6e-5, 1.6e-5, 1.4e-5 of PINT's finite differences")
         return [pytest.mark.xfail(strict=True, reason=KNOWN_BUGS[name] + (extra if test == "design" else ""))]
     # the delay-order bug moves the pre-fit residuals by ns and puts the binary's time derivative
     # into the FD and JUMP columns: measured 5.44e-5 (B1855+09) and 2.29e-5 (J1640+2224) of the

@@ -116,7 +116,11 @@ def datasets(data):
 
 def fd_columns(model, toas, names, rel_shift_s=1e-6):
     """Central finite differences of PINT's phase, −Δφ/(2h)/F0 (PINT's design-matrix sign and
-    units), h chosen so that the largest TOA shift is ``rel_shift_s`` (from the analytic column)."""
+    units), h chosen so that the largest TOA shift is ``rel_shift_s`` (from the analytic column),
+    and at most half the parameter's value (a 1 µs shift is ~1 mas of PX, more than J1713's
+    0.82 mas: no step across zero, where DDK's distance 1/PX changes sign).  The phase is
+    relative (``abs_phase=False``): the TZR term would add the TZR TOA's own derivative, a
+    constant, to every row (measured: a 97 % error in the PX column)."""
     import copy
 
     M, cols, _ = model.designmatrix(toas)
@@ -125,12 +129,15 @@ def fd_columns(model, toas, names, rel_shift_s=1e-6):
     for k in names:
         j = cols.index(k)
         h = rel_shift_s / float(np.max(np.abs(M[:, j])))
+        v = float(getattr(model, k).value)
+        if v != 0.0:                # never step across zero (PX: DDK's distance 1/PX changes sign)
+            h = min(h, 0.5 * abs(v))
         ph = []
         for s in (+1, -1):
             m = copy.deepcopy(model)
             p = getattr(m, k)
             p.value = p.value + s * h
-            ph.append(m.phase(toas, abs_phase=True))
+            ph.append(m.phase(toas, abs_phase=False))   # no TZR term: it would add a constant
         d = (ph[0].int - ph[1].int).value.astype(np.longdouble) + (ph[0].frac - ph[1].frac).value
         out.append(-np.asarray(d / (2 * h) / f0, dtype=np.float64))
     return np.stack(out, axis=1)
@@ -159,17 +166,6 @@ def one(name, par, tim, noise, out_dir):
            "resid_s": np.asarray(pint.residuals.Residuals(toas, model, subtract_mean=False)
                                  .time_resids.to_value("s"), dtype=np.float64),
            "binary": np.array(model.BINARY.value if "BINARY" in model.params and model.BINARY.value else "none")}
-    if name in DESIGN_PULSARS:
-        icrs = model.as_ICRS()
-        M, cols, units = icrs.designmatrix(toas)
-        keep = [i for i, c in enumerate(cols) if not c.startswith("DMX_")]
-        res["design"] = np.asarray(M[:, keep], dtype=np.float32)
-        res["design_names"] = np.array([cols[i] for i in keep])
-        res["design_units"] = np.array([str(units[i]) for i in keep])
-        if res["binary"] == "DDK":
-            fdn = [k for k in ("PX", "PMRA", "PMDEC") if k in cols]
-            res["design_fd"] = np.asarray(fd_columns(icrs, toas, fdn), dtype=np.float32)
-            res["design_fd_names"] = np.array(fdn)
     pre = pint.residuals.Residuals(toas, model)
     res.update(prefit_wrms_us=pre.rms_weighted().to_value("us"), pint_load_s=t_load,
                fit_params=np.array(list(model.free_params)))
@@ -182,6 +178,19 @@ def one(name, par, tim, noise, out_dir):
     except Exception as e:          # e.g. J1741+1351: the step takes SINI above 1 (PINT refuses)
         res.update(postfit_wrms_us=np.nan, fit_error=np.array(f"{type(e).__name__}: {e}"))
     res["pint_fit_s"] = time.perf_counter() - t0
+    # after the fit: PINT caches per-TOA quantities on the TOAs, and the finite differences
+    # below evaluate shifted models on them (measured: the fit's wrms moved by 3e-7 otherwise)
+    if name in DESIGN_PULSARS:
+        icrs = model.as_ICRS()
+        M, cols, units = icrs.designmatrix(toas)
+        keep = [i for i, c in enumerate(cols) if not c.startswith("DMX_")]
+        res["design"] = np.asarray(M[:, keep], dtype=np.float32)
+        res["design_names"] = np.array([cols[i] for i in keep])
+        res["design_units"] = np.array([str(units[i]) for i in keep])
+        if res["binary"] == "DDK":
+            fdn = [k for k in ("PX", "PMRA", "PMDEC") if k in cols]
+            res["design_fd"] = np.asarray(fd_columns(icrs, toas, fdn), dtype=np.float32)
+            res["design_fd_names"] = np.array(fdn)
     np.savez_compressed(pathlib.Path(out_dir) / f"{name}.npz", **res)
     return {"pulsar": name, "binary": str(res["binary"]), "ntoa": len(res["mjd"]),
             "postfit_wrms_us": float(res["postfit_wrms_us"]), "load_s": t_load, "fit_s": res["pint_fit_s"],
