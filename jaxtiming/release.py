@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from jaxtiming.errors import JaxtimingError, ModelError, ParseError
+from jaxtiming.errors import ModelError, ParseError
 from jaxtiming.pulsar import weighted_rms
 
 __all__ = ["PulsarFiles", "ReleaseRow", "find_pairs", "check_release", "read_noise_file",
@@ -65,51 +65,23 @@ class ReleaseRow:
         return dict(self.__dict__)
 
 
-def _stem(path: pathlib.Path) -> str:
-    """A file's name up to its first dot (``B1855+09_NANOGrav_9yv1.gls.par`` → ``B1855+09_NANOGrav_9yv1``)."""
-    return path.name.split(".", 1)[0]
-
-
 def find_pairs(directory, *, noise_dir=None) -> list[PulsarFiles]:
-    """Pair the par and tim files of ``directory`` (sorted by stem).
-
-    Pairing rule: a file's *stem* is its name up to the first dot; ``STEM*.par`` pairs with the
-    one ``STEM*.tim`` of the same stem (``X.gls.par`` with ``X.tim``).  A par file without a
-    tim file, a tim file without a par file, or a stem with two par or two tim candidates is an
-    error naming the files.  With ``noise_dir``, the noise file of a pulsar is
-    ``noise_dir/PSR_noise.txt`` where PSR is the stem up to its first ``_`` (the NANOGrav layout);
-    a missing one leaves that pulsar's uncertainties as they are (and says so in its warnings).
+    """The par/tim pairs of ``directory`` (:func:`jaxtiming.io.array_spec.pair_files`: a file's stem
+    is its name up to the first dot; ``STEM*.par`` pairs with the one ``STEM*.tim``; anything
+    unpaired or ambiguous is one error naming the files), sorted by stem.  With ``noise_dir``, the
+    noise file of a pulsar is ``noise_dir/PSR_noise.txt`` where PSR is the stem up to its first
+    ``_`` (the NANOGrav layout); a missing one leaves that pulsar's uncertainties as they are (and
+    says so in its warnings).
     """
-    d = pathlib.Path(directory)
-    if not d.is_dir():
-        raise JaxtimingError(f"{d}: not a directory")
-    pars, tims = {}, {}
-    for f in sorted(d.iterdir()):
-        if f.is_file() and f.suffix == ".par":
-            pars.setdefault(_stem(f), []).append(f)
-        elif f.is_file() and f.suffix == ".tim":
-            tims.setdefault(_stem(f), []).append(f)
-    problems = []
-    for s in sorted(set(pars) | set(tims)):
-        p, t = pars.get(s, []), tims.get(s, [])
-        if not t:
-            problems.append(f"{', '.join(x.name for x in p)} has no tim file {s}*.tim")
-        elif not p:
-            problems.append(f"{', '.join(x.name for x in t)} has no par file {s}*.par")
-        elif len(p) > 1 or len(t) > 1:
-            problems.append(f"stem {s} has {len(p)} par and {len(t)} tim candidates: "
-                            f"{', '.join(x.name for x in p + t)}")
-    if problems:
-        raise JaxtimingError(f"{d}: cannot pair par/tim files: " + "; ".join(problems))
-    if not pars:
-        raise JaxtimingError(f"{d}: no par/tim pairs found")
+    from jaxtiming.io.array_spec import pair_files
+
     out = []
-    for s in sorted(pars):
+    for s, par, tim in pair_files(directory):
         noise = None
         if noise_dir is not None:
             cand = pathlib.Path(noise_dir) / f"{s.split('_', 1)[0]}_noise.txt"
             noise = cand if cand.is_file() else None
-        out.append(PulsarFiles(stem=s, par=pars[s][0], tim=tims[s][0], noise=noise))
+        out.append(PulsarFiles(stem=s, par=par, tim=tim, noise=noise))
     return out
 
 

@@ -330,8 +330,8 @@ def test_cli_single_par_tim_pair_keeps_single_pulsar_mode(tmp_path):
     (["--array", "missing.toml"], "missing.toml: cannot read the array file"),
     (["--array", "bad.toml"], "bad.toml: [[pulsar]] number 1 needs both par and tim"),
     (["--par", "a.par", "--tim", "a.tim", "--dask", "local:0"], "--dask 'local:0'"),
-    (["--array", "lone"], "lone: unpaired file(s): b.par (no b.tim)"),
-    (["--array", "empty"], "empty: no NAME.par / NAME.tim pairs"),
+    (["--array", "lone"], "lone: cannot pair par/tim files: b.par has no tim file b*.tim"),
+    (["--array", "empty"], "empty: no par/tim pairs in this directory"),
 ])
 def test_cli_array_errors(tmp_path, capsys, monkeypatch, args, message):
     from jaxtiming.cli import main

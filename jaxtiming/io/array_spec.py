@@ -1,4 +1,4 @@
-"""Array-mode files: the pulsar list (a directory of NAME.par/NAME.tim pairs, or TOML), the
+"""Array-mode files: the pulsar list (a directory of par/tim pairs, :func:`pair_files`, or TOML), the
 NetCDF results with a ``pulsar`` dimension.
 
 The TOML list::
@@ -25,7 +25,7 @@ import numpy as np
 from jaxtiming.errors import ParseError
 from jaxtiming.io.results import write_netcdf_atomic
 
-__all__ = ["read_array_toml", "read_array_dir", "read_array_spec", "write_array_results"]
+__all__ = ["read_array_toml", "read_array_dir", "read_array_spec", "write_array_results", "pair_files", "file_stem"]
 
 
 def read_array_toml(path):
@@ -111,21 +111,48 @@ def write_array_results(path, out: dict, *, config_json: str, seed: int, inputs:
     write_netcdf_atomic(ds, path)
 
 
-def read_array_dir(path):
-    """[(par, tim), ...] from a directory holding ``NAME.par`` and ``NAME.tim`` for every pulsar
-    (sorted by name).  A par file without its tim file, or a tim file without its par file, is
-    an error: nothing is silently left out."""
-    path = pathlib.Path(path)
-    pars = {p.stem: p for p in path.glob("*.par") if p.is_file()}
-    tims = {p.stem: p for p in path.glob("*.tim") if p.is_file()}
+def file_stem(path) -> str:
+    """A file's name up to its first dot (``B1855+09_NANOGrav_9yv1.gls.par`` → ``B1855+09_NANOGrav_9yv1``)."""
+    return pathlib.Path(path).name.split(".", 1)[0]
+
+
+def pair_files(directory) -> list[tuple[str, pathlib.Path, pathlib.Path]]:
+    """[(stem, par, tim), ...] of a directory of par/tim pairs, sorted by stem.
+
+    Pairing rule: a file's stem is its name up to the first dot (:func:`file_stem`); ``STEM*.par``
+    pairs with the one ``STEM*.tim`` of the same stem (``X.gls.par`` with ``X.tim``, ``X.par``
+    with ``X.tim``).  A par file without a tim file, a tim file without a par file, or a stem with
+    two par or two tim candidates is one error naming every such file: nothing is left out silently.
+    """
+    d = pathlib.Path(directory)
+    if not d.is_dir():
+        raise ParseError("not a directory", file=str(d))
+    pars, tims = {}, {}
+    for f in sorted(d.iterdir()):
+        if f.is_file() and f.suffix == ".par":
+            pars.setdefault(file_stem(f), []).append(f)
+        elif f.is_file() and f.suffix == ".tim":
+            tims.setdefault(file_stem(f), []).append(f)
     if not pars and not tims:
-        raise ParseError("no NAME.par / NAME.tim pairs in this directory", file=str(path))
-    lone = sorted(f"{n}.par (no {n}.tim)" for n in set(pars) - set(tims))
-    lone += sorted(f"{n}.tim (no {n}.par)" for n in set(tims) - set(pars))
-    if lone:
-        raise ParseError(f"unpaired file(s): {', '.join(lone)}; every pulsar needs NAME.par and NAME.tim",
-                         file=str(path))
-    return [(str(pars[n]), str(tims[n])) for n in sorted(pars)]
+        raise ParseError("no par/tim pairs in this directory", file=str(d))
+    problems = []
+    for s in sorted(set(pars) | set(tims)):
+        p, t = pars.get(s, []), tims.get(s, [])
+        if not t:
+            problems.append(f"{', '.join(x.name for x in p)} has no tim file {s}*.tim")
+        elif not p:
+            problems.append(f"{', '.join(x.name for x in t)} has no par file {s}*.par")
+        elif len(p) > 1 or len(t) > 1:
+            problems.append(f"stem {s} has {len(p)} par and {len(t)} tim candidates: "
+                            f"{', '.join(x.name for x in p + t)}")
+    if problems:
+        raise ParseError("cannot pair par/tim files: " + "; ".join(problems), file=str(d))
+    return [(s, pars[s][0], tims[s][0]) for s in sorted(pars)]
+
+
+def read_array_dir(path):
+    """[(par, tim), ...] of a directory of par/tim pairs (:func:`pair_files`), sorted by stem."""
+    return [(str(p), str(t)) for _, p, t in pair_files(path)]
 
 
 def read_array_spec(path):
