@@ -28,8 +28,9 @@ def _add_clock(p):
     p.add_argument("--clock-dir", default=None,
                    help="tempo2 clock-file directory (default $JAXTIMING_CLOCK_DIR; "
                         "none: no observatory clock correction)")
-    p.add_argument("--ephem", default=None, help="override the par file's EPHEM: an installed JPL ephemeris (DE405, DE421) or the path of any "
-                        "JPL SPK kernel (.bsp); a par file naming one that is not installed is an error")
+    p.add_argument("--ephem", default=None,
+                   help="override the par file's EPHEM: an installed JPL ephemeris (DE405, DE421) or the path of "
+                        "any JPL SPK kernel (.bsp); a par file naming one that is not installed is an error")
 
 
 def _add_par_tim_fit(p):
@@ -526,8 +527,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sweep", help="the Monte-Carlo grid: inject GW backgrounds and refit (NetCDF results)")
     _add_target_and_spectrum(p, multi=True)
-    p.add_argument("--array", help="array mode, one shared background: a directory of par/tim pairs (STEM*.par with STEM*.tim), "
-                        "or a TOML file of [[pulsar]] tables (par, tim)")
+    p.add_argument("--array", help="array mode, one shared background: a directory of par/tim pairs "
+                                   "(STEM*.par with STEM*.tim), or a TOML file of [[pulsar]] tables (par, tim)")
     p.add_argument("--dask", help="run the tasks on Dask: local:N (N worker processes here) or a scheduler address")
     p.add_argument("--realisations", type=_count, default=1000)
     p.add_argument("--sources", type=_count, default=1000)
