@@ -33,7 +33,8 @@ from jaxtiming.errors import JaxtimingError
 __all__ = [
     "powerlaw", "broken_powerlaw", "broken_powerlaw_h0", "psd_from_hc", "red_noise_psd",
     "white_noise", "Spectrum", "SpectrumShape", "load_models", "spectrum_from_string", "BANDS",
-    "tempo2_default_band", "band_from", "as_spectrum",
+    "tempo2_default_band", "band_from", "as_spectrum", "load_presets", "gamma_from_alpha",
+    "alpha_from_gamma", "powerlaw_gamma",
 ]
 
 #: Frequency bands of Ellis, McLaughlin & Verbiest (2012) [Hz]: ``normal`` and ``ultralow``.
@@ -145,6 +146,8 @@ class Spectrum:
         The model's own quoted h0 (information only: the simulation fixes h0 by continuity).
     band : (flo, fhi) or None
         A default band that goes with this spectrum (e.g. the 'ultralow' preset), or None.
+    amplitude : float or None
+        The amplitude A (h_c at 1/yr) a named preset quotes (e.g. ``ng15``), or None.
     """
 
     kind: str = "powerlaw"
@@ -156,6 +159,7 @@ class Spectrum:
     provenance: str = ""
     h0: float | None = None
     band: tuple | None = None
+    amplitude: float | None = None
 
     def __post_init__(self):
         if self.kind not in ("powerlaw", "broken", "red"):
@@ -177,6 +181,26 @@ class Spectrum:
         """The spectrum as a pytree whose numbers are leaves (only the kind is static): passed
         as an argument of a jitted function, every spectrum of a kind shares one program."""
         return SpectrumShape(self.kind, self.alpha, self.f0, self.gamma, self.fc)
+
+
+def gamma_from_alpha(alpha):
+    """PSD index γ of the power law h_c ∝ f^α: P ∝ h_c²/f³ ∝ f^(2α−3), so γ = 3 − 2α
+    (α = −2/3 ↔ γ = 13/3)."""
+    return 3.0 - 2.0 * alpha
+
+
+def alpha_from_gamma(gamma):
+    """Strain index α = (3 − γ)/2 of the PSD power law P ∝ f^−γ (inverse of :func:`gamma_from_alpha`)."""
+    return 0.5 * (3.0 - gamma)
+
+
+def powerlaw_gamma(gamma, *, name=None, provenance="", amplitude=None):
+    """The power law of PSD index ``gamma`` in enterprise's terms, P(f) = A²/(12π²) f_yr^(γ−3) f^−γ
+    (identical to h_c = A (f/f_yr)^α with α = (3 − γ)/2)."""
+    g = float(gamma)
+    if not math.isfinite(g):
+        raise JaxtimingError(f"gamma must be finite, got {gamma}")
+    return Spectrum("red", gamma=g, name=name or f"red:{g:g}", provenance=provenance, amplitude=amplitude)
 
 
 def _hc(kind, f, A, alpha, f0, gamma, fc):
@@ -238,6 +262,25 @@ def _read_models(path, where):
     return out
 
 
+def load_presets():
+    """Named power laws of the packaged ``spectra.toml`` (``[powerlaws.NAME]``: ``A`` at 1/yr,
+    ``gamma``, ``provenance``, ``reference``) as ``Spectrum`` objects of kind ``red`` carrying
+    their amplitude (``Spectrum.amplitude``).  Ships ``ng15``: A = 2.4e-15, γ = 13/3 (NANOGrav
+    15-year, Agazie et al. 2023, ApJL 951, L8)."""
+    where = f"jaxtiming/data/{_MODELS_FILE}"
+    pkg = importlib.resources.files("jaxtiming").joinpath("data", _MODELS_FILE)
+    with importlib.resources.as_file(pkg) as p, open(p, "rb") as fh:
+        doc = tomllib.load(fh)
+    out = {}
+    for name, entry in doc.get("powerlaws", {}).items():
+        missing = [k for k in ("A", "gamma", "provenance", "reference") if k not in entry]
+        if missing:
+            raise JaxtimingError(f"{where}: power law {name!r} lacks {', '.join(missing)}")
+        out[name] = powerlaw_gamma(entry["gamma"], name=name, amplitude=float(entry["A"]),
+                                   provenance=f"{entry['provenance']} ({entry['reference']})")
+    return out
+
+
 def load_models(path=None):
     """Named broken-power-law models: the packaged ``jaxtiming/data/spectra.toml`` plus, when
     ``path`` is given, the models of that user file (same format: ``[models.NAME]`` tables with
@@ -267,7 +310,8 @@ def load_models(path=None):
 def spectrum_from_string(text, *, path=None):
     """Parse a spectrum description.
 
-    ``"powerlaw"`` / ``"powerlaw:ALPHA"``; ``"red:GAMMA"``; ``"broken:NAME"`` (a model of
+    ``"powerlaw"`` / ``"powerlaw:ALPHA"``; ``"red:GAMMA"``; a named power law of
+    :func:`load_presets` (``"ng15"``, carrying its amplitude); ``"broken:NAME"`` (a model of
     ``load_models(path)``); ``"broken:F0,GAMMA[,ALPHA[,FC]]"`` (a broken power law of that
     shape); ``"normal"`` / ``"ultralow"`` (alpha = -2/3 power law carrying the
     paper's band preset as ``Spectrum.band``).  Unknown input raises a ValueError.
@@ -279,6 +323,8 @@ def spectrum_from_string(text, *, path=None):
         return Spectrum("powerlaw", alpha=alpha, name="powerlaw")
     if head == "red":
         return Spectrum("red", gamma=_float(arg, text), name=f"red:{arg}")
+    if not arg and head in (presets := load_presets()):
+        return presets[head]
     if head in BANDS and not arg:
         return Spectrum("powerlaw", name=head, band=BANDS[head])
     if head == "broken" and "," in arg:
@@ -299,7 +345,7 @@ def spectrum_from_string(text, *, path=None):
         return models[arg]
     raise JaxtimingError(
         f"cannot parse spectrum {text!r}; use 'powerlaw[:ALPHA]', 'red:GAMMA', 'broken:NAME', 'broken:F0,GAMMA', "
-        f"or a band preset {sorted(BANDS)}")
+        f"a power-law preset {sorted(load_presets())} or a band preset {sorted(BANDS)}")
 
 
 def _float(s, text):
