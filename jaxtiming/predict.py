@@ -27,7 +27,7 @@ import scipy.special
 
 from jaxtiming.caches import BoundedCache, fingerprint
 
-__all__ = ["gwb_parameter_covariance", "predict", "predict_from_pulsar", "transfer_functions",
+__all__ = ["gwb_basis", "gwb_parameter_covariance", "predict", "predict_from_pulsar", "transfer_functions",
            "delta_probability", "upper_limit", "upper_limit_gradient",
            "delta_exceedance_probability", "plot_transfer_functions"]
 
@@ -80,6 +80,18 @@ def gwb_parameter_covariance(M, sigma_s, t_s, *, spectrum, amplitude=1.0, band=(
     r = _response(M, sigma_s, t_s, band, n_bins)
     v = _column_variances(r, spectrum, amplitude, pulsar_term)
     return (r["G"] * v) @ r["G"].T, r["cov"]
+
+
+def gwb_basis(t_s, *, spectrum, amplitude, band=(1e-9, 1e-7), pulsar_term=True, n_bins=200):
+    """The background's covariance at the TOAs as a low-rank product: (F (N, 2J), v (2J,)) with
+    C_gwb = F diag(v) Fᵀ [s²], the quadrature basis of this module (the demeaned cos/sin of
+    J = 8 ``n_bins`` frequencies, variances weight · f · P(f)); host arrays.  Drawing
+    F (√v ∘ z), z ~ N(0, 1), gives residuals of exactly this covariance."""
+    from jaxtiming.gwb.spectra import as_spectrum
+
+    f, q, F = _host_basis(np.asarray(t_s, dtype=np.float64), float(band[0]), float(band[1]), int(n_bins))
+    v = _column_variances({"f": f, "q": q}, as_spectrum(spectrum), float(amplitude), pulsar_term)
+    return F, np.asarray(v)
 
 
 def _column_variances(r, spectrum, amplitude, pulsar_term):

@@ -1,0 +1,158 @@
+"""The GW background under any linear fit (WLS or GLS): exact prediction and its Monte-Carlo check.
+
+Every fit here is a fixed linear map of the residuals, δp = P r: WLS, P = (MᵀWM)⁻¹MᵀW with the
+noise model's white σ; GLS, P = (MᵀC_fit⁻¹M)⁻¹MᵀC_fit⁻¹ with C_fit the noise model's
+covariance (white + ECORR + red/DM) and, with ``gls_gwb=True``, the background's own
+covariance too.  For residuals of any true covariance C_true the fitted offsets have, exactly,
+
+    Cov(δp) = P C_true Pᵀ,     C_true = N + U J Uᵀ + F_n Φ_n F_nᵀ + F_g diag(v) F_gᵀ,
+
+(white, ECORR, the noise model's Fourier GPs and the background's quadrature basis of
+:func:`jaxtiming.predict.gwb_basis`), assembled term by term from P and the low-rank pieces
+(:func:`jaxtiming.fit.fit_covariance`: no N × N matrix).  The error ratio of parameter j is
+sqrt(Cov(δp)_jj) / σ_j, σ_j that fit's formal error (WLS: sqrt diag (MᵀWM)⁻¹, unscaled; GLS:
+sqrt diag (MᵀC_fit⁻¹M)⁻¹).  When C_fit = C_true, P C_true Pᵀ = (MᵀC⁻¹M)⁻¹ and every ratio is 1.
+
+The GLS factor with the background (k ≈ 3200 extra basis columns) is the Woodbury factor of
+:func:`jaxtiming.fit.gls_factor`: O(N k²) work and N × k memory.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxtiming.errors import JaxtimingError
+from jaxtiming.fit import fit_covariance, gls_factor, wls_factor
+
+__all__ = ["FITTERS", "GWBTruth", "fit_factor", "exact_covariance", "FitPrediction", "predict_fit",
+           "monte_carlo", "mc_ratio_error"]
+
+FITTERS = ("wls", "gls")
+
+
+@dataclass(frozen=True)
+class GWBTruth:
+    """The background as a low-rank covariance F diag(v) Fᵀ at the TOAs (F (N, k), v (k,) [s²]),
+    with what it was made from (for reports)."""
+
+    F: np.ndarray
+    v: np.ndarray
+    amplitude: float
+    spectrum: str
+    band: tuple
+    n_bins: int
+
+    @classmethod
+    def from_times(cls, t_s, *, spectrum, amplitude, band=(1e-9, 1e-7), pulsar_term=True, n_bins=200):
+        from jaxtiming.gwb.spectra import as_spectrum
+        from jaxtiming.predict import gwb_basis
+
+        spec = as_spectrum(spectrum)
+        F, v = gwb_basis(t_s, spectrum=spec, amplitude=amplitude, band=band, pulsar_term=pulsar_term,
+                         n_bins=n_bins)
+        return cls(F=F, v=v, amplitude=float(amplitude), spectrum=spec.name, band=tuple(band), n_bins=int(n_bins))
+
+
+def fit_factor(M, noise, *, fitter="wls", gwb: GWBTruth | None = None):
+    """The factored fit (``.P``, ``.cov``) of design matrix ``M`` (N, npar) under noise model
+    ``noise`` (a :class:`~jaxtiming.noise.NoiseModel`): ``"wls"`` with its white σ, or ``"gls"``
+    with its full covariance plus, when ``gwb`` is given, the background's."""
+    sig = np.asarray(noise.sigma_s())
+    if fitter == "wls":
+        if gwb is not None:
+            raise JaxtimingError("gls_gwb applies to the GLS fitter only (--fitter gls)")
+        return wls_factor(jnp.asarray(M), jnp.asarray(sig))
+    if fitter != "gls":
+        raise JaxtimingError(f"fitter must be one of {FITTERS}, got {fitter!r}")
+    ep, J = noise.ecorr()
+    F, phi = noise.basis()
+    if gwb is not None:
+        F, phi = np.hstack([F, gwb.F]), np.concatenate([phi, gwb.v])
+    fac = gls_factor(jnp.asarray(M), jnp.asarray(sig), jnp.asarray(ep), jnp.asarray(J), jnp.asarray(F),
+                     jnp.asarray(phi))
+    if not np.all(np.isfinite(np.asarray(fac.cov))):
+        raise JaxtimingError(f"{noise.psr}: GLS factor failed (covariance or MᵀC⁻¹M not positive definite)")
+    return fac
+
+
+def exact_covariance(P, noise, gwb: GWBTruth | None):
+    """P C_true Pᵀ [par units²] for C_true = the noise model's covariance (+ the background's)."""
+    ep, J = noise.ecorr()
+    bases = [noise.basis()] + ([(gwb.F, gwb.v)] if gwb is not None else [])
+    bases = [(jnp.asarray(F), jnp.asarray(phi)) for F, phi in bases if F.shape[1]]
+    return np.asarray(fit_covariance(jnp.asarray(P), white_var=jnp.asarray(noise.sigma_s() ** 2),
+                                     ecorr=(jnp.asarray(ep), jnp.asarray(J)) if len(J) else None,
+                                     bases=bases))
+
+
+@dataclass(frozen=True)
+class FitPrediction:
+    """Exact prediction for one fit: ``formal_error`` (npar,), ``covariance`` = P C_true Pᵀ
+    (npar, npar), ``std`` = sqrt of its diagonal, ``ratio`` = std / formal_error, and the factor."""
+
+    names: tuple
+    fitter: str
+    gls_gwb: bool
+    formal_error: np.ndarray
+    covariance: np.ndarray
+    std: np.ndarray
+    ratio: np.ndarray
+    factor: object
+    seconds: float
+
+
+def predict_fit(M, noise, gwb: GWBTruth | None, *, names, fitter="wls", gls_gwb=False) -> FitPrediction:
+    """Exact error ratios of the ``fitter`` fit when the residuals hold the noise model's noise
+    plus the background ``gwb`` (None: noise only).  ``gls_gwb``: the GLS covariance includes
+    the background (needs ``gwb``)."""
+    if gls_gwb and gwb is None:
+        raise JaxtimingError("gls_gwb=True needs a background (an amplitude)")
+    t0 = time.perf_counter()
+    fac = fit_factor(M, noise, fitter=fitter, gwb=gwb if gls_gwb else None)
+    cov = exact_covariance(fac.P, noise, gwb)
+    fe = np.sqrt(np.diag(np.asarray(fac.cov)))
+    std = np.sqrt(np.diag(cov))
+    return FitPrediction(names=tuple(names), fitter=fitter, gls_gwb=bool(gls_gwb), formal_error=fe,
+                         covariance=cov, std=std, ratio=std / fe, factor=fac,
+                         seconds=time.perf_counter() - t0)
+
+
+def mc_ratio_error(ratio, realisations):
+    """Monte-Carlo standard error of a ratio estimated as sqrt(Σ δp²/R)/σ from R independent
+    zero-mean Gaussian draws: R s²/s_true² ~ χ²_R, so var(s²)/s_true⁴ = 2/R and, to first
+    order, the relative error of s is 1/sqrt(2R)."""
+    return np.asarray(ratio) / np.sqrt(2.0 * realisations)
+
+
+def monte_carlo(key, noise, gwb: GWBTruth | None, factors, *, realisations, chunk=250):
+    """Draw ``realisations`` residual vectors (the noise model's white + ECORR + GPs by
+    :func:`jaxtiming.noise.inject_noise`, plus F_g (√v ∘ z) for the background), fit each with
+    every factor of ``factors`` (a dict name → factor with ``.P``), and return for each name the
+    sample spread sqrt(Σ δp²/R) (the offsets have mean zero exactly: a linear map of zero-mean
+    noise) and the sample mean, plus the seconds taken."""
+    from jaxtiming.noise import inject_noise
+
+    t0 = time.perf_counter()
+    Ps = {k: np.asarray(f.P) for k, f in factors.items()}
+    s2 = {k: np.zeros(P.shape[0]) for k, P in Ps.items()}
+    s1 = {k: np.zeros(P.shape[0]) for k, P in Ps.items()}
+    kn, kg = jax.random.split(key)
+    done = 0
+    while done < realisations:
+        n = min(chunk, realisations - done)
+        r = np.asarray(inject_noise(jax.random.fold_in(kn, done), noise, n)["total"])
+        if gwb is not None:
+            z = np.asarray(jax.random.normal(jax.random.fold_in(kg, done), (n, len(gwb.v))))
+            r = r + (z * np.sqrt(gwb.v)) @ gwb.F.T
+        for k, P in Ps.items():
+            dp = r @ P.T
+            s2[k] += np.sum(dp * dp, axis=0)
+            s1[k] += np.sum(dp, axis=0)
+        done += n
+    return ({k: {"std": np.sqrt(s2[k] / realisations), "mean": s1[k] / realisations} for k in Ps},
+            time.perf_counter() - t0)
