@@ -346,19 +346,70 @@ def _cmd_inject(a):
     print(f"wrote {len(names)} tim file(s) with the background added: {names[0]}{' ...' if len(names) > 1 else ''}")
 
 
-def _cmd_predict(a):
+def _predict_spectrum_and_amplitudes(a):
+    """(Spectrum, amplitudes) of ``predict``: --gamma replaces the spectrum by the enterprise power
+    law of that PSD index; --log10-A gives one amplitude; else --amplitudes, else the preset's
+    own amplitude (``ng15``), else the grid 1e-15:1e-13:200."""
+    from jaxtiming.gwb.spectra import as_spectrum, powerlaw_gamma
     from jaxtiming.montecarlo import amplitude_grid
+
+    if a.gamma is not None:
+        if a.spectrum != "powerlaw":
+            raise JaxtimingError(f"--gamma {a.gamma} and --spectrum {a.spectrum}: give one of them")
+        spec = powerlaw_gamma(a.gamma)
+    else:
+        spec = as_spectrum(a.spectrum)
+    if a.log10_A is not None:
+        if a.amplitudes is not None:
+            raise JaxtimingError("--log10-A and --amplitudes: give one of them")
+        if not math.isfinite(a.log10_A):
+            raise JaxtimingError(f"--log10-A {a.log10_A}: must be finite")
+        amps = (10.0 ** a.log10_A,)
+    elif a.amplitudes is not None:
+        amps = amplitude_grid(a.amplitudes)
+    elif spec.amplitude is not None:
+        amps = (spec.amplitude,)
+    else:
+        amps = amplitude_grid("1e-15:1e-13:200")
+    return spec, amps
+
+
+def _predict_noise_model(a, psr):
+    from jaxtiming.noise import NoiseSpec, noise_from_json, noise_from_nanograv, noise_from_par, noise_model_for
+
+    if a.noise is None:
+        spec = NoiseSpec(source="white: the TOA uncertainties")
+    elif a.noise == "par":
+        spec = noise_from_par(psr.par)
+    elif not os.path.isfile(a.noise):
+        raise JaxtimingError(f"--noise {a.noise}: no such file (give 'par' or a noise file)")
+    elif a.noise.endswith(".json"):
+        spec = noise_from_json(a.noise, psr.name, gw=False)
+    else:
+        spec = noise_from_nanograv(a.noise)
+    return noise_model_for(psr, spec)
+
+
+def _cmd_predict(a):
     from jaxtiming.predict import predict_from_pulsar
 
     a.fit_params = a.fit
+    if a.gls_gwb and a.fitter != "gls":
+        raise JaxtimingError("--gls-gwb needs --fitter gls")
+    general = a.fitter == "gls" or a.noise is not None
+    if general and a.no_white:
+        raise JaxtimingError("--no-white applies to the white-noise WLS prediction only (no --noise, --fitter wls)")
+    spec, amps = _predict_spectrum_and_amplitudes(a)
     psr, _ = _load_target(a)
-    amps = amplitude_grid(a.amplitudes)
-    pr = {k: np.asarray(v) for k, v in predict_from_pulsar(
-        psr, np.asarray(amps), spectrum=a.spectrum, band=_band(a.band), pulsar_term=not a.no_pulsar_term,
-        white=not a.no_white).items()}
     names = list(psr.fit_names)
+    if general:
+        _predict_general(a, psr, spec, amps, names)
+        return
+    pr = {k: np.asarray(v) for k, v in predict_from_pulsar(
+        psr, np.asarray(amps), spectrum=spec, band=_band(a.band), pulsar_term=not a.no_pulsar_term,
+        white=not a.no_white).items()}
     if a.json:
-        print(json.dumps({"amplitudes": list(amps), "parameters": {
+        print(json.dumps({"amplitudes": list(amps), "spectrum": spec.name, "parameters": {
             k: {"formal_error": float(pr["formal_error"][i]), "gwb_std": pr["gwb_std"][:, i].tolist(),
                 "ratio": pr["ratio"][:, i].tolist()} for i, k in enumerate(names)},
             "chi2_reduced": pr["chi2_reduced"].tolist()}, indent=1))
@@ -368,6 +419,33 @@ def _cmd_predict(a):
     for i, k in enumerate(names):
         print(f"{k:10s} {pr['formal_error'][i]:13.4e} " + " ".join(f"{r:10.3g}" for r in pr["ratio"][:6, i]))
     print("expected reduced chi2: " + " ".join(f"{c:.3g}" for c in pr["chi2_reduced"][:6]))
+
+
+def _predict_general(a, psr, spec, amps, names):
+    """``predict --fitter wls|gls --noise ...``: P C_true Pᵀ with C_true = noise model + background."""
+    from jaxtiming.gls_impact import GWBTruth, predict_fit
+    from jaxtiming.gwb.spectra import BANDS
+
+    nm = _predict_noise_model(a, psr)
+    band = _band(a.band) or spec.band or BANDS["normal"]
+    t = np.asarray(psr.data["dt_hi"]) + np.asarray(psr.data["dt_lo"])
+    M = np.asarray(psr.design_matrix())
+    preds = [predict_fit(M, nm, GWBTruth.from_times(t, spectrum=spec, amplitude=A, band=band,
+                                                    pulsar_term=not a.no_pulsar_term),
+                         names=names, fitter=a.fitter, gls_gwb=a.gls_gwb) for A in amps]
+    if a.json:
+        print(json.dumps({"amplitudes": list(amps), "spectrum": spec.name, "provenance": spec.provenance,
+                          "fitter": a.fitter, "gls_gwb": bool(a.gls_gwb), "noise": list(nm.components()),
+                          "parameters": {k: {"formal_error": [float(p.formal_error[i]) for p in preds],
+                                             "std": [float(p.std[i]) for p in preds],
+                                             "ratio": [float(p.ratio[i]) for p in preds]}
+                                         for i, k in enumerate(names)}}, indent=1))
+        return
+    print(f"PSR {psr.name}: {a.fitter.upper()}{' + GWB covariance' if a.gls_gwb else ''} fit, true covariance "
+          f"= noise ({', '.join(nm.components())}) + {spec.name} background; error ratio")
+    print(f"{'parameter':10s} {'formal error':>13s} " + " ".join(f"{A:>10.3g}" for A in amps[:6]))
+    for i, k in enumerate(names):
+        print(f"{k:10s} {preds[0].formal_error[i]:13.4e} " + " ".join(f"{p.ratio[i]:10.3g}" for p in preds[:6]))
 
 
 def _cmd_residuals(a):
@@ -493,9 +571,21 @@ def build_parser() -> argparse.ArgumentParser:
     _add_target_and_spectrum(p)
     p.add_argument("--no-white", action="store_true", help="ratio = gwb_std/formal (no white noise)")
     p.add_argument("--fit", help="comma-separated parameters (par/tim input; default: the par file's fit flags)")
+    p.add_argument("--log10-A", dest="log10_A", type=float, default=None,
+                   help="one amplitude, log10 of h_c at 1/yr (instead of --amplitudes)")
+    p.add_argument("--gamma", type=float, default=None,
+                   help="PSD index of the power law P = A^2/(12 pi^2) f_yr^(gamma-3) f^-gamma "
+                        "(enterprise's powerlaw; gamma = 3 - 2 alpha, 13/3 for alpha = -2/3)")
+    p.add_argument("--fitter", choices=("wls", "gls"), default="wls",
+                   help="the fit whose errors are predicted (gls: with the noise model's covariance)")
+    p.add_argument("--noise", default=None,
+                   help="noise model of the truth and of the GLS fit: 'par' (the par file's), a NANOGrav "
+                        "PSR_noise.txt or an enterprise JSON (default: white TOA uncertainties)")
+    p.add_argument("--gls-gwb", action="store_true", help="the GLS covariance includes the background itself")
     p.add_argument("--json", action="store_true")
     _add_clock(p)
-    p.set_defaults(func=_cmd_predict)
+    p.set_defaults(func=_cmd_predict, amplitudes=None)
+    p.epilog = "spectra: powerlaw[:ALPHA], red:GAMMA, ng15 (A = 2.4e-15, gamma = 13/3; Agazie et al. 2023), broken:MODEL"
 
     p = sub.add_parser("sweep", help="the Monte-Carlo grid: inject GW backgrounds and refit (NetCDF results)")
     _add_target_and_spectrum(p, multi=True)
