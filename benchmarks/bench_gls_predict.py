@@ -1,0 +1,148 @@
+"""The background under WLS and GLS: exact error ratios and a Monte-Carlo check (the science table).
+
+For NANOGrav 9-yr B1855+09 with its release noise model (``B1855+09_noise.txt``: EFAC/EQUAD,
+ECORR, 30 red-noise modes) and the built-in J0437-4715 (white noise: its TOA σ, no noise model),
+at the ``ng15`` background (A = 2.4e-15, γ = 13/3), for three fits — (a) WLS with the white σ,
+(b) GLS with the pulsar's noise model, (c) GLS whose covariance includes the background — it
+prints and writes (JSON) the exact error ratio sqrt((P C_true Pᵀ)_jj)/σ_j of every fitted
+parameter and its Monte-Carlo estimate from R realisations, with z = (MC − exact)/(exact/√(2R)).
+
+    PYTHONPATH=. python benchmarks/bench_gls_predict.py [--realisations 4000] [-o out.json]
+        [--data /work/shared/data]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import re
+import time
+import warnings
+
+import jax
+import numpy as np
+
+CASES = {"a_wls": ("wls", False), "b_gls_noise": ("gls", False), "c_gls_noise_gwb": ("gls", True)}
+
+
+def load_b1855(data):
+    from jaxtiming.noise import noise_from_nanograv, noise_model_for
+    from jaxtiming.pulsar import load_pulsar
+
+    d = pathlib.Path(data) / "NANOGrav_9yv1"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        psr = load_pulsar(d / "B1855+09_NANOGrav_9yv1.gls.par", d / "B1855+09_NANOGrav_9yv1.tim",
+                          clock_dir=pathlib.Path(data) / "clock", ephem="DE421", noise=False)
+        nm = noise_model_for(psr, noise_from_nanograv(d / "B1855+09_noise.txt"))
+    return psr, nm
+
+
+def load_j0437():
+    from jaxtiming.noise import NoiseSpec, build_noise_model
+    from jaxtiming.paper.builtin import builtin_pulsar
+
+    psr = builtin_pulsar("J0437-4715")
+    t = np.asarray(psr.data["dt_hi"]) + np.asarray(psr.data["dt_lo"])
+    nm = build_noise_model(NoiseSpec(source="white: the built-in TOA sigma"), t_s=t,
+                           sigma_s=np.asarray(psr.sigma_s), flags=psr.tim.flags,
+                           freq_mhz=np.asarray(psr.tim.freq_mhz, dtype=float), psr=psr.name)
+    return psr, nm
+
+
+def group(name):
+    """Summarised families: DMX_* and JUMP*."""
+    return "DMX" if re.match(r"DMX_\d+", name) else ("JUMP" if name.startswith("JUMP") else None)
+
+
+def run_case(psr, nm, *, amplitude, gamma, realisations, seed, n_bins=200):
+    from jaxtiming.gls_impact import GWBTruth, mc_ratio_error, monte_carlo, predict_fit
+    from jaxtiming.gwb.spectra import powerlaw_gamma
+
+    t = np.asarray(psr.data["dt_hi"]) + np.asarray(psr.data["dt_lo"])
+    t0 = time.perf_counter()
+    M = np.asarray(psr.design_matrix())
+    t_design = time.perf_counter() - t0
+    names = list(psr.fit_names)
+    t0 = time.perf_counter()
+    gwb = GWBTruth.from_times(t, spectrum=powerlaw_gamma(gamma), amplitude=amplitude, n_bins=n_bins)
+    t_basis = time.perf_counter() - t0
+    preds = {c: predict_fit(M, nm, gwb, names=names, fitter=f, gls_gwb=g) for c, (f, g) in CASES.items()}
+    mc, t_mc = monte_carlo(jax.random.PRNGKey(seed), nm, gwb, {c: p.factor for c, p in preds.items()},
+                           realisations=realisations)
+    out = {"pulsar": psr.name, "ntoa": len(t), "npar": len(names), "gwb_columns": len(gwb.v),
+           "amplitude": amplitude, "gamma": gamma, "band_hz": list(gwb.band), "realisations": realisations,
+           "noise_components": list(nm.components()),
+           "seconds": {"design_matrix": t_design, "gwb_basis": t_basis, "monte_carlo_all_fits": t_mc,
+                       **{f"exact_{c}": p.seconds for c, p in preds.items()}},
+           "fits": {}}
+    for c, p in preds.items():
+        r_mc = mc[c]["std"] / p.formal_error
+        z = (r_mc - p.ratio) / mc_ratio_error(p.ratio, realisations)
+        out["fits"][c] = {"parameters": {k: {"formal_error": float(p.formal_error[i]), "exact": float(p.ratio[i]),
+                                             "mc": float(r_mc[i]), "z": float(z[i])} for i, k in enumerate(names)},
+                          "max_abs_z": float(np.max(np.abs(z)))}
+    return out
+
+
+def summarise(res):
+    lines = [f"PSR {res['pulsar']}: N = {res['ntoa']}, {res['npar']} parameters, noise {res['noise_components']}, "
+             f"A = {res['amplitude']:g}, gamma = {res['gamma']:.4g}, R = {res['realisations']}"]
+    lines.append(f"{'parameter':14s} " + " ".join(f"{c[:13]:>13s} exact/MC" for c in CASES))
+    names = list(res["fits"]["a_wls"]["parameters"])
+    rows = [(k, [k]) for k in names if group(k) is None]
+    for g in ("DMX", "JUMP"):
+        members = [k for k in names if group(k) == g]
+        if members:
+            rows.append((f"{g} max ({len(members)})", members))
+    for label, members in rows:
+        cells = []
+        for c in CASES:
+            par = res["fits"][c]["parameters"]
+            if len(members) == 1:
+                e, m = par[members[0]]["exact"], par[members[0]]["mc"]
+                cells.append(f"{e:10.3f} /{m:8.3f}")
+            else:
+                e = [par[k]["exact"] for k in members]
+                m = [par[k]["mc"] for k in members]
+                cells.append(f"{max(e):10.3f} /{max(m):8.3f}")
+        lines.append(f"{label:14s} " + " ".join(f"{x:>22s}" for x in cells))
+        if len(members) > 1:
+            cells = []
+            for c in CASES:
+                par = res["fits"][c]["parameters"]
+                cells.append(f"{np.median([par[k]['exact'] for k in members]):10.3f} /"
+                             f"{np.median([par[k]['mc'] for k in members]):8.3f}")
+            lines.append(f"{label.split()[0] + ' median':14s} " + " ".join(f"{x:>22s}" for x in cells))
+    lines.append("max |z| (MC vs exact): " + ", ".join(f"{c} {res['fits'][c]['max_abs_z']:.2f}" for c in CASES))
+    lines.append("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in res["seconds"].items()))
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--realisations", type=int, default=4000)
+    ap.add_argument("--data", default="/work/shared/data")
+    ap.add_argument("--seed", type=int, default=17)
+    ap.add_argument("--pulsars", default="B1855+09,J0437-4715")
+    ap.add_argument("-o", "--output", default=None)
+    a = ap.parse_args(argv)
+    from jaxtiming.gwb.spectra import load_presets
+
+    ng15 = load_presets()["ng15"]
+    results = []
+    for name in a.pulsars.split(","):
+        psr, nm = load_b1855(a.data) if name == "B1855+09" else load_j0437()
+        res = run_case(psr, nm, amplitude=ng15.amplitude, gamma=ng15.gamma, realisations=a.realisations,
+                       seed=a.seed)
+        print(summarise(res), flush=True)
+        results.append(res)
+    if a.output:
+        pathlib.Path(a.output).write_text(json.dumps({"spectrum": ng15.name, "provenance": ng15.provenance,
+                                                      "results": results}, indent=1))
+        print(f"wrote {a.output}")
+
+
+if __name__ == "__main__":
+    main()
