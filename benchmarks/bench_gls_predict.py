@@ -57,7 +57,7 @@ def group(name):
 
 
 def run_case(psr, nm, *, amplitude, gamma, realisations, seed, n_bins=200):
-    from jaxtiming.gls_impact import GWBTruth, mc_ratio_error, monte_carlo, predict_fit
+    from jaxtiming.gls_impact import GWBTruth, exact_covariance, mc_ratio_error, monte_carlo, predict_fit
     from jaxtiming.gwb.spectra import powerlaw_gamma
 
     t = np.asarray(psr.data["dt_hi"]) + np.asarray(psr.data["dt_lo"])
@@ -69,18 +69,22 @@ def run_case(psr, nm, *, amplitude, gamma, realisations, seed, n_bins=200):
     gwb = GWBTruth.from_times(t, spectrum=powerlaw_gamma(gamma), amplitude=amplitude, n_bins=n_bins)
     t_basis = time.perf_counter() - t0
     preds = {c: predict_fit(M, nm, gwb, names=names, fitter=f, gls_gwb=g) for c, (f, g) in CASES.items()}
+    warm = {c: predict_fit(M, nm, gwb, names=names, fitter=f, gls_gwb=g).seconds for c, (f, g) in CASES.items()}
     mc, t_mc = monte_carlo(jax.random.PRNGKey(seed), nm, gwb, {c: p.factor for c, p in preds.items()},
                            realisations=realisations)
     out = {"pulsar": psr.name, "ntoa": len(t), "npar": len(names), "gwb_columns": len(gwb.v),
            "amplitude": amplitude, "gamma": gamma, "band_hz": list(gwb.band), "realisations": realisations,
            "noise_components": list(nm.components()),
            "seconds": {"design_matrix": t_design, "gwb_basis": t_basis, "monte_carlo_all_fits": t_mc,
-                       **{f"exact_{c}": p.seconds for c, p in preds.items()}},
+                       **{f"exact_{c}": p.seconds for c, p in preds.items()},
+                       **{f"exact_{c}_warm": v for c, v in warm.items()}},
            "fits": {}}
     for c, p in preds.items():
         r_mc = mc[c]["std"] / p.formal_error
+        r_nogw = np.sqrt(np.diag(exact_covariance(p.factor.P, nm, None))) / p.formal_error
         z = (r_mc - p.ratio) / mc_ratio_error(p.ratio, realisations)
         out["fits"][c] = {"parameters": {k: {"formal_error": float(p.formal_error[i]), "exact": float(p.ratio[i]),
+                                             "exact_without_gwb": float(r_nogw[i]),
                                              "mc": float(r_mc[i]), "z": float(z[i])} for i, k in enumerate(names)},
                           "max_abs_z": float(np.max(np.abs(z)))}
     return out
@@ -89,32 +93,28 @@ def run_case(psr, nm, *, amplitude, gamma, realisations, seed, n_bins=200):
 def summarise(res):
     lines = [f"PSR {res['pulsar']}: N = {res['ntoa']}, {res['npar']} parameters, noise {res['noise_components']}, "
              f"A = {res['amplitude']:g}, gamma = {res['gamma']:.4g}, R = {res['realisations']}"]
-    lines.append(f"{'parameter':14s} " + " ".join(f"{c[:13]:>13s} exact/MC" for c in CASES))
+    lines.append(f"{'':14s} " + " ".join(f"{c:>29s}" for c in CASES))
+    lines.append(f"{'parameter':14s} " + " ".join(f"{'noise only  exact /    MC':>29s}" for c in CASES))
     names = list(res["fits"]["a_wls"]["parameters"])
     rows = [(k, [k]) for k in names if group(k) is None]
     for g in ("DMX", "JUMP"):
         members = [k for k in names if group(k) == g]
         if members:
-            rows.append((f"{g} max ({len(members)})", members))
+            rows.append((f"{g} max ({len(members)})" if len(members) > 1 else members[0], members))
     for label, members in rows:
         cells = []
         for c in CASES:
             par = res["fits"][c]["parameters"]
-            if len(members) == 1:
-                e, m = par[members[0]]["exact"], par[members[0]]["mc"]
-                cells.append(f"{e:10.3f} /{m:8.3f}")
-            else:
-                e = [par[k]["exact"] for k in members]
-                m = [par[k]["mc"] for k in members]
-                cells.append(f"{max(e):10.3f} /{max(m):8.3f}")
-        lines.append(f"{label:14s} " + " ".join(f"{x:>22s}" for x in cells))
+            e0, e, m = ([par[k][q] for k in members] for q in ("exact_without_gwb", "exact", "mc"))
+            cells.append(f"{max(e0):10.3f} {max(e):8.3f} /{max(m):6.3f}")
+        lines.append(f"{label:14s} " + " ".join(f"{x:>29s}" for x in cells))
         if len(members) > 1:
             cells = []
             for c in CASES:
                 par = res["fits"][c]["parameters"]
-                cells.append(f"{np.median([par[k]['exact'] for k in members]):10.3f} /"
-                             f"{np.median([par[k]['mc'] for k in members]):8.3f}")
-            lines.append(f"{label.split()[0] + ' median':14s} " + " ".join(f"{x:>22s}" for x in cells))
+                e0, e, m = (np.median([par[k][q] for k in members]) for q in ("exact_without_gwb", "exact", "mc"))
+                cells.append(f"{e0:10.3f} {e:8.3f} /{m:6.3f}")
+            lines.append(f"{label.split()[0] + ' median':14s} " + " ".join(f"{x:>29s}" for x in cells))
     lines.append("max |z| (MC vs exact): " + ", ".join(f"{c} {res['fits'][c]['max_abs_z']:.2f}" for c in CASES))
     lines.append("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in res["seconds"].items()))
     return "\n".join(lines)
