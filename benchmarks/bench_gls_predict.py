@@ -72,10 +72,13 @@ def run_case(psr, nm, *, amplitude, gamma, realisations, seed, n_bins=200):
     warm = {c: predict_fit(M, nm, gwb, names=names, fitter=f, gls_gwb=g).seconds for c, (f, g) in CASES.items()}
     mc, t_mc = monte_carlo(jax.random.PRNGKey(seed), nm, gwb, {c: p.factor for c, p in preds.items()},
                            realisations=realisations)
+    # the same check with the library's Fourier generator for the background (not the basis of the prediction)
+    mc_f, t_mcf = monte_carlo(jax.random.PRNGKey(seed + 1), nm, gwb, {c: p.factor for c, p in preds.items()},
+                              realisations=realisations, generator="fourier")
     out = {"pulsar": psr.name, "ntoa": len(t), "npar": len(names), "gwb_columns": len(gwb.v),
            "amplitude": amplitude, "gamma": gamma, "band_hz": list(gwb.band), "realisations": realisations,
            "noise_components": list(nm.components()),
-           "seconds": {"design_matrix": t_design, "gwb_basis": t_basis, "monte_carlo_all_fits": t_mc,
+           "seconds": {"design_matrix": t_design, "gwb_basis": t_basis, "monte_carlo_all_fits": t_mc, "monte_carlo_fourier_generator": t_mcf,
                        **{f"exact_{c}": p.seconds for c, p in preds.items()},
                        **{f"exact_{c}_warm": v for c, v in warm.items()}},
            "fits": {}}
@@ -83,7 +86,10 @@ def run_case(psr, nm, *, amplitude, gamma, realisations, seed, n_bins=200):
         r_mc = mc[c]["std"] / p.formal_error
         r_nogw = np.sqrt(np.diag(exact_covariance(p.factor.P, nm, None))) / p.formal_error
         z = (r_mc - p.ratio) / mc_ratio_error(p.ratio, realisations)
-        out["fits"][c] = {"parameters": {k: {"formal_error": float(p.formal_error[i]), "exact": float(p.ratio[i]),
+        r_f = mc_f[c]["std"] / p.formal_error
+        z_f = (r_f - p.ratio) / mc_ratio_error(p.ratio, realisations)
+        out["fits"][c] = {"max_abs_z_fourier_generator": float(np.max(np.abs(z_f))),
+                          "mc_fourier_generator": {k: float(r_f[i]) for i, k in enumerate(names)},"parameters": {k: {"formal_error": float(p.formal_error[i]), "exact": float(p.ratio[i]),
                                              "exact_without_gwb": float(r_nogw[i]),
                                              "mc": float(r_mc[i]), "z": float(z[i])} for i, k in enumerate(names)},
                           "max_abs_z": float(np.max(np.abs(z)))}
@@ -116,6 +122,8 @@ def summarise(res):
                 cells.append(f"{e0:10.3f} {e:8.3f} /{m:6.3f}")
             lines.append(f"{label.split()[0] + ' median':14s} " + " ".join(f"{x:>29s}" for x in cells))
     lines.append("max |z| (MC vs exact): " + ", ".join(f"{c} {res['fits'][c]['max_abs_z']:.2f}" for c in CASES))
+    lines.append("max |z| (MC with simulate_fourier vs exact): "
+                 + ", ".join(f"{c} {res['fits'][c]['max_abs_z_fourier_generator']:.2f}" for c in CASES))
     lines.append("seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in res["seconds"].items()))
     return "\n".join(lines)
 

@@ -43,9 +43,11 @@ class GWBTruth:
     F: np.ndarray
     v: np.ndarray
     amplitude: float
-    spectrum: str
+    spectrum: object
     band: tuple
     n_bins: int
+    pulsar_term: bool = True
+    t_s: np.ndarray | None = None
 
     @classmethod
     def from_times(cls, t_s, *, spectrum, amplitude, band=(1e-9, 1e-7), pulsar_term=True, n_bins=200):
@@ -55,7 +57,8 @@ class GWBTruth:
         spec = as_spectrum(spectrum)
         F, v = gwb_basis(t_s, spectrum=spec, amplitude=amplitude, band=band, pulsar_term=pulsar_term,
                          n_bins=n_bins)
-        return cls(F=F, v=v, amplitude=float(amplitude), spectrum=spec.name, band=tuple(band), n_bins=int(n_bins))
+        return cls(F=F, v=v, amplitude=float(amplitude), spectrum=spec, band=tuple(float(b) for b in band),
+                   n_bins=int(n_bins), pulsar_term=bool(pulsar_term), t_s=np.asarray(t_s, dtype=np.float64))
 
 
 def fit_factor(M, noise, *, fitter="wls", gwb: GWBTruth | None = None):
@@ -129,14 +132,26 @@ def mc_ratio_error(ratio, realisations):
     return np.asarray(ratio) / np.sqrt(2.0 * realisations)
 
 
-def monte_carlo(key, noise, gwb: GWBTruth | None, factors, *, realisations, chunk=250):
+def monte_carlo(key, noise, gwb: GWBTruth | None, factors, *, realisations, chunk=250, generator="direct"):
     """Draw ``realisations`` residual vectors (the noise model's white + ECORR + GPs by
-    :func:`jaxtiming.noise.inject_noise`, plus F_g (√v ∘ z) for the background), fit each with
+    :func:`jaxtiming.noise.inject_noise`, plus the background: ``generator="direct"`` F_g (√v ∘ z),
+    exactly the covariance of the prediction; ``"fourier"`` the library's generator
+    :func:`jaxtiming.gwb.fourier.simulate_fourier` (``sampling="fixed"``, ``n_bins`` bins over the
+    same band: exactly Gaussian, its own one-point-per-bin quadrature of the same integral), fit each with
     every factor of ``factors`` (a dict name → factor with ``.P``), and return for each name the
     sample spread sqrt(Σ δp²/R) (the offsets have mean zero exactly: a linear map of zero-mean
     noise) and the sample mean, plus the seconds taken."""
     from jaxtiming.noise import inject_noise
 
+    if generator not in ("direct", "fourier"):
+        raise JaxtimingError(f"generator must be 'direct' or 'fourier', got {generator!r}")
+    if gwb is not None and generator == "fourier":
+        from jaxtiming.gwb.fourier import simulate_fourier
+
+        t_gw = jnp.asarray(gwb.t_s)
+        fourier_draw = jax.jit(jax.vmap(lambda k: simulate_fourier(
+            k, t_gw, None, gwb.spectrum, gwb.amplitude, band=gwb.band, n_freqs=gwb.n_bins,
+            pulsar_term=gwb.pulsar_term, sampling="fixed")))
     t0 = time.perf_counter()
     Ps = {k: np.asarray(f.P) for k, f in factors.items()}
     s2 = {k: np.zeros(P.shape[0]) for k, P in Ps.items()}
@@ -146,9 +161,11 @@ def monte_carlo(key, noise, gwb: GWBTruth | None, factors, *, realisations, chun
     while done < realisations:
         n = min(chunk, realisations - done)
         r = np.asarray(inject_noise(jax.random.fold_in(kn, done), noise, n)["total"])
-        if gwb is not None:
+        if gwb is not None and generator == "direct":
             z = np.asarray(jax.random.normal(jax.random.fold_in(kg, done), (n, len(gwb.v))))
             r = r + (z * np.sqrt(gwb.v)) @ gwb.F.T
+        elif gwb is not None:
+            r = r + np.asarray(fourier_draw(jax.vmap(lambda i: jax.random.fold_in(kg, done + i))(jnp.arange(n))))
         for k, P in Ps.items():
             dp = r @ P.T
             s2[k] += np.sum(dp * dp, axis=0)

@@ -132,15 +132,20 @@ def test_exact_prediction_equals_dense(fitter, gls_gwb):
         assert pr.ratio.max() > 1.5
 
 
-def test_monte_carlo_agrees_with_exact_toy():
+@pytest.mark.parametrize("generator,n_bins", [("direct", 20), ("fourier", 200)])
+def test_monte_carlo_agrees_with_exact_toy(generator, n_bins):
+    """Draws of the prediction's own basis ("direct"), and of the library's Fourier generator
+    (simulate_fourier, 'fixed': its one-point-per-bin quadrature is within 0.05 % of the
+    integral at 200 bins (jaxtiming/gwb/fourier.py), 20× below the MC error 1.1 %)."""
     from jaxtiming.gls_impact import mc_ratio_error, monte_carlo, predict_fit
 
     nm, M, names, t = _toy()
-    gwb = _toy_gwb(t)
+    gwb = _toy_gwb(t, n_bins=n_bins)
     R = 4000
     preds = {c: predict_fit(M, nm, gwb, names=names, fitter=f, gls_gwb=g)
              for c, (f, g) in {"wls": ("wls", False), "gls": ("gls", False), "gls_gwb": ("gls", True)}.items()}
-    mc, _ = monte_carlo(jax.random.PRNGKey(1), nm, gwb, {c: p.factor for c, p in preds.items()}, realisations=R)
+    mc, _ = monte_carlo(jax.random.PRNGKey(1), nm, gwb, {c: p.factor for c, p in preds.items()}, realisations=R,
+                        generator=generator)
     zs = []
     for c, p in preds.items():
         z = (mc[c]["std"] / p.formal_error - p.ratio) / mc_ratio_error(p.ratio, R)
@@ -148,7 +153,7 @@ def test_monte_carlo_agrees_with_exact_toy():
         assert np.abs(z).max() < Z_MAX, (c, z)
         # the sample means are zero within their error s/√R
         assert np.all(np.abs(mc[c]["mean"]) < Z_MAX * mc[c]["std"] / math.sqrt(R))
-    print(f"\ntoy: max |z| per fit {np.round(zs, 2)}; ratios WLS {np.round(preds['wls'].ratio, 2)}")
+    print(f"\ntoy ({generator}): max |z| per fit {np.round(zs, 2)}; ratios WLS {np.round(preds['wls'].ratio, 2)}")
     # the Monte Carlo resolves the difference between fits (the check is not vacuous)
     assert preds["wls"].ratio.max() > 1 + 10 * Z_MAX / math.sqrt(2 * R)
 
