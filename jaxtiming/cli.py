@@ -585,7 +585,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     _add_clock(p)
     p.set_defaults(func=_cmd_predict, amplitudes=None)
-    p.epilog = "spectra: powerlaw[:ALPHA], red:GAMMA, ng15 (A = 2.4e-15, gamma = 13/3; Agazie et al. 2023), broken:MODEL"
+    p.epilog = ("spectra: powerlaw[:ALPHA], red:GAMMA, ng15 (A = 2.4e-15, gamma = 13/3; Agazie et al. 2023), "
+                "broken:MODEL")
 
     p = sub.add_parser("sweep", help="the Monte-Carlo grid: inject GW backgrounds and refit (NetCDF results)")
     _add_target_and_spectrum(p, multi=True)
