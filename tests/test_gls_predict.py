@@ -193,6 +193,7 @@ def test_b1855_gls_with_background_has_ratio_one(shared_data):
     mc, _ = monte_carlo(jax.random.PRNGKey(3), nm, gwb, {"c": c.factor, "b": b.factor}, realisations=R)
     for p, k in ((c, "c"), (b, "b")):
         z = (mc[k]["std"] / p.formal_error - p.ratio) / mc_ratio_error(p.ratio, R)
+        print(f"B1855+09 fit {k}: max |z| = {np.abs(z).max():.2f} ({names[int(np.argmax(np.abs(z)))]}), R = {R}")
         assert np.abs(z).max() < Z_MAX, (k, names[int(np.argmax(np.abs(z)))], np.abs(z).max())
 
 
