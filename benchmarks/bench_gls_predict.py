@@ -14,7 +14,9 @@ parameter and its Monte-Carlo estimate from R realisations, with z = (MC − exa
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import math
 import pathlib
 import re
 import time
@@ -23,7 +25,11 @@ import warnings
 import jax
 import numpy as np
 
-CASES = {"a_wls": ("wls", False), "b_gls_noise": ("gls", False), "c_gls_noise_gwb": ("gls", True)}
+CASES = {"a_wls": ("wls", False), "b_gls_noise": ("gls", False), "c_gls_noise_gwb": ("gls", True),
+         "d_gls_noise_kT_gwb": ("gls", False)}
+#: case d: the GLS fit assumes the background as a common process on the k/T basis (30 modes,
+#: enterprise's and PINT's form) at the true A, γ; the truth keeps the full band
+KT_MODES = 30
 
 
 def load_b1855(data):
@@ -51,6 +57,17 @@ def load_j0437():
     return psr, nm
 
 
+def _with_kT_gw(nm, amplitude, gamma):
+    """The noise model's F, Φ and blocks with a ``gw`` block of KT_MODES modes k/T appended."""
+    from jaxtiming.noise import fourier_basis, powerlaw
+
+    F, f = fourier_basis(nm.t_s, KT_MODES, nm.tspan_s)
+    phi = powerlaw(f, 1.0 / nm.tspan_s, math.log10(amplitude), gamma)
+    k = nm.F.shape[1]
+    return {"F": np.hstack([nm.F, np.asarray(F)]), "phi_s2": np.concatenate([nm.phi_s2, np.asarray(phi)]),
+            "blocks": nm.blocks + (("gw", k, k + 2 * KT_MODES),)}
+
+
 def group(name):
     """Summarised families: DMX_* and JUMP*."""
     return "DMX" if re.match(r"DMX_\d+", name) else ("JUMP" if name.startswith("JUMP") else None)
@@ -68,8 +85,12 @@ def run_case(psr, nm, *, amplitude, gamma, realisations, seed, n_bins=200):
     t0 = time.perf_counter()
     gwb = GWBTruth.from_times(t, spectrum=powerlaw_gamma(gamma), amplitude=amplitude, n_bins=n_bins)
     t_basis = time.perf_counter() - t0
-    preds = {c: predict_fit(M, nm, gwb, names=names, fitter=f, gls_gwb=g) for c, (f, g) in CASES.items()}
-    warm = {c: predict_fit(M, nm, gwb, names=names, fitter=f, gls_gwb=g).seconds for c, (f, g) in CASES.items()}
+    nm_kt = dataclasses.replace(nm, **_with_kT_gw(nm, amplitude, gamma))
+    fit_noise = {"d_gls_noise_kT_gwb": nm_kt}
+    preds = {c: predict_fit(M, nm, gwb, names=names, fitter=f, gls_gwb=g, fit_noise=fit_noise.get(c))
+             for c, (f, g) in CASES.items()}
+    warm = {c: predict_fit(M, nm, gwb, names=names, fitter=f, gls_gwb=g, fit_noise=fit_noise.get(c)).seconds
+            for c, (f, g) in CASES.items()}
     mc, t_mc = monte_carlo(jax.random.PRNGKey(seed), nm, gwb, {c: p.factor for c, p in preds.items()},
                            realisations=realisations)
     # the same check with the library's Fourier generator for the background (not the basis of the prediction)

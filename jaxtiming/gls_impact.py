@@ -109,14 +109,19 @@ class FitPrediction:
     seconds: float
 
 
-def predict_fit(M, noise, gwb: GWBTruth | None, *, names, fitter="wls", gls_gwb=False) -> FitPrediction:
+def predict_fit(M, noise, gwb: GWBTruth | None, *, names, fitter="wls", gls_gwb=False,
+                fit_noise=None) -> FitPrediction:
     """Exact error ratios of the ``fitter`` fit when the residuals hold the noise model's noise
     plus the background ``gwb`` (None: noise only).  ``gls_gwb``: the GLS covariance includes
-    the background (needs ``gwb``)."""
+    the background (needs ``gwb``).  ``fit_noise``: the noise model the fit assumes, when it is
+    not the true one (e.g. with a ``gw`` block on the k/T basis, as enterprise and PINT fit a
+    common process); default ``noise``."""
     if gls_gwb and gwb is None:
         raise JaxtimingError("gls_gwb=True needs a background (an amplitude)")
+    if fit_noise is not None and fit_noise.ntoa != noise.ntoa:
+        raise JaxtimingError(f"{noise.psr}: fit_noise has {fit_noise.ntoa} TOAs, the noise model {noise.ntoa}")
     t0 = time.perf_counter()
-    fac = fit_factor(M, noise, fitter=fitter, gwb=gwb if gls_gwb else None)
+    fac = fit_factor(M, noise if fit_noise is None else fit_noise, fitter=fitter, gwb=gwb if gls_gwb else None)
     cov = exact_covariance(fac.P, noise, gwb)
     fe = np.sqrt(np.diag(np.asarray(fac.cov)))
     std = np.sqrt(np.diag(cov))

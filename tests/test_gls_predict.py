@@ -132,6 +132,26 @@ def test_exact_prediction_equals_dense(fitter, gls_gwb):
         assert pr.ratio.max() > 1.5
 
 
+def test_exact_prediction_with_a_misspecified_fit_noise_equals_dense():
+    """fit_noise: the GLS assumes white + ECORR only (no red), the truth has the red noise and the
+    background: P C_true Pᵀ against the dense products."""
+    import dataclasses
+
+    from jaxtiming.gls_impact import predict_fit
+
+    nm, M, names, t = _toy()
+    gwb = _toy_gwb(t)
+    fit_nm = dataclasses.replace(nm, F=nm.F[:, :0], phi_s2=nm.phi_s2[:0], blocks=())
+    pr = predict_fit(M, nm, gwb, names=names, fitter="gls", fit_noise=fit_nm)
+    C_fit = fit_nm.covariance()
+    C_true = nm.covariance() + (gwb.F * gwb.v) @ gwb.F.T
+    CiM = np.linalg.solve(C_fit, M)
+    cov_fit = np.linalg.inv(M.T @ CiM)
+    P = cov_fit @ CiM.T
+    np.testing.assert_allclose(pr.covariance, P @ C_true @ P.T, rtol=TOL_DENSE, atol=0)
+    np.testing.assert_allclose(pr.formal_error, np.sqrt(np.diag(cov_fit)), rtol=TOL_DENSE)
+
+
 @pytest.mark.parametrize("generator,n_bins", [("direct", 20), ("fourier", 200)])
 def test_monte_carlo_agrees_with_exact_toy(generator, n_bins):
     """Draws of the prediction's own basis ("direct"), and of the library's Fourier generator
