@@ -477,7 +477,7 @@ def _cmd_residuals(a):
     if a.array:
         return _cmd_residuals_array(a)
     if not (a.par and a.tim):
-        raise SystemExit("jaxtiming residuals: give --par and --tim, or --array DIR")
+        raise JaxtimingError("give --par and --tim, or --array DIR")
     from jaxtiming.residuals import plot_residuals, residuals_report
 
     psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, noise=not a.no_noise)
