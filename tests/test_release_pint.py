@@ -18,7 +18,9 @@ Checks, per data set:
   (exact up to PINT's longdouble arithmetic; stored as float32, 6e-8 relative), PINT's columns
   computed on ``model.as_ICRS()`` so that they are RAJ/DECJ/PMRA/PMDEC like ours.  DDK's PX, PMRA,
   PMDEC against PINT's central finite differences instead (its analytic columns leave out the
-  Kopeikin terms), within 1e-4 (the finite differences' noise floor, see ``test_design_pint.py``);
+  Kopeikin terms), within 1e-4 (the finite differences' noise floor, see ``test_design_pint.py``),
+  and so are ELL1's PB, TASC, PBDOT: PINT's analytic ELL1 columns are 4.4e-4 (J1909-3744) and
+  1.8e-3/4.3e-3 (J1614-2230) off PINT's own finite differences, which ours match to 1.6e-5/7e-6;
 * post-fit weighted rms after one linearised WLS step on the par file's fitted parameters (the
   model re-evaluated at the fitted values, as PINT does), with the release's EFAC/EQUAD
   (``PSR_noise.txt``, :func:`jaxtiming.release.read_noise_file`), within 2 % of PINT's

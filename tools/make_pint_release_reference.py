@@ -187,8 +187,14 @@ def one(name, par, tim, noise, out_dir):
         res["design"] = np.asarray(M[:, keep], dtype=np.float32)
         res["design_names"] = np.array([cols[i] for i in keep])
         res["design_units"] = np.array([str(units[i]) for i in keep])
-        if res["binary"] == "DDK":
-            fdn = [k for k in ("PX", "PMRA", "PMDEC") if k in cols]
+        # columns whose PINT analytic form is incomplete, compared with PINT's finite differences
+        # instead: DDK's PX/PMRA/PMDEC (no Kopeikin terms), ELL1's PB/TASC/PBDOT (measured: PINT's
+        # analytic columns 4.4e-4 (J1909-3744) and 1.8e-3/4.3e-3 (J1614-2230) off its own finite
+        # differences, which our autodiff columns match to 1.6e-5)
+        fd_keys = {"DDK": ("PX", "PMRA", "PMDEC"), "ELL1": ("PB", "TASC", "PBDOT"),
+                   "ELL1H": ("PB", "TASC", "PBDOT")}.get(res["binary"], ())
+        fdn = [k for k in fd_keys if k in cols]
+        if fdn:
             res["design_fd"] = np.asarray(fd_columns(icrs, toas, fdn), dtype=np.float32)
             res["design_fd_names"] = np.array(fdn)
     np.savez_compressed(pathlib.Path(out_dir) / f"{name}.npz", **res)
