@@ -29,22 +29,20 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 REF = ROOT / "tests" / "data" / "pint_release"
 
-#: Causes found for structured differences (filled in from investigation; keyed by pulsar).
+#: Causes of differences that had structure, and what fixed them (keyed by pulsar).  The
+#: "structure" column shows what is left: the fraction of the difference's variance explained by
+#: backend offsets, a ν⁻² term and orbital harmonics (all ~0 since the fixes).
 CAUSES: dict = {
-    "B1855+09": "delay order: our binary is evaluated at t minus the FD and JUMP delays too, PINT's is "
-                "not (FD after the binary, JUMP a phase); without them 0.091 ns rms / 0.195 ns max",
-    "J1640+2224": "delay order, as B1855+09 (mostly the JUMPs): without FD and JUMP in the binary's time "
-                  "0.091 ns rms / 0.194 ns max",
-    "J1903+0327": "delay order, as B1855+09 (FD and JUMP both): without them 0.089 ns rms / 0.179 ns max",
-    "J2145-0750": "delay order, as B1855+09 (mostly the JUMPs): without them 0.098 ns rms / 0.333 ns max",
-    "J1600-3053": "within tolerance; the orbital structure is the same delay order: without FD and JUMP in the "
-                  "binary's time 0.089 ns rms / 0.207 ns max",
-    "J2302+4442": "within tolerance; the orbital structure is the same delay order: without FD and JUMP in the "
-                  "binary's time 0.090 ns rms / 0.182 ns max",
-    "J1713+0747": "ecliptic par, DDK: pulsar.ecliptic_to_equatorial turns KOM by +psi (5.31 deg), PINT's ecliptic "
-                  "DDK needs -psi (DT92 KOM = 90 deg - KOM_IAU; PINT's own as_ICRS gives KOM 77.788 deg, ours "
-                  "88.412): with -psi 4.7 ns rms, and 0.090 ns / 0.198 ns max with the delay order fixed too; "
-                  "post-fit 0.673 us (PINT 0.672) with -psi",
+    "B1855+09": "was 5.3 ns rms / 19 ns max: the binary was evaluated at t minus the FD and JUMP delays "
+                "(PINT: FD after the binary, JUMP a phase); fixed in model/timing.py",
+    "J1640+2224": "was 91 ns rms / 147 ns max (mostly the JUMPs in the binary's time); fixed with the delay order",
+    "J1903+0327": "was 2.7 ns rms / 8.0 ns max (FD and JUMP in the binary's time); fixed with the delay order",
+    "J2145-0750": "was 21 ns rms / 43 ns max (mostly the JUMPs); fixed with the delay order",
+    "J1713+0747": "was 489 ns rms / 836 ns max: ecliptic DDK KOM turned by +psi where -psi is right "
+                  "(DT92 KOM = 90 deg - position angle); fixed in pulsar.ecliptic_to_equatorial. Post-fit "
+                  "wrms 1.6% above PINT's: PINT's analytic DDK PX/PMRA/PMDEC columns omit the Kopeikin terms, "
+                  "so its WLS step differs",
+    "J1741+1351": "PINT's own WLS step fails (it takes SINI above 1): no post-fit reference",
 }
 
 
