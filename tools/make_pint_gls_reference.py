@@ -22,7 +22,6 @@ Run (about a minute per pulsar)::
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import time
@@ -37,32 +36,13 @@ CASES = (("B1855+09", "B1855+09", ()), ("B1937+21", "B1937+21", ()),
 
 
 def offline_pint(clock_dir):
-    """PINT without network, as /work/shared/reference/pint-offline.md prescribes."""
-    import astropy
-    from astropy.utils import iers
-    iers.conf.auto_download = False
-    iers.conf.auto_max_age = None
-    astropy.utils.data.conf.allow_internet = False
-    import pint.solar_system_ephemerides as sse
-    import skyfield_data
-    sse.load_kernel("de421", path=os.path.join(os.path.dirname(skyfield_data.__file__), "data", "de421.bsp"))
-    import pint
-    import pint.observatory as pobs
-    from pint.observatory.clock_file import ClockFile
-    from pint.observatory.topo_obs import TopoObs
-    C = str(clock_dir)
-    for y in [2013] + list(range(2015, 2026)):
-        v = f"bipm{y}"
-        if os.path.exists(f"{C}/tai2tt_{v}.clk"):
-            pobs._bipm_clock_versions[v] = ClockFile.read(f"{C}/tai2tt_{v}.clk", format="tempo2",
-                                                          bogus_last_correction=(v <= "bipm2019"))
-    pobs._gps_clock = ClockFile.read(f"{C}/gps2utc.clk", format="tempo2")
-    obs = json.load(open(os.path.join(os.path.dirname(pint.__file__), "data/runtime/observatories.json")))
-    for name, clk in (("arecibo", "ao2gps.clk"), ("gbt", "gbt2gps.clk"), ("parkes", "pks2gps.clk")):
-        o = obs[name]
-        TopoObs(name, tempo_code=o.get("tempo_code"), itoa_code=o.get("itoa_code"), aliases=o.get("aliases"),
-                itrf_xyz=o["itrf_xyz"], clock_file=clk, clock_fmt="tempo2", clock_dir=C,
-                apply_gps2utc=True, overwrite=True, origin="local tempo2 clock file")
+    """PINT without network, as /work/shared/reference/pint-offline.md prescribes (tools/pint_offline.py)."""
+    import sys
+
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import pint_offline
+
+    pint_offline.setup(str(clock_dir))
 
 
 def noise_lines(noise_txt):

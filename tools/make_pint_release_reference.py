@@ -55,36 +55,13 @@ J1713 = "J1713+0747_NANOGrav_11yv0_short"
 
 
 def setup_pint_offline(clock_dir):
-    """The set-up of ``shared/reference/pint-offline.md`` (returns nothing; process-wide)."""
-    import astropy
-    from astropy.utils import iers
+    """PINT without network, as /work/shared/reference/pint-offline.md prescribes (tools/pint_offline.py)."""
+    import sys
 
-    iers.conf.auto_download = False
-    iers.conf.auto_max_age = None
-    astropy.utils.data.conf.allow_internet = False
-    import skyfield_data
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import pint_offline
 
-    de421 = os.path.join(os.path.dirname(skyfield_data.__file__), "data", "de421.bsp")
-    import pint.solar_system_ephemerides as sse
-
-    sse.load_kernel("de421", path=de421)
-    import pint
-    import pint.observatory as pobs
-    from pint.observatory.clock_file import ClockFile
-    from pint.observatory.topo_obs import TopoObs
-
-    c = str(clock_dir)
-    for y in [2013] + list(range(2015, 2026)):
-        v = f"bipm{y}"
-        pobs._bipm_clock_versions[v] = ClockFile.read(f"{c}/tai2tt_{v}.clk", format="tempo2",
-                                                      bogus_last_correction=(v <= "bipm2019"))
-    pobs._gps_clock = ClockFile.read(f"{c}/gps2utc.clk", format="tempo2")
-    obs = json.load(open(os.path.join(os.path.dirname(pint.__file__), "data/runtime/observatories.json")))
-    for name, clk in (("arecibo", "ao2gps.clk"), ("gbt", "gbt2gps.clk"), ("parkes", "pks2gps.clk")):
-        o = obs[name]
-        TopoObs(name, tempo_code=o.get("tempo_code"), itoa_code=o.get("itoa_code"), aliases=o.get("aliases"),
-                itrf_xyz=o["itrf_xyz"], clock_file=clk, clock_fmt="tempo2", clock_dir=c,
-                apply_gps2utc=True, overwrite=True, origin="local tempo2 clock file")
+    pint_offline.setup(str(clock_dir))
 
 
 def noise_lines(noise_file) -> list[str]:
