@@ -286,7 +286,9 @@ def test_cli_fit_gls_json_matches_pint(shared_data, capsys):
 
     ref = dict(np.load(REF / "B1937+21.npz"))
     d = shared_data / "NANOGrav_9yv1"
-    files = ["--par", str(d / "B1937+21_NANOGrav_9yv1.gls.par"), "--tim", str(d / "B1937+21_NANOGrav_9yv1.tim")]
+    # the par file names DE430, which is not installed: DE421 explicitly, as the PINT reference
+    files = ["--par", str(d / "B1937+21_NANOGrav_9yv1.gls.par"), "--tim", str(d / "B1937+21_NANOGrav_9yv1.tim"),
+             "--ephem", "DE421"]
     assert main(["fit", *files, "--fitter", "gls", "--noise", str(d / "B1937+21_noise.txt"),
                  "--clock-dir", str(shared_data / "clock"),
                  "--json"]) == 0

@@ -173,13 +173,17 @@ def test_impossible_white_values_are_errors(kind, x, msg):
 
 
 def test_negative_efac_in_par_names_file_and_line(tmp_path):
-    from jaxtiming.errors import NoiseError
-    from jaxtiming.noise import noise_from_par
+    """A negative EFAC is refused where the par file is read (the reader checks noise terms), with
+    file and line; a negative EFAC given to the noise model directly is refused there too."""
+    from jaxtiming.errors import NoiseError, ParseError
+    from jaxtiming.noise import WhiteTerm, noise_from_par
 
     par = tmp_path / "neg.par"
     par.write_text("PSRJ J0000+0000\nRAJ 01:00:00\nDECJ 10:00:00\nF0 100\nPEPOCH 55000\nT2EFAC -be X -2\n")
-    with pytest.raises(NoiseError, match=r"neg.par:6: T2EFAC -be X = -2.0: EFAC must be > 0"):
+    with pytest.raises(ParseError, match=r"neg.par:6: T2EFAC -2 must be > 0"):
         noise_from_par(par)
+    with pytest.raises(NoiseError, match="EFAC must be > 0"):
+        WhiteTerm("T2EFAC", "be", "X", -2.0, "x.par:6")
 
 
 def test_incomplete_power_law_is_an_error(tmp_path):
