@@ -273,7 +273,10 @@ def test_pairing_errors_name_the_files(tmp_path):
 
 
 def test_unsupported_binaries_reported_at_once_before_barycentring(tmp_path, shared_data):
-    """Every unsupported BINARY of a release in one message, from the par files alone (< 1 s)."""
+    """Every unsupported BINARY of a release in one message, from the par files alone (< 1 s).
+    Every model of the 9-year release is supported now, so two of its par files are given a
+    model we do not implement (``BINARY DDGR``) in a copy of the release."""
+    import re
     import time
 
     from jaxtiming.cli import main
@@ -281,17 +284,21 @@ def test_unsupported_binaries_reported_at_once_before_barycentring(tmp_path, sha
     from jaxtiming.model.timing import SUPPORTED_BINARIES
     from jaxtiming.release import check_release, find_pairs
 
-    ell1 = ["J0023+0923", "J1909-3744"]
-    if "ELL1" in SUPPORTED_BINARIES:
-        pytest.skip("ELL1 is supported now: no unsupported binary in the release to report")
-    d = _link_release(tmp_path, ell1 + ["J0030+0451"])
+    assert "DDGR" not in SUPPORTED_BINARIES
+    renamed = ["J0023+0923", "J1909-3744"]
+    d = _link_release(tmp_path, renamed + ["J0030+0451"])
+    for n in renamed:
+        par = d / f"{n}_NANOGrav_9yv1.gls.par"
+        text = par.read_text()
+        par.unlink()
+        par.write_text(re.sub(r"^BINARY\s+\S+", "BINARY DDGR", text, flags=re.M))
     files = find_pairs(d, noise_dir=d)
     t0 = time.perf_counter()
     with pytest.raises(ModelError) as exc:
         check_release(files, ephem="DE421")
     assert time.perf_counter() - t0 < 1.0
     msg = str(exc.value)
-    assert "2 of 3 pulsars" in msg and all(n in msg for n in ell1) and "J0030" not in msg
+    assert "2 of 3 pulsars" in msg and all(n in msg for n in renamed) and "J0030" not in msg
     # without an explicit ephemeris, the par files' DE430 is reported too, in the same message
     with pytest.raises(ModelError, match=r"EPHEM DE430 \(3: "):
         check_release(files)
