@@ -322,6 +322,13 @@ def test_quick_report_products(quick_builtin):
             assert (out / f"{stem}.{ext}").stat().st_size > 200
     assert "implied by the paper's Table 1/2 rows" in (out / "table3_limits.md").read_text()
     readme = (out / "README.md").read_text()
+    for psr in ("J0437-4715", "J1713+0747"):       # every unexplained row lists its switches in the README
+        for p, row in s["tables"][psr].items():
+            if not p.startswith("_") and row["explained"]["verdict"] == "no single switch found":
+                line = next(ln for ln in readme.splitlines()
+                            if ln.startswith(f"  * {p} (ours {row['ratio']:.3g}, paper {row['published_ratio']:g})"))
+                assert "no single switch found; switches tried:" in line
+                assert all(k in line for k in row["switches_tried"])
     assert "Table 3" in readme and "sampling argument" in readme and "√2" in readme
 
 

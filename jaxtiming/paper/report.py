@@ -369,6 +369,11 @@ def _readme(s, md_tables, cfg, results):
         unexpl = [p for p in bad if s["tables"][name][p]["explained"]["switch"] is None]
         L.append(f"* {name}: {len([p for p in s['tables'][name] if not p.startswith('_')]) - len(bad)} rows within a "
                  f"factor 2; outside: {', '.join(bad) or 'none'}; not explained by any single switch: {', '.join(unexpl) or 'none'}.")
+        for p in unexpl:
+            r = s["tables"][name][p]
+            tried = "; ".join(f"{k} {v:.3g}" for k, v in r["switches_tried"].items())
+            L.append(f"  * {p} (ours {r['ratio']:.3g}, paper {r['published_ratio']:g}), no single switch found; "
+                     f"switches tried: {tried or 'none'}.")
     if "schedule_spread" in s:
         L += ["", "### How much the built-in rows depend on the draw of the synthetic schedule", "",
               f"Exact predicted ratios at A = 1e-14 on {next(iter(s['schedule_spread']['J0437-4715'].values()))['draws']} other "
