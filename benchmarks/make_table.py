@@ -92,7 +92,14 @@ def _row_generic(d):
     return str(sizes), ", ".join(f"{k} {_s(v)}" for k, v in meds.items()) or "see the file"
 
 
-ROWS = {"array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,
+def _row_release(d):
+    z = d["summary"]
+    return (f"{z['pulsars']} pulsars, {z['ntoa']} TOAs: load, barycentre, one WLS fit each",
+            f"jaxtiming cold {_s(z['jaxtiming_cold_s'])}, warm {_s(z['jaxtiming_warm_median_s'])}; PINT "
+            f"{_s(z['pint_s'])} (×{z['speedup_cold']:.2g} cold, ×{z['speedup_warm']:.2g} warm)")
+
+
+ROWS = {"bench_release.json": _row_release, "array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,
         "pint_comparison.json": _row_pint, "planewave.json": _row_planewave, "predict.json": _row_predict,
         "sweep.json": _row_sweep, "sweep_cold.json": _row_sweep}
 
