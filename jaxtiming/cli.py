@@ -513,6 +513,27 @@ def _cmd_paper(a):
               seed=a.seed, workers=a.workers, jumps=a.jumps, log=lambda m: print(m, flush=True))
 
 
+def _cmd_impact(a):
+    from jaxtiming.impact.run import ImpactConfig, run_impact
+
+    rng = None
+    if a.amplitude_range is not None:
+        try:
+            rng = tuple(float(x) for x in a.amplitude_range.split(":"))
+        except ValueError:
+            raise JaxtimingError(f"--amplitude-range must be LO:HI, got {a.amplitude_range!r}") from None
+        if len(rng) != 2:
+            raise JaxtimingError(f"--amplitude-range must be LO:HI, got {a.amplitude_range!r}")
+    quick = {"n_bins": 25, "realisations": 500} if a.quick else {}
+    cfg = ImpactConfig(array=a.array, noise_dir=a.noise, spectrum=a.spectrum, amplitude=a.amplitude,
+                       amplitude_range=rng, band=_band(a.band) or (1e-9, 1e-7), pulsar_term=not a.no_pulsar_term,
+                       n_bins=a.n_bins if a.n_bins is not None else quick.get("n_bins", 100),
+                       realisations=a.realisations if a.realisations is not None else quick.get("realisations", 4000),
+                       sources=a.sources, seed=a.seed, ephem=a.ephem, clock_dir=a.clock_dir, quick=a.quick,
+                       pulsars=tuple(x for x in a.pulsars.split(",") if x) if a.pulsars else None)
+    run_impact(cfg, a.output, log=lambda m: print(m, flush=True))
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (``jaxtiming CMD: error: ...``, exit status 2), like every
     other user error of the command line."""
@@ -673,6 +694,26 @@ def build_parser() -> argparse.ArgumentParser:
                         "its tables' binary and DM rows)")
     _add_clock(p)
     p.set_defaults(func=_cmd_paper)
+
+    p = sub.add_parser("impact", help="what the measured GW background does to every parameter of a real array")
+    p.add_argument("--array", required=True, help="release directory of par/tim pairs (e.g. NANOGrav_9yv1)")
+    p.add_argument("--noise", help="directory of PSR_noise.txt files (default: the --array directory)")
+    p.add_argument("-o", "--output", default="impact", help="report directory (default ./impact)")
+    p.add_argument("--spectrum", default="ng15", help="background spectrum (default ng15: A = 2.4e-15, γ = 13/3)")
+    p.add_argument("--amplitude", type=_positive, help="amplitude (default the spectrum's own)")
+    p.add_argument("--amplitude-range", help="LO:HI amplitudes of the Monte-Carlo check and the shaded band "
+                                             "(default the spectrum's quoted interval)")
+    p.add_argument("--band", help="FLO:FHI [Hz] of the background (default 1e-9:1e-7, Ellis et al. 2012)")
+    p.add_argument("--no-pulsar-term", action="store_true")
+    p.add_argument("--n-bins", type=_count, help="quadrature bins of the background covariance (default 100)")
+    p.add_argument("--realisations", type=_number(int, lambda v: v >= 0 and v % 50 == 0, "a multiple of 50 (0: none)"),
+                   help="Monte-Carlo realisations per amplitude (default 4000)")
+    p.add_argument("--sources", type=_count, default=1000, help="plane waves per realisation (default 1000)")
+    p.add_argument("--pulsars", help="comma-separated subset of the pulsars")
+    p.add_argument("--quick", action="store_true", help="the 3 smallest pulsars, 25 bins, 500 realisations")
+    p.add_argument("--seed", type=_seed, default=0)
+    _add_clock(p)
+    p.set_defaults(func=_cmd_impact)
     return ap
 
 

@@ -34,6 +34,10 @@ __all__ = ["FITTERS", "GWBTruth", "fit_factor", "exact_covariance", "FitPredicti
 
 FITTERS = ("wls", "gls")
 
+# one compiled program per problem shape (eagerly, each of their operations would compile alone)
+_wls_factor = jax.jit(wls_factor)
+_fit_covariance = jax.jit(fit_covariance)
+
 
 @dataclass(frozen=True)
 class GWBTruth:
@@ -69,7 +73,7 @@ def fit_factor(M, noise, *, fitter="wls", gwb: GWBTruth | None = None):
     if fitter == "wls":
         if gwb is not None:
             raise JaxtimingError("gls_gwb applies to the GLS fitter only (--fitter gls)")
-        return wls_factor(jnp.asarray(M), jnp.asarray(sig))
+        return _wls_factor(jnp.asarray(M), jnp.asarray(sig))
     if fitter != "gls":
         raise JaxtimingError(f"fitter must be one of {FITTERS}, got {fitter!r}")
     ep, J = noise.ecorr()
@@ -88,7 +92,7 @@ def exact_covariance(P, noise, gwb: GWBTruth | None):
     ep, J = noise.ecorr()
     bases = [noise.basis()] + ([(gwb.F, gwb.v)] if gwb is not None else [])
     bases = [(jnp.asarray(F), jnp.asarray(phi)) for F, phi in bases if F.shape[1]]
-    return np.asarray(fit_covariance(jnp.asarray(P), white_var=jnp.asarray(noise.sigma_s() ** 2),
+    return np.asarray(_fit_covariance(jnp.asarray(P), white_var=jnp.asarray(noise.sigma_s() ** 2),
                                      ecorr=(jnp.asarray(ep), jnp.asarray(J)) if len(J) else None,
                                      bases=bases))
 

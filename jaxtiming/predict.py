@@ -27,7 +27,8 @@ import scipy.special
 
 from jaxtiming.caches import BoundedCache, fingerprint
 
-__all__ = ["gwb_basis", "gwb_parameter_covariance", "predict", "predict_from_pulsar", "transfer_functions",
+__all__ = ["gwb_basis", "gwb_frequencies", "gwb_parameter_covariance", "predict", "predict_from_pulsar",
+           "transfer_functions",
            "delta_probability", "upper_limit", "upper_limit_gradient",
            "delta_exceedance_probability", "plot_transfer_functions"]
 
@@ -123,14 +124,27 @@ def _basis(xp, t_s, flo, fhi, n_bins):
     F (N, 2J) = [cos 2πfτ, sin 2πfτ] at the TOAs (τ from the centre of the TOAs)."""
     t = xp.asarray(t_s)
     tau = t - 0.5 * (xp.max(t) + xp.min(t))
+    f, q = _nodes(xp, flo, fhi, n_bins)
+    ph = 2.0 * math.pi * tau[:, None] * f[None, :]
+    F = xp.concatenate([xp.cos(ph), xp.sin(ph)], axis=1)
+    return f, q, F - xp.mean(F, axis=0)
+
+
+def _nodes(xp, flo, fhi, n_bins):
+    """Quadrature frequencies f and ln-f weights q: 8 Gauss–Legendre nodes in each of ``n_bins``
+    equal bins of ln f over [flo, fhi]."""
     edges = xp.linspace(xp.log(flo), xp.log(fhi), n_bins + 1)
     half = 0.5 * (edges[1:] - edges[:-1])
     mid = 0.5 * (edges[1:] + edges[:-1])
     f = xp.exp((mid[:, None] + half[:, None] * xp.asarray(_NODES_X)[None, :]).ravel())
     q = (half[:, None] * xp.asarray(_NODES_W)[None, :]).ravel()
-    ph = 2.0 * math.pi * tau[:, None] * f[None, :]
-    F = xp.concatenate([xp.cos(ph), xp.sin(ph)], axis=1)
-    return f, q, F - xp.mean(F, axis=0)
+    return f, q
+
+
+def gwb_frequencies(band, n_bins: int) -> np.ndarray:
+    """The frequencies [Hz] of :func:`gwb_basis`'s columns (its cos half, then the same again for
+    its sin half), host array."""
+    return np.asarray(_nodes(_HostOps, float(band[0]), float(band[1]), int(n_bins))[0])
 
 
 def _fit_response(xp, M, sigma_s, F):

@@ -148,6 +148,9 @@ class Spectrum:
         A default band that goes with this spectrum (e.g. the 'ultralow' preset), or None.
     amplitude : float or None
         The amplitude A (h_c at 1/yr) a named preset quotes (e.g. ``ng15``), or None.
+    amplitude_interval : (lo, hi) or None
+        The credible interval of that amplitude the preset quotes, and ``interval_level`` its
+        level (e.g. "90% credible").
     """
 
     kind: str = "powerlaw"
@@ -160,6 +163,8 @@ class Spectrum:
     h0: float | None = None
     band: tuple | None = None
     amplitude: float | None = None
+    amplitude_interval: tuple | None = None
+    interval_level: str = ""
 
     def __post_init__(self):
         if self.kind not in ("powerlaw", "broken", "red"):
@@ -194,13 +199,15 @@ def alpha_from_gamma(gamma):
     return 0.5 * (3.0 - gamma)
 
 
-def powerlaw_gamma(gamma, *, name=None, provenance="", amplitude=None):
+def powerlaw_gamma(gamma, *, name=None, provenance="", amplitude=None, amplitude_interval=None, interval_level=""):
     """The power law of PSD index ``gamma`` in enterprise's terms, P(f) = A²/(12π²) f_yr^(γ−3) f^−γ
     (identical to h_c = A (f/f_yr)^α with α = (3 − γ)/2)."""
     g = float(gamma)
     if not math.isfinite(g):
         raise JaxtimingError(f"gamma must be finite, got {gamma}")
-    return Spectrum("red", gamma=g, name=name or f"red:{g:g}", provenance=provenance, amplitude=amplitude)
+    return Spectrum("red", gamma=g, name=name or f"red:{g:g}", provenance=provenance, amplitude=amplitude,
+                    amplitude_interval=None if amplitude_interval is None else tuple(map(float, amplitude_interval)),
+                    interval_level=interval_level)
 
 
 def _hc(kind, f, A, alpha, f0, gamma, fc):
@@ -276,8 +283,12 @@ def load_presets():
         missing = [k for k in ("A", "gamma", "provenance", "reference") if k not in entry]
         if missing:
             raise JaxtimingError(f"{where}: power law {name!r} lacks {', '.join(missing)}")
+        interval = entry.get("A_interval")
+        if interval is not None and not (len(interval) == 2 and 0 < interval[0] <= entry["A"] <= interval[1]):
+            raise JaxtimingError(f"{where}: power law {name!r}: A_interval must be [lo, hi] around A")
         out[name] = powerlaw_gamma(entry["gamma"], name=name, amplitude=float(entry["A"]),
-                                   provenance=f"{entry['provenance']} ({entry['reference']})")
+                                   provenance=f"{entry['provenance']} ({entry['reference']})",
+                                   amplitude_interval=interval, interval_level=entry.get("A_interval_level", ""))
     return out
 
 

@@ -115,14 +115,22 @@ def _check_config(cfg) -> None:
         raise JaxtimingError("array mode fits the linearised model: fit = 'linear', no phase_wrap")
 
 
-def build_array_kernel(pulsars, cfg, *, ref_mjd: float | None = None):
+def build_array_kernel(pulsars, cfg, *, ref_mjd: float | None = None, maps=None):
     """Host-side set-up: design matrices, WLS factors and padded arrays of all pulsars.
 
     Returns ``(kernel, info)``; ``info`` holds ``names``, ``parameters`` (tuple per pulsar),
     ``ntoa``, ``npar`` and ``ref_mjd`` (the common time origin, TDB MJD: default the integer
     day nearest the middle of all TOAs).
+
+    ``maps`` (optional, one per pulsar): instead of each pulsar's WLS fit, any fixed linear maps
+    of its residuals — a dict with ``names`` (k,), ``P`` (k, N) [row units per s], ``noise_cov``
+    (k, k) the covariance of ``P n`` for the pulsar's noise n, ``formal_error`` (k,), and
+    optionally ``distance_m`` (the pulsar term's distance; default from PX as without maps).  The
+    sweep then reports δp = P r_gw + (a draw of N(0, noise_cov)): exact in distribution for
+    Gaussian noise of any covariance (white, ECORR, red), and the same background for every row
+    (several fits of one pulsar can be stacked as rows).  χ², wrms and the scaled formal errors
+    belong to a least-squares fit and are NaN for such a kernel (``info["maps"]`` is True).
     """
-    from jaxtiming.fit import check_degeneracy, wls_factor
     from jaxtiming.gwb.orf import unit_vector
     from jaxtiming.montecarlo._sweep import _pulsar_distance_m
 
@@ -140,7 +148,15 @@ def build_array_kernel(pulsars, cfg, *, ref_mjd: float | None = None):
     ref_i = int(math.floor(ref_mjd))
     ref_f = ref_mjd - ref_i
     nt = [len(p.toas) for p in pulsars]
-    npar = [len(p.fit_names) for p in pulsars]
+    if maps is not None:
+        maps = list(maps)
+        if len(maps) != len(pulsars):
+            raise JaxtimingError(f"array mode: {len(maps)} maps for {len(pulsars)} pulsars")
+        for psr, mp in zip(pulsars, maps):
+            if np.shape(mp["P"]) != (len(mp["names"]), len(psr.toas)):
+                raise JaxtimingError(f"{psr.name}: map P has shape {np.shape(mp['P'])}, expected "
+                                     f"({len(mp['names'])}, {len(psr.toas)})")
+    npar = [len(mp["names"]) for mp in maps] if maps is not None else [len(p.fit_names) for p in pulsars]
     Pn, N, K = len(pulsars), max(nt), max(npar)
     arr = {"tau": np.zeros((Pn, N)), "mask": np.zeros((Pn, N)), "P": np.zeros((Pn, K, N)),
            "M": np.zeros((Pn, N, K)), "weights": np.zeros((Pn, N)), "L": np.zeros((Pn, K, K)),
@@ -148,31 +164,64 @@ def build_array_kernel(pulsars, cfg, *, ref_mjd: float | None = None):
            "dists": np.zeros(Pn)}
     for i, psr in enumerate(pulsars):
         n, k = nt[i], npar[i]
-        if n <= k:
+        if maps is not None:
+            _put_map(arr, i, maps[i], n, psr.name)
+        elif n <= k:
             raise JaxtimingError(f"{psr.name}: {n} TOAs cannot fit {k} parameters")
-        M = np.asarray(psr.design_matrix(), dtype=np.float64)
-        sigma = np.asarray(psr.toas.error_us, dtype=np.float64) * 1e-6
-        try:
-            check_degeneracy(M, sigma, psr.fit_names)
-        except JaxtimingError as e:
-            raise type(e)(f"{psr.name}: {e}") from None
-        fac = wls_factor(jnp.asarray(M), jnp.asarray(sigma))
-        cov = np.asarray(fac.cov)
-        arr["P"][i, :k, :n] = np.asarray(fac.P)
-        arr["M"][i, :n, :k] = M
-        arr["weights"][i, :n] = np.asarray(fac.weights)
-        arr["L"][i, :k, :k] = np.linalg.cholesky(cov)
-        arr["formal_error"][i, :k] = np.sqrt(np.diag(cov))
-        arr["dof"][i] = n - k
+        else:
+            _put_wls(arr, i, psr, n, k)
         arr["mask"][i, :n] = 1.0
         arr["tau"][i, :n] = ((np.asarray(psr.toas.tdb_int) - ref_i) * 86400.0
                              + (np.asarray(psr.toas.tdb_frac) - ref_f) * 86400.0)
         arr["dirs"][i] = np.asarray(unit_vector(psr.params["RAJ"] * math.pi / 12.0,
                                                 psr.params["DECJ"] * math.pi / 180.0))
-        arr["dists"][i] = _pulsar_distance_m(psr, cfg)
-    info = {"names": tuple(names), "parameters": tuple(tuple(p.fit_names) for p in pulsars),
-            "ntoa": tuple(nt), "npar": tuple(npar), "ref_mjd": float(ref_mjd)}
+        dist = maps[i].get("distance_m") if maps is not None else None
+        arr["dists"][i] = (0.0 if not cfg.pulsar_term else float(dist)) if dist is not None \
+            else _pulsar_distance_m(psr, cfg)
+    params = (tuple(tuple(mp["names"]) for mp in maps) if maps is not None
+              else tuple(tuple(p.fit_names) for p in pulsars))
+    info = {"names": tuple(names), "parameters": params,
+            "ntoa": tuple(nt), "npar": tuple(npar), "ref_mjd": float(ref_mjd), "maps": maps is not None}
     return ArrayKernel.from_numpy(arr), info
+
+
+def _put_map(arr, i, mp, n, name):
+    """Row i of the kernel from a linear map (see :func:`build_array_kernel`): weights and M stay
+    zero, so the fast path's χ² basis is empty; L is the symmetric square root of noise_cov."""
+    k = len(mp["names"])
+    C = np.asarray(mp["noise_cov"], dtype=np.float64)
+    # rows in par-file units span ~30 decades (F1 against PX): decompose the correlation matrix
+    # D⁻¹ C D⁻¹, whose round-off is relative, and scale back, L = D L̃
+    d = np.sqrt(np.clip(np.diag(C), 0.0, None))
+    dd = np.where(d > 0, d, 1.0)
+    R = C / np.outer(dd, dd)
+    w, V = np.linalg.eigh(0.5 * (R + R.T))
+    if w.min() < -1e-9 * max(w.max(), 0.0):
+        raise JaxtimingError(f"{name}: the noise covariance of the maps is not positive semi-definite")
+    arr["P"][i, :k, :n] = np.asarray(mp["P"], dtype=np.float64)
+    arr["L"][i, :k, :k] = d[:, None] * ((V * np.sqrt(np.clip(w, 0.0, None))) @ V.T)
+    arr["formal_error"][i, :k] = np.asarray(mp["formal_error"], dtype=np.float64)
+    arr["dof"][i] = 2.0                 # any dof ≥ 2 keeps the (unused) χ² draws defined
+
+
+def _put_wls(arr, i, psr, n, k):
+    """Row i of the kernel from the pulsar's own linearised WLS fit."""
+    from jaxtiming.fit import check_degeneracy, wls_factor
+
+    M = np.asarray(psr.design_matrix(), dtype=np.float64)
+    sigma = np.asarray(psr.toas.error_us, dtype=np.float64) * 1e-6
+    try:
+        check_degeneracy(M, sigma, psr.fit_names)
+    except JaxtimingError as e:
+        raise type(e)(f"{psr.name}: {e}") from None
+    fac = wls_factor(jnp.asarray(M), jnp.asarray(sigma))
+    cov = np.asarray(fac.cov)
+    arr["P"][i, :k, :n] = np.asarray(fac.P)
+    arr["M"][i, :n, :k] = M
+    arr["weights"][i, :n] = np.asarray(fac.weights)
+    arr["L"][i, :k, :k] = np.linalg.cholesky(cov)
+    arr["formal_error"][i, :k] = np.sqrt(np.diag(cov))
+    arr["dof"][i] = n - k
 
 
 def draw_array_inputs(seed: int, s: int, ia: int, block: int, n_sources: int, dofs, npar: int, out=None):
@@ -483,6 +532,9 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
         fe[i, k:] = np.nan
         for key in ("offset", "formal_error_scaled"):
             out[key][:, i, :, :, k:] = np.nan
+    if info.get("maps"):                            # not a least-squares fit: see build_array_kernel
+        for key in ("formal_error_scaled", "chi2", "wrms_us"):
+            out[key][...] = np.nan
     if not multi:
         out = {k: v[0] for k, v in out.items()}
     out.update({"formal_error": fe, "pulsars": info["names"], "parameters": info["parameters"],

@@ -1,0 +1,88 @@
+"""The Monte-Carlo check of the impact prediction: the array sweep with one shared plane-wave
+background per realisation (Tempo2's GWbkgrd, :func:`jaxtiming.montecarlo.sweep_array`; its
+Hellings–Downs correlation comes from the sources, not from the prediction's formula) and the
+release noise of every pulsar drawn exactly in parameter space.
+
+Every pulsar's three fits (:data:`jaxtiming.impact.predict.FITS`) are stacked as rows of one
+linear map (:func:`jaxtiming.montecarlo.build_array_kernel` with ``maps``), so each realisation's
+background enters all three fits, and the noise rows are drawn from N(0, P C_n Pᵀ) of the stacked
+map (exact in distribution for Gaussian noise).  The spread of a parameter is
+s = sqrt(Σ δp²/R) (the offsets have mean zero: a linear map of zero-mean residuals), its standard
+error s·sqrt((κ − 1)/(4R)) with κ the sample kurtosis (the plane-wave background is slightly
+heavier-tailed than a Gaussian), and z = (s/σ − ratio)/(se/σ).  A correlation ρ estimated from R
+realisations has standard error (1 − ρ²)/√R.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from jaxtiming.constants import KPC_M
+from jaxtiming.impact.predict import FITS, is_summarised
+
+#: distance [kpc] at which the pulsar term of a pulsar without a positive PX is drawn: only its
+#: phase depends on it, and for L ≫ c/f (1 kpc = 3.1e19 m against c/1e-9 Hz = 3.0e17 m) the pulsar
+#: terms are uncorrelated between pulsars and with the earth term whatever L is
+DEFAULT_DISTANCE_KPC = 1.0
+
+__all__ = ["DEFAULT_DISTANCE_KPC", "check_rows", "monte_carlo_check", "spread_and_error", "correlation_error"]
+
+
+def check_rows(impact) -> list[int]:
+    """The parameters of a pulsar that the Monte Carlo checks: all but DMX, JUMPs and Offset."""
+    return [j for j, n in enumerate(impact.names) if not is_summarised(n)]
+
+
+def spread_and_error(x):
+    """(s, se) per column of ``x`` (R, k): s = sqrt(mean x²) and its kurtosis-aware standard error."""
+    x = np.asarray(x, dtype=np.float64)
+    m2 = np.mean(x * x, axis=0)
+    m4 = np.mean(x**4, axis=0)
+    s = np.sqrt(m2)
+    kurt = m4 / np.where(m2 > 0, m2 * m2, 1.0)
+    return s, s * np.sqrt(np.maximum(kurt - 1.0, 0.0) / (4.0 * x.shape[0]))
+
+
+def correlation_error(rho, realisations):
+    """Standard error of a sample correlation ρ from R independent pairs: (1 − ρ²)/√R."""
+    return (1.0 - np.asarray(rho) ** 2) / np.sqrt(realisations)
+
+
+def _distance_kpc(psr) -> float:
+    px = psr.params.get("PX", 0.0)
+    return 1.0 / px if px > 0 else DEFAULT_DISTANCE_KPC
+
+
+def monte_carlo_check(members, impacts, *, spectrum, amplitudes, band, realisations: int, seed: int = 0,
+                      sources: int = 1000, pulsar_term: bool = True, origin_mjd: float, progress=None):
+    """Run the check.  Returns a dict: ``offsets`` {pulsar: (A, R, 3k)} for the stacked rows,
+    ``rows`` {pulsar: [(fit, parameter index)]}, ``amplitudes``, ``realisations``, ``seconds``
+    and the sweep's ``timing``."""
+    from jaxtiming.gls_impact import exact_covariance
+    from jaxtiming.montecarlo import SweepConfig, build_array_kernel, sweep_array
+
+    t0 = time.perf_counter()
+    maps, rows = [], {}
+    for m, imp in zip(members, impacts):
+        if imp.maps is None:
+            raise ValueError(f"{imp.name}: predict with keep_maps=True for the Monte Carlo")
+        js = check_rows(imp)
+        P = np.vstack([imp.maps[f][js] for f in FITS])
+        rows[imp.name] = [(f, j) for f in FITS for j in js]
+        maps.append({"names": tuple(f"{imp.names[j]}:{f}" for f, j in rows[imp.name]), "P": P,
+                     "noise_cov": exact_covariance(P, m.noise, None),
+                     "formal_error": np.concatenate([imp.formal_error[f][js] for f in FITS]),
+                     "distance_m": KPC_M * _distance_kpc(m.psr)})
+    cfg = SweepConfig(amplitudes=tuple(float(a) for a in amplitudes), realisations=int(realisations),
+                      sources=int(sources), spectrum=spectrum, band=tuple(band), pulsar_term=pulsar_term,
+                      seed=int(seed))
+    pulsars = [m.psr for m in members]
+    kern = build_array_kernel(pulsars, cfg, ref_mjd=origin_mjd, maps=maps)
+    setup_s = time.perf_counter() - t0
+    res = sweep_array(pulsars, cfg, kernel=kern, progress=progress)
+    offsets = {imp.name: res["offset"][i, :, :, :len(rows[imp.name])] for i, imp in enumerate(impacts)}
+    return {"offsets": offsets, "rows": rows, "amplitudes": tuple(cfg.amplitudes), "realisations": cfg.realisations,
+            "sources": cfg.sources, "seed": cfg.seed, "setup_s": setup_s, "timing": res["timing"],
+            "seconds": time.perf_counter() - t0}

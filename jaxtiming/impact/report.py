@@ -1,0 +1,376 @@
+"""Tables, figures and the summary of ``jaxtiming impact``: what the background does to every
+published parameter of the array, predicted exactly and checked by Monte Carlo.
+
+Definitions (per pulsar and parameter, in the par file's units and frame):
+
+* ``formal_error`` — the GLS formal error with the release's noise model (what the published
+  uncertainty should be; ``published_error`` is the par file's), ``formal_error_wls`` the WLS one;
+* ``gwb_std`` — the spread of the offset the background alone induces in the published (GLS) fit;
+* ``ratio_wls``, ``ratio_gls``, ``ratio_gls_gwb`` — true spread (noise + background) over the
+  fit's formal error for the three fits of :mod:`jaxtiming.impact.predict`;
+* ``understated`` — the true spread of the published fit over the published uncertainty,
+  sqrt(σ_gls² ratio_gls²)/σ_pub: by how much the par file's uncertainty is too small;
+* ``p_exceed_1sigma``/``p_exceed_2sigma`` — the probability that the background alone moves the
+  value by more than 1 (2) published σ: erfc(k σ_pub / (√2 gwb_std)) (the background is Gaussian
+  in the prediction);
+* ``mc_ratio_*`` — the Monte-Carlo spread over the formal error, at the central amplitude.
+
+Host-side numpy and matplotlib (Agg).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import pathlib
+
+import numpy as np
+
+from jaxtiming.impact.montecarlo import correlation_error, spread_and_error
+from jaxtiming.impact.predict import FITS, cross_covariance, hd_matrix, is_summarised
+
+__all__ = ["CORRELATED", "parameter_rows", "group_rows", "mc_comparisons", "correlation_table",
+           "write_csv", "make_figures", "write_readme", "UNDERSTATED"]
+
+#: the astrometric and spin-down parameters whose induced offsets are correlated across pulsars
+CORRELATED = ("F0", "F1", "ELONG", "ELAT", "PMELONG", "PMELAT", "PX", "RAJ", "DECJ", "PMRA", "PMDEC")
+#: a published uncertainty is listed as understated above this factor (the issue's ×1.5)
+UNDERSTATED = 1.5
+ASTROMETRIC = ("ELONG", "ELAT", "PMELONG", "PMELAT", "PX", "RAJ", "DECJ", "PMRA", "PMDEC")
+
+
+def _f(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def parameter_rows(impacts, mc=None, amplitude=None):
+    """One dict per (pulsar, listed parameter) with the fields of the module notes."""
+    from scipy.special import erfc
+
+    mc_ratio = _mc_ratios(impacts, mc) if mc is not None else {}
+    rows = []
+    for p in impacts:
+        r = {f: p.ratio(f, amplitude) for f in FITS}
+        g = p.gwb_std("gls", amplitude)
+        true_gls = p.total_std("gls", amplitude)
+        for j, n in enumerate(p.names):
+            if is_summarised(n):
+                continue
+            pub = p.published_error[j]
+            row = {"pulsar": p.name, "parameter": n, "unit": p.units[j],
+                   "published_value": _f(p.published_value[j]), "published_error": _f(pub),
+                   "formal_error": _f(p.formal_error["gls"][j]), "formal_error_wls": _f(p.formal_error["wls"][j]),
+                   "gwb_std": _f(g[j]), "gwb_std_wls": _f(p.gwb_std("wls", amplitude)[j]),
+                   **{f"ratio_{f}": _f(r[f][j]) for f in FITS},
+                   "understated": _f(true_gls[j] / pub) if pub > 0 else None,
+                   "p_exceed_1sigma": _f(erfc(pub / (math.sqrt(2) * g[j]))) if pub > 0 and g[j] > 0 else None,
+                   "p_exceed_2sigma": _f(erfc(2 * pub / (math.sqrt(2) * g[j]))) if pub > 0 and g[j] > 0 else None}
+            for f in FITS:
+                row[f"mc_ratio_{f}"] = _f(mc_ratio[(p.name, f, j)]) if (p.name, f, j) in mc_ratio else None
+            rows.append(row)
+    return rows
+
+
+def group_rows(impacts, amplitude=None):
+    """DMX ranges and JUMPs per pulsar: count, largest and median ratio of each fit."""
+    out = []
+    for p in impacts:
+        for g, pred in (("DMX", lambda n: n.startswith("DMX_")), ("JUMP", lambda n: n.startswith("JUMP"))):
+            js = [j for j, n in enumerate(p.names) if pred(n)]
+            if not js:
+                continue
+            row = {"pulsar": p.name, "group": g, "n": len(js)}
+            for f in FITS:
+                r = p.ratio(f, amplitude)[js]
+                row[f"ratio_{f}_max"], row[f"ratio_{f}_median"] = _f(r.max()), _f(np.median(r))
+            out.append(row)
+    return out
+
+
+def _central(mc, amplitude):
+    amps = np.asarray(mc["amplitudes"])
+    return int(np.argmin(np.abs(np.log(amps / amplitude))))
+
+
+def _mc_ratios(impacts, mc):
+    ia = _central(mc, impacts[0].amplitude)
+    out = {}
+    for p in impacts:
+        s, _ = spread_and_error(mc["offsets"][p.name][ia])
+        for (f, j), v in zip(mc["rows"][p.name], s):
+            out[(p.name, f, j)] = v / p.formal_error[f][j]
+    return out
+
+
+def mc_comparisons(impacts, mc):
+    """Every (pulsar, parameter, fit, amplitude) of the check: predicted and Monte-Carlo ratio,
+    the latter's standard error and z.  Returns (rows, summary)."""
+    rows = []
+    for p in impacts:
+        for ia, A in enumerate(mc["amplitudes"]):
+            s, se = spread_and_error(mc["offsets"][p.name][ia])
+            for (f, j), sj, ej in zip(mc["rows"][p.name], s, se):
+                pred = p.total_std(f, A)[j]
+                fe = p.formal_error[f][j]
+                rows.append({"pulsar": p.name, "parameter": p.names[j], "fit": f, "amplitude": float(A),
+                             "ratio": float(pred / fe), "mc_ratio": float(sj / fe), "mc_error": float(ej / fe),
+                             "z": float((sj - pred) / ej) if ej > 0 else 0.0})
+    z = np.array([r["z"] for r in rows])
+    worst = rows[int(np.argmax(np.abs(z)))] if rows else None
+    return rows, {"comparisons": len(rows), "max_abs_z": float(np.max(np.abs(z))) if rows else None,
+                  "worst": worst, "fraction_abs_z_gt_2": float(np.mean(np.abs(z) > 2)) if rows else None,
+                  "fraction_abs_z_gt_3": float(np.mean(np.abs(z) > 3)) if rows else None,
+                  "gaussian_fraction_gt_2": 0.0455, "gaussian_fraction_gt_3": 0.0027,
+                  "realisations": int(mc["realisations"]), "amplitudes": [float(a) for a in mc["amplitudes"]]}
+
+
+def _correlated_index(impacts):
+    idx = []
+    for i, p in enumerate(impacts):
+        for j, n in enumerate(p.names):
+            if n in CORRELATED:
+                idx.append((i, j))
+    return idx
+
+
+def correlation_table(impacts, mc=None, fit: str = "gls", amplitude=None):
+    """Cross-pulsar correlations of the offsets (noise + background) of the astrometric and
+    spin-down parameters under ``fit``: the predicted matrix, the Monte-Carlo one (central
+    amplitude) and the pairs of the same parameter in two pulsars with their angular separation,
+    HD coefficient, both values, the standard error and z."""
+    idx = _correlated_index(impacts)
+    H = hd_matrix([p.direction for p in impacts])
+    n = len(idx)
+    C = np.zeros((n, n))
+    for a in range(n):
+        ia, ja = idx[a]
+        pa = impacts[ia]
+        for b in range(a, n):
+            ib, jb = idx[b]
+            if ia == ib:
+                c = pa.noise_cov[fit][ja, jb] + pa.gwb_cov(fit, amplitude)[ja, jb]
+            else:
+                c = cross_covariance(pa, impacts[ib], fit, H[ia, ib], amplitude)[ja, jb]
+            C[a, b] = C[b, a] = c
+    d = np.sqrt(np.diag(C))
+    rho = C / np.outer(d, d)
+    mc_rho, R = None, None
+    if mc is not None:
+        ic = _central(mc, impacts[0].amplitude)
+        cols = []
+        for i, j in idx:
+            p = impacts[i]
+            k = mc["rows"][p.name].index((fit, j))
+            cols.append(mc["offsets"][p.name][ic][:, k])
+        X = np.stack(cols, axis=1)
+        R = X.shape[0]
+        m2 = X.T @ X / R                      # the offsets have mean zero exactly
+        md = np.sqrt(np.diag(m2))
+        mc_rho = m2 / np.outer(md, md)
+    pairs = []
+    for a in range(n):
+        for b in range(a + 1, n):
+            ia, ja = idx[a]
+            ib, jb = idx[b]
+            na, nb = impacts[ia].names[ja], impacts[ib].names[jb]
+            if ia == ib or na != nb:
+                continue
+            cz = float(np.clip(impacts[ia].direction @ impacts[ib].direction, -1, 1))
+            row = {"pulsar_a": impacts[ia].name, "pulsar_b": impacts[ib].name, "parameter": na,
+                   "separation_deg": math.degrees(math.acos(cz)), "hd": float(H[ia, ib]),
+                   "predicted": float(rho[a, b])}
+            if mc_rho is not None:
+                se = float(correlation_error(rho[a, b], R))
+                row.update({"mc": float(mc_rho[a, b]), "mc_error": se, "z": float((mc_rho[a, b] - rho[a, b]) / se)})
+            pairs.append(row)
+    labels = [f"{impacts[i].name}:{impacts[i].names[j]}" for i, j in idx]
+    summary = {"fit": fit, "labels": labels, "pairs": len(pairs)}
+    if mc_rho is not None and pairs:
+        z = np.array([p["z"] for p in pairs])
+        summary.update({"max_abs_z": float(np.max(np.abs(z))), "fraction_abs_z_gt_2": float(np.mean(np.abs(z) > 2)),
+                        "fraction_abs_z_gt_3": float(np.mean(np.abs(z) > 3)), "realisations": R})
+    return {"predicted": rho, "mc": mc_rho, "pairs": pairs, "summary": summary}
+
+
+def write_csv(path, rows) -> None:
+    """``rows`` (list of dicts with the same keys) as a CSV file."""
+    path = pathlib.Path(path)
+    if not rows:
+        path.write_text("")
+        return
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+
+
+def _save(fig, out, stem):
+    paths = []
+    for ext in ("png", "pdf"):
+        p = pathlib.Path(out) / f"{stem}.{ext}"
+        fig.savefig(p, dpi=150 if ext == "png" else None, bbox_inches="tight")
+        paths.append(p.name)
+    return paths
+
+
+def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_grid):
+    """The three figures (PNG and PDF); returns their file names."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+
+    files = []
+    # 1. heat map pulsar × parameter of the error ratios, WLS and the published GLS fit
+    order = ["F0", "F1", "ELONG", "ELAT", "PMELONG", "PMELAT", "PX", "RAJ", "DECJ", "PMRA", "PMDEC", "PB",
+             "PBDOT", "A1", "XDOT", "ECC", "EPS1", "EPS2", "T0", "TASC", "OM", "M2", "SINI", "H3", "STIG"]
+    present = [n for n in order if any(r["parameter"] == n for r in rows)]
+    psrs = [p.name for p in impacts]
+    fig, axes = plt.subplots(1, 2, figsize=(2 + 0.42 * len(present) * 2, 1.5 + 0.28 * len(psrs)), sharey=True)
+    for ax, f, title in zip(axes, ("wls", "gls"), ("WLS (white noise only)", "GLS with the release noise model")):
+        Z = np.full((len(psrs), len(present)), np.nan)
+        for r in rows:
+            if r["parameter"] in present and r[f"ratio_{f}"] is not None:
+                Z[psrs.index(r["pulsar"]), present.index(r["parameter"])] = r[f"ratio_{f}"]
+        im = ax.imshow(np.ma.masked_invalid(Z), aspect="auto", cmap="magma_r",
+                       norm=LogNorm(vmin=1.0, vmax=max(2.0, float(np.nanmax(Z)) if np.isfinite(Z).any() else 2.0)))
+        ax.set_xticks(range(len(present)), present, rotation=90)
+        ax.set_yticks(range(len(psrs)), psrs)
+        ax.set_title(title, fontsize=10)
+        ax.set_facecolor("0.85")
+    fig.colorbar(im, ax=axes, label="error ratio (true spread / formal error)")
+    fig.suptitle(f"GW background A = {amplitude:.2g}: error ratio per pulsar and parameter (grey: not fitted)",
+                 fontsize=10)
+    files += _save(fig, out, "ratio_heatmap")
+    plt.close(fig)
+
+    # 2. ratio against amplitude for the astrometric parameters (published GLS fit)
+    names = [n for n in ASTROMETRIC if any(n in p.names for p in impacts)]
+    fig, axes = plt.subplots(1, len(names), figsize=(3.0 * len(names), 3.2), sharey=True, squeeze=False)
+    for ax, n in zip(axes[0], names):
+        curves = []
+        for p in impacts:
+            if n not in p.names:
+                continue
+            j = p.names.index(n)
+            c = np.array([p.ratio("gls", A)[j] for A in amplitude_grid])
+            curves.append(c)
+            ax.plot(amplitude_grid, c, color="0.6", lw=0.7)
+        if curves:
+            ax.plot(amplitude_grid, np.median(curves, axis=0), color="k", lw=2, label="median")
+            ax.plot(amplitude_grid, np.max(curves, axis=0), color="C3", lw=1.2, ls="--", label="largest")
+        ax.axvspan(*interval, color="C0", alpha=0.2, label="NANOGrav 15-yr 90%")
+        ax.axvline(amplitude, color="C0", lw=1)
+        ax.set_xscale("log")
+        ax.set_title(n, fontsize=10)
+        ax.set_xlabel("amplitude A")
+    axes[0][0].set_ylabel("error ratio, GLS fit")
+    axes[0][0].legend(fontsize=7, loc="upper left")
+    fig.suptitle("Astrometric parameters: error ratio of the published (GLS) fit against the background amplitude",
+                 fontsize=10)
+    files += _save(fig, out, "ratio_vs_amplitude")
+    plt.close(fig)
+
+    # 3. cross-pulsar correlation against angular separation
+    from jaxtiming.gwb.orf import hd
+
+    pars = [n for n in ("F0", "F1", "PX", "PMELONG") if any(q["parameter"] == n for q in corr["pairs"])]
+    fig, axes = plt.subplots(1, max(1, len(pars)), figsize=(3.6 * max(1, len(pars)), 3.4), sharey=True, squeeze=False)
+    zeta = np.linspace(0.5, 180, 200)
+    for ax, n in zip(axes[0], pars):
+        q = [x for x in corr["pairs"] if x["parameter"] == n]
+        sep = np.array([x["separation_deg"] for x in q])
+        ax.plot(zeta, np.asarray(hd(np.cos(np.radians(zeta)))), color="k", lw=1, label="Hellings–Downs Γ(ζ)")
+        ax.plot(sep, [x["predicted"] for x in q], "o", ms=3, color="C0", label="predicted")
+        if q and "mc" in q[0]:
+            ax.errorbar(sep, [x["mc"] for x in q], yerr=[x["mc_error"] for x in q], fmt="x", ms=3, color="C3",
+                        lw=0.6, label="Monte Carlo")
+        ax.axhline(0, color="0.7", lw=0.5)
+        ax.set_title(f"{n} (GLS fit)", fontsize=10)
+        ax.set_xlabel("angular separation ζ [deg]")
+    axes[0][0].set_ylabel("correlation of the offsets")
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle("Correlation of the parameter offsets between pulsar pairs", fontsize=10)
+    files += _save(fig, out, "correlation_vs_separation")
+    plt.close(fig)
+    return files
+
+
+def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary, timing, figures,
+                 members=None) -> None:
+    """``OUT/README.md``: what was done, the headline findings, the understated parameters."""
+    n_par = len(rows)
+    under = sorted((r for r in rows if r["understated"] is not None and r["understated"] > UNDERSTATED),
+                   key=lambda r: -r["understated"])
+    rw = [r["ratio_wls"] for r in rows if r["ratio_wls"] is not None]
+    rg = [r["ratio_gls"] for r in rows if r["ratio_gls"] is not None]
+    lines = [
+        "# The GW background and this array's timing parameters",
+        "",
+        f"Made by `jaxtiming impact` for `{config['array']}`: {len(impacts)} pulsars, "
+        f"{sum(p.ntoa for p in impacts)} TOAs, {n_par} listed parameters (DMX and JUMPs summarised in "
+        "`groups.csv`). Background: "
+        f"{config['spectrum']} spectrum, A = {config['amplitude']:.3g} (range {config['amplitude_range'][0]:.2g}–"
+        f"{config['amplitude_range'][1]:.2g}), band {config['band'][0]:.3g}–{config['band'][1]:.3g} Hz, "
+        f"pulsar term {'on' if config['pulsar_term'] else 'off'}; noise: each pulsar's release noise model.",
+        "",
+        "Three fits of every pulsar: **WLS** with the white noise, **GLS** with the release's noise model "
+        "(how the published values were made) and **GLS + GWB**, whose covariance also holds the background. "
+        "The error ratio is the true spread of a parameter (noise + background) over the fit's formal error; "
+        "*understated* is the true spread of the GLS fit over the par file's published uncertainty.",
+        "",
+        "## Headline",
+        "",
+        f"* WLS error ratios: median {np.median(rw):.2f}, largest {np.max(rw):.1f}; GLS with the release noise: "
+        f"median {np.median(rg):.2f}, largest {np.max(rg):.1f}; GLS + GWB: 1 by construction (exact).",
+        f"* {len(under)} of {n_par} published uncertainties are understated by more than ×{UNDERSTATED} "
+        "(table below).",
+    ]
+    if mc_summary:
+        lines.append(f"* Monte-Carlo check ({mc_summary['realisations']} realisations of one shared plane-wave "
+                     f"background per amplitude, {len(mc_summary['amplitudes'])} amplitudes): "
+                     f"{mc_summary['comparisons']} comparisons, largest |z| = {mc_summary['max_abs_z']:.2f}; "
+                     f"|z| > 2 in {100 * mc_summary['fraction_abs_z_gt_2']:.1f} % (Gaussian: 4.6 %), "
+                     f"|z| > 3 in {100 * mc_summary['fraction_abs_z_gt_3']:.2f} % (0.27 %).")
+    if corr_summary and corr_summary.get("pairs"):
+        lines.append(f"* Cross-pulsar correlations of the astrometric and spin-down offsets: "
+                     f"{corr_summary['pairs']} pulsar pairs × parameter"
+                     + (f", predicted = Monte Carlo with largest |z| = {corr_summary['max_abs_z']:.2f} "
+                        f"(|z| > 3 in {100 * corr_summary['fraction_abs_z_gt_3']:.2f} %)"
+                        if "max_abs_z" in corr_summary else "") + ".")
+    lines += ["", f"## Published uncertainties understated by more than ×{UNDERSTATED}", ""]
+    if under:
+        lines += ["| pulsar | parameter | published σ | GLS formal σ | GWB spread | understated | "
+                  "P(GWB > 1σ) | ratio WLS | ratio GLS |", "|---|---|---|---|---|---|---|---|---|"]
+        for r in under:
+            lines.append(f"| {r['pulsar']} | {r['parameter']} | {r['published_error']:.3g} | {r['formal_error']:.3g} | "
+                         f"{r['gwb_std']:.3g} | {r['understated']:.2f} | "
+                         f"{(r['p_exceed_1sigma'] or 0):.2f} | {r['ratio_wls']:.2f} | {r['ratio_gls']:.2f} |")
+    else:
+        lines.append("None.")
+    lines += ["", "## Files", "",
+              "* `summary.json` — everything below, per pulsar and parameter (par-file units), the Monte-Carlo "
+              "comparisons, correlations, timing and configuration;",
+              "* `parameters.csv`, `groups.csv` (DMX, JUMP), `mc_comparisons.csv`, `correlation_pairs.csv`;",
+              *[f"* `{f}`" for f in figures if f.endswith(".png")],
+              "", "## Timing", "",
+              ", ".join(f"{k} {v:.1f} s" for k, v in timing.items()), ""]
+    (pathlib.Path(out) / "README.md").write_text("\n".join(lines))
+
+
+def write_summary(out, payload) -> None:
+    (pathlib.Path(out) / "summary.json").write_text(json.dumps(payload, indent=1, default=_json_default))
+
+
+def _json_default(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, pathlib.Path):
+        return str(x)
+    raise TypeError(f"not JSON serialisable: {type(x)}")

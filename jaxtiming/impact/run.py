@@ -1,0 +1,193 @@
+"""``jaxtiming impact``: the whole report for a release directory.
+
+:class:`ImpactConfig` holds the choices (validated when built) and :func:`run_impact` runs
+load → exact prediction → Monte-Carlo check → tables, figures, README and summary.json.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from jaxtiming.errors import JaxtimingError
+
+__all__ = ["ImpactConfig", "run_impact", "quick_pulsars"]
+
+#: the pulsars of ``--quick``: this many, the smallest tim files of the directory
+QUICK_PULSARS = 3
+
+
+@dataclass(frozen=True)
+class ImpactConfig:
+    """What ``jaxtiming impact`` computes.
+
+    ``spectrum`` any spectrum string (default the NANOGrav 15-year power law ``ng15``, whose
+    amplitude and 90 % credible interval are the defaults of ``amplitude`` and
+    ``amplitude_range``); ``band`` [Hz] (default Ellis et al. 2012's 1e-9–1e-7 Hz); ``n_bins``
+    quadrature bins of the background's covariance (8 nodes each); ``realisations`` of the
+    Monte-Carlo check at each of the three amplitudes (0: no Monte Carlo); ``sources``
+    plane waves per realisation (Tempo2's GWbkgrd default 1000); ``pulsars`` a subset.
+    """
+
+    array: str
+    noise_dir: str | None = None
+    spectrum: str = "ng15"
+    amplitude: float | None = None
+    amplitude_range: tuple | None = None
+    band: tuple = (1e-9, 1e-7)
+    pulsar_term: bool = True
+    n_bins: int = 100
+    realisations: int = 4000
+    sources: int = 1000
+    seed: int = 0
+    pulsars: tuple | None = None
+    ephem: str | None = None
+    clock_dir: str | None = None
+    quick: bool = False
+
+    def __post_init__(self):
+        from jaxtiming.gwb.spectra import as_spectrum
+
+        try:
+            spec = as_spectrum(self.spectrum)
+        except ValueError as e:
+            raise JaxtimingError(f"impact: {e}") from None
+        if self.amplitude is None:
+            if spec.amplitude is None:
+                raise JaxtimingError(f"impact: spectrum {self.spectrum!r} has no amplitude of its own; give one")
+            object.__setattr__(self, "amplitude", float(spec.amplitude))
+        if self.amplitude_range is None:
+            rng = spec.amplitude_interval
+            if rng is None:
+                raise JaxtimingError(f"impact: spectrum {self.spectrum!r} quotes no amplitude interval; give "
+                                     "amplitude_range (lo, hi)")
+            object.__setattr__(self, "amplitude_range", tuple(rng))
+        object.__setattr__(self, "band", tuple(float(b) for b in self.band))
+        object.__setattr__(self, "amplitude_range", tuple(float(b) for b in self.amplitude_range))
+        if self.pulsars is not None:
+            object.__setattr__(self, "pulsars", tuple(self.pulsars))
+        lo, hi = self.amplitude_range
+        if not (math.isfinite(self.amplitude) and 0 < lo <= self.amplitude <= hi and math.isfinite(hi)):
+            raise JaxtimingError(f"impact: need 0 < range low <= amplitude <= range high, got {lo}, "
+                                 f"{self.amplitude}, {hi}")
+        if not (len(self.band) == 2 and 0 < self.band[0] < self.band[1] and all(map(math.isfinite, self.band))):
+            raise JaxtimingError(f"impact: band must satisfy 0 < flo < fhi, got {self.band}")
+        for name in ("n_bins", "sources"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise JaxtimingError(f"impact: {name} must be a whole number >= 1, got {v!r}")
+        if isinstance(self.realisations, bool) or not isinstance(self.realisations, (int, np.integer)) \
+                or self.realisations < 0 or self.realisations % 50:
+            raise JaxtimingError(f"impact: realisations must be a multiple of 50 (or 0: no Monte Carlo), "
+                                 f"got {self.realisations!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise JaxtimingError(f"impact: seed must be a whole number >= 0, got {self.seed!r}")
+
+    @property
+    def mc_amplitudes(self) -> tuple:
+        lo, hi = self.amplitude_range
+        return (lo, self.amplitude, hi)
+
+
+def quick_pulsars(directory, n: int = QUICK_PULSARS) -> tuple:
+    """The ``n`` pulsars of a release with the smallest tim files (the ``--quick`` subset)."""
+    from jaxtiming.io.par import read_par
+    from jaxtiming.release import find_pairs
+
+    files = sorted(find_pairs(directory), key=lambda f: (f.tim.stat().st_size, f.stem))[:n]
+    return tuple(read_par(f.par).psr for f in files)
+
+
+def run_impact(cfg: ImpactConfig, out, *, log=print) -> dict:
+    """Run the report into directory ``out``; returns the summary dict (also ``out/summary.json``)."""
+    from jaxtiming.impact.load import load_array
+    from jaxtiming.impact.montecarlo import monte_carlo_check
+    from jaxtiming.impact.predict import FITS, predict_array
+    from jaxtiming.impact.report import (
+        correlation_table,
+        group_rows,
+        make_figures,
+        mc_comparisons,
+        parameter_rows,
+        write_csv,
+        write_readme,
+        write_summary,
+    )
+
+    out = pathlib.Path(out)
+    _check_output(out)
+    t_all = time.perf_counter()
+    timing = {}
+    pulsars = cfg.pulsars if cfg.pulsars is not None else (quick_pulsars(cfg.array) if cfg.quick else None)
+    t0 = time.perf_counter()
+    members = load_array(cfg.array, noise_dir=cfg.noise_dir, ephem=cfg.ephem, clock_dir=cfg.clock_dir,
+                         pulsars=pulsars, progress=lambda i, n, name: log(f"  loaded {name} ({i}/{n})"))
+    timing["load_s"] = time.perf_counter() - t0
+    log(f"loaded {len(members)} pulsars ({sum(m.psr.toas.__len__() for m in members)} TOAs) in "
+        f"{timing['load_s']:.1f} s")
+    t0 = time.perf_counter()
+    impacts, origin = predict_array(members, spectrum=cfg.spectrum, amplitude=cfg.amplitude, band=cfg.band,
+                                    n_bins=cfg.n_bins, pulsar_term=cfg.pulsar_term,
+                                    keep_maps=cfg.realisations > 0)
+    timing["predict_s"] = time.perf_counter() - t0
+    log(f"exact prediction, {len(FITS)} fits per pulsar: {timing['predict_s']:.1f} s")
+    mc = None
+    if cfg.realisations:
+        t0 = time.perf_counter()
+        mc = monte_carlo_check(members, impacts, spectrum=cfg.spectrum, amplitudes=cfg.mc_amplitudes, band=cfg.band,
+                               realisations=cfg.realisations, seed=cfg.seed, sources=cfg.sources,
+                               pulsar_term=cfg.pulsar_term, origin_mjd=origin)
+        timing["monte_carlo_s"] = time.perf_counter() - t0
+        log(f"Monte Carlo, {cfg.realisations} realisations × {len(cfg.mc_amplitudes)} amplitudes: "
+            f"{timing['monte_carlo_s']:.1f} s")
+    t0 = time.perf_counter()
+    rows = parameter_rows(impacts, mc)
+    groups = group_rows(impacts)
+    comps, mc_summary = mc_comparisons(impacts, mc) if mc is not None else ([], None)
+    corr = correlation_table(impacts, mc)
+    grid = np.geomspace(1e-16, 1e-14, 41)
+    out.mkdir(parents=True, exist_ok=True)
+    figures = make_figures(out, impacts, rows, corr, amplitude=cfg.amplitude, interval=cfg.amplitude_range,
+                           amplitude_grid=grid)
+    write_csv(out / "parameters.csv", rows)
+    write_csv(out / "groups.csv", groups)
+    write_csv(out / "mc_comparisons.csv", comps)
+    write_csv(out / "correlation_pairs.csv", corr["pairs"])
+    timing["report_s"] = time.perf_counter() - t0
+    timing["total_s"] = time.perf_counter() - t_all
+    config = {**asdict(cfg), "pulsars": [m.name for m in members], "origin_mjd": origin,
+              "mc_amplitudes": list(cfg.mc_amplitudes)}
+    summary = {
+        "config": config,
+        "pulsars": {p.name: {r["parameter"]: {k: v for k, v in r.items() if k not in ("pulsar", "parameter")}
+                             for r in rows if r["pulsar"] == p.name} for p in impacts},
+        "groups": {p.name: {g["group"]: {k: v for k, v in g.items() if k not in ("pulsar", "group")}
+                            for g in groups if g["pulsar"] == p.name} for p in impacts},
+        "monte_carlo": mc_summary,
+        "correlations": {**corr["summary"], "predicted": corr["predicted"], "mc": corr["mc"]},
+        "noise": {m.name: {"source": m.noise_source, "components": list(m.noise.components())} for m in members},
+        "warnings": {m.name: list(m.warnings) for m in members if m.warnings},
+        "figures": figures,
+        "timing_s": timing,
+    }
+    write_summary(out, summary)
+    write_readme(out, config=config, impacts=impacts, rows=rows, groups=groups, mc_summary=mc_summary,
+                 corr_summary=corr["summary"], timing=timing, figures=figures)
+    log(f"wrote {out}/README.md, summary.json, {len(figures)} figure files, 4 CSV tables "
+        f"({timing['total_s']:.1f} s)")
+    return summary
+
+
+def _check_output(out: pathlib.Path) -> None:
+    """The output directory must be creatable and writable before any compute."""
+    import os
+
+    if out.exists() and not out.is_dir():
+        raise JaxtimingError(f"-o {out}: exists and is not a directory")
+    parent = out if out.exists() else next((p for p in out.parents if p.exists()), pathlib.Path("."))
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise JaxtimingError(f"-o {out}: {parent} is not a writable directory")
