@@ -389,16 +389,14 @@ def injected_residuals(kern: ArrayKernel, cfg, *, amplitude_index: int = 0, r0: 
 
 
 class ArrayPartStore(PartStore):
-    """:class:`~jaxtiming.io.results.PartStore` of an array sweep: one ``.npz`` per task
+    """:class:`~jaxtiming.montecarlo.PartStore` of an array sweep: one checked ``.npz`` per task
     (spectrum, amplitude range, realisation range)."""
+
+    pattern = "s*_a*_r*.npz"
 
     def _path(self, task):
         s, a0, a1, r0, r1 = task
         return self.dir / f"s{s:03d}_a{a0:05d}-{a1:05d}_r{r0:07d}_{r1:07d}.npz"
-
-    @property
-    def n_parts(self) -> int:
-        return len([p for p in self.dir.glob("s*_a*_r*.npz") if ".tmp" not in p.name])
 
 
 def default_chunk(cfg) -> int:

@@ -448,7 +448,7 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     cfg : SweepConfig
     chunk : realisations per task (a multiple of RNG_BLOCK; default :func:`auto_chunk`, from the
         free memory, at most all realisations of one amplitude).
-    store : :class:`jaxtiming.io.results.PartStore`, optional — completed tasks are written there
+    store : :class:`jaxtiming.montecarlo.PartStore`, optional — completed tasks are written there
         and tasks already there are loaded instead of recomputed (checkpoint/resume).
     progress : callable(done, total), optional.
     t_s : TOA times [s] (default: TDB seconds from PEPOCH).
