@@ -61,7 +61,7 @@ def read_array_toml(path):
 
 
 def write_array_results(path, out: dict, *, config_json: str, seed: int, inputs: dict,
-                        extra_attrs: dict | None = None) -> None:
+                        extra_attrs: dict | None = None, note="") -> None:
     """Write the results of :func:`jaxtiming.montecarlo._array.sweep_array` to NetCDF-4 (atomically)."""
     import xarray as xr
 
@@ -108,7 +108,7 @@ def write_array_results(path, out: dict, *, config_json: str, seed: int, inputs:
     })
     if extra_attrs:
         ds.attrs.update(extra_attrs)
-    write_netcdf_atomic(ds, path)
+    write_netcdf_atomic(ds, path, note=note)
 
 
 def file_stem(path) -> str:

@@ -2,9 +2,12 @@
 
 A running sweep writes every completed task (amplitude index, realisation range) to a part file
 in ``RESULT.parts/`` (written to a temporary name, then renamed, so a part is either whole or
-absent even after SIGKILL).  A sweep started again with the same configuration loads the parts
-instead of recomputing them; when all are there the NetCDF file is written (again via a
-temporary name) and the parts are removed.  Because every task's random numbers depend only on
+absent even after SIGKILL; each part carries the SHA-256 of its arrays and the fingerprint of
+the run's configuration, seed and inputs, and one that fails either check is discarded and
+recomputed, see :mod:`jaxtiming.io.output`).  A sweep started again with the same configuration
+loads the parts instead of recomputing them; when all are there the NetCDF file is written
+(again via a temporary name, removed if the write fails: a full disk leaves the parts and no
+results file) and the parts are removed.  Because every task's random numbers depend only on
 (seed, amplitude index, block), the resumed file equals an uninterrupted run's.
 """
 
@@ -12,7 +15,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import pathlib
 import platform
 
@@ -52,7 +54,7 @@ def versions() -> dict:
 
 
 def write_results(path, out: dict, *, config_json: str, seed: int, inputs: dict, executor: str,
-                  pulsar: str, extra_attrs: dict | None = None) -> None:
+                  pulsar: str, extra_attrs: dict | None = None, note="") -> None:
     """Write the arrays of :func:`jaxtiming.montecarlo._sweep.sweep` to a NetCDF-4 file (atomically).
 
     ``inputs`` maps input names to checksums (or descriptions for built-in data).
@@ -92,13 +94,36 @@ def write_results(path, out: dict, *, config_json: str, seed: int, inputs: dict,
     })
     if extra_attrs:
         ds.attrs.update(extra_attrs)
-    write_netcdf_atomic(ds, path)
+    write_netcdf_atomic(ds, path, note=note)
 
 
-def write_netcdf_atomic(ds, path) -> None:
+def write_netcdf_atomic(ds, path, *, note="") -> None:
     """Write an xarray Dataset as NetCDF-4 (h5netcdf) through a temporary file renamed into
-    place, so that a killed run never leaves a half-written results file."""
-    path = pathlib.Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    ds.to_netcdf(tmp, engine="h5netcdf")
-    os.replace(tmp, path)
+    place, so that a killed or failed run never leaves a half-written results file.
+
+    The file is serialised in memory first (about the size of its arrays) and written with plain
+    file I/O: HDF5 writing to a disk that fills under it fails in its clean-up and crashes the
+    process (a segmentation fault, with h5py 3.16 / HDF5 on a full tmpfs), whereas Python's file
+    I/O raises ``OSError(ENOSPC)``.  A full disk — found before writing when the free space is
+    short, or by the write itself — is one :class:`~jaxtiming.io.output.DiskFullError` line,
+    with ``note``; the temporary file is removed."""
+    import errno
+    import io
+    import os
+    import shutil
+
+    from jaxtiming.io.output import atomic_write
+
+    def write(tmp):
+        buf = io.BytesIO()
+        ds.to_netcdf(buf, engine="h5netcdf")
+        data = buf.getbuffer()
+        free = shutil.disk_usage(tmp.parent).free
+        if free < data.nbytes:
+            raise OSError(errno.ENOSPC, f"{data.nbytes} bytes to write, {free} free", str(tmp))
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    atomic_write(pathlib.Path(path), write, note=note)
