@@ -53,19 +53,18 @@ def _add_target_and_spectrum(p, multi=False):
 
 
 def _output_file(path, *suffixes) -> str:
-    """``path`` as an output file: not a directory, in an existing writable directory, with one of
-    ``suffixes`` when given; checked before any work is done."""
-    p = os.fspath(path)
-    if suffixes and not p.endswith(suffixes):
-        raise JaxtimingError(f"-o {p}: the file name must end in {' or '.join(suffixes)}")
-    if os.path.isdir(p):
-        raise JaxtimingError(f"-o {p}: is a directory; give a file name")
-    parent = os.path.dirname(os.path.abspath(p))
-    if not os.path.isdir(parent):
-        raise JaxtimingError(f"-o {p}: directory {parent} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise JaxtimingError(f"-o {p}: directory {parent} is not writable")
-    return p
+    """``path`` as an output file (:func:`jaxtiming.io.output.check_output_file`): not a directory,
+    in an existing writable directory, with one of ``suffixes`` when given; checked before any
+    work is done."""
+    from jaxtiming.io.output import check_output_file
+
+    return check_output_file(path, suffixes, option="-o")
+
+
+def _parts_note(store):
+    """What a full disk leaves of a checkpointed sweep, for its one-line error."""
+    return lambda: (f"{store.n_parts} completed checkpoint part(s) kept in {store.dir}: free some "
+                    f"space and run the same command again to resume from them")
 
 
 def _fit_list(s):
@@ -275,25 +274,26 @@ def _cmd_sweep_array(a, cfg, t_start: float) -> None:
     inputs = {"pulsars": inputs}
     fp = hashlib.sha256((cfg.to_json() + json.dumps(inputs, sort_keys=True) + "array").encode()).hexdigest()
     store = ArrayPartStore(str(a.output) + ".parts", fp)
-    resumed = store.n_parts
     out = sweep_array(pulsars, cfg, chunk=a.chunk, store=store, dask=a.dask)
     tm = out["timing"]
     tm["startup_s"] = t0 - t_start
     tm["command_s"] = time.perf_counter() - t_start
+    resumed, discarded = store.loaded, len(store.discarded)
     write_array_results(a.output, out, config_json=cfg.to_json(), seed=cfg.seed, inputs=inputs,
-                        extra_attrs={"resumed_tasks": resumed})
+                        extra_attrs={"resumed_tasks": resumed, "discarded_parts": discarded},
+                        note=_parts_note(store))
     store.remove()
     print(f"array of {len(pulsars)} pulsars: {len(cfg.amplitudes)} amplitudes x {cfg.realisations} realisations x "
           f"{cfg.sources} sources -> {a.output} ({tm['command_s']:.1f} s, executor {out['executor']}, "
-          f"{tm['tasks']} tasks{f', {resumed} resumed' if resumed else ''})")
+          f"{tm['tasks']} tasks{f', {resumed} resumed' if resumed else ''}"
+          f"{f', {discarded} damaged parts recomputed' if discarded else ''})")
 
 
 def _cmd_sweep(a):
-    import hashlib
     import time
 
-    from jaxtiming.io.results import write_results
-    from jaxtiming.montecarlo import PartStore, SweepConfig, amplitude_grid, default_workers, sweep
+    from jaxtiming.io.output import check_output_dir, on_disk_full, output_lock
+    from jaxtiming.montecarlo import SweepConfig, amplitude_grid
 
     t0 = time.perf_counter()
     cfg = SweepConfig(amplitudes=amplitude_grid(a.amplitudes), realisations=a.realisations,
@@ -303,27 +303,43 @@ def _cmd_sweep(a):
                       distance_kpc=a.distance_kpc, n_freqs=a.n_freqs, phase_wrap=a.phase_wrap)
     cfg = cfg.resolved()
     _output_file(a.output)
-    if a.array or a.dask or len(a.par or []) > 1 or len(a.tim or []) > 1:
-        return _cmd_sweep_array(a, cfg, _T_START)
+    check_output_dir(str(a.output) + ".parts")
+    with output_lock(a.output), on_disk_full(a.output):
+        if a.array or a.dask or len(a.par or []) > 1 or len(a.tim or []) > 1:
+            return _cmd_sweep_array(a, cfg, _T_START)
+        return _cmd_sweep_one(a, cfg, t0)
+
+
+def _cmd_sweep_one(a, cfg, t0) -> None:
+    """``jaxtiming sweep`` of one pulsar (the output checked and locked by :func:`_cmd_sweep`)."""
+    import hashlib
+    import time
+
+    from jaxtiming.io.results import write_results
+    from jaxtiming.montecarlo import PartStore, default_workers, sweep
+
     a.par, a.tim = (a.par or [None])[0], (a.tim or [None])[0]
     psr, inputs = _load_target(a)
     fp = hashlib.sha256((cfg.to_json() + json.dumps(inputs, sort_keys=True)).encode()).hexdigest()
     store = PartStore(str(a.output) + ".parts", fp)
-    resumed = store.n_parts
     workers = a.workers if a.workers is not None else default_workers()
     out = sweep(psr, cfg, chunk=a.chunk, store=store, progress=_Progress(psr.name), workers=workers)
     executor = "single" if out["timing"]["workers"] == 1 else f"processes:{out['timing']['workers']}"
     out["timing"]["startup_s"] = t0 - _T_START
     out["timing"]["command_s"] = time.perf_counter() - _T_START
+    resumed, discarded = store.loaded, len(store.discarded)
     write_results(a.output, out, config_json=cfg.to_json(), seed=cfg.seed, inputs=inputs,
                   executor=executor, pulsar=psr.name,
-                  extra_attrs={"n_tasks": out["timing"]["tasks"], "resumed_tasks": resumed})
+                  extra_attrs={"n_tasks": out["timing"]["tasks"], "resumed_tasks": resumed,
+                               "discarded_parts": discarded},
+                  note=_parts_note(store))
     store.remove()
     tm = out["timing"]
     print(f"{psr.name}: {len(cfg.amplitudes)} amplitudes x {cfg.realisations} realisations x "
           f"{cfg.sources} sources -> {a.output} ({tm['command_s']:.1f} s: start-up {tm['startup_s']:.1f}, "
           f"set-up {tm['setup_s']:.1f}, first task {tm['first_task_s']:.1f}, {tm['workers']} worker(s)"
-          f"{f', {resumed} tasks resumed' if resumed else ''})")
+          f"{f', {resumed} tasks resumed' if resumed else ''}"
+          f"{f', {discarded} damaged parts recomputed' if discarded else ''})")
 
 
 def _cmd_inject(a):
