@@ -30,9 +30,11 @@ _SAVE = {"dpi": 130, "bbox_inches": "tight"}
 
 
 def _save(fig, out, stem, names):
-    for ext in ("png", "pdf"):
-        fig.savefig(out / f"{stem}.{ext}", dpi=_SAVE["dpi"] if ext == "png" else None,
-                    bbox_inches=_SAVE["bbox_inches"])
+    from jaxtiming.io.output import atomic_write
+
+    for ext in ("png", "pdf"):              # whole files or none (a full disk leaves no half figure)
+        atomic_write(out / f"{stem}.{ext}", lambda tmp: fig.savefig(
+            tmp, format=ext, dpi=_SAVE["dpi"] if ext == "png" else None, bbox_inches=_SAVE["bbox_inches"]))
         names.append(f"{stem}.{ext}")
     _plt().close(fig)
 

@@ -4,11 +4,13 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 
 import numpy as np
 
+from jaxtiming.io.output import atomic_write_text
 from jaxtiming.paper.compute import (
     ASTROMETRIC,
     TABLE_PARAMS,
@@ -270,29 +272,30 @@ def write_all(out, results, cfg):
                                    for p in rows}
         md_tables.append(_table_md(name, rows))
         stem = "table1_J0437-4715" if name == "J0437-4715" else "table2_J1713+0747"
-        (out / f"{stem}.md").write_text(md_tables[-1] + "\n")
-        (out / f"{stem}.tex").write_text(_table_tex(name, rows) + "\n")
-        with open(out / f"{stem}.csv", "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["parameter", "value", "formal_error", "gwb_error", "ratio", "published_formal_error",
-                        "published_gwb_error", "published_ratio", "explained_switch", "value_with_switch"])
-            for p in TABLE_PARAMS:
-                if p in rows:
-                    r = rows[p]
-                    ex = r["explained"]
-                    w.writerow([p, r["value"], r["formal_error"], r["gwb_error"], r["ratio"],
-                                r["published_formal_error"], r["published_gwb_error"], r["published_ratio"],
-                                ex["switch"] or ("" if r["within_factor_2"] else ex["verdict"]),
-                                "" if ex["value_with_switch"] is None else ex["value_with_switch"]])
+        atomic_write_text(out / f"{stem}.md", md_tables[-1] + "\n")
+        atomic_write_text(out / f"{stem}.tex", _table_tex(name, rows) + "\n")
+        fh = io.StringIO(newline="")
+        w = csv.writer(fh)
+        w.writerow(["parameter", "value", "formal_error", "gwb_error", "ratio", "published_formal_error",
+                    "published_gwb_error", "published_ratio", "explained_switch", "value_with_switch"])
+        for p in TABLE_PARAMS:
+            if p in rows:
+                r = rows[p]
+                ex = r["explained"]
+                w.writerow([p, r["value"], r["formal_error"], r["gwb_error"], r["ratio"],
+                            r["published_formal_error"], r["published_gwb_error"], r["published_ratio"],
+                            ex["switch"] or ("" if r["within_factor_2"] else ex["verdict"]),
+                            "" if ex["value_with_switch"] is None else ex["value_with_switch"]])
+        atomic_write_text(out / f"{stem}.csv", fh.getvalue())
         summary["tables"][name]["_switches"] = psrs[name]["switches"]
     summary["upper_limits"] = _limits_summary(results)
     summary["claims"] = claims(results, cfg)
     summary["sampling"] = results["sampling"]
     if "schedule_spread" in results:
         summary["schedule_spread"] = results["schedule_spread"]
-    (out / "table3_limits.md").write_text(_table3_md(summary["upper_limits"]) + "\n")
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
-    (out / "README.md").write_text(_readme(summary, md_tables, cfg, results))
+    atomic_write_text(out / "table3_limits.md", _table3_md(summary["upper_limits"]) + "\n")
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, default=_json_default))
+    atomic_write_text(out / "README.md", _readme(summary, md_tables, cfg, results))
     return summary
 
 

@@ -1,8 +1,11 @@
 """`jaxtiming paper`: run every computation of the reproduction, then the figures and report.
 
 Each sweep's result is stored in ``DIR/runs/`` as soon as it is computed (keyed by a hash of
-its inputs), so an interrupted run loses nothing already computed and a rerun with the same
-options reuses it.
+its inputs, with a checksum: a damaged or foreign one is recomputed), so an interrupted run loses
+nothing already computed and a rerun with the same options reuses it.  The directory is checked
+writable before any compute and locked for the run (:func:`jaxtiming.io.output.output_lock`:
+a second run on it refuses); every file is written whole or not at all, and a full disk stops
+the run with one line, keeping ``runs/``.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ import json
 import math
 import pathlib
 import time
+import warnings
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -23,28 +27,36 @@ __all__ = ["run_paper"]
 
 
 class _Store:
-    """Sweep results on disk: ``runs/<label>-<hash>.npz`` (+ .json for the rest)."""
+    """Sweep results on disk: ``runs/<label>-<hash>.npz``, checked
+    (:func:`~jaxtiming.io.output.save_checked_npz`: the arrays' SHA-256, the full hash of the
+    sweep's key, and its other results as JSON metadata).  A damaged or foreign file is
+    discarded with a warning naming it, and the sweep recomputed."""
 
     def __init__(self, root: pathlib.Path):
         self.root = root
         root.mkdir(parents=True, exist_ok=True)
 
     def get(self, label, key, fn):
-        h = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:12]
-        npz, js = self.root / f"{label}-{h}.npz", self.root / f"{label}-{h}.json"
-        if npz.exists() and js.exists():
-            z = np.load(npz)
-            out = {k: z[k] for k in z.files}
-            out.update(json.loads(js.read_text()))
-            out["parameters"] = tuple(out["parameters"])
-            return out, True
+        from jaxtiming.io.output import DamagedPartError, load_checked_npz, save_checked_npz
+
+        full = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()
+        npz = self.root / f"{label}-{full[:12]}.npz"
+        if npz.exists():
+            try:
+                arrays, rest = load_checked_npz(npz, fingerprint=full)
+            except DamagedPartError as e:
+                warnings.warn(f"{npz}: stored sweep discarded, {e.reason}; it is recomputed", stacklevel=2)
+                npz.unlink(missing_ok=True)
+            else:
+                out = {**arrays, **rest}
+                out["parameters"] = tuple(out["parameters"])
+                return out, True
         out = fn()
         arrays = {k: v for k, v in out.items() if isinstance(v, np.ndarray)}
-        rest = {k: v for k, v in out.items() if not isinstance(v, np.ndarray)}
-        tmp = npz.with_suffix(".tmp.npz")
-        np.savez(tmp, **arrays)
-        tmp.replace(npz)
-        js.write_text(json.dumps(rest, default=float))
+        rest = json.loads(json.dumps({k: v for k, v in out.items() if not isinstance(v, np.ndarray)},
+                                     default=float))
+        save_checked_npz(npz, arrays, fingerprint=full, meta=rest,
+                         note=f"the sweeps already computed are kept in {self.root}: a rerun reuses them")
         return out, False
 
 
@@ -80,14 +92,23 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
     pulsar's, and ``timing_s``'s parts add the two processes' times.  (On the 2-core development
     machine this saves ~10% of a cold quick run: XLA's compiler and runtime already keep the
     second core busy part of the time.)"""
+    from jaxtiming.io.output import check_output_dir, on_disk_full, output_lock
     from jaxtiming.montecarlo import default_workers
-    from jaxtiming.paper import figures, report
 
     cfg = PaperConfig.quick(seed=seed, jumps=jumps) if quick else PaperConfig(seed=seed, jumps=jumps)
     cfg.validate()
     workers = default_workers() if workers is None else int(workers)
-    out = pathlib.Path(outdir)
+    out = check_output_dir(outdir, option="-o")        # before any compute
+    check_output_dir(out / "runs", option="-o")
     out.mkdir(parents=True, exist_ok=True)
+    note = f"the sweeps already computed are kept in {out / 'runs'}: a rerun with the same options reuses them"
+    with output_lock(out), on_disk_full(out, note):
+        return _run_paper(out, cfg, data, clock_dir, switch_data, workers, log)
+
+
+def _run_paper(out, cfg, data, clock_dir, switch_data, workers, log):
+    from jaxtiming.paper import figures, report
+
     job = _Job(str(out), cfg, None if data is None else str(data), None if clock_dir is None else str(clock_dir),
                None if switch_data is None else str(switch_data), workers)
     timer = C.Timer()
