@@ -203,6 +203,9 @@ class DiskFullError(JaxtimingError):
         super().__init__(f"{path}: no space left on device (disk full or quota exceeded)"
                          + (f"; {note}" if note else ""))
 
+    def __reduce__(self):                   # picklable from a worker process
+        return type(self), (self.path, self.note)
+
 
 def _chain(exc):
     seen = set()
@@ -282,6 +285,9 @@ class DamagedPartError(JaxtimingError):
     def __init__(self, path, reason: str):
         self.path, self.reason = str(path), reason
         super().__init__(f"{path}: {reason}")
+
+    def __reduce__(self):
+        return type(self), (self.path, self.reason)
 
 
 def _digest(arrays: dict, meta: dict) -> str:
