@@ -182,3 +182,40 @@ def test_impact_bad_input(args, msg, tmp_path, capsys, shared_data):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2
     assert len(err) == 1 and msg in err[0], err
+
+
+def test_impact_output_checked_before_any_compute(tmp_path, capsys, shared_data, monkeypatch):
+    """An output path under a regular file, and an output directory another live run holds, are
+    one-line errors before anything is loaded (the loader is replaced by one that fails)."""
+    import jaxtiming.impact.load as load
+    from jaxtiming.io.output import output_lock
+
+    monkeypatch.setattr(load, "load_array", lambda *a, **k: pytest.fail("computed before the output check"))
+    f = tmp_path / "file"
+    f.write_text("x")
+    base = ["impact", "--array", str(shared_data / "NANOGrav_9yv1"), "--ephem", "DE421", "--quick"]
+    assert main([*base, "-o", str(f / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is a file" in err[0], err
+    held = tmp_path / "held"
+    held.mkdir()
+    with output_lock(held):
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")
+        q = ctx.Queue()
+        p = ctx.Process(target=_run_main, args=([*base, "-o", str(held)], q))
+        p.start()
+        p.join(120)
+        rc, err = q.get(timeout=5)
+    assert rc == 2 and "lock" in err.lower(), err
+
+
+def _run_main(argv, q):
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stderr(buf):
+        rc = main(argv)
+    q.put((rc, buf.getvalue()))

@@ -112,7 +112,10 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
             msgs.append(f"{psr.name}: no noise file in {noise_dir or directory}; the par file's noise keys are used")
         if not np.all(np.isfinite(nm.sigma_s())) or np.any(nm.sigma_s() <= 0):
             raise JaxtimingError(f"{psr.name}: the noise model gives non-positive or non-finite TOA σ")
-        out.append(ArrayMember(psr=psr, noise=nm, published=read_par(os.fspath(f.par)), par_path=f.par,
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")    # already collected above
+            published = read_par(os.fspath(f.par))
+        out.append(ArrayMember(psr=psr, noise=nm, published=published, par_path=f.par,
                                tim_path=f.tim, noise_path=f.noise, noise_source=source,
                                seconds=time.perf_counter() - t0, warnings=tuple(msgs)))
         if progress is not None:

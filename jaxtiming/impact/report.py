@@ -21,6 +21,7 @@ Host-side numpy and matplotlib (Agg).
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import pathlib
@@ -29,6 +30,7 @@ import numpy as np
 
 from jaxtiming.impact.montecarlo import correlation_error, spread_and_error
 from jaxtiming.impact.predict import FITS, cross_covariance, hd_matrix, is_summarised
+from jaxtiming.io.output import atomic_write, atomic_write_text
 
 __all__ = ["CORRELATED", "parameter_rows", "group_rows", "mc_comparisons", "correlation_table",
            "write_csv", "make_figures", "write_readme", "UNDERSTATED"]
@@ -195,23 +197,22 @@ def correlation_table(impacts, mc=None, fit: str = "gls", amplitude=None):
 
 
 def write_csv(path, rows) -> None:
-    """``rows`` (list of dicts with the same keys) as a CSV file."""
-    path = pathlib.Path(path)
-    if not rows:
-        path.write_text("")
-        return
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+    """``rows`` (list of dicts with the same keys) as a CSV file (written whole or not at all)."""
+    buf = io.StringIO()
+    if rows:
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
         w.writeheader()
         for r in rows:
             w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    atomic_write_text(path, buf.getvalue())
 
 
 def _save(fig, out, stem):
     paths = []
     for ext in ("png", "pdf"):
         p = pathlib.Path(out) / f"{stem}.{ext}"
-        fig.savefig(p, dpi=150 if ext == "png" else None, bbox_inches="tight")
+        atomic_write(p, lambda tmp: fig.savefig(tmp, format=ext, dpi=150 if ext == "png" else None,
+                                                 bbox_inches="tight"))
         paths.append(p.name)
     return paths
 
@@ -244,7 +245,7 @@ def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_gri
         ax.set_facecolor("0.85")
     fig.colorbar(im, ax=axes, label="error ratio (true spread / formal error)")
     fig.suptitle(f"GW background A = {amplitude:.2g}: error ratio per pulsar and parameter (grey: not fitted)",
-                 fontsize=10)
+                 fontsize=10, y=1.0 + 0.3 / (1.5 + 0.28 * len(psrs)))
     files += _save(fig, out, "ratio_heatmap")
     plt.close(fig)
 
@@ -359,11 +360,11 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
               *[f"* `{f}`" for f in figures if f.endswith(".png")],
               "", "## Timing", "",
               ", ".join(f"{k} {v:.1f} s" for k, v in timing.items()), ""]
-    (pathlib.Path(out) / "README.md").write_text("\n".join(lines))
+    atomic_write_text(pathlib.Path(out) / "README.md", "\n".join(lines))
 
 
 def write_summary(out, payload) -> None:
-    (pathlib.Path(out) / "summary.json").write_text(json.dumps(payload, indent=1, default=_json_default))
+    atomic_write_text(pathlib.Path(out) / "summary.json", json.dumps(payload, indent=1, default=_json_default))
 
 
 def _json_default(x):

@@ -7,8 +7,8 @@ load → exact prediction → Monte-Carlo check → tables, figures, README and 
 from __future__ import annotations
 
 import math
-import pathlib
 import time
+import warnings
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -99,11 +99,27 @@ def quick_pulsars(directory, n: int = QUICK_PULSARS) -> tuple:
     from jaxtiming.release import find_pairs
 
     files = sorted(find_pairs(directory), key=lambda f: (f.tim.stat().st_size, f.stem))[:n]
-    return tuple(read_par(f.par).psr for f in files)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")        # the loader reports each par file's warnings once
+        return tuple(read_par(f.par).psr for f in files)
 
 
 def run_impact(cfg: ImpactConfig, out, *, log=print) -> dict:
-    """Run the report into directory ``out``; returns the summary dict (also ``out/summary.json``)."""
+    """Run the report into directory ``out``; returns the summary dict (also ``out/summary.json``).
+
+    The directory is checked before any compute and locked for the run
+    (:mod:`jaxtiming.io.output`); every file is written whole or not at all, and a full disk is
+    one line."""
+    from jaxtiming.io.output import check_output_dir, on_disk_full, output_lock
+
+    out = check_output_dir(out, option="-o")           # before any compute
+    out.mkdir(parents=True, exist_ok=True)
+    with output_lock(out), on_disk_full(out, "every file of the report is written whole or not at all; "
+                                             "rerun when there is space"):
+        return _run(cfg, out, log)
+
+
+def _run(cfg, out, log):
     from jaxtiming.impact.load import load_array
     from jaxtiming.impact.montecarlo import monte_carlo_check
     from jaxtiming.impact.predict import FITS, predict_array
@@ -118,8 +134,6 @@ def run_impact(cfg: ImpactConfig, out, *, log=print) -> dict:
         write_summary,
     )
 
-    out = pathlib.Path(out)
-    _check_output(out)
     t_all = time.perf_counter()
     timing = {}
     pulsars = cfg.pulsars if cfg.pulsars is not None else (quick_pulsars(cfg.array) if cfg.quick else None)
@@ -150,7 +164,6 @@ def run_impact(cfg: ImpactConfig, out, *, log=print) -> dict:
     comps, mc_summary = mc_comparisons(impacts, mc) if mc is not None else ([], None)
     corr = correlation_table(impacts, mc)
     grid = np.geomspace(1e-16, 1e-14, 41)
-    out.mkdir(parents=True, exist_ok=True)
     figures = make_figures(out, impacts, rows, corr, amplitude=cfg.amplitude, interval=cfg.amplitude_range,
                            amplitude_grid=grid)
     write_csv(out / "parameters.csv", rows)
@@ -180,14 +193,3 @@ def run_impact(cfg: ImpactConfig, out, *, log=print) -> dict:
     log(f"wrote {out}/README.md, summary.json, {len(figures)} figure files, 4 CSV tables "
         f"({timing['total_s']:.1f} s)")
     return summary
-
-
-def _check_output(out: pathlib.Path) -> None:
-    """The output directory must be creatable and writable before any compute."""
-    import os
-
-    if out.exists() and not out.is_dir():
-        raise JaxtimingError(f"-o {out}: exists and is not a directory")
-    parent = out if out.exists() else next((p for p in out.parents if p.exists()), pathlib.Path("."))
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise JaxtimingError(f"-o {out}: {parent} is not a writable directory")
