@@ -162,7 +162,7 @@ def warn(msg: str) -> None:
 # complement MᵀD₀⁻¹M − … = MᵀC⁻¹M, so both give the same Δp, covariance and χ².
 
 __all__ += ["GLS", "gls_factor", "gls_apply", "gls_cinv", "gls_formal_errors",
-            "fit_covariance", "gls_fit", "GLSResult"]
+            "fit_covariance", "gls_fit", "GLSResult", "GLS_TOL_SIGMA"]
 
 
 @jax.tree_util.register_pytree_node_class
@@ -300,8 +300,10 @@ def fit_covariance(P, *, white_var=None, ecorr=None, bases=(), dense=None):
 
 @dataclass(frozen=True)
 class GLSResult:
-    """A GLS fit of a pulsar: names, fitted values, offsets Δp, formal errors, χ², dof,
-    post-fit residuals [s] and the factor (for :func:`gls_apply` on more residual vectors)."""
+    """A GLS fit of a pulsar: names, fitted values, offsets Δp (fitted − starting values), formal
+    errors, χ², dof, post-fit residuals [s], the factor (for :func:`gls_apply` on more residual
+    vectors), the number of linearised steps taken and whether the last step met the
+    convergence rule (:data:`GLS_TOL_SIGMA`; for ``maxiter=1`` it only says so)."""
 
     names: tuple
     values: dict
@@ -311,19 +313,19 @@ class GLSResult:
     dof: int
     postfit_residuals_s: np.ndarray
     factor: GLS
+    iterations: int = 1
+    converged: bool = True
 
 
-def gls_fit(psr, noise, *, fit=None) -> GLSResult:
-    """One linearised GLS step of ``psr`` (a :class:`~jaxtiming.pulsar.Pulsar`) from its
-    parameter values with a :class:`~jaxtiming.noise.NoiseModel` ``noise`` (PINT's
-    ``GLSFitter.fit_toas(maxiter=1)``).
+#: Convergence rule of an iterated :func:`gls_fit`: stop when every parameter's last step is
+#: below this fraction of its formal error, max_i |Δp_i| / σ_i < GLS_TOL_SIGMA.
+GLS_TOL_SIGMA = 1e-3
 
-    Raises :class:`~jaxtiming.errors.NoiseError` when the noise covariance (or MᵀC⁻¹M) is not
-    positive definite, naming the pulsar.
-    """
+
+def _gls_noise_arrays(psr, noise):
+    """(σ, ECORR epoch, J, F, φ) of ``noise`` as JAX arrays, checked positive definite."""
     from jaxtiming.errors import NoiseError
 
-    names = tuple(psr.fit_names if fit is None else fit)
     if noise.ntoa != len(psr.toas):
         raise NoiseError(f"{psr.name}: noise model has {noise.ntoa} TOAs, the pulsar {len(psr.toas)}")
     sig = noise.sigma_s()
@@ -336,15 +338,79 @@ def gls_fit(psr, noise, *, fit=None) -> GLSResult:
     if bad:
         raise NoiseError(f"{psr.name}: noise covariance is not positive definite: {', '.join(bad)} "
                          "not all positive and finite")
-    r = jnp.asarray(psr.residuals())
-    M = jnp.asarray(psr.design_matrix(fit=names))
-    fac = gls_factor(M, jnp.asarray(sig), jnp.asarray(ep), jnp.asarray(J), jnp.asarray(F), jnp.asarray(phi))
+    return tuple(jnp.asarray(x) for x in (sig, ep, J, F, phi))
+
+
+def _gls_step(psr, params, names, arrays):
+    """One linearised GLS step at ``params``: (Δp, post-fit residuals, χ², formal errors, factor)."""
+    from jaxtiming.errors import NoiseError
+
+    r = jnp.asarray(psr.residuals() if params is None else psr.residuals(params))
+    M = jnp.asarray(psr.design_matrix(fit=names) if params is None else psr.design_matrix(params, fit=names))
+    fac = gls_factor(M, *arrays)
     dp, post, chi2 = gls_apply(fac, r)
     err = np.asarray(gls_formal_errors(fac))
     if not (np.all(np.isfinite(np.asarray(fac.Lsig))) and np.all(np.isfinite(err)) and np.isfinite(float(chi2))):
         raise NoiseError(f"{psr.name}: noise covariance (or MᵀC⁻¹M) is not positive definite: "
                          "the Cholesky/eigen factor failed")
-    dp = np.asarray(dp)
-    return GLSResult(names=names, values={k: psr.params[k] + dp[i] for i, k in enumerate(names)},
-                     offsets=dp, formal_error=err, chi2=float(chi2), dof=len(r) - len(names),
-                     postfit_residuals_s=np.asarray(post), factor=fac)
+    return np.asarray(dp), post, chi2, err, fac
+
+
+def _carry_f0(psr, names, p, total):
+    """``psr`` whose spin phase uses F0 = ``p["F0"]`` + f0_lo with f0_lo such that F0 equals the
+    starting F0 plus the accumulated offset exactly: a float64 F0 of ~200 Hz moves in steps of
+    ~3e-14 Hz (1e-2 of J1713+0747's σ(F0)), so a converging fit's last F0 steps would be lost.
+    The f0_lo mechanism is the one that keeps the par file's decimal F0 (``pulsar.f0_remainder``)."""
+    from dataclasses import replace
+
+    if "F0" not in names:
+        return psr
+    i = names.index("F0")
+    lost = (psr.params["F0"] - p["F0"]) + float(total[i])      # exact: Sterbenz, then one rounding
+    base = float(psr.data.get("f0_lo", 0.0))
+    return replace(psr, data={**psr.data, "f0_lo": jnp.asarray(base + lost)})
+
+
+def gls_fit(psr, noise, *, fit=None, maxiter: int = 1, tol_sigma: float = GLS_TOL_SIGMA) -> GLSResult:
+    """GLS fit of ``psr`` (a :class:`~jaxtiming.pulsar.Pulsar`) from its parameter values with a
+    :class:`~jaxtiming.noise.NoiseModel` ``noise`` (held fixed).
+
+    ``maxiter=1`` (default): one linearised step (PINT's ``GLSFitter.fit_toas(maxiter=1)``).
+    ``maxiter > 1``: Gauss–Newton — the nonlinear model and its (autodiff) design matrix are
+    re-evaluated at the updated values and the step repeated until every parameter's last step
+    is below ``tol_sigma`` of its formal error (:data:`GLS_TOL_SIGMA`; a first step already
+    that small ends the fit) or ``maxiter`` steps were taken (``converged`` False, a warning).
+    The result's χ², post-fit residuals, errors and factor are those of the last linearised step.
+
+    Raises :class:`~jaxtiming.errors.NoiseError` when the noise covariance (or MᵀC⁻¹M) is not
+    positive definite, naming the pulsar; :class:`~jaxtiming.errors.JaxtimingError` for
+    ``maxiter < 1`` or ``tol_sigma <= 0``.
+
+    ``offsets`` are exact sums of the steps; ``values["F0"]`` is the nearest float64 (the phase
+    of the iterated model keeps F0's sub-ulp part, see :func:`_carry_f0`).
+    """
+    from jaxtiming.errors import JaxtimingError
+
+    if int(maxiter) != maxiter or maxiter < 1:
+        raise JaxtimingError(f"gls_fit: maxiter must be an integer ≥ 1, got {maxiter!r}")
+    if not tol_sigma > 0:
+        raise JaxtimingError(f"gls_fit: tol_sigma must be > 0, got {tol_sigma!r}")
+    names = tuple(psr.fit_names if fit is None else fit)
+    arrays = _gls_noise_arrays(psr, noise)
+    dp, post, chi2, err, fac = _gls_step(psr, None, names, arrays)
+    total = dp
+    p = {**psr.params, **{k: psr.params[k] + dp[i] for i, k in enumerate(names)}}
+    n, converged = 1, bool(np.max(np.abs(dp) / err) < tol_sigma)
+    while not converged and n < maxiter:
+        cur = _carry_f0(psr, names, p, total)            # from the starting pulsar every step
+        dp, post, chi2, err, fac = _gls_step(cur, p, names, arrays)
+        n += 1
+        total = total + dp
+        p = {**p, **{k: p[k] + dp[i] for i, k in enumerate(names)}}
+        converged = bool(np.max(np.abs(dp) / err) < tol_sigma)
+    if not converged and maxiter > 1:
+        warn(f"{psr.name}: GLS fit not converged after {maxiter} steps (last step "
+             f"{np.max(np.abs(dp) / err):.2g} σ > {tol_sigma:g} σ)")
+    return GLSResult(names=names, values={k: p[k] for k in names},
+                     offsets=total, formal_error=err, chi2=float(chi2), dof=len(post) - len(names),
+                     postfit_residuals_s=np.asarray(post), factor=fac, iterations=n, converged=converged)
