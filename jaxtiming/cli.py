@@ -135,9 +135,6 @@ def _cmd_fit(a):
 
     if a.fitter != "gls" and a.noise not in (None, "par"):
         raise JaxtimingError("--noise FILE needs --fitter gls (the WLS fit weights by the par file's white noise)")
-    if a.fitter == "gls" and a.iterations != 1:
-        raise JaxtimingError("--fitter gls is one linearised step (PINT's GLSFitter.fit_toas(maxiter=1)); "
-                             "drop --iterations")
     psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=_fit_list(a.fit))
     if a.fitter == "gls":
         return _cmd_fit_gls(a, psr)
@@ -154,12 +151,14 @@ def _cmd_fit(a):
 
 
 def _cmd_fit_gls(a, psr):
-    """One linearised GLS step with the noise model of ``--noise`` (white, ECORR, red, DM)."""
-    from jaxtiming.fit import gls_fit
+    """GLS fit with the noise model of ``--noise`` (white, ECORR, red, DM): one linearised step
+    (``--iterations 1``) or Gauss–Newton up to N steps, stopping when every step is below
+    ``GLS_TOL_SIGMA`` of its formal error."""
+    from jaxtiming.fit import GLS_TOL_SIGMA, gls_fit
     from jaxtiming.noise import noise_model_for
 
     nm = noise_model_for(psr, _noise_spec(a, psr))
-    res = gls_fit(psr, nm)
+    res = gls_fit(psr, nm, maxiter=a.iterations)
     chi2r = res.chi2 / res.dof if res.dof > 0 else float("nan")
     scaled = np.asarray(res.formal_error) * np.sqrt(chi2r)
     if a.json:
@@ -167,7 +166,9 @@ def _cmd_fit_gls(a, psr):
                           "parameters": {k: {"value": float(res.values[k]), "formal_error": float(e),
                                              "formal_error_scaled": float(sc)}
                                          for k, e, sc in zip(res.names, res.formal_error, scaled)},
-                          "chi2": float(res.chi2), "dof": int(res.dof), "chi2_reduced": float(chi2r)}, indent=2))
+                          "chi2": float(res.chi2), "dof": int(res.dof), "chi2_reduced": float(chi2r),
+                          "iterations": int(res.iterations), "converged": bool(res.converged),
+                          "tol_sigma": GLS_TOL_SIGMA}, indent=2))
         return
     print(f"PSR {psr.name}: {len(psr.toas)} TOAs, {len(res.names)} fitted parameters, GLS "
           f"(noise: {a.noise or 'par'})")
@@ -175,6 +176,9 @@ def _cmd_fit_gls(a, psr):
     for k, e in zip(res.names, res.formal_error):
         print(f"{k:10s} {res.values[k]:26.17g} {e:14.4e}")
     print(f"chi2 {res.chi2:.4f} ({res.dof} dof; reduced {chi2r:.4f})")
+    if a.iterations > 1:
+        print(f"{res.iterations} Gauss–Newton step(s); "
+              f"{'converged' if res.converged else 'NOT converged'} (every step < {GLS_TOL_SIGMA:g} σ)")
 
 
 def _band(s):
@@ -569,7 +573,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("fit", help="weighted (wls) or generalised (gls) least-squares fit")
     _add_par_tim_fit(p)
-    p.add_argument("--iterations", type=_count, default=1, help="Gauss–Newton iterations (1: linearised fit)")
+    p.add_argument("--iterations", type=_count, default=1,
+                   help="Gauss–Newton iterations (1: linearised fit); for gls the most taken, stopping "
+                        "once every step is below 1e-3 of its formal error")
     p.add_argument("--fitter", default="wls", choices=["wls", "gls"],
                    help="wls: white noise only; gls: with the noise model's ECORR, red and DM noise")
     p.add_argument("--noise", help="noise model for gls: 'par' (the par file's keys; default), "
