@@ -128,14 +128,232 @@ def one(case, psr, extra, data, outdir):
     print(f"{case}: {len(toas)} TOAs, {len(free)} free, chi2 {float(chi2):.6f}, fit {wall:.1f} s -> {out}")
 
 
+#: The J1713+0747 11-year excerpt (PINT's own test data): par-file noise, converged fits.
+J1713 = "J1713+0747_NANOGrav_11yv0_short"
+#: DDK columns checked against PINT's own central finite differences at the par values.
+J1713_FD_CHECK = ("PX", "PMRA", "PMDEC", "KIN", "KOM")
+#: The columns replaced by finite differences in the corrected fits: PINT's analytic PX/PMRA/
+#: PMDEC leave out the Kopeikin terms (KIN/KOM are complete: measured, within 1e-9 of ours).
+J1713_FD = ("PX", "PMRA", "PMDEC")
+#: Downhill runs: (label, maxiter, required_chi2_decrease).  "default" is
+#: ``DownhillGLSFitter.fit_toas()`` as shipped (maxiter 10, Δχ² < 1e-2); "tight" stops at
+#: Δχ² < 1e-6 (a remaining step of ~1e-3 σ).
+J1713_RUNS = (("default", 10, 1e-2), ("tight", 40, 1e-6))
+#: Plain Gauss–Newton continuations with PINT's own ``GLSState`` steps (full steps, no χ²
+#: test: PINT's χ² scatters by up to ~4e-3 between trial models 1e-6 of a step apart, which
+#: stops its downhill runs short of Δχ² < 1e-6): (label, run whose end it starts from, FD-corrected columns, most
+#: steps).  They stop by jaxtiming's rule, every step below 1e-3 of its formal error.
+J1713_GN = (("gn_fd", "tight", J1713_FD, 8), ("gn_analytic", "tight", (), 8))
+J1713_GN_TOL = 1e-3
+
+
+#: Largest TOA shift of a finite-difference step [s], per parameter.  1 µs (as
+#: tools/make_pint_release_reference.py) for the near-linear PX/PMRA/PMDEC: PINT's phase rounds
+#: at ~1e-11 s (measured: 10 ns steps leave 1.2e-3 of the column as noise), 1 µs leaves ~1e-5.
+#: 0.1 µs for KIN/KOM: a 1 µs step is 4° of KIN (σ ≈ 3°), whose truncation error is 1.7 % of
+#: the column (measured); 0.1 µs leaves ~2e-4 (truncation and rounding alike).
+FD_SHIFT_S = {"PX": 1e-6, "PMRA": 1e-6, "PMDEC": 1e-6, "KIN": 1e-7, "KOM": 1e-7}
+
+
+def _fd_column(model, toas, k, col):
+    """Central finite difference of PINT's phase for parameter ``k``: −Δφ/(2h)/F0 (PINT's
+    design-matrix sign and units); h makes the largest TOA shift ``FD_SHIFT_S[k]`` (from the
+    analytic column ``col``), at most half the value (PX: DDK's distance 1/PX never changes
+    sign).  Relative phase (no TZR term: it would add the TZR TOA's own derivative)."""
+    rel_shift_s = FD_SHIFT_S[k]
+    import copy
+
+    import numpy as np
+
+    h = rel_shift_s / float(np.max(np.abs(col)))
+    v = float(getattr(model, k).value)
+    if v != 0.0:
+        h = min(h, 0.5 * abs(v))
+    ph = []
+    for s in (+1, -1):
+        m = copy.deepcopy(model)
+        getattr(m, k).value = v + s * h
+        ph.append(m.phase(toas, abs_phase=False))
+    d = (ph[0].int - ph[1].int).value.astype(np.longdouble) + (ph[0].frac - ph[1].frac).value
+    return -np.asarray(d / (2 * h) / float(model.F0.value), dtype=np.float64)
+
+
+def _patched_designmatrix(fdk):
+    """PINT's ``TimingModel.designmatrix`` with the columns ``fdk`` replaced by :func:`_fd_column`."""
+    import numpy as np
+    from pint.models.timing_model import TimingModel
+
+    orig = TimingModel.designmatrix
+
+    def patched(self, toas, *a, **kw):
+        M, cols, units = orig(self, toas, *a, **kw)
+        M = np.array(M)
+        for k in fdk:
+            j = cols.index(k)
+            M[:, j] = _fd_column(self, toas, k, M[:, j])
+        return M, cols, units
+
+    return orig, patched
+
+
+def j1713_gn(data, outdir):
+    """The :data:`J1713_GN` continuations, added to an existing ``J1713+0747.npz`` (its downhill
+    runs give the starting points): per step the largest |step|/σ, PINT's χ² of the state; at
+    the end the offsets from the par values, the formal errors and χ²."""
+    import copy
+
+    import numpy as np
+    import pint.fitter
+    import pint.logging
+    import pint.models
+    import pint.toa
+    from pint.models.timing_model import TimingModel
+
+    pint.logging.setup(level="WARNING")
+    dest = Path(outdir) / "J1713+0747.npz"
+    out = dict(np.load(dest))
+    d = Path(data) / J1713
+    model0 = pint.models.get_model(str(d / f"{J1713}.gls.par")).as_ICRS()
+    toas = pint.toa.get_TOAs(str(d / f"{J1713}.tim"), model=model0, ephem="DE421", planets=False)
+    free = list(model0.free_params)
+    stored = [str(x) for x in out["names"]]
+    assert sorted(free) == sorted(stored)
+    old_ld = {k: np.longdouble(getattr(model0, k).value) for k in free}
+    for label, start, fdk, nmax in J1713_GN:
+        m = copy.deepcopy(model0)
+        for k, v in zip(stored, out[f"{start}_dp"]):
+            getattr(m, k).value = old_ld[k] + np.longdouble(v)
+        orig, patched = _patched_designmatrix(fdk)
+        TimingModel.designmatrix = patched
+        try:
+            f = pint.fitter.DownhillGLSFitter(toas, m)
+            st = f.create_state()
+            zmax, chi2s = [], []
+            t0 = time.perf_counter()
+            for i in range(nmax + 1):
+                step = st.step
+                err = np.sqrt(np.diag(st.parameter_covariance_matrix.matrix))
+                n = len(st.params)
+                z = np.abs(step[:n] / err[:n])
+                zmax.append(float(z.max()))                   # column 0 is PINT's Offset
+                chi2s.append(float(st.chi2))
+                print(f"  {label} state {i}: chi2 {chi2s[-1]:.6f}, next step max {zmax[-1]:.2e} sigma "
+                      f"({st.params[int(np.argmax(z))]})", flush=True)
+                if zmax[-1] < J1713_GN_TOL or i == nmax:
+                    break                                     # st: the last state, its step computed
+                st = st.take_step(step, 1)
+            wall = time.perf_counter() - t0
+            # PINT's χ² along the last step at tiny λ: its scatter at a fixed model (λ = 0)
+            lams = (0.0, 1e-9, 1e-8, 1e-7, 1e-6)
+            out[f"{label}_chi2_tiny"] = np.array([[lam, float(st.take_step(step, lam).chi2)] for lam in lams])
+        finally:
+            TimingModel.designmatrix = orig
+        params = list(st.params)
+        mm = st.model
+        out[f"{label}_dp"] = np.array([float(np.longdouble(getattr(mm, k).value) - old_ld[k]) for k in stored])
+        out[f"{label}_err"] = np.array([err[params.index(k)] for k in stored])
+        out[f"{label}_chi2"] = chi2s[-1]
+        out[f"{label}_converged"] = zmax[-1] < J1713_GN_TOL
+        out[f"{label}_zmax"] = np.array(zmax)
+        out[f"{label}_chi2_path"] = np.array(chi2s)
+        out[f"{label}_wall_s"] = wall
+        print(f"{label}: {len(zmax)} states, max step/σ {[f'{x:.1e}' for x in zmax]}, chi2 {chi2s}, {wall:.0f} s",
+              flush=True)
+    np.savez_compressed(dest, **out)
+
+
+def j1713(data, outdir):
+    """PINT's DownhillGLSFitter on the J1713+0747 excerpt with the par file's own noise keys
+    (T2EFAC, T2EQUAD, ECORR -f, RNAMP/RNIDX → PINT's PLRedNoise, 30 modes), ICRS (as_ICRS turns
+    KOM too), DE421 (the par's own EPHEM).  Stores the noise model (per-TOA σ, ECORR epochs
+    and weights, red-noise weights and basis columns), PINT's DDK column errors at the start,
+    and per run of :data:`J1713_RUNS` the converged offsets, errors, χ², steps and χ² path."""
+    import astropy.units as u
+    import numpy as np
+    import pint.fitter
+    import pint.logging
+    import pint.models
+    import pint.residuals
+    import pint.toa
+
+    pint.logging.setup(level="WARNING")
+
+    d = Path(data) / J1713
+    model0 = pint.models.get_model(str(d / f"{J1713}.gls.par")).as_ICRS()
+    toas = pint.toa.get_TOAs(str(d / f"{J1713}.tim"), model=model0, ephem="DE421", planets=False)
+    free = list(model0.free_params)
+    old_ld = {k: np.longdouble(getattr(model0, k).value) for k in free}
+    out = {"names": np.array(free), "values": np.array([float(old_ld[k]) for k in free]),
+           "ntoa": len(toas), "pint_version": pint.__version__,
+           "toa_index": np.asarray(toas.table["index"], dtype=np.int32),
+           "noise_components": np.array(sorted(c for c in model0.components if "Noise" in c or "Error" in c))}
+    out["prefit_resid_s"] = pint.residuals.Residuals(toas, model0).time_resids.to_value(u.s)
+    out["sigma_s"] = model0.scaled_toa_uncertainty(toas).to_value(u.s)
+    U = model0.components["EcorrNoise"].get_noise_basis(toas)
+    out["ecorr_epoch"] = np.where(U.any(axis=1), U.argmax(axis=1), -1).astype(np.int32)
+    out["ecorr_weight_s2"] = model0.components["EcorrNoise"].get_noise_weights(toas)
+    rn = model0.components["PLRedNoise"]
+    out["rn_weight_s2"] = rn.get_noise_weights(toas)
+    Frn = rn.get_noise_basis(toas)
+    out["rn_basis_cols"] = np.array([0, 1, Frn.shape[1] - 2, Frn.shape[1] - 1])
+    out["rn_basis"] = Frn[:, out["rn_basis_cols"]]
+    t = toas.get_tdb_seconds(dtype=np.float64)
+    out["tspan_s"] = float(t.max() - t.min())
+    out["rn_plc"] = np.array([float(x) for x in rn.get_plc_vals()[:3]])       # A, γ, modes
+    for label, maxiter, dchi2 in J1713_RUNS:
+        path = []
+        orig_step = pint.fitter.GLSState.take_step
+
+        def counted(self, step, lambda_=1):
+            new = orig_step(self, step, lambda_)
+            path.append((lambda_, float(new.chi2)))
+            return new
+
+        pint.fitter.GLSState.take_step = counted
+        try:
+            import copy
+
+            f = pint.fitter.DownhillGLSFitter(toas, copy.deepcopy(model0))
+            t0 = time.perf_counter()
+            ok = f.fit_toas(maxiter=maxiter, required_chi2_decrease=dchi2)
+            wall = time.perf_counter() - t0
+        finally:
+            pint.fitter.GLSState.take_step = orig_step
+        m = f.model
+        out[f"{label}_dp"] = np.array([float(np.longdouble(getattr(m, k).value) - old_ld[k]) for k in free])
+        out[f"{label}_err"] = np.array([getattr(m, k).uncertainty_value for k in free])
+        out[f"{label}_chi2"] = float(f.resids.chi2)
+        out[f"{label}_converged"] = bool(ok)
+        out[f"{label}_path"] = np.array(path)            # (steps tried, 2): λ, χ² of the trial model
+        out[f"{label}_settings"] = np.array([maxiter, dchi2])
+        out[f"{label}_wall_s"] = wall
+        print(f"{label}: converged {ok}, {len(path)} trial steps, chi2 {float(f.resids.chi2):.6f}, {wall:.1f} s",
+              flush=True)
+    # PINT's analytic DDK columns against its own finite differences at the start values (after
+    # the fits: evaluating shifted models updates per-TOA caches that the fits would then see)
+    M, cols, _ = model0.designmatrix(toas)
+    out["fd_names"] = np.array(J1713_FD_CHECK)
+    out["design_analytic"] = np.stack([M[:, cols.index(k)] for k in J1713_FD_CHECK], axis=1)
+    out["design_fd"] = np.stack([_fd_column(model0, toas, k, M[:, cols.index(k)]) for k in J1713_FD_CHECK],
+                                axis=1)
+
+    dest = Path(outdir) / "J1713+0747.npz"
+    np.savez_compressed(dest, **out)
+    print(f"J1713+0747: {len(toas)} TOAs, {len(free)} free -> {dest}")
+
+
 def main(argv):
-    """``DATA OUTDIR [CASE ...]`` (default: every case)."""
+    """``DATA OUTDIR [CASE ...]`` (default: every case; ``J1713+0747`` is the excerpt)."""
     data, outdir, only = Path(argv[0]), Path(argv[1]), set(argv[2:])
     outdir.mkdir(parents=True, exist_ok=True)
     offline_pint(data / "clock")
     for case, psr, extra in CASES:
         if not only or case in only:
             one(case, psr, extra, data, outdir)
+    if not only or "J1713+0747" in only:
+        j1713(data, outdir)
+    if not only or "J1713+0747" in only or "J1713+0747_gn" in only:
+        j1713_gn(data, outdir)
 
 
 if __name__ == "__main__":
