@@ -348,3 +348,40 @@ def gls_fit(psr, noise, *, fit=None) -> GLSResult:
     return GLSResult(names=names, values={k: psr.params[k] + dp[i] for i, k in enumerate(names)},
                      offsets=dp, formal_error=err, chi2=float(chi2), dof=len(r) - len(names),
                      postfit_residuals_s=np.asarray(post), factor=fac)
+
+
+__all__ += ["gls_whiten"]
+
+
+def gls_whiten(fac: GLS, F, phi_s2, ecorr_weight_s2, r):
+    """A whitening map of the GLS covariance: w(r) (…, N + k + n_epoch) with |w(r)|² = rᵀ C⁻¹ r.
+
+    C = N + U J Uᵀ + F Φ Fᵀ is the covariance of r = n + U b + F a with n ~ N(0, diag d),
+    b ~ N(0, J), a ~ N(0, Φ), and rᵀ C⁻¹ r = min over (a, b) of
+    |d^{-½}(r − F a − U b)|² + aᵀΦ⁻¹a + bᵀJ⁻¹b (the conditional-mean identity); the minimiser is
+    a* = Σ⁻¹ Gᵀ r (Woodbury, as :func:`gls_cinv`) and, given a*, b*_e = c_e Σ_{i∈e} (r − F a*)_i / d_i
+    (Sherman–Morrison per epoch), so w(r) = (d^{-½}(r − F a* − U b*), Φ^{-½} a*, J^{-½} b*) with
+    J_e^{-½} b*_e = √J_e z_e / (1 + J_e s_e) (finite for J_e = 0).  Linear in r, no N × N matrix
+    (O(N k)); used to SVD-compress a GLS fit's post-fit residual basis as the WLS sweep does with
+    W^½.  ``F``, ``phi_s2`` and ``ecorr_weight_s2`` are those given to :func:`gls_factor`.
+    Pure JAX (jit/vmap safe).
+    """
+    r = jnp.asarray(r)
+    x = r.reshape(-1, r.shape[-1]).T                                      # (N, m)
+    d, epoch, c = fac.d, fac.epoch, fac.c
+    ne = c.shape[0] - 1
+    if F.shape[1]:
+        b = (fac.G.T @ x) / fac.ssc[:, None]
+        a = jax.scipy.linalg.cho_solve((fac.Lsig, True), b) / fac.ssc[:, None]     # (k, m)
+        q = x - F @ a
+        wf = a / jnp.sqrt(phi_s2)[:, None]
+    else:
+        q, wf = x, jnp.zeros((0, x.shape[1]))
+    z = jax.ops.segment_sum(q / d[:, None], epoch, num_segments=ne + 1)             # (ne + 1, m)
+    bstar = c[:, None] * z
+    ww = (q - bstar[epoch]) / jnp.sqrt(d)[:, None]
+    J = jnp.asarray(ecorr_weight_s2)
+    s_e = jax.ops.segment_sum(1.0 / d, epoch, num_segments=ne + 1)[:ne]
+    we = (jnp.sqrt(J) / (1.0 + J * s_e))[:, None] * z[:ne]
+    out = jnp.concatenate([ww, wf, we], axis=0)
+    return out.T.reshape(*r.shape[:-1], out.shape[0])

@@ -44,6 +44,8 @@ from jaxtiming.constants import C
 from jaxtiming.gwb.fourier import batched_sinusoid_sum, sincos
 
 __all__ = ["PulsarKernel", "build_kernel", "pad_kernel", "source_sinusoids", "fast_batch", "direct_batch",
+           "GLSKernel", "NoiseArrays", "build_gls_kernel", "gls_fast_batch", "gls_direct_batch", "noise_draws",
+           "NOISE_DRAWS",
            "direct_residuals", "N_UNIFORM"]
 
 TWO_PI = 2.0 * math.pi
@@ -404,3 +406,206 @@ def fourier_direct_batch(kern: FourierKernel, xi, z_par, z_chi, amplitude, *, wh
     dp = R @ kern.P.T
     post = R - dp @ kern.M.T
     return _finish(kern, dp, jnp.sum(post * post * kern.weights, -1), z_par, z_chi, white)
+
+
+# ---------------------------------------------------------------------------------------------
+# GLS: the fit with a noise model's covariance C = N + U J Uᵀ + F Φ Fᵀ (jaxtiming.fit.gls_factor).
+# The fit is still a fixed linear map P = (MᵀC⁻¹M)⁻¹MᵀC⁻¹ of the residuals, so the fast path is
+# the plane-wave one with P the GLS map, and the whitened post-fit basis w((I − MP) X) (w the
+# whitening map of fit.gls_whiten, |w(r)|² = rᵀC⁻¹r) SVD-compressed: W = U_w S Vᵀ, Y = S Vᵀ.
+# Noise: noise_draw "toas" draws the whole noise model at every TOA (jaxtiming.noise.draw_noise,
+# key per realisation) and both paths fit it: fast, δp_n = P n and, with post_n = (I − MP) n,
+# χ² = |Y x|² + 2 (Y x)·(U_wᵀ w(post_n)) + |w(post_n)|²   (= |W x + w(post_n)|²);
+# direct, gls_apply of the explicit GWB + n.  noise_draw "parameter" draws the noise where it
+# is exact in distribution, as the WLS white noise: for noise of covariance C fitted by GLS with
+# the same C, δp_n ~ N(0, (MᵀC⁻¹M)⁻¹) and the whitened post-fit residual is isotropic in the
+# N − npar dimensional complement, so white_finish applies with L = chol((MᵀC⁻¹M)⁻¹).
+# ---------------------------------------------------------------------------------------------
+
+NOISE_DRAWS = ("toas", "parameter")
+
+
+@jax.tree_util.register_pytree_node_class
+@dataclass(frozen=True)
+class NoiseArrays:
+    """A noise model's arrays as a pytree, with the methods :func:`jaxtiming.noise.draw_noise`
+    reads (``sigma_s``, ``ecorr``, ``basis``, ``components``, ``ntoa``, ``psr``), so that the
+    noise package's draw runs inside the jitted sweep kernels on traced arrays."""
+
+    sigma: jax.Array      # (N,) white σ [s] (EFAC/EQUAD applied)
+    epoch: jax.Array      # (N,) int ECORR epoch, −1 none
+    J: jax.Array          # (n_epoch,) ECORR² [s²]
+    F: jax.Array          # (N, k) Fourier basis of all GP blocks
+    phi: jax.Array        # (k,) prior variances [s²]
+    blocks: tuple = ()    # ((name, start, stop), …) static
+
+    psr = "sweep"
+
+    def tree_flatten(self):
+        return (self.sigma, self.epoch, self.J, self.F, self.phi), self.blocks
+
+    @classmethod
+    def tree_unflatten(cls, aux, ch):
+        return cls(*ch, blocks=aux)
+
+    @classmethod
+    def from_model(cls, nm):
+        ep, J = nm.ecorr()
+        F, phi = nm.basis()
+        return cls(sigma=jnp.asarray(nm.sigma_s()), epoch=jnp.asarray(ep), J=jnp.asarray(J), F=jnp.asarray(F),
+                   phi=jnp.asarray(phi), blocks=tuple((str(n), int(a), int(b)) for n, a, b in nm.blocks))
+
+    @property
+    def ntoa(self) -> int:
+        return self.sigma.shape[0]
+
+    def sigma_s(self):
+        return self.sigma
+
+    def ecorr(self):
+        return self.epoch, self.J
+
+    def basis(self, components=None):
+        if components is None:
+            return self.F, self.phi
+        cols = [i for n, a, b in self.blocks if n in components for i in range(a, b)]
+        return self.F[:, cols], self.phi[jnp.asarray(cols, dtype=int)]
+
+    def components(self) -> tuple:
+        return ("white",) + (("ecorr",) if self.J.shape[0] else ()) + tuple(b[0] for b in self.blocks)
+
+
+@jax.tree_util.register_pytree_node_class
+@dataclass(frozen=True)
+class GLSKernel:
+    """One pulsar's GLS fit and plane-wave fast-path basis (a pytree; see the section notes).
+
+    As :class:`PulsarKernel` with P, L, formal_error of the GLS fit, ``weights`` the white 1/σ²
+    (for the wrms), and ``Uw`` (rank, N + k + n_epoch) the left singular vectors of the whitened
+    post-fit basis (rows past the rank zero), ``fac`` the GLS factor and ``noise`` its arrays.
+    """
+
+    P: jax.Array
+    M: jax.Array
+    weights: jax.Array
+    L: jax.Array
+    formal_error: jax.Array
+    Q: jax.Array
+    Y: jax.Array
+    Uw: jax.Array
+    tau: jax.Array
+    band: jax.Array
+    dist_m: jax.Array
+    dof: jax.Array
+    fac: object
+    noise: NoiseArrays
+
+    def tree_flatten(self):
+        return (self.P, self.M, self.weights, self.L, self.formal_error, self.Q, self.Y, self.Uw, self.tau,
+                self.band, self.dist_m, self.dof, self.fac, self.noise), None
+
+    @classmethod
+    def tree_unflatten(cls, aux, ch):
+        return cls(*ch)
+
+    n_cheb = PulsarKernel.n_cheb
+    rank = PulsarKernel.rank
+    poly_sine = PulsarKernel.poly_sine
+
+
+def build_gls_kernel(M, noise_model, t_s, band, *, dist_m, svd_rtol=1e-15) -> GLSKernel:
+    """Host-side set-up of the GLS sweep for one pulsar: ``noise_model`` a
+    :class:`~jaxtiming.noise.NoiseModel` bound to its TOAs (its covariance is the fit's);
+    the rest as :func:`build_kernel`."""
+    from jaxtiming.errors import JaxtimingError
+    from jaxtiming.fit import gls_factor, gls_whiten
+
+    M = np.asarray(M, dtype=np.float64)
+    na = NoiseArrays.from_model(noise_model)
+    fac = gls_factor(jnp.asarray(M), na.sigma, na.epoch, na.J, na.F, na.phi)
+    cov = np.asarray(fac.cov)
+    if not (np.all(np.isfinite(cov)) and np.all(np.isfinite(np.asarray(fac.Lsig)))):
+        raise JaxtimingError(f"{noise_model.psr}: GLS factor failed (noise covariance or MᵀC⁻¹M not positive definite)")
+    P = np.asarray(fac.P)
+    L = np.linalg.cholesky(0.5 * (cov + cov.T))
+    t = np.asarray(t_s, dtype=np.float64)
+    tau = t - 0.5 * (t.max() + t.min())
+    X = _cached_chebyshev_design(tau, tuple(float(b) for b in band))
+    Q = P @ X
+    W = np.asarray(gls_whiten(fac, na.F, na.phi, na.J, jnp.asarray((X - M @ Q).T))).T     # (N + k + ne, 2nc)
+    U, S, Vt = np.linalg.svd(W, full_matrices=False)
+    rank = int(np.sum(S > S[0] * svd_rtol))
+    nc = X.shape[1] // 2
+    Qp, Yp = _padded_expansion(Q, S[:rank, None] * Vt[:rank], nc)
+    Uw = np.zeros((Yp.shape[0], W.shape[0]))
+    Uw[:rank] = U[:, :rank].T
+    sig = np.asarray(na.sigma)
+    return GLSKernel(P=jnp.asarray(P), M=jnp.asarray(M), weights=jnp.asarray(1.0 / sig**2), L=jnp.asarray(L),
+                     formal_error=jnp.asarray(np.sqrt(np.diag(cov))), Q=jnp.asarray(Qp), Y=jnp.asarray(Yp),
+                     Uw=jnp.asarray(Uw), tau=jnp.asarray(tau), band=jnp.asarray([float(b) for b in band]),
+                     dist_m=jnp.asarray(float(dist_m)), dof=jnp.asarray(float(M.shape[0] - M.shape[1])),
+                     fac=fac, noise=na)
+
+
+def noise_draws(kern: GLSKernel, keys):
+    """The noise model's realisations at the TOAs (B, N) [s]: ``keys`` (B, 3) uint32 rows
+    (the block's key data, the realisation's index in its block), realisation key
+    ``fold_in(block key, index)``, then :func:`jaxtiming.noise.draw_noise` (its component streams)."""
+    from jaxtiming.noise import draw_noise
+
+    def one(row):
+        k = jax.random.fold_in(row[:2], row[2])
+        return draw_noise(k, kern.noise)["total"]
+
+    return jax.vmap(one)(keys)
+
+
+def _gls_noise_finish(kern, dp_gw, y, n, white: bool):
+    """Fast path: the drawn noise ``n`` (B, N) fitted by P and its χ² terms (section notes)."""
+    from jaxtiming.fit import gls_whiten
+
+    if not white:
+        return dp_gw, jnp.sum(y * y, -1)
+    dpn = n @ kern.P.T
+    post = n - dpn @ kern.M.T
+    na = kern.noise
+    wn = gls_whiten(kern.fac, na.F, na.phi, na.J, post)
+    t = wn @ kern.Uw.T
+    return dp_gw + dpn, jnp.sum(y * y, -1) + 2.0 * jnp.sum(y * t, -1) + jnp.sum(wn * wn, -1)
+
+
+def _gls_out(kern, dp, chi2):
+    scaled = kern.formal_error * jnp.sqrt(chi2 / kern.dof)[..., None]
+    return dp, scaled, chi2, jnp.sqrt(chi2 / jnp.sum(kern.weights)) * 1e6
+
+
+def gls_fast_batch(kern: GLSKernel, spectrum, u, g, z_par, z_chi, keys, amplitude, *, pulsar_term: bool,
+                   white: bool, n_sources: int, poly_sine: bool, noise_draw: str):
+    """GLS fast path: as :func:`fast_batch`, plus ``keys`` (B, 3) for the noise draws
+    (``noise_draw="toas"``; ``"parameter"`` uses ``z_par``, ``z_chi`` instead).  ``white``: inject
+    the noise model's noise (False: the background alone, fitted by GLS)."""
+    amp, w, psi = _sinusoids(kern, u, g, amplitude, spectrum, pulsar_term, n_sources, poly_sine)
+    x = _chebyshev_coefficients(amp, w, psi, *kern.band, kern.n_cheb)
+    y = x @ kern.Y.T
+    dp_gw = x @ kern.Q.T
+    if noise_draw == "parameter":
+        return _finish(kern, dp_gw, jnp.sum(y * y, -1), z_par, z_chi, white)
+    n = noise_draws(kern, keys) if white else None
+    return _gls_out(kern, *_gls_noise_finish(kern, dp_gw, y, n, white))
+
+
+def gls_direct_batch(kern: GLSKernel, spectrum, u, g, z_par, z_chi, keys, amplitude, *, pulsar_term: bool,
+                     white: bool, n_sources: int, poly_sine: bool, noise_draw: str):
+    """GLS direct path: explicit residuals (background + the drawn noise) at every TOA fitted by
+    :func:`jaxtiming.fit.gls_apply`; same inputs and outputs as :func:`gls_fast_batch`."""
+    from jaxtiming.fit import gls_apply
+
+    amp, w, psi = _sinusoids(kern, u, g, amplitude, spectrum, pulsar_term, n_sources, poly_sine)
+    R = direct_residuals(kern, amp, w, psi)
+    if noise_draw == "parameter":
+        dp, _, chi2 = gls_apply(kern.fac, R)
+        return _finish(kern, dp, chi2, z_par, z_chi, white)
+    if white:
+        R = R + noise_draws(kern, keys)
+    dp, _, chi2 = gls_apply(kern.fac, R)
+    return _gls_out(kern, dp, chi2)

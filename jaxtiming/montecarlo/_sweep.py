@@ -6,6 +6,13 @@ Randomness: every block of :data:`RNG_BLOCK` realisations of amplitude index ``i
 inputs from ``numpy.random.Generator(PCG64(SeedSequence(seed, spawn_key=(ia, block))))``
 (``ia`` replaced by 0 with ``common_random``), so the results do not depend on the chunk size,
 the order of the chunks, or an interruption (see :mod:`jaxtiming.io.results` for checkpoints).
+Further streams of the same block are numbered by a third spawn-key entry:
+``spawn_key=(ia, block, 1)``: the nonlinear paths' explicit white noise (numpy normals);
+``spawn_key=(ia, block, 2)``: a GLS sweep's noise model draws (``noise_draw="toas"``): its
+``generate_state(2)`` (uint32) is a JAX key, realisation j of the block (0 ≤ j < RNG_BLOCK) uses
+``jax.random.fold_in(key, j)`` and :func:`jaxtiming.noise.draw_noise` folds in each component's
+index (``inject_noise(key, model, RNG_BLOCK)`` gives the same block of draws).  A GLS sweep
+draws stream 0 exactly as the WLS sweep does, so with equal seeds both inject the same backgrounds.
 The draws are made on the host while the previous chunk runs (JAX dispatch is asynchronous).
 """
 
@@ -29,16 +36,19 @@ from jaxtiming.montecarlo._kernel import (
     N_UNIFORM,
     PulsarKernel,
     build_fourier_kernel,
+    build_gls_kernel,
     build_kernel,
     direct_batch,
     fast_batch,
     fourier_direct_batch,
     fourier_fast_batch,
+    gls_direct_batch,
+    gls_fast_batch,
     pad_kernel,
 )
 
 __all__ = ["SweepConfig", "sweep", "amplitude_grid", "draw_inputs", "draw_gaussian_inputs", "default_workers",
-           "auto_chunk", "RNG_BLOCK", "INNER_BATCH"]
+           "auto_chunk", "RNG_BLOCK", "INNER_BATCH", "noise_keys"]
 
 #: realisations per random-number block (a constant of the algorithm: changing it changes draws)
 RNG_BLOCK = 50
@@ -98,6 +108,9 @@ class SweepConfig:
     n_freqs: int = 200                  # Fourier bins of the Gaussian generator
     phase_wrap: bool = False            # emulate phase wrapping + phase tracking (iterated path)
     n_iter: int = 3                     # Gauss-Newton iterations of fit = "iterated"
+    fitter: str = "wls"                 # "wls" (white σ) or "gls" (the noise model's covariance)
+    noise: str | None = None            # GLS: the noise model's source ("par", a file); the model is sweep(noise=...)
+    noise_draw: str = "toas"            # GLS: "toas" (draw_noise at every TOA) or "parameter" (exact in distribution)
 
     def __post_init__(self):
         if isinstance(self.amplitudes, str):
@@ -135,6 +148,17 @@ class SweepConfig:
         from jaxtiming.gwb.spectra import as_spectrum
 
         as_spectrum(self.spectrum)          # an unknown or malformed spectrum fails here
+        if self.fitter not in ("wls", "gls"):
+            raise JaxtimingError(f"fitter must be 'wls' or 'gls', got {self.fitter!r}")
+        if self.noise_draw not in ("toas", "parameter"):
+            raise JaxtimingError(f"noise_draw must be 'toas' or 'parameter', got {self.noise_draw!r}")
+        if self.fitter == "wls" and (self.noise is not None or self.noise_draw != "toas"):
+            raise JaxtimingError("noise and noise_draw apply to the GLS sweep only (fitter = 'gls')")
+        if self.fitter == "gls":
+            if self.noise is None or not str(self.noise):
+                raise JaxtimingError("a GLS sweep needs a noise model: noise = 'par' or a noise file")
+            if self.nonlinear or self.generator != "planewave":
+                raise JaxtimingError("the GLS sweep uses the linearised fit and the plane-wave generator")
 
     def resolved(self) -> SweepConfig:
         """The configuration with the band filled in (explicit > the spectrum's > normal)."""
@@ -153,7 +177,13 @@ class SweepConfig:
         return self.fit == "iterated" or self.phase_wrap
 
     def to_json(self) -> str:
-        return json.dumps(asdict(self), sort_keys=True)
+        """JSON of the fields; the GLS fields only when not their defaults, so a WLS sweep's record
+        (and its checkpoint fingerprint) is what it was before they existed."""
+        d = asdict(self)
+        for k, v in _GLS_DEFAULTS.items():
+            if d[k] == v:
+                del d[k]
+        return json.dumps(d, sort_keys=True)
 
     @classmethod
     def from_dict(cls, d: dict) -> SweepConfig:
@@ -182,6 +212,18 @@ class SweepConfig:
         d["amplitudes"] = tuple(d["amplitudes"])
         d["band"] = None if d["band"] is None else tuple(d["band"])
         return cls(**d)
+
+
+_GLS_DEFAULTS = {"fitter": "wls", "noise": None, "noise_draw": "toas"}
+
+
+def noise_keys(seed: int, ia: int, block: int, out):
+    """The GLS noise keys of one RNG block (module notes): ``out`` (RNG_BLOCK, 3) uint32 rows
+    (key data of stream ``spawn_key=(ia, block, 2)``, index in the block)."""
+    key = np.random.SeedSequence(seed, spawn_key=(ia, block, 2)).generate_state(2, dtype=np.uint32)
+    out[:, :2] = key
+    out[:, 2] = np.arange(RNG_BLOCK, dtype=np.uint32)
+    return out
 
 
 def draw_inputs(seed: int, ia: int, block: int, n_sources: int, npar: int, dof: int, out=None):
@@ -227,6 +269,14 @@ def _pulsar_distance_m(psr, cfg) -> float:
 
 
 def _chunk_runner(kern, cfg):
+    if cfg.fitter == "gls":
+        return _jitted_runner("gls", cfg.path, (
+            ("pulsar_term", bool(cfg.pulsar_term and float(kern.dist_m) > 0)), ("white", cfg.white),
+            ("n_sources", cfg.sources), ("poly_sine", kern.poly_sine), ("noise_draw", cfg.noise_draw)))
+    return _wls_chunk_runner(kern, cfg)
+
+
+def _wls_chunk_runner(kern, cfg):
     """The jitted task program of a sweep's options.  The band, the pulsar distance and the
     spectrum's numbers are arguments (only the spectrum's kind is static) and the kernel's
     arrays are padded to bucket sizes, so the sweeps of a pulsar with the same fit share one
@@ -243,6 +293,8 @@ def _chunk_runner(kern, cfg):
 def _jitted_runner(generator, path, static):
     if generator == "fourier":
         fn = fourier_fast_batch if path == "fast" else fourier_direct_batch
+    elif generator == "gls":
+        fn = gls_fast_batch if path == "fast" else gls_direct_batch
     else:
         fn = fast_batch if path == "fast" else direct_batch
     kw = dict(static)
@@ -320,6 +372,22 @@ class _TaskRunner:
                       "chi2": np.asarray(res[2])[:n], "wrms_us": np.asarray(res[3])[:n]}
 
 
+class _GLSTaskRunner(_TaskRunner):
+    """Tasks of a GLS sweep: the plane-wave inputs of :class:`_TaskRunner` plus the noise keys
+    (stream 2, module notes) of every realisation."""
+
+    def inputs(self, task):
+        arrs = super().inputs(task)
+        ia, r0, r1 = task
+        keys = np.zeros((self.padded + RNG_BLOCK, 3), dtype=np.uint32)
+        if self.cfg.noise_draw == "toas":
+            for i, b in enumerate(range(r0 // RNG_BLOCK, -(-r1 // RNG_BLOCK))):
+                noise_keys(self.cfg.seed, 0 if self.cfg.common_random else ia, b,
+                           keys[i * RNG_BLOCK:(i + 1) * RNG_BLOCK])
+            keys[r1 - r0:] = 0
+        return arrs + [keys[:self.padded]]
+
+
 class _NonlinearRunner(_TaskRunner):
     """Tasks of the nonlinear options (in this process): explicit residuals, explicit white
     noise (its own random stream, spawn_key (ia, block, 1)), iterated refits."""
@@ -381,7 +449,9 @@ def _worker_tasks(job):
     if key not in _WORKER:
         _WORKER.clear()
         kern = kind.tree_unflatten(static, [jax.tree_util.tree_map(jnp.asarray, a) for a in arrays])
-        _WORKER[key] = _TaskRunner(kern, SweepConfig.from_json(cfg_json), chunk, npar=npar, dof=dof)
+        wcfg = SweepConfig.from_json(cfg_json)
+        _WORKER[key] = (_GLSTaskRunner if wcfg.fitter == "gls" else _TaskRunner)(kern, wcfg, chunk, npar=npar,
+                                                                                   dof=dof)
     runner = _WORKER[key]
     done, pending = [], None
     for task in list(tasks) + [None]:
@@ -422,6 +492,8 @@ def auto_chunk(cfg: SweepConfig, ntoa: int, npar: int, workers: int = 1) -> int:
     per = 8 * 4 * (4 * cfg.sources + npar + 2)
     if cfg.nonlinear:
         per += 8 * 6 * ntoa * (npar + 4)
+    if cfg.fitter == "gls" and cfg.noise_draw == "toas":
+        per += 8 * 8 * ntoa                 # the noise draws and their fit, a few N-vectors each
     budget = min(512 * 1024**2, available_memory_bytes() // (8 * max(1, workers)))
     n = max(RNG_BLOCK, (budget // per) // RNG_BLOCK * RNG_BLOCK)
     return int(min(n, RNG_BLOCK * math.ceil(cfg.realisations / RNG_BLOCK)))
@@ -439,7 +511,7 @@ def default_workers() -> int:
 
 
 def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progress=None,
-          t_s=None, workers: int = 1, M=None, share_programs: bool = False):
+          t_s=None, workers: int = 1, M=None, share_programs: bool = False, noise=None):
     """Run the grid for one pulsar.
 
     Parameters
@@ -458,6 +530,9 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     share_programs : pad the plane-wave kernel (zeros: exact) so that this pulsar's sweeps over
         other bands and fits run one compiled program (:func:`_shared_program_kernel`): fewer
         compilations for many small sweeps, more work for a narrow band's.  Results do not depend on it.
+    noise : :class:`~jaxtiming.noise.NoiseModel` of the pulsar's TOAs, for ``cfg.fitter == "gls"``
+        (its covariance is the GLS fit's and its draws the injected noise; ``cfg.noise`` names
+        where it came from, for the record).  Given with the WLS fitter: an error.
 
     Returns
     -------
@@ -468,6 +543,12 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     """
     cfg.validate()
     cfg = cfg.resolved()
+    if (noise is not None) != (cfg.fitter == "gls"):
+        raise JaxtimingError("a GLS sweep (fitter = 'gls') needs its noise model: sweep(psr, cfg, noise=NoiseModel)"
+                             if noise is None else "sweep(noise=...) needs fitter = 'gls' (the WLS sweep "
+                             "weights by the TOA uncertainties)")
+    if noise is not None and noise.ntoa != len(psr.toas):
+        raise JaxtimingError(f"sweep of {psr.name}: the noise model has {noise.ntoa} TOAs, the pulsar {len(psr.toas)}")
     t0 = time.perf_counter()
     A, R = len(cfg.amplitudes), cfg.realisations
     if chunk is None:
@@ -476,20 +557,22 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     workers = 1 if cfg.nonlinear else max(1, min(int(workers), n_tasks_max))
     pool = _start_pool(workers) if workers > 1 else None
     try:
-        return _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M, share_programs)
+        return _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M, share_programs, noise)
     finally:
         if pool is not None:
             pool.terminate()
 
 
-def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, share=False):
+def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, share=False, noise=None):
     if t_s is None:
         t_s = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
     M = psr.design_matrix() if M is None else np.asarray(M, dtype=np.float64)
     if M.shape != (len(psr.toas), len(psr.fit_names)):
         raise JaxtimingError(f"sweep of {psr.name}: design matrix of shape {M.shape}, expected "
                              f"({len(psr.toas)}, {len(psr.fit_names)})")
-    if cfg.generator == "fourier":
+    if cfg.fitter == "gls":
+        kern = build_gls_kernel(M, noise, t_s, tuple(cfg.band), dist_m=_pulsar_distance_m(psr, cfg))
+    elif cfg.generator == "fourier":
         from jaxtiming.gwb.spectra import as_spectrum
 
         kern = build_fourier_kernel(M, psr.toas.error_us * 1e-6, t_s, tuple(cfg.band), as_spectrum(cfg.spectrum),
@@ -512,9 +595,10 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
     ledger = TaskLedger(tasks, lambda t, part: _put(out, t, part), store=store, progress=progress, t0=t0)
     todo, finish, setup_s = ledger.todo, ledger.finish, ledger.setup_s
 
+    runner_cls = _GLSTaskRunner if cfg.fitter == "gls" else _TaskRunner
     if cfg.nonlinear or pool is None or len(todo) <= 1:
         runner = (_NonlinearRunner(psr, kern, cfg, chunk) if cfg.nonlinear
-                  else _TaskRunner(kern, cfg, chunk, share=share))
+                  else runner_cls(kern, cfg, chunk, share=share))
         pending = None
         for task in todo + [None]:
             nxt = runner.dispatch(task) if task is not None else None
@@ -522,7 +606,7 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
                 finish(*runner.collect(pending))
             pending = nxt
     else:
-        runner = _TaskRunner(kern, cfg, chunk, share=share)     # the workers get its (padded) kernel
+        runner = runner_cls(kern, cfg, chunk, share=share)      # the workers get its (padded) kernel
         if jax.config.jax_compilation_cache_dir:
             # compile the task program here, while the workers import; they find it in the
             # persistent cache instead of compiling it twice side by side
@@ -541,6 +625,7 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
     out["timing"] = {"setup_s": setup_s, "first_task_s": ledger.first_s or 0.0,
                      "total_s": time.perf_counter() - t0, "workers": workers,
                      "rank": kern.rank, "tasks": len(tasks),
+                     **({"fitter": "gls", "noise_draw": cfg.noise_draw} if cfg.fitter == "gls" else {}),
                      **({"n_cheb": kern.n_cheb} if hasattr(kern, "n_cheb") else {"n_coef": kern.n_coef})}
     return out
 
