@@ -377,6 +377,8 @@ def gls_whiten(fac: GLS, F, phi_s2, ecorr_weight_s2, r):
         wf = a / jnp.sqrt(phi_s2)[:, None]
     else:
         q, wf = x, jnp.zeros((0, x.shape[1]))
+    if ne == 0:                     # no ECORR epoch: b* = 0 (skips the scatter-add, slow on CPUs)
+        return jnp.concatenate([q / jnp.sqrt(d)[:, None], wf], axis=0).T.reshape(*r.shape[:-1], -1)
     z = jax.ops.segment_sum(q / d[:, None], epoch, num_segments=ne + 1)             # (ne + 1, m)
     bstar = c[:, None] * z
     ww = (q - bstar[epoch]) / jnp.sqrt(d)[:, None]

@@ -44,9 +44,8 @@ from jaxtiming.constants import C
 from jaxtiming.gwb.fourier import batched_sinusoid_sum, sincos
 
 __all__ = ["PulsarKernel", "build_kernel", "pad_kernel", "source_sinusoids", "fast_batch", "direct_batch",
-           "GLSKernel", "NoiseArrays", "build_gls_kernel", "gls_fast_batch", "gls_direct_batch", "noise_draws",
-           "NOISE_DRAWS",
-           "direct_residuals", "N_UNIFORM"]
+           "direct_residuals", "N_UNIFORM", "GLSKernel", "NoiseArrays", "Whitener", "build_gls_kernel",
+           "gls_fast_batch", "gls_direct_batch", "noise_draws", "NOISE_DRAWS"]
 
 TWO_PI = 2.0 * math.pi
 #: random inputs per source: u₁, u₂, u₃ uniform and g normal
@@ -477,6 +476,72 @@ class NoiseArrays:
 
 @jax.tree_util.register_pytree_node_class
 @dataclass(frozen=True)
+class Whitener:
+    """:func:`jaxtiming.fit.gls_whiten` with its solves precomputed for batches of residuals:
+    a* = r Awᵀ (Aw = Σ⁻¹Gᵀ, (k, N), one product instead of a triangular solve per batch), the
+    epoch sums as gathers over ``members`` (n_epoch, most TOAs of an epoch; index N: none)
+    instead of a scatter-add.  Same algebra, so equal to gls_whiten to rounding."""
+
+    Aw: jax.Array         # (k, N)
+    F: jax.Array          # (N, k)
+    inv_sqrt_phi: jax.Array   # (k,)
+    inv_d: jax.Array      # (N,)
+    inv_sqrt_d: jax.Array     # (N,)
+    epoch: jax.Array      # (N,) epoch, n_epoch for none
+    members: jax.Array    # (n_epoch, m) TOA indices, N for padding
+    c: jax.Array          # (n_epoch + 1,) Sherman–Morrison coefficients (0 for none)
+    we: jax.Array         # (n_epoch,) √J / (1 + J s)
+
+    def tree_flatten(self):
+        return (self.Aw, self.F, self.inv_sqrt_phi, self.inv_d, self.inv_sqrt_d, self.epoch, self.members,
+                self.c, self.we), None
+
+    @classmethod
+    def tree_unflatten(cls, aux, ch):
+        return cls(*ch)
+
+    @classmethod
+    def build(cls, fac, F, phi, J):
+        d, epoch, c = (np.asarray(x) for x in (fac.d, fac.epoch, fac.c))
+        N, ne = len(d), len(c) - 1
+        if F.shape[1]:
+            import scipy.linalg
+
+            G, ssc = np.asarray(fac.G), np.asarray(fac.ssc)
+            Aw = scipy.linalg.cho_solve((np.asarray(fac.Lsig), True), G.T / ssc[:, None]) / ssc[:, None]
+        else:
+            Aw = np.zeros((0, N))
+        counts = np.bincount(epoch, minlength=ne + 1)[:ne]
+        members = np.full((ne, int(counts.max()) if ne else 0), N, dtype=np.int64)
+        for e in range(ne):
+            idx = np.flatnonzero(epoch == e)
+            members[e, :len(idx)] = idx
+        J = np.asarray(J, dtype=np.float64)
+        s_e = np.bincount(epoch, weights=1.0 / d, minlength=ne + 1)[:ne]
+        return cls(Aw=jnp.asarray(Aw), F=jnp.asarray(F), inv_sqrt_phi=jnp.asarray(1.0 / np.sqrt(phi)),
+                   inv_d=jnp.asarray(1.0 / d), inv_sqrt_d=jnp.asarray(1.0 / np.sqrt(d)), epoch=jnp.asarray(epoch),
+                   members=jnp.asarray(members), c=jnp.asarray(c), we=jnp.asarray(np.sqrt(J) / (1.0 + J * s_e)))
+
+    def __call__(self, r):
+        """w(r) for r (B, N) → (B, N + k + n_epoch), |w(r)|² = rᵀC⁻¹r."""
+        if self.Aw.shape[0]:
+            a = r @ self.Aw.T
+            q = r - a @ self.F.T
+            wf = a * self.inv_sqrt_phi
+        else:
+            q, wf = r, r[:, :0]
+        ne = self.we.shape[0]
+        if ne == 0:
+            return jnp.concatenate([q * self.inv_sqrt_d, wf], axis=-1)
+        qd = jnp.concatenate([q * self.inv_d, jnp.zeros_like(q[:, :1])], axis=-1)      # index N: 0
+        z = jnp.sum(qd[:, self.members], axis=-1)                                       # (B, ne)
+        bstar = jnp.concatenate([self.c[:ne] * z, jnp.zeros_like(z[:, :1])], axis=-1)
+        ww = (q - bstar[:, self.epoch]) * self.inv_sqrt_d
+        return jnp.concatenate([ww, wf, self.we * z], axis=-1)
+
+
+@jax.tree_util.register_pytree_node_class
+@dataclass(frozen=True)
 class GLSKernel:
     """One pulsar's GLS fit and plane-wave fast-path basis (a pytree; see the section notes).
 
@@ -499,10 +564,11 @@ class GLSKernel:
     dof: jax.Array
     fac: object
     noise: NoiseArrays
+    whiten: Whitener
 
     def tree_flatten(self):
         return (self.P, self.M, self.weights, self.L, self.formal_error, self.Q, self.Y, self.Uw, self.tau,
-                self.band, self.dist_m, self.dof, self.fac, self.noise), None
+                self.band, self.dist_m, self.dof, self.fac, self.noise, self.whiten), None
 
     @classmethod
     def tree_unflatten(cls, aux, ch):
@@ -544,7 +610,8 @@ def build_gls_kernel(M, noise_model, t_s, band, *, dist_m, svd_rtol=1e-15) -> GL
                      formal_error=jnp.asarray(np.sqrt(np.diag(cov))), Q=jnp.asarray(Qp), Y=jnp.asarray(Yp),
                      Uw=jnp.asarray(Uw), tau=jnp.asarray(tau), band=jnp.asarray([float(b) for b in band]),
                      dist_m=jnp.asarray(float(dist_m)), dof=jnp.asarray(float(M.shape[0] - M.shape[1])),
-                     fac=fac, noise=na)
+                     fac=fac, noise=na, whiten=Whitener.build(fac, np.asarray(na.F), np.asarray(na.phi),
+                                                              np.asarray(na.J)))
 
 
 def noise_draws(kern: GLSKernel, keys):
@@ -562,14 +629,11 @@ def noise_draws(kern: GLSKernel, keys):
 
 def _gls_noise_finish(kern, dp_gw, y, n, white: bool):
     """Fast path: the drawn noise ``n`` (B, N) fitted by P and its χ² terms (section notes)."""
-    from jaxtiming.fit import gls_whiten
-
     if not white:
         return dp_gw, jnp.sum(y * y, -1)
     dpn = n @ kern.P.T
     post = n - dpn @ kern.M.T
-    na = kern.noise
-    wn = gls_whiten(kern.fac, na.F, na.phi, na.J, post)
+    wn = kern.whiten(post)
     t = wn @ kern.Uw.T
     return dp_gw + dpn, jnp.sum(y * y, -1) + 2.0 * jnp.sum(y * t, -1) + jnp.sum(wn * wn, -1)
 
