@@ -288,6 +288,35 @@ def _cmd_sweep_array(a, cfg, t_start: float) -> None:
           f"{tm['tasks']} tasks{f', {resumed} resumed' if resumed else ''})")
 
 
+def _sweep_noise_model(a, psr, inputs):
+    """The GLS sweep's noise model from ``--noise`` (``par``, a JSON noise dictionary or a NANOGrav
+    ``PSR_noise.txt``), strict: a file for another pulsar, or a term selecting no TOA (a backend
+    no TOA carries), is a one-line error.  The file's checksum joins ``inputs``."""
+    import re
+
+    from jaxtiming.errors import NoiseError
+    from jaxtiming.io.results import file_sha256
+    from jaxtiming.noise import noise_model_for
+
+    src = a.noise or "par"
+    if src != "par":
+        if not os.path.isfile(src):
+            raise JaxtimingError(f"--noise {src}: no such file (give 'par' or a noise file)")
+        inputs["noise"], inputs["noise_sha256"] = str(src), file_sha256(src)
+        names = {psr.name} | {ln.raw_tokens[0] for ln in psr.par.lines
+                              if ln.key.upper() in ("PSR", "PSRJ", "PSRB") and ln.raw_tokens}
+        m = re.match(r"(.+?)_noise\.txt$", os.path.basename(src))
+        if not src.endswith(".json") and m and m.group(1) not in names:
+            raise JaxtimingError(f"--noise {src}: a noise file of pulsar {m.group(1)}, not of {psr.name}")
+    spec = _noise_spec(a, psr)
+    if src != "par" and not (spec.white or spec.red or spec.dm or spec.gw):
+        raise JaxtimingError(f"--noise {src}: no noise terms for pulsar {psr.name} (a file of another pulsar?)")
+    try:
+        return noise_model_for(psr, spec, strict=True)
+    except NoiseError as exc:
+        raise NoiseError(f"--noise {src}: {exc}") from None
+
+
 def _cmd_sweep(a):
     import hashlib
     import time
@@ -296,28 +325,37 @@ def _cmd_sweep(a):
     from jaxtiming.montecarlo import PartStore, SweepConfig, amplitude_grid, default_workers, sweep
 
     t0 = time.perf_counter()
+    if a.fitter != "gls" and (a.noise is not None or a.noise_draw is not None):
+        raise JaxtimingError("--noise and --noise-draw need --fitter gls (the WLS sweep weights by the TOA "
+                             "uncertainties and draws white noise)")
+    gls = dict(fitter="gls", noise=str(a.noise or "par"), noise_draw=a.noise_draw or "toas") if a.fitter == "gls" else {}
     cfg = SweepConfig(amplitudes=amplitude_grid(a.amplitudes), realisations=a.realisations,
                       sources=a.sources, spectrum=a.spectrum, band=_band(a.band), generator=a.generator,
                       white=not a.no_white, pulsar_term=not a.no_pulsar_term,
                       common_random=a.common_random, fit=a.fit, path=a.path, seed=a.seed,
-                      distance_kpc=a.distance_kpc, n_freqs=a.n_freqs, phase_wrap=a.phase_wrap)
+                      distance_kpc=a.distance_kpc, n_freqs=a.n_freqs, phase_wrap=a.phase_wrap, **gls)
     cfg = cfg.resolved()
     _output_file(a.output)
     if a.array or a.dask or len(a.par or []) > 1 or len(a.tim or []) > 1:
+        if gls:
+            raise JaxtimingError("--fitter gls sweeps one pulsar (the array mode fits by WLS)")
         return _cmd_sweep_array(a, cfg, _T_START)
     a.par, a.tim = (a.par or [None])[0], (a.tim or [None])[0]
     psr, inputs = _load_target(a)
+    nm = _sweep_noise_model(a, psr, inputs) if gls else None
     fp = hashlib.sha256((cfg.to_json() + json.dumps(inputs, sort_keys=True)).encode()).hexdigest()
     store = PartStore(str(a.output) + ".parts", fp)
     resumed = store.n_parts
     workers = a.workers if a.workers is not None else default_workers()
-    out = sweep(psr, cfg, chunk=a.chunk, store=store, progress=_Progress(psr.name), workers=workers)
+    out = sweep(psr, cfg, chunk=a.chunk, store=store, progress=_Progress(psr.name), workers=workers, noise=nm)
     executor = "single" if out["timing"]["workers"] == 1 else f"processes:{out['timing']['workers']}"
     out["timing"]["startup_s"] = t0 - _T_START
     out["timing"]["command_s"] = time.perf_counter() - _T_START
+    noise_attrs = ({"fitter": "gls", "noise": cfg.noise, "noise_components": ",".join(nm.components()),
+                    "noise_draw": cfg.noise_draw} if gls else {"fitter": "wls"})
     write_results(a.output, out, config_json=cfg.to_json(), seed=cfg.seed, inputs=inputs,
                   executor=executor, pulsar=psr.name,
-                  extra_attrs={"n_tasks": out["timing"]["tasks"], "resumed_tasks": resumed})
+                  extra_attrs={"n_tasks": out["timing"]["tasks"], "resumed_tasks": resumed, **noise_attrs})
     store.remove()
     tm = out["timing"]
     print(f"{psr.name}: {len(cfg.amplitudes)} amplitudes x {cfg.realisations} realisations x "
@@ -634,6 +672,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--path", default="fast", choices=["fast", "direct"],
                    help="exact fast path (default) or explicit residuals at every TOA")
     p.add_argument("--distance-kpc", type=_positive, help="pulsar distance for the pulsar term (default 1/PX)")
+    p.add_argument("--fitter", default="wls", choices=["wls", "gls"],
+                   help="wls: weights 1/sigma^2, white noise (default); gls: the noise model's covariance, its "
+                        "noise injected")
+    p.add_argument("--noise", help="noise model of --fitter gls: 'par' (the par file's keys; default), a NANOGrav "
+                                   "PSR_noise.txt, or an enterprise JSON noise dictionary")
+    p.add_argument("--nmodes", type=_count, default=30, help="Fourier modes of red/DM noise without TNRedC/TNDMC")
+    p.add_argument("--noise-draw", choices=["toas", "parameter"], default=None,
+                   help="gls: draw the noise model at every TOA (toas, default) or where it is exact in "
+                        "distribution, in parameter space (parameter: as fast as the WLS sweep)")
     p.add_argument("--chunk", type=_count, help="realisations per task (multiple of 50; default all of one amplitude)")
     p.add_argument("--workers", type=_count, help="processes (default: the CPU cores)")
     p.add_argument("-o", "--output", required=True, help="results file (NetCDF-4)")
