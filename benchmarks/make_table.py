@@ -99,7 +99,25 @@ def _row_release(d):
             f"{_s(z['pint_s'])} (×{z['speedup_cold']:.2g} cold, ×{z['speedup_warm']:.2g} warm)")
 
 
-ROWS = {"bench_release.json": _row_release, "array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,
+def _row_gls_sweep(d):
+    med, rat = d["median_wall_s"], d["ratio_to_wls"]
+    return (f"J0437-4715, {d['grid']} × {d['realisations']} × {d['sources']} sources; WLS vs GLS (red + DM noise) "
+            f"in one run",
+            f"WLS {_s(med['wls'])}, GLS noise at the TOAs {_s(med['gls_toas'])} "
+            f"(×{rat['gls_toas']['median_wall']:.2f}), GLS noise in parameter space {_s(med['gls_parameter'])} "
+            f"(×{rat['gls_parameter']['median_wall']:.2f}); medians of {len(d['runs']['wls'])}")
+
+
+def _row_gls_sweep_predict(d):
+    per = "; ".join(f"{k} {p['comparisons']} parameters, max /z/ {p['max_abs_z']:.2f}, sweep {_s(p['sweep_s'])}"
+                    for k, p in d["pulsars"].items())
+    first = next(iter(d["pulsars"].values()))
+    return (f"GLS sweep MC ({first['realisations']} realisations) vs predict --fitter gls, A = {d['amplitude']:g}",
+            per)
+
+
+ROWS = {"gls_sweep.json": _row_gls_sweep, "gls_sweep_predict.json": _row_gls_sweep_predict,
+        "bench_release.json": _row_release, "array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,
         "pint_comparison.json": _row_pint, "planewave.json": _row_planewave, "predict.json": _row_predict,
         "sweep.json": _row_sweep, "sweep_cold.json": _row_sweep}
 

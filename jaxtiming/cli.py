@@ -328,7 +328,8 @@ def _cmd_sweep(a):
     if a.fitter != "gls" and (a.noise is not None or a.noise_draw is not None):
         raise JaxtimingError("--noise and --noise-draw need --fitter gls (the WLS sweep weights by the TOA "
                              "uncertainties and draws white noise)")
-    gls = dict(fitter="gls", noise=str(a.noise or "par"), noise_draw=a.noise_draw or "toas") if a.fitter == "gls" else {}
+    gls = ({"fitter": "gls", "noise": str(a.noise or "par"), "noise_draw": a.noise_draw or "toas"}
+           if a.fitter == "gls" else {})
     cfg = SweepConfig(amplitudes=amplitude_grid(a.amplitudes), realisations=a.realisations,
                       sources=a.sources, spectrum=a.spectrum, band=_band(a.band), generator=a.generator,
                       white=not a.no_white, pulsar_term=not a.no_pulsar_term,

@@ -1,9 +1,13 @@
 """Generate the WLS sweep expectation with the unmodified code of /work/main (run from /work/main)."""
-import subprocess, sys, json
+import subprocess
+import sys
+
 import numpy as np
-import jaxtiming
+
+import jaxtiming  # noqa: F401  (float64)
 from jaxtiming.montecarlo import SweepConfig, sweep
 from jaxtiming.paper.builtin import builtin_pulsar
+
 psr = builtin_pulsar("J0437-4715")
 out = {}
 for path in ("fast", "direct"):
