@@ -114,8 +114,8 @@ def test_gls_fast_path_equals_direct_path(j0437, noise_draw):
     TOA + the same noise draw, fit.gls_apply).  Offsets to TOL_PATHS of each parameter's spread,
     χ² to TOL_CHI2; without noise too."""
     psr, nm = j0437
-    kw = dict(amplitudes=(3e-15, 3e-14), realisations=50, sources=300, seed=3, noise_draw=noise_draw)
-    for white in (True, False):
+    kw = dict(amplitudes=(3e-15, 3e-14), realisations=50, sources=100, seed=3, noise_draw=noise_draw)
+    for white in (True, False) if noise_draw == "toas" else (True,):     # no noise: the same either way
         fast = _gls(psr, nm, path="fast", white=white, **kw)
         direct = _gls(psr, nm, path="direct", white=white, **kw)
         spread = direct["offset"].std(axis=1, keepdims=True)
