@@ -96,12 +96,16 @@ def main():
                                    "uptime_before": up, "message": msg})
                 print(f"repeat {r} {name}: {wall:.1f} s wall (set-up {timing['setup_s']:.1f}, first task "
                       f"{timing['first_task_s']:.1f}, rest {run_s:.1f}); {up}", flush=True)
+            _write(runs, grid, shape, up0, None)          # the repeats so far (a long run may be cut short)
+    _write(runs, grid, shape, up0, compile_split())
+
+
+def _write(runs, grid, shape, up0, comp):
     med = {k: statistics.median(x["wall_s"] for x in v) for k, v in runs.items()}
     med_run = {k: statistics.median(x["run_s"] for x in v) for k, v in runs.items()}
     ratios = {k: {"median_wall": med[k] / med["wls"], "median_run": med_run[k] / med_run["wls"],
                   "per_repeat_wall": [x["wall_s"] / w["wall_s"] for x, w in zip(runs[k], runs["wls"])]}
               for k in VARIANTS if k != "wls"}
-    comp = compile_split()
     import jax
     import numpy as np
 
@@ -117,7 +121,7 @@ def main():
         "versions": {"jax": jax.__version__, "numpy": np.__version__},
         "uptime_start": up0, "uptime_end": _uptime(),
         "runs": runs, "median_wall_s": med, "median_run_s": med_run, "ratio_to_wls": ratios,
-        "compile_in_process": comp, "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "repeats": len(runs["wls"]), "compile_in_process": comp, "date": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
     print(f"\n{'variant':14s} {'wall s (median)':>16s} {'run s (median)':>15s} {'x WLS wall':>11s}")
     for k in VARIANTS:
