@@ -109,12 +109,12 @@ def test_whitening_map_gives_the_inverse_covariance_quadratic_form():
 
 @pytest.mark.parametrize("noise_draw", ["toas", "parameter"])
 def test_gls_fast_path_equals_direct_path(j0437, noise_draw):
-    """J0437-4715 with red + DM noise (IPTA DR2), 2 amplitudes × 50 realisations: the same inputs
+    """J0437-4715 with red + DM noise (IPTA DR2), 3 amplitudes × 50 realisations: the same inputs
     through the fast path (P X, whitened SVD basis) and the direct path (explicit residuals at every
     TOA + the same noise draw, fit.gls_apply).  Offsets to TOL_PATHS of each parameter's spread,
     χ² to TOL_CHI2; without noise too."""
     psr, nm = j0437
-    kw = dict(amplitudes=(3e-15, 3e-14), realisations=50, sources=100, seed=3, noise_draw=noise_draw)
+    kw = dict(amplitudes=(3e-15, 3e-14, 1e-13), realisations=50, sources=100, seed=3, noise_draw=noise_draw)
     for white in (True, False) if noise_draw == "toas" else (True,):     # no noise: the same either way
         fast = _gls(psr, nm, path="fast", white=white, **kw)
         direct = _gls(psr, nm, path="direct", white=white, **kw)
