@@ -83,17 +83,34 @@ class PulsarImpact:
     seconds: dict = field(default_factory=dict)
     maps: dict | None = None
 
+    def restricted(self, js) -> PulsarImpact:
+        """The same prediction for the parameters ``js`` only (rows of every array)."""
+        from dataclasses import replace
+
+        js = list(js)
+        return replace(self, names=tuple(self.names[j] for j in js), units=tuple(self.units[j] for j in js),
+                       published_value=self.published_value[js], published_error=self.published_error[js],
+                       formal_error={f: v[js] for f, v in self.formal_error.items()},
+                       noise_cov={f: v[np.ix_(js, js)] for f, v in self.noise_cov.items()},
+                       G={f: v[js] for f, v in self.G.items()},
+                       maps=None if self.maps is None else {f: v[js] for f, v in self.maps.items()})
+
     def gwb_cov(self, fit: str, amplitude: float | None = None) -> np.ndarray:
         """(k, k) covariance of the offsets the background alone induces in ``fit``."""
         s = 1.0 if amplitude is None else (float(amplitude) / self.amplitude) ** 2
         G = self.G[fit]
         return s * (G * self.v) @ G.T
 
+    def gwb_var(self, fit: str, amplitude: float | None = None) -> np.ndarray:
+        """The diagonal of :meth:`gwb_cov` (k,), without the k × k product."""
+        s = 1.0 if amplitude is None else (float(amplitude) / self.amplitude) ** 2
+        return s * np.sum(self.G[fit] ** 2 * self.v, axis=1)
+
     def total_std(self, fit: str, amplitude: float | None = None) -> np.ndarray:
-        return np.sqrt(np.diag(self.noise_cov[fit]) + np.diag(self.gwb_cov(fit, amplitude)))
+        return np.sqrt(np.diag(self.noise_cov[fit]) + self.gwb_var(fit, amplitude))
 
     def gwb_std(self, fit: str, amplitude: float | None = None) -> np.ndarray:
-        return np.sqrt(np.diag(self.gwb_cov(fit, amplitude)))
+        return np.sqrt(self.gwb_var(fit, amplitude))
 
     def ratio(self, fit: str, amplitude: float | None = None) -> np.ndarray:
         """True spread / formal error of every parameter under noise + background."""

@@ -146,16 +146,22 @@ def correlation_table(impacts, mc=None, fit: str = "gls", amplitude=None):
     H = hd_matrix([p.direction for p in impacts])
     n = len(idx)
     C = np.zeros((n, n))
-    for a in range(n):
-        ia, ja = idx[a]
-        pa = impacts[ia]
-        for b in range(a, n):
-            ib, jb = idx[b]
+    rows = {}                                   # pulsar → (positions in idx, parameter indices)
+    for a, (i, j) in enumerate(idx):
+        rows.setdefault(i, ([], []))
+        rows[i][0].append(a)
+        rows[i][1].append(j)
+    for ia, (pos_a, js_a) in rows.items():
+        pa = impacts[ia].restricted(js_a)       # the correlated rows only: k ~ 7, not ~100
+        for ib, (pos_b, js_b) in rows.items():
+            if ib < ia:
+                continue
             if ia == ib:
-                c = pa.noise_cov[fit][ja, jb] + pa.gwb_cov(fit, amplitude)[ja, jb]
+                c = pa.noise_cov[fit] + pa.gwb_cov(fit, amplitude)
             else:
-                c = cross_covariance(pa, impacts[ib], fit, H[ia, ib], amplitude)[ja, jb]
-            C[a, b] = C[b, a] = c
+                c = cross_covariance(pa, impacts[ib].restricted(js_b), fit, H[ia, ib], amplitude)
+            C[np.ix_(pos_a, pos_b)] = c
+            C[np.ix_(pos_b, pos_a)] = c.T
     d = np.sqrt(np.diag(C))
     rho = C / np.outer(d, d)
     mc_rho, R = None, None
