@@ -343,13 +343,28 @@ def _cmd_sweep_one(a, cfg, t0) -> None:
 
 
 def _cmd_inject(a):
+    if a.array is not None:
+        return _cmd_inject_array(a)
+    if a.par is None or a.tim is None:
+        raise JaxtimingError("inject needs --par and --tim (one pulsar) or --array DIR (a release)")
+    for opt, v in (("--noise", a.noise), ("--no-noise", a.no_noise or None), ("--pulsars", a.pulsars)):
+        if v is not None:
+            raise JaxtimingError(f"{opt} applies to --array only")
     from jaxtiming.io.tim import write_tim
     from jaxtiming.montecarlo import config_json, inject_residuals, shifted_tim
     from jaxtiming.pulsar import load_pulsar
 
     out = _output_file(a.output, ".tim", ".npz")
+    spectrum = a.spectrum or "powerlaw"
+    amplitude = a.amplitude
+    if amplitude is None:
+        from jaxtiming.gwb.spectra import as_spectrum
+
+        amplitude = as_spectrum(spectrum).amplitude
+        if amplitude is None:
+            raise JaxtimingError(f"--spectrum {spectrum} quotes no amplitude; give --amplitude")
     psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem)
-    res, cfg = inject_residuals(psr, a.amplitude, spectrum=a.spectrum, band=_band(a.band), sources=a.sources,
+    res, cfg = inject_residuals(psr, amplitude, spectrum=spectrum, band=_band(a.band), sources=a.sources,
                                 generator=a.generator, pulsar_term=not a.no_pulsar_term,
                                 realisations=a.realisations, seed=a.seed, distance_kpc=a.distance_kpc)
     if out.endswith(".npz"):
@@ -362,6 +377,24 @@ def _cmd_inject(a):
     for name, r in zip(names, res):
         write_tim(shifted_tim(psr.tim, r), name)
     print(f"wrote {len(names)} tim file(s) with the background added: {names[0]}{' ...' if len(names) > 1 else ''}")
+
+
+def _cmd_inject_array(a):
+    """``inject --array DIR -o OUTDIR``: a simulated release (par + tim per pulsar and realisation,
+    noise.json, injection.json)."""
+    from jaxtiming.simulate.release import InjectArrayConfig, inject_release
+
+    for opt, v in (("--par", a.par), ("--tim", a.tim)):
+        if v is not None:
+            raise JaxtimingError(f"give either --array DIR or --par/--tim, not both ({opt})")
+    if a.generator != "planewave":
+        raise JaxtimingError("--array uses the plane-wave generator (one shared source set per realisation)")
+    cfg = InjectArrayConfig(array=a.array, noise_dir=a.noise, realisations=a.realisations, seed=a.seed,
+                            amplitude=a.amplitude, spectrum=a.spectrum or "ng15", band=_band(a.band),
+                            sources=a.sources, pulsar_term=not a.no_pulsar_term, distance_kpc=a.distance_kpc,
+                            noise=not a.no_noise, ephem=a.ephem, clock_dir=a.clock_dir,
+                            pulsars=tuple(x for x in a.pulsars.split(",") if x) if a.pulsars else None)
+    inject_release(cfg, a.output, log=lambda m: print(m, flush=True))
 
 
 def _predict_spectrum_and_amplitudes(a):
@@ -616,11 +649,21 @@ def build_parser() -> argparse.ArgumentParser:
     _add_clock(p)
     p.set_defaults(func=_cmd_fit)
 
-    p = sub.add_parser("inject", help="add a GW background to the TOAs (.tim) or write its residuals (.npz)")
-    p.add_argument("--par", required=True)
-    p.add_argument("--tim", required=True)
-    p.add_argument("--amplitude", type=_positive, required=True, help="A of h_c at f = 1/yr")
-    p.add_argument("--spectrum", default="powerlaw", help="powerlaw | broken:MODEL | ultralow")
+    p = sub.add_parser("inject", help="add a GW background to the TOAs (.tim) or write its residuals (.npz); "
+                                      "--array: a simulated release (par + tim per pulsar, enterprise noise JSON)")
+    p.add_argument("--par")
+    p.add_argument("--tim")
+    p.add_argument("--array", metavar="DIR",
+                   help="every par/tim pair of a release directory: one shared background per realisation plus "
+                        "each pulsar's release noise, written to -o OUTDIR (real_NNNN/PSR.par, PSR.tim, "
+                        "noise.json, injection.json)")
+    p.add_argument("--noise", metavar="DIR", help="with --array: the PSR_noise.txt files (default: DIR itself)")
+    p.add_argument("--no-noise", action="store_true", help="with --array: inject the background only")
+    p.add_argument("--pulsars", help="with --array: comma-separated subset of the pulsars")
+    p.add_argument("--amplitude", type=_positive, help="A of h_c at f = 1/yr (default: the spectrum's own, "
+                                                       "e.g. ng15's 2.4e-15)")
+    p.add_argument("--spectrum", default=None,
+                   help="powerlaw | red:GAMMA | ng15 | broken:MODEL | ultralow (default powerlaw; ng15 with --array)")
     p.add_argument("--band", help="FLO:FHI [Hz] (default: the spectrum's band, else 1e-9:1e-7)")
     p.add_argument("--sources", type=_count, default=1000)
     p.add_argument("--generator", default="planewave", choices=["planewave", "fourier"])
@@ -628,7 +671,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--distance-kpc", type=_positive, help="pulsar distance (default 1/PX)")
     p.add_argument("--realisations", type=_count, default=1)
     p.add_argument("--seed", type=_seed, default=0)
-    p.add_argument("-o", "--output", required=True)
+    p.add_argument("-o", "--output", required=True, help="OUT.tim | OUT.npz; with --array a new or empty directory")
     _add_clock(p)
     p.set_defaults(func=_cmd_inject)
 

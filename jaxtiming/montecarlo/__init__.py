@@ -3,7 +3,8 @@
 Public API (everything else here is private to the package):
 
 * :func:`sweep` and :class:`SweepConfig` — one pulsar, amplitudes × realisations;
-* :func:`sweep_array` — an array with one shared (Hellings–Downs correlated) background;
+* :func:`sweep_array` — an array with one shared (Hellings–Downs correlated) background, and
+  :func:`inject_array_residuals` — that background as residuals at every pulsar's TOAs;
 * :func:`inject_residuals` — the backgrounds a sweep injects, as residuals at the TOAs (one
   random-number convention: equal seeds, equal backgrounds), and :func:`shifted_tim`;
 * :func:`amplitude_grid`, :func:`default_workers`, :func:`auto_chunk`, :func:`parse_dask`;
@@ -19,7 +20,7 @@ The package is called ``montecarlo`` rather than ``sweep`` so that ``jaxtiming.s
 function.
 """
 
-from jaxtiming.montecarlo._array import ArrayPartStore, build_array_kernel, sweep_array
+from jaxtiming.montecarlo._array import ArrayPartStore, build_array_kernel, inject_array_residuals, sweep_array
 from jaxtiming.montecarlo._checkpoint import PartStore, TaskLedger
 from jaxtiming.montecarlo._dask import parse_dask
 from jaxtiming.montecarlo._inject import config_json, inject_residuals, shifted_tim
@@ -27,4 +28,4 @@ from jaxtiming.montecarlo._sweep import RNG_BLOCK, SweepConfig, amplitude_grid, 
 
 __all__ = ["sweep", "SweepConfig", "sweep_array", "build_array_kernel", "amplitude_grid", "default_workers",
            "auto_chunk", "parse_dask", "ArrayPartStore", "RNG_BLOCK", "PartStore", "TaskLedger",
-           "inject_residuals", "shifted_tim", "config_json"]
+           "inject_residuals", "inject_array_residuals", "shifted_tim", "config_json"]

@@ -51,7 +51,7 @@ from jaxtiming.montecarlo._kernel import white_finish
 from jaxtiming.montecarlo._sweep import INNER_BATCH, RNG_BLOCK
 
 __all__ = ["ArrayKernel", "build_array_kernel", "sweep_array", "array_batch", "array_residuals",
-           "draw_array_inputs", "injected_residuals", "ArrayPartStore", "array_tasks"]
+           "draw_array_inputs", "injected_residuals", "inject_array_residuals", "ArrayPartStore", "array_tasks"]
 
 #: random uniforms per source: cos θ, φ, log-frequency fraction, phase
 N_UNIFORM = 4
@@ -435,6 +435,52 @@ def injected_residuals(kern: ArrayKernel, cfg, *, amplitude_index: int = 0, r0: 
               n_sources=c.sources)
     fn = jax.jit(lambda k, u, g, a: array_residuals(k, u, g, a, **kw))
     return np.asarray(fn(kern, u, g, c.amplitudes[amplitude_index]))[:r1 - r0]
+
+
+def inject_array_residuals(pulsars, cfg, *, amplitude_index: int = 0, ref_mjd: float | None = None,
+                           default_distance_kpc: float | None = None):
+    """The shared GWB of an array, as residuals at every pulsar's own TOAs.
+
+    Realisation r of ``cfg`` (amplitude ``cfg.amplitudes[amplitude_index]``) is the background
+    :func:`sweep_array` injects in its realisation r for the same pulsars, seed and options (the
+    same random numbers: :func:`draw_array_inputs`, one common time origin ``ref_mjd``), so it is
+    Hellings–Downs correlated across the array.  No fit is set up: only the pulsars' TDB times,
+    directions and distances enter.
+
+    The pulsar term's distance is ``cfg.distance_kpc``, else 1/PX; a pulsar without a positive PX
+    is an error unless ``default_distance_kpc`` is given, which it then gets (only the pulsar
+    term's phase depends on the distance: for L ≫ c/f the pulsar terms are uncorrelated between
+    pulsars and with the earth term whatever L is).
+
+    Returns ``(residuals, info)``: a list of (R, N_p) arrays [s] (mean over each pulsar's TOAs
+    removed) in the order of ``pulsars``, and :func:`build_array_kernel`'s ``info``
+    (``names``, ``ntoa``, ``ref_mjd``, ...) with ``distance_m`` (per pulsar; 0 without the pulsar
+    term) and ``default_distance`` (the names of the pulsars given ``default_distance_kpc``) added.
+    """
+    pulsars = list(pulsars)
+    cfg = replace(cfg, path="direct").resolved()       # the fast path's basis is for fits only
+    _check_config(cfg)
+    if not 0 <= amplitude_index < len(cfg.amplitudes):
+        raise JaxtimingError(f"amplitude_index {amplitude_index} outside the {len(cfg.amplitudes)} amplitude(s)")
+    from jaxtiming.constants import KPC_M
+
+    bad = ([p.name for p in pulsars if not p.params.get("PX", 0.0) > 0]
+           if cfg.pulsar_term and cfg.distance_kpc is None else [])
+    if bad and default_distance_kpc is None:
+        raise JaxtimingError(f"{', '.join(bad)}: the pulsar term needs a distance and the par file has no "
+                             "positive PX; give a distance (--distance-kpc) or switch the pulsar term off")
+    maps = [{"names": ("none",), "P": np.zeros((1, len(p.toas))), "noise_cov": np.zeros((1, 1)),
+             "formal_error": np.zeros(1)} for p in pulsars]
+    for p, mp in zip(pulsars, maps):
+        if p.name in bad:
+            mp["distance_m"] = float(default_distance_kpc) * KPC_M
+    kern, info = build_array_kernel(pulsars, cfg, ref_mjd=ref_mjd, maps=maps)
+    R = cfg.realisations
+    parts = [injected_residuals(kern, cfg, amplitude_index=amplitude_index, r0=r0, r1=min(R, r0 + RNG_BLOCK))
+             for r0 in range(0, R, RNG_BLOCK)]             # block-aligned ranges: the sweep's random streams
+    res = np.concatenate(parts, axis=0)
+    info = {**info, "distance_m": tuple(float(d) for d in np.asarray(kern.dists)), "default_distance": tuple(bad)}
+    return [res[:, i, :n] for i, n in enumerate(info["ntoa"])], info
 
 
 class ArrayPartStore(PartStore):

@@ -1,0 +1,227 @@
+"""A simulated release: a real array's TOAs with one shared GW background and each pulsar's own
+noise injected, written as par + tim files and an enterprise noise dictionary
+(``jaxtiming inject --array``).
+
+For each realisation r the whole array gets ONE plane-wave background
+(:func:`jaxtiming.montecarlo.inject_array_residuals`: Tempo2 GWbkgrd sources shared by every
+pulsar, one common time origin, so Hellings–Downs correlated; realisation r is the background of
+``sweep --array`` realisation r for the same pulsars, seed and options) plus, unless ``noise`` is
+off, a draw of each pulsar's release noise (:func:`jaxtiming.noise.inject_noise`: white with
+EFAC/EQUAD, ECORR, red and DM as the noise model has them; pulsar p's draws use
+``fold_in(key(seed), crc32(name) & 0x7fffffff)`` and realisation r ``fold_in(·, r)``, so a
+pulsar's noise does not depend on which other pulsars are simulated).  The TOAs are later by the
+sum (:func:`jaxtiming.montecarlo.shifted_tim`); uncertainties, flags, frequencies and sites are
+the tim file's, raw: the noise model's EFAC/EQUAD live in the dictionary, not in the σ.
+
+Layout of ``OUT``::
+
+    real_0000/PSR.par   the par file as given (a byte copy)
+    real_0000/PSR.tim   the TOAs of realisation 0
+    ...
+    noise.json          {psr}_{backend}_efac, _log10_t2equad, _log10_ecorr, {psr}_red_noise_log10_A,
+                        _gamma, ... and gw_log10_A, gw_gamma (:mod:`jaxtiming.io.noise_dict`)
+    injection.json      configuration, seed, versions, inputs (SHA-256), per-pulsar injected rms
+
+Host-side orchestration; the draws are JAX.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import pathlib
+import shutil
+import time
+import zlib
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from jaxtiming.errors import JaxtimingError
+
+__all__ = ["InjectArrayConfig", "inject_release", "noise_key", "DEFAULT_DISTANCE_KPC"]
+
+#: distance [kpc] of the pulsar term of a pulsar whose par file has no positive PX (warned and
+#: recorded in injection.json): only the pulsar term's phase depends on it, and for L ≫ c/f
+#: (1 kpc = 3.1e19 m against c/1e-9 Hz = 3.0e17 m) the pulsar terms are uncorrelated between
+#: pulsars and with the earth term whatever L is (the convention of ``jaxtiming impact``)
+DEFAULT_DISTANCE_KPC = 1.0
+
+
+@dataclass(frozen=True)
+class InjectArrayConfig:
+    """Options of ``inject --array`` (see :func:`inject_release`)."""
+
+    array: str
+    noise_dir: str | None = None
+    realisations: int = 1
+    seed: int = 0
+    amplitude: float | None = None
+    spectrum: str = "ng15"
+    band: tuple | None = None
+    sources: int = 1000
+    pulsar_term: bool = True
+    distance_kpc: float | None = None
+    noise: bool = True
+    ephem: str | None = None
+    clock_dir: str | None = None
+    pulsars: tuple | None = None
+
+
+def noise_key(seed: int, name: str):
+    """The JAX key of pulsar ``name``'s noise draws (realisation r: ``fold_in(key, r)``)."""
+    import jax
+
+    return jax.random.fold_in(jax.random.key(int(seed)), zlib.crc32(name.encode()) & 0x7FFFFFFF)
+
+
+def _spec_of(member, nmodes):
+    from jaxtiming.noise import noise_from_nanograv, noise_from_par
+
+    if member.noise_path is not None:
+        return noise_from_nanograv(member.noise_path, nmodes=nmodes)
+    return noise_from_par(member.psr.par, nmodes=nmodes)
+
+
+def _rms_ns(x) -> float:
+    return float(np.sqrt(np.mean(np.square(x))) * 1e9)
+
+
+def inject_release(cfg: InjectArrayConfig, out, *, log=print) -> dict:
+    """Write the simulated release into directory ``out`` (new or empty); returns the contents of
+    ``injection.json``.
+
+    The directory is checked before any compute and locked for the run
+    (:mod:`jaxtiming.io.output`); every file is written whole or not at all.
+    """
+    from jaxtiming.io.output import check_output_dir, on_disk_full, output_lock
+
+    from jaxtiming.gwb.spectra import as_spectrum
+    from jaxtiming.montecarlo import SweepConfig
+
+    out = check_output_dir(out, option="-o")
+    if not pathlib.Path(cfg.array).is_dir():
+        raise JaxtimingError(f"--array {cfg.array}: not a directory")
+    spec = as_spectrum(cfg.spectrum)
+    amplitude = cfg.amplitude if cfg.amplitude is not None else spec.amplitude
+    if amplitude is None:
+        raise JaxtimingError(f"--spectrum {cfg.spectrum} quotes no amplitude; give --amplitude")
+    sweep_cfg = SweepConfig(amplitudes=(float(amplitude),), realisations=int(cfg.realisations),
+                            sources=int(cfg.sources), spectrum=cfg.spectrum, band=cfg.band,
+                            pulsar_term=cfg.pulsar_term, seed=int(cfg.seed), distance_kpc=cfg.distance_kpc,
+                            path="direct").resolved()                 # validated before any output
+    if out.exists() and any(out.iterdir()):
+        raise JaxtimingError(f"-o {out}: directory is not empty; give a new or empty directory "
+                             "(realisations of an earlier run would be mixed with this one's)")
+    if cfg.pulsar_term is False and cfg.distance_kpc is not None:
+        raise JaxtimingError("--distance-kpc has no effect without the pulsar term")
+    out.mkdir(parents=True, exist_ok=True)
+    with output_lock(out), on_disk_full(out, "every file is written whole or not at all; rerun into an empty "
+                                             "directory when there is space"):
+        return _run(cfg, sweep_cfg, spec, float(amplitude), out, log)
+
+
+def _run(cfg, sweep_cfg, spec, amplitude, out, log):
+    import jax
+
+    from jaxtiming.impact import load_array
+    from jaxtiming.io.noise_dict import gw_entries, noise_dictionary, noise_json_text
+    from jaxtiming.io.output import atomic_write, atomic_write_text
+    from jaxtiming.io.results import file_sha256, versions
+    from jaxtiming.io.tim import write_tim
+    from jaxtiming.montecarlo import inject_array_residuals, shifted_tim
+    from jaxtiming.noise import DEFAULT_NMODES, inject_noise
+
+    t0 = time.perf_counter()
+    members = load_array(cfg.array, noise_dir=cfg.noise_dir, ephem=cfg.ephem, clock_dir=cfg.clock_dir,
+                         pulsars=cfg.pulsars, nmodes=DEFAULT_NMODES,
+                         progress=lambda d, n, name: log(f"loaded {name} ({d}/{n})"))
+    for m in members:
+        for w in m.warnings:
+            log(f"warning: {w}")
+    t_load = time.perf_counter() - t0
+    gw, info = inject_array_residuals([m.psr for m in members], sweep_cfg, default_distance_kpc=DEFAULT_DISTANCE_KPC)
+    if info["default_distance"]:
+        log(f"warning: {', '.join(info['default_distance'])}: no positive PX; the pulsar term is drawn at "
+            f"{DEFAULT_DISTANCE_KPC:g} kpc")
+    R = sweep_cfg.realisations
+    noise_dict, per_pulsar = {}, {}
+    totals = []
+    for i, m in enumerate(members):
+        name = m.name
+        d, flag = noise_dictionary(name, m.noise, _spec_of(m, DEFAULT_NMODES), m.psr.tim.flags)
+        noise_dict.update(d)
+        if cfg.noise:
+            draws = inject_noise(noise_key(cfg.seed, name), m.noise, R)
+            nz = np.asarray(jax.device_get(draws["total"]), dtype=np.float64)
+            comps = {c: np.asarray(v) for c, v in draws.items() if c != "total"}
+        else:
+            nz, comps = np.zeros_like(gw[i]), {}
+        tot = gw[i] + nz
+        if not np.all(np.isfinite(tot)):
+            raise JaxtimingError(f"{name}: the injected residuals are not finite")
+        totals.append(tot)
+        per_pulsar[name] = {
+            "par": str(m.par_path), "par_sha256": file_sha256(m.par_path),
+            "tim": str(m.tim_path), "tim_sha256": file_sha256(m.tim_path),
+            "noise_file": None if m.noise_path is None else str(m.noise_path), "noise_source": m.noise_source,
+            "backend_flag": flag, "ntoa": int(len(tot[0])), "distance_m": info["distance_m"][i],
+            "distance_source": ("none (no pulsar term)" if not sweep_cfg.pulsar_term else
+                                "--distance-kpc" if cfg.distance_kpc is not None else
+                                f"default {DEFAULT_DISTANCE_KPC:g} kpc (no positive PX)"
+                                if name in info["default_distance"] else "1/PX"),
+            "noise_components": list(comps) if cfg.noise else [],
+            "gw_rms_ns": [_rms_ns(x) for x in gw[i]],
+            "noise_rms_ns": [_rms_ns(x) for x in nz],
+            **{f"{c}_rms_ns": [_rms_ns(x) for x in v] for c, v in comps.items()},
+            "total_rms_ns": [_rms_ns(x) for x in tot],
+        }
+    gwd = gw_entries(spec, amplitude)
+    noise_dict.update(gwd)
+    for r in range(R):
+        d = out / f"real_{r:04d}"
+        d.mkdir(exist_ok=True)
+        for m, tot in zip(members, totals):
+            src = m.par_path
+            atomic_write(d / f"{m.name}.par", lambda tmp: shutil.copyfile(src, tmp))
+            shifted = shifted_tim(m.psr.tim, tot[r])
+            atomic_write(d / f"{m.name}.tim", lambda tmp: write_tim(shifted, os.fspath(tmp)))
+        log(f"wrote {d} ({len(members)} pulsars)")
+    atomic_write_text(out / "noise.json", noise_json_text(noise_dict))
+    summary = {
+        "command": "inject --array",
+        "config": {**asdict(cfg), "amplitude": float(amplitude), "band": list(sweep_cfg.band),
+                   "spectrum_name": spec.name, "array": str(cfg.array)},
+        "seed": int(cfg.seed),
+        "realisations": R,
+        "ref_mjd": info["ref_mjd"],
+        "time_origin": "TDB MJD ref_mjd, common to the array (the background's phases refer to it)",
+        "rng": {"background": "sweep_array convention: PCG64(SeedSequence(seed, spawn_key=(0, 0, block))), "
+                              "blocks of 50 realisations",
+                "noise": "jax.random.fold_in(jax.random.key(seed), crc32(pulsar name) & 0x7fffffff), "
+                         "realisation r: fold_in(., r); components: jaxtiming.noise.COMPONENT_IDS"},
+        "noise_injected": bool(cfg.noise),
+        "noise_dictionary": {"file": "noise.json", "fourier_modes": DEFAULT_NMODES,
+                             "gw_keys": sorted(gwd) or None,
+                             "gw_note": ("the background is plane waves over the band; gw_log10_A/gw_gamma "
+                                         "give its power law" if gwd else
+                                         f"spectrum {spec.name} is not a power law: no gw_ keys written")},
+        "versions": versions(),
+        "pulsars": per_pulsar,
+        "seconds": {"load": t_load, "total": time.perf_counter() - t0},
+    }
+    atomic_write_text(out / "injection.json", json.dumps(summary, indent=1, default=_jsonable) + "\n")
+    log(f"{len(members)} pulsars x {R} realisation(s) -> {out} (noise.json, injection.json; "
+        f"{summary['seconds']['total']:.1f} s)")
+    return summary
+
+
+def _jsonable(x):
+    if isinstance(x, pathlib.PurePath):
+        return str(x)
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
