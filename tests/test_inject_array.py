@@ -112,14 +112,15 @@ def test_inject_array_residuals_is_the_sweeps_background():
     from jaxtiming.montecarlo._array import build_array_kernel, injected_residuals
     from jaxtiming.simulate.synthetic import synthetic_array
 
-    ps = synthetic_array(3, span_yr=(4.0, 5.0), cadence_days=40.0)
-    cfg = SweepConfig(amplitudes=(1e-14,), realisations=60, sources=200, seed=5, path="direct")
+    ps = synthetic_array(2, span_yr=(2.0, 3.0), cadence_days=60.0)
+    # 51 realisations: two random-number blocks of 50
+    cfg = SweepConfig(amplitudes=(1e-14,), realisations=51, sources=20, seed=5, path="direct")
     got, info = inject_array_residuals(ps, cfg)
     kern, kinfo = build_array_kernel(ps, cfg.resolved())
     want = injected_residuals(kern, cfg.resolved())                       # (R, P, N_max)
     assert info["ref_mjd"] == kinfo["ref_mjd"] and info["default_distance"] == ()
     for i, p in enumerate(ps):
-        assert got[i].shape == (60, len(p.toas))
+        assert got[i].shape == (51, len(p.toas))
         np.testing.assert_allclose(got[i], want[:, i, :len(p.toas)], rtol=1e-12, atol=1e-22)
         assert np.all(np.abs(got[i].mean(axis=1)) < 1e-12 * np.abs(got[i]).max())   # mean removed
 
@@ -152,13 +153,13 @@ RN-spectral-index 3.0
 
 @pytest.fixture(scope="module")
 def release(tmp_path_factory):
-    """Three synthetic pulsars as a NANOGrav-style release (par, tim with -f backends, noise.txt)."""
+    """Two synthetic pulsars as a NANOGrav-style release (par, tim with -f backends, noise.txt)."""
     from jaxtiming.io.par import write_par
     from jaxtiming.io.tim import write_tim
     from jaxtiming.simulate.synthetic import synthetic_array
 
     d = tmp_path_factory.mktemp("release")
-    for p in synthetic_array(3, span_yr=(4.0, 5.0, 6.0), cadence_days=30.0):
+    for p in synthetic_array(2, span_yr=(3.0, 4.0), cadence_days=40.0):
         flags = tuple({**f, "f": "A_1400" if fr > 1000 else "B_820"} for f, fr in zip(p.tim.flags, p.tim.freq_mhz))
         write_par(p.par, d / f"{p.name}.par")
         write_tim(dataclasses.replace(p.tim, flags=flags), d / f"{p.name}.tim")
@@ -170,7 +171,7 @@ def release(tmp_path_factory):
 def injected(release, tmp_path_factory):
     out = tmp_path_factory.mktemp("inj") / "out"
     args = ["inject", "--array", str(release), "-o", str(out), "--realisations", "2", "--seed", "7",
-            "--sources", "200", "--amplitude", "3e-14"]
+            "--sources", "50", "--amplitude", "3e-14"]
     assert main(args) == 0
     return out
 
@@ -193,7 +194,7 @@ def test_inject_array_writes_the_release(release, injected):
     assert sorted(info["pulsars"]) == sorted(names)
     assert sorted(p.name for p in injected.iterdir()) == ["injection.json", "noise.json", "real_0000", "real_0001"]
     # the background the array sweep injects for these pulsars (its own WLS kernel)
-    cfg = SweepConfig(amplitudes=(3e-14,), realisations=2, sources=200, seed=7, spectrum="ng15",
+    cfg = SweepConfig(amplitudes=(3e-14,), realisations=2, sources=50, seed=7, spectrum="ng15",
                       path="direct").resolved()
     kern, _ = build_array_kernel([m.psr for m in members], cfg)
     gw = injected_residuals(kern, cfg)
@@ -233,13 +234,13 @@ def test_inject_array_no_noise_is_the_background_alone(release, tmp_path):
     from jaxtiming.pulsar import load_pulsar
 
     out = tmp_path / "bg"
-    assert main(["inject", "--array", str(release), "-o", str(out), "--seed", "4", "--sources", "100",
+    assert main(["inject", "--array", str(release), "-o", str(out), "--seed", "4", "--sources", "50",
                  "--amplitude", "1e-14", "--no-noise", "--spectrum", "powerlaw"]) == 0
     info = json.loads((out / "injection.json").read_text())
     assert info["noise_injected"] is False
     pars = sorted(release.glob("*.par"))
     ps = [load_pulsar(p, p.with_suffix(".tim"), noise=False) for p in pars]
-    gw, _ = inject_array_residuals(ps, SweepConfig(amplitudes=(1e-14,), realisations=1, sources=100, seed=4))
+    gw, _ = inject_array_residuals(ps, SweepConfig(amplitudes=(1e-14,), realisations=1, sources=50, seed=4))
     for p, g in zip(ps, gw):
         src, w = read_tim(str(release / f"{p.name}.tim")), read_tim(str(out / "real_0000" / f"{p.name}.tim"))
         shift = ((w.mjd_int - src.mjd_int) + (w.mjd_frac - src.mjd_frac)) * 86400.0

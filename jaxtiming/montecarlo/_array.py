@@ -476,8 +476,14 @@ def inject_array_residuals(pulsars, cfg, *, amplitude_index: int = 0, ref_mjd: f
             mp["distance_m"] = float(default_distance_kpc) * KPC_M
     kern, info = build_array_kernel(pulsars, cfg, ref_mjd=ref_mjd, maps=maps)
     R = cfg.realisations
-    parts = [injected_residuals(kern, cfg, amplitude_index=amplitude_index, r0=r0, r1=min(R, r0 + RNG_BLOCK))
-             for r0 in range(0, R, RNG_BLOCK)]             # block-aligned ranges: the sweep's random streams
+    run = _ArrayRunner(kern, cfg, (cfg.spectrum,), min(R, RNG_BLOCK))
+    kw = dict(band=tuple(cfg.band), spectrum=run.spec_objs[0], pulsar_term=cfg.pulsar_term, n_sources=cfg.sources)
+    fn = jax.jit(lambda k, u, g, a: array_residuals(k, u, g, a, **kw))       # one program for every block
+    parts = []
+    for r0 in range(0, R, RNG_BLOCK):            # block-aligned ranges: the sweep's random streams
+        r1 = min(R, r0 + RNG_BLOCK)
+        u, g, _, _ = run.inputs(0, amplitude_index, r0, r1)
+        parts.append(np.asarray(fn(run.kern, u, g, cfg.amplitudes[amplitude_index]))[:r1 - r0])
     res = np.concatenate(parts, axis=0)
     info = {**info, "distance_m": tuple(float(d) for d in np.asarray(kern.dists)), "default_distance": tuple(bad)}
     return [res[:, i, :n] for i, n in enumerate(info["ntoa"])], info

@@ -95,9 +95,8 @@ def inject_release(cfg: InjectArrayConfig, out, *, log=print) -> dict:
     The directory is checked before any compute and locked for the run
     (:mod:`jaxtiming.io.output`); every file is written whole or not at all.
     """
-    from jaxtiming.io.output import check_output_dir, on_disk_full, output_lock
-
     from jaxtiming.gwb.spectra import as_spectrum
+    from jaxtiming.io.output import check_output_dir, on_disk_full, output_lock
     from jaxtiming.montecarlo import SweepConfig
 
     out = check_output_dir(out, option="-o")
