@@ -219,3 +219,31 @@ def _run_main(argv, q):
     with contextlib.redirect_stderr(buf):
         rc = main(argv)
     q.put((rc, buf.getvalue()))
+
+
+def test_padded_factors_equal_unpadded(shared_data):
+    """The bucketed shapes that let a release's pulsars share compiled programs change nothing:
+    WLS, GLS (white + ECORR + red noise) and GLS with the background, padded against unpadded, P and
+    the formal covariance to 1e-9 of their scale (round-off of two eigen-decompositions of a
+    matrix with condition ~1e8), and P C_n Pᵀ likewise."""
+    from jaxtiming.gls_impact import GWBTruth, exact_covariance, fit_factor
+    from jaxtiming.impact import load_array
+
+    m = load_array(shared_data / "NANOGrav_9yv1", pulsars=["J1923+2515"], ephem="DE421")[0]
+    assert set(m.noise.components()) >= {"white", "ecorr", "red"}
+    M = np.asarray(m.psr.design_matrix())
+    t = np.asarray(m.psr.toas.tdb_mjd, dtype=np.float64) * 86400.0
+    gw = GWBTruth.from_times(t - t.mean(), spectrum="ng15", amplitude=2.4e-15, n_bins=10)
+    for fitter, g in (("wls", None), ("gls", None), ("gls", gw)):
+        a = fit_factor(M, m.noise, fitter=fitter, gwb=g)
+        b = fit_factor(M, m.noise, fitter=fitter, gwb=g, pad=True)
+        Pa, Pb = np.asarray(a.P), b.P
+        assert Pb.shape == Pa.shape
+        scale = np.abs(Pa).max(axis=1, keepdims=True)              # each parameter's own units
+        assert np.all(np.abs(Pb - Pa) <= 1e-9 * scale), float(np.max(np.abs(Pb - Pa) / scale))
+        ca = np.asarray(a.cov)
+        d = np.sqrt(np.outer(np.diag(ca), np.diag(ca)))
+        np.testing.assert_allclose(b.cov / d, ca / d, rtol=0, atol=1e-9)
+        na, nb = exact_covariance(Pa, m.noise, None), exact_covariance(Pa, m.noise, None, pad=True)
+        dn = np.sqrt(np.outer(np.diag(na), np.diag(na)))
+        np.testing.assert_allclose(nb / dn, na / dn, rtol=0, atol=1e-12)

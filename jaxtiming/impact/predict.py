@@ -182,8 +182,6 @@ def _published(member, names):
 def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pulsar_term: bool = True,
                    origin_mjd: float, keep_maps: bool = False) -> PulsarImpact:
     """The exact prediction for one :class:`~jaxtiming.impact.load.ArrayMember`."""
-    import jax.numpy as jnp
-
     from jaxtiming.gls_impact import GWBTruth, exact_covariance, fit_factor
     from jaxtiming.gwb.orf import unit_vector
 
@@ -203,11 +201,12 @@ def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pul
     formal, ncov, G, maps = {}, {}, {}, {}
     for fit in FITS:
         t0 = time.perf_counter()
-        fac = fit_factor(M, nm, fitter="wls" if fit == "wls" else "gls", gwb=gw if fit == "gls_gwb" else None)
+        fac = fit_factor(M, nm, fitter="wls" if fit == "wls" else "gls", gwb=gw if fit == "gls_gwb" else None,
+                         pad=True)
         P = A @ np.asarray(fac.P)
         cov = A @ np.asarray(fac.cov) @ A.T
         formal[fit] = np.sqrt(np.diag(cov))
-        ncov[fit] = exact_covariance(jnp.asarray(P), nm, None)
+        ncov[fit] = exact_covariance(P, nm, None, pad=True)
         G[fit] = P @ gw.F
         if keep_maps:
             maps[fit] = P
