@@ -146,7 +146,8 @@ def _run(cfg, out, log):
     t0 = time.perf_counter()
     impacts, origin = predict_array(members, spectrum=cfg.spectrum, amplitude=cfg.amplitude, band=cfg.band,
                                     n_bins=cfg.n_bins, pulsar_term=cfg.pulsar_term,
-                                    keep_maps=cfg.realisations > 0)
+                                    keep_maps=cfg.realisations > 0,
+                                    progress=lambda i, n, name: log(f"  predicted {name} ({i}/{n})"))
     timing["predict_s"] = time.perf_counter() - t0
     log(f"exact prediction, {len(FITS)} fits per pulsar: {timing['predict_s']:.1f} s")
     mc = None
@@ -185,7 +186,9 @@ def _run(cfg, out, log):
         "noise": {m.name: {"source": m.noise_source, "components": list(m.noise.components())} for m in members},
         "warnings": {m.name: list(m.warnings) for m in members if m.warnings},
         "figures": figures,
-        "timing_s": timing,
+        "timing_s": {**timing, "per_pulsar": {
+            p.name: {"load_s": m.seconds, **{f"{k}_s": v for k, v in p.seconds.items()}}
+            for m, p in zip(members, impacts)}},
     }
     write_summary(out, summary)
     write_readme(out, config=config, impacts=impacts, rows=rows, groups=groups, mc_summary=mc_summary,
