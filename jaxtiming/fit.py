@@ -19,8 +19,8 @@ import numpy as np
 
 from jaxtiming.errors import DegenerateFitError
 
-__all__ = ["WLS", "wls_factor", "wls_apply", "check_degeneracy", "DEGENERACY_THRESHOLD",
-           "formal_errors", "fit_iterated"]
+__all__ = ["WLS", "wls_factor", "wls_factor_svd", "wls_solve_host", "wls_apply", "check_degeneracy",
+           "degeneracy_from_svd", "DEGENERACY_THRESHOLD", "formal_errors", "fit_iterated"]
 
 #: A fit is degenerate when σ_min/σ_max of the normalised design matrix is below this.
 DEGENERACY_THRESHOLD = 1e-12
@@ -69,16 +69,48 @@ class WLS(_Factor):
 @jax.jit
 def wls_factor(M, sigma_s) -> WLS:
     """Factor the WLS problem for design matrix ``M`` (N, npar) and TOA errors ``sigma_s`` (N,) [s]."""
+    return wls_factor_svd(M, sigma_s)[0]
+
+
+def wls_factor_svd(M, sigma_s):
+    """:func:`wls_factor` and the pieces of its SVD that :func:`degeneracy_from_svd` needs:
+    ``(WLS, column norms of W^½M, singular values of the normalised matrix, its last right
+    singular vector)``.  A TOA with σ = ∞ has weight 0: its row of W^½M is zero and it takes no
+    part in the fit (how padded TOAs are left out).  Pure JAX (jit, vmap safe)."""
     w_half = 1.0 / sigma_s
     A = M * w_half[:, None]
-    norms = jnp.sqrt(jnp.sum(A * A, axis=0))
-    norms = jnp.where(norms > 0, norms, 1.0)
+    raw = jnp.sqrt(jnp.sum(A * A, axis=0))
+    norms = jnp.where(raw > 0, raw, 1.0)
     An = A / norms
     U, S, Vt = jnp.linalg.svd(An, full_matrices=False)
     Vs = Vt.T / S                                   # V S⁻¹
     P = (Vs @ U.T) * w_half[None, :] / norms[:, None]
     cov = (Vs @ Vs.T) / jnp.outer(norms, norms)
-    return WLS(P=P, cov=cov, M=M, weights=w_half**2)
+    return WLS(P=P, cov=cov, M=M, weights=w_half**2), raw, S, Vt[-1]
+
+
+def wls_solve_host(M, sigma_s, r) -> dict:
+    """:func:`wls_factor` + :func:`wls_apply` + :func:`formal_errors` in numpy (the same
+    formulas, LAPACK's SVD), for one host-side fit of one pulsar: no XLA program to compile for
+    its (N, npar) shape.  Returns ``dp``, ``post``, ``chi2``, ``err`` (unscaled),
+    ``err_scaled``, ``cov``, and ``norms``, ``S``, ``v_last`` for :func:`degeneracy_from_svd`."""
+    M = np.asarray(M, dtype=np.float64)
+    r = np.asarray(r, dtype=np.float64)
+    w_half = 1.0 / np.asarray(sigma_s, dtype=np.float64)
+    A = M * w_half[:, None]
+    raw = np.sqrt(np.sum(A * A, axis=0))
+    norms = np.where(raw > 0, raw, 1.0)
+    U, S, Vt = np.linalg.svd(A / norms, full_matrices=False)
+    Vs = Vt.T / S
+    P = (Vs @ U.T) * w_half[None, :] / norms[:, None]
+    dp = P @ r
+    cov = (Vs @ Vs.T) / np.outer(norms, norms)
+    post = r - M @ dp
+    chi2 = float(np.sum(post * post * w_half**2))
+    err = np.sqrt(np.diag(cov))
+    dof = M.shape[0] - M.shape[1]
+    return {"dp": dp, "post": post, "chi2": chi2, "err": err, "err_scaled": err * np.sqrt(chi2 / dof),
+            "cov": cov, "norms": raw, "S": S, "v_last": Vt[-1]}
 
 
 def wls_apply(fac: WLS, r):
@@ -108,14 +140,27 @@ def check_degeneracy(M, sigma_s, names) -> float:
     """
     A = np.asarray(M) / np.asarray(sigma_s)[:, None]
     norms = np.linalg.norm(A, axis=0)
-    zero = [n for n, v in zip(names, norms) if v == 0]
+    _zero_columns(norms, names)
+    _, S, Vt = np.linalg.svd(A / norms, full_matrices=False)
+    return degeneracy_from_svd(norms, S, Vt[-1], names)
+
+
+def _zero_columns(norms, names):
+    zero = [n for n, v in zip(names, np.asarray(norms)) if v == 0]
     if zero:
         raise DegenerateFitError(f"degenerate fit: column(s) {', '.join(zero)} are identically zero "
                                  "(no TOA constrains them)")
-    _, S, Vt = np.linalg.svd(A / norms, full_matrices=False)
+
+
+def degeneracy_from_svd(norms, S, v_last, names) -> float:
+    """:func:`check_degeneracy` from an SVD already made (:func:`wls_factor_svd`): ``norms`` the
+    column norms of the whitened design matrix, ``S`` the singular values of its normalised form
+    and ``v_last`` the last right singular vector.  Same errors, same ratio."""
+    _zero_columns(norms, names)
+    S = np.asarray(S)
     ratio = float(S[-1] / S[0])
     if ratio < DEGENERACY_THRESHOLD:
-        v = Vt[-1]
+        v = np.asarray(v_last)
         involved = [f"{n} ({c:+.2f})" for n, c in zip(names, v) if abs(c) > 0.1]
         raise DegenerateFitError(
             f"degenerate fit: singular-value ratio {ratio:.1e} < {DEGENERACY_THRESHOLD:.0e}; "

@@ -12,18 +12,19 @@ import os
 import re
 import warnings
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, partial
 from typing import TYPE_CHECKING
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jaxtiming.caches import fingerprint
 from jaxtiming.errors import ModelError
-from jaxtiming.fit import check_degeneracy, formal_errors, wls_apply, wls_factor
+from jaxtiming.fit import degeneracy_from_svd, wls_solve_host
 from jaxtiming.model.binary import check_binary
-from jaxtiming.model.design import column_unit, design_matrix
-from jaxtiming.model.timing import ModelSpec, build_model, residuals
+from jaxtiming.model.design import column_unit, design_matrix, residuals_and_design
+from jaxtiming.model.timing import ModelSpec, build_model, residuals_jit
 
 if TYPE_CHECKING:
     from jaxtiming.io.par import ParFile
@@ -102,6 +103,10 @@ class FitResult:
     prefit_wrms_us: float
     postfit_residuals_s: np.ndarray = field(repr=False)
     prefit_residuals_s: np.ndarray | None = field(default=None, repr=False)
+    #: The model re-evaluated at the fitted values [s] (``Pulsar.residuals(params + offsets)``:
+    #: what PINT's ``WLSFitter`` and Tempo2 report after a fit; equal to the linearised
+    #: ``postfit_residuals_s`` unless the step is nonlinear).
+    refit_residuals_s: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def chi2_reduced(self) -> float:
@@ -180,7 +185,7 @@ class Pulsar:
 
     def residuals(self, params=None) -> np.ndarray:
         """Time residuals [s] (no mean removed)."""
-        return np.asarray(residuals(self.params if params is None else params, self.data, spec=self.spec))
+        return np.asarray(residuals_jit(self.params if params is None else params, self.data, spec=self.spec))
 
     def design_matrix(self, params=None, fit=None) -> np.ndarray:
         """Design matrix (N, nfit) [s per par-file unit], PINT's sign: M = −∂r/∂p."""
@@ -242,25 +247,62 @@ class Pulsar:
         check_fit_size(len(self.tim.names), names, str(self.tim.path))
         sigma = self.sigma_s
         p = dict(self.params)
-        r0 = self.residuals(p)
-        prefit = weighted_rms(r0, sigma) * 1e6
         total = np.zeros(len(names))
+        r0 = None
         for _ in range(max(1, iterations)):
-            r = jnp.asarray(self.residuals(p))
-            M = design_matrix(p, self.data, spec=self.spec, fit=names)
-            check_degeneracy(np.asarray(M), np.asarray(sigma), names)
-            fac = wls_factor(M, sigma)
-            dp, post, chi2 = wls_apply(fac, r)
-            dp = np.asarray(dp)
-            total += dp
-            p = {**p, **{k: p[k] + dp[i] for i, k in enumerate(names)}}
-        post = np.asarray(post)
-        chi2 = float(chi2)
-        un, sc = formal_errors(fac, chi2)
+            out = _fit_step(p, self.data, np.asarray(sigma), spec=self.spec, fit=names, ntoa=len(self.toas))
+            if r0 is None:
+                r0 = out["r"]
+            total += out["dp"]
+            p = out["params"]
+        prefit = weighted_rms(r0, sigma) * 1e6
+        post = out["post"]
+        chi2 = float(out["chi2"])
         return FitResult(names=names, values={k: p[k] for k in names}, offsets=total,
-                         formal_error=np.asarray(un), formal_error_scaled=np.asarray(sc),
+                         formal_error=out["err"], formal_error_scaled=out["err_scaled"],
                          chi2=chi2, dof=len(r0) - len(names), wrms_us=weighted_rms(post, sigma) * 1e6,
-                         prefit_wrms_us=prefit, postfit_residuals_s=post, prefit_residuals_s=r0)
+                         prefit_wrms_us=prefit, postfit_residuals_s=post, prefit_residuals_s=r0,
+                         refit_residuals_s=out["refit"])
+
+
+@partial(jax.jit, static_argnames=("spec", "fit"))
+def _design_step(params, data, *, spec, fit):
+    """Residuals and design matrix as one XLA program (:func:`residuals_and_design`)."""
+    return residuals_and_design(params, data, spec=spec, fit=fit)
+
+
+def _fit_step(params, data, sigma_s, *, spec, fit, ntoa):
+    """One linearised WLS step of :meth:`Pulsar.fit`: pre-fit residuals, design matrix, the fit
+    (host numpy, :func:`~jaxtiming.fit.wls_solve_host`) and the residuals of the model
+    re-evaluated at p + Δp.  The model runs in the shared layout of
+    :func:`jaxtiming.model.layout.pack` (one compiled program for every pulsar of a binary model
+    and TOA bucket) when it covers the model, else in the pulsar's own."""
+    from jaxtiming.model.layout import pack
+
+    packed = pack(params, data, spec, fit, ntoa, fittable=is_fittable, order=FITTABLE)
+    if packed is None:
+        r, M = _design_step(params, data, spec=spec, fit=fit)
+        r, M = np.asarray(r), np.asarray(M)
+    else:
+        pp, pd, ps, cols, index, rename = packed
+        r, M = _design_step(pp, pd, spec=ps, fit=cols)
+        r, M = np.asarray(r)[:ntoa], np.asarray(M)[:ntoa][:, index]
+    out = wls_solve_host(M, sigma_s, r)
+    degeneracy_from_svd(out["norms"], out["S"], out["v_last"], fit)
+    dp = out["dp"]
+    new = {**params, **{k: params[k] + dp[i] for i, k in enumerate(fit)}}
+    if packed is None:
+        refit = np.asarray(residuals_jit(new, data, spec=spec))
+    else:
+        pnew = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in pp.items()}
+        for k in fit:
+            if k in rename:
+                vec, i = rename[k]
+                pnew[vec][i] = new[k]
+            else:
+                pnew[k] = float(new[k])     # a Python float, as in the layout: one weak type
+        refit = np.asarray(residuals_jit(pnew, pd, spec=ps))[:ntoa]
+    return {"r": r, "M": M, **out, "refit": refit, "params": new}
 
 
 def jump_masks(par, tim):

@@ -265,7 +265,7 @@ def load_release(directory, *, noise_dir=None, ephem=None, clock_dir=None, fit: 
         pre = res.prefit_wrms_us if res else weighted_rms(psr.residuals(), sigma) * 1e6
         # post-fit: the model re-evaluated at the fitted values (what PINT and Tempo2 report;
         # equal to the linearised r − MΔp unless the step is nonlinear, e.g. DDK's KIN)
-        post = weighted_rms(psr.residuals({**psr.params, **res.values}), sigma) * 1e6 if res else float("nan")
+        post = weighted_rms(res.refit_residuals_s, sigma) * 1e6 if res else float("nan")
         eph = psr.ephemeris
         rows.append(ReleaseRow(
             pulsar=psr.name, binary=par.binary or "none", ntoa=len(psr.toas), prefit_wrms_us=pre,

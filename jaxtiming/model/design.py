@@ -15,7 +15,7 @@ import jax.numpy as jnp
 
 from jaxtiming.model.timing import residuals
 
-__all__ = ["design_matrix", "COLUMN_UNITS", "column_unit"]
+__all__ = ["design_matrix", "residuals_and_design", "COLUMN_UNITS", "column_unit"]
 
 #: Units of the parameter of every column (the column itself is seconds per this unit).
 COLUMN_UNITS = {
@@ -54,3 +54,19 @@ def design_matrix(params, data, *, spec, fit: tuple):
 
     jac = jax.jacfwd(r_of)(sub)
     return -jnp.stack([jac[k] for k in fit], axis=1)
+
+
+def residuals_and_design(params, data, *, spec, fit: tuple):
+    """``(residuals, design_matrix)`` of one forward-mode pass: the residuals [s] are the primal
+    of the Jacobian's JVPs (the same operations as :func:`~jaxtiming.model.timing.residuals`).
+    A vector parameter of ``fit`` gives one column per entry, in order.
+    Pure; call it inside ``jit`` (``spec`` and ``fit`` static)."""
+    sub = {k: params[k] for k in fit}
+
+    def r_of(q):
+        r = residuals({**params, **q}, data, spec=spec)
+        return r, r
+
+    jac, r = jax.jacfwd(r_of, has_aux=True)(sub)
+    # a vector parameter (the shared layout's DMX[], JUMP[], FD[]) gives one column per entry
+    return r, -jnp.concatenate([jac[k].reshape(r.shape[0], -1) for k in fit], axis=1)

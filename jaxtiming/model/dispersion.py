@@ -78,10 +78,16 @@ def solar_wind_dm(obs_sun_pos_ls, n_hat, ne_sw):
 def fd_delay(params, freq_bary_mhz, names):
     """Profile-evolution delay [s]: Σᵢ FDi · ln(f/1 GHz)ⁱ (Arzoumanian et al. 2015, eq. 2).
 
-    ``names`` are the FD keys present (``("FD1", "FD2", …)``); zero at infinite frequency.
+    ``names`` are the FD keys present (``("FD1", "FD2", …)``), or one name ``NAME[]`` of a
+    vector parameter holding FD1, FD2, … in order; zero at infinite frequency.
     """
     x = jnp.where(jnp.isfinite(freq_bary_mhz), jnp.log(freq_bary_mhz / 1000.0), 0.0)
     out = jnp.zeros_like(x)
+    if len(names) == 1 and names[0].endswith("[]"):
+        v = params[names[0]]
+        for i in range(v.shape[0]):
+            out = out + v[i] * x ** (i + 1)
+        return out
     for name in names:
         out = out + params[name] * x ** int(name[2:])
     return out

@@ -45,7 +45,8 @@ from jaxtiming.model.dispersion import (
 from jaxtiming.model.shapiro import solar_shapiro_delay
 from jaxtiming.model.spin import MAX_DAYS_FROM_PEPOCH, f0_split_scale, spin_phase
 
-__all__ = ["ModelSpec", "build_model", "delays", "phase", "residuals", "EPOCH_KEYS", "SUPPORTED_BINARIES"]
+__all__ = ["ModelSpec", "build_model", "delays", "phase", "residuals", "residuals_jit", "EPOCH_KEYS",
+           "SUPPORTED_BINARIES"]
 
 #: Epoch-like parameters that may be fitted (their reference values are split exactly on the host).
 EPOCH_KEYS = ("T0", "TASC")
@@ -70,7 +71,10 @@ class ModelSpec:
     dm_series : {"taylor", "tempo2"}
         Meaning of DM1, DM2, … (:data:`~jaxtiming.model.dispersion.DM_SERIES`).
     dmx : tuple of str
-        DMX parameters (``DMX_0001``…), in the order of ``data["dmx_masks"]`` rows.
+        DMX parameters (``DMX_0001``…), in the order of ``data["dmx_masks"]`` rows.  For
+        ``jumps``, ``dmx`` and ``fd`` a single name ``NAME[]`` instead names one vector
+        parameter holding every value (:func:`stacked`; the shared layout of
+        :mod:`jaxtiming.model.layout`).
     dmoff : tuple of str
         Tempo2 DMMODEL node parameters (``DMOFF_0001``…), rows of ``data["dmoff_weights"]``;
         when non-empty the DMMODEL replaces the DM polynomial and DMX (as in Tempo2).
@@ -213,6 +217,19 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
     return p, data, spec
 
 
+#: A name ending in ``[]`` in ``ModelSpec.dmx``/``jumps``/``fd`` (alone) names one vector
+#: parameter holding all the values (:mod:`jaxtiming.model.layout`'s shared layout).
+VECTOR_SUFFIX = "[]"
+
+
+def stacked(params, names):
+    """The values of ``names`` as one vector: ``params[names[0]]`` when that one name is a
+    vector parameter (``NAME[]``), else the scalars stacked."""
+    if len(names) == 1 and names[0].endswith(VECTOR_SUFFIX):
+        return jnp.asarray(params[names[0]])
+    return jnp.stack([params[k] for k in names])
+
+
 def _epoch_seconds(params, data, key):
     """(params[key] − PEPOCH) [s], exact at the reference value, differentiable in params[key]."""
     return data[f"{key}_ref_s"] + (params[key] - data[f"{key}_ref"]) * DAY_S
@@ -230,7 +247,7 @@ def delays(params, data, *, spec: ModelSpec):
     else:
         dm = dm_value(params, data["dt_dm_yr"], series=spec.dm_series)
         if spec.dmx:
-            dmx = jnp.stack([params[k] for k in spec.dmx]) @ data["dmx_masks"]
+            dmx = stacked(params, spec.dmx) @ data["dmx_masks"]
             if "dmx" in spec.off:
                 dmx = jnp.zeros_like(dmx)
             dm = dm + dmx
@@ -254,7 +271,7 @@ def delays(params, data, *, spec: ModelSpec):
         # Tempo2/PINT sign: a positive JUMP moves the selected TOAs later (adds to their
         # residuals before the fit), i.e. it is a negative delay; a phase offset (after the
         # binary), as PINT's PhaseJump.
-        jv = jnp.stack([params[k] for k in spec.jumps])
+        jv = stacked(params, spec.jumps)
         out["jump"] = -(jv @ data["jump_masks"])
     for k in spec.off:
         if k in out:
@@ -265,7 +282,11 @@ def delays(params, data, *, spec: ModelSpec):
 def phase(params, data, *, spec: ModelSpec):
     """Model pulse phase at the TOAs as (big, small) [cycles]; φ = big + small, see spin_phase."""
     total = sum(delays(params, data, spec=spec).values())
-    return spin_phase(params, data["dt_hi"], data["dt_lo"] - total, spec.f0_scale, data.get("f0_lo", 0.0))
+    # the F0 split scale is static (spec) unless the data carry it (a power of two either way:
+    # the same exact split; :mod:`jaxtiming.model.layout` moves it to the data so that pulsars
+    # with different F0 share one compiled program)
+    scale = data.get("f0_scale", spec.f0_scale)
+    return spin_phase(params, data["dt_hi"], data["dt_lo"] - total, scale, data.get("f0_lo", 0.0))
 
 
 def residuals(params, data, *, spec: ModelSpec):
@@ -283,3 +304,10 @@ def residuals(params, data, *, spec: ModelSpec):
         cyc = cyc - jax.lax.stop_gradient(jnp.round(cyc))
     cyc = cyc - params["Offset"]
     return cyc / jax.lax.stop_gradient(params["F0"])
+
+
+#: :func:`residuals` compiled as one XLA program per (spec, array shapes, parameter names).
+#: Called eagerly, :func:`residuals` dispatches (and, for every new TOA count, compiles) each of
+#: its few hundred operations on its own; the host-side :class:`~jaxtiming.pulsar.Pulsar` uses
+#: this instead.  Same operations, same values (``tests/test_speed.py`` compares them).
+residuals_jit = jax.jit(residuals, static_argnames=("spec",))

@@ -1,0 +1,152 @@
+"""A pulsar's model in a shared layout, so that many pulsars run one compiled program.
+
+Under ``jit`` everything static — the :class:`~jaxtiming.model.timing.ModelSpec`, the parameter
+names, the array shapes — selects a compiled XLA program, and a pulsar's layout is all its own
+(its DMX ranges, JUMP and FD names, TOA count, F0 split scale, which optional parameters its par
+file names).  A release of 30 pulsars then compiles 30 design-matrix programs, each costing
+seconds, for a few seconds of arithmetic.  :func:`pack` rewrites ``(params, data, spec)`` into a
+layout that depends only on the binary model and a few size buckets:
+
+* TOAs padded to :func:`toa_bucket` (copies of the last TOA; callers slice the first N rows
+  back out, and every model operation is row-wise, so the real rows are untouched);
+* DMX, JUMP and FD values gathered into one vector parameter each (``DMX[]``, ``JUMP[]``,
+  ``FD[]``: :func:`~jaxtiming.model.timing.stacked`), padded to a bucket with zeros (zero mask
+  rows for DMX and JUMP, a zero coefficient for FD): an added 0·x;
+* the F0 split scale moved from the spec into the data (the same power of two);
+* parameters the model never reads (DMX ranges and epochs, START, FINISH, TZR*) dropped, and
+  the optional parameters of :data:`NEUTRAL` (absent means 0 in the model code) added as 0;
+* the design-matrix columns: every fittable parameter of the layout; :func:`pack` returns the
+  indices of the requested ones.
+
+The values are those of the pulsar's own layout: each change adds exact zeros (x + 0·y = x in
+IEEE arithmetic for finite y) or renames.  ``tests/test_speed.py`` compares residuals and
+design matrices with the unpacked model.  Host-side numpy; the packed arrays are traced.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import replace
+
+import numpy as np
+
+__all__ = ["pack", "toa_bucket", "NEUTRAL", "UNUSED", "TOA_BUCKET_MIN"]
+
+#: Smallest TOA bucket; above it, powers of two.
+TOA_BUCKET_MIN = 2048
+#: DMX, JUMP and FD counts are padded to multiples of these.
+DMX_STEP, JUMP_STEP, FD_MIN = 128, 4, 5
+
+#: Parameters whose absence the model code reads as 0 (``params.get(k, 0.0)``, or a term that is
+#: only added when present), per resolved binary model: adding them as 0 adds 0·(finite) terms.
+#: Only binary models listed here get them (others keep their own optional parameters).
+NEUTRAL = {
+    None: ("PMRA", "PMDEC", "PX", "F1", "F2", "NE_SW"),
+    "ELL1": ("PMRA", "PMDEC", "PX", "F1", "F2", "NE_SW", "XDOT", "PBDOT", "EPS1DOT", "EPS2DOT",
+             "M2", "SINI"),
+    "DD": ("PMRA", "PMDEC", "PX", "F1", "F2", "NE_SW", "XDOT", "PBDOT", "OMDOT", "EDOT", "GAMMA",
+           "M2", "SINI"),
+}
+#: Parameters no model function reads (``grep`` of :mod:`jaxtiming.model` finds none; the
+#: epochs are used by :func:`~jaxtiming.model.timing.build_model` only, through the data).
+UNUSED = re.compile(r"^(DMXR[12]_\d+|DMXEP_\d+|DMXF[12]_\d+|START|FINISH|TZRMJD|TZRFRQ|TZRSITE"
+                    r"|PEPOCH|POSEPOCH|DMEPOCH)$")
+#: Per-TOA arrays of ``data`` (first axis N) and the (rows, N) mask arrays.
+_MASKS = ("jump_masks", "dmx_masks")
+
+
+def toa_bucket(n: int) -> int:
+    """The padded TOA count: :data:`TOA_BUCKET_MIN`, or the next power of two above it."""
+    b = TOA_BUCKET_MIN
+    while b < n:
+        b *= 2
+    return b
+
+
+def _step(k: int, step: int) -> int:
+    return -(-k // step) * step
+
+
+def pack(params: dict, data: dict, spec, fit: tuple, ntoa: int, *, fittable, order=()):
+    """The shared layout of one pulsar's model (see the module docstring).
+
+    ``fittable(name)`` says which parameters are design-matrix columns of the layout (with
+    ``Offset`` and the JUMPs); ``order`` the column order (others follow, sorted).
+
+    Returns
+    -------
+    (params, data, spec, columns, index, rename) or None
+        ``columns`` the parameters of the layout's design matrix (static; the vector ones,
+        ``DMX[]``, ``JUMP[]``, ``FD[]``, give one column per entry), ``index`` (len(fit),) the
+        column of each name of ``fit``, ``rename`` {pulsar's name: (vector, entry)} for its
+        DMX, JUMP and FD parameters.  None when the model has a part this layout does not
+        cover (a Tempo2 DMMODEL, components switched off) or a name of ``fit`` is not a
+        parameter: the caller uses the pulsar's own layout.
+    """
+    if spec.dmoff or spec.off or any(k not in params for k in fit):
+        return None
+    p = {k: float(v) for k, v in params.items()
+         if not UNUSED.match(k) and k not in spec.dmx and k not in spec.jumps and k not in spec.fd}
+    for k in NEUTRAL.get(spec.binary, ()):
+        p.setdefault(k, 0.0)
+    n = ntoa
+    npad = toa_bucket(n)
+    d = {}
+    for key, v in data.items():
+        a = np.asarray(v)
+        if key in _MASKS:
+            continue
+        if a.ndim == 0:
+            a = np.asarray(float(a))        # one (strong) float64 type for every pulsar's scalars
+        elif a.shape[0] == n:
+            a = np.concatenate([a, np.repeat(a[-1:], npad - n, axis=0)])
+        d[key] = a
+    d.setdefault("f0_lo", np.asarray(0.0))
+    d["f0_scale"] = np.asarray(float(spec.f0_scale))
+    # vector parameters: (name in the layout, the pulsar's names, padded length); the JUMP and
+    # DMX mask rows are padded with zeros, the FD coefficients with zeros (FDk is entry k − 1)
+    powers = {int(k[2:]): k for k in spec.fd}
+    fd_names = tuple(powers.get(i) for i in range(1, max([FD_MIN, *powers]) + 1))
+    blocks = []
+    if spec.dmx:
+        blocks.append(("DMX[]", spec.dmx, _step(len(spec.dmx), DMX_STEP), "dmx_masks"))
+    if spec.jumps:
+        blocks.append(("JUMP[]", spec.jumps, _step(len(spec.jumps), JUMP_STEP), "jump_masks"))
+    blocks.append(("FD[]", fd_names, len(fd_names), None))
+    where = {}
+    for vec, names, size, mask in blocks:
+        vals = np.zeros(size)
+        for i, k in enumerate(names):
+            if k is not None:
+                vals[i] = float(params[k])
+                where[k] = (vec, i)
+        p[vec] = vals
+        if mask is not None:
+            m = np.asarray(data[mask])
+            out = np.zeros((size, npad))
+            out[: m.shape[0], :n] = m
+            d[mask] = out
+    vec_of = {b[0]: b for b in blocks}
+    spec_p = replace(spec, dmx=("DMX[]",) if spec.dmx else (), jumps=("JUMP[]",) if spec.jumps else (),
+                     fd=("FD[]",), f0_scale=1.0)
+    rank = {k: i for i, k in enumerate(("Offset", *order))}
+    scalars = sorted((k for k in p if k not in vec_of and (k == "Offset" or fittable(k))),
+                     key=lambda k: (rank.get(k, len(rank)), k))
+    cols = (*scalars, *vec_of)
+    offset, start = {}, 0
+    for k in cols:
+        offset[k] = start
+        start += vec_of[k][2] if k in vec_of else 1
+    index = []
+    for k in fit:
+        if k in where:
+            vec, i = where[k]
+            index.append(offset[vec] + i)
+        elif k in offset and k not in vec_of:
+            index.append(offset[k])
+        else:
+            return None
+    index = np.array(index, dtype=np.int64)
+    rename = {k: where[k] for k in where}
+    return p, d, spec_p, cols, index, rename
+

@@ -1,0 +1,137 @@
+"""The shared compiled layout of the fit (jaxtiming.model.layout) changes no number.
+
+``Pulsar.fit`` runs the model in a padded, vectorised layout so that pulsars of one binary model
+and TOA bucket share one compiled program (benchmarks/bench_release.py).  Checked here against
+the pulsar's own layout — the model as ``Pulsar.design_matrix`` and ``Pulsar.residuals``
+evaluate it — on NANOGrav 9-year J1903+0327 (DD, 1802 TOAs, 36 DMX, FD1–2, a JUMP), and the host solver
+against the JAX factor, with and without zero-weight padded rows.
+"""
+
+import warnings
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from conftest import DATA
+
+NG9 = DATA / "NANOGrav_9yv1"
+
+
+@pytest.fixture(scope="module")
+def psr():
+    from jaxtiming.release import find_pairs, load_release_pulsar
+
+    (files,) = [f for f in find_pairs(NG9, noise_dir=NG9) if f.stem.startswith("J1903+0327")]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = load_release_pulsar(files, ephem="DE421", clock_dir=DATA / "clock")
+    assert p.spec.binary == "DD" and p.spec.dmx and p.spec.fd and p.spec.jumps
+    return p
+
+
+def _packed(psr, fit=None):
+    from jaxtiming.model.layout import pack
+    from jaxtiming.pulsar import FITTABLE, is_fittable
+
+    return pack(psr.params, psr.data, psr.spec, tuple(psr.fit_names if fit is None else fit), len(psr.toas),
+                fittable=is_fittable, order=FITTABLE)
+
+
+def test_layout_pads_and_renames(psr):
+    from jaxtiming.model.layout import toa_bucket
+
+    p, d, spec, cols, index, rename = _packed(psr)
+    n = len(psr.toas)
+    assert d["dt_hi"].shape == (toa_bucket(n),) and toa_bucket(n) >= n
+    assert np.array_equal(d["dt_hi"][:n], np.asarray(psr.data["dt_hi"]))
+    assert spec.dmx == ("DMX[]",) and spec.jumps == ("JUMP[]",) and spec.fd == ("FD[]",)
+    ndmx = len(psr.spec.dmx)
+    assert len(p["DMX[]"]) % 128 == 0 and np.array_equal(p["DMX[]"][:ndmx], [psr.params[k] for k in psr.spec.dmx])
+    assert np.all(p["DMX[]"][ndmx:] == 0) and np.all(d["dmx_masks"][ndmx:] == 0)   # padding selects nothing
+    assert np.array_equal(d["dmx_masks"][:ndmx, :n], np.asarray(psr.data["dmx_masks"]))
+    for k in psr.spec.fd:                                         # FDk is entry k − 1
+        assert p["FD[]"][int(k[2:]) - 1] == psr.params[k]
+    flat = []
+    for k in cols:
+        flat += [f"{k}{i}" for i in range(len(p[k]))] if k.endswith("[]") else [k]
+    assert [flat[i] for i in index] == [f"{rename[k][0]}{rename[k][1]}" if k in rename else k
+                                       for k in psr.fit_names]
+    assert float(d["f0_scale"]) == psr.spec.f0_scale and spec.f0_scale == 1.0
+
+
+def test_layout_residuals_and_design_equal_the_own_layout(psr):
+    """Renaming and zero padding only: the first N rows, requested columns, are the pulsar's own
+    (tolerance 1e-12 relative per column: the same operations; XLA may fuse them differently,
+    which moves the last bits of the spin phase, ≲ 1e-9 cycles = 5e-12 s at 465 Hz)."""
+    from jaxtiming.pulsar import _design_step
+
+    n = len(psr.toas)
+    p, d, spec, cols, index, _ = _packed(psr)
+    r, M = _design_step(p, d, spec=spec, fit=cols)
+    r, M = np.asarray(r)[:n], np.asarray(M)[:n][:, index]
+    M0 = psr.design_matrix()
+    r0 = psr.residuals()
+    assert M.shape == M0.shape
+    assert np.max(np.abs(M - M0) / np.max(np.abs(M0), axis=0)) < 1e-12
+    assert np.max(np.abs(r - r0)) < 1e-10      # s: spin-phase rounding (see docstring) × 20
+
+
+def test_fit_equals_the_factor_of_the_own_layout(psr):
+    """Pulsar.fit (shared layout, host SVD) against wls_factor/wls_apply on the pulsar's own
+    design matrix and residuals: offsets within 1e-6 formal errors (the residuals may differ by
+    ≲ 1e-10 s, i.e. ~1e-4 of a 1 µs TOA error, spread over N TOAs), errors to 1e-9."""
+    from jaxtiming.fit import formal_errors, wls_apply, wls_factor
+
+    res = psr.fit()
+    fac = wls_factor(jnp.asarray(psr.design_matrix()), psr.sigma_s)
+    dp, post, chi2 = wls_apply(fac, jnp.asarray(psr.residuals()))
+    err = np.asarray(formal_errors(fac))
+    assert np.max(np.abs(res.offsets - np.asarray(dp)) / err) < 1e-6
+    assert np.allclose(res.formal_error, err, rtol=1e-9)
+    assert np.isclose(res.chi2, float(chi2), rtol=1e-6)
+    # the post-fit model re-evaluated at the fitted values: the own layout's residuals there
+    again = psr.residuals({**psr.params, **res.values})
+    assert np.max(np.abs(res.refit_residuals_s - again)) < 1e-10
+
+
+def test_zero_weight_padding_does_not_change_a_fit():
+    """Rows with σ = ∞ (weight 0) added to a problem leave Δp, the covariance and χ² as they
+    were, in the JAX factor and the host solver alike (tolerance: float64 rounding of a
+    well-conditioned 5-column problem, 1e-10 of a formal error)."""
+    from jaxtiming.fit import wls_apply, wls_factor, wls_factor_svd, wls_solve_host
+
+    rng = np.random.default_rng(1)
+    n, k = 300, 5
+    t = np.linspace(-1, 1, n)
+    M = np.stack([np.ones(n), t, t**2, np.sin(5 * t), 1e3 * np.cos(2 * t)], axis=1)
+    sigma = rng.uniform(0.5, 2.0, n) * 1e-6
+    r = rng.normal(size=n) * sigma
+    Mp = np.vstack([M, rng.normal(size=(37, k))])
+    sp = np.concatenate([sigma, np.full(37, np.inf)])
+    rp = np.concatenate([r, rng.normal(size=37)])
+    fac = wls_factor(jnp.asarray(M), jnp.asarray(sigma))
+    dp, _, chi2 = wls_apply(fac, jnp.asarray(r))
+    facp, *_ = wls_factor_svd(jnp.asarray(Mp), jnp.asarray(sp))
+    dpp, _, chi2p = wls_apply(facp, jnp.asarray(rp))
+    err = np.sqrt(np.diag(np.asarray(fac.cov)))
+    assert np.max(np.abs(np.asarray(dpp) - np.asarray(dp)) / err) < 1e-10
+    assert np.allclose(np.asarray(facp.cov), np.asarray(fac.cov), rtol=1e-10)
+    assert np.isclose(float(chi2p), float(chi2), rtol=1e-10)
+    host = wls_solve_host(Mp, sp, rp)
+    assert np.max(np.abs(host["dp"] - np.asarray(dp)) / err) < 1e-10
+    assert np.allclose(host["err"], err, rtol=1e-10)
+    assert np.isclose(host["chi2"], float(chi2), rtol=1e-10)
+
+
+def test_pulsars_of_one_layout_share_one_program(psr):
+    """An extra JUMP changes the pulsar's own layout (a new spec: a new program for
+    ``Pulsar.design_matrix``) but not the shared one: the second fit compiles nothing."""
+    from jaxtiming.pulsar import _design_step
+
+    other = psr.with_jumps({"half": psr.tim.mjd < np.median(psr.tim.mjd)})
+    assert other.spec != psr.spec
+    psr.fit()
+    before = _design_step._cache_size()
+    other.fit()
+    assert _design_step._cache_size() == before
