@@ -1,22 +1,28 @@
 """Benchmark: a whole release (NANOGrav 9-year) — load, barycentre, one WLS fit per pulsar — against PINT.
 
-Usage::
+Usage (one command; ``--repeat`` fresh cold/warm pairs, medians reported)::
 
-    PYTHONPATH=. .venv/bin/python benchmarks/bench_release.py [--warm 2] [--no-pint] [--only PSR ...]
+    PYTHONPATH=. .venv/bin/python benchmarks/bench_release.py --repeat 3 [--pint-repeat 1] [--no-pint]
+                                                              [--only PSR ...]
 
 Each measurement runs in its own fresh Python process, so "cold" includes imports, astropy's
 IERS-table read and every XLA compilation:
 
-* ``jaxtiming cold``: an empty persistent XLA compilation cache (a new temporary directory);
-* ``jaxtiming warm``: a new process again, with the cache the cold run filled (what a second
-  ``jaxtiming residuals --array`` costs); ``--warm N`` repeats it, the median is reported;
+* ``jaxtiming cold``: an empty persistent XLA compilation cache (a new temporary directory for
+  each of the ``--repeat`` runs);
+* ``jaxtiming warm``: a new process again, with the cache that run's cold process filled (what
+  a second ``jaxtiming residuals --array`` costs);
 * ``PINT``: ``get_model_and_toas`` + one ``WLSFitter.fit_toas(maxiter=1)`` per pulsar, offline
-  as ``tools/make_pint_release_reference.py`` sets it up, with the same white noise.
+  as ``tools/make_pint_release_reference.py`` sets it up, with the same white noise
+  (``--pint-repeat`` runs, median).
 
 Only pulsars whose binary model jaxtiming supports are timed (both codes on the same set); the
 JSON says which were left out.  Writes ``benchmarks/results/bench_release.json``: machine,
-versions, sizes, per-run totals and per-stage sums (read + barycentre, model build, fit).
-The machine may be shared: the load average before and after each run is recorded.
+versions, sizes, per-run totals and the split of each jaxtiming run into parse (par, tim and
+noise files), clock + barycentre, model build, fit, and — across them — XLA compilation
+(programs compiled and seconds in tracing, lowering and the backend, from
+``jax.monitoring``).  The machine may be shared: ``uptime``'s load averages before and after
+each run are recorded.
 """
 
 from __future__ import annotations
@@ -42,7 +48,34 @@ import jax
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_compilation_cache_dir", sys.argv[1])
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+comp = {"programs": 0, "backend_s": 0.0, "trace_s": 0.0, "lower_s": 0.0, "cache_hits": 0}
+EVENTS = {"/jax/core/compile/backend_compile_duration": "backend_s",
+          "/jax/core/compile/jaxpr_trace_duration": "trace_s",
+          "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower_s",
+          "/jax/compilation_cache/cache_retrieval_time_sec": None}
+def on_event(event, secs, **kw):
+    k = EVENTS.get(event, "")
+    if k:
+        comp[k] += secs
+        comp["programs"] += k == "backend_s"
+    elif k is None:
+        comp["cache_hits"] += 1
+jax.monitoring.register_event_duration_secs_listener(on_event)
+import jaxtiming.io.tim, jaxtiming.pulsar, jaxtiming.release
 from jaxtiming.release import check_release, find_pairs, load_release_pulsar
+stage = {"parse_s": 0.0, "barycentre_s": 0.0}
+def timed(mod, name, key):
+    f = getattr(mod, name)
+    def g(*a, **k):
+        t = time.perf_counter()
+        try:
+            return f(*a, **k)
+        finally:
+            stage[key] += time.perf_counter() - t
+    setattr(mod, name, g)
+timed(jaxtiming.io.tim, "read_tim", "parse_s")
+timed(jaxtiming.release, "read_noise_file", "parse_s")
+timed(jaxtiming.pulsar, "toas_from_tim", "barycentre_s")     # clock corrections + barycentre
 t_import = time.perf_counter() - t0
 data, names = sys.argv[2], json.loads(sys.argv[3])
 files = [f for f in find_pairs(data, noise_dir=data) if f.stem.split("_")[0] in names]
@@ -51,12 +84,20 @@ rows = []
 for f, par in zip(files, pars):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
+        s0, c0 = dict(stage), dict(comp)
         t = time.perf_counter(); psr = load_release_pulsar(f, par=par, ephem="DE421", clock_dir=sys.argv[4])
         t_load = time.perf_counter() - t
+        c1 = dict(comp)
         t = time.perf_counter(); res = psr.fit(iterations=1); t_fit = time.perf_counter() - t
+    d = lambda a, b, k: b[k] - a[k]  # noqa: E731
     rows.append({"pulsar": psr.name, "ntoa": len(psr.toas), "nfit": len(res.names), "load_s": t_load,
-                 "fit_s": t_fit, "wrms_us": res.wrms_us})
-print(json.dumps({"import_s": t_import, "check_s": t_check, "rows": rows,
+                 "fit_s": t_fit, "wrms_us": res.wrms_us,
+                 "postfit_wrms_us": float(jaxtiming.pulsar.weighted_rms(res.refit_residuals_s, psr.sigma_s) * 1e6),
+                 "parse_s": d(s0, stage, "parse_s"), "barycentre_s": d(s0, stage, "barycentre_s"),
+                 "load_compile_s": sum(d(c0, c1, k) for k in ("backend_s", "trace_s", "lower_s")),
+                 "fit_compile_s": sum(d(c1, comp, k) for k in ("backend_s", "trace_s", "lower_s")),
+                 "fit_programs": d(c1, comp, "programs")})
+print(json.dumps({"import_s": t_import, "check_s": t_check, "rows": rows, "compile": comp,
                   "total_s": time.perf_counter() - t0}))
 """
 
@@ -93,8 +134,15 @@ print(json.dumps({"import_s": t_import, "rows": rows, "total_s": time.perf_count
 """
 
 
+def _uptime() -> str:
+    try:
+        return subprocess.run(["uptime"], capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "load average: " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
 def _run(code, args, label):
-    la0 = os.getloadavg()[0]
+    up0, la0 = _uptime(), os.getloadavg()[0]
     t = time.perf_counter()
     p = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
                        env={**os.environ, "PYTHONPATH": str(ROOT), "JAXTIMING_NO_XLA_CACHE": "1"})
@@ -102,17 +150,34 @@ def _run(code, args, label):
     if p.returncode:
         raise SystemExit(f"{label} failed:\n{p.stderr[-3000:]}")
     out = json.loads(p.stdout.strip().splitlines()[-1])
-    out.update(wall_s=wall, loadavg_before=la0, loadavg_after=os.getloadavg()[0], label=label)
-    s = lambda k: sum(r[k] for r in out["rows"])  # noqa: E731
+    out.update(wall_s=wall, loadavg_before=la0, loadavg_after=os.getloadavg()[0], uptime_before=up0,
+               uptime_after=_uptime(), label=label)
+    s = lambda k: sum(r.get(k, 0.0) for r in out["rows"])  # noqa: E731
+    if "compile" in out:
+        c = out["compile"]
+        out["split"] = {"import_s": out["import_s"], "parse_s": out["check_s"] + s("parse_s"),
+                        "clock_barycentre_s": s("barycentre_s"),
+                        "model_build_s": s("load_s") - s("parse_s") - s("barycentre_s") - s("load_compile_s"),
+                        "compile_s": c["backend_s"] + c["trace_s"] + c["lower_s"],
+                        "fit_s": s("fit_s") - s("fit_compile_s"), "programs_compiled": c["programs"],
+                        "persistent_cache_hits": c["cache_hits"]}
+        sp = out["split"]
+        extra = (f"; parse {sp['parse_s']:.1f}, clock+bary {sp['clock_barycentre_s']:.1f}, "
+                 f"compile {sp['compile_s']:.1f} ({sp['programs_compiled']} programs), fit {sp['fit_s']:.1f}")
+    else:
+        extra = ""
     print(f"{label:16s} wall {wall:7.1f} s  (import {out['import_s']:.1f}, load {s('load_s'):.1f}, "
-          f"fit {s('fit_s'):.1f}; load avg {la0:.1f} -> {out['loadavg_after']:.1f})", flush=True)
+          f"fit {s('fit_s'):.1f}{extra}; load avg {la0:.1f} -> {out['loadavg_after']:.1f})", flush=True)
     return out
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data"))
-    ap.add_argument("--warm", type=int, default=1, help="warm repetitions (median reported)")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="cold/warm pairs (each cold run with a new, empty XLA cache); medians reported")
+    ap.add_argument("--warm", type=int, default=None, help=argparse.SUPPRESS)   # old name of --repeat
+    ap.add_argument("--pint-repeat", type=int, default=1)
     ap.add_argument("--no-pint", action="store_true")
     ap.add_argument("--only", nargs="*")
     ap.add_argument("-o", "--output", default=str(OUT))
@@ -140,26 +205,40 @@ def main(argv=None):
             (names if not b or b in SUPPORTED_BINARIES else skipped).append(n if not b or b in SUPPORTED_BINARIES
                                                                              else f"{n} ({b})")
     print(f"{len(names)} pulsars timed; left out (binary not supported): {', '.join(skipped) or 'none'}")
-    runs = {}
-    with tempfile.TemporaryDirectory(prefix="jaxtiming-xla-") as cache:
-        args = [cache, str(ng), json.dumps(names), clock]
-        runs["jaxtiming_cold"] = _run(CHILD_JAXTIMING, args, "jaxtiming cold")
-        runs["jaxtiming_warm"] = [_run(CHILD_JAXTIMING, args, f"jaxtiming warm {i + 1}") for i in range(a.warm)]
+    repeat = max(1, a.warm if a.warm is not None else a.repeat)
+    runs = {"jaxtiming_cold": [], "jaxtiming_warm": []}
+    for i in range(repeat):
+        with tempfile.TemporaryDirectory(prefix="jaxtiming-xla-") as cache:
+            args = [cache, str(ng), json.dumps(names), clock]
+            runs["jaxtiming_cold"].append(_run(CHILD_JAXTIMING, args, f"jaxtiming cold {i + 1}"))
+            runs["jaxtiming_warm"].append(_run(CHILD_JAXTIMING, args, f"jaxtiming warm {i + 1}"))
     if not a.no_pint:
-        runs["pint"] = _run(CHILD_PINT, [str(ROOT / "tools"), str(ng), clock, json.dumps(names)], "PINT")
-    ntoa = sum(r["ntoa"] for r in runs["jaxtiming_cold"]["rows"])
-    warm = statistics.median(r["wall_s"] for r in runs["jaxtiming_warm"])
-    summary = {"pulsars": len(names), "ntoa": ntoa, "left_out": skipped,
-               "jaxtiming_cold_s": runs["jaxtiming_cold"]["wall_s"], "jaxtiming_warm_median_s": warm}
+        runs["pint"] = [_run(CHILD_PINT, [str(ROOT / "tools"), str(ng), clock, json.dumps(names)], f"PINT {i + 1}")
+                        for i in range(max(1, a.pint_repeat))]
+    first = runs["jaxtiming_cold"][0]
+    ntoa = sum(r["ntoa"] for r in first["rows"])
+    med = lambda rs: statistics.median(r["wall_s"] for r in rs)  # noqa: E731
+    cold, warm = med(runs["jaxtiming_cold"]), med(runs["jaxtiming_warm"])
+    split = {k: statistics.median(r["split"][k] for r in runs["jaxtiming_cold"]) for k in first["split"]}
+    split_warm = {k: statistics.median(r["split"][k] for r in runs["jaxtiming_warm"]) for k in first["split"]}
+    summary = {"pulsars": len(names), "ntoa": ntoa, "left_out": skipped, "repeat": repeat,
+               "jaxtiming_cold_median_s": cold, "jaxtiming_warm_median_s": warm,
+               "jaxtiming_cold_s": [r["wall_s"] for r in runs["jaxtiming_cold"]],
+               "jaxtiming_warm_s": [r["wall_s"] for r in runs["jaxtiming_warm"]],
+               "split_cold_median": split, "split_warm_median": split_warm,
+               "loadavg": [(r["label"], r["uptime_before"], r["uptime_after"])
+                           for k in ("jaxtiming_cold", "jaxtiming_warm", "pint") for r in runs.get(k, [])]}
     if "pint" in runs:
-        summary.update(pint_s=runs["pint"]["wall_s"],
-                       speedup_cold=runs["pint"]["wall_s"] / runs["jaxtiming_cold"]["wall_s"],
-                       speedup_warm=runs["pint"]["wall_s"] / warm)
+        pint_s = med(runs["pint"])
+        summary.update(pint_median_s=pint_s, pint_s=[r["wall_s"] for r in runs["pint"]],
+                       speedup_cold=pint_s / cold, speedup_warm=pint_s / warm)
     import pint  # noqa: F401  (version only)
 
-    meta = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
+    meta = {"benchmark": "bench_release", "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "command": "PYTHONPATH=. python benchmarks/bench_release.py " + " ".join(sys.argv[1:] if argv is None else argv),
+            "machine": {"platform": platform.platform(), "processor": platform.processor(),
                         "cpus": os.cpu_count(), "shared": "yes: other engineers' jobs run alongside; "
-                                                          "see loadavg_before/after"},
+                                                          "see uptime_before/after of each run"},
             "versions": {"python": sys.version.split()[0], "jax": jax.__version__, "numpy": np.__version__,
                          "pint": pint.__version__},
             "summary": summary, "runs": runs}

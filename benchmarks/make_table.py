@@ -94,9 +94,16 @@ def _row_generic(d):
 
 def _row_release(d):
     z = d["summary"]
+    cold = z.get("jaxtiming_cold_median_s", z.get("jaxtiming_cold_s"))
+    pint = z.get("pint_median_s", z.get("pint_s"))
+    n = z.get("repeat", 1)
+    split = z.get("split_cold_median")
+    how = (f" (medians of {n}; cold: {split['programs_compiled']} XLA programs, compile {_s(split['compile_s'])}, "
+           f"parse {_s(split['parse_s'])}, clock+barycentre {_s(split['clock_barycentre_s'])}, "
+           f"fit {_s(split['fit_s'])})") if split else ""
     return (f"{z['pulsars']} pulsars, {z['ntoa']} TOAs: load, barycentre, one WLS fit each",
-            f"jaxtiming cold {_s(z['jaxtiming_cold_s'])}, warm {_s(z['jaxtiming_warm_median_s'])}; PINT "
-            f"{_s(z['pint_s'])} (×{z['speedup_cold']:.2g} cold, ×{z['speedup_warm']:.2g} warm)")
+            f"jaxtiming cold {_s(cold)}, warm {_s(z['jaxtiming_warm_median_s'])}; PINT "
+            f"{_s(pint)} (×{z['speedup_cold']:.2g} cold, ×{z['speedup_warm']:.2g} warm){how}")
 
 
 ROWS = {"bench_release.json": _row_release, "array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,

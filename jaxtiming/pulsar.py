@@ -181,7 +181,7 @@ class Pulsar:
 
     @property
     def sigma_s(self) -> jnp.ndarray:
-        return jnp.asarray(self.toas.error_us * 1e-6)
+        return jax.device_put(np.asarray(self.toas.error_us * 1e-6, dtype=np.float64))   # no copy program
 
     def residuals(self, params=None) -> np.ndarray:
         """Time residuals [s] (no mean removed)."""

@@ -98,6 +98,12 @@ class ModelSpec:
     off: tuple = ()
 
 
+def _device(x):
+    """A float64 device array holding a copy of ``x``.  ``jax.device_put``, not ``jnp.asarray``:
+    the latter compiles a copy program for every new shape (every pulsar's TOA count)."""
+    return jax.device_put(np.array(x, dtype=np.float64))
+
+
 def _split_epoch(value) -> tuple[int, float]:
     if isinstance(value, tuple):
         i, f = value
@@ -161,14 +167,14 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
     if np.any(np.abs(tdb_i - pep_i) >= MAX_DAYS_FROM_PEPOCH):
         raise ModelError("TOAs more than 2**16 days from PEPOCH are not supported")
     data = {
-        "dt_hi": jnp.asarray((tdb_i - pep_i).astype(np.float64) * DAY_S),
-        "dt_lo": jnp.asarray((tdb_f - pep_f) * DAY_S),
-        "dt_pos_yr": jnp.asarray(((tdb_i - pos_i) + (tdb_f - pos_f)) / JULIAN_YEAR_D),
-        "dt_dm_yr": jnp.asarray(((tdb_i - dm_i) + (tdb_f - dm_f)) / JULIAN_YEAR_D),
-        "freq_mhz": jnp.asarray(toas.freq_mhz, dtype=jnp.float64),
-        "ssb_obs_pos_ls": jnp.asarray(toas.ssb_obs_pos_ls),
-        "ssb_obs_vel_c": jnp.asarray(toas.ssb_obs_vel_c),
-        "obs_sun_pos_ls": jnp.asarray(toas.obs_sun_pos_ls),
+        "dt_hi": _device((tdb_i - pep_i).astype(np.float64) * DAY_S),
+        "dt_lo": _device((tdb_f - pep_f) * DAY_S),
+        "dt_pos_yr": _device(((tdb_i - pos_i) + (tdb_f - pos_f)) / JULIAN_YEAR_D),
+        "dt_dm_yr": _device(((tdb_i - dm_i) + (tdb_f - dm_f)) / JULIAN_YEAR_D),
+        "freq_mhz": _device(toas.freq_mhz),
+        "ssb_obs_pos_ls": _device(toas.ssb_obs_pos_ls),
+        "ssb_obs_vel_c": _device(toas.ssb_obs_vel_c),
+        "obs_sun_pos_ls": _device(toas.obs_sun_pos_ls),
     }
     for key in EPOCH_KEYS:
         if key in epochs or key in p:
@@ -181,19 +187,19 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
     jump_names = ()
     if jumps:
         jump_names = tuple(jumps)
-        data["jump_masks"] = jnp.asarray(np.stack([np.asarray(jumps[k], dtype=np.float64) for k in jump_names]))
+        data["jump_masks"] = _device(np.stack([np.asarray(jumps[k], dtype=np.float64) for k in jump_names]))
         for k in jump_names:
             p.setdefault(k, 0.0)
     if pulse_numbers is not None:
-        data["pulse_number"] = jnp.asarray(np.asarray(pulse_numbers, dtype=np.float64))
+        data["pulse_number"] = _device(pulse_numbers)
     if dm_series not in DM_SERIES:
         raise ModelError(f"dm_series must be one of {', '.join(DM_SERIES)}, not {dm_series!r}")
     site_mjd = np.asarray(toas.mjd_int, dtype=np.float64) + np.asarray(toas.mjd_frac, dtype=np.float64)
     dmx_names = ()
     if dmx:
         dmx_names = tuple(dmx)
-        data["dmx_masks"] = jnp.asarray(np.stack([((site_mjd >= lo) & (site_mjd <= hi)).astype(np.float64)
-                                                  for lo, hi in (dmx[k] for k in dmx_names)]))
+        data["dmx_masks"] = _device(np.stack([((site_mjd >= lo) & (site_mjd <= hi)).astype(np.float64)
+                                              for lo, hi in (dmx[k] for k in dmx_names)]))
         for k in dmx_names:
             p.setdefault(k, 0.0)
     dmoff_names = ()
@@ -204,7 +210,7 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
             raise ModelError("DMMODEL: two DMOFF nodes at the same MJD")
         eye = np.eye(len(nodes))
         w = np.stack([np.interp(site_mjd, nodes, eye[i]) for i in range(len(nodes))])
-        data["dmoff_weights"] = jnp.asarray(w)       # hat functions, constant outside the nodes
+        data["dmoff_weights"] = _device(w)           # hat functions, constant outside the nodes
     fd_names = tuple(sorted((k for k in p if len(k) == 3 and k.startswith("FD") and k[2].isdigit()),
                             key=lambda k: int(k[2:])))
     solar_wind = float(p.get("NE_SW", 0.0)) != 0.0
