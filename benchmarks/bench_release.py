@@ -97,8 +97,10 @@ for f, par in zip(files, pars):
                  "load_compile_s": sum(d(c0, c1, k) for k in ("backend_s", "trace_s", "lower_s")),
                  "fit_compile_s": sum(d(c1, comp, k) for k in ("backend_s", "trace_s", "lower_s")),
                  "fit_programs": d(c1, comp, "programs")})
+import resource
+ru = resource.getrusage(resource.RUSAGE_SELF)
 print(json.dumps({"import_s": t_import, "check_s": t_check, "rows": rows, "compile": comp,
-                  "total_s": time.perf_counter() - t0}))
+                  "total_s": time.perf_counter() - t0, "cpu_s": ru.ru_utime + ru.ru_stime}))
 """
 
 CHILD_PINT = r"""
@@ -130,7 +132,10 @@ for n in names:
     os.unlink(fh.name)
     rows.append({"pulsar": n, "ntoa": len(toas), "load_s": t_load, "fit_s": t_fit,
                  "wrms_us": wrms})
-print(json.dumps({"import_s": t_import, "rows": rows, "total_s": time.perf_counter() - t0}))
+import resource
+ru = resource.getrusage(resource.RUSAGE_SELF)
+print(json.dumps({"import_s": t_import, "rows": rows, "total_s": time.perf_counter() - t0,
+                  "cpu_s": ru.ru_utime + ru.ru_stime}))
 """
 
 
@@ -166,7 +171,7 @@ def _run(code, args, label):
                  f"compile {sp['compile_s']:.1f} ({sp['programs_compiled']} programs), fit {sp['fit_s']:.1f}")
     else:
         extra = ""
-    print(f"{label:16s} wall {wall:7.1f} s  (import {out['import_s']:.1f}, load {s('load_s'):.1f}, "
+    print(f"{label:16s} wall {wall:7.1f} s, cpu {out['cpu_s']:7.1f} s  (import {out['import_s']:.1f}, load {s('load_s'):.1f}, "
           f"fit {s('fit_s'):.1f}{extra}; load avg {la0:.1f} -> {out['loadavg_after']:.1f})", flush=True)
     return out
 
@@ -207,14 +212,20 @@ def main(argv=None):
     print(f"{len(names)} pulsars timed; left out (binary not supported): {', '.join(skipped) or 'none'}")
     repeat = max(1, a.warm if a.warm is not None else a.repeat)
     runs = {"jaxtiming_cold": [], "jaxtiming_warm": []}
+    partial = pathlib.Path(a.output + ".partial")
+
+    def run(key, code, args, label):
+        runs.setdefault(key, []).append(_run(code, args, label))
+        partial.write_text(json.dumps(runs, indent=1) + "\n")     # what is done so far, kept if interrupted
+
     for i in range(repeat):
         with tempfile.TemporaryDirectory(prefix="jaxtiming-xla-") as cache:
             args = [cache, str(ng), json.dumps(names), clock]
-            runs["jaxtiming_cold"].append(_run(CHILD_JAXTIMING, args, f"jaxtiming cold {i + 1}"))
-            runs["jaxtiming_warm"].append(_run(CHILD_JAXTIMING, args, f"jaxtiming warm {i + 1}"))
+            run("jaxtiming_cold", CHILD_JAXTIMING, args, f"jaxtiming cold {i + 1}")
+            run("jaxtiming_warm", CHILD_JAXTIMING, args, f"jaxtiming warm {i + 1}")
     if not a.no_pint:
-        runs["pint"] = [_run(CHILD_PINT, [str(ROOT / "tools"), str(ng), clock, json.dumps(names)], f"PINT {i + 1}")
-                        for i in range(max(1, a.pint_repeat))]
+        for i in range(max(1, a.pint_repeat)):
+            run("pint", CHILD_PINT, [str(ROOT / "tools"), str(ng), clock, json.dumps(names)], f"PINT {i + 1}")
     first = runs["jaxtiming_cold"][0]
     ntoa = sum(r["ntoa"] for r in first["rows"])
     med = lambda rs: statistics.median(r["wall_s"] for r in rs)  # noqa: E731
@@ -228,10 +239,18 @@ def main(argv=None):
                "split_cold_median": split, "split_warm_median": split_warm,
                "loadavg": [(r["label"], r["uptime_before"], r["uptime_after"])
                            for k in ("jaxtiming_cold", "jaxtiming_warm", "pint") for r in runs.get(k, [])]}
+    # process CPU time (user + system, XLA's compiler threads included): less sensitive than the
+    # wall time to other jobs on a shared machine
+    cpu = lambda rs: statistics.median(r["cpu_s"] for r in rs)  # noqa: E731
+    summary.update(jaxtiming_cold_cpu_median_s=cpu(runs["jaxtiming_cold"]),
+                   jaxtiming_warm_cpu_median_s=cpu(runs["jaxtiming_warm"]))
     if "pint" in runs:
         pint_s = med(runs["pint"])
         summary.update(pint_median_s=pint_s, pint_s=[r["wall_s"] for r in runs["pint"]],
-                       speedup_cold=pint_s / cold, speedup_warm=pint_s / warm)
+                       speedup_cold=pint_s / cold, speedup_warm=pint_s / warm,
+                       pint_cpu_median_s=cpu(runs["pint"]),
+                       speedup_cold_cpu=cpu(runs["pint"]) / summary["jaxtiming_cold_cpu_median_s"],
+                       speedup_warm_cpu=cpu(runs["pint"]) / summary["jaxtiming_warm_cpu_median_s"])
     import pint  # noqa: F401  (version only)
 
     meta = {"benchmark": "bench_release", "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
@@ -244,6 +263,7 @@ def main(argv=None):
             "summary": summary, "runs": runs}
     pathlib.Path(a.output).parent.mkdir(parents=True, exist_ok=True)
     pathlib.Path(a.output).write_text(json.dumps(meta, indent=1) + "\n")
+    partial.unlink(missing_ok=True)
     print(json.dumps(summary, indent=1))
 
 
