@@ -96,7 +96,7 @@ for f, par in zip(files, pars):
                  "parse_s": d(s0, stage, "parse_s"), "barycentre_s": d(s0, stage, "barycentre_s"),
                  "load_compile_s": sum(d(c0, c1, k) for k in ("backend_s", "trace_s", "lower_s")),
                  "fit_compile_s": sum(d(c1, comp, k) for k in ("backend_s", "trace_s", "lower_s")),
-                 "fit_programs": d(c1, comp, "programs")})
+                 "fit_programs": d(c1, comp, "programs") - d(c1, comp, "cache_hits")})
 import resource
 ru = resource.getrusage(resource.RUSAGE_SELF)
 print(json.dumps({"import_s": t_import, "check_s": t_check, "rows": rows, "compile": comp,
@@ -164,11 +164,14 @@ def _run(code, args, label):
                         "clock_barycentre_s": s("barycentre_s"),
                         "model_build_s": s("load_s") - s("parse_s") - s("barycentre_s") - s("load_compile_s"),
                         "compile_s": c["backend_s"] + c["trace_s"] + c["lower_s"],
-                        "fit_s": s("fit_s") - s("fit_compile_s"), "programs_compiled": c["programs"],
+                        "fit_s": s("fit_s") - s("fit_compile_s"),
+                        # backend events fire for a compilation and for a persistent-cache load alike
+                        "programs": c["programs"], "programs_compiled": c["programs"] - c["cache_hits"],
                         "persistent_cache_hits": c["cache_hits"]}
         sp = out["split"]
         extra = (f"; parse {sp['parse_s']:.1f}, clock+bary {sp['clock_barycentre_s']:.1f}, "
-                 f"compile {sp['compile_s']:.1f} ({sp['programs_compiled']} programs), fit {sp['fit_s']:.1f}")
+                 f"compile {sp['compile_s']:.1f} ({sp['programs']} programs, {sp['programs_compiled']} compiled), "
+                 f"fit {sp['fit_s']:.1f}")
     else:
         extra = ""
     print(f"{label:16s} wall {wall:7.1f} s, cpu {out['cpu_s']:7.1f} s  (import {out['import_s']:.1f}, load {s('load_s'):.1f}, "

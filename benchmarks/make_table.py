@@ -101,9 +101,12 @@ def _row_release(d):
     how = (f" (medians of {n}; cold: {split['programs_compiled']} XLA programs, compile {_s(split['compile_s'])}, "
            f"parse {_s(split['parse_s'])}, clock+barycentre {_s(split['clock_barycentre_s'])}, "
            f"fit {_s(split['fit_s'])})") if split else ""
+    cpu = (f"; CPU time: cold {_s(z['jaxtiming_cold_cpu_median_s'])}, warm {_s(z['jaxtiming_warm_cpu_median_s'])}, "
+           f"PINT {_s(z['pint_cpu_median_s'])} (×{z['speedup_cold_cpu']:.2g}, ×{z['speedup_warm_cpu']:.2g})"
+           if "pint_cpu_median_s" in z else "")
     return (f"{z['pulsars']} pulsars, {z['ntoa']} TOAs: load, barycentre, one WLS fit each",
             f"jaxtiming cold {_s(cold)}, warm {_s(z['jaxtiming_warm_median_s'])}; PINT "
-            f"{_s(pint)} (×{z['speedup_cold']:.2g} cold, ×{z['speedup_warm']:.2g} warm){how}")
+            f"{_s(pint)} (×{z['speedup_cold']:.2g} cold, ×{z['speedup_warm']:.2g} warm){cpu}{how}")
 
 
 ROWS = {"bench_release.json": _row_release, "array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,
