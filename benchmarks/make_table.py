@@ -94,9 +94,19 @@ def _row_generic(d):
 
 def _row_release(d):
     z = d["summary"]
+    cold = z.get("jaxtiming_cold_median_s", z.get("jaxtiming_cold_s"))
+    pint = z.get("pint_median_s", z.get("pint_s"))
+    n = z.get("repeat", 1)
+    split = z.get("split_cold_median")
+    how = (f" (medians of {n}; cold: {split['programs_compiled']} XLA programs, compile {_s(split['compile_s'])}, "
+           f"parse {_s(split['parse_s'])}, clock+barycentre {_s(split['clock_barycentre_s'])}, "
+           f"fit {_s(split['fit_s'])})") if split else ""
+    cpu = (f"; CPU time: cold {_s(z['jaxtiming_cold_cpu_median_s'])}, warm {_s(z['jaxtiming_warm_cpu_median_s'])}, "
+           f"PINT {_s(z['pint_cpu_median_s'])} (×{z['speedup_cold_cpu']:.2g}, ×{z['speedup_warm_cpu']:.2g})"
+           if "pint_cpu_median_s" in z else "")
     return (f"{z['pulsars']} pulsars, {z['ntoa']} TOAs: load, barycentre, one WLS fit each",
-            f"jaxtiming cold {_s(z['jaxtiming_cold_s'])}, warm {_s(z['jaxtiming_warm_median_s'])}; PINT "
-            f"{_s(z['pint_s'])} (×{z['speedup_cold']:.2g} cold, ×{z['speedup_warm']:.2g} warm)")
+            f"jaxtiming cold {_s(cold)}, warm {_s(z['jaxtiming_warm_median_s'])}; PINT "
+            f"{_s(pint)} (×{z['speedup_cold']:.2g} cold, ×{z['speedup_warm']:.2g} warm){cpu}{how}")
 
 
 def _row_gls_sweep(d):

@@ -45,7 +45,8 @@ from jaxtiming.model.dispersion import (
 from jaxtiming.model.shapiro import solar_shapiro_delay
 from jaxtiming.model.spin import MAX_DAYS_FROM_PEPOCH, f0_split_scale, spin_phase
 
-__all__ = ["ModelSpec", "build_model", "delays", "phase", "residuals", "EPOCH_KEYS", "SUPPORTED_BINARIES"]
+__all__ = ["ModelSpec", "build_model", "delays", "phase", "residuals", "residuals_jit", "EPOCH_KEYS",
+           "SUPPORTED_BINARIES"]
 
 #: Epoch-like parameters that may be fitted (their reference values are split exactly on the host).
 EPOCH_KEYS = ("T0", "TASC")
@@ -70,7 +71,10 @@ class ModelSpec:
     dm_series : {"taylor", "tempo2"}
         Meaning of DM1, DM2, … (:data:`~jaxtiming.model.dispersion.DM_SERIES`).
     dmx : tuple of str
-        DMX parameters (``DMX_0001``…), in the order of ``data["dmx_masks"]`` rows.
+        DMX parameters (``DMX_0001``…), in the order of ``data["dmx_masks"]`` rows.  For
+        ``jumps``, ``dmx`` and ``fd`` a single name ``NAME[]`` instead names one vector
+        parameter holding every value (:func:`stacked`; the shared layout of
+        :mod:`jaxtiming.model.layout`).
     dmoff : tuple of str
         Tempo2 DMMODEL node parameters (``DMOFF_0001``…), rows of ``data["dmoff_weights"]``;
         when non-empty the DMMODEL replaces the DM polynomial and DMX (as in Tempo2).
@@ -92,6 +96,12 @@ class ModelSpec:
     fd: tuple = ()
     solar_wind: bool = False
     off: tuple = ()
+
+
+def _device(x):
+    """A float64 device array holding a copy of ``x``.  ``jax.device_put``, not ``jnp.asarray``:
+    the latter compiles a copy program for every new shape (every pulsar's TOA count)."""
+    return jax.device_put(np.array(x, dtype=np.float64))
 
 
 def _split_epoch(value) -> tuple[int, float]:
@@ -157,14 +167,14 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
     if np.any(np.abs(tdb_i - pep_i) >= MAX_DAYS_FROM_PEPOCH):
         raise ModelError("TOAs more than 2**16 days from PEPOCH are not supported")
     data = {
-        "dt_hi": jnp.asarray((tdb_i - pep_i).astype(np.float64) * DAY_S),
-        "dt_lo": jnp.asarray((tdb_f - pep_f) * DAY_S),
-        "dt_pos_yr": jnp.asarray(((tdb_i - pos_i) + (tdb_f - pos_f)) / JULIAN_YEAR_D),
-        "dt_dm_yr": jnp.asarray(((tdb_i - dm_i) + (tdb_f - dm_f)) / JULIAN_YEAR_D),
-        "freq_mhz": jnp.asarray(toas.freq_mhz, dtype=jnp.float64),
-        "ssb_obs_pos_ls": jnp.asarray(toas.ssb_obs_pos_ls),
-        "ssb_obs_vel_c": jnp.asarray(toas.ssb_obs_vel_c),
-        "obs_sun_pos_ls": jnp.asarray(toas.obs_sun_pos_ls),
+        "dt_hi": _device((tdb_i - pep_i).astype(np.float64) * DAY_S),
+        "dt_lo": _device((tdb_f - pep_f) * DAY_S),
+        "dt_pos_yr": _device(((tdb_i - pos_i) + (tdb_f - pos_f)) / JULIAN_YEAR_D),
+        "dt_dm_yr": _device(((tdb_i - dm_i) + (tdb_f - dm_f)) / JULIAN_YEAR_D),
+        "freq_mhz": _device(toas.freq_mhz),
+        "ssb_obs_pos_ls": _device(toas.ssb_obs_pos_ls),
+        "ssb_obs_vel_c": _device(toas.ssb_obs_vel_c),
+        "obs_sun_pos_ls": _device(toas.obs_sun_pos_ls),
     }
     for key in EPOCH_KEYS:
         if key in epochs or key in p:
@@ -177,19 +187,19 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
     jump_names = ()
     if jumps:
         jump_names = tuple(jumps)
-        data["jump_masks"] = jnp.asarray(np.stack([np.asarray(jumps[k], dtype=np.float64) for k in jump_names]))
+        data["jump_masks"] = _device(np.stack([np.asarray(jumps[k], dtype=np.float64) for k in jump_names]))
         for k in jump_names:
             p.setdefault(k, 0.0)
     if pulse_numbers is not None:
-        data["pulse_number"] = jnp.asarray(np.asarray(pulse_numbers, dtype=np.float64))
+        data["pulse_number"] = _device(pulse_numbers)
     if dm_series not in DM_SERIES:
         raise ModelError(f"dm_series must be one of {', '.join(DM_SERIES)}, not {dm_series!r}")
     site_mjd = np.asarray(toas.mjd_int, dtype=np.float64) + np.asarray(toas.mjd_frac, dtype=np.float64)
     dmx_names = ()
     if dmx:
         dmx_names = tuple(dmx)
-        data["dmx_masks"] = jnp.asarray(np.stack([((site_mjd >= lo) & (site_mjd <= hi)).astype(np.float64)
-                                                  for lo, hi in (dmx[k] for k in dmx_names)]))
+        data["dmx_masks"] = _device(np.stack([((site_mjd >= lo) & (site_mjd <= hi)).astype(np.float64)
+                                              for lo, hi in (dmx[k] for k in dmx_names)]))
         for k in dmx_names:
             p.setdefault(k, 0.0)
     dmoff_names = ()
@@ -200,7 +210,7 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
             raise ModelError("DMMODEL: two DMOFF nodes at the same MJD")
         eye = np.eye(len(nodes))
         w = np.stack([np.interp(site_mjd, nodes, eye[i]) for i in range(len(nodes))])
-        data["dmoff_weights"] = jnp.asarray(w)       # hat functions, constant outside the nodes
+        data["dmoff_weights"] = _device(w)           # hat functions, constant outside the nodes
     fd_names = tuple(sorted((k for k in p if len(k) == 3 and k.startswith("FD") and k[2].isdigit()),
                             key=lambda k: int(k[2:])))
     solar_wind = float(p.get("NE_SW", 0.0)) != 0.0
@@ -211,6 +221,19 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
                      dm_series=dm_series, dmx=dmx_names, dmoff=dmoff_names, fd=fd_names,
                      solar_wind=solar_wind)
     return p, data, spec
+
+
+#: A name ending in ``[]`` in ``ModelSpec.dmx``/``jumps``/``fd`` (alone) names one vector
+#: parameter holding all the values (:mod:`jaxtiming.model.layout`'s shared layout).
+VECTOR_SUFFIX = "[]"
+
+
+def stacked(params, names):
+    """The values of ``names`` as one vector: ``params[names[0]]`` when that one name is a
+    vector parameter (``NAME[]``), else the scalars stacked."""
+    if len(names) == 1 and names[0].endswith(VECTOR_SUFFIX):
+        return jnp.asarray(params[names[0]])
+    return jnp.stack([params[k] for k in names])
 
 
 def _epoch_seconds(params, data, key):
@@ -230,7 +253,7 @@ def delays(params, data, *, spec: ModelSpec):
     else:
         dm = dm_value(params, data["dt_dm_yr"], series=spec.dm_series)
         if spec.dmx:
-            dmx = jnp.stack([params[k] for k in spec.dmx]) @ data["dmx_masks"]
+            dmx = stacked(params, spec.dmx) @ data["dmx_masks"]
             if "dmx" in spec.off:
                 dmx = jnp.zeros_like(dmx)
             dm = dm + dmx
@@ -254,7 +277,7 @@ def delays(params, data, *, spec: ModelSpec):
         # Tempo2/PINT sign: a positive JUMP moves the selected TOAs later (adds to their
         # residuals before the fit), i.e. it is a negative delay; a phase offset (after the
         # binary), as PINT's PhaseJump.
-        jv = jnp.stack([params[k] for k in spec.jumps])
+        jv = stacked(params, spec.jumps)
         out["jump"] = -(jv @ data["jump_masks"])
     for k in spec.off:
         if k in out:
@@ -265,7 +288,11 @@ def delays(params, data, *, spec: ModelSpec):
 def phase(params, data, *, spec: ModelSpec):
     """Model pulse phase at the TOAs as (big, small) [cycles]; φ = big + small, see spin_phase."""
     total = sum(delays(params, data, spec=spec).values())
-    return spin_phase(params, data["dt_hi"], data["dt_lo"] - total, spec.f0_scale, data.get("f0_lo", 0.0))
+    # the F0 split scale is static (spec) unless the data carry it (a power of two either way:
+    # the same exact split; :mod:`jaxtiming.model.layout` moves it to the data so that pulsars
+    # with different F0 share one compiled program)
+    scale = data.get("f0_scale", spec.f0_scale)
+    return spin_phase(params, data["dt_hi"], data["dt_lo"] - total, scale, data.get("f0_lo", 0.0))
 
 
 def residuals(params, data, *, spec: ModelSpec):
@@ -283,3 +310,10 @@ def residuals(params, data, *, spec: ModelSpec):
         cyc = cyc - jax.lax.stop_gradient(jnp.round(cyc))
     cyc = cyc - params["Offset"]
     return cyc / jax.lax.stop_gradient(params["F0"])
+
+
+#: :func:`residuals` compiled as one XLA program per (spec, array shapes, parameter names).
+#: Called eagerly, :func:`residuals` dispatches (and, for every new TOA count, compiles) each of
+#: its few hundred operations on its own; the host-side :class:`~jaxtiming.pulsar.Pulsar` uses
+#: this instead.  Same operations, same values (``tests/test_speed.py`` compares them).
+residuals_jit = jax.jit(residuals, static_argnames=("spec",))
