@@ -187,11 +187,25 @@ class Pulsar:
         """Time residuals [s] (no mean removed)."""
         return np.asarray(residuals_jit(self.params if params is None else params, self.data, spec=self.spec))
 
-    def design_matrix(self, params=None, fit=None) -> np.ndarray:
-        """Design matrix (N, nfit) [s per par-file unit], PINT's sign: M = −∂r/∂p."""
+    def design_matrix(self, params=None, fit=None, *, shared: bool = False) -> np.ndarray:
+        """Design matrix (N, nfit) [s per par-file unit], PINT's sign: M = −∂r/∂p.
+
+        ``shared=True`` evaluates it in the layout :meth:`fit` uses
+        (:func:`jaxtiming.model.layout.pack`: one compiled program for every pulsar of a binary
+        model and TOA bucket, equal to the pulsar's own to round-off, ``tests/test_speed.py``),
+        which is what a loop over a release's pulsars wants."""
         fit = tuple(self.fit_names if fit is None else fit)
-        return np.asarray(design_matrix(self.params if params is None else params, self.data,
-                                        spec=self.spec, fit=fit))
+        params = self.params if params is None else params
+        if shared:
+            from jaxtiming.model.layout import pack
+
+            ntoa = len(self.toas)
+            packed = pack(params, self.data, self.spec, fit, ntoa, fittable=is_fittable, order=FITTABLE)
+            if packed is not None:
+                pp, pd, ps, cols, index, _ = packed
+                _, M = _design_step(pp, pd, spec=ps, fit=cols)
+                return np.asarray(M)[:ntoa][:, index]
+        return np.asarray(design_matrix(params, self.data, spec=self.spec, fit=fit))
 
     def column_units(self, fit=None) -> list:
         return [column_unit(k) for k in (self.fit_names if fit is None else fit)]

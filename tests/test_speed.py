@@ -135,3 +135,20 @@ def test_pulsars_of_one_layout_share_one_program(psr):
     before = _design_step._cache_size()
     other.fit()
     assert _design_step._cache_size() == before
+
+
+def test_shared_design_matrix_equals_own(shared_data):
+    """``Pulsar.design_matrix(shared=True)`` (the fit's shared layout, used by ``impact``) equals the
+    pulsar's own to 1e-12 of each column's scale (padding adds exact zeros; the compiled programs
+    differ, so agreement is to round-off)."""
+    import warnings
+
+    from jaxtiming.pulsar import load_pulsar
+
+    d = shared_data / "NANOGrav_9yv1"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        psr = load_pulsar(d / "J1923+2515_NANOGrav_9yv1.gls.par", d / "J1923+2515_NANOGrav_9yv1.tim", ephem="DE421")
+    a, b = psr.design_matrix(), psr.design_matrix(shared=True)
+    scale = np.abs(a).max(axis=0)
+    assert np.all(np.abs(a - b) <= 1e-12 * scale)

@@ -188,7 +188,7 @@ def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pul
     psr, nm = member.psr, member.noise
     sec = {}
     t0 = time.perf_counter()
-    M = np.asarray(psr.design_matrix(), dtype=np.float64)
+    M = np.asarray(psr.design_matrix(shared=True), dtype=np.float64)
     sec["design"] = time.perf_counter() - t0
     names = tuple(psr.fit_names)
     t = ((np.asarray(psr.toas.tdb_int, dtype=np.float64) - math.floor(origin_mjd)) * 86400.0
