@@ -237,7 +237,8 @@ def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_gri
              "PBDOT", "A1", "XDOT", "ECC", "EPS1", "EPS2", "T0", "TASC", "OM", "M2", "SINI", "H3", "STIG"]
     present = [n for n in order if any(r["parameter"] == n for r in rows)]
     psrs = [p.name for p in impacts]
-    fig, axes = plt.subplots(1, 2, figsize=(2 + 0.42 * len(present) * 2, 1.5 + 0.28 * len(psrs)), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(2 + 0.42 * len(present) * 2, 1.5 + 0.28 * len(psrs)), sharey=True,
+                             layout="constrained")
     for ax, f, title in zip(axes, ("wls", "gls"), ("WLS (white noise only)", "GLS with the release noise model")):
         Z = np.full((len(psrs), len(present)), np.nan)
         for r in rows:
@@ -251,7 +252,7 @@ def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_gri
         ax.set_facecolor("0.85")
     fig.colorbar(im, ax=axes, label="error ratio (true spread / formal error)")
     fig.suptitle(f"GW background A = {amplitude:.2g}: error ratio per pulsar and parameter (grey: not fitted)",
-                 fontsize=10, y=1.0 + 0.3 / (1.5 + 0.28 * len(psrs)))
+                 fontsize=10)
     files += _save(fig, out, "ratio_heatmap")
     plt.close(fig)
 
@@ -351,10 +352,14 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
                         if "max_abs_z" in corr_summary else "") + ".")
     lines += ["", f"## Published uncertainties understated by more than ×{UNDERSTATED}", ""]
     if under:
-        lines += ["| pulsar | parameter | published σ | GLS formal σ | GWB spread | understated | "
-                  "P(GWB > 1σ) | ratio WLS | ratio GLS |", "|---|---|---|---|---|---|---|---|---|"]
+        lines += ["*understated* = (GLS formal σ × ratio GLS) / published σ. Where the GWB spread is small against "
+                  "the published σ, the factor comes from our GLS formal error exceeding the published one (a noise-"
+                  "model or fit difference, column *formal/published*), not from the background.", "",
+                  "| pulsar | parameter | published σ | GLS formal σ | formal/published | GWB spread | understated | "
+                  "P(GWB > 1σ) | ratio WLS | ratio GLS |", "|---|---|---|---|---|---|---|---|---|---|"]
         for r in under:
             lines.append(f"| {r['pulsar']} | {r['parameter']} | {r['published_error']:.3g} | {r['formal_error']:.3g} | "
+                         f"{r['formal_error'] / r['published_error']:.2f} | "
                          f"{r['gwb_std']:.3g} | {r['understated']:.2f} | "
                          f"{(r['p_exceed_1sigma'] or 0):.2f} | {r['ratio_wls']:.2f} | {r['ratio_gls']:.2f} |")
     else:
