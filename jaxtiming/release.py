@@ -18,7 +18,6 @@ Host-side Python/numpy: no JAX transforms apply.
 
 from __future__ import annotations
 
-import math
 import os
 import pathlib
 import time
@@ -27,7 +26,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from jaxtiming.errors import ModelError, ParseError
+from jaxtiming.errors import ModelError
 from jaxtiming.pulsar import weighted_rms
 
 __all__ = ["PulsarFiles", "ReleaseRow", "find_pairs", "check_release", "read_noise_file",
@@ -141,6 +140,9 @@ def check_release(files, *, ephem=None, warnings_out=None) -> list:
 def read_noise_file(path) -> dict:
     """The noise lines of a NANOGrav release ``PSR_noise.txt``.
 
+    The file is read by :func:`jaxtiming.noise.noise_from_nanograv` (one reader of the format:
+    its number, range, duplicate-key and character checks) and returned as plain dicts.
+
     Returns
     -------
     dict with ``efac`` {backend: EFAC}, ``equad_s`` {backend: EQUAD [s]} (the file holds
@@ -150,35 +152,19 @@ def read_noise_file(path) -> dict:
     Raises
     ------
     ParseError
-        For a line that is not ``key value`` with a numeric value, or an unknown key.
+        ``file:line`` for a line that is not ``key value`` with a number in range, an unknown
+        key, a key given twice, or one red-noise line without the other.
     """
-    path = pathlib.Path(path)
+    from jaxtiming.noise import noise_from_nanograv
+
+    spec = noise_from_nanograv(path)
     out = {"efac": {}, "equad_s": {}, "ecorr_s": {}, "red": {}}
-    prefixes = {"efac-": ("efac", False), "equad-": ("equad_s", True), "jitter_q-": ("ecorr_s", True)}
-    red = {"RN-Amplitude": "log10_A", "RN-spectral-index": "gamma"}
-    for i, line in enumerate(path.read_text().splitlines(), start=1):
-        s = line.strip()
-        if not s or s.startswith("#"):
-            continue
-        parts = s.split()
-        if len(parts) != 2:
-            raise ParseError(f"expected 'key value', got {s!r}", path, i)
-        key, val = parts
-        try:
-            x = float(val)
-        except ValueError:
-            raise ParseError(f"{key}: value {val!r} is not a number", path, i) from None
-        if not math.isfinite(x):
-            raise ParseError(f"{key}: value {val!r} is not finite", path, i)
-        for pre, (slot, log) in prefixes.items():
-            if key.startswith(pre) and len(key) > len(pre):
-                out[slot][key[len(pre):]] = 10.0**x if log else x
-                break
-        else:
-            if key not in red:
-                raise ParseError(f"unknown key {key!r} (expected efac-, equad-, jitter_q-, RN-Amplitude, "
-                                 "RN-spectral-index)", path, i)
-            out["red"][red[key]] = x
+    slot = {"T2EFAC": ("efac", 1.0), "T2EQUAD": ("equad_s", 1e-6), "ECORR": ("ecorr_s", 1e-6)}  # µs → s
+    for w in spec.white:
+        name, scale = slot[w.kind]
+        out[name][w.value] = w.x * scale
+    if spec.red is not None:
+        out["red"] = {"log10_A": spec.red.log10_A, "gamma": spec.red.gamma}
     return out
 
 

@@ -90,49 +90,165 @@ def _num(tok, ln, path):
         raise ParseError(f"{ln.key}: cannot read the number {tok!r}", file=path, line=ln.lineno) from None
 
 
+#: Ranges a noise-file value must lie in.  The standard priors (enterprise_extensions
+#: ``blocks.white_noise_block``: EFAC U(0.01, 10), log10 EQUAD/ECORR [s] U(−8.5, −5);
+#: ``red_noise_block``: log10 A U(−20, −11), γ U(0, 7)) lie well inside.  EFAC: 10× below and
+#: 100× above the prior; log10 s: from 10**−300 (still a normal float64, zero in effect) to 1 s
+#: (beyond any timing noise); log10 A and γ: ten decades / 13 beyond the prior.  Narrow enough
+#: that no later step overflows float64 (EFAC·√(σ² + EQUAD²), 10**x, A² f^−γ): a value outside
+#: is a damaged file, refused.
+EFAC_RANGE = (1e-3, 1e3)
+LOG10_S_RANGE = (-300.0, 0.0)        # log10 EQUAD, ECORR, TNEQ [s]: at most 1 s
+LOG10_A_RANGE = (-30.0, -5.0)
+GAMMA_RANGE = (-20.0, 20.0)
+MAX_SHOWN = 60                       # characters of a bad line quoted in a message
+
+
+def _short(s: str) -> str:
+    return s if len(s) <= MAX_SHOWN else s[: MAX_SHOWN - 3] + "..."
+
+
+def _nanograv_number(tok, key, path, line):
+    from jaxtiming.io.par import parse_float
+
+    try:
+        return parse_float(tok, "its value", path, line)
+    except ParseError as e:      # the key first: "file:line: key: why"
+        raise ParseError(f"{_short(key)}: {e.reason}", file=path, line=line) from None
+
+
+def _in_range(x: float, rng, what: str, file, line=None):
+    lo, hi = rng
+    if not lo <= x <= hi:
+        raise ParseError(f"{what} = {x:g} is outside [{lo:g}, {hi:g}]", file=file, line=line)
+    return x
+
+
+_NANOGRAV_WHITE = (("efac-", "T2EFAC", EFAC_RANGE), ("equad-", "T2EQUAD", LOG10_S_RANGE),
+                   ("jitter_q-", "ECORR", LOG10_S_RANGE))
+_NANOGRAV_RED = {"RN-Amplitude": ("A", LOG10_A_RANGE), "RN-spectral-index": ("g", GAMMA_RANGE)}
+
+
 def noise_from_nanograv(path, *, flag: str = "f", nmodes: int = DEFAULT_NMODES) -> NoiseSpec:
     """A NANOGrav 9-year ``PSR_noise.txt`` (``efac-BE``, ``equad-BE`` [log10 s, T2EQUAD],
     ``jitter_q-BE`` [log10 s, ECORR], ``RN-Amplitude`` [log10 A], ``RN-spectral-index`` [γ]);
-    ``BE`` is the value of the TOAs' ``-flag`` (``-f``, receiver_backend)."""
+    ``BE`` is the value of the TOAs' ``-flag`` (``-f``, receiver_backend).
+
+    Lines as the par reader splits them (``\\n`` only; tokens at C whitespace), numbers as it
+    reads them (:func:`jaxtiming.io.par.parse_float`: no nan/inf/overflow); every value within
+    its range (:data:`EFAC_RANGE`, :data:`LOG10_S_RANGE`, :data:`LOG10_A_RANGE`,
+    :data:`GAMMA_RANGE`); a key given twice, a key without a backend, or one of the two red-noise
+    lines without the other is a :class:`ParseError` (``file:line``).
+    """
+    from jaxtiming.io.par import check_characters, text_lines, tokens
+
     path = os.fspath(path)
     try:
-        lines = Path(path).read_text().splitlines()
+        data = Path(path).read_bytes()
     except OSError as exc:
-        raise ParseError(f"cannot read noise file: {exc.strerror}", file=path) from None
-    white, rn = [], {}
-    for i, ln in enumerate(lines, 1):
-        tok = ln.split()
+        raise ParseError(f"cannot read noise file: {exc.strerror or exc}", file=path) from None
+    white, rn, seen = [], {}, {}
+    for i, ln in enumerate(text_lines(data.decode("utf-8", errors="replace")), 1):
+        tok = tokens(ln)
         if not tok or tok[0].startswith("#"):
             continue
+        check_characters(ln, file=path, lineno=i)
         if len(tok) != 2:
-            raise ParseError(f"expected 'key value', got {ln.strip()!r}", file=path, line=i)
-        key, v = tok[0], tok[1]
-        try:
-            x = float(v)
-        except ValueError:
-            raise ParseError(f"{key}: cannot read the number {v!r}", file=path, line=i) from None
+            raise ParseError(f"expected 'key value', got {_short(' '.join(tok))!r}", file=path, line=i)
+        key, v = tok
+        if key in seen:
+            raise ParseError(f"{_short(key)} given twice (first on line {seen[key]})", file=path, line=i)
+        seen[key] = i
         where = f"{path}:{i}"
-        if key.startswith("efac-"):
-            white.append(WhiteTerm("T2EFAC", flag, key[5:], x, where))
-        elif key.startswith("equad-"):
-            white.append(WhiteTerm("T2EQUAD", flag, key[6:], 10.0**x * 1e6, where))
-        elif key.startswith("jitter_q-"):
-            white.append(WhiteTerm("ECORR", flag, key[9:], 10.0**x * 1e6, where))
-        elif key == "RN-Amplitude":
-            rn["A"] = x
-        elif key == "RN-spectral-index":
-            rn["g"] = x
+        for pre, kind, rng in _NANOGRAV_WHITE:
+            if key.startswith(pre):
+                if len(key) == len(pre):
+                    raise ParseError(f"{key} names no backend ({pre}BACKEND)", file=path, line=i)
+                x = _in_range(_nanograv_number(v, key, path, i), rng, _short(key), path, i)
+                white.append(WhiteTerm(kind, flag, key[len(pre):], x if kind == "T2EFAC" else 10.0**x * 1e6,
+                                       where))
+                break
         else:
-            raise ParseError(f"unknown noise key {key!r} (efac-, equad-, jitter_q-, RN-Amplitude, "
-                             "RN-spectral-index)", file=path, line=i)
-    gp = _powerlaws({"red": rn} if rn else {}, path, nmodes)
-    return NoiseSpec(white=tuple(white), red=gp.get("red"), source=path)
+            if key not in _NANOGRAV_RED:
+                raise ParseError(f"unknown key {_short(key)!r} (expected efac-, equad-, jitter_q-, RN-Amplitude, "
+                                 "RN-spectral-index)", file=path, line=i)
+            what, rng = _NANOGRAV_RED[key]
+            rn[what] = _in_range(_nanograv_number(v, key, path, i), rng, key, path, i)
+    if len(rn) == 1:
+        have, need = ("RN-Amplitude", "RN-spectral-index") if "A" in rn else ("RN-spectral-index", "RN-Amplitude")
+        raise ParseError(f"{have} without {need}", file=path, line=seen[have])
+    red = PowerLaw(rn["A"], rn["g"], nmodes, origin=path) if rn else None
+    return NoiseSpec(white=tuple(white), red=red, source=path)
 
 
 _JSON_WHITE = (("_efac", "T2EFAC"), ("_log10_t2equad", "T2EQUAD"), ("_log10_tnequad", "TNEQ"),
                ("_log10_ecorr", "ECORR"), ("_log10_equad", "T2EQUAD"))
 _JSON_GP = {"red_noise_log10_A": ("red", "A"), "red_noise_gamma": ("red", "g"),
             "dm_gp_log10_A": ("dm", "A"), "dm_gp_gamma": ("dm", "g")}
+
+
+class _JsonNumber(str):
+    """A JSON number kept as its text, read (with its key in any message) by ``parse_float``."""
+
+
+def _json_object(pairs):
+    seen = set()
+    for k, _ in pairs:
+        if k in seen:
+            raise _JsonDuplicate(k)
+        seen.add(k)
+    return dict(pairs)
+
+
+class _JsonDuplicate(Exception):
+    pass
+
+
+def _json_constant(c):
+    raise _JsonBadConstant(c)
+
+
+class _JsonBadConstant(Exception):
+    pass
+
+
+def _json_value(v, key, ctx, file):
+    """A float from a JSON value (its text: no nan/inf/overflow) or a dict's int/float;
+    ``ctx`` prefixes the key in messages ("" for a file, which ParseError names)."""
+    from jaxtiming.io.par import parse_float
+
+    where = f"{ctx}[{_short(repr(key))}]"
+    if isinstance(v, _JsonNumber):
+        return parse_float(str(v), where, file)
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        x = float(v) if not isinstance(v, int) or abs(v) < 10**308 else math.inf
+        if math.isfinite(x):
+            return x
+        raise ParseError(f"{where}: {x} is not finite", file=file)
+    raise ParseError(f"{where}: expected a number, got {type(v).__name__}", file=file)
+
+
+def _read_json(where):
+    try:
+        data = Path(where).read_bytes()
+    except OSError as exc:
+        raise ParseError(f"cannot read noise file: {exc.strerror or exc}", file=where) from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ParseError(f"not UTF-8 (byte {exc.start})", file=where,
+                         line=data[:exc.start].count(b"\n") + 1) from None
+    try:
+        return json.loads(text, object_pairs_hook=_json_object, parse_constant=_json_constant,
+                          parse_float=_JsonNumber, parse_int=_JsonNumber)
+    except json.JSONDecodeError as exc:
+        raise ParseError(f"not JSON: {exc.msg}", file=where, line=exc.lineno) from None
+    except _JsonDuplicate as exc:
+        raise ParseError(f"key {_short(repr(exc.args[0]))} given twice", file=where) from None
+    except _JsonBadConstant as exc:
+        raise ParseError(f"{exc.args[0]} is not a number (JSON has no NaN/Infinity)", file=where) from None
+    except RecursionError:
+        raise ParseError("not JSON: nested too deeply", file=where) from None
 
 
 def noise_from_json(source, psr: str, *, flag: str = "f", nmodes: int = DEFAULT_NMODES,
@@ -146,32 +262,38 @@ def noise_from_json(source, psr: str, *, flag: str = "f", nmodes: int = DEFAULT_
     Keys of other pulsars are skipped; keys of this pulsar that match no model are listed in
     one :class:`NoiseWarning`.
     """
-    where = "noise dictionary"
+    where, file, ctx = "noise dictionary", None, "noise dictionary"
     if not isinstance(source, dict):
-        where = os.fspath(source)
-        try:
-            source = json.loads(Path(where).read_text())
-        except OSError as exc:
-            raise ParseError(f"cannot read noise file: {exc.strerror}", file=where) from None
-        except json.JSONDecodeError as exc:
-            raise ParseError(f"not JSON: {exc.msg}", file=where, line=exc.lineno) from None
+        where = file = os.fspath(source)
+        ctx = ""
+        source = _read_json(where)
+        if not isinstance(source, dict):
+            raise ParseError(f"expected a JSON object of 'key: value', not a {type(source).__name__}", file=file)
     white, vals, unknown = [], {}, []
     pre = psr + "_"
     for key, v in source.items():
+        if not isinstance(key, str):
+            raise ParseError(f"{ctx or 'JSON'}: key {_short(repr(key))} is not a string", file=file)
         if key in ("gw_log10_A", "gw_gamma"):
             if gw:
-                vals.setdefault("gw", {})["A" if key.endswith("A") else "g"] = float(v)
+                x = _json_value(v, key, ctx, file)
+                pl = "A" if key.endswith("A") else "g"
+                rng = LOG10_A_RANGE if pl == "A" else GAMMA_RANGE
+                vals.setdefault("gw", {})[pl] = _in_range(x, rng, f"{ctx}[{key!r}]", file)
             continue
         if not key.startswith(pre):
             continue
         rest = key[len(pre):]
+        label = f"{ctx}[{_short(repr(key))}]"
         if rest in _JSON_GP:
             comp, what = _JSON_GP[rest]
-            vals.setdefault(comp, {})[what] = float(v)
+            rng = LOG10_A_RANGE if what == "A" else GAMMA_RANGE
+            vals.setdefault(comp, {})[what] = _in_range(_json_value(v, key, ctx, file), rng, label, file)
             continue
         for suf, kind in _JSON_WHITE:
             if rest.endswith(suf) and len(rest) > len(suf):
-                x = float(v)
+                rng = EFAC_RANGE if kind == "T2EFAC" else LOG10_S_RANGE
+                x = _in_range(_json_value(v, key, ctx, file), rng, label, file)
                 if kind in ("T2EQUAD", "ECORR"):
                     x = 10.0**x * 1e6
                 white.append(WhiteTerm(kind, flag, rest[: -len(suf)], x, f"{where}[{key!r}]"))
@@ -187,7 +309,7 @@ def noise_from_json(source, psr: str, *, flag: str = "f", nmodes: int = DEFAULT_
         if not v:
             continue
         if "A" not in v or "g" not in v:
-            raise NoiseError(f"{where}: {psr} {label} needs both log10_A and gamma")
+            raise ParseError(f"{ctx + ': ' if ctx else ''}{psr} {label} needs both log10_A and gamma", file=file)
         gp[name] = PowerLaw(v["A"], v["g"], nmodes, origin=f"{where}[{label}]")
     return NoiseSpec(white=tuple(white), red=gp.get("red"), dm=gp.get("dm"), gw=gp.get("gw"),
                      source=where)
