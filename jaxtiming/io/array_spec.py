@@ -18,7 +18,9 @@ attributes as the single-pulsar file (:func:`jaxtiming.io.results.write_results`
 from __future__ import annotations
 
 import json
+import os
 import pathlib
+import re
 
 import numpy as np
 
@@ -28,33 +30,76 @@ from jaxtiming.io.results import write_netcdf_atomic
 __all__ = ["read_array_toml", "read_array_dir", "read_array_spec", "write_array_results", "pair_files", "file_stem"]
 
 
+_TOML_AT = re.compile(r"\(at line (\d+), column \d+\)")
+
+
+def _show(name: str) -> str:
+    """A file name as a one-line message shows it (``repr`` when it holds control characters)."""
+    return name if name.isprintable() else repr(name)
+
+
 def read_array_toml(path):
-    """[(par, tim), ...] from a TOML file of ``[[pulsar]]`` tables (paths relative to it)."""
+    """[(par, tim), ...] from a TOML file of ``[[pulsar]]`` tables (paths relative to it).
+
+    ParseError (naming the file; the line for TOML syntax) for: undecodable or invalid TOML, a
+    top-level key other than ``pulsar``, a table without ``par`` and ``tim`` or with other keys,
+    a path that is not a non-empty string, names no regular file, or is listed twice.
+    """
     import tomllib
 
     path = pathlib.Path(path)
+    f = str(path)
     try:
-        d = tomllib.loads(path.read_text())
+        data = path.read_bytes()
     except OSError as e:
-        raise ParseError(f"cannot read the array file: {e.strerror}", file=str(path)) from None
+        raise ParseError(f"cannot read the array file: {e.strerror or e}", file=f) from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ParseError(f"not UTF-8 (byte {e.start})", file=f, line=data[:e.start].count(b"\n") + 1) from None
+    try:
+        d = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise ParseError(f"not valid TOML: {e}", file=str(path)) from None
+        m = _TOML_AT.search(str(e))
+        raise ParseError(f"not valid TOML: {_TOML_AT.sub('', str(e)).strip()}", file=f,
+                         line=int(m.group(1)) if m else None) from None
+    except RecursionError:
+        raise ParseError("not valid TOML: nested too deeply", file=f) from None
+    extra = sorted(set(d) - {"pulsar"})
+    if extra:
+        raise ParseError(f"unknown top-level key(s) {', '.join(map(repr, extra))} (only [[pulsar]] tables)", file=f)
     rows = d.get("pulsar")
     if not isinstance(rows, list) or not rows:
-        raise ParseError("expected one or more [[pulsar]] tables with par = ... and tim = ...", file=str(path))
-    out = []
-    for i, r in enumerate(rows):
+        raise ParseError("expected one or more [[pulsar]] tables with par = ... and tim = ...", file=f)
+    out, seen = [], {}
+    for i, r in enumerate(rows, 1):
         if not isinstance(r, dict) or not {"par", "tim"} <= set(r):
-            raise ParseError(f"[[pulsar]] number {i + 1} needs both par and tim", file=str(path))
+            raise ParseError(f"[[pulsar]] number {i} needs both par and tim", file=f)
         extra = sorted(set(r) - {"par", "tim"})
         if extra:
-            raise ParseError(f"[[pulsar]] number {i + 1}: unknown key(s) {', '.join(extra)} (par, tim)", file=str(path))
+            raise ParseError(f"[[pulsar]] number {i}: unknown key(s) {', '.join(map(repr, extra))} (par, tim)",
+                             file=f)
         pair = []
         for k in ("par", "tim"):
-            p = pathlib.Path(str(r[k]))
+            v = r[k]
+            if not isinstance(v, str) or not v or "\0" in v:
+                raise ParseError(f"[[pulsar]] number {i}: {k} must be a file path (a non-empty string), "
+                                 f"not {v!r:.60}", file=f)
+            p = pathlib.Path(v)
             p = p if p.is_absolute() else path.parent / p
-            if not p.is_file():
-                raise ParseError(f"[[pulsar]] number {i + 1}: {k} file {p} not found", file=str(path))
+            try:
+                ok = p.is_file()
+            except OSError as e:          # e.g. a name too long for the file system
+                raise ParseError(f"[[pulsar]] number {i}: {k} file {_show(str(p))!s:.200}: {e.strerror or e}",
+                                 file=f) from None
+            if not ok:
+                raise ParseError(f"[[pulsar]] number {i}: {k} file {_show(str(p))!s:.200} not found "
+                                 "(or not a regular file)", file=f)
+            key = os.path.realpath(p)   # never raises (Path.resolve: RuntimeError on a link loop)
+            if key in seen:
+                raise ParseError(f"[[pulsar]] number {i}: {k} file {_show(str(p))!s:.200} is already "
+                                 f"[[pulsar]] number {seen[key]}", file=f)
+            seen[key] = i
             pair.append(str(p))
         out.append(tuple(pair))
     return out
@@ -122,29 +167,38 @@ def pair_files(directory) -> list[tuple[str, pathlib.Path, pathlib.Path]]:
     Pairing rule: a file's stem is its name up to the first dot (:func:`file_stem`); ``STEM*.par``
     pairs with the one ``STEM*.tim`` of the same stem (``X.gls.par`` with ``X.tim``, ``X.par``
     with ``X.tim``).  A par file without a tim file, a tim file without a par file, or a stem with
-    two par or two tim candidates is one error naming every such file: nothing is left out silently.
+    two par or two tim candidates, a ``.par``/``.tim`` entry that is not a regular file (a
+    directory, a broken link) or has no stem (``.x.par``) is one error naming every such file:
+    nothing is left out silently.
     """
     d = pathlib.Path(directory)
     if not d.is_dir():
         raise ParseError("not a directory", file=str(d))
-    pars, tims = {}, {}
-    for f in sorted(d.iterdir()):
-        if f.is_file() and f.suffix == ".par":
-            pars.setdefault(file_stem(f), []).append(f)
-        elif f.is_file() and f.suffix == ".tim":
-            tims.setdefault(file_stem(f), []).append(f)
-    if not pars and not tims:
+    pars, tims, problems = {}, {}, []
+    try:
+        entries = sorted(d.iterdir())
+    except OSError as e:
+        raise ParseError(f"cannot list the directory: {e.strerror or e}", file=str(d)) from None
+    for f in entries:
+        if f.suffix not in (".par", ".tim"):
+            continue
+        if not f.is_file():     # a directory, a broken link: not silently left out
+            problems.append(f"{_show(f.name)} is not a regular file")
+        elif not file_stem(f):
+            problems.append(f"{_show(f.name)} has no stem (its name starts with a dot)")
+        else:
+            (pars if f.suffix == ".par" else tims).setdefault(file_stem(f), []).append(f)
+    if not pars and not tims and not problems:
         raise ParseError("no par/tim pairs in this directory", file=str(d))
-    problems = []
     for s in sorted(set(pars) | set(tims)):
         p, t = pars.get(s, []), tims.get(s, [])
         if not t:
-            problems.append(f"{', '.join(x.name for x in p)} has no tim file {s}*.tim")
+            problems.append(f"{', '.join(_show(x.name) for x in p)} has no tim file {_show(s)}*.tim")
         elif not p:
-            problems.append(f"{', '.join(x.name for x in t)} has no par file {s}*.par")
+            problems.append(f"{', '.join(_show(x.name) for x in t)} has no par file {_show(s)}*.par")
         elif len(p) > 1 or len(t) > 1:
-            problems.append(f"stem {s} has {len(p)} par and {len(t)} tim candidates: "
-                            f"{', '.join(x.name for x in p + t)}")
+            problems.append(f"stem {_show(s)} has {len(p)} par and {len(t)} tim candidates: "
+                            f"{', '.join(_show(x.name) for x in p + t)}")
     if problems:
         raise ParseError("cannot pair par/tim files: " + "; ".join(problems), file=str(d))
     return [(s, pars[s][0], tims[s][0]) for s in sorted(pars)]
