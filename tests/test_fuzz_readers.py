@@ -1,14 +1,20 @@
-"""Hostile input: property-based fuzzing of the par, tim and clock-file readers, and one
-regression test per bug class the fuzzing found (jaxtiming issue 20).
+"""Hostile input: property-based fuzzing of the par, tim and clock-file readers, the noise-file
+(NANOGrav ``PSR_noise.txt``: :func:`~jaxtiming.noise.noise_from_nanograv`,
+:func:`~jaxtiming.release.read_noise_file`) and noise-dictionary (:func:`~jaxtiming.noise.noise_from_json`)
+readers and the array readers (:func:`~jaxtiming.io.array_spec.read_array_toml`,
+:func:`~jaxtiming.io.array_spec.pair_files`), and one regression test per bug class the fuzzing
+found (jaxtiming issue 20).
 
 Property (every reader): a mutated real file is either read into a valid object (every numeric
 field finite — infinite frequency excepted, it is tempo2's spelling of frequency 0 — and TOA
 uncertainties > 0) or refused with a :class:`ParseError` whose message starts with the file
-name and whose line, when given, is a line of that file.  Nothing else may escape, and no
+name and whose line, when given, is a line of that file (the noise and array readers' messages
+are also one line).  Nothing else may escape, and no
 example may run longer than ``HARD_TIMEOUT_S`` (a SIGALRM, so a hang fails instead of
 stalling CI) or hypothesis's ``deadline``.
 
-The seed lines are real: taken from the par, tim and clock files of ``/work/shared/data``.
+The seed lines are real: taken from the par, tim, clock and noise files of ``/work/shared/data``
+(the noise dictionary and the array TOML are written from them).
 Profiles: ``ci`` (default, ``CI_EXAMPLES`` per reader, the file runs in ~20 s) and ``long``
 (``JAXTIMING_FUZZ=long``: ``LONG_EXAMPLES`` per reader).  With ``JAXTIMING_FUZZ_REPORT=path``
 the outcome counts per reader are written there as JSON.
@@ -33,8 +39,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from jaxtiming.errors import ParseError
+from jaxtiming.io.array_spec import pair_files, read_array_spec, read_array_toml
 from jaxtiming.io.par import parse_par, read_par
 from jaxtiming.io.tim import read_tim
+from jaxtiming.noise import noise_from_json, noise_from_nanograv, noise_model_for
+from jaxtiming.release import apply_white_noise, read_noise_file
 from jaxtiming.toas.clock import ClockFile
 from jaxtiming.toas.observatory import load_sites
 
@@ -72,7 +81,7 @@ def _alarm(_sig, _frame):
     raise Hang(f"reader ran longer than {HARD_TIMEOUT_S} s")
 
 
-def _run(reader: str, fn, files: list[pathlib.Path], check):
+def _run(reader: str, fn, files: list[pathlib.Path], check, one_line: bool = False):
     """Call ``fn()``, classify the outcome, assert the property."""
     old = signal.signal(signal.SIGALRM, _alarm)
     signal.alarm(HARD_TIMEOUT_S)
@@ -85,6 +94,7 @@ def _run(reader: str, fn, files: list[pathlib.Path], check):
         names = {str(f) for f in files}
         assert e.file in names, f"ParseError names {e.file!r}, not one of the files: {e}"
         assert str(e).startswith(e.file), str(e)
+        assert not one_line or "\n" not in str(e), repr(str(e))
         if e.line is not None:
             nlines = pathlib.Path(e.file).read_bytes().count(b"\n") + 1
             assert 1 <= e.line <= nlines, f"line {e.line} of a {nlines}-line file: {e}"
@@ -314,6 +324,308 @@ def _load_seeds():
 _PAR_SEEDS, _TIM_SEEDS, _CLK_SEEDS = _load_seeds()
 
 
+# ---------------------------------------------------------------- noise and array readers
+
+#: Fewer CI examples for these five readers (each is cheap, but the CI suite is near its budget);
+#: the long profile runs LONG_EXAMPLES for them too.
+CI_EXAMPLES_NEW = 100
+settings.register_profile("jaxtiming-ci-new", max_examples=CI_EXAMPLES_NEW, **_common)
+PROFILE_NEW = "jaxtiming-long" if PROFILE == "jaxtiming-long" else "jaxtiming-ci-new"
+
+PSR = "B1855+09"
+
+
+def _noise_seeds():
+    try:
+        from conftest import DATA
+
+        files = sorted((DATA / "NANOGrav_9yv1").glob("*_noise.txt"))
+        return _real_lines("NANOGrav_9yv1/*_noise.txt", 100), files
+    except Exception:
+        return [], []
+
+
+_NOISE_SEEDS, _NOISE_FILES = _noise_seeds()
+#: every backend (the ``-f`` value) the seed noise files name
+BACKENDS = sorted({ln.split()[0].split("-", 1)[1] for seed in _NOISE_SEEDS for ln in seed
+                   if ln.split() and "-" in ln.split()[0] and not ln.startswith("RN-")})
+
+
+def _json_seeds():
+    """A real-looking enterprise dictionary from B1855+09's (and J1909-3744's) noise file:
+    enterprise's key names (``{psr}_{backend}_efac``, ``_log10_t2equad``, ``_log10_ecorr``,
+    ``{psr}_red_noise_log10_A``/``_gamma``) with the file's values; ``gw_*`` the ng15 values."""
+    names = {"efac-": "efac", "equad-": "log10_t2equad", "jitter_q-": "log10_ecorr"}
+    red = {"RN-Amplitude": "red_noise_log10_A", "RN-spectral-index": "red_noise_gamma"}
+    d = {}
+    for f in _NOISE_FILES:
+        psr = f.name.split("_")[0]
+        if psr not in (PSR, "J1909-3744"):
+            continue
+        for ln in f.read_text().splitlines():
+            k, v = ln.split()
+            pre = next((p for p in names if k.startswith(p)), None)
+            key = f"{psr}_{k[len(pre):]}_{names[pre]}" if pre else f"{psr}_{red[k]}"
+            d[key] = float(v)
+    if not d:
+        return []
+    d["gw_log10_A"], d["gw_gamma"] = -14.19, 13 / 3      # NANOGrav 15-yr, γ = 13/3 fixed
+    return [json.dumps(d, indent=1).split("\n"), json.dumps(d).split("\n")]
+
+
+_JSON_SEEDS = _json_seeds()
+
+
+@pytest.fixture(scope="module")
+def synthetic_psr(tmp_path_factory):
+    """A small synthetic pulsar with a TOA on each seed backend: what :func:`noise_model_for`
+    reads of a :class:`~jaxtiming.pulsar.Pulsar` with ``dm_frequency="topocentric"`` (times from
+    PEPOCH, name, the tim file).  Not a loaded Pulsar: that costs ~13 s of compilation here."""
+    d = tmp_path_factory.mktemp("psr")
+    rows = [f"t{i} {1400.0 + 10 * i:.1f} {55000 + 7.3 * i:.6f} 1.5 pks -f {be}"
+            for i, be in enumerate(2 * (BACKENDS or ["x"]))]
+    (d / "p.tim").write_text("FORMAT 1\n" + "\n".join(rows) + "\n")
+    tim = read_tim(d / "p.tim")
+    dt = (np.asarray(tim.mjd_int) - 55000 + np.asarray(tim.mjd_frac)) * 86400.0
+
+    class SyntheticPulsar:
+        name, data = PSR, {"dt_hi": dt, "dt_lo": np.zeros_like(dt)}
+
+        def __repr__(self):                  # short, in hypothesis's failing-example reports
+            return f"SyntheticPulsar({len(dt)} TOAs)"
+
+    SyntheticPulsar.tim = tim
+    return SyntheticPulsar()
+
+
+def check_noise_spec(spec, psr):
+    for w in spec.white:
+        _finite(w.x, f"{w.kind} -{w.flag} {w.value}")
+        assert w.x > 0 if w.kind in ("T2EFAC", "TNEF") else w.x >= 0, (w.kind, w.x)
+    for pl in (spec.red, spec.dm, spec.gw):
+        if pl is not None:
+            _finite(pl.log10_A, "log10_A")
+            _finite(pl.gamma, "gamma")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")          # NoiseWarning: a mutated backend selects no TOA
+        nm = noise_model_for(psr, spec, dm_frequency="topocentric")
+    sig = nm.sigma_s()
+    assert np.all(np.isfinite(sig) & (sig > 0)), sig
+    assert np.all(np.isfinite(nm.phi_s2) & (nm.phi_s2 >= 0)), nm.phi_s2
+    assert np.all(np.isfinite(nm.ecorr_s) & (nm.ecorr_s >= 0)), nm.ecorr_s
+
+
+def check_noise_dict(n, psr):
+    assert set(n) == {"efac", "equad_s", "ecorr_s", "red"}
+    for be, x in n["efac"].items():
+        assert math.isfinite(x) and x > 0, (be, x)
+    for slot in ("equad_s", "ecorr_s"):
+        for be, x in n[slot].items():
+            assert math.isfinite(x) and x >= 0, (slot, be, x)
+    assert n["red"] == {} or set(n["red"]) == {"log10_A", "gamma"}
+    for k, x in n["red"].items():
+        _finite(x, k)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")          # a mutated backend selects no TOA
+        tim, _ = apply_white_noise(psr.tim, n)
+    assert np.all(np.isfinite(tim.error_us) & (tim.error_us > 0)), tim.error_us
+
+
+NOISE_EXTRA = ["efac-X 1.5", "efac-X 0", "efac-X -1", "efac-X 1e999", "efac- 1.2", "equad-X 400",
+               "equad-X -400", "jitter_q-X 1e-400", "jitter_q-430_ASP -7", "RN-Amplitude 1e999",
+               "RN-Amplitude -14", "RN-spectral-index nan", "RN-spectral-index 400", "bogus 1",
+               "# efac-X 1", "efac-L-wide_PUPPI 1.1", "efac-X\x00 1", "efac-X 1 2", "RN-Amplitude"]
+
+
+@settings(settings.get_profile(PROFILE_NEW))
+@given(data=st.data())
+def test_fuzz_noise_from_nanograv(data, workdir, synthetic_psr):
+    seeds = _NOISE_SEEDS or pytest.skip("no shared noise files")
+    path = workdir / "fuzz_noise.txt"
+    path.write_bytes(data.draw(mutated_text(seeds, NOISE_EXTRA)))
+    _run("noise_from_nanograv", lambda: noise_from_nanograv(path), [path],
+         lambda spec: check_noise_spec(spec, synthetic_psr), one_line=True)
+
+
+@settings(settings.get_profile(PROFILE_NEW))
+@given(data=st.data())
+def test_fuzz_read_noise_file(data, workdir, synthetic_psr):
+    seeds = _NOISE_SEEDS or pytest.skip("no shared noise files")
+    path = workdir / "fuzz_noise2.txt"
+    path.write_bytes(data.draw(mutated_text(seeds, NOISE_EXTRA)))
+    _run("read_noise_file", lambda: read_noise_file(path), [path],
+         lambda n: check_noise_dict(n, synthetic_psr), one_line=True)
+
+
+_JSON_VALUE = re.compile(r'(?<=": )[^,}\n]+')
+_JSON_KEY = re.compile(r'"[^"\n]*"(?=: )')
+JSON_HOSTILE = ["NaN", "Infinity", "-Infinity", "1e999", "-1e999", "1e-400", "1" + "0" * 5000,
+                "1" + "0" * 400, "4.9e-324", "0", "-1", '"1.5"', '"nan"', "true", "null", "[1.5]",
+                '{"x": 1.5}', "1.5D0", "0x10", "1_0", "+1", ".5", "400", "-400", '""']
+JSON_KEY_CHARS = ["\\u0000", "\\ud800", "\\n", "\\u200f", "\x00", "\x1f", "\u200f", "é", "\U0001F600"]
+
+
+@st.composite
+def mutated_json(draw, seeds):
+    """A real-looking noise dictionary's JSON text: values made hostile (nan/inf/overflow,
+    strings, nesting, booleans), keys given control/unicode characters or duplicated, the top
+    level changed, deep nesting, then hostile line endings / truncation / binary junk."""
+    lines = list(draw(st.sampled_from(seeds)))
+    for _ in range(draw(st.integers(0, 4))):
+        op = draw(st.sampled_from(["value", "value", "key", "duplicate", "delete", "line"]))
+        i = draw(st.integers(0, len(lines) - 1)) if lines else 0
+        if not lines:
+            break
+        if op == "value":
+            lines[i] = _JSON_VALUE.sub(lambda m: draw(st.sampled_from(JSON_HOSTILE)), lines[i], count=1)
+        elif op == "key":
+            m = _JSON_KEY.search(lines[i])
+            if m:
+                pos = draw(st.integers(m.start() + 1, m.end() - 1))
+                lines[i] = lines[i][:pos] + draw(st.sampled_from(JSON_KEY_CHARS)) + lines[i][pos:]
+        elif op == "duplicate":
+            lines.insert(i, lines[i])
+        elif op == "delete":
+            del lines[i]
+        else:
+            lines[i] = draw(mutated_line(lines[i]))
+    text = "\n".join(lines)
+    top = draw(st.sampled_from(["keep"] * 6 + ["list", "scalar", "string", "null", "deep", "nested"]))
+    text = {"list": f"[{text}]", "scalar": "1.5", "string": '"x"', "null": "null",
+            "deep": "[" * 100_000 + "]" * 100_000, "nested": f'{{"{PSR}": {text}}}'}.get(top, text)
+    lines = text.split("\n")
+    return draw(mutated_text([lines])) if draw(st.booleans()) else text.encode("utf-8", "surrogatepass")
+
+
+@settings(settings.get_profile(PROFILE_NEW))
+@given(data=st.data())
+def test_fuzz_noise_from_json(data, workdir, synthetic_psr):
+    seeds = _JSON_SEEDS or pytest.skip("no shared noise files")
+    path = workdir / "fuzz_noise.json"
+    path.write_bytes(data.draw(mutated_json(seeds)))
+    _run("noise_from_json", lambda: noise_from_json(path, PSR), [path],
+         lambda spec: check_noise_spec(spec, synthetic_psr), one_line=True)
+
+
+@pytest.fixture(scope="module")
+def arraydir(workdir):
+    """Files for the array TOML to name: two par/tim pairs, a directory, a link loop, a link."""
+    d = workdir / "arr"
+    d.mkdir()
+    for n in ("a.par", "a.tim", "b.par", "b.tim"):
+        (d / n).write_text("x\n")
+    (d / "adir.par").mkdir()
+    os.symlink("loop.par", d / "loop.par")
+    os.symlink("a.par", d / "link.par")
+    return d
+
+
+TOML_SEED = ['[[pulsar]]', 'par = "a.par"', 'tim = "a.tim"', '', '[[pulsar]]', 'par = "b.par"',
+             'tim = "b.tim"']
+TOML_VALUES = ['"missing.par"', '"adir.par"', '"loop.par"', '"link.par"', '"a.par"', '"b.tim"', '""',
+               '"\\u0000"', '"a.par\\u0000x"', '"' + "x" * 5000 + '"', '"/"', '"."', '"../arr/a.par"',
+               "5", "1e999", "nan", "inf", "true", '["a.par"]', '{x = 1}', "2026-01-01", '"é.par"',
+               "'a.par'", '"""a.par"""', '"\\ud800"']
+TOML_KEYS = ["par", "tim", "PAR", "parr", "noise", '"par"', "par.x", "pulsar", ""]
+TOML_EXTRA = ["[pulsar]", "pulsar = 1", 'pulsar = "x"', "pulsar = []", "[[pulsars]]", "title = 'x'",
+              "[[pulsar]]", 'par = "a.par"', "[[pulsar.sub]]", "x = [" * 50, "[" * 2000]
+
+
+@st.composite
+def mutated_toml(draw):
+    lines = list(TOML_SEED)
+    for _ in range(draw(st.integers(0, 4))):
+        op = draw(st.sampled_from(["value", "value", "key", "line", "duplicate", "delete", "insert"]))
+        i = draw(st.integers(0, len(lines) - 1)) if lines else 0
+        if not lines:
+            break
+        k, eq, v = lines[i].partition(" = ")
+        if op == "value" and eq:
+            lines[i] = k + eq + draw(st.sampled_from(TOML_VALUES))
+        elif op == "key" and eq:
+            lines[i] = draw(st.sampled_from(TOML_KEYS)) + eq + v
+        elif op == "line":
+            lines[i] = draw(mutated_line(lines[i]))
+        elif op == "duplicate":
+            lines.insert(i, lines[i])
+        elif op == "delete":
+            del lines[i]
+        elif op == "insert":
+            lines.insert(i, draw(st.sampled_from(TOML_EXTRA)))
+    return draw(mutated_text([lines]))
+
+
+def check_array(pairs):
+    assert isinstance(pairs, list) and pairs
+    for par, tim in pairs:
+        assert isinstance(par, str) and isinstance(tim, str) and os.path.isfile(par) and os.path.isfile(tim)
+    for col in (0, 1):
+        real = [os.path.realpath(p[col]) for p in pairs]
+        assert len(set(real)) == len(real), real
+
+
+@settings(settings.get_profile(PROFILE_NEW))
+@given(data=st.data())
+def test_fuzz_read_array_toml(data, arraydir):
+    path = arraydir / "fuzz.toml"
+    path.write_bytes(data.draw(mutated_toml()))
+    _run("read_array_toml", lambda: read_array_toml(path), [path], check_array, one_line=True)
+
+
+DIR_STEMS = ["B1855+09", "B1855+09_NANOGrav_9yv1", "J1909-3744", "x", "", ".x", "a b", "é", "\u200f",
+             "x\ny", "x\x01", "-", "PSR"]
+#: what one stem contributes: mostly a good pair, else an unpaired, doubled or odd file
+DIR_PATTERNS = {"pair": [".par", ".tim"], "gls": [".gls.par", ".tim"], "par": [".par"], "tim": [".tim"],
+                "two_par": [".par", ".gls.par", ".tim"], "two_tim": [".par", ".tim", ".x.tim"],
+                "other": [".PAR", ".par.bak", "_noise.txt", ".tim~"]}
+
+
+def _make_entry(d, name, kind):
+    if not name or name in (".", "..") or (d / name).exists() or (d / name).is_symlink():
+        return
+    if kind == "file":
+        (d / name).write_text("x\n")
+    elif kind == "dir":
+        (d / name).mkdir()
+    elif kind == "broken":
+        os.symlink("nothere", d / name)
+    elif kind == "loop":
+        os.symlink(name, d / name)
+    else:                                    # a link to a regular file: a candidate like a file
+        (d / "targets" / name).write_text("x\n")
+        os.symlink(pathlib.Path("targets") / name, d / name)
+
+
+@settings(settings.get_profile(PROFILE_NEW))
+@given(entries=st.lists(st.tuples(st.sampled_from(DIR_STEMS),
+                                  st.sampled_from(["pair"] * 8 + ["gls"] * 3 + list(DIR_PATTERNS)),
+                                  st.sampled_from(["file"] * 30 + ["dir", "broken", "loop", "link"])),
+                        max_size=6))
+def test_fuzz_pair_files(entries, tmp_path_factory):
+    """A directory of mutated file names: duplicates, unpaired files, ambiguous stems, dot files,
+    directories and links named *.par/*.tim."""
+    d = tmp_path_factory.mktemp("pairs", numbered=True)
+    (d / "targets").mkdir()                  # no suffix: not a candidate
+    for stem, pattern, kind in entries:
+        for j, suf in enumerate(DIR_PATTERNS[pattern]):
+            _make_entry(d, stem + suf, kind if j == 0 else "file")
+
+    def check(rows):
+        got = [p for _, p, t in rows] + [t for _, p, t in rows]
+        want = [f for f in d.iterdir() if f.suffix in (".par", ".tim")]
+        assert sorted(got) == sorted(want), (got, want)
+        assert all(s == p.name.split(".", 1)[0] == t.name.split(".", 1)[0] for s, p, t in rows)
+        assert [s for s, _, _ in rows] == sorted({s for s, _, _ in rows})
+        assert read_array_spec(d) == [(str(p), str(t)) for _, p, t in rows]
+
+    try:
+        _run("pair_files", lambda: pair_files(d), [d], check, one_line=True)
+    finally:
+        import shutil
+
+        shutil.rmtree(d)
+
+
 # ---------------------------------------------------------------- regression tests
 
 B = "PSRJ J0000+0000\nRAJ 10:00:00.0 1\nDECJ 10:00:00.0 1\nF0 100.0 1\nPEPOCH 55000\nDM 10.0\n"
@@ -455,3 +767,178 @@ def test_jump_mjd_range_with_fortran_exponent(tmp_path):
     pf = parse_par(B + "JUMP MJD 55000.5D0 5.5002D4 1e-6 1\n", path="b.par")
     tim = read_tim(_tim(tmp_path, T))
     assert pf.jumps[0].selects(tim).tolist() == [False, True]
+
+
+# ---------------------------------------------------------------- regressions: noise and array readers
+
+N = "efac-A 1.5\nequad-A -6\njitter_q-A -7\nRN-Amplitude -14\nRN-spectral-index 4.3\n"
+NOISE_READERS = [noise_from_nanograv, read_noise_file]
+
+
+def _noise_error(tmp_path, reader, data: bytes):
+    p = tmp_path / "n.txt"
+    p.write_bytes(data)
+    with pytest.raises(ParseError) as ei:
+        reader(p)
+    assert "\n" not in str(ei.value)
+    return str(ei.value)
+
+
+@pytest.mark.parametrize("reader", NOISE_READERS, ids=lambda r: r.__name__)
+@pytest.mark.parametrize("old, new, msg", [
+    # float() accepted nan/inf (NoiseError, not ParseError), '١.5' (Arabic-Indic digits) and '1_5'
+    ("efac-A 1.5", "efac-A nan", "n.txt:1: efac-A: malformed number 'nan'"),
+    ("efac-A 1.5", "efac-A -inf", "n.txt:1: efac-A: malformed number '-inf'"),
+    ("efac-A 1.5", "efac-A \u0661.5", "n.txt:1: efac-A: malformed number"),
+    ("efac-A 1.5", "efac-A 1_5", "n.txt:1: efac-A: malformed number '1_5'"),
+    ("equad-A -6", "equad-A 1e999", "n.txt:2: equad-A: number too large for float64 '1e999'"),
+    ("equad-A -6", "equad-A -6" + "0" * 300, "n.txt:2: equad-A: number longer than 200 characters"),
+    # 10.0**400: OverflowError; 10.0**-400: silently 0
+    ("equad-A -6", "equad-A 400", "n.txt:2: equad-A = 400 is outside [-300, 0]"),
+    ("jitter_q-A -7", "jitter_q-A -400", "n.txt:3: jitter_q-A = -400 is outside [-300, 0]"),
+    # read_noise_file accepted EFAC 0 and < 0 (σ = 0 or negative)
+    ("efac-A 1.5", "efac-A 0", "n.txt:1: efac-A = 0 is outside [0.001, 1000]"),
+    ("efac-A 1.5", "efac-A -1", "n.txt:1: efac-A = -1 is outside [0.001, 1000]"),
+    ("RN-spectral-index 4.3", "RN-spectral-index 1e30", "n.txt:5: RN-spectral-index = 1e+30 is outside"),
+    ("RN-Amplitude -14", "RN-Amplitude 300", "n.txt:4: RN-Amplitude = 300 is outside [-30, -5]"),
+    # a key twice: read_noise_file kept the last, noise_from_nanograv applied both
+    ("RN-spectral-index 4.3", "RN-spectral-index 4.3\nefac-A 1.2", "n.txt:6: efac-A given twice (first on line 1)"),
+    ("efac-A 1.5", "efac- 1.5", "n.txt:1: efac- names no backend"),
+    # one red-noise line: read_noise_file returned half a power law, noise_from_nanograv a NoiseError
+    ("RN-spectral-index 4.3\n", "", "n.txt:4: RN-Amplitude without RN-spectral-index"),
+    ("efac-A 1.5", "efac-A\u200f 1.5", "n.txt:1: invalid character U+200F (RIGHT-TO-LEFT MARK)"),
+    ("efac-A 1.5", "efac-A 1.5 2", "n.txt:1: expected 'key value', got 'efac-A 1.5 2'"),  # control: was right
+    ("efac-A 1.5", "efac-A 1.5 " + "x" * 100_000, "n.txt:1: expected 'key value', got 'efac-A 1.5 xxx"),
+])
+def test_noise_file_regressions(tmp_path, reader, old, new, msg):
+    e = _noise_error(tmp_path, reader, N.replace(old, new).encode("utf-8"))
+    assert msg in e and len(e) < len(str(tmp_path)) + 200, e     # a long line is quoted short
+
+
+@pytest.mark.parametrize("reader", NOISE_READERS, ids=lambda r: r.__name__)
+def test_noise_file_bytes_and_line_splitting(tmp_path, reader):
+    # a non-UTF-8 byte was a UnicodeDecodeError
+    assert "n.txt:2: invalid character U+FFFD (undecodable byte)" in _noise_error(
+        tmp_path, reader, b"efac-A 1.5\nequad-A \xff-6\n")
+    # splitlines() split at \x1c, \x85, U+2028…: a comment hid a live line, and line numbers drifted
+    p = tmp_path / "n.txt"
+    p.write_bytes((N + "# c\x1cefac-B 2\n# d\u2028efac-C 2\n").encode("utf-8"))
+    bes = ({w.value for w in reader(p).white} if reader is noise_from_nanograv else set(reader(p)["efac"]))
+    assert bes == {"A"}
+    def values(path):
+        r = reader(path)
+        return [(w.kind, w.value, w.x) for w in r.white] if reader is noise_from_nanograv else r
+
+    p.write_bytes(N.encode())
+    crlf = tmp_path / "crlf.txt"
+    crlf.write_bytes(N.replace("\n", "\r\n").encode())       # CRLF: the same values
+    assert values(crlf) == values(p)
+    assert "n.txt:3:" in _noise_error(tmp_path, reader, N.replace("\n", "\r\n").replace("-7", "x").encode())
+
+
+def test_noise_readers_agree(shared_data):
+    """read_noise_file is noise_from_nanograv in dicts: the same values for every release file
+    (EQUAD/ECORR 10**x s through µs and back: ×1e6, the inexact 1e-6, ×1e-6, three roundings
+    of ≤ 2**-53 each: ≤ 3.4e-16 relative, so 4e-16)."""
+    for f in sorted((shared_data / "NANOGrav_9yv1").glob("*_noise.txt")):
+        spec, n = noise_from_nanograv(f), read_noise_file(f)
+        raw = dict(ln.split() for ln in f.read_text().splitlines())
+        for w in spec.white:
+            slot, pre = {"T2EFAC": ("efac", "efac-"), "T2EQUAD": ("equad_s", "equad-"),
+                         "ECORR": ("ecorr_s", "jitter_q-")}[w.kind]
+            want = float(raw[pre + w.value]) if slot == "efac" else 10 ** float(raw[pre + w.value])
+            assert n[slot][w.value] == pytest.approx(want, rel=4e-16, abs=0)
+        assert sum(map(len, (n["efac"], n["equad_s"], n["ecorr_s"]))) == len(spec.white)
+
+
+J = {f"{PSR}_A_efac": 1.5, f"{PSR}_A_log10_t2equad": -6.0, f"{PSR}_red_noise_log10_A": -14.0,
+     f"{PSR}_red_noise_gamma": 4.3}
+
+
+def _json_text(**over):
+    return "{" + ", ".join(f'"{k}": {over.get(k.split(PSR + "_")[-1], json.dumps(v))}'
+                           for k, v in J.items()) + "}"
+
+
+@pytest.mark.parametrize("text, msg", [
+    # json accepted NaN/Infinity and 1e999 (inf): a NoiseError, not a ParseError
+    (_json_text(A_efac="NaN"), "n.json: NaN is not a number (JSON has no NaN/Infinity)"),
+    (_json_text(A_efac="-Infinity"), "n.json: -Infinity is not a number"),
+    (_json_text(A_efac="1e999"), "n.json: number too large for float64 '1e999' for ['B1855+09_A_efac']"),
+    # a 5000-digit integer: ValueError (Python's int-digit limit); 10.0**400: OverflowError
+    (_json_text(A_efac="1" + "0" * 5000), "n.json: number longer than 200 characters"),
+    (_json_text(A_log10_t2equad="400"), "n.json: ['B1855+09_A_log10_t2equad'] = 400 is outside [-300, 0]"),
+    (_json_text(A_efac="0"), "n.json: ['B1855+09_A_efac'] = 0 is outside [0.001, 1000]"),
+    # strings, booleans, lists, null where numbers belong: accepted ("1.5", true = 1) or TypeError
+    (_json_text(A_efac='"1.5"'), "n.json: ['B1855+09_A_efac']: expected a number, got str"),
+    (_json_text(A_efac="true"), "n.json: ['B1855+09_A_efac']: expected a number, got bool"),
+    (_json_text(A_efac="[1.5]"), "n.json: ['B1855+09_A_efac']: expected a number, got list"),
+    (_json_text(A_efac="null"), "n.json: ['B1855+09_A_efac']: expected a number, got NoneType"),
+    # a key twice: the last one won silently
+    (_json_text()[:-1] + f', "{PSR}_A_efac": 2.0}}', "n.json: key 'B1855+09_A_efac' given twice"),
+    # not an object at the top: AttributeError; deep nesting: RecursionError; bytes: UnicodeDecodeError
+    (f"[{_json_text()}]", "n.json: expected a JSON object of 'key: value', not a list"),
+    ("[" * 100_000 + "]" * 100_000, "n.json: not JSON: nested too deeply"),
+    (b'{"x": 1,\n"\xff": 2}', "n.json:2: not UTF-8 (byte 10)"),
+    # half a power law: NoiseError, not a ParseError
+    (_json_text().replace(f', "{PSR}_red_noise_gamma": 4.3', ""), "n.json: B1855+09 red_noise needs both"),
+])
+def test_noise_json_regressions(tmp_path, text, msg):
+    p = tmp_path / "n.json"
+    p.write_bytes(text if isinstance(text, bytes) else text.encode("utf-8"))
+    with pytest.raises(ParseError) as ei:
+        noise_from_json(p, PSR)
+    assert msg in str(ei.value) and "\n" not in str(ei.value)
+
+
+def test_noise_json_dict_source():
+    spec = noise_from_json(dict(J), PSR)                       # the seed itself reads
+    assert [(w.kind, w.value, w.x) for w in spec.white][0] == ("T2EFAC", "A", 1.5)
+    with pytest.raises(ParseError, match=r"^noise dictionary\['B1855\+09_A_efac'\]: nan is not finite"):
+        noise_from_json({**J, f"{PSR}_A_efac": math.nan}, PSR)
+    with pytest.raises(ParseError, match=r"expected a number, got str"):
+        noise_from_json({**J, f"{PSR}_A_efac": "1.5"}, PSR)
+
+
+@pytest.fixture
+def arr(tmp_path):
+    for n in ("a.par", "a.tim", "b.par", "b.tim"):
+        (tmp_path / n).write_text("x\n")
+    return tmp_path
+
+
+GOOD_TOML = '[[pulsar]]\npar = "a.par"\ntim = "a.tim"\n'
+
+
+@pytest.mark.parametrize("text, msg", [
+    (b"\x80", "x.toml:1: not UTF-8 (byte 0)"),                      # was UnicodeDecodeError
+    ('x = ' + "[" * 100_000, "x.toml: not valid TOML: nested too deeply"),  # was RecursionError
+    ('[[pulsar]]\npar = \n', "x.toml:2: not valid TOML: Invalid value"),     # the line now given
+    ('[[pulsar]]\npar = "a\\u0000.par"\ntim = "a.tim"\n',          # was ValueError (null byte)
+     "x.toml: [[pulsar]] number 1: par must be a file path (a non-empty string), not 'a\\x00.par'"),
+    ('[[pulsar]]\npar = 5\ntim = "a.tim"\n', "par must be a file path (a non-empty string), not 5"),
+    ('[[pulsar]]\npar = ""\ntim = "a.tim"\n', "par must be a file path (a non-empty string), not ''"),
+    (f'[[pulsar]]\npar = "{"x" * 5000}"\ntim = "a.tim"\n',          # was OSError (name too long)
+     "File name too long"),
+    (GOOD_TOML + GOOD_TOML, "x.toml: [[pulsar]] number 2: par file"),   # listed twice: was accepted
+    ('title = "x"\n' + GOOD_TOML, "x.toml: unknown top-level key(s) 'title'"),  # was ignored
+])
+def test_array_toml_regressions(arr, text, msg):
+    p = arr / "x.toml"
+    p.write_bytes(text if isinstance(text, bytes) else text.encode("utf-8"))
+    with pytest.raises(ParseError) as ei:
+        read_array_toml(p)
+    assert msg in str(ei.value) and "\n" not in str(ei.value)
+
+
+@pytest.mark.parametrize("make, msg", [
+    (lambda d: (d / "c.par").mkdir(), "c.par is not a regular file"),       # was left out silently
+    (lambda d: os.symlink("nothere", d / "c.tim"), "c.tim is not a regular file"),
+    (lambda d: [(d / n).write_text("x") for n in (".c.par", ".c.tim")], ".c.par has no stem"),  # stem ''
+    (lambda d: (d / "x\ny.par").write_text("x"), "'x\\ny.par' has no tim file"),  # one line
+])
+def test_pair_files_regressions(arr, make, msg):
+    make(arr)
+    with pytest.raises(ParseError) as ei:
+        pair_files(arr)
+    assert msg in str(ei.value) and "\n" not in str(ei.value)
