@@ -942,3 +942,20 @@ def test_pair_files_regressions(arr, make, msg):
     with pytest.raises(ParseError) as ei:
         pair_files(arr)
     assert msg in str(ei.value) and "\n" not in str(ei.value)
+
+
+@pytest.mark.parametrize("extra, msg", [
+    # int(inf) was an OverflowError; 2.5 modes were silently 2; nan/inf NoiseErrors, not ParseErrors
+    ("TNRedAmp -13\nTNRedGam 4\nTNRedC 1e999\n", "b.par:9: number too large for float64 '1e999' for TNRedC"),
+    ("TNRedAmp -13\nTNRedGam 4\nTNRedC 2.5\n", "b.par:9: TNRedC must be a positive integer"),
+    ("TNRedAmp nan\nTNRedGam 4\n", "b.par:7: malformed number 'nan' for TNRedAmp"),
+    ("RNAMP inf\nRNIDX -4\n", "b.par:7: malformed number 'inf' for RNAMP"),
+    ("T2ECORR -f x 1e999\n", "b.par:7: number too large for float64 '1e999' for T2ECORR"),
+])
+@pytest.mark.filterwarnings("ignore::UserWarning")
+def test_noise_from_par_regressions(extra, msg):
+    from jaxtiming.noise import noise_from_par
+
+    with pytest.raises(ParseError) as ei:
+        noise_from_par(parse_par(B + extra, path="b.par"))
+    assert msg in str(ei.value)

@@ -84,10 +84,15 @@ def noise_from_par(par, *, nmodes: int = DEFAULT_NMODES) -> NoiseSpec:
 
 
 def _num(tok, ln, path):
-    try:
-        return float(tok.replace("D", "e").replace("d", "e"))
-    except ValueError:
-        raise ParseError(f"{ln.key}: cannot read the number {tok!r}", file=path, line=ln.lineno) from None
+    """The par reader's numbers (:func:`jaxtiming.io.par.parse_float`: no nan/inf/overflow);
+    a mode count (``TNRedC``, ``TNDMC``) a positive integer below 10**6."""
+    from jaxtiming.io.par import parse_float
+
+    x = parse_float(tok, ln.key, path, ln.lineno)
+    if ln.key.upper() in ("TNREDC", "TNDMC") and not (x == int(x) and 1 <= x < 10**6):
+        raise ParseError(f"{ln.key} must be a positive integer (a number of Fourier modes), not {tok!r:.40}",
+                         file=path, line=ln.lineno)
+    return x
 
 
 #: Ranges a noise-file value must lie in.  The standard priors (enterprise_extensions
