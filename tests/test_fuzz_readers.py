@@ -912,14 +912,16 @@ GOOD_TOML = '[[pulsar]]\npar = "a.par"\ntim = "a.tim"\n'
 
 @pytest.mark.parametrize("text, msg", [
     (b"\x80", "x.toml:1: not UTF-8 (byte 0)"),                      # was UnicodeDecodeError
-    ('x = ' + "[" * 100_000, "x.toml: not valid TOML: nested too deeply"),  # was RecursionError
+    ('x = ' + "[\n" * 100_000, "x.toml: not valid TOML: nested too deeply"),  # was RecursionError
     ('[[pulsar]]\npar = \n', "x.toml:2: not valid TOML: Invalid value"),     # the line now given
     ('[[pulsar]]\npar = "a\\u0000.par"\ntim = "a.tim"\n',          # was ValueError (null byte)
      "x.toml: [[pulsar]] number 1: par must be a file path (a non-empty string), not 'a\\x00.par'"),
     ('[[pulsar]]\npar = 5\ntim = "a.tim"\n', "par must be a file path (a non-empty string), not 5"),
     ('[[pulsar]]\npar = ""\ntim = "a.tim"\n', "par must be a file path (a non-empty string), not ''"),
-    (f'[[pulsar]]\npar = "{"x" * 5000}"\ntim = "a.tim"\n',          # was OSError (name too long)
+    (f'[[pulsar]]\npar = "{"x" * 4000}"\ntim = "a.tim"\n',          # was OSError (name too long)
      "File name too long"),
+    ('[[pulsar]]\npar = "a.par"\ntim = "a.tim"\n ' + "1.0" * 100_000,  # tomllib: 19 s (quadratic)
+     "x.toml:4: line longer than 5000 characters"),
     (GOOD_TOML + GOOD_TOML, "x.toml: [[pulsar]] number 2: par file"),   # listed twice: was accepted
     ('title = "x"\n' + GOOD_TOML, "x.toml: unknown top-level key(s) 'title'"),  # was ignored
 ])

@@ -30,6 +30,9 @@ from jaxtiming.io.results import write_netcdf_atomic
 __all__ = ["read_array_toml", "read_array_dir", "read_array_spec", "write_array_results", "pair_files", "file_stem"]
 
 
+#: Longest line of an array TOML read: a key and a path (PATH_MAX is 4096 on Linux).  tomllib
+#: takes time quadratic in a line's length on some bad input (19 s for a 300 kB line).
+MAX_TOML_LINE = 5000
 _TOML_AT = re.compile(r"\(at line (\d+), column \d+\)")
 
 
@@ -57,6 +60,9 @@ def read_array_toml(path):
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:
         raise ParseError(f"not UTF-8 (byte {e.start})", file=f, line=data[:e.start].count(b"\n") + 1) from None
+    for n, ln in enumerate(text.split("\n"), 1):
+        if len(ln) > MAX_TOML_LINE:
+            raise ParseError(f"line longer than {MAX_TOML_LINE} characters", file=f, line=n)
     try:
         d = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
