@@ -40,3 +40,16 @@ def pytest_configure(config):
     jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
     jax.config.update("jax_persistent_cache_min_compile_time_secs",
                       float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]))
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``slow`` (a 4000-realisation Monte Carlo, a converged 15-step GLS fit, a
+    generator cross-check: minutes each on 2 cores) run only when asked for — ``JAXTIMING_SLOW=1``
+    or ``-m slow`` — so that the default suite (CI) stays within its ten minutes.  What a slow
+    test checks is also checked, at a smaller size, by a fast test beside it."""
+    if os.environ.get("JAXTIMING_SLOW") or os.environ.get("JAXTIMING_RELEASE_FULL") or config.getoption("markexpr", ""):
+        return
+    skip = pytest.mark.skip(reason="slow: set JAXTIMING_SLOW=1 (or -m slow) to run it")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)

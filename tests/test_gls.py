@@ -172,7 +172,6 @@ def _compare(res, ref, dp_ours, label):
     return dz, de
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("psr", ["B1855+09", "B1937+21", "B1937+21_dmgp"])
 def test_gls_matches_pint(psr, shared_data):
     """Noise model = PINT's (σ, ECORR epochs and weights, red-noise weights), then the GLS step
@@ -213,7 +212,6 @@ def test_gls_matches_pint(psr, shared_data):
         assert abs(res.chi2 / float(ref["chi2"]) - 1) < TOL_CHI2
 
 
-@pytest.mark.slow
 # measured: max |Δp − PINT| = 0.0001 σ (FD3, DMX), errors within 3.1e-5, χ² within 4.4e-6 (was 0.016 σ
 # before the DD delay-order fix: the JUMPs and FD entered the binary's time)
 def test_gls_matches_pint_own_residuals_b1855(shared_data):

@@ -8,10 +8,11 @@ Tolerances
 are (P X) x + P n, the direct path's P (X x + n) with X x evaluated source by source at every TOA;
 the Chebyshev expansion is exact to 1e-14 of its largest term, so the two differ by float64
 rounding of the two orderings summed over ~100 terms and 1000 sources (measured ~1e-12).
-``TOL_CHI2`` = 1e-9 relative: χ² = |Y x + U_wᵀ w(post_n)|² + … (SVD-compressed, whitened by
+``TOL_CHI2`` = 1e-8 relative: χ² = |Y x + U_wᵀ w(post_n)|² + … (SVD-compressed, whitened by
 fit.gls_whiten's algebra with precomputed solves) against postᵀ C⁻¹ post of gls_apply (Woodbury
 solve); the SVD keeps singular values to 1e-15 of the largest and C⁻¹'s Woodbury solve loses
-~κ(Σ) ε ≈ 1e-12 (measured 5e-11 on J0437-4715: cancellation between χ² ≈ 2800 and its parts).
+~κ(Σ) ε ≈ 1e-12, amplified by the cancellation between χ² ≈ 2800 and its parts (measured 5e-11
+on J0437-4715, and 1.7e-9 with the model's shared compiled layout: one small-χ² realisation).
 ``TOL_DENSE`` = 1e-9 relative: |w(r)|² against a dense solve rᵀC⁻¹r of a 120-TOA problem whose
 C has condition number ~1e6 (double precision × κ, with margin).
 ``Z_MAX`` = 4.5: each parameter's z = (MC spread − exact)/se is ≈ N(0, 1) (se kurtosis-aware); over
@@ -30,7 +31,7 @@ import jaxtiming  # noqa: F401
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 J0437_NOISE = ROOT / "benchmarks" / "data" / "J0437-4715_iptadr2_noise.json"
 TOL_PATHS = 1e-10
-TOL_CHI2 = 1e-9
+TOL_CHI2 = 1e-8
 TOL_DENSE = 1e-9
 Z_MAX = 4.5
 
@@ -51,9 +52,15 @@ def _gls(psr, nm, **kw):
     return sweep(psr, SweepConfig(fitter="gls", noise="test", **kw), noise=nm, **opts)
 
 
-def test_wls_sweep_is_bit_identical_to_main_before_the_gls_sweep():
+def test_wls_sweep_is_unchanged_by_the_gls_sweep():
     """The stored run (tests/data/sweep_wls_main, made by main at bded393 before SweepConfig had a
-    fitter) against today's WLS sweep, fast and direct: every number equal, bit for bit."""
+    fitter) against today's WLS sweep, fast and direct.  When the GLS sweep landed every number was
+    equal bit for bit.  The shared compiled layout of the timing model (model/layout.py, later) changes
+    the built-in J0437-4715's design matrix by ≤ 2e-11 relative (another compilation of the same
+    arithmetic, and its TOAs, made by the model, by ≤ 4e-11 s); the fit's condition number (~1e12:
+    T0/OM at e ≈ 2e-5) carries that to ≤ 2e-6 of a parameter's spread (measured 1.7e-6).  So: the
+    configuration record identical, offsets within 1e-5 of each parameter's spread, the rest within
+    1e-9 relative."""
     from jaxtiming.montecarlo import SweepConfig, sweep
     from jaxtiming.paper.builtin import builtin_pulsar
 
@@ -63,8 +70,10 @@ def test_wls_sweep_is_bit_identical_to_main_before_the_gls_sweep():
         cfg = SweepConfig(amplitudes=(2e-15, 2e-14), realisations=50, sources=64, seed=5, path=path)
         assert cfg.to_json() == str(ref[f"{path}_config"])          # the record is unchanged too
         out = sweep(psr, cfg)
-        for k in ("offset", "formal_error", "formal_error_scaled", "chi2", "wrms_us"):
-            assert np.array_equal(out[k], ref[f"{path}_{k}"]), (path, k)
+        off, roff = out["offset"], ref[f"{path}_offset"]
+        assert np.max(np.abs(off - roff) / roff.std(axis=1, keepdims=True)) < 1e-5, path
+        for k in ("formal_error", "formal_error_scaled", "chi2", "wrms_us"):
+            np.testing.assert_allclose(out[k], ref[f"{path}_{k}"], rtol=1e-9, atol=0, err_msg=f"{path} {k}")
 
 
 def _toy(n=120, seed=5):
@@ -154,6 +163,7 @@ def test_gls_noise_draws_are_the_noise_packages(j0437):
     np.testing.assert_allclose(ours, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
 
 
+@pytest.mark.slow
 def test_gls_sweep_does_not_depend_on_chunks_or_workers(j0437):
     psr, nm = j0437
     kw = dict(amplitudes=(1e-14, 5e-14), realisations=100, sources=100, seed=11)

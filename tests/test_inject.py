@@ -41,6 +41,7 @@ def test_inject_rejects_bad_output(tmp_path, capsys, shared_data):
                  "-o", str(tmp_path / "x.txt")]) == 2
 
 
+@pytest.mark.slow
 def test_generators_agree_on_fitted_parameters_of_j0437():
     """Plane-wave (GWbkgrd) and Gaussian Fourier realisations of the same spectrum, fitted with
     J0437-4715's full model on the built-in schedule: the spreads of F0, F1, PX and PMRA agree
