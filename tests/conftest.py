@@ -44,9 +44,10 @@ def pytest_configure(config):
 
 def pytest_collection_modifyitems(config, items):
     """Tests marked ``slow`` (a 4000-realisation Monte Carlo, a converged 15-step GLS fit, a
-    generator cross-check: minutes each on 2 cores) run only when asked for — ``JAXTIMING_SLOW=1``
-    or ``-m slow`` — so that the default suite (CI) stays within its ten minutes.  What a slow
-    test checks is also checked, at a smaller size, by a fast test beside it."""
+    generator cross-check, compile-bound checks of the iterated fit, shared programs and the
+    upper-limit gradient: up to minutes each on 2 cores) run only when asked for —
+    ``JAXTIMING_SLOW=1`` or ``-m slow`` — so that the default suite (CI) stays within its ten
+    minutes.  Run them before a release (``JAXTIMING_SLOW=1 python -m pytest -n 2``)."""
     if os.environ.get("JAXTIMING_SLOW") or os.environ.get("JAXTIMING_RELEASE_FULL") or config.getoption("markexpr", ""):
         return
     skip = pytest.mark.skip(reason="slow: set JAXTIMING_SLOW=1 (or -m slow) to run it")

@@ -137,6 +137,7 @@ def test_delta_exceedance_probability_against_sampling():
         assert abs(float(delta_exceedance_probability(mu, s, 0.2, 0.3)) - emp) < 5e-3
 
 
+@pytest.mark.slow
 def test_upper_limit_gradient_equals_finite_differences(j1713):
     """The exact upper limit (first A where P(Δ > 2) = 0.95, bisection to 1e-13 in ln A) and its
     gradient by the implicit function theorem, against central differences (Richardson) of the

@@ -145,7 +145,6 @@ def test_reference_files_present():
     assert {_binary(n) for n in NAMES} == {"none", "DD", "ELL1", "DDK"}
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", _params(NAMES, "prefit"))
 def test_prefit_residuals_match_pint(name, shared_data):
     psr = _pulsar(name)
@@ -165,7 +164,6 @@ def _our_name(pint_name):
     return {"A1DOT": "XDOT", "E": "ECC"}.get(pint_name, pint_name)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", _params(DESIGN, "design"))
 def test_design_matrix_matches_pint(name, shared_data):
     psr = _pulsar(name)
@@ -184,7 +182,6 @@ def test_design_matrix_matches_pint(name, shared_data):
     assert not bad, bad
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", _params(NAMES, "postfit"))
 def test_postfit_wrms_matches_pint(name, shared_data):
     from jaxtiming.pulsar import weighted_rms
@@ -305,7 +302,6 @@ def test_unsupported_binaries_reported_at_once_before_barycentring(tmp_path, sha
     assert main(["residuals", "--array", str(d), "--noise", str(d), "--ephem", "DE421"]) == 2
 
 
-@pytest.mark.slow
 def test_cli_array_table_matches_pint(tmp_path, shared_data, capsys):
     """``jaxtiming residuals --array DIR --noise DIR --json`` on two isolated pulsars: the rows'
     post-fit wrms agree with PINT's stored ones (same 2 % bound as above) and the ephemeris

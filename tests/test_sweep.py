@@ -57,6 +57,7 @@ def test_results_do_not_depend_on_chunk_size_or_workers(j1713):
             assert np.max(np.abs(other[k] - ref[k])) <= 1e-12 * scale, (opts, k)
 
 
+@pytest.mark.slow
 def test_shared_programs_give_the_same_results(j1713):
     """share_programs pads the kernel with zeros (parameters to a multiple of 8, Chebyshev terms
     and rank to the largest expansion of the same TOAs): a narrow-band sweep after a normal-band
@@ -190,6 +191,7 @@ def test_gaussian_generator_in_the_sweep(j1713):
     assert np.all(np.abs(z) < 4), z
 
 
+@pytest.mark.slow
 def test_iterated_fit_and_phase_wrap(j1713):
     """One Gauss–Newton iteration of the full model equals the linearised fit (up to the delays'
     dependence on the shifted times, |dΔ/dt| ≲ 1e-4, so ≤ 1e-2 of the spread); more iterations
