@@ -51,24 +51,25 @@ def _write_pairs(d, n):
     return pairs
 
 
-@pytest.fixture(scope="module")
-def one(tmp_path_factory):
-    """One synthetic pulsar and the file of its clean (uninterrupted) sweep."""
-    d = tmp_path_factory.mktemp("one")
-    pairs = _write_pairs(d, 1)
+def _clean_sweep(tmp_path_factory, name, n):
+    """``n`` synthetic pulsars and the file of their clean (uninterrupted) sweep."""
+    d = tmp_path_factory.mktemp(name)
+    pairs = _write_pairs(d, n)
     clean = d / "clean.nc"
     assert main(_sweep_args(pairs, clean)) == 0
     return pairs, clean
+
+
+@pytest.fixture(scope="module")
+def one(tmp_path_factory):
+    """One synthetic pulsar and the file of its clean sweep."""
+    return _clean_sweep(tmp_path_factory, "one", 1)
 
 
 @pytest.fixture(scope="module")
 def two(tmp_path_factory):
     """Two synthetic pulsars (array mode) and the file of their clean sweep."""
-    d = tmp_path_factory.mktemp("two")
-    pairs = _write_pairs(d, 2)
-    clean = d / "clean.nc"
-    assert main(_sweep_args(pairs, clean)) == 0
-    return pairs, clean
+    return _clean_sweep(tmp_path_factory, "two", 2)
 
 
 def _interrupted(monkeypatch, args, writer="jaxtiming.io.results.write_results"):

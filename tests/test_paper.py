@@ -332,6 +332,7 @@ def test_quick_report_products(quick_builtin):
     assert "Table 3" in readme and "sampling argument" in readme and "√2" in readme
 
 
+@pytest.mark.slow
 def test_quick_rerun_reuses_stored_sweeps(quick_builtin, capsys):
     from jaxtiming.cli import main
 
@@ -347,6 +348,7 @@ def test_quick_rerun_reuses_stored_sweeps(quick_builtin, capsys):
 
 
 @pytest.mark.skipif(not DATA.is_dir(), reason="shared data not available")
+@pytest.mark.slow
 def test_quick_on_real_data(tmp_path):
     """`--data` runs the same analysis on the paper's real TOAs (the JUMP structures inferred
     there too); the astrometric rows come out within a factor 2 of the published ratios (the

@@ -125,15 +125,18 @@ def test_resume_after_sigkill_equals_uninterrupted_run(tmp_path):
     parts = pathlib.Path(str(killed) + ".parts")
     p = _cli(common + ["-o", str(killed)])
     t0 = time.time()
+    def finished_parts():          # a part being written when the kill lands is NAME.tmp.npz, never reused
+        return [q for q in parts.glob("a*.npz") if ".tmp" not in q.name]
+
     while time.time() - t0 < 240 and p.poll() is None:
-        if parts.exists() and len(list(parts.glob("a*.npz"))) >= 4:
+        if parts.exists() and len(finished_parts()) >= 4:
             break
         time.sleep(0.05)
     if p.poll() is not None:
         pytest.fail("the sweep finished before it could be killed: make the grid larger")
     os.kill(p.pid, signal.SIGKILL)
     p.wait()
-    n_before = len(list(parts.glob("a*.npz")))
+    n_before = len(finished_parts())
     assert 4 <= n_before < 16 and not killed.exists()
     p = _cli(common + ["-o", str(killed)])
     out, err = p.communicate(timeout=300)
