@@ -213,7 +213,7 @@ def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pul
         sec[fit] = time.perf_counter() - t0
         del fac
     val, err = _published(member, rep)
-    units = tuple(_unit(member, n, u) for n, u in zip(rep, psr.column_units()))
+    units = tuple(_unit(n, u) for n, u in zip(rep, psr.column_units()))
     J = gw.v.size // 2
     return PulsarImpact(name=psr.name, names=rep, units=units, published_value=val, published_error=err,
                         formal_error=formal, noise_cov=ncov, G=G, v=np.asarray(gw.v), f=_frequencies(gw, J),
@@ -224,7 +224,8 @@ def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pul
                         maps=maps if keep_maps else None)
 
 
-def _unit(member, name, unit):
+def _unit(name, unit):
+    """The par file's unit of a reported parameter (the ecliptic ones replace equatorial columns)."""
     return {"ELONG": "deg", "ELAT": "deg", "PMELONG": "mas/yr", "PMELAT": "mas/yr"}.get(name, unit)
 
 

@@ -141,7 +141,7 @@ def _run(cfg, out, log):
     members = load_array(cfg.array, noise_dir=cfg.noise_dir, ephem=cfg.ephem, clock_dir=cfg.clock_dir,
                          pulsars=pulsars, progress=lambda i, n, name: log(f"  loaded {name} ({i}/{n})"))
     timing["load_s"] = time.perf_counter() - t0
-    log(f"loaded {len(members)} pulsars ({sum(m.psr.toas.__len__() for m in members)} TOAs) in "
+    log(f"loaded {len(members)} pulsars ({sum(len(m.psr.toas) for m in members)} TOAs) in "
         f"{timing['load_s']:.1f} s")
     t0 = time.perf_counter()
     impacts, origin = predict_array(members, spectrum=cfg.spectrum, amplitude=cfg.amplitude, band=cfg.band,
