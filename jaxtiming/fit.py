@@ -10,20 +10,51 @@ The degeneracy check and JUMP bookkeeping are host-side.
 
 from __future__ import annotations
 
+import types
 import warnings
 from dataclasses import dataclass, fields
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import scipy.linalg
+import scipy.sparse
 
 from jaxtiming.errors import DegenerateFitError
 
-__all__ = ["WLS", "wls_factor", "wls_factor_svd", "wls_solve_host", "wls_apply", "check_degeneracy",
-           "degeneracy_from_svd", "DEGENERACY_THRESHOLD", "formal_errors", "fit_iterated"]
+__all__ = ["WLS", "wls_factor", "wls_factor_svd", "wls_factor_host", "wls_solve_host", "wls_apply",
+           "check_degeneracy", "degeneracy_from_svd", "DEGENERACY_THRESHOLD", "formal_errors", "fit_iterated"]
 
 #: A fit is degenerate when σ_min/σ_max of the normalised design matrix is below this.
 DEGENERACY_THRESHOLD = 1e-12
+
+
+def _host_segment_sum(x, ids, num_segments):
+    """Σ of the rows of ``x`` (N,) or (N, m) per segment id (N,) in [0, num_segments) (numpy's
+    counterpart of ``jax.ops.segment_sum``: one sparse product)."""
+    x = np.asarray(x)
+    if x.ndim == 1:
+        return np.bincount(ids, weights=x, minlength=num_segments)
+    U = scipy.sparse.csr_matrix((np.ones(len(ids)), (np.asarray(ids), np.arange(len(ids)))),
+                                shape=(num_segments, len(ids)))
+    return np.asarray(U @ x)
+
+
+def _host_cholesky(a):
+    """Lower Cholesky factor, NaN where ``a`` is not positive definite (as XLA's)."""
+    try:
+        return np.linalg.cholesky(a)
+    except np.linalg.LinAlgError:
+        return np.full_like(a, np.nan)
+
+
+#: The few operations of the factors below, in JAX (jit/vmap, differentiable) and on the host
+#: (numpy/LAPACK: no XLA program to compile for each new problem shape, which is what a loop over
+#: the pulsars of a release, each its own (N, npar, k), wants).  One body per algorithm runs in both.
+_JAX = types.SimpleNamespace(xp=jnp, cholesky=jnp.linalg.cholesky, cho_solve=jax.scipy.linalg.cho_solve,
+                             segment_sum=lambda x, ids, n: jax.ops.segment_sum(x, ids, num_segments=n))
+_HOST = types.SimpleNamespace(xp=np, cholesky=_host_cholesky, cho_solve=scipy.linalg.cho_solve,
+                              segment_sum=_host_segment_sum)
 
 
 class _Factor:
@@ -72,45 +103,47 @@ def wls_factor(M, sigma_s) -> WLS:
     return wls_factor_svd(M, sigma_s)[0]
 
 
+def wls_factor_host(M, sigma_s) -> WLS:
+    """:func:`wls_factor` in numpy (the same body, LAPACK's SVD; numpy arrays in the WLS)."""
+    return _wls_svd(_HOST, np.asarray(M, dtype=np.float64), np.asarray(sigma_s, dtype=np.float64))[0]
+
+
 def wls_factor_svd(M, sigma_s):
     """:func:`wls_factor` and the pieces of its SVD that :func:`degeneracy_from_svd` needs:
     ``(WLS, column norms of W^½M, singular values of the normalised matrix, its last right
     singular vector)``.  A TOA with σ = ∞ has weight 0: its row of W^½M is zero and it takes no
     part in the fit (how padded TOAs are left out).  Pure JAX (jit, vmap safe)."""
+    return _wls_svd(_JAX, M, sigma_s)
+
+
+def _wls_svd(ops, M, sigma_s):
+    xp = ops.xp
     w_half = 1.0 / sigma_s
     A = M * w_half[:, None]
-    raw = jnp.sqrt(jnp.sum(A * A, axis=0))
-    norms = jnp.where(raw > 0, raw, 1.0)
-    An = A / norms
-    U, S, Vt = jnp.linalg.svd(An, full_matrices=False)
+    raw = xp.sqrt(xp.sum(A * A, axis=0))
+    norms = xp.where(raw > 0, raw, 1.0)
+    U, S, Vt = xp.linalg.svd(A / norms, full_matrices=False)
     Vs = Vt.T / S                                   # V S⁻¹
     P = (Vs @ U.T) * w_half[None, :] / norms[:, None]
-    cov = (Vs @ Vs.T) / jnp.outer(norms, norms)
+    cov = (Vs @ Vs.T) / xp.outer(norms, norms)
     return WLS(P=P, cov=cov, M=M, weights=w_half**2), raw, S, Vt[-1]
 
 
 def wls_solve_host(M, sigma_s, r) -> dict:
-    """:func:`wls_factor` + :func:`wls_apply` + :func:`formal_errors` in numpy (the same
-    formulas, LAPACK's SVD), for one host-side fit of one pulsar: no XLA program to compile for
-    its (N, npar) shape.  Returns ``dp``, ``post``, ``chi2``, ``err`` (unscaled),
-    ``err_scaled``, ``cov``, and ``norms``, ``S``, ``v_last`` for :func:`degeneracy_from_svd`."""
+    """:func:`wls_factor_host` + :func:`wls_apply` + :func:`formal_errors` in numpy, for one
+    host-side fit of one pulsar: no XLA program to compile for its (N, npar) shape.  Returns
+    ``dp``, ``post``, ``chi2``, ``err`` (unscaled), ``err_scaled``, ``cov``, and ``norms``, ``S``,
+    ``v_last`` for :func:`degeneracy_from_svd`."""
     M = np.asarray(M, dtype=np.float64)
     r = np.asarray(r, dtype=np.float64)
-    w_half = 1.0 / np.asarray(sigma_s, dtype=np.float64)
-    A = M * w_half[:, None]
-    raw = np.sqrt(np.sum(A * A, axis=0))
-    norms = np.where(raw > 0, raw, 1.0)
-    U, S, Vt = np.linalg.svd(A / norms, full_matrices=False)
-    Vs = Vt.T / S
-    P = (Vs @ U.T) * w_half[None, :] / norms[:, None]
-    dp = P @ r
-    cov = (Vs @ Vs.T) / np.outer(norms, norms)
+    fac, raw, S, v_last = _wls_svd(_HOST, M, np.asarray(sigma_s, dtype=np.float64))
+    dp = fac.P @ r
     post = r - M @ dp
-    chi2 = float(np.sum(post * post * w_half**2))
-    err = np.sqrt(np.diag(cov))
+    chi2 = float(np.sum(post * post * fac.weights))
+    err = np.sqrt(np.diag(fac.cov))
     dof = M.shape[0] - M.shape[1]
     return {"dp": dp, "post": post, "chi2": chi2, "err": err, "err_scaled": err * np.sqrt(chi2 / dof),
-            "cov": cov, "norms": raw, "S": S, "v_last": Vt[-1]}
+            "cov": fac.cov, "norms": raw, "S": S, "v_last": v_last}
 
 
 def wls_apply(fac: WLS, r):
@@ -206,8 +239,8 @@ def warn(msg: str) -> None:
 # solves the augmented normal equations; the timing block of that solution is the Schur
 # complement MᵀD₀⁻¹M − … = MᵀC⁻¹M, so both give the same Δp, covariance and χ².
 
-__all__ += ["GLS", "gls_factor", "gls_apply", "gls_cinv", "gls_formal_errors",
-            "fit_covariance", "gls_fit", "GLSResult", "GLS_TOL_SIGMA"]
+__all__ += ["GLS", "gls_factor", "gls_factor_host", "gls_apply", "gls_cinv", "gls_formal_errors",
+            "fit_covariance", "fit_covariance_host", "gls_fit", "GLSResult", "GLS_TOL_SIGMA"]
 
 
 @jax.tree_util.register_pytree_node_class
@@ -237,20 +270,20 @@ class GLS(_Factor):
 
 
 
-def _dinv(x, d, epoch, c):
+def _dinv(x, d, epoch, c, ops=_JAX):
     """D⁻¹ x for x (N, m): white + ECORR inverse by Sherman–Morrison per epoch."""
     y = x / d[:, None]
-    z = jax.ops.segment_sum(y, epoch, num_segments=c.shape[0])            # Σ_{i∈e} x_i/d_i
+    z = ops.segment_sum(y, epoch, c.shape[0])                             # Σ_{i∈e} x_i/d_i
     return y - (c[:, None] * z)[epoch] / d[:, None]
 
 
-def _cinv_cols(x, d, epoch, c, G, Lsig, ssc):
+def _cinv_cols(x, d, epoch, c, G, Lsig, ssc, ops=_JAX):
     """C⁻¹ x for x (N, m) (Woodbury on top of D⁻¹)."""
-    y = _dinv(x, d, epoch, c)
+    y = _dinv(x, d, epoch, c, ops)
     if G.shape[1] == 0:
         return y
     b = (G.T @ x) / ssc[:, None]
-    s = jax.scipy.linalg.cho_solve((Lsig, True), b) / ssc[:, None]
+    s = ops.cho_solve((Lsig, True), b) / ssc[:, None]
     return y - G @ s
 
 
@@ -269,28 +302,44 @@ def gls_factor(M, sigma_s, ecorr_epoch, ecorr_weight_s2, F, phi_s2) -> GLS:
     -----
     Jit/vmap safe; a non-positive-definite input gives NaNs (:func:`gls_fit` checks).
     """
+    return _gls_factor(_JAX, M, sigma_s, ecorr_epoch, ecorr_weight_s2, F, phi_s2)
+
+
+def gls_factor_host(M, sigma_s, ecorr_epoch, ecorr_weight_s2, F, phi_s2) -> GLS:
+    """:func:`gls_factor` in numpy (the same body; numpy arrays in the GLS, NaNs where a factor
+    is not positive definite): no XLA program to compile for each pulsar's shapes."""
+    a = [np.asarray(x, dtype=np.float64) for x in (M, sigma_s)]
+    return _gls_factor(_HOST, *a, np.asarray(ecorr_epoch, dtype=np.int64),
+                       *[np.asarray(x, dtype=np.float64) for x in (ecorr_weight_s2, F, phi_s2)])
+
+
+def _gls_factor(ops, M, sigma_s, ecorr_epoch, ecorr_weight_s2, F, phi_s2) -> GLS:
+    xp = ops.xp
     d = sigma_s**2
     ne = ecorr_weight_s2.shape[0]
-    epoch = jnp.where(ecorr_epoch < 0, ne, ecorr_epoch)
-    J = jnp.concatenate([ecorr_weight_s2, jnp.zeros(1)])
-    s_e = jax.ops.segment_sum(1.0 / d, epoch, num_segments=ne + 1)
+    epoch = xp.where(ecorr_epoch < 0, ne, ecorr_epoch)
+    J = xp.concatenate([ecorr_weight_s2, xp.zeros(1)])
+    s_e = ops.segment_sum(1.0 / d, epoch, ne + 1)
     c = J / (1.0 + J * s_e)
     k = F.shape[1]
     if k:
-        G = _dinv(F, d, epoch, c)
-        Sig = jnp.diag(1.0 / phi_s2) + F.T @ G
-        ssc = jnp.sqrt(jnp.diag(Sig))
-        Lsig = jnp.linalg.cholesky(Sig / jnp.outer(ssc, ssc))
+        G = _dinv(F, d, epoch, c, ops)
+        Sig = xp.diag(1.0 / phi_s2) + F.T @ G
+        ssc = xp.sqrt(xp.diag(Sig))
+        Lsig = ops.cholesky(Sig / xp.outer(ssc, ssc))
     else:
-        G, Lsig, ssc = jnp.zeros((M.shape[0], 0)), jnp.zeros((0, 0)), jnp.zeros(0)
-    CM = _cinv_cols(M, d, epoch, c, G, Lsig, ssc)                         # C⁻¹M (N, npar)
+        G, Lsig, ssc = xp.zeros((M.shape[0], 0)), xp.zeros((0, 0)), xp.zeros(0)
+    if xp is np and not np.all(np.isfinite(Lsig)):     # as XLA's factor: NaNs, which the caller checks
+        nan = np.full((M.shape[1], M.shape[1]), np.nan)
+        return GLS(P=np.full(M.T.shape, np.nan), cov=nan, M=M, d=d, epoch=epoch, c=c, G=G, Lsig=Lsig, ssc=ssc)
+    CM = _cinv_cols(M, d, epoch, c, G, Lsig, ssc, ops)                    # C⁻¹M (N, npar)
     A = M.T @ CM
     A = 0.5 * (A + A.T)
-    norms = jnp.sqrt(jnp.abs(jnp.diag(A)))
-    norms = jnp.where(norms > 0, norms, 1.0)
-    w, V = jnp.linalg.eigh(A / jnp.outer(norms, norms))
+    norms = xp.sqrt(xp.abs(xp.diag(A)))
+    norms = xp.where(norms > 0, norms, 1.0)
+    w, V = xp.linalg.eigh(A / xp.outer(norms, norms))
     Ainv = (V / w) @ V.T
-    cov = Ainv / jnp.outer(norms, norms)
+    cov = Ainv / xp.outer(norms, norms)
     P = cov @ CM.T
     return GLS(P=P, cov=cov, M=M, d=d, epoch=epoch, c=c, G=G, Lsig=Lsig, ssc=ssc)
 
@@ -325,21 +374,30 @@ def fit_covariance(P, *, white_var=None, ecorr=None, bases=(), dense=None):
     ``white_var`` (N,) [s²]: P diag(v) Pᵀ; ``ecorr`` = (epoch (N,), J (n_epoch,)): (PU) J (PU)ᵀ;
     ``bases`` = [(F (N, k), φ (k,)), …]: (PF) Φ (PF)ᵀ; ``dense`` (N, N): P C Pᵀ.
     """
-    P = jnp.asarray(P)
-    out = jnp.zeros((P.shape[0], P.shape[0]))
+    return _fit_covariance(_JAX, jnp.asarray(P), white_var, ecorr, bases, dense)
+
+
+def fit_covariance_host(P, *, white_var=None, ecorr=None, bases=(), dense=None):
+    """:func:`fit_covariance` in numpy (the same body)."""
+    return _fit_covariance(_HOST, np.asarray(P, dtype=np.float64), white_var, ecorr, bases, dense)
+
+
+def _fit_covariance(ops, P, white_var, ecorr, bases, dense):
+    xp = ops.xp
+    out = xp.zeros((P.shape[0], P.shape[0]))
     if white_var is not None:
-        out = out + (P * white_var) @ P.T
+        out = out + (P * xp.asarray(white_var)) @ P.T
     if ecorr is not None:
         ep, J = ecorr
-        ep = jnp.asarray(ep)
+        ep = xp.asarray(ep)
         ne = len(J)
-        PU = jax.ops.segment_sum(P.T, jnp.where(ep < 0, ne, ep), num_segments=ne + 1)[:ne]
-        out = out + (PU.T * J) @ PU
+        PU = ops.segment_sum(P.T, xp.where(ep < 0, ne, ep), ne + 1)[:ne]
+        out = out + (PU.T * xp.asarray(J)) @ PU
     for F, phi in bases:
-        PF = P @ F
-        out = out + (PF * phi) @ PF.T
+        PF = P @ xp.asarray(F)
+        out = out + (PF * xp.asarray(phi)) @ PF.T
     if dense is not None:
-        out = out + P @ dense @ P.T
+        out = out + P @ xp.asarray(dense) @ P.T
     return out
 
 

@@ -13,13 +13,14 @@ covariance too.  For residuals of any true covariance C_true the fitted offsets 
 sqrt(Cov(δp)_jj) / σ_j, σ_j that fit's formal error (WLS: sqrt diag (MᵀWM)⁻¹, unscaled; GLS:
 sqrt diag (MᵀC_fit⁻¹M)⁻¹).  When C_fit = C_true, P C_true Pᵀ = (MᵀC⁻¹M)⁻¹ and every ratio is 1.
 
-The GLS factor with the background (k ≈ 3200 extra basis columns) is the Woodbury factor of
-:func:`jaxtiming.fit.gls_factor`: O(N k²) work and N × k memory.
+The GLS factor with the background is the Woodbury factor of :func:`jaxtiming.fit.gls_factor`:
+O(N k²) work and N × k memory for k basis columns (2J = 16 n_bins with the quadrature basis as
+it is; ~m ≈ 100 with its low-rank form, :meth:`jaxtiming.predict.InterpolatedBasis.low_rank`,
+which the impact report uses).
 """
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -28,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
-from jaxtiming.fit import fit_covariance, gls_factor, wls_factor
+from jaxtiming.fit import fit_covariance, fit_covariance_host, gls_factor, gls_factor_host, wls_factor, wls_factor_host
 
 __all__ = ["FITTERS", "GWBTruth", "fit_factor", "exact_covariance", "FitPrediction", "predict_fit",
            "monte_carlo", "mc_ratio_error"]
@@ -66,58 +67,14 @@ class GWBTruth:
                    n_bins=int(n_bins), pulsar_term=bool(pulsar_term), t_s=np.asarray(t_s, dtype=np.float64))
 
 
-def _bucket(n: int, least: int = 16) -> int:
-    """``n`` rounded up to a size shared by nearby problems: a multiple of 2^(⌊log₂ n⌋ − 3), so at
-    most 1/8 more (sizes of 30 pulsars of a release then fall into a handful of buckets)."""
-    n = max(int(n), least)
-    step = 2 ** max(int(math.floor(math.log2(n))) - 3, 0)
-    return step * math.ceil(n / step)
-
-
-@dataclass(frozen=True)
-class FitMaps:
-    """A fit's map ``P`` (npar, N) and formal covariance ``cov`` (npar, npar), cut out of a padded
-    factor (:func:`fit_factor` with ``pad=True``)."""
-
-    P: np.ndarray
-    cov: np.ndarray
-
-
-def _padded_problem(M, sig, ep, J, F, phi):
-    """The same fit embedded in bucketed shapes (:func:`_bucket`), exactly: padded parameter j gets
-    its own padded TOA (M = 1 there, σ = 1 s, no ECORR, zero basis rows), further padded TOAs are
-    zero rows, padded basis columns are zero with unit prior, padded ECORR epochs have J = 0.  The
-    normal matrix is then block-diagonal (real, padded), so the real block of P and cov is the
-    unpadded one up to round-off."""
-    N, p = M.shape
-    k, ne = F.shape[1], len(J)
-    pb = _bucket(p)
-    Nb = _bucket(N + (pb - p), least=64)
-    kb, neb = (_bucket(k, least=8) if k else 0), (_bucket(ne, least=8) if ne else 0)
-    Mp = np.zeros((Nb, pb))
-    Mp[:N, :p] = M
-    Mp[N + np.arange(pb - p), p + np.arange(pb - p)] = 1.0
-    sp = np.ones(Nb)
-    sp[:N] = sig
-    ep_p = np.full(Nb, -1, dtype=np.asarray(ep).dtype if len(ep) else np.int64)
-    ep_p[:N] = ep
-    Jp = np.zeros(neb)
-    Jp[:ne] = J
-    Fp = np.zeros((Nb, kb))
-    Fp[:N, :k] = F
-    php = np.ones(kb)
-    php[:k] = phi
-    return (Mp, sp, ep_p, Jp, Fp, php), (N, p)
-
-
-def fit_factor(M, noise, *, fitter="wls", gwb: GWBTruth | None = None, pad: bool = False):
+def fit_factor(M, noise, *, fitter="wls", gwb: GWBTruth | None = None, host: bool = False):
     """The factored fit (``.P``, ``.cov``) of design matrix ``M`` (N, npar) under noise model
     ``noise`` (a :class:`~jaxtiming.noise.NoiseModel`): ``"wls"`` with its white σ, or ``"gls"``
     with its full covariance plus, when ``gwb`` is given, the background's.
 
-    ``pad=True`` factors the problem embedded in bucketed shapes (:func:`_padded_problem`), so that
-    the pulsars of a release share a few compiled programs instead of compiling one each, and
-    returns only the real block (:class:`FitMaps`)."""
+    ``host=True`` factors in numpy (:func:`jaxtiming.fit.gls_factor_host`, the same body as the
+    jitted factor): no XLA program is compiled for the problem's shapes, which is what a loop over
+    the pulsars of a release (each its own N, npar and k) wants."""
     sig = np.asarray(noise.sigma_s())
     if fitter not in FITTERS:
         raise JaxtimingError(f"fitter must be one of {FITTERS}, got {fitter!r}")
@@ -127,9 +84,9 @@ def fit_factor(M, noise, *, fitter="wls", gwb: GWBTruth | None = None, pad: bool
     F, phi = noise.basis()
     if gwb is not None:
         F, phi = np.hstack([F, gwb.F]), np.concatenate([phi, gwb.v])
-    if pad:
-        (M, sig, ep, J, F, phi), (n, p) = _padded_problem(np.asarray(M, dtype=np.float64), sig, ep, J, F, phi)
-    if fitter == "wls":
+    if host:
+        fac = (wls_factor_host(M, sig) if fitter == "wls" else gls_factor_host(M, sig, ep, J, F, phi))
+    elif fitter == "wls":
         fac = _wls_factor(jnp.asarray(M), jnp.asarray(sig))
     else:
         fac = gls_factor(jnp.asarray(M), jnp.asarray(sig), jnp.asarray(ep), jnp.asarray(J), jnp.asarray(F),
@@ -137,49 +94,22 @@ def fit_factor(M, noise, *, fitter="wls", gwb: GWBTruth | None = None, pad: bool
     if not np.all(np.isfinite(np.asarray(fac.cov))):
         raise JaxtimingError(f"{noise.psr}: {fitter.upper()} factor failed (covariance or MᵀC⁻¹M not "
                              "positive definite)")
-    if pad:
-        return FitMaps(P=np.asarray(fac.P)[:p, :n], cov=np.asarray(fac.cov)[:p, :p])
     return fac
 
 
-def exact_covariance(P, noise, gwb: GWBTruth | None, *, pad: bool = False):
-    """P C_true Pᵀ [par units²] for C_true = the noise model's covariance (+ the background's).
-    ``pad=True``: evaluated in bucketed shapes (zero rows and columns added, then cut off; exact),
-    so that pulsars of a release share the compiled program."""
+def exact_covariance(P, noise, gwb: GWBTruth | None, *, host: bool = False):
+    """P C_true Pᵀ [par units²] for C_true = the noise model's covariance (+ the background's);
+    ``host=True`` in numpy (:func:`jaxtiming.fit.fit_covariance_host`)."""
     ep, J = noise.ecorr()
-    bases = [noise.basis()] + ([(gwb.F, gwb.v)] if gwb is not None else [])
+    bases = [(F, phi) for F, phi in [noise.basis()] + ([(gwb.F, gwb.v)] if gwb is not None else [])
+             if F.shape[1]]
     var = noise.sigma_s() ** 2
-    if pad:
-        P = np.asarray(P)
-        k, n = P.shape
-        kb, nb = _bucket(k), _bucket(n, least=64)
-        Pp = np.zeros((kb, nb))
-        Pp[:k, :n] = P
-        vp = np.ones(nb)
-        vp[:n] = var
-        ep_p = np.full(nb, -1, dtype=np.asarray(ep).dtype if len(ep) else np.int64)
-        ep_p[:n] = ep
-        Jp = np.zeros(_bucket(len(J), least=8) if len(J) else 0)
-        Jp[:len(J)] = J
-        padded = []
-        for F, phi in bases:
-            if F.shape[1]:
-                Fp = np.zeros((nb, _bucket(F.shape[1], least=8)))
-                Fp[:n, :F.shape[1]] = F
-                php = np.zeros(Fp.shape[1])
-                php[:len(phi)] = phi
-                padded.append((Fp, php))
-        out = exact_covariance_arrays(Pp, vp, ep_p, Jp, padded)
-        return out[:k, :k]
-    return exact_covariance_arrays(P, var, ep, J, [(F, phi) for F, phi in bases if F.shape[1]])
-
-
-def exact_covariance_arrays(P, white_var, ecorr_epoch, ecorr_weight_s2, bases):
-    """:func:`exact_covariance` from arrays (the one compiled program)."""
-    bases = [(jnp.asarray(F), jnp.asarray(phi)) for F, phi in bases]
-    return np.asarray(_fit_covariance(jnp.asarray(P), white_var=jnp.asarray(white_var),
-                                      ecorr=(jnp.asarray(ecorr_epoch), jnp.asarray(ecorr_weight_s2))
-                                      if len(ecorr_weight_s2) else None, bases=bases))
+    ecorr = (ep, J) if len(J) else None
+    if host:
+        return fit_covariance_host(P, white_var=var, ecorr=ecorr, bases=bases)
+    return np.asarray(_fit_covariance(jnp.asarray(P), white_var=jnp.asarray(var),
+                                      ecorr=None if ecorr is None else tuple(jnp.asarray(x) for x in ecorr),
+                                      bases=[(jnp.asarray(F), jnp.asarray(phi)) for F, phi in bases]))
 
 
 @dataclass(frozen=True)

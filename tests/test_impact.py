@@ -221,11 +221,11 @@ def _run_main(argv, q):
     q.put((rc, buf.getvalue()))
 
 
-def test_padded_factors_equal_unpadded(shared_data):
-    """The bucketed shapes that let a release's pulsars share compiled programs change nothing:
-    WLS, GLS (white + ECORR + red noise) and GLS with the background, padded against unpadded, P and
+def test_host_factors_equal_jitted(shared_data):
+    """The host factors the report uses (numpy/LAPACK, no program compiled per pulsar) equal the
+    jitted ones (XLA): WLS, GLS (white + ECORR + red noise) and GLS with the background, P and
     the formal covariance to 1e-9 of their scale (round-off of two eigen-decompositions of a
-    matrix with condition ~1e8), and P C_n Pᵀ likewise."""
+    matrix with condition ~1e8, by two LAPACK builds), and P C_n Pᵀ to 1e-12."""
     from jaxtiming.gls_impact import GWBTruth, exact_covariance, fit_factor
     from jaxtiming.impact import load_array
 
@@ -236,14 +236,45 @@ def test_padded_factors_equal_unpadded(shared_data):
     gw = GWBTruth.from_times(t - t.mean(), spectrum="ng15", amplitude=2.4e-15, n_bins=10)
     for fitter, g in (("wls", None), ("gls", None), ("gls", gw)):
         a = fit_factor(M, m.noise, fitter=fitter, gwb=g)
-        b = fit_factor(M, m.noise, fitter=fitter, gwb=g, pad=True)
+        b = fit_factor(M, m.noise, fitter=fitter, gwb=g, host=True)
         Pa, Pb = np.asarray(a.P), b.P
-        assert Pb.shape == Pa.shape
+        assert isinstance(Pb, np.ndarray) and Pb.shape == Pa.shape
         scale = np.abs(Pa).max(axis=1, keepdims=True)              # each parameter's own units
         assert np.all(np.abs(Pb - Pa) <= 1e-9 * scale), float(np.max(np.abs(Pb - Pa) / scale))
         ca = np.asarray(a.cov)
         d = np.sqrt(np.outer(np.diag(ca), np.diag(ca)))
         np.testing.assert_allclose(b.cov / d, ca / d, rtol=0, atol=1e-9)
-        na, nb = exact_covariance(Pa, m.noise, None), exact_covariance(Pa, m.noise, None, pad=True)
+        na, nb = exact_covariance(Pa, m.noise, None), exact_covariance(Pa, m.noise, None, host=True)
         dn = np.sqrt(np.outer(np.diag(na), np.diag(na)))
         np.testing.assert_allclose(nb / dn, na / dn, rtol=0, atol=1e-12)
+
+
+def test_interpolated_basis_and_low_rank_fit(shared_data):
+    """The report's background basis: Chebyshev-interpolated sinusoids equal the direct cos/sin
+    at every TOA to 1e-12 (the interpolation error at the node count chosen is ~1e-14, measured);
+    its low-rank factor gives F diag(v) Fᵀ to 1e-12 of its largest entry with far fewer columns;
+    and the GLS fit holding it equals the one holding all 2J sinusoids (P to 1e-9 of each row's
+    scale, the same round-off bound as above)."""
+    from jaxtiming.gls_impact import GWBTruth, fit_factor
+    from jaxtiming.impact import load_array
+    from jaxtiming.predict import gwb_basis, gwb_basis_interpolated
+
+    m = load_array(shared_data / "NANOGrav_9yv1", pulsars=["J1923+2515"], ephem="DE421")[0]
+    t = np.asarray(m.psr.toas.tdb_mjd, dtype=np.float64) * 86400.0
+    t = t - t.mean()
+    F, v = gwb_basis(t, spectrum="ng15", amplitude=2.4e-15, n_bins=40)
+    b = gwb_basis_interpolated(t, spectrum="ng15", amplitude=2.4e-15, n_bins=40)
+    np.testing.assert_array_equal(b.v, v)
+    assert np.max(np.abs(b.columns() - F)) < 1e-12
+    B, lam = b.low_rank()
+    assert B.shape[1] < F.shape[1] // 4, B.shape
+    C = (F * v) @ F.T
+    assert np.max(np.abs((B * lam) @ B.T - C)) < 1e-12 * np.max(np.abs(C))
+    M = np.asarray(m.psr.design_matrix())
+    full = fit_factor(M, m.noise, fitter="gls", gwb=GWBTruth(F=F, v=v, amplitude=2.4e-15, spectrum=None,
+                                                             band=(1e-9, 1e-7), n_bins=40), host=True)
+    low = fit_factor(M, m.noise, fitter="gls", gwb=GWBTruth(F=B, v=lam, amplitude=2.4e-15, spectrum=None,
+                                                            band=(1e-9, 1e-7), n_bins=40), host=True)
+    scale = np.abs(full.P).max(axis=1, keepdims=True)
+    assert np.all(np.abs(low.P - full.P) <= 1e-9 * scale), float(np.max(np.abs(low.P - full.P) / scale))
+    np.testing.assert_allclose(b.project(full.P), full.P @ F, rtol=0, atol=1e-12 * np.abs(full.P @ F).max())

@@ -72,7 +72,7 @@ def monte_carlo_check(members, impacts, *, spectrum, amplitudes, band, realisati
         P = np.vstack([imp.maps[f][js] for f in FITS])
         rows[imp.name] = [(f, j) for f in FITS for j in js]
         maps.append({"names": tuple(f"{imp.names[j]}:{f}" for f, j in rows[imp.name]), "P": P,
-                     "noise_cov": exact_covariance(P, m.noise, None, pad=True),
+                     "noise_cov": exact_covariance(P, m.noise, None, host=True),
                      "formal_error": np.concatenate([imp.formal_error[f][js] for f in FITS]),
                      "distance_m": KPC_M * _distance_kpc(m.psr)})
     cfg = SweepConfig(amplitudes=tuple(float(a) for a in amplitudes), realisations=int(realisations),

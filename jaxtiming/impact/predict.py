@@ -29,7 +29,9 @@ Parameters are reported in the par file's own frame: a par file in ecliptic coor
 by the Jacobian of that transformation (central differences of it at the par file's values:
 one linear map T, applied as T P and T cov Tᵀ), so the published uncertainties compare like with like.
 
-Host-side set-up with jitted linear algebra (:func:`jaxtiming.gls_impact.fit_factor`).
+Host-side numpy/LAPACK throughout (:func:`jaxtiming.gls_impact.fit_factor` with ``host=True``): a
+release's 30 pulsars each have their own (TOAs, parameters, basis) shapes, and compiling an XLA
+program for each took longer than the algebra itself.
 """
 
 from __future__ import annotations
@@ -181,9 +183,16 @@ def _published(member, names):
 
 def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pulsar_term: bool = True,
                    origin_mjd: float, keep_maps: bool = False) -> PulsarImpact:
-    """The exact prediction for one :class:`~jaxtiming.impact.load.ArrayMember`."""
+    """The exact prediction for one :class:`~jaxtiming.impact.load.ArrayMember`.
+
+    On the host (numpy/LAPACK; no XLA program per pulsar shape), with the background's basis in
+    its interpolated form (:func:`jaxtiming.predict.gwb_basis_interpolated`): G = P F is
+    (P L) F_nodes, and the ``gls_gwb`` fit holds the background's covariance as its low-rank
+    factor (~m columns rather than 2J; equal to it to round-off)."""
     from jaxtiming.gls_impact import GWBTruth, exact_covariance, fit_factor
     from jaxtiming.gwb.orf import unit_vector
+    from jaxtiming.gwb.spectra import as_spectrum
+    from jaxtiming.predict import gwb_basis_interpolated
 
     psr, nm = member.psr, member.noise
     sec = {}
@@ -194,29 +203,31 @@ def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pul
     t = ((np.asarray(psr.toas.tdb_int, dtype=np.float64) - math.floor(origin_mjd)) * 86400.0
          + (np.asarray(psr.toas.tdb_frac) - (origin_mjd - math.floor(origin_mjd))) * 86400.0)
     t0 = time.perf_counter()
-    gw = GWBTruth.from_times(t, spectrum=spectrum, amplitude=amplitude, band=band, pulsar_term=pulsar_term,
-                             n_bins=n_bins)
+    basis = gwb_basis_interpolated(t, spectrum=spectrum, amplitude=amplitude, band=band, pulsar_term=pulsar_term,
+                                   n_bins=n_bins)
+    B, lam = basis.low_rank()
+    gw = GWBTruth(F=B, v=lam, amplitude=float(amplitude), spectrum=as_spectrum(spectrum),
+                  band=tuple(float(b) for b in band), n_bins=int(n_bins), pulsar_term=bool(pulsar_term), t_s=t)
     sec["basis"] = time.perf_counter() - t0
     rep, A = _frame_transform(member, list(names))
     formal, ncov, G, maps = {}, {}, {}, {}
     for fit in FITS:
         t0 = time.perf_counter()
         fac = fit_factor(M, nm, fitter="wls" if fit == "wls" else "gls", gwb=gw if fit == "gls_gwb" else None,
-                         pad=True)
-        P = A @ np.asarray(fac.P)
-        cov = A @ np.asarray(fac.cov) @ A.T
+                         host=True)
+        P = A @ fac.P
+        cov = A @ fac.cov @ A.T
         formal[fit] = np.sqrt(np.diag(cov))
-        ncov[fit] = exact_covariance(P, nm, None, pad=True)
-        G[fit] = P @ gw.F
+        ncov[fit] = exact_covariance(P, nm, None, host=True)
+        G[fit] = basis.project(P)
         if keep_maps:
             maps[fit] = P
         sec[fit] = time.perf_counter() - t0
         del fac
     val, err = _published(member, rep)
     units = tuple(_unit(n, u) for n, u in zip(rep, psr.column_units()))
-    J = gw.v.size // 2
     return PulsarImpact(name=psr.name, names=rep, units=units, published_value=val, published_error=err,
-                        formal_error=formal, noise_cov=ncov, G=G, v=np.asarray(gw.v), f=_frequencies(gw, J),
+                        formal_error=formal, noise_cov=ncov, G=G, v=basis.v, f=basis.f,
                         centre_s=0.5 * (float(t.max()) + float(t.min())),
                         direction=np.asarray(unit_vector(psr.params["RAJ"] * math.pi / 12.0,
                                                          psr.params["DECJ"] * math.pi / 180.0)),
@@ -227,16 +238,6 @@ def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pul
 def _unit(name, unit):
     """The par file's unit of a reported parameter (the ecliptic ones replace equatorial columns)."""
     return {"ELONG": "deg", "ELAT": "deg", "PMELONG": "mas/yr", "PMELAT": "mas/yr"}.get(name, unit)
-
-
-def _frequencies(gw, J):
-    """The basis frequencies f (J,) [Hz]: :func:`jaxtiming.predict.gwb_basis`'s quadrature nodes."""
-    from jaxtiming.predict import gwb_frequencies
-
-    f = gwb_frequencies(gw.band, gw.n_bins)
-    if f.size != J:
-        raise JaxtimingError(f"internal: {f.size} frequencies for {J} basis columns")
-    return f
 
 
 def hd_matrix(directions) -> np.ndarray:
