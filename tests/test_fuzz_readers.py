@@ -961,3 +961,31 @@ def test_noise_from_par_regressions(extra, msg):
     with pytest.raises(ParseError) as ei:
         noise_from_par(parse_par(B + extra, path="b.par"))
     assert msg in str(ei.value)
+
+
+_DECIMAL = st.builds(
+    lambda sign, ip, fp, dot, exp: sign + ip + ("." + fp if dot else "") + exp,
+    st.sampled_from(["", "+", "-"]), st.text("0123456789", min_size=1, max_size=25),
+    st.text("0123456789", max_size=25), st.booleans(),
+    st.one_of(st.just(""), st.builds(lambda e, k: e + str(k), st.sampled_from("eEdD"),
+                                     st.integers(-330, 330))))
+
+
+@settings(max_examples=2000, **_common)
+@given(_DECIMAL)
+def test_parse_float_fast_path_is_the_exact_rounding(tok):
+    """``parse_float``'s fast path (Python's correctly rounded ``float``) gives the float64
+    rounding of ``parse_number``'s exact Fraction, bit for bit, or the same error, for decimal
+    strings of every shape (signs, D exponents, up to 50 digits, magnitudes past both ends of
+    the float64 range, where the exact path decides)."""
+    from jaxtiming.io.par import parse_float, parse_number
+
+    try:
+        want = float(parse_number(tok, "x"))
+    except ParseError as e:
+        with pytest.raises(ParseError) as got:
+            parse_float(tok, "x")
+        assert str(got.value) == str(e)
+        return
+    got = parse_float(tok, "x")
+    assert got == want and np.signbit(got) == np.signbit(want), (tok, got, want)

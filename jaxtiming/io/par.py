@@ -199,7 +199,25 @@ def parse_number(tok: str, what: str, file=None, line=None) -> Fraction:
 
 
 def parse_float(tok: str, what: str, file=None, line=None) -> float:
-    """:func:`parse_number` rounded to float64 (always finite; ParseError if bad)."""
+    """:func:`parse_number` rounded to float64 (always finite; ParseError if bad).
+
+    Python's ``float`` of a decimal string is correctly rounded (CPython's dtoa), so it equals
+    the float64 rounding of :func:`parse_number`'s exact value; it is used directly when the
+    token is well formed and its decimal exponent keeps it far inside the normal range (the
+    edges, where "too large"/"too small" depends on the exact value, take the exact path).  A
+    tim file's frequencies and errors and a clock file's rows are ~500,000 numbers per release,
+    and the exact arithmetic was a third of reading them."""
+    if len(tok) <= MAX_NUMBER_CHARS:
+        m = _NUM.fullmatch(tok)
+        if m is not None:
+            sign, mant, exp = m.group(1), m.group(2), m.group(3)
+            ip, _, fp = mant.partition(".")
+            digits = (ip + fp).lstrip("0")
+            if not digits:
+                return 0.0                      # as float(Fraction(0)), whatever the sign
+            lead = int(exp or 0) - len(fp) + len(digits) - 1
+            if -300 < lead < 300:
+                return float(f"{sign}{mant}e{exp or 0}")
     return float(parse_number(tok, what, file, line))
 
 
