@@ -126,7 +126,20 @@ def _row_gls_sweep_predict(d):
             per)
 
 
-ROWS = {"gls_sweep.json": _row_gls_sweep, "gls_sweep_predict.json": _row_gls_sweep_predict,
+def _row_impact(d):
+    z, peer = d["summary"], d.get("peer")
+    parts = [f"{k.replace('_', ' ')} {_s(v['wall_median_s'])} (prediction {_s(v['predict_median_s'])})"
+             for k, v in z.items()]
+    if peer:
+        parts.append(f"prediction {_s(peer['report_prediction_s'])} against {_s(peer['direct_prediction_s'])} "
+                     f"with all 1600 sinusoids and jitted factors (×{peer['direct_prediction_s'] / peer['report_prediction_s']:.2g}), "
+                     f"error ratios equal to {peer['max_relative_ratio_difference']:.1e}")
+    n = len(d["runs"][next(iter(d["runs"]))])
+    return (f"`jaxtiming impact` on {d['sizes']['release']} ({d['sizes']['pulsars']} pulsars) and `--quick`",
+            "; ".join(parts) + f" (medians of {n})")
+
+
+ROWS = {"gls_sweep.json": _row_gls_sweep, "impact.json": _row_impact, "gls_sweep_predict.json": _row_gls_sweep_predict,
         "bench_release.json": _row_release, "array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,
         "pint_comparison.json": _row_pint, "planewave.json": _row_planewave, "predict.json": _row_predict,
         "sweep.json": _row_sweep, "sweep_cold.json": _row_sweep}
