@@ -1,7 +1,8 @@
 """Equatorial astrometry: pulsar direction with proper motion, Roemer and parallax delay.
 
 Parameters in par-file units: RAJ [hour angle], DECJ [deg], PMRA [mas/yr] (μ_α cos δ),
-PMDEC [mas/yr], PX [mas].  Transforms: pure; jit, vmap, jacfwd safe.
+PMDEC [mas/yr], PX [mas].  Transforms: pure; jit, vmap, jacfwd safe (``xp=numpy``: the same
+formula on the host, for set-up code that should not compile an XLA program per TOA count).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from jaxtiming.constants import DEG_RAD, HOUR_RAD, KPC_M, MAS_RAD, C
 __all__ = ["pulsar_direction", "tangent_basis", "roemer_parallax_delay"]
 
 
-def pulsar_direction(params, dt_pos_yr):
+def pulsar_direction(params, dt_pos_yr, xp=jnp):
     """Unit vector(s) SSB → pulsar, ICRS axes, moved by the proper motion.
 
     Parameters
@@ -29,20 +30,20 @@ def pulsar_direction(params, dt_pos_yr):
     astropy's ``apply_space_motion`` (used by PINT 1.x); the linear motion in (α, δ) of older
     codes differs from it by up to ~3 ns of Roemer delay for J0437-4715 over 10 yr.
     """
-    n0, east, north = tangent_basis(params)
-    t = jnp.asarray(dt_pos_yr)[..., None] * MAS_RAD
+    n0, east, north = tangent_basis(params, xp)
+    t = xp.asarray(dt_pos_yr)[..., None] * MAS_RAD
     v = n0 + t * (params.get("PMRA", 0.0) * east + params.get("PMDEC", 0.0) * north)
-    return v / jnp.sqrt(jnp.sum(v * v, axis=-1, keepdims=True))
+    return v / xp.sqrt(xp.sum(v * v, axis=-1, keepdims=True))
 
 
-def tangent_basis(params):
+def tangent_basis(params, xp=jnp):
     """Unit vectors (n, east, north) at the POSEPOCH position: east along increasing RA,
     north along increasing Dec."""
     ra = params["RAJ"] * HOUR_RAD
     dec = params["DECJ"] * DEG_RAD
-    n = jnp.stack([jnp.cos(dec) * jnp.cos(ra), jnp.cos(dec) * jnp.sin(ra), jnp.sin(dec)])
-    east = jnp.stack([-jnp.sin(ra), jnp.cos(ra), jnp.zeros_like(ra)])
-    north = jnp.stack([-jnp.sin(dec) * jnp.cos(ra), -jnp.sin(dec) * jnp.sin(ra), jnp.cos(dec)])
+    n = xp.stack([xp.cos(dec) * xp.cos(ra), xp.cos(dec) * xp.sin(ra), xp.sin(dec)])
+    east = xp.stack([-xp.sin(ra), xp.cos(ra), xp.zeros_like(ra)])
+    north = xp.stack([-xp.sin(dec) * xp.cos(ra), -xp.sin(dec) * xp.sin(ra), xp.cos(dec)])
     return n, east, north
 
 

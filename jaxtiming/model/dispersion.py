@@ -19,9 +19,10 @@ __all__ = ["dispersion_delay", "barycentric_frequency", "dm_value", "solar_wind_
 DM_SERIES = ("taylor", "tempo2")
 
 
-def barycentric_frequency(freq_mhz, ssb_obs_vel_c, n_hat):
-    """Observing frequency Doppler-shifted to the SSB frame: f (1 − v·n̂/c) [MHz]."""
-    return freq_mhz * (1.0 - jnp.sum(ssb_obs_vel_c * n_hat, axis=-1))
+def barycentric_frequency(freq_mhz, ssb_obs_vel_c, n_hat, xp=jnp):
+    """Observing frequency Doppler-shifted to the SSB frame: f (1 − v·n̂/c) [MHz] (``xp=numpy``
+    on the host)."""
+    return freq_mhz * (1.0 - xp.sum(ssb_obs_vel_c * n_hat, axis=-1))
 
 
 def dm_value(params, dt_dm_yr, *, series: str = "taylor", max_order: int = 9):

@@ -164,12 +164,10 @@ class NoiseModel:
 def _gp_block(name, pl, t, tspan, freq_mhz):
     from jaxtiming.noise.fourier import chromatic_scale, fourier_basis, powerlaw
 
-    F, f = fourier_basis(t, int(pl.nmodes), tspan)
-    F = np.asarray(F)
+    F, f = fourier_basis(t, int(pl.nmodes), tspan, xp=np)
     if name == "dm":
-        F = F * np.asarray(chromatic_scale(freq_mhz))[:, None]
-    phi = np.asarray(powerlaw(f, 1.0 / tspan, pl.log10_A, pl.gamma))
-    return F, phi
+        F = F * chromatic_scale(freq_mhz, xp=np)[:, None]
+    return F, powerlaw(f, 1.0 / tspan, pl.log10_A, pl.gamma, xp=np)
 
 
 def build_noise_model(spec: NoiseSpec, *, t_s, sigma_s, flags, freq_mhz, psr: str = "",
@@ -234,8 +232,9 @@ def noise_model_for(psr, spec: NoiseSpec, *, strict: bool = False, tspan_s=None,
         from jaxtiming.model.astrometry import pulsar_direction
         from jaxtiming.model.dispersion import barycentric_frequency
 
-        n_t = pulsar_direction(psr.params, psr.data["dt_pos_yr"])
-        freq = np.asarray(barycentric_frequency(psr.data["freq_mhz"], psr.data["ssb_obs_vel_c"], n_t))
+        n_t = pulsar_direction(psr.params, np.asarray(psr.data["dt_pos_yr"]), xp=np)
+        freq = barycentric_frequency(np.asarray(psr.data["freq_mhz"]), np.asarray(psr.data["ssb_obs_vel_c"]), n_t,
+                                     xp=np)
     elif dm_frequency != "topocentric":
         raise NoiseError(f"dm_frequency must be 'barycentric' or 'topocentric', got {dm_frequency!r}")
     return build_noise_model(spec, t_s=t, sigma_s=np.asarray(psr.tim.error_us) * 1e-6,
