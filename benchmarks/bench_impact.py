@@ -19,7 +19,9 @@ The peer (``--no-peer`` skips it), in one process after loading the release once
 prediction (:func:`jaxtiming.impact.predict_array`: host factors, the basis through Chebyshev
 nodes and its low-rank factor in the GLS + GWB fit) against the same three fits made the direct
 way — all 2J = 1600 sinusoids of :func:`jaxtiming.predict.gwb_basis` at the TOAs, P F_g from
-them, and jitted factors (XLA) — with the largest difference of any error ratio between the two.
+them, and jitted factors (XLA) — with the largest relative difference of any error ratio between
+the two per fit, and for the GLS + GWB fit (whose ratios are 1 exactly in exact arithmetic) each
+one's largest |ratio − 1|: round-off, largest for nearly degenerate parameter pairs.
 
 Writes ``benchmarks/results/impact.json`` (machine, versions, sizes, every run, medians).
 """
@@ -68,7 +70,7 @@ split = {}
 for p in impacts:
     for k, v in p.seconds.items():
         split[k] = split.get(k, 0.0) + v
-t = time.perf_counter(); worst = 0.0; where = None
+t = time.perf_counter(); worst = {f: (0.0, None) for f in FITS}; identity = {"report": 0.0, "direct": 0.0}
 for m, p in zip(members, impacts):
     psr = m.psr
     M = np.asarray(psr.design_matrix(shared=True))
@@ -82,12 +84,18 @@ for m, p in zip(members, impacts):
         fe = np.sqrt(np.diag(A @ np.asarray(fac.cov) @ A.T))
         G = P @ gw.F
         ratio = np.sqrt(np.diag(exact_covariance(P, m.noise, None)) + np.sum(G**2 * gw.v, axis=1)) / fe
-        d = float(np.max(np.abs(ratio / p.ratio(fit) - 1.0)))
-        if d > worst:
-            worst, where = d, f"{p.name} {fit}"
+        rel = np.abs(ratio / p.ratio(fit) - 1.0)
+        j = int(np.argmax(rel))
+        if rel[j] > worst[fit][0]:
+            worst[fit] = (float(rel[j]), f"{p.name} {p.names[j]}")
+        if fit == "gls_gwb":       # C_fit = C_true: every ratio is 1 exactly, up to round-off
+            identity["direct"] = max(identity["direct"], float(np.max(np.abs(ratio - 1.0))))
+            identity["report"] = max(identity["report"], float(np.max(np.abs(p.ratio(fit) - 1.0))))
 t_direct = time.perf_counter() - t
 print(json.dumps({"report_prediction_s": t_new, "report_split_s": split, "direct_prediction_s": t_direct,
-                  "max_relative_ratio_difference": worst, "where": where, "pulsars": len(members),
+                  "max_relative_ratio_difference": max(w[0] for w in worst.values()),
+                  "per_fit": {f: {"max_relative_ratio_difference": w[0], "where": w[1]} for f, w in worst.items()},
+                  "gls_gwb_max_abs_ratio_minus_1": identity, "pulsars": len(members),
                   "ntoa": sum(len(m.psr.toas) for m in members)}))
 """
 
@@ -148,8 +156,11 @@ def main(argv=None):
         peer = _child(CHILD_PEER, [str(ng), clock], {"JAXTIMING_NO_XLA_CACHE": "1"}, "peer")
         print(f"prediction, 30 pulsars × 3 fits: report's {peer['report_prediction_s']:.1f} s, direct (1600 "
               f"sinusoids, jitted factors) {peer['direct_prediction_s']:.1f} s "
-              f"(×{peer['direct_prediction_s'] / peer['report_prediction_s']:.1f}); error ratios agree to "
-              f"{peer['max_relative_ratio_difference']:.1e} (largest at {peer['where']})", flush=True)
+              f"(×{peer['direct_prediction_s'] / peer['report_prediction_s']:.1f}); error ratios agree to: "
+              + "; ".join(f"{f} {w['max_relative_ratio_difference']:.1e} ({w['where']})"
+                          for f, w in peer["per_fit"].items())
+              + f"; |ratio_gls_gwb − 1| ≤ {peer['gls_gwb_max_abs_ratio_minus_1']['report']:.1e} (report), "
+                f"{peer['gls_gwb_max_abs_ratio_minus_1']['direct']:.1e} (direct)", flush=True)
 
     med = lambda key, f: statistics.median(f(r) for r in runs[key])  # noqa: E731
     summary = {k: {"wall_median_s": med(k, lambda r: r["wall_s"]),

@@ -133,7 +133,10 @@ def _row_impact(d):
     if peer:
         parts.append(f"prediction {_s(peer['report_prediction_s'])} against {_s(peer['direct_prediction_s'])} "
                      f"with all 1600 sinusoids and jitted factors (×{peer['direct_prediction_s'] / peer['report_prediction_s']:.2g}), "
-                     f"error ratios equal to {peer['max_relative_ratio_difference']:.1e}")
+                     f"error ratios equal to {peer['max_relative_ratio_difference']:.1e}"
+                     + (f" (GLS + GWB, where both are 1 to round-off: report {peer['gls_gwb_max_abs_ratio_minus_1']['report']:.1e}, "
+                        f"direct {peer['gls_gwb_max_abs_ratio_minus_1']['direct']:.1e})"
+                        if "gls_gwb_max_abs_ratio_minus_1" in peer else ""))
     n = len(d["runs"][next(iter(d["runs"]))])
     return (f"`jaxtiming impact` on {d['sizes']['release']} ({d['sizes']['pulsars']} pulsars) and `--quick`",
             "; ".join(parts) + f" (medians of {n})")
