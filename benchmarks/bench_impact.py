@@ -143,6 +143,11 @@ def main(argv=None):
                     r = _child(CHILD_CLI, args, {"JAX_COMPILATION_CACHE_DIR": cache}, f"{name} {kind} {i + 1}")
                     summary = json.loads((out / "summary.json").read_text())
                     r["timing_s"] = {k: v for k, v in summary["timing_s"].items() if k != "per_pulsar"}
+                    split = {}
+                    for per in summary["timing_s"]["per_pulsar"].values():       # summed over the pulsars
+                        for k, v in per.items():
+                            split[k] = split.get(k, 0.0) + v
+                    r["per_pulsar_summed_s"] = split
                     r["pulsars"] = len(summary["pulsars"])
                     r["parameters"] = sum(len(v) for v in summary["pulsars"].values())
                     runs.setdefault(f"{name}_{kind}", []).append(r)
@@ -176,7 +181,7 @@ def main(argv=None):
             "machine": {"platform": platform.platform(), "processor": platform.processor(),
                         "cpus": os.cpu_count()},
             "versions": {"python": platform.python_version(), "jax": jax.__version__, "numpy": np.__version__},
-            "sizes": {"release": "NANOGrav_9yv1", "pulsars": runs[next(iter(runs))][0]["pulsars"]},
+            "sizes": {"release": "NANOGrav_9yv1", **{f"pulsars_{k}": runs[f"{k}_cold"][0]["pulsars"] for k in commands}},
             "summary": summary, "peer": peer, "runs": runs}
     pathlib.Path(a.output).write_text(json.dumps(meta, indent=1) + "\n")
     partial.unlink(missing_ok=True)

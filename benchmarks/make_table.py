@@ -138,7 +138,9 @@ def _row_impact(d):
                         f"direct {peer['gls_gwb_max_abs_ratio_minus_1']['direct']:.1e})"
                         if "gls_gwb_max_abs_ratio_minus_1" in peer else ""))
     n = len(d["runs"][next(iter(d["runs"]))])
-    return (f"`jaxtiming impact` on {d['sizes']['release']} ({d['sizes']['pulsars']} pulsars) and `--quick`",
+    z2 = d["sizes"]
+    return (f"`jaxtiming impact` on {z2['release']} ({z2.get('pulsars_full', '?')} pulsars) and `--quick` "
+            f"({z2.get('pulsars_quick', '?')})",
             "; ".join(parts) + f" (medians of {n})")
 
 
