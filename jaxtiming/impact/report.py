@@ -316,6 +316,7 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
                    key=lambda r: -r["understated"])
     rw = [r["ratio_wls"] for r in rows if r["ratio_wls"] is not None]
     rg = [r["ratio_gls"] for r in rows if r["ratio_gls"] is not None]
+    dev = max((abs(r["ratio_gls_gwb"] - 1.0) for r in rows if r["ratio_gls_gwb"] is not None), default=0.0)
     lines = [
         "# The GW background and this array's timing parameters",
         "",
@@ -334,7 +335,9 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
         "## Headline",
         "",
         f"* WLS error ratios: median {np.median(rw):.2f}, largest {np.max(rw):.1f}; GLS with the release noise: "
-        f"median {np.median(rg):.2f}, largest {np.max(rg):.1f}; GLS + GWB: 1 by construction (exact).",
+        f"median {np.median(rg):.2f}, largest {np.max(rg):.1f}; GLS + GWB: 1 by construction (exact in exact "
+        f"arithmetic; the largest |ratio − 1| here, {dev:.1g}, is round-off, largest for nearly degenerate "
+        "parameter pairs).",
         f"* {len(under)} of {n_par} published uncertainties are understated by more than ×{UNDERSTATED} "
         "(table below).",
     ]
