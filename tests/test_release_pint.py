@@ -64,8 +64,8 @@ WRMS_RTOL = 0.02
 
 NAMES = sorted(p.stem for p in REF.glob("*.npz"))
 DESIGN = [n for n in NAMES if "design" in np.load(REF / f"{n}.npz").files]
-#: The whole release costs ~12 min on the 2 shared cores (measured: this file, 704 s), beyond the
-#: suite's CI budget; by default the pre-/post-fit tests run on this subset (isolated, DD whose
+#: The whole release adds ~1 min on 2 cores (this file with JAXTIMING_RELEASE_FULL=1 and -n 2: 59 s,
+#: warm XLA cache), which the suite's CI budget (~10 min, nearly used) does not have; by default the pre-/post-fit tests run on this subset (isolated, DD whose
 #: JUMPs and FD test the delay order, the ecliptic DDK excerpt, two ELL1) and
 #: the design-matrix tests on all their pulsars.  ``JAXTIMING_RELEASE_FULL=1`` runs all 31.
 CI_SUBSET = ("J1832-0836", "J1923+2515", "J1903+0327", "J1910+1256", "J1640+2224", "J1713+0747",
@@ -94,7 +94,7 @@ def _params(names, test):
     for n in names:
         marks = _marks(n, test)
         if test != "design" and not FULL and n not in CI_SUBSET and not any(m.kwargs.get("raises") for m in marks):
-            marks = [pytest.mark.skip(reason="whole release: set JAXTIMING_RELEASE_FULL=1 (~12 min)")]
+            marks = [pytest.mark.skip(reason="whole release: set JAXTIMING_RELEASE_FULL=1 (~1 min more)")]
         out.append(pytest.param(n, marks=marks, id=n))
     return out
 
