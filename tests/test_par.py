@@ -184,6 +184,8 @@ def test_unknown_keys_kept_warned_once_and_written_back(tmp_path):
     assert len(rec) == 1
     msg = str(rec[0].message)
     assert str(p) in msg and "FOO" in msg and "BAR" in msg and "TNEF" not in msg and "DMX_0001" not in msg
+    n = MINIMAL.count("\n")                     # the grouped warning names each key's line
+    assert f"FOO (line {n + 1})" in msg and f"BAR (line {n + 5})" in msg, msg
     assert [u.key for u in pf.unused] == ["FOO", "BAR"]
     # noise lines and DMX values are interpreted now (noise terms, a fitted DMX parameter)
     assert [(n.kind, n.flag, n.value, n.x) for n in pf.noise] == [("TNEF", "group", "X", 0.9),

@@ -65,9 +65,10 @@ WRMS_RTOL = 0.02
 NAMES = sorted(p.stem for p in REF.glob("*.npz"))
 DESIGN = [n for n in NAMES if "design" in np.load(REF / f"{n}.npz").files]
 #: The whole release adds ~1 min on 2 cores (this file with JAXTIMING_RELEASE_FULL=1 and -n 2: 59 s,
-#: warm XLA cache), which the suite's CI budget (~10 min, nearly used) does not have; by default the pre-/post-fit tests run on this subset (isolated, DD whose
-#: JUMPs and FD test the delay order, the ecliptic DDK excerpt, two ELL1) and
-#: the design-matrix tests on all their pulsars.  ``JAXTIMING_RELEASE_FULL=1`` runs all 31.
+#: warm XLA cache), which the suite's CI budget (~10 min, nearly used) does not have; by default
+#: the pre-/post-fit tests run on this subset (isolated, DD whose JUMPs and FD test the delay order,
+#: the ecliptic DDK excerpt, two ELL1) and the design-matrix tests on all their pulsars.
+#: ``JAXTIMING_RELEASE_FULL=1`` runs all 31.
 CI_SUBSET = ("J1832-0836", "J1923+2515", "J1903+0327", "J1910+1256", "J1640+2224", "J1713+0747",
              "J1949+3106", "J2017+0603")
 FULL = bool(os.environ.get("JAXTIMING_RELEASE_FULL"))

@@ -601,9 +601,11 @@ def interpret_par(lines: list[ParLine], path=None) -> ParFile:
     units = settings.get("UNITS", "TDB").split()[0].upper()
     if unused:
         keys = list(dict.fromkeys(u.key for u in unused))
+        where = {k: [str(u.lineno) for u in unused if u.key == k] for k in keys}
         known = [k for k in keys if _UNMODELLED.match(k.upper())]
         warnings.warn(f"{file or 'par text'}: {len(keys)} keyword(s) kept but not used by the "
-                      f"jaxtiming model (written back unchanged): {', '.join(keys)}"
+                      "jaxtiming model (written back unchanged): "
+                      + ", ".join(f"{k} (line{'s' if len(where[k]) > 1 else ''} {', '.join(where[k])})" for k in keys)
                       + (f" (recognised but unmodelled: {', '.join(known)})" if known else ""),
                       UnusedParameterWarning, stacklevel=4)
     return ParFile(path=file, psr=psr, params=params, epochs=epochs, fit=frozenset(fit),
