@@ -15,8 +15,8 @@ sqrt diag (MᵀC_fit⁻¹M)⁻¹).  When C_fit = C_true, P C_true Pᵀ = (MᵀC�
 
 The GLS factor with the background is the Woodbury factor of :func:`jaxtiming.fit.gls_factor`:
 O(N k²) work and N × k memory for k basis columns (2J = 16 n_bins with the quadrature basis as
-it is; ~m ≈ 100 with its low-rank form, :meth:`jaxtiming.predict.InterpolatedBasis.low_rank`,
-which the impact report uses).
+it is; ~70–80 for the 9-year pulsars with its low-rank form,
+:meth:`jaxtiming.predict.InterpolatedBasis.low_rank`, which the impact report uses).
 """
 
 from __future__ import annotations
