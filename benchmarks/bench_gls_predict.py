@@ -47,7 +47,7 @@ def load_b1855(data):
 
 def load_j0437():
     from jaxtiming.noise import NoiseSpec, build_noise_model
-    from jaxtiming.paper.builtin import builtin_pulsar
+    from jaxtiming.simulate.builtin import builtin_pulsar
 
     psr = builtin_pulsar("J0437-4715")
     t = np.asarray(psr.data["dt_hi"]) + np.asarray(psr.data["dt_lo"])
@@ -59,10 +59,10 @@ def load_j0437():
 
 def _with_kT_gw(nm, amplitude, gamma):
     """The noise model's F, Φ and blocks with a ``gw`` block of KT_MODES modes k/T appended."""
-    from jaxtiming.noise import fourier_basis, powerlaw
+    from jaxtiming.noise import powerlaw_prior, red_noise_basis
 
-    F, f = fourier_basis(nm.t_s, KT_MODES, nm.tspan_s)
-    phi = powerlaw(f, 1.0 / nm.tspan_s, math.log10(amplitude), gamma)
+    F, f = red_noise_basis(nm.t_s, KT_MODES, nm.tspan_s)
+    phi = powerlaw_prior(f, 1.0 / nm.tspan_s, math.log10(amplitude), gamma)
     k = nm.F.shape[1]
     return {"F": np.hstack([nm.F, np.asarray(F)]), "phi_s2": np.concatenate([nm.phi_s2, np.asarray(phi)]),
             "blocks": nm.blocks + (("gw", k, k + 2 * KT_MODES),)}
@@ -74,8 +74,9 @@ def group(name):
 
 
 def run_case(psr, nm, *, amplitude, gamma, realisations, seed, n_bins=200):
-    from jaxtiming.gls_impact import GWBTruth, exact_covariance, mc_ratio_error, monte_carlo, predict_fit
     from jaxtiming.gwb.spectra import powerlaw_gamma
+    from jaxtiming.montecarlo import gaussian_monte_carlo, mc_ratio_error
+    from jaxtiming.predict import GWBTruth, exact_covariance, predict_fit
 
     t = np.asarray(psr.data["dt_hi"]) + np.asarray(psr.data["dt_lo"])
     t0 = time.perf_counter()
@@ -91,10 +92,10 @@ def run_case(psr, nm, *, amplitude, gamma, realisations, seed, n_bins=200):
              for c, (f, g) in CASES.items()}
     warm = {c: predict_fit(M, nm, gwb, names=names, fitter=f, gls_gwb=g, fit_noise=fit_noise.get(c)).seconds
             for c, (f, g) in CASES.items()}
-    mc, t_mc = monte_carlo(jax.random.PRNGKey(seed), nm, gwb, {c: p.factor for c, p in preds.items()},
+    mc, t_mc = gaussian_monte_carlo(jax.random.PRNGKey(seed), nm, gwb, {c: p.factor for c, p in preds.items()},
                            realisations=realisations)
     # the same check with the library's Fourier generator for the background (not the basis of the prediction)
-    mc_f, t_mcf = monte_carlo(jax.random.PRNGKey(seed + 1), nm, gwb, {c: p.factor for c, p in preds.items()},
+    mc_f, t_mcf = gaussian_monte_carlo(jax.random.PRNGKey(seed + 1), nm, gwb, {c: p.factor for c, p in preds.items()},
                               realisations=realisations, generator="fourier")
     out = {"pulsar": psr.name, "ntoa": len(t), "npar": len(names), "gwb_columns": len(gwb.v),
            "amplitude": amplitude, "gamma": gamma, "band_hz": list(gwb.band), "realisations": realisations,

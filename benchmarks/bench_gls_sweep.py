@@ -48,7 +48,7 @@ def compile_split(realisations=1000):
     import jaxtiming  # noqa: F401
     from jaxtiming.montecarlo import SweepConfig, sweep
     from jaxtiming.noise import noise_from_json, noise_model_for
-    from jaxtiming.paper.builtin import builtin_pulsar
+    from jaxtiming.simulate.builtin import builtin_pulsar
 
     psr = builtin_pulsar("J0437-4715")
     nm = noise_model_for(psr, noise_from_json(NOISE, psr.name), strict=True)

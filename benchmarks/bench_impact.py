@@ -57,9 +57,9 @@ import json, math, sys, time, warnings
 import jax
 jax.config.update("jax_enable_x64", True)
 import numpy as np
-from jaxtiming.impact import load_array
+from jaxtiming.release import load_array
 from jaxtiming.impact.predict import FITS, predict_array, _frame_transform
-from jaxtiming.gls_impact import GWBTruth, exact_covariance, fit_factor
+from jaxtiming.predict import GWBTruth, exact_covariance, fit_factor
 data, clock = sys.argv[1], sys.argv[2]
 kw = dict(spectrum="ng15", amplitude=2.4e-15, band=(1e-9, 1e-7), n_bins=100)
 with warnings.catch_warnings():

@@ -62,7 +62,7 @@ import jaxtiming  # noqa: E402,F401  (float64)
 from jaxtiming.constants import KPC_M  # noqa: E402
 from jaxtiming.gwb.planewave import simulate_planewave  # noqa: E402
 from jaxtiming.io.tim import write_tim  # noqa: E402
-from jaxtiming.paper.builtin import builtin_par_path, builtin_pulsar  # noqa: E402
+from jaxtiming.simulate.builtin import builtin_par_path, builtin_pulsar  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
 PULSARS = ("J0437-4715", "J1713+0747")

@@ -42,7 +42,7 @@ def main():
     design_s = time.perf_counter() - t0
     amps = np.geomspace(1e-15, 1e-13, a.amplitudes)
 
-    from jaxtiming import predict as P
+    from jaxtiming.predict import wls as P
 
     def once(cached=False):
         if not cached:

@@ -88,7 +88,7 @@ for f, par in zip(files, pars):
         t = time.perf_counter(); psr = load_release_pulsar(f, par=par, ephem="DE421", clock_dir=sys.argv[4])
         t_load = time.perf_counter() - t
         c1 = dict(comp)
-        t = time.perf_counter(); res = psr.fit(iterations=1); t_fit = time.perf_counter() - t
+        t = time.perf_counter(); res = wls_fit(psr, iterations=1); t_fit = time.perf_counter() - t
     d = lambda a, b, k: b[k] - a[k]  # noqa: E731
     rows.append({"pulsar": psr.name, "ntoa": len(psr.toas), "nfit": len(res.names), "load_s": t_load,
                  "fit_s": t_fit, "wrms_us": res.wrms_us,
@@ -133,6 +133,7 @@ for n in names:
     rows.append({"pulsar": n, "ntoa": len(toas), "load_s": t_load, "fit_s": t_fit,
                  "wrms_us": wrms})
 import resource
+from jaxtiming.fit import wls_fit
 ru = resource.getrusage(resource.RUSAGE_SELF)
 print(json.dumps({"import_s": t_import, "rows": rows, "total_s": time.perf_counter() - t0,
                   "cpu_s": ru.ru_utime + ru.ru_stime}))

@@ -65,7 +65,7 @@ def run_command(args, env=None):
 def direct_throughput(n_real=64):
     import jaxtiming  # noqa: F401
     from jaxtiming.montecarlo import SweepConfig, sweep
-    from jaxtiming.paper.builtin import builtin_pulsar
+    from jaxtiming.simulate.builtin import builtin_pulsar
 
     psr = builtin_pulsar("J0437-4715")
     cfg = SweepConfig(amplitudes=(1e-14,), realisations=n_real, path="direct")

@@ -12,11 +12,13 @@ equal inputs.  :func:`clear_caches` empties every one (tests, long sessions, not
 from __future__ import annotations
 
 import hashlib
+import os
+import pathlib
 from collections import OrderedDict
 
 import numpy as np
 
-__all__ = ["BoundedCache", "register", "clear_caches", "cache_info", "fingerprint"]
+__all__ = ["BoundedCache", "register", "clear_caches", "cache_info", "fingerprint", "cache_dir"]
 
 _REGISTRY: dict = {}
 
@@ -123,3 +125,15 @@ def fingerprint(*parts) -> str:
     for p in parts:
         feed(p)
     return h.hexdigest()
+
+
+def cache_dir():
+    """jaxtiming's cache directory: ``$JAXTIMING_CACHE``, else ``$XDG_CACHE_HOME/jaxtiming``,
+    else ``~/.cache/jaxtiming`` (None when it cannot be created: nothing is cached then)."""
+    d = os.environ.get("JAXTIMING_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "jaxtiming")
+    try:
+        pathlib.Path(d).mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return pathlib.Path(d)

@@ -27,7 +27,7 @@ print(psr.name, len(psr.toas), "TOAs; fitted:", ", ".join(psr.fit_names))
 # ## The unperturbed fit
 
 # %%
-fit = psr.fit()
+fit = jt.fit(psr)
 print(f"post-fit wrms {fit.wrms_us:.4f} us, reduced chi2 {fit.chi2_reduced:.3f} "
       "(a built-in pulsar's TOAs are noise-free: zero)")
 

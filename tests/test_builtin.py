@@ -8,16 +8,16 @@ import jaxtiming  # noqa: F401
 
 
 def test_stored_epoch_densities_equal_the_derivation(shared_data):
-    """jaxtiming/data/builtin_epochs.json is what `python -m jaxtiming.paper.builtin_epochs` derives
+    """jaxtiming/data/builtin_epochs.json is what `python -m jaxtiming.simulate.builtin_epochs` derives
     from the shared public sets (same files by SHA-256, same counts and errors)."""
-    from jaxtiming.paper.builtin_epochs import derive, load_epochs
+    from jaxtiming.simulate.builtin_epochs import derive, load_epochs
 
     assert derive(shared_data) == load_epochs()
 
 
 def test_epoch_density_counts_days_toas_and_errors():
     from jaxtiming.errors import JaxtimingError
-    from jaxtiming.paper.builtin_epochs import epoch_density
+    from jaxtiming.simulate.builtin_epochs import epoch_density
     from jaxtiming.simulate.fake import make_timfile
 
     mi = np.array([60000, 60000, 60001, 60020, 60020])
@@ -38,9 +38,9 @@ def test_builtin_schedule_follows_the_density(name):
     5 hypergeometric σ); every group's mean epoch within one bin (15 d) of the density's (where
     nothing is thinned); no group observes outside the bins the density gives it (± one bin: the final
     stretch onto the published MJD range moves a TOA by < 3 d)."""
-    from jaxtiming.paper.builtin import builtin_schedule
-    from jaxtiming.paper.builtin_epochs import load_epochs
-    from jaxtiming.paper.tables import published_table
+    from jaxtiming.simulate.builtin import builtin_schedule
+    from jaxtiming.simulate.builtin_epochs import load_epochs
+    from jaxtiming.simulate.ellis2012 import published_table
 
     tab = published_table(name)
     tim = builtin_schedule(name)
@@ -72,7 +72,7 @@ def test_builtin_schedule_follows_the_density(name):
 
 
 def test_other_draws_differ_and_the_default_is_fixed():
-    from jaxtiming.paper.builtin import builtin_schedule
+    from jaxtiming.simulate.builtin import builtin_schedule
 
     a, b, c = (builtin_schedule("J1713+0747", seed=s) for s in (None, None, 1))
     np.testing.assert_array_equal(a.mjd, b.mjd)

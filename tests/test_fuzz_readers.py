@@ -40,12 +40,11 @@ from hypothesis import strategies as st
 
 from jaxtiming.errors import ParseError
 from jaxtiming.io.array_spec import pair_files, read_array_spec, read_array_toml
+from jaxtiming.io.observatory import load_sites
 from jaxtiming.io.par import parse_par, read_par
 from jaxtiming.io.tim import read_tim
-from jaxtiming.noise import noise_from_json, noise_from_nanograv, noise_model_for
-from jaxtiming.release import apply_white_noise, read_noise_file
+from jaxtiming.noise import apply_white_noise, noise_from_json, noise_from_nanograv, noise_model_for, read_noise_file
 from jaxtiming.toas.clock import ClockFile
-from jaxtiming.toas.observatory import load_sites
 
 CI_EXAMPLES = 200
 LONG_EXAMPLES = 10_000

@@ -254,18 +254,18 @@ def test_gls_without_gp_or_ecorr_equals_dense(drop):
 
 
 def test_gls_chi2_is_differentiable_in_the_noise_parameters():
-    """jax.grad of the post-fit χ² through powerlaw → gls_factor → gls_apply equals a central
+    """jax.grad of the post-fit χ² through powerlaw_prior → gls_factor → gls_apply equals a central
     finite difference (step 1e-4 in log10 A, γ: truncation error ~1e-8 relative; tolerance 1e-5)."""
     from jaxtiming.fit import gls_apply, gls_factor
-    from jaxtiming.noise import fourier_basis, powerlaw
+    from jaxtiming.noise import powerlaw_prior, red_noise_basis
 
     nm, M, rng = _toy()
     r = jnp.asarray(rng.normal(size=nm.ntoa) * 2e-6)
     ep, J = nm.ecorr()
-    F, f = fourier_basis(nm.t_s - nm.t_s.mean(), 8, nm.tspan_s)
+    F, f = red_noise_basis(nm.t_s - nm.t_s.mean(), 8, nm.tspan_s)
 
     def chi2(x):
-        phi = powerlaw(f, 1.0 / nm.tspan_s, x[0], x[1])
+        phi = powerlaw_prior(f, 1.0 / nm.tspan_s, x[0], x[1])
         fac = gls_factor(jnp.asarray(M), jnp.asarray(nm.sigma_s()), jnp.asarray(ep), jnp.asarray(J), F, phi)
         return gls_apply(fac, r)[2]
 

@@ -1,4 +1,4 @@
-"""The background under WLS/GLS (jaxtiming.gls_impact): spectra in enterprise's terms, the exact
+"""The background under WLS/GLS (jaxtiming.predict): spectra in enterprise's terms, the exact
 prediction P C_true Pᵀ against dense algebra, the GLS theorem and a Monte-Carlo check.
 
 Tolerances
@@ -46,7 +46,7 @@ def test_gamma_alpha_conversion_and_enterprise_normalisation():
     fyr = 1.0 / scipy.constants.Julian_year          # enterprise's fyr (1 / 365.25 d)
     for log10_A, gamma in ((-14.62, 13.0 / 3.0), (-13.0, 3.1), (-15.5, 5.5)):
         A = 10.0**log10_A
-        # enterprise's powerlaw, typed from its definition (not our code)
+        # enterprise's powerlaw_prior, typed from its definition (not our code)
         ent = A**2 / 12.0 / np.pi**2 * fyr ** (gamma - 3.0) * f ** (-gamma)
         red = np.asarray(powerlaw_gamma(gamma).psd(f, A))
         hc = np.asarray(Spectrum("powerlaw", alpha=alpha_from_gamma(gamma)).psd(f, A))
@@ -56,7 +56,7 @@ def test_gamma_alpha_conversion_and_enterprise_normalisation():
 
 def test_ng15_preset_and_noise_prior_agree():
     from jaxtiming.gwb.spectra import load_presets, spectrum_from_string
-    from jaxtiming.noise import powerlaw as noise_prior
+    from jaxtiming.noise import powerlaw_prior as noise_prior
 
     ng = spectrum_from_string("ng15")
     assert ng == load_presets()["ng15"]
@@ -101,8 +101,8 @@ def _toy(n=120, seed=5):
 
 
 def _toy_gwb(t, n_bins=20):
-    from jaxtiming.gls_impact import GWBTruth
     from jaxtiming.gwb.spectra import load_presets
+    from jaxtiming.predict import GWBTruth
 
     ng = load_presets()["ng15"]
     # ×30 the NG15 amplitude, so that the background matters against 1 µs TOAs over 5.5 yr
@@ -111,7 +111,7 @@ def _toy_gwb(t, n_bins=20):
 
 @pytest.mark.parametrize("fitter,gls_gwb", [("wls", False), ("gls", False), ("gls", True)])
 def test_exact_prediction_equals_dense(fitter, gls_gwb):
-    from jaxtiming.gls_impact import predict_fit
+    from jaxtiming.predict import predict_fit
 
     nm, M, names, t = _toy()
     gwb = _toy_gwb(t)
@@ -137,7 +137,7 @@ def test_exact_prediction_with_a_misspecified_fit_noise_equals_dense():
     background: P C_true Pᵀ against the dense products."""
     import dataclasses
 
-    from jaxtiming.gls_impact import predict_fit
+    from jaxtiming.predict import predict_fit
 
     nm, M, names, t = _toy()
     gwb = _toy_gwb(t)
@@ -157,15 +157,16 @@ def test_monte_carlo_agrees_with_exact_toy(generator, n_bins):
     """Draws of the prediction's own basis ("direct"), and of the library's Fourier generator
     (simulate_fourier, 'fixed': its one-point-per-bin quadrature is within 0.05 % of the
     integral at 200 bins (jaxtiming/gwb/fourier.py), 20× below the MC error 1.1 %)."""
-    from jaxtiming.gls_impact import mc_ratio_error, monte_carlo, predict_fit
+    from jaxtiming.montecarlo import gaussian_monte_carlo, mc_ratio_error
+    from jaxtiming.predict import predict_fit
 
     nm, M, names, t = _toy()
     gwb = _toy_gwb(t, n_bins=n_bins)
     R = 4000
     preds = {c: predict_fit(M, nm, gwb, names=names, fitter=f, gls_gwb=g)
              for c, (f, g) in {"wls": ("wls", False), "gls": ("gls", False), "gls_gwb": ("gls", True)}.items()}
-    mc, _ = monte_carlo(jax.random.PRNGKey(1), nm, gwb, {c: p.factor for c, p in preds.items()}, realisations=R,
-                        generator=generator)
+    mc, _ = gaussian_monte_carlo(jax.random.PRNGKey(1), nm, gwb, {c: p.factor for c, p in preds.items()},
+                                 realisations=R, generator=generator)
     zs = []
     for c, p in preds.items():
         z = (mc[c]["std"] / p.formal_error - p.ratio) / mc_ratio_error(p.ratio, R)
@@ -186,9 +187,10 @@ def test_b1855_gls_with_background_has_ratio_one(shared_data):
     """GLS whose covariance is the truth (release noise + ng15 background): exact ratios are 1,
     and R = 400 realisations agree with them; the GLS without the background term does not
     reach 1 for F0 (the background's low-frequency power is what it leaves out)."""
-    from jaxtiming.gls_impact import GWBTruth, mc_ratio_error, monte_carlo, predict_fit
     from jaxtiming.gwb.spectra import load_presets
+    from jaxtiming.montecarlo import gaussian_monte_carlo, mc_ratio_error
     from jaxtiming.noise import noise_from_nanograv, noise_model_for
+    from jaxtiming.predict import GWBTruth, predict_fit
     from jaxtiming.pulsar import load_pulsar
 
     d = shared_data / "NANOGrav_9yv1"
@@ -210,7 +212,7 @@ def test_b1855_gls_with_background_has_ratio_one(shared_data):
           f"(bound {_theorem_tol(c.factor):.1e})")
     assert b.ratio[names.index("F0")] > 2.0
     R = 400
-    mc, _ = monte_carlo(jax.random.PRNGKey(3), nm, gwb, {"c": c.factor, "b": b.factor}, realisations=R)
+    mc, _ = gaussian_monte_carlo(jax.random.PRNGKey(3), nm, gwb, {"c": c.factor, "b": b.factor}, realisations=R)
     for p, k in ((c, "c"), (b, "b")):
         z = (mc[k]["std"] / p.formal_error - p.ratio) / mc_ratio_error(p.ratio, R)
         print(f"B1855+09 fit {k}: max |z| = {np.abs(z).max():.2f} ({names[int(np.argmax(np.abs(z)))]}), R = {R}")

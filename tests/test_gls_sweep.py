@@ -39,7 +39,7 @@ Z_MAX = 4.5
 @pytest.fixture(scope="module")
 def j0437():
     from jaxtiming.noise import noise_from_json, noise_model_for
-    from jaxtiming.paper.builtin import builtin_pulsar
+    from jaxtiming.simulate.builtin import builtin_pulsar
 
     psr = builtin_pulsar("J0437-4715")
     return psr, noise_model_for(psr, noise_from_json(J0437_NOISE, psr.name), strict=True)
@@ -62,7 +62,7 @@ def test_wls_sweep_is_unchanged_by_the_gls_sweep():
     configuration record identical, offsets within 1e-5 of each parameter's spread, the rest within
     1e-9 relative."""
     from jaxtiming.montecarlo import SweepConfig, sweep
-    from jaxtiming.paper.builtin import builtin_pulsar
+    from jaxtiming.simulate.builtin import builtin_pulsar
 
     ref = np.load(ROOT / "tests" / "data" / "sweep_wls_main" / "j0437_tiny.npz")
     psr = builtin_pulsar("J0437-4715")

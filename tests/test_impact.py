@@ -12,8 +12,8 @@ from jaxtiming.cli import main
 
 
 def _members(pulsars):
-    from jaxtiming.impact.load import ArrayMember
     from jaxtiming.noise import noise_from_par, noise_model_for
+    from jaxtiming.release import ArrayMember
 
     return [ArrayMember(psr=p, noise=noise_model_for(p, noise_from_par(p.par)), published=p.par,
                         par_path=pathlib.Path(f"{p.name}.par"), tim_path=pathlib.Path(f"{p.name}.tim"),
@@ -187,7 +187,7 @@ def test_impact_bad_input(args, msg, tmp_path, capsys, shared_data):
 def test_impact_output_checked_before_any_compute(tmp_path, capsys, shared_data, monkeypatch):
     """An output path under a regular file, and an output directory another live run holds, are
     one-line errors before anything is loaded (the loader is replaced by one that fails)."""
-    import jaxtiming.impact.load as load
+    import jaxtiming.release as load
     from jaxtiming.io.output import output_lock
 
     monkeypatch.setattr(load, "load_array", lambda *a, **k: pytest.fail("computed before the output check"))
@@ -226,8 +226,8 @@ def test_host_factors_equal_jitted(shared_data):
     jitted ones (XLA): WLS, GLS (white + ECORR + red noise) and GLS with the background, P and
     the formal covariance to 1e-9 of their scale (round-off of two eigen-decompositions of a
     matrix with condition ~1e8, by two LAPACK builds), and P C_n Pᵀ to 1e-12."""
-    from jaxtiming.gls_impact import GWBTruth, exact_covariance, fit_factor
-    from jaxtiming.impact import load_array
+    from jaxtiming.predict import GWBTruth, exact_covariance, fit_factor
+    from jaxtiming.release import load_array
 
     m = load_array(shared_data / "NANOGrav_9yv1", pulsars=["J1923+2515"], ephem="DE421")[0]
     assert set(m.noise.components()) >= {"white", "ecorr", "red"}
@@ -255,9 +255,8 @@ def test_interpolated_basis_and_low_rank_fit(shared_data):
     its low-rank factor gives F diag(v) Fᵀ to 1e-12 of its largest entry with far fewer columns;
     and the GLS fit holding it equals the one holding all 2J sinusoids (P to 1e-9 of each row's
     scale, the same round-off bound as above)."""
-    from jaxtiming.gls_impact import GWBTruth, fit_factor
-    from jaxtiming.impact import load_array
-    from jaxtiming.predict import gwb_basis, gwb_basis_interpolated
+    from jaxtiming.predict import GWBTruth, fit_factor, gwb_basis, gwb_basis_interpolated
+    from jaxtiming.release import load_array
 
     m = load_array(shared_data / "NANOGrav_9yv1", pulsars=["J1923+2515"], ephem="DE421")[0]
     t = np.asarray(m.psr.toas.tdb_mjd, dtype=np.float64) * 86400.0

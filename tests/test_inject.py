@@ -48,7 +48,7 @@ def test_generators_agree_on_fitted_parameters_of_j0437():
     within 4 combined standard errors (Monte-Carlo error, kurtosis-aware)."""
     from jaxtiming.fit import wls_factor
     from jaxtiming.montecarlo import inject_residuals
-    from jaxtiming.paper.builtin import builtin_pulsar
+    from jaxtiming.simulate.builtin import builtin_pulsar
 
     psr = builtin_pulsar("J0437-4715")
     P = np.asarray(wls_factor(psr.design_matrix(), psr.sigma_s).P)
@@ -72,7 +72,7 @@ def test_inject_and_sweep_draw_the_same_backgrounds(generator):
     others.  Tolerance: both are the same float64 sums in a different order (1e-9 of the spread)."""
     from jaxtiming.fit import wls_factor
     from jaxtiming.montecarlo import SweepConfig, inject_residuals, sweep
-    from jaxtiming.paper.builtin import builtin_pulsar
+    from jaxtiming.simulate.builtin import builtin_pulsar
 
     psr = builtin_pulsar("J1713+0747")
     amps = (1e-14, 3e-14)

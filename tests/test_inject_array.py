@@ -85,7 +85,8 @@ def test_noise_dictionary_round_trip():
 
 def test_noise_dictionary_refuses_what_it_cannot_write():
     from jaxtiming.errors import JaxtimingError
-    from jaxtiming.io.noise_dict import gw_entries, noise_dictionary
+    from jaxtiming.gwb.spectra import gw_entries
+    from jaxtiming.io.noise_dict import noise_dictionary
     from jaxtiming.noise import WhiteTerm
 
     spec = _spec(["A_1400", "B_820"], ecorr=False)
@@ -179,11 +180,11 @@ def injected(release, tmp_path_factory):
 def test_inject_array_writes_the_release(release, injected):
     import warnings
 
-    from jaxtiming.impact import load_array
     from jaxtiming.io.tim import read_tim
     from jaxtiming.montecarlo import SweepConfig
     from jaxtiming.montecarlo._array import build_array_kernel, injected_residuals
     from jaxtiming.noise import noise_from_json, noise_model_for
+    from jaxtiming.release import load_array
 
     info = json.loads((injected / "injection.json").read_text())
     assert info["seed"] == 7 and info["realisations"] == 2 and "jax" in info["versions"]

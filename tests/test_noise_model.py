@@ -71,18 +71,18 @@ def test_ecorr_epochs_equal_pints_on_nanograv(shared_data):
 
 def test_powerlaw_normalisation():
     """A²/(12π²) f_yr^(γ−3) f^(−γ) Δf by hand, and against PINT's stored PLRedNoise weights."""
-    from jaxtiming.noise import fourier_basis, powerlaw
+    from jaxtiming.noise import powerlaw_prior, red_noise_basis
 
     T = 10 * 365.25 * 86400.0
     f = np.arange(1, 4) / T
     fyr = 1 / (365.25 * 86400.0)
     hand = (1e-14) ** 2 / (12 * math.pi**2) * fyr ** (13 / 3 - 3) * f ** (-13 / 3) / T
-    assert np.allclose(np.asarray(powerlaw(f, 1 / T, -14.0, 13 / 3)), np.repeat(hand, 2), rtol=TOL_EXACT)
+    assert np.allclose(np.asarray(powerlaw_prior(f, 1 / T, -14.0, 13 / 3)), np.repeat(hand, 2), rtol=TOL_EXACT)
     ref = np.load(REF / "B1937+21.npz")
     T = float(ref["tspan_s"])
-    got = np.asarray(powerlaw(np.arange(1, 31) / T, 1 / T, -13.1687, 2.41503))   # its noise.txt
+    got = np.asarray(powerlaw_prior(np.arange(1, 31) / T, 1 / T, -13.1687, 2.41503))   # its noise.txt
     assert np.allclose(got, ref["rn_weight_s2"], rtol=1e-10)
-    F, fk = fourier_basis(np.array([0.0, T / 4]), 2, T)
+    F, fk = red_noise_basis(np.array([0.0, T / 4]), 2, T)
     assert np.allclose(np.asarray(F), [[0, 1, 0, 1], [1, 0, 0, -1]], atol=1e-15)
 
 
@@ -197,12 +197,11 @@ def test_incomplete_power_law_is_an_error(tmp_path):
 
 
 def test_white_sigma_equals_apply_noise(tmp_path):
-    """The noise model's σ equals the loader's :func:`apply_noise` on mixed T2/TN terms
+    """The noise model's σ equals the loader's :func:`apply_par_white_noise` on mixed T2/TN terms
     (several lines on one TOA), so WLS and GLS weight the same white noise."""
     from jaxtiming.io.par import read_par
     from jaxtiming.io.tim import read_tim
-    from jaxtiming.noise import build_noise_model, noise_from_par
-    from jaxtiming.pulsar import apply_noise
+    from jaxtiming.noise import apply_par_white_noise, build_noise_model, noise_from_par
 
     tim = tmp_path / "n.tim"
     tim.write_text("FORMAT 1\na 1400 55000.1 1.0 pks -g A -h X\nb 1400 55000.2 2.0 pks -g B -h X\n"
@@ -214,7 +213,7 @@ def test_white_sigma_equals_apply_noise(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         pf, tf = read_par(par), read_tim(tim)
-        ref, _ = apply_noise(pf, tf)
+        ref, _ = apply_par_white_noise(pf, tf)
         nm = build_noise_model(noise_from_par(pf), t_s=np.arange(4.0), sigma_s=tf.error_us * 1e-6,
                                flags=tf.flags, freq_mhz=tf.freq_mhz)
     assert np.allclose(nm.sigma_s(), ref.error_us * 1e-6, rtol=TOL_EXACT, atol=0)

@@ -9,7 +9,7 @@ import pytest
 
 from conftest import DATA
 from jaxtiming.errors import JaxtimingError
-from jaxtiming.toas.observatory import SiteTable, UnknownSiteError, get_site, load_sites, read_tempo2_tables
+from jaxtiming.io.observatory import SiteTable, UnknownSiteError, get_site, load_sites, read_tempo2_tables
 
 OBS = DATA / "observatory"
 ROOT = pathlib.Path(__file__).resolve().parents[1]

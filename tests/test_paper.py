@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import DATA
+from jaxtiming.fit import wls_fit
 
 
 def test_limit_from_fraction_interpolates_and_flags():
@@ -44,7 +45,7 @@ def test_limit_implied_by_the_published_table_by_sampling():
     amplitude, 95% of 200 000 Gaussian draws of the fitted PX give Δ > 2 (binomial σ 0.05%,
     allow 4σ), and at 0.9 of it fewer than 95% do."""
     from jaxtiming.paper.compute import fraction_above, grid, limit_implied_by_published_table
-    from jaxtiming.paper.tables import published_table
+    from jaxtiming.simulate.ellis2012 import published_table
 
     rng = np.random.default_rng(3)
     for name in ("J0437-4715", "J1713+0747"):
@@ -63,8 +64,8 @@ def test_limit_implied_by_the_published_table_by_sampling():
 def test_twenty_cm_subset():
     """The frequency-coverage switch's pulsar: only 20-cm TOAs, the left-out groups' JUMPs gone,
     every other fitted parameter (XDOT included) kept; None where every TOA is at 20 cm."""
-    from jaxtiming.paper.builtin import builtin_pulsar
     from jaxtiming.paper.compute import twenty_cm, with_extra_fit
+    from jaxtiming.simulate.builtin import builtin_pulsar
 
     p = with_extra_fit(builtin_pulsar("J1713+0747"), ("XDOT",))
     sub = twenty_cm(p)
@@ -91,9 +92,9 @@ def test_jump_regrouping():
     from jaxtiming.errors import JaxtimingError
     from jaxtiming.gwb.spectra import as_spectrum
     from jaxtiming.paper import compute as C
-    from jaxtiming.paper.builtin import builtin_pulsar
     from jaxtiming.paper.config import JUMP_STRUCTURES
     from jaxtiming.predict import predict
+    from jaxtiming.simulate.builtin import builtin_pulsar
 
     psr = builtin_pulsar("J1713+0747")
     A, band = [1e-14], (1e-9, 1e-7)
@@ -122,7 +123,7 @@ def test_jump_structure_inference_scores():
     (computed here by hand from the published Table 2), the astrometric rows do not enter it,
     and the structure with the lowest score is adopted."""
     from jaxtiming.paper import compute as C
-    from jaxtiming.paper.tables import published_table
+    from jaxtiming.simulate.ellis2012 import published_table
 
     tab = published_table("J1713+0747")
     rows = ("DM", "PB", "PBDOT", "T0", "A1", "OM", "KOM", "KIN", "M2", "ECC")   # no OMDOT in Table 2
@@ -144,8 +145,8 @@ def test_inferred_jump_structures_of_the_built_in_pulsars():
     test the inference leaves out: that structure's astrometric rows within a factor 2 of the
     published ratios (exact prediction: no Monte-Carlo error)."""
     from jaxtiming.paper import compute as C
-    from jaxtiming.paper.builtin import builtin_pulsar
-    from jaxtiming.paper.tables import published_table
+    from jaxtiming.simulate.builtin import builtin_pulsar
+    from jaxtiming.simulate.ellis2012 import published_table
 
     for name, want in (("J0437-4715", "one per -f group"), ("J1713+0747", "none")):
         psr = builtin_pulsar(name)
@@ -203,7 +204,7 @@ def test_own_par_jumps_of_the_real_sets():
     fac = C.efac_factors(psr)
     q = C.with_error_factors(psr, fac)
     assert fac["H-OH_fptm"] > 2
-    r = q.fit(iterations=2).postfit_residuals_s
+    r = wls_fit(q, iterations=2).postfit_residuals_s
     s = np.asarray(q.sigma_s)
     for g in set(f):
         m = f == g
@@ -253,7 +254,7 @@ def quick_builtin(tmp_path_factory):
 
 
 def test_quick_report_products(quick_builtin):
-    from jaxtiming.paper.tables import published_error
+    from jaxtiming.simulate.ellis2012 import published_error
 
     out = quick_builtin
     s = json.loads((out / "summary.json").read_text())
@@ -403,8 +404,8 @@ def test_quick_compiles_at_llvm_o0_only_before_the_backend_starts(tmp_path, monk
 def test_stored_sweep_key_tells_jump_structures_apart():
     """Two JUMP structures with the same parameter names (JUMPn) but other TOAs get other store
     keys, so a rerun into the same directory never reuses the other structure's sweeps."""
-    from jaxtiming.paper.builtin import builtin_pulsar
     from jaxtiming.paper.run import _psr_key
+    from jaxtiming.simulate.builtin import builtin_pulsar
 
     psr = builtin_pulsar("J1713+0747")
     n = len(psr.toas)
@@ -427,7 +428,7 @@ def test_implied_limit_is_the_closed_form_root():
 
     from jaxtiming.paper import compute as C
     from jaxtiming.paper.config import VLBI_PARALLAX
-    from jaxtiming.paper.tables import published_table
+    from jaxtiming.simulate.ellis2012 import published_table
 
     expected = {"J0437-4715": (3.9e-14, 4.1e-14), "J1713+0747": (2.2e-13, 2.3e-13)}
     for name, (lo, hi) in expected.items():

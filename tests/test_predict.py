@@ -14,7 +14,7 @@ import jaxtiming  # noqa: F401
 
 @pytest.fixture(scope="module")
 def j1713():
-    from jaxtiming.paper.builtin import builtin_pulsar
+    from jaxtiming.simulate.builtin import builtin_pulsar
 
     return builtin_pulsar("J1713+0747")
 
@@ -26,8 +26,8 @@ def test_prediction_matches_gaussian_monte_carlo(name):
     relative error 1/sqrt(2R) = 1.1%; with ~25 parameters × 3 amplitudes compared, allow 4σ.
     The expected reduced χ² is compared with the mean over the realisations (4σ of its MC error)."""
     from jaxtiming.montecarlo import SweepConfig, sweep
-    from jaxtiming.paper.builtin import builtin_pulsar
     from jaxtiming.predict import predict_from_pulsar
+    from jaxtiming.simulate.builtin import builtin_pulsar
 
     psr = builtin_pulsar(name)
     amps = (3e-15, 1e-14, 5e-14)
@@ -184,7 +184,7 @@ def test_cached_response_equals_a_fresh_prediction(j1713):
     """predict_from_pulsar with M caches the fit's response per (pulsar, M, band): a second
     spectrum, the pulsar term off and white noise off reuse it and give what a fresh
     predict() gives (same operations, so equal to round-off: 1e-12 relative)."""
-    from jaxtiming import predict as P
+    from jaxtiming.predict import wls as P
     from jaxtiming.gwb.spectra import as_spectrum
 
     M = np.asarray(j1713.design_matrix())
@@ -214,7 +214,7 @@ def test_host_and_traced_responses_agree(j1713, band):
     the lowest columns, where both forms are limited by cancellation (the explicit one to
     ~ε/√1e-15 relative, and worse through G), so those are compared against the largest norm,
     1e-10 (measured 1e-12)."""
-    from jaxtiming.predict import _response, _response_jit
+    from jaxtiming.predict.wls import _response, _response_jit
 
     M = np.asarray(j1713.design_matrix())
     t = np.asarray(j1713.data["dt_hi"] + j1713.data["dt_lo"])

@@ -28,8 +28,8 @@ ALLOWED = (0.5, 2.0)
 
 def _errors(psr_name, tim, jumps=True):
     from jaxtiming.fit import formal_errors, wls_factor
-    from jaxtiming.paper.builtin import read_builtin_par
     from jaxtiming.pulsar import load_pulsar, with_flag_jumps
+    from jaxtiming.simulate.builtin import read_builtin_par
 
     par = read_builtin_par(psr_name)
     if jumps:
@@ -42,7 +42,7 @@ def _errors(psr_name, tim, jumps=True):
 
 
 def _ratios(psr_name, errors):
-    from jaxtiming.paper.tables import published_error, published_table
+    from jaxtiming.simulate.ellis2012 import published_error, published_table
 
     tab = published_table(psr_name)
     return {k: errors[k] / published_error(psr_name, k) for k in errors if k in tab and isinstance(tab[k], dict)}
@@ -62,7 +62,7 @@ def _tim(name, cut=None, band=None):
 
 
 def _report(psr_name, ratios, errors):
-    from jaxtiming.paper.tables import published_error
+    from jaxtiming.simulate.ellis2012 import published_error
 
     print(f"\n{psr_name}: parameter  ours  paper(Tempo2)  ratio")
     for k, r in ratios.items():

@@ -47,6 +47,7 @@ import numpy as np
 import pytest
 
 from conftest import DATA
+from jaxtiming.fit import wls_fit
 
 REF = pathlib.Path(__file__).parent / "data" / "pint_release"
 NG9 = DATA / "NANOGrav_9yv1"
@@ -124,7 +125,7 @@ def _pulsar(name):
 
 @functools.cache
 def _fit(name):
-    return _pulsar(name).fit(iterations=1)
+    return wls_fit(_pulsar(name), iterations=1)
 
 
 def residual_difference(ours, pint, period_s):
@@ -185,7 +186,7 @@ def test_design_matrix_matches_pint(name, shared_data):
 
 @pytest.mark.parametrize("name", _params(NAMES, "postfit"))
 def test_postfit_wrms_matches_pint(name, shared_data):
-    from jaxtiming.pulsar import weighted_rms
+    from jaxtiming.fit import weighted_rms
 
     ref = _ref(name)
     res = _fit(name)
@@ -205,7 +206,7 @@ def test_postfit_wrms_matches_pint(name, shared_data):
 
 def test_noise_file_reader(tmp_path):
     from jaxtiming.errors import ParseError
-    from jaxtiming.release import read_noise_file
+    from jaxtiming.noise import read_noise_file
 
     f = tmp_path / "X_noise.txt"
     f.write_text("efac-A 1.5\nequad-A -6\njitter_q-A -7\nRN-Amplitude -14\nRN-spectral-index 4.3\n")
@@ -225,7 +226,7 @@ def test_white_noise_is_t2equad_then_efac():
     """σ' = EFAC √(σ² + EQUAD²) per -f value (hand-computed numbers); unknown backends warned."""
     from dataclasses import dataclass
 
-    from jaxtiming.release import apply_white_noise
+    from jaxtiming.noise import apply_white_noise
 
     @dataclass(frozen=True)
     class T:
@@ -324,14 +325,14 @@ def test_cli_array_table_matches_pint(tmp_path, shared_data, capsys):
 
 
 def test_missing_par_ephemeris_is_one_line_error_before_barycentring(shared_data, monkeypatch):
-    import jaxtiming.pulsar
+    import jaxtiming.pulsar.load as loader
     from jaxtiming.pulsar import load_pulsar
     from jaxtiming.toas.ephemeris import EphemerisError
 
     def no_barycentring(*a, **k):
         raise AssertionError("barycentring started before the ephemeris was checked")
 
-    monkeypatch.setattr(jaxtiming.pulsar, "toas_from_tim", no_barycentring)
+    monkeypatch.setattr(loader, "toas_from_tim", no_barycentring)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         with pytest.raises(EphemerisError) as exc:

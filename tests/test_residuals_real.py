@@ -56,7 +56,7 @@ def j0437(shared_data):
 
 
 def test_j0437_legacy_ipta_dr2_refitted(j0437):
-    from jaxtiming.residuals import contributions, residuals_report
+    from jaxtiming.fit import contributions, residuals_report
 
     psr = j0437
     assert len(psr.toas) == 2847
@@ -85,11 +85,11 @@ def test_paper_table_solution_on_the_real_toas(shared_data, name):
     J0437-4715 (measured 0.269 µs) and within the DR1E bounds for J1713+0747 (0.454 µs).  The
     switch that shows why the tables are TCB: the same values read as TDB are not phase-connected
     (pre-fit wrms above 1 ms; measured 1.66 ms and 1.21 ms: random phases)."""
+    from jaxtiming.fit import residuals_report
     from jaxtiming.io.par import parse_par
     from jaxtiming.io.tim import read_tim
-    from jaxtiming.paper.builtin import builtin_par_path, read_builtin_par
     from jaxtiming.pulsar import select_tim, with_flag_jumps
-    from jaxtiming.residuals import residuals_report
+    from jaxtiming.simulate.builtin import builtin_par_path, read_builtin_par
 
     tim = read_tim(J0437_TIM if name == "J0437-4715" else J1713_TIM)
     if name == "J1713+0747":
@@ -106,7 +106,7 @@ def test_paper_table_solution_on_the_real_toas(shared_data, name):
 
 
 def test_j1713_dr1e_cut(shared_data):
-    from jaxtiming.residuals import residuals_report
+    from jaxtiming.fit import residuals_report
 
     psr = _load(J1713_PAR, J1713_TIM, mjd_range=(0.0, 54546.81))
     assert len(psr.toas) == 442 and len(psr.spec.dmoff) == 7
@@ -117,7 +117,7 @@ def test_j1713_dr1e_cut(shared_data):
 
 
 def test_nanograv_j1713_parses_and_fits(shared_data):
-    from jaxtiming.residuals import residuals_report
+    from jaxtiming.fit import residuals_report
 
     psr = _load(NG / "J1713+0747_NANOGrav_11yv0_short.gls.par", NG / "J1713+0747_NANOGrav_11yv0_short.tim")
     assert len(psr.toas) == 2000
@@ -260,7 +260,7 @@ def test_jump_sign_is_tempo2s():
 def test_noise_conventions(tmp_path):
     from jaxtiming.io.par import read_par
     from jaxtiming.io.tim import read_tim
-    from jaxtiming.pulsar import apply_noise
+    from jaxtiming.noise import apply_par_white_noise
 
     tim = tmp_path / "n.tim"
     tim.write_text("FORMAT 1\n"
@@ -274,7 +274,7 @@ def test_noise_conventions(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         pf = read_par(par)
-    t, rep = apply_noise(pf, read_tim(tim))
+    t, rep = apply_par_white_noise(pf, read_tim(tim))
     # A: Tempo2 T2: 1.5 √(1² + 2²); then TNEQ -h X: √(σ² + 0.1²) (10^-7 s = 0.1 µs; EF 1)
     # B: TempoNest: √((0.5·2)² + 1²) with TNEQ -g B = 10^-6 s = 1 µs (the later TNEQ -h X
     #    line wins for B: 0.1 µs) → √(1 + 0.01)

@@ -16,8 +16,8 @@ from jaxtiming.gwb.spectra import (
     band_from,
     broken_powerlaw,
     broken_powerlaw_h0,
+    hc_powerlaw,
     load_models,
-    powerlaw,
     psd_from_hc,
     red_noise_psd,
     spectrum_from_string,
@@ -31,9 +31,9 @@ SVC08_PROVENANCE = "widely quoted as SVC08's fiducial fit (source not confirmed)
 
 
 def test_powerlaw_closed_form():
-    assert float(powerlaw(F_YR, A)) == pytest.approx(A, rel=1e-15)
-    np.testing.assert_allclose(powerlaw(F, A), A * (F / F_YR) ** (-2 / 3), rtol=1e-14)
-    np.testing.assert_allclose(powerlaw(F, A, -0.5), A * (F / F_YR) ** (-0.5), rtol=1e-14)
+    assert float(hc_powerlaw(F_YR, A)) == pytest.approx(A, rel=1e-15)
+    np.testing.assert_allclose(hc_powerlaw(F, A), A * (F / F_YR) ** (-2 / 3), rtol=1e-14)
+    np.testing.assert_allclose(hc_powerlaw(F, A, -0.5), A * (F / F_YR) ** (-0.5), rtol=1e-14)
 
 
 @pytest.mark.parametrize("f0", [1e-8, 3.72e-8, 1e-7])
@@ -44,7 +44,7 @@ def test_broken_powerlaw(f0, gamma):
     fc, alpha = 1e-8, -2 / 3
     hc = np.asarray(broken_powerlaw(F, A, f0, gamma))
     low = F < fc
-    np.testing.assert_array_equal(hc[low], np.asarray(powerlaw(F[low], A)))
+    np.testing.assert_array_equal(hc[low], np.asarray(hc_powerlaw(F[low], A)))
     h0 = A * (fc / F_YR) ** alpha * (fc / f0) ** (-alpha) * (1 + fc / f0) ** (-gamma)
     assert float(broken_powerlaw_h0(A, f0, gamma)) == pytest.approx(h0, rel=1e-14)
     np.testing.assert_allclose(hc[~low], h0 * (F[~low] / f0) ** alpha * (1 + F[~low] / f0) ** gamma,
@@ -52,18 +52,18 @@ def test_broken_powerlaw(f0, gamma):
     # continuity at fc: both sides of the switch, at fc and one ulp below it
     below = float(broken_powerlaw(np.nextafter(fc, 0.0), A, f0, gamma))
     at = float(broken_powerlaw(fc, A, f0, gamma))
-    assert at == pytest.approx(float(powerlaw(fc, A)), rel=1e-13)
+    assert at == pytest.approx(float(hc_powerlaw(fc, A)), rel=1e-13)
     assert below == pytest.approx(at, rel=1e-13)
 
 
 def test_psd_normalisations():
-    hc = powerlaw(F, A)
+    hc = hc_powerlaw(F, A)
     P = psd_from_hc(F, hc)
     np.testing.assert_allclose(P, A**2 * (F / F_YR) ** (-4 / 3) / (12 * np.pi**2 * F**3), rtol=1e-14)
     # enterprise convention with gamma = 3 - 2 alpha equals h_c^2/(12 pi^2 f^3)
     for alpha in (-2 / 3, -0.25, -1.0):
         np.testing.assert_allclose(red_noise_psd(F, A, 3 - 2 * alpha),
-                                   psd_from_hc(F, powerlaw(F, A, alpha)), rtol=1e-12)
+                                   psd_from_hc(F, hc_powerlaw(F, A, alpha)), rtol=1e-12)
     np.testing.assert_allclose(white_noise(F, 1e-7, 86400.0), 2 * 1e-14 * 86400.0 * np.ones_like(F))
 
 

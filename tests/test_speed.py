@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import DATA
+from jaxtiming.fit import wls_fit
 
 NG9 = DATA / "NANOGrav_9yv1"
 
@@ -64,11 +65,11 @@ def test_layout_residuals_and_design_equal_the_own_layout(psr):
     """Renaming and zero padding only: the first N rows, requested columns, are the pulsar's own
     (tolerance 1e-12 relative per column: the same operations; XLA may fuse them differently,
     which moves the last bits of the spin phase, ≲ 1e-9 cycles = 5e-12 s at 465 Hz)."""
-    from jaxtiming.pulsar import _design_step
+    from jaxtiming.model.design import residuals_and_design_jit
 
     n = len(psr.toas)
     p, d, spec, cols, index, _ = _packed(psr)
-    r, M = _design_step(p, d, spec=spec, fit=cols)
+    r, M = residuals_and_design_jit(p, d, spec=spec, fit=cols)
     r, M = np.asarray(r)[:n], np.asarray(M)[:n][:, index]
     M0 = psr.design_matrix()
     r0 = psr.residuals()
@@ -83,7 +84,7 @@ def test_fit_equals_the_factor_of_the_own_layout(psr):
     ≲ 1e-10 s, i.e. ~1e-4 of a 1 µs TOA error, spread over N TOAs), errors to 1e-9."""
     from jaxtiming.fit import formal_errors, wls_apply, wls_factor
 
-    res = psr.fit()
+    res = wls_fit(psr)
     fac = wls_factor(jnp.asarray(psr.design_matrix()), psr.sigma_s)
     dp, post, chi2 = wls_apply(fac, jnp.asarray(psr.residuals()))
     err = np.asarray(formal_errors(fac))
@@ -127,14 +128,14 @@ def test_zero_weight_padding_does_not_change_a_fit():
 def test_pulsars_of_one_layout_share_one_program(psr):
     """An extra JUMP changes the pulsar's own layout (a new spec: a new program for
     ``Pulsar.design_matrix``) but not the shared one: the second fit compiles nothing."""
-    from jaxtiming.pulsar import _design_step
+    from jaxtiming.model.design import residuals_and_design_jit
 
     other = psr.with_jumps({"half": psr.tim.mjd < np.median(psr.tim.mjd)})
     assert other.spec != psr.spec
-    psr.fit()
-    before = _design_step._cache_size()
-    other.fit()
-    assert _design_step._cache_size() == before
+    wls_fit(psr)
+    before = residuals_and_design_jit._cache_size()
+    wls_fit(other)
+    assert residuals_and_design_jit._cache_size() == before
 
 
 def test_shared_design_matrix_equals_own(shared_data):

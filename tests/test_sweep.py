@@ -17,7 +17,7 @@ from conftest import std_and_se
 
 @pytest.fixture(scope="module")
 def j1713():
-    from jaxtiming.paper.builtin import builtin_pulsar
+    from jaxtiming.simulate.builtin import builtin_pulsar
 
     return builtin_pulsar("J1713+0747")
 

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from jaxtiming.errors import FitError, ModelError, ParseError
+from jaxtiming.fit import wls_fit
 from jaxtiming.io.par import NoiseTerm, parse_par
 from jaxtiming.io.tim import read_tim
 from jaxtiming.model.validate import DuplicateToaWarning, ZeroDofWarning, check_toas
@@ -182,7 +183,7 @@ def test_cli_fit_with_negative_dof_fails(tmp_path, capsys):
 def test_fit_with_too_many_parameters(tim):
     psr = _load(parse_par(B, path="b.par"), tim)
     with pytest.raises(FitError, match="9 fitted parameters .* but only 8 TOAs"):
-        psr.fit(fit=("Offset", "RAJ", "DECJ", "F0", "F1", "F2", "DM", "DM1", "DM2"))
+        wls_fit(psr, fit=("Offset", "RAJ", "DECJ", "F0", "F1", "F2", "DM", "DM1", "DM2"))
 
 
 def test_fit_list_takes_par_file_aliases():

@@ -26,6 +26,8 @@ import warnings
 
 import numpy as np
 
+from jaxtiming.fit import wls_fit
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 REF = ROOT / "tests" / "data" / "pint_release"
 
@@ -70,7 +72,7 @@ def structure(psr, d):
 
 
 def compare(name, files, clock_dir):
-    from jaxtiming.pulsar import weighted_rms
+    from jaxtiming.fit import weighted_rms
     from jaxtiming.release import check_release, load_release_pulsar
 
     ref = np.load(REF / f"{name}.npz")
@@ -90,7 +92,7 @@ def compare(name, files, clock_dir):
     k = np.round(d * psr.params["F0"])
     d = d - k / psr.params["F0"]
     d = d - d.mean()
-    res = psr.fit(iterations=1)
+    res = wls_fit(psr, iterations=1)
     post = weighted_rms(psr.residuals({**psr.params, **res.values}), psr.toas.error_us * 1e-6) * 1e6
     row.update(rms_ns=float(np.sqrt(np.mean(d**2)) * 1e9), max_ns=float(np.max(np.abs(d)) * 1e9),
                folded=int(np.count_nonzero(k)), postfit_wrms_us=float(post), linear_postfit_wrms_us=float(res.wrms_us),

@@ -7,7 +7,7 @@ For each pulsar — B1855+09 of NANOGrav 9-yr with its ``B1855+09_noise.txt`` (E
 plane-wave background and a draw of the whole noise model at every TOA and fits by GLS with the
 noise model's covariance.  Compare the spread of every fitted parameter, sqrt(Σ δp²/R) (the offsets
 have mean zero exactly), with the exact sqrt(diag P C_true Pᵀ) of
-:func:`jaxtiming.gls_impact.predict_fit` (C_true = noise model + background), as
+:func:`jaxtiming.predict.predict_fit` (C_true = noise model + background), as
 z = (MC − exact)/se with the kurtosis-aware standard error se = s sqrt((κ − 1)/(4R)), κ = mean δp⁴/s⁴
 (the plane-wave background has heavier tails than a Gaussian; κ = 3 gives s/sqrt(2R)).
 
@@ -56,7 +56,7 @@ def load_targets(names=("B1855+09", "J0437-4715")):
             src = d / "B1855+09_noise.txt"
             nm = noise_model_for(psr, noise_from_nanograv(src), strict=True)
         else:
-            from jaxtiming.paper.builtin import builtin_pulsar
+            from jaxtiming.simulate.builtin import builtin_pulsar
 
             psr = builtin_pulsar(name)
             src = J0437_NOISE
@@ -67,8 +67,8 @@ def load_targets(names=("B1855+09", "J0437-4715")):
 
 def compare(psr, nm, noise_src, *, realisations, seed, noise_draw="toas", chunk=None):
     """Sweep and prediction of one pulsar; a dict of the figures."""
-    from jaxtiming.gls_impact import GWBTruth, predict_fit
     from jaxtiming.montecarlo import SweepConfig, sweep
+    from jaxtiming.predict import GWBTruth, predict_fit
 
     M = np.asarray(psr.design_matrix())
     cfg = SweepConfig(amplitudes=(AMPLITUDE,), realisations=realisations, spectrum="ng15", seed=seed,

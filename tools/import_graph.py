@@ -1,4 +1,5 @@
-"""Print jaxtiming's module import graph; fail on a cycle or a cross-package private import.
+"""Print jaxtiming's module import graph; fail on a cycle, an upward or sideways import between
+packages, or a cross-package private import.
 
 Run from the repository root::
 
@@ -9,11 +10,19 @@ Every ``import`` and ``from ... import`` in ``jaxtiming/`` is read with :mod:`as
 functions included, since a function-local import is how a cycle hides). The script fails (exit 1) on
 
 * a cycle between modules (an edge ``a -> b`` counts when ``a`` imports ``b`` or a name from ``b``;
-  ``import jaxtiming.x.y`` also makes ``a`` depend on the package ``jaxtiming.x``), and
+  ``import jaxtiming.x.y`` also makes ``a`` depend on the package ``jaxtiming.x``);
+* an import that does not point down the layers: every module belongs to a layer (its top-level
+  package, ``jaxtiming.fit`` for ``jaxtiming.fit.gls``; the foundations are layer ``jaxtiming``), the
+  layers are ranked in :data:`RANKS`, and a module may import its own layer or a layer of lower
+  rank only (layers of equal rank do not import each other); a layer missing from the table fails;
 * an import of a private name (``_x``, or a private module ``_x.py``) from a different subpackage
-  than the importer's own. Private modules behind a package's ``__init__`` are fine inside it.
+  than the importer's own. Private modules behind a package's ``__init__`` are fine inside it;
+* an import inside a function without a ``# lazy: <reason>`` comment on its line or the line above
+  (a function-level import hides a dependency from the reader; the reasons accepted are measured
+  import costs of optional or heavy libraries, and the comment says which).
 
-``tests/test_import_graph.py`` runs it, so CI enforces both rules.
+The verdict line counts the imports inside functions (jaxtiming's own and other libraries').
+``tests/test_import_graph.py`` runs it, so CI enforces these rules.
 """
 
 from __future__ import annotations
@@ -25,6 +34,26 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PKG = "jaxtiming"
+
+#: The layers, bottom up: foundations (0), text and bytes (io), host-side TOAs, the pure timing
+#: model, noise, the Pulsar, fits, the background, the exact prediction, the Monte Carlo,
+#: simulated and real data sets, the reports, the command line.
+RANKS = {
+    "jaxtiming": 0,
+    "jaxtiming.io": 1,
+    "jaxtiming.toas": 2,
+    "jaxtiming.model": 3,
+    "jaxtiming.noise": 4,
+    "jaxtiming.pulsar": 5,
+    "jaxtiming.fit": 6,
+    "jaxtiming.gwb": 7,
+    "jaxtiming.predict": 8,
+    "jaxtiming.montecarlo": 9,
+    "jaxtiming.simulate": 10, "jaxtiming.release": 10,
+    "jaxtiming.impact": 11, "jaxtiming.paper": 11,
+    "jaxtiming.cli": 12,
+}
+LAZY_MARK = "# lazy:"
 
 
 def module_name(path: Path) -> str:
@@ -52,6 +81,65 @@ def resolve(mod: str, node: ast.ImportFrom, modules: dict[str, Path]) -> str:
 def subpackage(mod: str, modules: dict[str, Path]) -> str:
     """The package a module belongs to (a package's ``__init__`` belongs to itself)."""
     return mod if is_package(mod, modules) else mod.rpartition(".")[0]
+
+
+#: The foundations: the top package and these modules form layer ``jaxtiming`` (rank 0).
+FOUNDATIONS = ("jaxtiming.errors", "jaxtiming.constants", "jaxtiming.caches")
+
+
+def layer(mod: str) -> str:
+    """The layer of a module: ``jaxtiming.X`` for anything inside the package ``jaxtiming.X``,
+    ``jaxtiming`` for the top package and the foundation modules."""
+    top = ".".join(mod.split(".")[:2])
+    return PKG if top in FOUNDATIONS else top
+
+
+def function_imports(tree: ast.AST) -> list[ast.stmt]:
+    """The import statements inside function bodies."""
+    out = []
+    for fn in ast.walk(tree):
+        if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for node in ast.walk(fn):
+                if isinstance(node, (ast.Import, ast.ImportFrom)):
+                    out.append(node)
+    return list({id(n): n for n in out}.values())
+
+
+def lazy_imports(modules: dict[str, Path]):
+    """(jaxtiming-internal count, external count, unjustified list) of the imports inside functions."""
+    internal = external = 0
+    unjustified = []
+    for mod, path in modules.items():
+        text = path.read_text()
+        lines = text.splitlines()
+        for node in function_imports(ast.parse(text)):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
+            own = getattr(node, "level", 0) > 0 or any(n == PKG or n.startswith(PKG + ".") for n in names)
+            internal += own
+            external += not own
+            here = lines[node.lineno - 1]
+            above = lines[node.lineno - 2] if node.lineno >= 2 else ""
+            if LAZY_MARK not in here and not above.strip().startswith(LAZY_MARK):
+                unjustified.append(f"{path.relative_to(ROOT)}:{node.lineno}: {here.strip()}")
+    return internal, external, unjustified
+
+
+def upward(edges: dict[str, set[str]]) -> list[str]:
+    """Imports that do not point down the layers (or name a layer missing from RANKS)."""
+    out = []
+    for a, targets in sorted(edges.items()):
+        la = layer(a)
+        for b in sorted(targets):
+            lb = layer(b)
+            if la == lb:
+                continue
+            missing = [x for x in (la, lb) if x not in RANKS]
+            if missing:
+                out.append(f"{a} -> {b}: layer {', '.join(missing)} has no rank in RANKS")
+            elif RANKS[lb] >= RANKS[la]:
+                how = "sideways" if RANKS[lb] == RANKS[la] else "upward"
+                out.append(f"{a} -> {b}: {how} ({la} rank {RANKS[la]} imports {lb} rank {RANKS[lb]})")
+    return out
 
 
 def collect(modules: dict[str, Path]):
@@ -130,6 +218,7 @@ def find_cycles(edges: dict[str, set[str]]) -> list[list[str]]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--list-lazy", action="store_true", help="list the imports inside functions without a reason")
     a = ap.parse_args(argv)
     modules = {module_name(p): p for p in sorted((ROOT / PKG).rglob("*.py"))}
     edges, private = collect(modules)
@@ -137,13 +226,22 @@ def main(argv: list[str] | None = None) -> int:
         for m in sorted(edges):
             print(f"{m} -> {', '.join(sorted(edges[m])) or '(nothing)'}")
     cycles = find_cycles(edges)
+    up = upward(edges)
+    internal, external, unjustified = lazy_imports(modules)
     for c in cycles:
         print("cycle: " + " <-> ".join(c))
+    for u in up:
+        print("layer violation: " + u)
     for p in private:
         print("private import: " + p)
+    if a.list_lazy or not a.quiet:
+        for u in unjustified:
+            print(f"import inside a function without '{LAZY_MARK} <reason>': {u}")
     n_edges = sum(len(v) for v in edges.values())
-    print(f"{len(modules)} modules, {n_edges} imports, {len(cycles)} cycles, {len(private)} private imports")
-    return 1 if cycles or private else 0
+    print(f"{len(modules)} modules, {n_edges} imports, {len(cycles)} cycles, {len(up)} layer violations, "
+          f"{len(private)} private imports; inside functions: {internal} jaxtiming + {external} other, "
+          f"{len(unjustified)} without a reason")
+    return 1 if cycles or up or private or unjustified else 0
 
 
 if __name__ == "__main__":

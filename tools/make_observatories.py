@@ -9,7 +9,7 @@ The folder (default ``../shared/data/observatory`` next to the repository, or
 ``$JAXTIMING_SHARED/data/observatory``) holds tempo2's ``observatories.dat``, ``aliases`` and
 ``oldcodes.dat`` (``T2runtime/observatory/`` of tempo2).  Every lookup word (code, full name,
 alias, old one-character code) is resolved once, with tempo2's precedence, by
-:func:`jaxtiming.toas.observatory.read_tempo2_tables`; the output lists each reachable site with
+:func:`jaxtiming.io.observatory.read_tempo2_tables`; the output lists each reachable site with
 its ITRF position and the words that resolve to it, plus a ``provenance`` record (input
 files with SHA-256, tempo2 snapshot from the folder's README, notes on skipped or odd rows).
 The package reads only the JSON, so it works without the tempo2 files at run time.
@@ -27,7 +27,7 @@ import sys
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from jaxtiming.toas.observatory import read_tempo2_tables  # noqa: E402
+from jaxtiming.io.observatory import read_tempo2_tables  # noqa: E402
 
 
 def _default_dir() -> pathlib.Path:

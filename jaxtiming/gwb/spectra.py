@@ -30,8 +30,8 @@ import jax.numpy as jnp
 from jaxtiming.constants import DAY_S, F_YR
 from jaxtiming.errors import JaxtimingError
 
-__all__ = [
-    "powerlaw", "broken_powerlaw", "broken_powerlaw_h0", "psd_from_hc", "red_noise_psd",
+__all__ = ["gw_entries",
+    "hc_powerlaw", "broken_powerlaw", "broken_powerlaw_h0", "psd_from_hc", "red_noise_psd",
     "white_noise", "Spectrum", "SpectrumShape", "load_models", "spectrum_from_string", "BANDS",
     "tempo2_default_band", "band_from", "as_spectrum", "load_presets", "gamma_from_alpha",
     "alpha_from_gamma", "powerlaw_gamma",
@@ -68,7 +68,7 @@ def band_from(band, span_s=None):
     return (flo, fhi)
 
 
-def powerlaw(f, A, alpha=-2.0 / 3.0):
+def hc_powerlaw(f, A, alpha=-2.0 / 3.0):
     """Power-law characteristic strain h_c(f) = A (f / f_yr)^alpha.
 
     Parameters
@@ -84,7 +84,7 @@ def powerlaw(f, A, alpha=-2.0 / 3.0):
 
 
 def broken_powerlaw_h0(A, f0, gamma, alpha=-2.0 / 3.0, fc=1e-8):
-    """h0 of the SVC08 broken law fixed by continuity with ``powerlaw(f, A, alpha)`` at ``fc``:
+    """h0 of the SVC08 broken law fixed by continuity with ``hc_powerlaw(f, A, alpha)`` at ``fc``:
     h0 = A (fc/f_yr)^alpha (fc/f0)^(-alpha) (1 + fc/f0)^(-gamma)."""
     return A * (fc / F_YR) ** alpha * (fc / f0) ** (-alpha) * (1.0 + fc / f0) ** (-gamma)
 
@@ -106,7 +106,7 @@ def broken_powerlaw(f, A, f0, gamma, alpha=-2.0 / 3.0, fc=1e-8):
     f = jnp.asarray(f)
     h0 = broken_powerlaw_h0(A, f0, gamma, alpha, fc)
     high = h0 * (f / f0) ** alpha * (1.0 + f / f0) ** gamma
-    return jnp.where(f < fc, powerlaw(f, A, alpha), high)
+    return jnp.where(f < fc, hc_powerlaw(f, A, alpha), high)
 
 
 def psd_from_hc(f, hc):
@@ -212,10 +212,10 @@ def powerlaw_gamma(gamma, *, name=None, provenance="", amplitude=None, amplitude
 
 def _hc(kind, f, A, alpha, f0, gamma, fc):
     if kind == "powerlaw":
-        return powerlaw(f, A, alpha)
+        return hc_powerlaw(f, A, alpha)
     if kind == "broken":
         return broken_powerlaw(f, A, f0, gamma, alpha, fc)
-    return powerlaw(f, A, 0.5 * (3.0 - gamma))
+    return hc_powerlaw(f, A, 0.5 * (3.0 - gamma))
 
 
 @jax.tree_util.register_pytree_node_class
@@ -377,3 +377,16 @@ def as_spectrum(spectrum):
         return spectrum_from_string(spectrum)
     raise JaxtimingError(f"expected a Spectrum or a string, got {type(spectrum).__name__}")
 
+
+def gw_entries(spectrum, amplitude: float) -> dict:
+    """``gw_log10_A`` and ``gw_gamma`` of a power-law background (``hc_powerlaw[:ALPHA]``: γ = 3 − 2α,
+    13/3 for α = −2/3; ``red:GAMMA``; ``ng15``); ``{}`` for a spectrum that is not a power law
+    (``broken:...``), which an enterprise ``hc_powerlaw`` cannot describe."""
+    s = as_spectrum(spectrum)
+    if s.kind == "powerlaw":
+        gamma = 3.0 - 2.0 * float(s.alpha)
+    elif s.kind == "red":
+        gamma = float(s.gamma)
+    else:
+        return {}
+    return {"gw_log10_A": math.log10(float(amplitude)), "gw_gamma": gamma}

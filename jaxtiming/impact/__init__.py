@@ -1,6 +1,8 @@
 """What a GW background does to every timing parameter of a real array (``jaxtiming impact``).
 
-* :func:`load_array` — a release directory: pulsars, their noise models, the published par files;
+The release is loaded by :func:`jaxtiming.release.load_array` (pulsars, noise models, published
+par files).
+
 * :func:`predict_array` / :class:`PulsarImpact` — the exact prediction per pulsar and fit
   (WLS, GLS with the release noise, GLS with the background too), and
   :func:`cross_covariance` for the induced offsets of two pulsars (Hellings–Downs correlated);
@@ -8,11 +10,10 @@
   realisation, the release noise drawn exactly in parameter space) that checks the prediction;
 * :func:`run_impact` / :class:`ImpactConfig` — the whole report (README, summary.json, CSV, figures).
 
-Imports run one way: ``load`` → ``predict`` → ``montecarlo`` → ``report`` → ``run``.
+Imports run one way: ``predict`` → ``montecarlo`` → ``report`` → ``run``.
 """
 
-from jaxtiming.impact.load import ArrayMember, load_array
 from jaxtiming.impact.predict import FITS, PulsarImpact, cross_covariance, ecliptic_jacobian, hd_matrix, predict_array
 
-__all__ = ["ArrayMember", "load_array", "FITS", "PulsarImpact", "cross_covariance", "ecliptic_jacobian",
+__all__ = ["FITS", "PulsarImpact", "cross_covariance", "ecliptic_jacobian",
            "hd_matrix", "predict_array"]

@@ -60,8 +60,8 @@ def monte_carlo_check(members, impacts, *, spectrum, amplitudes, band, realisati
     """Run the check.  Returns a dict: ``offsets`` {pulsar: (A, R, 3k)} for the stacked rows,
     ``rows`` {pulsar: [(fit, parameter index)]}, ``amplitudes``, ``realisations``, ``seconds``
     and the sweep's ``timing``."""
-    from jaxtiming.gls_impact import exact_covariance
     from jaxtiming.montecarlo import SweepConfig, build_array_kernel, sweep_array
+    from jaxtiming.predict import exact_covariance
 
     t0 = time.perf_counter()
     maps, rows = [], {}

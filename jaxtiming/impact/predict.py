@@ -1,7 +1,7 @@
 """Exact prediction of what a GW background does to every fitted parameter of a real array.
 
 For each pulsar and each of three linear fits (every fit is a fixed map δp = P r of the residuals;
-:mod:`jaxtiming.gls_impact`):
+:mod:`jaxtiming.predict`):
 
 * ``wls`` — weighted least squares with the noise model's white σ (EFAC/EQUAD applied);
 * ``gls`` — GLS with the release's own noise model (white, ECORR, red/DM noise): the fit the
@@ -29,7 +29,7 @@ Parameters are reported in the par file's own frame: a par file in ecliptic coor
 by the Jacobian of that transformation (central differences of it at the par file's values:
 one linear map T, applied as T P and T cov Tᵀ), so the published uncertainties compare like with like.
 
-Host-side numpy/LAPACK throughout (:func:`jaxtiming.gls_impact.fit_factor` with ``host=True``): a
+Host-side numpy/LAPACK throughout (:func:`jaxtiming.predict.fit_factor` with ``host=True``): a
 release's 30 pulsars each have their own (TOAs, parameters, basis) shapes, and compiling an XLA
 program for each took longer than the algebra itself.
 """
@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
-from jaxtiming.impact.load import ECLIPTIC_NAMES
+from jaxtiming.release import ECLIPTIC_NAMES
 
 __all__ = ["FITS", "PulsarImpact", "predict_pulsar", "predict_array", "cross_covariance", "hd_matrix",
            "ecliptic_jacobian", "is_summarised"]
@@ -183,16 +183,15 @@ def _published(member, names):
 
 def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pulsar_term: bool = True,
                    origin_mjd: float, keep_maps: bool = False) -> PulsarImpact:
-    """The exact prediction for one :class:`~jaxtiming.impact.load.ArrayMember`.
+    """The exact prediction for one :class:`~jaxtiming.release.ArrayMember`.
 
     On the host (numpy/LAPACK; no XLA program per pulsar shape), with the background's basis in
     its interpolated form (:func:`jaxtiming.predict.gwb_basis_interpolated`): G = P F is
     (P L) F_nodes, and the ``gls_gwb`` fit holds the background's covariance as its low-rank
     factor (~m columns rather than 2J; equal to it to round-off)."""
-    from jaxtiming.gls_impact import GWBTruth, exact_covariance, fit_factor
     from jaxtiming.gwb.orf import unit_vector
     from jaxtiming.gwb.spectra import as_spectrum
-    from jaxtiming.predict import gwb_basis_interpolated
+    from jaxtiming.predict import GWBTruth, exact_covariance, fit_factor, gwb_basis_interpolated
 
     psr, nm = member.psr, member.noise
     sec = {}

@@ -120,7 +120,6 @@ def run_impact(cfg: ImpactConfig, out, *, log=print) -> dict:
 
 
 def _run(cfg, out, log):
-    from jaxtiming.impact.load import load_array
     from jaxtiming.impact.montecarlo import monte_carlo_check
     from jaxtiming.impact.predict import FITS, predict_array
     from jaxtiming.impact.report import (
@@ -133,6 +132,7 @@ def _run(cfg, out, log):
         write_readme,
         write_summary,
     )
+    from jaxtiming.release import load_array
 
     t_all = time.perf_counter()
     timing = {}

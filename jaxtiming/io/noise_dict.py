@@ -13,7 +13,7 @@ The keys are the parameter names enterprise 3.x gives its standard signals, the 
 * ``{psr}_red_noise_log10_A`` / ``{psr}_red_noise_gamma`` and ``{psr}_dm_gp_log10_A`` /
   ``_gamma`` — power laws P = A²/(12π²) f_yr^(γ−3) f^−γ (enterprise_extensions'
   ``red_noise_block`` / ``dm_noise_block`` names);
-* ``gw_log10_A`` / ``gw_gamma`` — a common power-law process (:func:`gw_entries`).
+* ``gw_log10_A`` / ``gw_gamma`` — a common power-law process (:func:`jaxtiming.gwb.spectra.gw_entries`).
 
 ``backend`` is the value of one tim flag (NANOGrav's ``-f``).  Enterprise's ``by_backend``
 selection uses ``Pulsar.backend_flags``, the first of the flags ``group``, ``g``, ``sys``,
@@ -37,7 +37,7 @@ import numpy as np
 
 from jaxtiming.errors import JaxtimingError
 
-__all__ = ["noise_dictionary", "gw_entries", "noise_json_text"]
+__all__ = ["noise_dictionary", "noise_json_text"]
 
 
 def _backend_flag(spec, default: str) -> str:
@@ -100,22 +100,6 @@ def noise_dictionary(psr: str, model, spec, flags, *, default_flag: str = "f") -
             out[f"{psr}_{label}_log10_A"] = float(pl.log10_A)
             out[f"{psr}_{label}_gamma"] = float(pl.gamma)
     return out, flag
-
-
-def gw_entries(spectrum, amplitude: float) -> dict:
-    """``gw_log10_A`` and ``gw_gamma`` of a power-law background (``powerlaw[:ALPHA]``: γ = 3 − 2α,
-    13/3 for α = −2/3; ``red:GAMMA``; ``ng15``); ``{}`` for a spectrum that is not a power law
-    (``broken:...``), which an enterprise ``powerlaw`` cannot describe."""
-    from jaxtiming.gwb.spectra import as_spectrum
-
-    s = as_spectrum(spectrum)
-    if s.kind == "powerlaw":
-        gamma = 3.0 - 2.0 * float(s.alpha)
-    elif s.kind == "red":
-        gamma = float(s.gamma)
-    else:
-        return {}
-    return {"gw_log10_A": math.log10(float(amplitude)), "gw_gamma": gamma}
 
 
 def noise_json_text(dictionary: dict) -> str:

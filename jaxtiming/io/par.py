@@ -330,7 +330,7 @@ class Jump:
             lo, hi = (parse_float(v, f"the JUMP {sel[0]} range") for v in sel[1:3])
             return (x >= lo) & (x < hi)  # parse_float: float() would refuse Fortran '55000D0'
         if self.kind == "tel":
-            from jaxtiming.toas.observatory import get_site
+            from jaxtiming.io.observatory import get_site
             return np.asarray(tim.site) == get_site(sel[1]).code
         return np.array([sel[1] in s for s in tim.names], dtype=bool)
 

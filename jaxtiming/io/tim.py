@@ -39,8 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from jaxtiming.errors import ParseError
+from jaxtiming.io.observatory import SiteTable, UnknownSiteError, load_sites
 from jaxtiming.io.par import MJD_LIMIT, check_characters, format_mjd, parse_float, split_mjd, text_lines, tokens
-from jaxtiming.toas.observatory import SiteTable, UnknownSiteError, load_sites
 
 __all__ = ["TimFile", "read_tim", "write_tim", "TIM_COMMANDS"]
 
@@ -66,7 +66,7 @@ class TimFile:
     mjd_int, mjd_frac : (N,) int64, float64 — site arrival MJD = int + frac, 0 <= frac < 1,
         TIME offsets included
     error_us, error_us_raw : (N,) float64 — σ [µs] after / before EFAC, EQUAD, T2EFAC, …
-    site : (N,) str — canonical observatory code (:func:`jaxtiming.toas.observatory.get_site`)
+    site : (N,) str — canonical observatory code (:func:`jaxtiming.io.observatory.get_site`)
     flags : tuple of dict — ``{flag: value}`` per TOA, flag without ``-``, in file order
     lineno : (N,) int64 — line in ``file``
     file : (N,) str — the file each TOA came from
@@ -311,7 +311,7 @@ def read_tim(path, *, sites: SiteTable | None = None) -> TimFile:
     ----------
     path : str or path-like
     sites : SiteTable, optional, keyword-only
-        Observatory table (default :func:`jaxtiming.toas.observatory.load_sites`).
+        Observatory table (default :func:`jaxtiming.io.observatory.load_sites`).
 
     Raises
     ------

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 
 from jaxtiming.model.timing import residuals
 
-__all__ = ["design_matrix", "residuals_and_design", "COLUMN_UNITS", "column_unit"]
+__all__ = ["design_matrix", "residuals_and_design", "residuals_and_design_jit", "COLUMN_UNITS", "column_unit"]
 
 #: Units of the parameter of every column (the column itself is seconds per this unit).
 COLUMN_UNITS = {
@@ -70,3 +70,9 @@ def residuals_and_design(params, data, *, spec, fit: tuple):
     jac, r = jax.jacfwd(r_of, has_aux=True)(sub)
     # a vector parameter (the shared layout's DMX[], JUMP[], FD[]) gives one column per entry
     return r, -jnp.concatenate([jac[k].reshape(r.shape[0], -1) for k in fit], axis=1)
+
+
+@partial(jax.jit, static_argnames=("spec", "fit"))
+def residuals_and_design_jit(params, data, *, spec, fit: tuple):
+    """:func:`residuals_and_design` as one XLA program (``spec`` and ``fit`` static)."""
+    return residuals_and_design(params, data, spec=spec, fit=fit)

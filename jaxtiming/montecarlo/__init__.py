@@ -7,6 +7,8 @@ Public API (everything else here is private to the package):
   :func:`inject_array_residuals` — that background as residuals at every pulsar's TOAs;
 * :func:`inject_residuals` — the backgrounds a sweep injects, as residuals at the TOAs (one
   random-number convention: equal seeds, equal backgrounds), and :func:`shifted_tim`;
+* :func:`gaussian_monte_carlo` — Gaussian noise and background drawn at the TOAs and fitted by
+  fixed factors (the check of :func:`jaxtiming.predict.predict_fit`), :func:`mc_ratio_error`;
 * :func:`amplitude_grid`, :func:`default_workers`, :func:`auto_chunk`, :func:`parse_dask`;
   :class:`ArrayPartStore` (an array sweep's checkpoint parts); :data:`RNG_BLOCK` (realisations per
   random-number block: a constant of the algorithm).
@@ -25,7 +27,9 @@ from jaxtiming.montecarlo._checkpoint import PartStore, TaskLedger
 from jaxtiming.montecarlo._dask import parse_dask
 from jaxtiming.montecarlo._inject import config_json, inject_residuals, shifted_tim
 from jaxtiming.montecarlo._sweep import RNG_BLOCK, SweepConfig, amplitude_grid, auto_chunk, default_workers, sweep
+from jaxtiming.montecarlo.gaussian import gaussian_monte_carlo, mc_ratio_error
 
 __all__ = ["sweep", "SweepConfig", "sweep_array", "build_array_kernel", "amplitude_grid", "default_workers",
            "auto_chunk", "parse_dask", "ArrayPartStore", "RNG_BLOCK", "PartStore", "TaskLedger",
-           "inject_residuals", "inject_array_residuals", "shifted_tim", "config_json"]
+           "inject_residuals", "inject_array_residuals", "shifted_tim", "config_json",
+           "gaussian_monte_carlo", "mc_ratio_error"]

@@ -96,7 +96,7 @@ def inject_residuals(psr, amplitude: float, *, spectrum="powerlaw", band=None, s
 def shifted_tim(tim, residual_s):
     """A copy of ``tim`` whose arrival times are later by ``residual_s`` (what Tempo2's GWbkgrd
     plugin writes: the background added to the TOAs)."""
-    from jaxtiming.simulate.schedule import normalise_mjd
+    from jaxtiming.toas.mjd import normalise_mjd
 
     mi, mf = normalise_mjd(tim.mjd_int, np.asarray(tim.mjd_frac) + np.asarray(residual_s) / DAY_S)
     return replace(tim, mjd_int=mi, mjd_frac=mf)

@@ -2,11 +2,14 @@
 
 Read a :class:`NoiseSpec` (:func:`noise_from_par`, :func:`noise_from_nanograv`,
 :func:`noise_from_json`), bind it to TOAs (:func:`noise_model_for`, :func:`build_noise_model`)
-into a :class:`NoiseModel`, fit with :func:`jaxtiming.fit.gls_fit`, draw with :func:`draw_noise`.
+into a :class:`NoiseModel`, fit with :func:`jaxtiming.fit.fit` (``fitter="gls"``), draw with
+:func:`draw_noise`.  :func:`resolve_noise` is the one rule that turns a source (``--noise``) into a
+spec; EFAC/EQUAD are applied to TOA uncertainties only here (:func:`apply_par_white_noise`,
+:func:`apply_white_noise`).
 """
 
 from jaxtiming.noise.ecorr import ECORR_DT_S, ECORR_NMIN, ecorr_epochs
-from jaxtiming.noise.fourier import DM_REF_MHZ, chromatic_scale, fourier_basis, powerlaw
+from jaxtiming.noise.fourier import DM_REF_MHZ, chromatic_scale, powerlaw_prior, red_noise_basis
 from jaxtiming.noise.inject import COMPONENT_IDS, draw_noise, inject_noise
 from jaxtiming.noise.model import (
                                    DEFAULT_NMODES,
@@ -18,11 +21,13 @@ from jaxtiming.noise.model import (
                                    build_noise_model,
                                    noise_model_for,
 )
-from jaxtiming.noise.readers import RNAMP_FACTOR, noise_from_json, noise_from_nanograv, noise_from_par
-from jaxtiming.noise.white import white_arrays, white_sigma
+from jaxtiming.noise.readers import RNAMP_FACTOR, noise_from_json, noise_from_nanograv, noise_from_par, read_noise_file
+from jaxtiming.noise.resolve import NOISE_SOURCES, resolve_noise
+from jaxtiming.noise.white import apply_par_white_noise, apply_white_noise, white_arrays, white_sigma
 
 __all__ = ["ECORR_DT_S", "ECORR_NMIN", "ecorr_epochs", "DM_REF_MHZ", "chromatic_scale",
-           "fourier_basis", "powerlaw", "COMPONENT_IDS", "draw_noise", "inject_noise",
+           "red_noise_basis", "powerlaw_prior", "COMPONENT_IDS", "draw_noise", "inject_noise",
            "DEFAULT_NMODES", "NoiseModel", "NoiseSpec", "NoiseWarning", "PowerLaw", "WhiteTerm",
            "build_noise_model", "noise_model_for", "RNAMP_FACTOR", "noise_from_json",
-           "noise_from_nanograv", "noise_from_par", "white_arrays", "white_sigma"]
+           "noise_from_nanograv", "noise_from_par", "white_arrays", "white_sigma", "read_noise_file",
+           "resolve_noise", "NOISE_SOURCES", "apply_par_white_noise", "apply_white_noise"]

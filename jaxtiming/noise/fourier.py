@@ -22,13 +22,13 @@ import jax.numpy as jnp
 
 from jaxtiming.constants import F_YR
 
-__all__ = ["fourier_basis", "powerlaw", "chromatic_scale", "DM_REF_MHZ"]
+__all__ = ["red_noise_basis", "powerlaw_prior", "chromatic_scale", "DM_REF_MHZ"]
 
 #: Reference frequency [MHz] of the DM-noise basis scaling (enterprise ``createfourierdesignmatrix_dm``).
 DM_REF_MHZ = 1400.0
 
 
-def fourier_basis(t_s, nmodes: int, tspan_s, xp=jnp):
+def red_noise_basis(t_s, nmodes: int, tspan_s, xp=jnp):
     """Fourier design matrix (N, 2·nmodes) and its frequencies f_k = k/T [Hz] (nmodes,)."""
     f = xp.arange(1, nmodes + 1) / tspan_s
     ph = 2.0 * xp.pi * xp.asarray(t_s)[:, None] * f[None, :]
@@ -36,7 +36,7 @@ def fourier_basis(t_s, nmodes: int, tspan_s, xp=jnp):
     return F, f
 
 
-def powerlaw(f, df, log10_A, gamma, xp=jnp):
+def powerlaw_prior(f, df, log10_A, gamma, xp=jnp):
     """Prior variance [s²] of each Fourier coefficient: A²/(12π²) f_yr^(γ−3) f^(−γ) Δf,
     repeated for the sin and cos of each frequency (2·len(f),)."""
     p = (10.0 ** (2.0 * log10_A) / (12.0 * xp.pi**2) * F_YR ** (gamma - 3.0)

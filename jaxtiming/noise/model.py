@@ -162,12 +162,12 @@ class NoiseModel:
 
 
 def _gp_block(name, pl, t, tspan, freq_mhz):
-    from jaxtiming.noise.fourier import chromatic_scale, fourier_basis, powerlaw
+    from jaxtiming.noise.fourier import chromatic_scale, powerlaw_prior, red_noise_basis
 
-    F, f = fourier_basis(t, int(pl.nmodes), tspan, xp=np)
+    F, f = red_noise_basis(t, int(pl.nmodes), tspan, xp=np)
     if name == "dm":
         F = F * chromatic_scale(freq_mhz, xp=np)[:, None]
-    return F, powerlaw(f, 1.0 / tspan, pl.log10_A, pl.gamma, xp=np)
+    return F, powerlaw_prior(f, 1.0 / tspan, pl.log10_A, pl.gamma, xp=np)
 
 
 def build_noise_model(spec: NoiseSpec, *, t_s, sigma_s, flags, freq_mhz, psr: str = "",

@@ -318,3 +318,34 @@ def noise_from_json(source, psr: str, *, flag: str = "f", nmodes: int = DEFAULT_
         gp[name] = PowerLaw(v["A"], v["g"], nmodes, origin=f"{where}[{label}]")
     return NoiseSpec(white=tuple(white), red=gp.get("red"), dm=gp.get("dm"), gw=gp.get("gw"),
                      source=where)
+
+
+def read_noise_file(path) -> dict:
+    """The noise lines of a NANOGrav release ``PSR_noise.txt``.
+
+    The file is read by :func:`jaxtiming.noise.noise_from_nanograv` (one reader of the format:
+    its number, range, duplicate-key and character checks) and returned as plain dicts.
+
+    Returns
+    -------
+    dict with ``efac`` {backend: EFAC}, ``equad_s`` {backend: EQUAD [s]} (the file holds
+    log10 seconds), ``ecorr_s`` {backend: ECORR [s]} (``jitter_q-``, log10 s), ``red``
+    {``log10_A``, ``gamma``} when present.  ``<backend>`` is the TOA's ``-f`` flag value.
+
+    Raises
+    ------
+    ParseError
+        ``file:line`` for a line that is not ``key value`` with a number in range, an unknown
+        key, a key given twice, or one red-noise line without the other.
+    """
+    from jaxtiming.noise.readers import noise_from_nanograv
+
+    spec = noise_from_nanograv(path)
+    out = {"efac": {}, "equad_s": {}, "ecorr_s": {}, "red": {}}
+    slot = {"T2EFAC": ("efac", 1.0), "T2EQUAD": ("equad_s", 1e-6), "ECORR": ("ecorr_s", 1e-6)}  # µs → s
+    for w in spec.white:
+        name, scale = slot[w.kind]
+        out[name][w.value] = w.x * scale
+    if spec.red is not None:
+        out["red"] = {"log10_A": spec.red.log10_A, "gamma": spec.red.gamma}
+    return out

@@ -1,9 +1,10 @@
 """`jaxtiming paper`: Ellis, McLaughlin & Verbiest (2012) reproduced end to end (tables,
 figures, claims, a summary with the published numbers side by side).
 
-Modules: ``tables`` (the published Tables 1 and 2), ``builtin`` and ``builtin_epochs`` (the paper's
-two pulsars as built-in simulated data sets, used by every command's ``--pulsar``), ``config``,
-``compute``, ``figures``, ``report`` and ``run`` (the command).  :func:`run_paper` is imported on
+Modules: ``config``, ``compute``, ``figures``, ``report`` and ``run`` (the command).  The paper's
+published tables and its two pulsars as built-in data sets live in :mod:`jaxtiming.simulate`
+(:mod:`~jaxtiming.simulate.ellis2012`, :mod:`~jaxtiming.simulate.builtin`), since every command's
+``--pulsar`` uses them.  :func:`run_paper` is imported on
 first use, so that ``--pulsar`` does not load the report's plotting stack.
 """
 

@@ -13,7 +13,8 @@ import numpy as np
 
 from jaxtiming.caches import BoundedCache, fingerprint
 from jaxtiming.errors import JaxtimingError
-from jaxtiming.paper.config import JUMP_EVIDENCE_ROWS, JUMP_STRUCTURES, REAL_DATA, ROBUSTNESS_GRID, VLBI_PARALLAX
+from jaxtiming.paper.config import JUMP_EVIDENCE_ROWS, JUMP_STRUCTURES, ROBUSTNESS_GRID, VLBI_PARALLAX
+from jaxtiming.simulate.builtin_epochs import REAL_DATA
 
 __all__ = ["load_pulsar_named", "run_sweep", "table_rows", "fraction_above", "limit_from_fraction",
            "upper_limits_mc", "upper_limits_predicted", "spectra_for_limits", "moments"]
@@ -82,8 +83,8 @@ def load_real(name, data_dir, *, clock_dir=None):
     import pathlib
 
     from jaxtiming.io.tim import read_tim
-    from jaxtiming.paper.builtin import read_builtin_par
     from jaxtiming.pulsar import load_pulsar, select_tim, with_flag_jumps
+    from jaxtiming.simulate.builtin import read_builtin_par
 
     data_dir = pathlib.Path(data_dir)
     spec = REAL_DATA[name]
@@ -242,7 +243,7 @@ def infer_jump_structure(name, ratios):
     over :data:`JUMP_EVIDENCE_ROWS`, by the rms of ln(ours / published).  The astrometric rows
     are not used: they test the choice.  Returns {"adopted", "scores", "rows"}; "adopted" is
     None when no structure applies."""
-    from jaxtiming.paper.tables import published_table
+    from jaxtiming.simulate.ellis2012 import published_table
 
     tab = published_table(name)
     scores = {}
@@ -273,7 +274,7 @@ def own_jump_masks(name, data_dir, psr):
 
 def load_pulsar_named(name, data=None, *, clock_dir=None):
     """(Pulsar, source description) of the built-in ``name``, or of its real data under ``data``."""
-    from jaxtiming.paper.builtin import builtin_pulsar
+    from jaxtiming.simulate.builtin import builtin_pulsar
 
     if data is None:
         return builtin_pulsar(name, clock_dir=clock_dir), "built-in (paper's Table model, synthesised schedule)"
@@ -323,7 +324,7 @@ def moments(x):
 
 def table_rows(name, out, out_xdot):
     """Rows of Table 1/2 from the A = 1e-14 sweeps (fit without XDOT; with it for its row)."""
-    from jaxtiming.paper.tables import published_error, published_table
+    from jaxtiming.simulate.ellis2012 import published_error, published_table
 
     tab = published_table(name)
     rows = {}
@@ -431,8 +432,8 @@ def limit_implied_by_published_table(name, amplitudes, table_amplitude=1e-14):
     nothing to scale it with).  Returns (limit or None, reached)."""
     import jax.numpy as jnp
 
-    from jaxtiming.paper.tables import published_table
     from jaxtiming.predict import delta_exceedance_probability
+    from jaxtiming.simulate.ellis2012 import published_table
 
     row = published_table(name)["PX"]
     pt = float(row["value"])
@@ -488,8 +489,8 @@ def uniform_pulsar(name, *, years=15.0, per_year=6, error_us=0.2):
     """The paper's sampling test: the built-in timing model on a uniform bi-monthly schedule of
     ``years`` centred on the par file's PEPOCH, one TOA an epoch at 1400 MHz, equal errors,
     fitting :data:`UNIFORM_FIT`."""
-    from jaxtiming.paper.builtin import read_builtin_par
     from jaxtiming.pulsar import load_pulsar
+    from jaxtiming.simulate.builtin import read_builtin_par
     from jaxtiming.simulate.fake import make_timfile
     from jaxtiming.simulate.schedule import uniform_schedule
 

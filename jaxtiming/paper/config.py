@@ -10,9 +10,8 @@ from dataclasses import dataclass
 
 from jaxtiming.errors import JaxtimingError
 
-__all__ = ["PaperConfig", "VLBI_PARALLAX", "PUBLISHED_LIMITS", "PULSARS", "ROBUSTNESS_GRID",
-           "REAL_DATA", "ECLIPTIC_LATITUDE_PAPER", "INSTRUMENTS", "JUMP_STRUCTURES",
-           "JUMP_EVIDENCE_ROWS"]
+__all__ = ["PaperConfig", "VLBI_PARALLAX", "PUBLISHED_LIMITS", "PULSARS", "ROBUSTNESS_GRID", "ECLIPTIC_LATITUDE_PAPER",
+           "INSTRUMENTS", "JUMP_STRUCTURES", "JUMP_EVIDENCE_ROWS"]
 
 PULSARS = ("J0437-4715", "J1713+0747")
 
@@ -39,14 +38,6 @@ ECLIPTIC_LATITUDE_PAPER = {"J0437-4715": -67.87, "J1713+0747": 30.87}
 #: gamma = -1.08) and a shallow to a steep turnover.
 ROBUSTNESS_GRID = {"f0": (1e-8, 1e-7), "gamma": (-0.5, -2.0)}
 
-#: Where the real data sets live under a ``--data`` directory (the shared data layout), and the
-#: MJD cut that makes J1713+0747 resemble the paper's set.
-REAL_DATA = {
-    "J0437-4715": {"tim": ("J0437-4715_IPTADR2/tims/J0437-4715_ppta_legacy.tim", "J0437-4715.tim"),
-                   "par": ("J0437-4715_IPTADR2/J0437-4715.IPTADR2.par",), "mjd_max": None},
-    "J1713+0747": {"tim": ("J1713+0747_PPTA_DR1E/J1713+0747.tim", "J1713+0747.tim"),
-                   "par": ("J1713+0747_PPTA_DR1E/J1713+0747.par",), "mjd_max": 54546.81},
-}
 
 #: The instrument (backend) behind each backend-group name of the public sets' ``-f`` flags,
 #: ``RECEIVER_BACKEND``: H-OH and MULTI are Parkes' two 20-cm receivers, 10CM/50CM the 10/50-cm

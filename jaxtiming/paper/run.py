@@ -330,9 +330,9 @@ def _schedule_spread(name, cfg, n, label=None):
     """Exact predicted error ratios at A = 1e-14 on ``n`` other draws of a built-in schedule
     (same backend groups, eras and counts; seeds 1000…; the JUMP structure ``label``): the
     sampling variance of a synthetic schedule, which the single built-in draw cannot show."""
-    from jaxtiming.paper.builtin import builtin_schedule, read_builtin_par
-    from jaxtiming.paper.tables import published_table
     from jaxtiming.pulsar import load_pulsar, with_flag_jumps
+    from jaxtiming.simulate.builtin import builtin_schedule, read_builtin_par
+    from jaxtiming.simulate.ellis2012 import published_table
 
     par0 = read_builtin_par(name)
     tab = published_table(name)

@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
-from jaxtiming.simulate.schedule import normalise_mjd
+from jaxtiming.toas.mjd import normalise_mjd
 
 __all__ = ["fake_toas", "make_timfile", "correlated_noise"]
 
@@ -22,8 +22,8 @@ __all__ = ["fake_toas", "make_timfile", "correlated_noise"]
 def make_timfile(mjd_int, mjd_frac, *, freq_mhz, error_us, site="pks", flags=None, names=None,
                  path="fake.tim"):
     """A :class:`~jaxtiming.io.tim.TimFile` from arrays (frequencies/errors scalar or (N,))."""
+    from jaxtiming.io.observatory import get_site
     from jaxtiming.io.tim import TimFile
-    from jaxtiming.toas.observatory import get_site
 
     n = len(mjd_int)
     freq = np.broadcast_to(np.asarray(freq_mhz, dtype=np.float64), (n,)).copy()

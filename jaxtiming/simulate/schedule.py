@@ -9,23 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.toas.mjd import normalise_mjd, split_float_mjd
 
-__all__ = ["uniform_schedule", "session_schedule", "split_mjd", "normalise_mjd"]
-
-
-def normalise_mjd(mjd_int, mjd_frac):
-    """Carry whole days from the fraction into the integer part so that 0 ≤ frac < 1."""
-    mjd_int = np.asarray(mjd_int, dtype=np.int64)
-    mjd_frac = np.asarray(mjd_frac, dtype=np.float64)
-    carry = np.floor(mjd_frac).astype(np.int64)
-    return mjd_int + carry, mjd_frac - carry
-
-
-def split_mjd(mjd):
-    """float MJD array → (int, frac).  Only for times that are themselves float64 numbers."""
-    mjd = np.asarray(mjd, dtype=np.float64)
-    i = np.floor(mjd).astype(np.int64)
-    return i, mjd - i
+__all__ = ["uniform_schedule", "session_schedule"]
 
 
 def uniform_schedule(start_mjd: float, end_mjd: float, ntoa: int):
@@ -76,4 +62,4 @@ def session_schedule(start_mjd: float, end_mjd: float, ntoa: int, *, rng: np.ran
         t.append(c + np.sort(rng.uniform(0.0, session_hours / 24.0, n)))
     t = np.sort(np.concatenate(t))
     t = start_mjd + (t - t[0]) * span / (t[-1] - t[0])
-    return split_mjd(t)
+    return split_float_mjd(t)

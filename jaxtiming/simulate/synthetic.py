@@ -88,7 +88,7 @@ def synthetic_tim(span_yr, cadence_days, error_us, *, end_mjd, dm_freq_mhz=820.0
     """TimFile: epochs every ``cadence_days`` (± ``jitter`` × cadence) over the last ``span_yr`` years
     before ``end_mjd``, two TOAs each (1400 MHz and ``dm_freq_mhz``, 10 minutes apart)."""
     from jaxtiming.simulate.fake import make_timfile
-    from jaxtiming.simulate.schedule import normalise_mjd
+    from jaxtiming.toas.mjd import normalise_mjd
 
     start = end_mjd - span_yr * 365.25
     n_ep = max(2, int(round(span_yr * 365.25 / cadence_days)) + 1)

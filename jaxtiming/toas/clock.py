@@ -57,7 +57,7 @@ _EQUIVALENT = {"UTC(USNO)": "UTC"}
 _SITE_ALIASES = {"pks": "PKS", "parkes": "PKS", "pk": "PKS", "7": "PKS", "ao": "AO",
                  "arecibo": "AO", "aoutc": "AO", "3": "AO", "gbt": "GBT", "gb": "GBT", "1": "GBT"}
 # Sites whose TOAs carry no observatory clock (barycentric or geocentric TOAs).
-# (the keys of jaxtiming.toas.observatory's BARYCENTRE_KEYS and GEOCENTRE_KEYS)
+# (the keys of jaxtiming.io.observatory's BARYCENTRE_KEYS and GEOCENTRE_KEYS)
 _NO_CLOCK_SITES = {"@", "bat", "ssb", "bary", "barycenter", "barycentre", "coe", "geo",
                    "geocenter", "geocentre", "0", "o"}
 

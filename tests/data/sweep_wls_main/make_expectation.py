@@ -6,7 +6,7 @@ import numpy as np
 
 import jaxtiming  # noqa: F401  (float64)
 from jaxtiming.montecarlo import SweepConfig, sweep
-from jaxtiming.paper.builtin import builtin_pulsar
+from jaxtiming.simulate.builtin import builtin_pulsar
 
 psr = builtin_pulsar("J0437-4715")
 out = {}

@@ -7,7 +7,7 @@ with the paper's number of TOAs, MJD range and rms residual.
 
 The schedules are synthetic and deterministic (fixed seed).  *When* they observe follows the
 public data: every backend group (``-f`` flag) observes, in every 15-day bin, as many days and
-TOAs as the public set does (:mod:`jaxtiming.paper.builtin_epochs`: the PPTA legacy set of
+TOAs as the public set does (:mod:`jaxtiming.simulate.builtin_epochs`: the PPTA legacy set of
 J0437-4715, which is the paper's, 2847 TOAs; PPTA DR1E J1713+0747 to MJD 54546.8, thinned at
 random to the paper's 392 TOAs), the days drawn afresh inside the bin as runs of consecutive
 days.  Frequencies and relative TOA errors per group are informed by the same sets; no TOA is
@@ -22,9 +22,9 @@ import importlib.resources as ir
 
 import numpy as np
 
-from jaxtiming.caches import BoundedCache
+from jaxtiming.caches import BoundedCache, cache_dir
 from jaxtiming.errors import JaxtimingError
-from jaxtiming.paper.tables import PULSARS, published_table
+from jaxtiming.simulate.ellis2012 import PULSARS, published_table
 
 __all__ = ["builtin_pulsar", "builtin_schedule", "builtin_par_path", "read_builtin_par", "BACKENDS"]
 
@@ -32,7 +32,7 @@ __all__ = ["builtin_pulsar", "builtin_schedule", "builtin_par_path", "read_built
 #: standard deviation of the frequencies inside an observing day [MHz]: a day's centre frequency
 #: is drawn from the range), group observed simultaneously with).  Aggregate statistics of the
 #: public sets (see the module notes); when, how often and how precisely each group observes is
-#: in :mod:`jaxtiming.paper.builtin_epochs`.  The
+#: in :mod:`jaxtiming.simulate.builtin_epochs`.  The
 #: groups matter: a fitted JUMP per group absorbs the slow GWB signal of its era, and the real
 #: set's 12 JUMPs bring the orbital error ratios of J0437-4715 at A = 1e-14 from ~8 to ~1.5 (our
 #: prediction on the real TOAs, as the paper's Table 1 finds).
@@ -124,7 +124,7 @@ def _run_days(lo, hi, n, run_days, rng, exclude=()):
 def _slots(name, ntoa, rng):
     """[(group, bin, days, TOAs, error [µs])] of the epoch density, the TOAs brought to ``ntoa`` (thinned
     without replacement, or the surplus spread in proportion to the counts)."""
-    from jaxtiming.paper.builtin_epochs import load_epochs
+    from jaxtiming.simulate.builtin_epochs import load_epochs
 
     dens = load_epochs()[name]
     rows = [(g, b, nd, nt, e) for g, *_ in BACKENDS[name] for b, nd, nt, e in dens["groups"][g]]
@@ -140,7 +140,7 @@ def _slots(name, ntoa, rng):
 def builtin_schedule(name: str, *, seed: int | None = None):
     """The synthesised TimFile (before being moved onto the model) of a built-in pulsar."""
     from jaxtiming.simulate.fake import make_timfile
-    from jaxtiming.simulate.schedule import normalise_mjd
+    from jaxtiming.toas.mjd import normalise_mjd
 
     if name not in PULSARS:
         raise JaxtimingError(f"no built-in pulsar {name!r}; known: {', '.join(PULSARS)}")
@@ -192,23 +192,9 @@ def builtin_schedule(name: str, *, seed: int | None = None):
                         path=f"builtin:{name}")
 
 
-def cache_dir():
-    """jaxtiming's cache directory: ``$JAXTIMING_CACHE``, else ``$XDG_CACHE_HOME/jaxtiming``,
-    else ``~/.cache/jaxtiming`` (None when it cannot be created: nothing is cached then)."""
-    import os
-    import pathlib
-
-    d = os.environ.get("JAXTIMING_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "jaxtiming")
-    try:
-        pathlib.Path(d).mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return None
-    return pathlib.Path(d)
-
-
 #: the code that turns a schedule into TOAs consistent with a model: its sources key the disk cache
-_GENERATOR_SOURCES = ("simulate/fake.py", "pulsar.py", "io/par.py", "io/tim.py", "constants.py", "model", "toas")
+_GENERATOR_SOURCES = ("simulate/fake.py", "pulsar", "io/par.py", "io/tim.py", "io/observatory.py", "constants.py",
+                      "model", "toas")
 
 
 def _generator_code_hash() -> str:

@@ -124,13 +124,14 @@ def inject_release(cfg: InjectArrayConfig, out, *, log=print) -> dict:
 def _run(cfg, sweep_cfg, spec, amplitude, out, log):
     import jax
 
-    from jaxtiming.impact import load_array
-    from jaxtiming.io.noise_dict import gw_entries, noise_dictionary, noise_json_text
+    from jaxtiming.gwb.spectra import gw_entries
+    from jaxtiming.io.noise_dict import noise_dictionary, noise_json_text
     from jaxtiming.io.output import atomic_write, atomic_write_text
     from jaxtiming.io.results import file_sha256, versions
     from jaxtiming.io.tim import write_tim
     from jaxtiming.montecarlo import inject_array_residuals, shifted_tim
     from jaxtiming.noise import DEFAULT_NMODES, inject_noise
+    from jaxtiming.release.load import load_array
 
     t0 = time.perf_counter()
     members = load_array(cfg.array, noise_dir=cfg.noise_dir, ephem=cfg.ephem, clock_dir=cfg.clock_dir,

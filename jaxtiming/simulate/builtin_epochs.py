@@ -1,7 +1,7 @@
 """Epoch densities of the built-in schedules: how many observing days and TOAs each backend group
 of the public data sets has in every 15-day bin, and their weighted-rms uncertainty.
 
-The built-in pulsars (:mod:`jaxtiming.paper.builtin`) synthesise their TOAs; these densities say
+The built-in pulsars (:mod:`jaxtiming.simulate.builtin`) synthesise their TOAs; these densities say
 *when* a schedule like the paper's observes.  They are aggregate statistics of the public sets
 (the PPTA legacy set of J0437-4715, which is the paper's own data, and PPTA DR1E J1713+0747 to
 MJD 54546.81), stored in ``jaxtiming/data/builtin_epochs.json`` with the source file's SHA-256;
@@ -19,7 +19,7 @@ over 3.3–9.0 (20 draws); bins of days and TOAs alone gave 11–13 / 4.9–9.2 
 10.6–14.9 (20 draws, ``jaxtiming paper``'s schedule-spread table; the paper: 19 and 14; the
 real TOAs: 12.6 and 8.8).
 
-Re-derive with ``python -m jaxtiming.paper.builtin_epochs ../shared/data`` (the tests check that the
+Re-derive with ``python -m jaxtiming.simulate.builtin_epochs ../shared/data`` (the tests check that the
 stored file equals the derivation from the shared data).
 """
 
@@ -72,8 +72,8 @@ def derive(data_dir, bin_days: int = BIN_DAYS) -> dict:
     """The densities of both built-in pulsars from the shared-data layout under ``data_dir``."""
     from jaxtiming.io.results import file_sha256
     from jaxtiming.io.tim import read_tim
-    from jaxtiming.paper.config import REAL_DATA
     from jaxtiming.pulsar import select_tim
+    from jaxtiming.simulate.builtin_epochs import REAL_DATA
 
     out = {}
     for name, spec in REAL_DATA.items():
@@ -126,3 +126,13 @@ def dump(d: dict) -> str:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+#: Where the real data sets live under a ``--data`` directory (the shared data layout), and the
+#: MJD cut that makes J1713+0747 resemble the paper's set.
+REAL_DATA = {
+    "J0437-4715": {"tim": ("J0437-4715_IPTADR2/tims/J0437-4715_ppta_legacy.tim", "J0437-4715.tim"),
+                   "par": ("J0437-4715_IPTADR2/J0437-4715.IPTADR2.par",), "mjd_max": None},
+    "J1713+0747": {"tim": ("J1713+0747_PPTA_DR1E/J1713+0747.tim", "J1713+0747.tim"),
+                   "par": ("J1713+0747_PPTA_DR1E/J1713+0747.par",), "mjd_max": 54546.81},
+}

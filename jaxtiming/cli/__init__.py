@@ -137,7 +137,9 @@ def _cmd_fit(a):
     psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=_fit_list(a.fit))
     if a.fitter == "gls":
         return _cmd_fit_gls(a, psr)
-    res = psr.fit(iterations=a.iterations)
+    from jaxtiming.fit import wls_fit
+
+    res = wls_fit(psr, iterations=a.iterations)
     if a.json:
         print(json.dumps({**res.to_dict(), "fitter": "wls"}, indent=2))
         return
@@ -199,7 +201,7 @@ def _load_target(a):
     if a.pulsar:
         if a.par or a.tim:
             raise JaxtimingError("give either --pulsar or --par/--tim, not both")
-        from jaxtiming.paper.builtin import builtin_par_path, builtin_pulsar
+        from jaxtiming.simulate.builtin import builtin_par_path, builtin_pulsar
 
         psr = builtin_pulsar(a.pulsar, clock_dir=a.clock_dir)
         return psr, {"pulsar": f"builtin:{a.pulsar}", "par_sha256": file_sha256(builtin_par_path(a.pulsar))}
@@ -426,7 +428,7 @@ def _cmd_inject(a):
 def _cmd_inject_array(a):
     """``inject --array DIR -o OUTDIR``: a simulated release (par + tim per pulsar and realisation,
     noise.json, injection.json)."""
-    from jaxtiming.simulate.release import InjectArrayConfig, inject_release
+    from jaxtiming.release import InjectArrayConfig, inject_release
 
     for opt, v in (("--par", a.par), ("--tim", a.tim)):
         if v is not None:
@@ -539,8 +541,8 @@ def _cmd_residuals_array(a):
 
 def _predict_general(a, psr, spec, amps, names):
     """``predict --fitter wls|gls --noise ...``: P C_true Pᵀ with C_true = noise model + background."""
-    from jaxtiming.gls_impact import GWBTruth, predict_fit
     from jaxtiming.gwb.spectra import BANDS
+    from jaxtiming.predict import GWBTruth, predict_fit
 
     nm = _predict_noise_model(a, psr)
     band = _band(a.band) or spec.band or BANDS["normal"]
@@ -571,7 +573,7 @@ def _cmd_residuals(a):
         return _cmd_residuals_array(a)
     if not (a.par and a.tim):
         raise JaxtimingError("give --par and --tim, or --array DIR")
-    from jaxtiming.residuals import plot_residuals, residuals_report
+    from jaxtiming.fit import plot_residuals, residuals_report
 
     psr = load_pulsar(a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, noise=not a.no_noise)
     rep = residuals_report(psr, fit=a.fit, iterations=a.iterations)
@@ -836,7 +838,7 @@ def _enable_compilation_cache() -> None:
     command skips compilation (``JAXTIMING_NO_XLA_CACHE=1`` turns this off)."""
     if os.environ.get("JAXTIMING_NO_XLA_CACHE"):
         return
-    from jaxtiming.paper.builtin import cache_dir
+    from jaxtiming.caches import cache_dir
 
     d = cache_dir()
     if d is None:

@@ -22,6 +22,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.fit import weighted_rms, wls_fit
+from jaxtiming.noise import apply_white_noise, read_noise_file
+from jaxtiming.release.files import PulsarFiles, check_release, find_pairs
 
 __all__ = ["ArrayMember", "load_array", "ECLIPTIC_NAMES"]
 
@@ -76,7 +79,7 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
     from jaxtiming.io.par import read_par
     from jaxtiming.noise import noise_from_nanograv, noise_from_par, noise_model_for
     from jaxtiming.pulsar import load_pulsar
-    from jaxtiming.release import check_release, find_pairs
+    from jaxtiming.release.files import check_release, find_pairs
 
     directory = pathlib.Path(directory)
     if not directory.is_dir():
@@ -121,3 +124,94 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
         if progress is not None:
             progress(done + 1, len(order), psr.name)
     return out
+
+
+@dataclass
+class ReleaseRow:
+    """One pulsar's line of the release table (wrms in µs)."""
+
+    pulsar: str
+    binary: str
+    ntoa: int
+    prefit_wrms_us: float
+    postfit_wrms_us: float
+    chi2_reduced: float
+    dof: int
+    nfit: int
+    ephem: str
+    noise: str
+    seconds: float
+    warnings: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def load_release_pulsar(files: PulsarFiles, *, par=None, ephem=None, clock_dir=None):
+    """Load one pulsar of a release (its noise file applied when it has one): a Pulsar."""
+    from jaxtiming.io.tim import read_tim
+    from jaxtiming.pulsar import load_pulsar
+
+    tim = read_tim(os.fspath(files.tim))
+    noise = None
+    if files.noise is not None:
+        noise = read_noise_file(files.noise)
+        tim, _ = apply_white_noise(tim, noise, source=str(files.noise))
+    psr = load_pulsar(par if par is not None else files.par, tim, ephem=ephem, clock_dir=clock_dir)
+    return psr
+
+
+def load_release(directory, *, noise_dir=None, ephem=None, clock_dir=None, fit: bool = True,
+                 progress=None) -> list[ReleaseRow]:
+    """Load, barycentre and fit every pulsar of ``directory`` (see :func:`find_pairs`).
+
+    Parameters
+    ----------
+    directory : path
+        The par/tim pairs.
+    noise_dir : path, optional
+        NANOGrav ``PSR_noise.txt`` files: EFAC/EQUAD applied to the TOA uncertainties.
+    ephem : str or path, optional
+        Ephemeris for every pulsar (an installed ``DEnnn`` or an SPK kernel path); default each
+        par file's EPHEM (a missing one stops the release in :func:`check_release`).  A
+        substitution is recorded in each row's ``ephem`` and warnings.
+    clock_dir : path, optional
+        tempo2 clock files (default ``$JAXTIMING_CLOCK_DIR``).
+    fit : bool
+        One linearised WLS fit of the par file's fitted parameters (else pre-fit only).
+    progress : callable(done, total, name), optional
+
+    Returns
+    -------
+    list of :class:`ReleaseRow`
+    """
+    files = find_pairs(directory, noise_dir=noise_dir)
+    par_warnings = []
+    pars = check_release(files, ephem=ephem, warnings_out=par_warnings)
+    rows = []
+    for i, (f, par, pw) in enumerate(zip(files, pars, par_warnings)):
+        t0 = time.perf_counter()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            psr = load_release_pulsar(f, par=par, ephem=ephem, clock_dir=clock_dir)
+            res = wls_fit(psr, iterations=1) if fit else None
+        msgs = list(dict.fromkeys(pw + [str(w.message) for w in caught]))
+        if noise_dir is not None and f.noise is None:
+            msgs.append(f"no noise file {f.stem.split('_', 1)[0]}_noise.txt in {noise_dir}: "
+                        "tim-file uncertainties used")
+        sigma = psr.toas.error_us * 1e-6
+        pre = res.prefit_wrms_us if res else weighted_rms(psr.residuals(), sigma) * 1e6
+        # post-fit: the model re-evaluated at the fitted values (what PINT and Tempo2 report;
+        # equal to the linearised r − MΔp unless the step is nonlinear, e.g. DDK's KIN)
+        post = weighted_rms(res.refit_residuals_s, sigma) * 1e6 if res else float("nan")
+        eph = psr.ephemeris
+        rows.append(ReleaseRow(
+            pulsar=psr.name, binary=par.binary or "none", ntoa=len(psr.toas), prefit_wrms_us=pre,
+            postfit_wrms_us=post,
+            chi2_reduced=res.chi2_reduced if res else float("nan"), dof=res.dof if res else 0,
+            nfit=len(res.names) if res else 0,
+            ephem=eph["used"] + (f" (replaces {eph['par']})" if eph.get("substituted") else ""),
+            noise=str(f.noise.name) if f.noise else "", seconds=time.perf_counter() - t0, warnings=msgs))
+        if progress is not None:
+            progress(i + 1, len(files), psr.name)
+    return rows

@@ -4,7 +4,7 @@ delay component, and the residual plot (``jaxtiming residuals``).
 Which uncertainties: every weighted quantity here (weighted rms, χ², the WLS fit) uses the TOA
 uncertainties σ of :attr:`jaxtiming.toas.container.Toas.error_us`, that is the tim file's errors after its
 own EFAC/EQUAD/T2EFAC/T2EQUAD/GLOBAL_EFAC commands **and** the par file's white-noise terms
-(``T2EFAC``/``T2EQUAD``, TempoNest ``TNEF``/``TNEQ``; see :func:`jaxtiming.pulsar.apply_noise`).
+(``T2EFAC``/``T2EQUAD``, TempoNest ``TNEF``/``TNEQ``; see :func:`jaxtiming.noise.apply_par_white_noise`).
 ``ECORR`` and red-noise terms are reported but not in the weights.  The weighted rms is taken about
 the weighted mean, with weights 1/σ² (Tempo2's "rms" with ``MODE 1``).
 
@@ -17,7 +17,9 @@ import dataclasses
 
 import numpy as np
 
-from jaxtiming.pulsar import Pulsar, weighted_rms
+from jaxtiming.fit.fitter import wls_fit
+from jaxtiming.fit.result import weighted_rms
+from jaxtiming.pulsar import Pulsar
 
 __all__ = ["residuals_report", "contributions", "orbital_phase", "plot_residuals"]
 
@@ -36,7 +38,7 @@ def residuals_report(psr: Pulsar, *, fit: bool = True, iterations: int = 2) -> d
     r0 = psr.residuals()
     out = {"ntoa": len(r0), "prefit": {"wrms_us": weighted_rms(r0, sigma) * 1e6, "residuals_s": r0}}
     if fit:
-        res = psr.fit(iterations=iterations)
+        res = wls_fit(psr, iterations=iterations)
         out["postfit"] = {"wrms_us": float(res.wrms_us), "chi2_reduced": float(res.chi2_reduced),
                           "chi2": float(res.chi2), "dof": int(res.dof),
                           "residuals_s": np.asarray(res.postfit_residuals_s), "fit": res}
@@ -61,7 +63,7 @@ def contributions(psr: Pulsar, components=None, *, iterations: int = 2) -> dict:
     d = {k: np.asarray(v) for k, v in delays(psr.params, psr.data, spec=psr.spec).items()}
     if components is None:
         components = [k for k in d if k not in ("astrometry", "binary")]
-    base = psr.fit(iterations=iterations).wrms_us
+    base = wls_fit(psr, iterations=iterations).wrms_us
     sigma = np.asarray(psr.toas.error_us) * 1e-6
     out = {}
     for k in components:
@@ -70,7 +72,7 @@ def contributions(psr: Pulsar, components=None, *, iterations: int = 2) -> dict:
         q = dataclasses.replace(psr, spec=dataclasses.replace(psr.spec, off=(*psr.spec.off, k)))
         M = q.design_matrix()
         keep = tuple(n for n, c in zip(q.fit_names, np.linalg.norm(M / sigma[:, None], axis=0)) if c > 0)
-        wr = q.fit(fit=keep, iterations=iterations).wrms_us
+        wr = wls_fit(q, fit=keep, iterations=iterations).wrms_us
         out[k] = {"std_us": float(d[k].std() * 1e6), "ptp_us": float(np.ptp(d[k]) * 1e6),
                   "wrms_off_us": float(wr), "wrms_us": float(base), "delta_us": float(wr - base)}
     return out

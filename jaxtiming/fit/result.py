@@ -1,0 +1,91 @@
+"""The result of a fit, one type for every fitter (WLS, GLS), and the weighted rms.
+
+Host-side numpy: no JAX transforms apply.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["FitResult", "weighted_rms"]
+
+
+def weighted_rms(r, sigma):
+    """Weighted rms [same unit as r] about the weighted mean, weights 1/σ²."""
+    w = 1.0 / np.asarray(sigma) ** 2
+    r = np.asarray(r)
+    mean = np.sum(w * r) / np.sum(w)
+    return float(np.sqrt(np.sum(w * (r - mean) ** 2) / np.sum(w)))
+
+
+@dataclass
+class FitResult:
+    """A fit of one pulsar (values in par-file units).
+
+    Attributes
+    ----------
+    fitter : ``"wls"`` or ``"gls"``
+    names : the fitted columns (``Offset`` first)
+    values : {name: fitted value}; offsets : Δp (fitted − starting values), exact sums of the steps
+    formal_error : 1-σ errors of the last linearised step, unscaled
+    chi2, dof : χ² of the last linearised step and its degrees of freedom
+    postfit_residuals_s : r − M Δp of the last step [s]
+    prefit_residuals_s : the residuals at the starting values [s] (WLS)
+    refit_residuals_s : the model re-evaluated at the fitted values [s] (WLS: what PINT's
+        ``WLSFitter`` and Tempo2 report after a fit; equal to ``postfit_residuals_s`` unless the
+        step is nonlinear)
+    wrms_us, prefit_wrms_us : weighted rms of the post- and pre-fit residuals [µs] (WLS)
+    factor : the GLS factor (:class:`~jaxtiming.fit.GLS`, for :func:`~jaxtiming.fit.gls_apply`
+        on more residual vectors); None for WLS
+    iterations : linearised steps taken; converged : whether the last met the convergence rule
+        (:data:`~jaxtiming.fit.GLS_TOL_SIGMA`; for one step it only says so)
+    noise : what the GLS covariance is (the source of the noise model); empty for WLS
+    """
+
+    names: tuple
+    values: dict
+    offsets: np.ndarray
+    formal_error: np.ndarray
+    chi2: float
+    dof: int
+    postfit_residuals_s: np.ndarray = field(repr=False)
+    fitter: str = "wls"
+    formal_error_scaled: np.ndarray | None = None
+    wrms_us: float = math.nan
+    prefit_wrms_us: float = math.nan
+    prefit_residuals_s: np.ndarray | None = field(default=None, repr=False)
+    refit_residuals_s: np.ndarray | None = field(default=None, repr=False)
+    factor: object = field(default=None, repr=False)
+    iterations: int = 1
+    converged: bool = True
+    noise: str = ""
+    tol_sigma: float | None = None
+
+    def __post_init__(self):
+        if self.formal_error_scaled is None:
+            self.formal_error_scaled = np.asarray(self.formal_error) * math.sqrt(self.chi2_reduced)
+
+    @property
+    def chi2_reduced(self) -> float:
+        """χ² / dof (NaN without degrees of freedom)."""
+        return self.chi2 / self.dof if self.dof > 0 else math.nan
+
+    def to_dict(self) -> dict:
+        """The ``jaxtiming fit --json`` layout: per parameter its value, formal error and the error
+        scaled by √χ²ᵣ; χ², dof, χ²ᵣ; the WLS weighted rms, or the GLS noise and iterations."""
+        out = {"fitter": self.fitter}
+        if self.fitter == "gls":
+            out["noise"] = self.noise
+        out["parameters"] = {k: {"value": float(self.values[k]), "formal_error": float(e),
+                                 "formal_error_scaled": float(s)}
+                             for k, e, s in zip(self.names, self.formal_error, self.formal_error_scaled)}
+        if self.fitter == "wls":
+            out["wrms_us"] = float(self.wrms_us)
+        out.update({"chi2_reduced": float(self.chi2_reduced), "chi2": float(self.chi2), "dof": int(self.dof)})
+        if self.fitter == "gls":
+            out.update({"iterations": int(self.iterations), "converged": bool(self.converged),
+                        "tol_sigma": self.tol_sigma})
+        return out

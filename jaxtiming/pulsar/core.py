@@ -1,0 +1,171 @@
+"""The immutable :class:`Pulsar`: parsed files, barycentred TOAs and the timing model's pieces.
+
+Its methods call the pure JAX functions of :mod:`jaxtiming.model.timing` and
+:mod:`jaxtiming.model.design` (residuals, design matrix); fits are :func:`jaxtiming.fit.fit`.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxtiming.caches import fingerprint
+from jaxtiming.errors import ModelError
+from jaxtiming.model.design import column_unit, design_matrix, residuals_and_design_jit
+from jaxtiming.model.timing import ModelSpec, residuals_jit
+
+if TYPE_CHECKING:
+    from jaxtiming.io.par import ParFile
+    from jaxtiming.io.tim import TimFile
+    from jaxtiming.toas import Toas
+
+__all__ = ["Pulsar", "FITTABLE", "FITTABLE_PREFIXED", "is_fittable"]
+
+#: Parameters the timing model implements and can fit, in design-matrix column order
+#: (JUMPs follow them).
+#: Binary columns: the orbit (PB or FB0, FB1…; PBDOT), its epoch (T0 or TASC), the projected
+#: axis (A1, XDOT = the par file's A1DOT), the eccentricity in DD/BT form (OM, OMDOT, ECC, EDOT)
+#: or ELL1 form (EPS1, EPS2, EPS1DOT, EPS2DOT), then the Shapiro (M2, SINI; H3, H4, STIG) and
+#: Kopeikin (KIN, KOM) parameters and GAMMA.
+FITTABLE = ("RAJ", "DECJ", "PMRA", "PMDEC", "PX", "F0", "F1", "F2", "DM", "DM1", "DM2",
+            "PB", "FB0", "FB1", "FB2", "FB3", "PBDOT", "T0", "TASC", "A1", "XDOT", "OM", "OMDOT",
+            "ECC", "EDOT", "EPS1", "EPS2", "EPS1DOT", "EPS2DOT", "M2", "SINI", "H3", "H4", "STIG",
+            "KIN", "KOM", "GAMMA")
+#: Prefixed fittable parameters (after the fixed ones, in par-file order): DMX values, FD terms,
+#: higher orbital-frequency derivatives (FB4…), Tempo2 DMMODEL nodes (``DMOFF_0001``…; fitted
+#: only when asked for by name).
+FITTABLE_PREFIXED = re.compile(r"^(DMX_\d+|FD[1-9]|FB([4-9]|\d\d+)|DMOFF_\d+)$")
+
+
+def is_fittable(name: str) -> bool:
+    """True for parameters the model implements and can fit (JUMPn excepted)."""
+    return name in FITTABLE or bool(FITTABLE_PREFIXED.match(name))
+
+
+@dataclass(frozen=True, eq=False)
+class Pulsar:
+    """A pulsar ready to time: parsed files, barycentred TOAs and the model's pieces.
+
+    Immutable: ``with_fit``/``with_jumps`` and :func:`dataclasses.replace` return new pulsars.
+    Compared and hashed by identity; :attr:`model_key` and :attr:`toa_key` are content
+    fingerprints for caches (equal inputs, equal keys).
+
+    Attributes
+    ----------
+    name : str
+    par : ParFile
+    tim : TimFile
+        The tim file as read (σ before the par file's white-noise terms, so writing it back or
+        loading it again does not apply them twice).
+    toas : Toas
+        Barycentred TOAs; ``toas.error_us`` (and :attr:`sigma_s`) carry σ after the noise terms.
+    params, data, spec : the inputs of the pure model functions
+    fit_names : tuple, the design-matrix columns (``Offset`` first)
+    noise : dict, what :func:`apply_par_white_noise` applied
+    """
+
+    name: str
+    par: ParFile
+    tim: TimFile
+    toas: Toas
+    params: dict
+    data: dict
+    spec: ModelSpec
+    fit_names: tuple
+    noise: dict = field(default_factory=dict)
+    #: The ephemeris used: ``{"par": the par's EPHEM or None, "used": name or kernel path,
+    #: "substituted": True when an explicit ``ephem=`` replaced the par file's}``.
+    ephemeris: dict = field(default_factory=dict)
+
+    @cached_property
+    def toa_key(self) -> str:
+        """Fingerprint of the TOAs (barycentric times, frequencies, uncertainties, sites, flags)."""
+        t = self.toas
+        return fingerprint(t.tdb_int, t.tdb_frac, t.freq_mhz, t.error_us, np.asarray(self.tim.site, dtype=object),
+                           np.asarray(self.tim.flags, dtype=object))
+
+    @cached_property
+    def model_key(self) -> str:
+        """Fingerprint of the model evaluated at the TOAs: :attr:`toa_key`, parameters, the model's
+        data arrays and spec (not the fitted set).  Equal keys: equal residuals and design-matrix rows."""
+        return fingerprint(self.toa_key, self.params, self.data, repr(self.spec))
+
+    @property
+    def sigma_s(self) -> jnp.ndarray:
+        return jax.device_put(np.asarray(self.toas.error_us * 1e-6, dtype=np.float64))   # no copy program
+
+    def residuals(self, params=None) -> np.ndarray:
+        """Time residuals [s] (no mean removed)."""
+        return np.asarray(residuals_jit(self.params if params is None else params, self.data, spec=self.spec))
+
+    def design_matrix(self, params=None, fit=None, *, shared: bool = False) -> np.ndarray:
+        """Design matrix (N, nfit) [s per par-file unit], PINT's sign: M = −∂r/∂p.
+
+        ``shared=True`` evaluates it in the layout :meth:`fit` uses
+        (:func:`jaxtiming.model.layout.pack`: one compiled program for every pulsar of a binary
+        model and TOA bucket, equal to the pulsar's own to round-off, ``tests/test_speed.py``),
+        which is what a loop over a release's pulsars wants."""
+        fit = tuple(self.fit_names if fit is None else fit)
+        params = self.params if params is None else params
+        if shared:
+            from jaxtiming.model.layout import pack
+
+            ntoa = len(self.toas)
+            packed = pack(params, self.data, self.spec, fit, ntoa, fittable=is_fittable, order=FITTABLE)
+            if packed is not None:
+                pp, pd, ps, cols, index, _ = packed
+                _, M = residuals_and_design_jit(pp, pd, spec=ps, fit=cols)
+                return np.asarray(M)[:ntoa][:, index]
+        return np.asarray(design_matrix(params, self.data, spec=self.spec, fit=fit))
+
+    def column_units(self, fit=None) -> list:
+        return [column_unit(k) for k in (self.fit_names if fit is None else fit)]
+
+    def with_fit(self, fit) -> Pulsar:
+        """The same pulsar fitting ``fit`` instead (``Offset`` is always first), without reading
+        or barycentring the TOAs again; every name must be a parameter of this model."""
+        from dataclasses import replace
+
+        req = [k for k in fit if k != "Offset"]
+        bad = [k for k in req if k not in self.params]
+        if bad:
+            raise ModelError(f"cannot fit {', '.join(bad)}: not a parameter of the {self.name} model")
+        return replace(self, fit_names=("Offset", *req))
+
+    def with_jumps(self, masks) -> Pulsar:
+        """The same pulsar fitting one new JUMP per TOA mask of ``masks`` ({label: bool (N,)})
+        instead of its own JUMPs, which stay in the model at their values, held fixed (so the
+        residuals do not change); nothing is read or barycentred again.
+
+        Masks selecting no TOA are dropped; when the masks cover every TOA the largest gets no
+        JUMP (with the offset it would be degenerate), the rule of :func:`with_flag_jumps`.  The
+        new JUMPs are named ``JUMPn`` after the existing ones, in the order of ``masks``.
+        """
+        from dataclasses import replace
+
+        n = len(self.toas)
+        ms = {}
+        for k, m in masks.items():
+            m = np.asarray(m, dtype=bool)
+            if m.shape != (n,):
+                raise ModelError(f"{self.name}: JUMP mask {k!r} has shape {m.shape}, expected ({n},)")
+            if m.any():
+                ms[k] = m
+        if ms and np.logical_or.reduce(list(ms.values())).all():
+            ms.pop(max(ms, key=lambda k: int(ms[k].sum())))
+        old = tuple(self.spec.jumps)
+        start = 1 + max((int(k[4:]) for k in old if k[4:].isdigit()), default=0)
+        new = tuple(f"JUMP{start + i}" for i in range(len(ms)))
+        data = dict(self.data)
+        rows = ([np.asarray(data["jump_masks"])] if old else []) + [m.astype(np.float64)[None] for m in ms.values()]
+        if rows:
+            data["jump_masks"] = jnp.asarray(np.vstack(rows))
+        fit = [k for k in self.fit_names if k != "Offset" and k not in old] + list(new)
+        return replace(self, params={**self.params, **dict.fromkeys(new, 0.0)}, data=data,
+                       spec=replace(self.spec, jumps=old + new), fit_names=("Offset", *fit))

@@ -1,0 +1,29 @@
+"""A data release: one loader of a release directory and its noise, and the writer of simulated ones.
+
+* :func:`find_pairs` / :func:`check_release` — the par/tim pairs of a directory, every model
+  checked before any TOA is barycentred (one error listing every pulsar);
+* :func:`load_array` → :class:`ArrayMember` — every pulsar loaded with its noise model (the
+  release's ``PSR_noise.txt``, else the par file's keys) and its published par file: what
+  ``impact`` and ``inject --array`` use;
+* :func:`load_release` → :class:`ReleaseRow` — the same pulsars fitted once by WLS, one table row
+  each (``residuals --array``);
+* :func:`inject_release` / :class:`InjectArrayConfig` — a simulated release (one shared
+  background per realisation plus each pulsar's release noise) written as par + tim files.
+
+Modules: ``files`` → ``load`` → ``inject``.
+"""
+
+from jaxtiming.release.files import PulsarFiles, check_release, find_pairs
+from jaxtiming.release.inject import InjectArrayConfig, inject_release, noise_key
+from jaxtiming.release.load import (
+    ECLIPTIC_NAMES,
+    ArrayMember,
+    ReleaseRow,
+    load_array,
+    load_release,
+    load_release_pulsar,
+)
+
+__all__ = ["PulsarFiles", "find_pairs", "check_release", "ArrayMember", "load_array", "ECLIPTIC_NAMES",
+           "ReleaseRow", "load_release", "load_release_pulsar", "InjectArrayConfig", "inject_release",
+           "noise_key"]
