@@ -22,8 +22,9 @@ from jaxtiming.release.load import (
     load_array,
     load_release,
     load_release_pulsar,
+    release_row,
 )
 
 __all__ = ["PulsarFiles", "find_pairs", "check_release", "ArrayMember", "load_array", "ECLIPTIC_NAMES",
-           "ReleaseRow", "load_release", "load_release_pulsar", "InjectArrayConfig", "inject_release",
+           "ReleaseRow", "release_row", "load_release", "load_release_pulsar", "InjectArrayConfig", "inject_release",
            "noise_key"]

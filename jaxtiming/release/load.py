@@ -1,12 +1,14 @@
-"""A real array for the impact report: every pulsar of a release with its noise model and the
-published values and uncertainties of its par file.
+"""One loader of a release: every pulsar of a directory with its noise model and the published
+values and uncertainties of its par file (``impact``, ``inject --array``, ``residuals --array``).
 
 :func:`load_array` pairs the par/tim files of a directory (:func:`jaxtiming.release.find_pairs`),
 refuses unsupported models before any barycentring (:func:`jaxtiming.release.check_release`),
 and loads each pulsar with the tim file's raw uncertainties; the release's noise file (NANOGrav
 ``PSR_noise.txt``: EFAC/EQUAD, ECORR, red noise) becomes its :class:`~jaxtiming.noise.NoiseModel`
 (which applies EFAC/EQUAD itself, so they are applied once).  A pulsar without a noise file is
-given the par file's noise keys, and says so.
+given the par file's noise keys, and says so.  :func:`load_release` fits each member once by WLS
+for the release table; :func:`load_release_pulsar` loads one pulsar with its noise file's EFAC/EQUAD
+applied to the TOA uncertainties, as PINT's ``ScaleToaError`` does (the PINT comparisons).
 
 Host-side Python/numpy; no JAX transforms apply.
 """
@@ -17,7 +19,7 @@ import os
 import pathlib
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -26,7 +28,8 @@ from jaxtiming.fit import weighted_rms, wls_fit
 from jaxtiming.noise import apply_white_noise, read_noise_file
 from jaxtiming.release.files import PulsarFiles, check_release, find_pairs
 
-__all__ = ["ArrayMember", "load_array", "ECLIPTIC_NAMES"]
+__all__ = ["ArrayMember", "load_array", "ECLIPTIC_NAMES", "ReleaseRow", "release_row", "load_release",
+           "load_release_pulsar"]
 
 #: the par file's ecliptic astrometric parameters and the equatorial ones jaxtiming fits
 ECLIPTIC_NAMES = {"ELONG": "RAJ", "ELAT": "DECJ", "PMELONG": "PMRA", "PMELAT": "PMDEC"}
@@ -79,7 +82,6 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
     from jaxtiming.io.par import read_par
     from jaxtiming.noise import noise_from_nanograv, noise_from_par, noise_model_for
     from jaxtiming.pulsar import load_pulsar
-    from jaxtiming.release.files import check_release, find_pairs
 
     directory = pathlib.Path(directory)
     if not directory.is_dir():
@@ -148,7 +150,8 @@ class ReleaseRow:
 
 
 def load_release_pulsar(files: PulsarFiles, *, par=None, ephem=None, clock_dir=None):
-    """Load one pulsar of a release (its noise file applied when it has one): a Pulsar."""
+    """Load one pulsar of a release with its noise file's EFAC/EQUAD applied to the TOA
+    uncertainties (when it has one): a Pulsar, weighted as PINT's ``ScaleToaError`` weights it."""
     from jaxtiming.io.tim import read_tim
     from jaxtiming.pulsar import load_pulsar
 
@@ -161,16 +164,44 @@ def load_release_pulsar(files: PulsarFiles, *, par=None, ephem=None, clock_dir=N
     return psr
 
 
+def release_row(member: ArrayMember, *, fit: bool = True) -> ReleaseRow:
+    """One pulsar's table row: the member's pulsar weighted by its noise model's white σ
+    (EFAC/EQUAD of the release's noise file, else of the par file) and, with ``fit``, one
+    linearised WLS fit of the par file's fitted parameters."""
+    t0 = time.perf_counter()
+    sigma_us = np.asarray(member.noise.sigma_s(), dtype=np.float64) * 1e6
+    psr = replace(member.psr, toas=replace(member.psr.toas, error_us=sigma_us))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = wls_fit(psr, iterations=1) if fit else None
+    msgs = list(dict.fromkeys(list(member.warnings) + [str(w.message) for w in caught]))
+    sigma = sigma_us * 1e-6
+    pre = res.prefit_wrms_us if res else weighted_rms(psr.residuals(), sigma) * 1e6
+    # post-fit: the model re-evaluated at the fitted values (what PINT and Tempo2 report;
+    # equal to the linearised r − MΔp unless the step is nonlinear, e.g. DDK's KIN)
+    post = weighted_rms(res.refit_residuals_s, sigma) * 1e6 if res else float("nan")
+    eph = psr.ephemeris
+    return ReleaseRow(
+        pulsar=psr.name, binary=psr.par.binary or "none", ntoa=len(psr.toas), prefit_wrms_us=pre,
+        postfit_wrms_us=post, chi2_reduced=res.chi2_reduced if res else float("nan"),
+        dof=res.dof if res else 0, nfit=len(res.names) if res else 0,
+        ephem=eph["used"] + (f" (replaces {eph['par']})" if eph.get("substituted") else ""),
+        noise=member.noise_path.name if member.noise_path else member.noise_source,
+        seconds=member.seconds + time.perf_counter() - t0, warnings=msgs)
+
+
 def load_release(directory, *, noise_dir=None, ephem=None, clock_dir=None, fit: bool = True,
                  progress=None) -> list[ReleaseRow]:
-    """Load, barycentre and fit every pulsar of ``directory`` (see :func:`find_pairs`).
+    """Load every pulsar of ``directory`` (:func:`load_array`) and fit each once by WLS
+    (:func:`release_row`): the rows of ``jaxtiming residuals --array``.
 
     Parameters
     ----------
     directory : path
         The par/tim pairs.
     noise_dir : path, optional
-        NANOGrav ``PSR_noise.txt`` files: EFAC/EQUAD applied to the TOA uncertainties.
+        NANOGrav ``PSR_noise.txt`` files (default the release directory itself, as for
+        :func:`load_array`); a pulsar without one is weighted by its par file's noise keys.
     ephem : str or path, optional
         Ephemeris for every pulsar (an installed ``DEnnn`` or an SPK kernel path); default each
         par file's EPHEM (a missing one stops the release in :func:`check_release`).  A
@@ -180,38 +211,6 @@ def load_release(directory, *, noise_dir=None, ephem=None, clock_dir=None, fit: 
     fit : bool
         One linearised WLS fit of the par file's fitted parameters (else pre-fit only).
     progress : callable(done, total, name), optional
-
-    Returns
-    -------
-    list of :class:`ReleaseRow`
     """
-    files = find_pairs(directory, noise_dir=noise_dir)
-    par_warnings = []
-    pars = check_release(files, ephem=ephem, warnings_out=par_warnings)
-    rows = []
-    for i, (f, par, pw) in enumerate(zip(files, pars, par_warnings)):
-        t0 = time.perf_counter()
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            psr = load_release_pulsar(f, par=par, ephem=ephem, clock_dir=clock_dir)
-            res = wls_fit(psr, iterations=1) if fit else None
-        msgs = list(dict.fromkeys(pw + [str(w.message) for w in caught]))
-        if noise_dir is not None and f.noise is None:
-            msgs.append(f"no noise file {f.stem.split('_', 1)[0]}_noise.txt in {noise_dir}: "
-                        "tim-file uncertainties used")
-        sigma = psr.toas.error_us * 1e-6
-        pre = res.prefit_wrms_us if res else weighted_rms(psr.residuals(), sigma) * 1e6
-        # post-fit: the model re-evaluated at the fitted values (what PINT and Tempo2 report;
-        # equal to the linearised r − MΔp unless the step is nonlinear, e.g. DDK's KIN)
-        post = weighted_rms(res.refit_residuals_s, sigma) * 1e6 if res else float("nan")
-        eph = psr.ephemeris
-        rows.append(ReleaseRow(
-            pulsar=psr.name, binary=par.binary or "none", ntoa=len(psr.toas), prefit_wrms_us=pre,
-            postfit_wrms_us=post,
-            chi2_reduced=res.chi2_reduced if res else float("nan"), dof=res.dof if res else 0,
-            nfit=len(res.names) if res else 0,
-            ephem=eph["used"] + (f" (replaces {eph['par']})" if eph.get("substituted") else ""),
-            noise=str(f.noise.name) if f.noise else "", seconds=time.perf_counter() - t0, warnings=msgs))
-        if progress is not None:
-            progress(i + 1, len(files), psr.name)
-    return rows
+    members = load_array(directory, noise_dir=noise_dir, ephem=ephem, clock_dir=clock_dir, progress=progress)
+    return [release_row(m, fit=fit) for m in members]
