@@ -77,11 +77,11 @@ def test_malformed_command_line_is_one_line_exit_2(args, fragment, files, capsys
 
 def test_internal_errors_keep_their_traceback(monkeypatch):
     """A bug (here a KeyError raised inside a command) is not dressed up as a user error."""
-    import jaxtiming.cli as cli
+    from jaxtiming.cli import predict as cli_predict
 
     def boom(a):
         raise KeyError("internal")
 
-    monkeypatch.setattr(cli, "_cmd_predict", boom)
+    monkeypatch.setattr(cli_predict, "run", boom)
     with pytest.raises(KeyError):
         main(["predict", "--pulsar", "J1713+0747"])

@@ -198,10 +198,9 @@ def test_array_sweep_damaged_part_recomputed_equals_clean_run(two, tmp_path, mon
 def _no_compute(monkeypatch):
     """Replace the sweep's set-up and compute with recorders: the test asserts they never ran."""
     calls = []
-    import jaxtiming.cli as cli
-    import jaxtiming.montecarlo as mc
+    from jaxtiming.cli import sweep as cli_sweep
 
-    for mod, name in ((mc, "sweep"), (mc, "sweep_array"), (cli, "_load_target")):
+    for mod, name in ((cli_sweep, "run_sweep"), (cli_sweep, "load_targets"), (cli_sweep, "load_target")):
         monkeypatch.setattr(mod, name, lambda *a, _n=name, **k: calls.append(_n))
     return calls
 

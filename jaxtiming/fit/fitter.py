@@ -26,7 +26,7 @@ from jaxtiming.model.design import residuals_and_design_jit
 from jaxtiming.model.layout import pack
 from jaxtiming.model.timing import residuals_jit
 from jaxtiming.model.validate import check_fit_size
-from jaxtiming.noise import NoiseModel, noise_model_for, resolve_noise
+from jaxtiming.noise import DEFAULT_NMODES, NoiseModel, NoiseSpec, noise_model_for, resolve_noise
 from jaxtiming.pulsar import FITTABLE, is_fittable
 
 __all__ = ["fit", "wls_fit", "gls_fit", "GLS_TOL_SIGMA", "FITTERS"]
@@ -36,7 +36,7 @@ FITTERS = ("wls", "gls")
 
 
 def fit(psr, *, fitter: str = "wls", noise=None, fit=None, iterations: int = 1,
-        tol_sigma: float | None = None) -> FitResult:
+        tol_sigma: float | None = None, nmodes: int = DEFAULT_NMODES) -> FitResult:
     """Fit ``psr`` (a :class:`~jaxtiming.pulsar.Pulsar`) from its parameter values.
 
     Parameters
@@ -48,6 +48,7 @@ def fit(psr, *, fitter: str = "wls", noise=None, fit=None, iterations: int = 1,
         The GLS covariance: a bound :class:`~jaxtiming.noise.NoiseModel`, or a source that
         :func:`jaxtiming.noise.resolve_noise` reads (``None``/``"par"``: the par file's noise keys;
         ``"white"``: the TOA uncertainties; an enterprise JSON or a NANOGrav ``PSR_noise.txt``).
+        The result's ``noise`` names a source given so (``"par"`` for None).
     fit : sequence of str, optional
         The columns (default the pulsar's ``fit_names``).
     iterations : int
@@ -55,6 +56,8 @@ def fit(psr, *, fitter: str = "wls", noise=None, fit=None, iterations: int = 1,
         step is below ``tol_sigma`` of its formal error.
     tol_sigma : float, optional
         The GLS convergence rule (default :data:`GLS_TOL_SIGMA`).
+    nmodes : int
+        Fourier modes of red/DM noise read from a source that names none (``resolve_noise``).
     """
     if fitter not in FITTERS:
         raise JaxtimingError(f"fitter must be one of {', '.join(FITTERS)}, got {fitter!r}")
@@ -64,9 +67,13 @@ def fit(psr, *, fitter: str = "wls", noise=None, fit=None, iterations: int = 1,
         if tol_sigma is not None:
             raise JaxtimingError("tol_sigma= applies to fitter='gls' only")
         return wls_fit(psr, fit=fit, iterations=iterations)
-    nm = noise if isinstance(noise, NoiseModel) else noise_model_for(psr, resolve_noise(noise, psr))
-    return gls_fit(psr, nm, fit=fit, maxiter=iterations,
-                   tol_sigma=GLS_TOL_SIGMA if tol_sigma is None else tol_sigma)
+    if isinstance(noise, NoiseModel):
+        return gls_fit(psr, noise, fit=fit, maxiter=iterations,
+                       tol_sigma=GLS_TOL_SIGMA if tol_sigma is None else tol_sigma)
+    spec = resolve_noise(noise, psr, nmodes=nmodes, option="noise")
+    res = gls_fit(psr, noise_model_for(psr, spec), fit=fit, maxiter=iterations,
+                  tol_sigma=GLS_TOL_SIGMA if tol_sigma is None else tol_sigma)
+    return replace(res, noise=spec.source if isinstance(noise, NoiseSpec) else str(noise or "par"))
 
 
 def wls_fit(psr, *, fit=None, iterations: int = 1) -> FitResult:

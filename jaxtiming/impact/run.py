@@ -19,6 +19,9 @@ __all__ = ["ImpactConfig", "run_impact", "quick_pulsars"]
 
 #: the pulsars of ``--quick``: this many, the smallest tim files of the directory
 QUICK_PULSARS = 3
+#: quadrature bins and Monte-Carlo realisations: the defaults, and those of ``quick``
+N_BINS, QUICK_N_BINS = 100, 25
+REALISATIONS, QUICK_REALISATIONS = 4000, 500
 
 
 @dataclass(frozen=True)
@@ -28,9 +31,12 @@ class ImpactConfig:
     ``spectrum`` any spectrum string (default the NANOGrav 15-year power law ``ng15``, whose
     amplitude and 90 % credible interval are the defaults of ``amplitude`` and
     ``amplitude_range``); ``band`` [Hz] (default Ellis et al. 2012's 1e-9–1e-7 Hz); ``n_bins``
-    quadrature bins of the background's covariance (8 nodes each); ``realisations`` of the
-    Monte-Carlo check at each of the three amplitudes (0: no Monte Carlo); ``sources``
-    plane waves per realisation (Tempo2's GWbkgrd default 1000); ``pulsars`` a subset.
+    quadrature bins of the background's covariance (8 nodes each; default :data:`N_BINS`);
+    ``realisations`` of the Monte-Carlo check at each of the three amplitudes (0: no Monte Carlo;
+    default :data:`REALISATIONS`); ``sources`` plane waves per realisation (Tempo2's GWbkgrd
+    default 1000); ``pulsars`` a subset.  ``quick``: the :data:`QUICK_PULSARS` pulsars with the
+    smallest tim files (unless ``pulsars``), and by default :data:`QUICK_N_BINS` bins and
+    :data:`QUICK_REALISATIONS` realisations.
     """
 
     array: str
@@ -40,8 +46,8 @@ class ImpactConfig:
     amplitude_range: tuple | None = None
     band: tuple = (1e-9, 1e-7)
     pulsar_term: bool = True
-    n_bins: int = 100
-    realisations: int = 4000
+    n_bins: int | None = None
+    realisations: int | None = None
     sources: int = 1000
     seed: int = 0
     pulsars: tuple | None = None
@@ -51,6 +57,11 @@ class ImpactConfig:
 
     def __post_init__(self):
         from jaxtiming.gwb.spectra import as_spectrum
+
+        if self.n_bins is None:
+            object.__setattr__(self, "n_bins", QUICK_N_BINS if self.quick else N_BINS)
+        if self.realisations is None:
+            object.__setattr__(self, "realisations", QUICK_REALISATIONS if self.quick else REALISATIONS)
 
         try:
             spec = as_spectrum(self.spectrum)

@@ -56,6 +56,11 @@ RNG_BLOCK = 50
 INNER_BATCH = 16
 
 
+#: The amplitude grid of ``sweep`` and ``predict`` when none is given (:func:`amplitude_grid`'s
+#: ``LO:HI:N``): 200 log-spaced amplitudes of h_c at 1/yr from 1e-15 to 1e-13.
+DEFAULT_AMPLITUDES = "1e-15:1e-13:200"
+
+
 def amplitude_grid(spec: str) -> tuple:
     """``"LO:HI:N"`` → N log-spaced amplitudes; ``"A1,A2,..."`` → those; a float → one."""
     spec = str(spec).strip()

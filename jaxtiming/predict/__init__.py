@@ -26,7 +26,14 @@ from jaxtiming.predict.basis import (
     gwb_basis,
     gwb_basis_interpolated,
 )
-from jaxtiming.predict.general import FitPrediction, GWBTruth, exact_covariance, fit_factor, predict_fit
+from jaxtiming.predict.general import (
+    FitPrediction,
+    GWBTruth,
+    exact_covariance,
+    fit_factor,
+    predict_fit,
+    predict_fit_from_pulsar,
+)
 from jaxtiming.predict.limits import (
     delta_exceedance_probability,
     delta_probability,
@@ -36,7 +43,8 @@ from jaxtiming.predict.limits import (
 from jaxtiming.predict.transfer import plot_transfer_functions, transfer_functions
 from jaxtiming.predict.wls import predict, predict_from_pulsar
 
-__all__ = ["predict", "predict_from_pulsar", "predict_fit", "fit_factor", "exact_covariance", "GWBTruth",
+__all__ = ["predict", "predict_from_pulsar", "predict_fit", "predict_fit_from_pulsar", "fit_factor",
+           "exact_covariance", "GWBTruth",
            "FitPrediction", "gwb_basis", "gwb_basis_interpolated", "InterpolatedBasis", "INTERP_NODES",
            "INTERP_TOL", "INTERP_CHECK_TOAS", "LOW_RANK_RTOL", "delta_probability", "upper_limit",
            "upper_limit_gradient", "delta_exceedance_probability", "transfer_functions",

@@ -30,8 +30,10 @@ import numpy as np
 
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.fit import fit_covariance, fit_covariance_host, gls_factor, gls_factor_host, wls_factor, wls_factor_host
+from jaxtiming.gwb.spectra import BANDS, as_spectrum
 
-__all__ = ["FITTERS", "GWBTruth", "fit_factor", "exact_covariance", "FitPrediction", "predict_fit"]
+__all__ = ["FITTERS", "GWBTruth", "fit_factor", "exact_covariance", "FitPrediction", "predict_fit",
+           "predict_fit_from_pulsar"]
 
 FITTERS = ("wls", "gls")
 
@@ -148,3 +150,19 @@ def predict_fit(M, noise, gwb: GWBTruth | None, *, names, fitter="wls", gls_gwb=
                          seconds=time.perf_counter() - t0)
 
 
+
+
+def predict_fit_from_pulsar(psr, amplitudes, noise, *, spectrum="powerlaw", band=None, pulsar_term=True,
+                            fitter="wls", gls_gwb=False) -> list:
+    """:func:`predict_fit` for a :class:`~jaxtiming.pulsar.Pulsar` at each of ``amplitudes``: the
+    true covariance is the bound noise model ``noise`` plus the background of ``spectrum`` (a
+    name or :class:`~jaxtiming.gwb.spectra.Spectrum`) in ``band`` [Hz] (default the spectrum's
+    band, else 1e-9–1e-7 Hz), at the pulsar's TDB times; one :class:`FitPrediction` per amplitude."""
+    spec = as_spectrum(spectrum)
+    band = band or spec.band or BANDS["normal"]
+    t = np.asarray(psr.data["dt_hi"]) + np.asarray(psr.data["dt_lo"])
+    M = np.asarray(psr.design_matrix())
+    names = list(psr.fit_names)
+    return [predict_fit(M, noise, GWBTruth.from_times(t, spectrum=spec, amplitude=A, band=band,
+                                                     pulsar_term=pulsar_term),
+                        names=names, fitter=fitter, gls_gwb=gls_gwb) for A in amplitudes]

@@ -1,0 +1,80 @@
+"""``jaxtiming residuals``: one pulsar's pre-fit (and with ``--fit`` post-fit) residuals, weighted
+rms and reduced χ², optionally plotted against MJD and orbital phase; with ``--array DIR`` every
+pulsar of a release loaded and fitted once, as a table."""
+
+from __future__ import annotations
+
+import json
+
+from jaxtiming.cli.common import BUILTIN_HELP, Progress, add_clock, count
+from jaxtiming.errors import JaxtimingError
+from jaxtiming.fit import plot_residuals, residuals_report
+from jaxtiming.release import load_release
+from jaxtiming.simulate import load_target
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub):
+    p = sub.add_parser("residuals", help="pre- and post-fit residuals, weighted rms, reduced chi2, plot "
+                                         "(one pulsar, or a whole release with --array)")
+    p.add_argument("--pulsar", help=BUILTIN_HELP)
+    p.add_argument("--par", help="par file (required without --pulsar or --array)")
+    p.add_argument("--tim", help="tim file (required without --pulsar or --array)")
+    p.add_argument("--array", metavar="DIR",
+                   help="every par/tim pair of DIR (X*.par with X*.tim, X = the name up to its first dot): "
+                        "load, one WLS fit each, print the table")
+    p.add_argument("--noise", metavar="DIR", help="with --array: NANOGrav PSR_noise.txt files (EFAC/EQUAD applied)")
+    p.add_argument("--fit", action="store_true", help="fit the par file's fitted parameters and JUMPs")
+    p.add_argument("--iterations", type=count, default=2, help="Gauss–Newton iterations of the fit")
+    p.add_argument("--no-noise", action="store_true",
+                   help="ignore the par file's T2EFAC/T2EQUAD/TNEF/TNEQ (tim-file errors only)")
+    p.add_argument("-o", "--output", help="residual plot (PNG/PDF): against MJD and orbital phase")
+    p.add_argument("--json", action="store_true")
+    add_clock(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def run(a):
+    if a.array:
+        return _run_array(a)
+    if not (a.pulsar or (a.par and a.tim)):
+        raise JaxtimingError("give --par and --tim, --pulsar NAME, or --array DIR")
+    if a.noise is not None:
+        raise JaxtimingError("--noise DIR applies to --array only")
+    psr, _ = load_target(a.pulsar, a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, noise=not a.no_noise)
+    rep = residuals_report(psr, fit=a.fit, iterations=a.iterations)
+    if a.output:
+        plot_residuals(psr, rep, a.output)
+    if a.json:
+        out = {"ntoa": rep["ntoa"], "prefit": {"wrms_us": rep["prefit"]["wrms_us"]}}
+        if "postfit" in rep:
+            out["postfit"] = {k: rep["postfit"][k] for k in ("wrms_us", "chi2_reduced")}
+        print(json.dumps(out, indent=2))
+        return
+    print(f"PSR {psr.name}: {rep['ntoa']} TOAs; pre-fit wrms {rep['prefit']['wrms_us']:.4f} us")
+    if "postfit" in rep:
+        pf = rep["postfit"]
+        print(f"post-fit wrms {pf['wrms_us']:.4f} us; reduced chi2 {pf['chi2_reduced']:.4f} ({pf['dof']} dof)")
+    if a.output:
+        print(f"wrote {a.output}")
+
+
+def _run_array(a):
+    if a.pulsar or a.par or a.tim or a.output:
+        raise JaxtimingError("--array replaces --par/--tim (and has no plot, -o)")
+    prog = Progress("release")
+    rows = load_release(a.array, noise_dir=a.noise, ephem=a.ephem, clock_dir=a.clock_dir,
+                        progress=lambda i, n, name: prog(i, n))
+    if a.json:
+        print(json.dumps({"pulsars": [r.to_dict() for r in rows]}, indent=1))
+        return
+    print(f"{'pulsar':12s} {'binary':6s} {'NTOA':>6s} {'pre wrms us':>12s} {'post wrms us':>12s} "
+          f"{'chi2r':>7s} {'nfit':>5s} {'s':>5s}  ephemeris / warnings")
+    for r in rows:
+        print(f"{r.pulsar:12s} {r.binary:6s} {r.ntoa:6d} {r.prefit_wrms_us:12.4f} {r.postfit_wrms_us:12.4f} "
+              f"{r.chi2_reduced:7.3f} {r.nfit:5d} {r.seconds:5.1f}  {r.ephem}; {len(r.warnings)} warning(s)")
+    for r in rows:
+        for w in r.warnings:
+            print(f"warning: {r.pulsar}: {w}")
