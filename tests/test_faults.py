@@ -72,7 +72,7 @@ def two(tmp_path_factory):
     return _clean_sweep(tmp_path_factory, "two", 2)
 
 
-def _interrupted(monkeypatch, args, writer="jaxtiming.io.results.write_results"):
+def _interrupted(monkeypatch, args, writer="jaxtiming.montecarlo.run.write_results"):
     """Run the sweep up to its final write and stop there (as a run killed after its last
     task): every checkpoint part is on disk, no results file."""
     class Stop(BaseException):
@@ -184,7 +184,7 @@ def test_array_sweep_damaged_part_recomputed_equals_clean_run(two, tmp_path, mon
     pairs, clean = two
     out = tmp_path / "a.nc"
     args = _sweep_args(pairs, out)
-    _interrupted(monkeypatch, args, writer="jaxtiming.io.array_spec.write_array_results")
+    _interrupted(monkeypatch, args, writer="jaxtiming.montecarlo.run.write_array_results")
     parts = pathlib.Path(str(out) + ".parts")
     bad = sorted(parts.glob("s*.npz"))[0]
     _flip(bad)
