@@ -19,7 +19,7 @@ from jaxtiming.errors import NoiseError
 __all__ = ["draw_noise", "inject_noise", "COMPONENT_IDS"]
 
 #: The fold-in index of each component's random stream.
-COMPONENT_IDS = {"white": 0, "ecorr": 1, "red": 2, "dm": 3, "gw": 4}
+COMPONENT_IDS = {"white": 0, "ecorr": 1, "red": 2, "dm": 3, "gw": 4, "chrom": 5}
 
 
 def draw_noise(key, model, components=None) -> dict:

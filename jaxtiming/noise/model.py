@@ -62,29 +62,38 @@ class WhiteTerm:
 
 @dataclass(frozen=True)
 class PowerLaw:
-    """A power-law Fourier-basis process: log10 A, γ (P ∝ f^−γ), ``nmodes`` modes k/T."""
+    """A power-law Fourier-basis process: log10 A, γ (P ∝ f^−γ), ``nmodes`` modes k/T.
+
+    ``index``: the chromatic index of the basis rows' (1400 MHz/ν)^index scaling; ``None`` is
+    the block's own (red and gw 0, dm 2, chrom 4).
+    """
 
     log10_A: float
     gamma: float
     nmodes: int = DEFAULT_NMODES
     origin: str = ""
+    index: float | None = None
 
     def __post_init__(self):
         if not (np.isfinite(self.log10_A) and np.isfinite(self.gamma)):
             raise NoiseError(f"{self.origin}: power law log10_A={self.log10_A}, gamma={self.gamma} not finite")
         if int(self.nmodes) != self.nmodes or self.nmodes < 1:
             raise NoiseError(f"{self.origin}: number of Fourier modes must be a positive integer, got {self.nmodes}")
+        if self.index is not None and not np.isfinite(self.index):
+            raise NoiseError(f"{self.origin}: chromatic index {self.index} is not finite")
 
 
 @dataclass(frozen=True)
 class NoiseSpec:
-    """The noise of one pulsar as read: white/ECORR terms, red, DM and common (GW) power laws."""
+    """The noise of one pulsar as read: white/ECORR terms, red, DM (ν⁻²), chromatic (``chrom``,
+    ν⁻⁴ unless its ``index`` says otherwise) and common (GW) power laws."""
 
     white: tuple = ()
     red: PowerLaw | None = None
     dm: PowerLaw | None = None
     gw: PowerLaw | None = None
     source: str = ""
+    chrom: PowerLaw | None = None
 
     def replace(self, **kw) -> NoiseSpec:
         from dataclasses import replace
@@ -101,7 +110,7 @@ class NoiseModel:
     sigma_raw_s : (N,) tim-file σ [s]; efac, t2equad_s, tnequad_s : (N,) white terms.
     ecorr_epoch : (N,) int, ECORR epoch of each TOA (−1 none); ecorr_s : (n_epoch,) ECORR [s].
     F : (N, k) Fourier basis (all blocks); phi_s2 : (k,) prior variances [s²].
-    blocks : ((name, start, stop), …) the column range of each GP (``red``, ``dm``, ``gw``).
+    blocks : ((name, start, stop), …) the column range of each GP (``red``, ``dm``, ``chrom``, ``gw``).
     t_s : (N,) times [s] used for the basis; tspan_s : T [s].
     """
 
@@ -161,12 +170,17 @@ class NoiseModel:
         return C
 
 
+#: The chromatic index of each GP block's basis scaling (1400 MHz/ν)^index when its PowerLaw gives none.
+_BLOCK_INDEX = {"red": 0.0, "dm": 2.0, "chrom": 4.0, "gw": 0.0}
+
+
 def _gp_block(name, pl, t, tspan, freq_mhz):
     from jaxtiming.noise.fourier import chromatic_scale, powerlaw_prior, red_noise_basis
 
     F, f = red_noise_basis(t, int(pl.nmodes), tspan, xp=np)
-    if name == "dm":
-        F = F * chromatic_scale(freq_mhz, xp=np)[:, None]
+    index = _BLOCK_INDEX.get(name, 0.0) if pl.index is None else float(pl.index)
+    if index:
+        F = F * chromatic_scale(freq_mhz, index=index, xp=np)[:, None]
     return F, powerlaw_prior(f, 1.0 / tspan, pl.log10_A, pl.gamma, xp=np)
 
 
@@ -202,7 +216,7 @@ def build_noise_model(spec: NoiseSpec, *, t_s, sigma_s, flags, freq_mhz, psr: st
     ecorr_s = np.array([ecorr[j].x * 1e-6 for j in owner], dtype=np.float64)
     T = float(t.max() - t.min()) if tspan_s is None else float(tspan_s)
     Fs, phis, blocks, col = [], [], [], 0
-    for name in ("red", "dm", "gw"):
+    for name in ("red", "dm", "chrom", "gw"):
         pl = getattr(spec, name)
         if pl is None:
             continue
