@@ -4,7 +4,7 @@ wall time in one process and on a Dask LocalCluster, and the speed-up.
 The issue's grid: 65 pulsars (spin + astrometry + DM: 10 fitted parameters each; spans 5/10/15
 yr, cadences 14/28 d, two frequencies an epoch), 50 amplitudes x 1000 realisations of 1000
 sources.  The default is the exact fast path (:mod:`jaxtiming.montecarlo._array_fast`; equal to the direct
-path to 1e-10 of each parameter's spread, tests/test_array.py), which runs the full grid in
+path to 1e-10 of each parameter's spread, tests/montecarlo/test_array.py), which runs the full grid in
 minutes.  ``--path direct`` evaluates every source at every TOA of every pulsar (65 x ~390 TOAs
 x 1000 sources x 50 000 realisations ~ 1.3e12 source-TOA evaluations, hours of CPU): with
 ``--small`` (2 amplitudes x 100 realisations, the issue's per-realisation work) the table

@@ -1,6 +1,6 @@
 """Print, as Markdown, the one-line message of every malformed-command-line case of
-``tests/test_cli_errors.py`` (each run through ``jaxtiming.cli.main``, its stderr captured) and of
-every semantic-validation case of ``tests/test_validation.py`` (the message its test asserts).
+``tests/cli/test_cli_errors.py`` (each run through ``jaxtiming.cli.main``, its stderr captured) and of
+every semantic-validation case of ``tests/model/test_validation.py`` (the message its test asserts).
 
 Run from the repository root::
 
@@ -20,8 +20,10 @@ import warnings
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
-def _module(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "tests" / f"{name}.py")
+def _module(rel):
+    """The test module ``tests/<rel>.py`` (e.g. ``cli/test_cli_errors``), loaded as a plain module."""
+    name = rel.rsplit("/", 1)[-1]
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tests" / f"{rel}.py")
     mod = importlib.util.module_from_spec(spec)
     sys.path.insert(0, str(ROOT / "tests"))
     spec.loader.exec_module(mod)
@@ -31,7 +33,7 @@ def _module(name):
 def cli_rows():
     from jaxtiming.cli import main
 
-    t = _module("test_cli_errors")
+    t = _module("cli/test_cli_errors")
     with tempfile.TemporaryDirectory() as d:
         d = pathlib.Path(d)
         (d / "b.par").write_text(t.PAR_B)
@@ -48,7 +50,7 @@ def cli_rows():
 
 
 def validation_rows():
-    t = _module("test_validation")
+    t = _module("model/test_validation")
     for test in (t.test_parameter_checks, t.test_noise_term_checks):
         mark = next(m for m in test.pytestmark if m.name == "parametrize")
         for case in mark.args[1]:

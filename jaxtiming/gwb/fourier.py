@@ -19,7 +19,7 @@ Frequency grid (``fourier_grid``): n_freqs bins with log-spaced edges from flo t
   band (0.01/T, 1e-7 Hz): with n_freqs = 200 the post-fit mean square and the variance of every
   parameter of a quadratic (offset, F0, F1) and of a quadratic + annual sin/cos design are low
   by <= 0.05 % (n = 100: <= 0.2 %; n = 50: the annual cosine is 23 % low), see
-  tests/test_gwb_fourier.py.
+  tests/gwb/test_gwb_fourier.py.
 - ``sampling='random'``: one frequency per bin and realisation, drawn from the bin's local power
   law P_loc (exact for power laws) with variance s^2(f) = S_loc P(f)/P_loc(f), S_loc = integral
   of P_loc over the bin.  Averaged over the frequency draw the covariance is EXACTLY

@@ -325,7 +325,7 @@ def save_checked_npz(path, arrays: dict, *, fingerprint: str, meta: dict | None 
 #: local header or CRC (BadZipFile), a damaged ``.npy`` header or short data (ValueError,
 #: EOFError, OSError), a damaged compression-method field (NotImplementedError, zlib.error) or
 #: flag bits (RuntimeError: "is encrypted"), a damaged name (KeyError).  Found by flipping every
-#: byte of a part and truncating it at every length (``tests/test_faults.py`` keeps a sample).
+#: byte of a part and truncating it at every length (``tests/montecarlo/test_faults.py`` keeps a sample).
 _UNREADABLE = (zipfile.BadZipFile, zlib.error, ValueError, EOFError, OSError, KeyError, NotImplementedError,
                RuntimeError, OverflowError, SyntaxError)
 

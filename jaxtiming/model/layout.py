@@ -19,7 +19,7 @@ layout that depends only on the binary model and a few size buckets:
   indices of the requested ones.
 
 The values are those of the pulsar's own layout: each change adds exact zeros (x + 0·y = x in
-IEEE arithmetic for finite y) or renames.  ``tests/test_speed.py`` compares residuals and
+IEEE arithmetic for finite y) or renames.  ``tests/model/test_speed.py`` compares residuals and
 design matrices with the unpacked model.  Host-side numpy; the packed arrays are traced.
 """
 

@@ -315,5 +315,5 @@ def residuals(params, data, *, spec: ModelSpec):
 #: :func:`residuals` compiled as one XLA program per (spec, array shapes, parameter names).
 #: Called eagerly, :func:`residuals` dispatches (and, for every new TOA count, compiles) each of
 #: its few hundred operations on its own; the host-side :class:`~jaxtiming.pulsar.Pulsar` uses
-#: this instead.  Same operations, same values (``tests/test_speed.py`` compares them).
+#: this instead.  Same operations, same values (``tests/model/test_speed.py`` compares them).
 residuals_jit = jax.jit(residuals, static_argnames=("spec",))

@@ -16,7 +16,7 @@ linearised fit needs is linear in x_p: the offsets Q_p x_p and χ² = |Y_p x_p|�
 N_c serves every pulsar (set by the largest |τ| of the array: ~ω_h max|τ| + 35 terms, every
 neglected coefficient below 1e-12), so the expansion is exact to the same precision as the
 single-pulsar fast path; the direct path (:func:`jaxtiming.montecarlo._array.array_batch`) is its reference
-(tests/test_array.py).  Cost per realisation: P·K·N_c multiply-adds instead of P·K·N_toa sines.
+(tests/montecarlo/test_array.py).  Cost per realisation: P·K·N_c multiply-adds instead of P·K·N_toa sines.
 
 Layout: ``Q`` (P, npar_max, 2 N_c) and ``Y`` (P, rank_max, 2 N_c), zero-padded (padded rows add
 nothing).  Transforms: the batch function is pure and jit/vmap-safe; the basis is built on the

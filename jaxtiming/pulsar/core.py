@@ -109,7 +109,7 @@ class Pulsar:
 
         ``shared=True`` evaluates it in the layout :meth:`fit` uses
         (:func:`jaxtiming.model.layout.pack`: one compiled program for every pulsar of a binary
-        model and TOA bucket, equal to the pulsar's own to round-off, ``tests/test_speed.py``),
+        model and TOA bucket, equal to the pulsar's own to round-off, ``tests/model/test_speed.py``),
         which is what a loop over a release's pulsars wants."""
         fit = tuple(self.fit_names if fit is None else fit)
         params = self.params if params is None else params

@@ -13,7 +13,7 @@ import pytest
 import jaxtiming  # noqa: F401  (enables float64)
 from jaxtiming.constants import DAY_S
 
-REF = pathlib.Path(__file__).resolve().parent / "data" / "pint_binary"
+REF = pathlib.Path(__file__).resolve().parents[1] / "data" / "pint_binary"   # tests/data/pint_binary
 
 #: The brief's bound for every model against PINT on the same TOAs.  PINT evaluates in 80-bit
 #: longdouble, we in float64 with |t − epoch| ≤ 1e8 s: the orbit count's rounding (1e-16 of

@@ -40,16 +40,15 @@ from __future__ import annotations
 
 import functools
 import os
-import pathlib
 import warnings
 
 import numpy as np
 import pytest
 
-from conftest import DATA
+from conftest import DATA, TEST_DATA
 from jaxtiming.fit import wls_fit
 
-REF = pathlib.Path(__file__).parent / "data" / "pint_release"
+REF = TEST_DATA / "pint_release"
 NG9 = DATA / "NANOGrav_9yv1"
 J1713_DIR = DATA / "J1713+0747_NANOGrav_11yv0_short"
 CLOCK = DATA / "clock"

@@ -7,14 +7,15 @@ import math
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from pint_binary_cases import (
+
+from jaxtiming.constants import DAY_S, DEG_RAD
+
+from .pint_binary_cases import (
     FD_RTOL,
     load_case,
     load_case_pulsar,
     max_fd_error,
 )
-
-from jaxtiming.constants import DAY_S, DEG_RAD
 
 
 def test_bt_circular_orbit_analytic():

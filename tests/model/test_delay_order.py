@@ -11,9 +11,10 @@ import warnings
 import jax
 import numpy as np
 import pytest
-from pint_binary_cases import PINT_TOL_S, REF, load_case, load_case_pulsar, our_binary_delay, residual_difference_s
 
 from conftest import DATA
+
+from .pint_binary_cases import PINT_TOL_S, REF, load_case, load_case_pulsar, our_binary_delay, residual_difference_s
 
 CLOCK = DATA / "clock"
 #: Real-data bounds (PINT vs ours, means removed; DE421 both): the brief's 1 ns rms, 3 ns max.

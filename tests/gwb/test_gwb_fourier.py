@@ -10,7 +10,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy import integrate
-from test_gwb_planewave import (
+
+import jaxtiming  # noqa: F401
+from jaxtiming.constants import F_YR, YEAR_S
+from jaxtiming.gwb import fourier as fo
+from jaxtiming.gwb.spectra import load_models
+
+from .test_gwb_planewave import (
     A15,
     PSR,
     SPEC,
@@ -23,11 +29,6 @@ from test_gwb_planewave import (
     psd,
     times,
 )
-
-import jaxtiming  # noqa: F401
-from jaxtiming.constants import F_YR, YEAR_S
-from jaxtiming.gwb import fourier as fo
-from jaxtiming.gwb.spectra import load_models
 
 
 def simulate(n_real, band, t, *, seed, dirs=None, chunk=4000, **kw):

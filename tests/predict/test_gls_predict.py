@@ -6,7 +6,7 @@ Tolerances
 ``TOL_PSD`` = 1e-12 relative: the power-law forms are the same expression rearranged; double
 rounding of a few powers.  ``TOL_DENSE`` = 1e-8 relative: low-rank/Woodbury algebra against a
 dense solve of a 120-TOA problem (double precision × its condition number, ~1e6, as
-tests/test_gls.py).  Theorem tolerance :func:`_theorem_tol`: with C_fit = C_true, P C Pᵀ = (MᵀC⁻¹M)⁻¹
+tests/fit/test_gls.py).  Theorem tolerance :func:`_theorem_tol`: with C_fit = C_true, P C Pᵀ = (MᵀC⁻¹M)⁻¹
 algebraically; the two sides are different products, so they agree to the first-order error
 of a solve, κ ε (κ the condition number of the fit's correlation matrix, ε the double-precision
 epsilon), floored at ``TOL_THEOREM`` = 1e-6.  B1855+09: κ = 3.1e12 (T0 and OM, degenerate at

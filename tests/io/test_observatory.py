@@ -12,7 +12,7 @@ from jaxtiming.errors import JaxtimingError
 from jaxtiming.io.observatory import SiteTable, UnknownSiteError, get_site, load_sites, read_tempo2_tables
 
 OBS = DATA / "observatory"
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 PACKAGED = ROOT / "jaxtiming" / "data" / "observatories.json"
 
 

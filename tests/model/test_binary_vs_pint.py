@@ -5,7 +5,8 @@ Cases: ELL1 with PB and with FB0–FB2; ELL1H with H3 alone, H3+H4, H3+STIG; BT 
 
 import numpy as np
 import pytest
-from pint_binary_cases import PINT_TOL_S, load_case, load_case_pulsar, our_binary_delay, residual_difference_s
+
+from .pint_binary_cases import PINT_TOL_S, load_case, load_case_pulsar, our_binary_delay, residual_difference_s
 
 #: reference case → the model our reader selects for it
 CASES = {"ell1": "ELL1", "ell1_fb": "ELL1", "ell1h_h3": "ELL1H", "ell1h_h4": "ELL1H", "ell1h_stig": "ELL1H",

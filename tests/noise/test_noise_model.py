@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 TOL_EXACT = 1e-12
-REF = __import__("pathlib").Path(__file__).parent / "data" / "pint_gls"
+REF = __import__("pathlib").Path(__file__).resolve().parents[1] / "data" / "pint_gls"
 
 
 def _bind(spec, n=6, flags=None, t=None, freq=None, **kw):

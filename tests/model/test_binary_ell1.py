@@ -12,7 +12,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from pint_binary_cases import (
+
+from jaxtiming.constants import DAY_S, DEG_RAD
+from jaxtiming.errors import ModelError
+
+from .pint_binary_cases import (
     FD_RTOL,
     PINT_TOL_S,
     load_case,
@@ -20,9 +24,6 @@ from pint_binary_cases import (
     max_fd_error,
     residual_difference_s,
 )
-
-from jaxtiming.constants import DAY_S, DEG_RAD
-from jaxtiming.errors import ModelError
 
 ELL1_CASES = ("ell1", "ell1_fb", "ell1h_h3", "ell1h_h4", "ell1h_stig")
 

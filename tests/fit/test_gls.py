@@ -18,11 +18,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from conftest import TEST_DATA
+
 TOL_DP_SIGMA = 0.01
 TOL_ERR = 0.01
 TOL_CHI2 = 1e-3
 TOL_DENSE = 1e-8
-REF = pathlib.Path(__file__).parent / "data" / "pint_gls"
+REF = TEST_DATA / "pint_gls"
 
 
 def _toy(n=120, seed=3):

@@ -3,14 +3,15 @@ DD, autodiff.  Reference case ``ddh`` (tests/data/pint_binary/): PB = 3.12 d ove
 (≈ 350 orbits), ECC 0.3, OMDOT, PBDOT, A1DOT, GAMMA, H3 1.5 µs, STIG 0.7."""
 
 import numpy as np
-from pint_binary_cases import (
+
+from jaxtiming.constants import T_SUN_S
+
+from .pint_binary_cases import (
     FD_RTOL,
     load_case,
     load_case_pulsar,
     max_fd_error,
 )
-
-from jaxtiming.constants import T_SUN_S
 
 
 def test_ddh_is_dd_with_converted_shapiro_parameters():

@@ -4,7 +4,7 @@ the noise package's, the Monte Carlo against the exact prediction, the CLI and i
 
 Tolerances
 ----------
-``TOL_PATHS`` = 1e-10 of each parameter's spread (as tests/test_sweep.py): the fast path's offsets
+``TOL_PATHS`` = 1e-10 of each parameter's spread (as tests/montecarlo/test_sweep.py): the fast path's offsets
 are (P X) x + P n, the direct path's P (X x + n) with X x evaluated source by source at every TOA;
 the Chebyshev expansion is exact to 1e-14 of its largest term, so the two differ by float64
 rounding of the two orderings summed over ~100 terms and 1000 sources (measured ~1e-12).
@@ -28,7 +28,7 @@ import pytest
 
 import jaxtiming  # noqa: F401
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 J0437_NOISE = ROOT / "benchmarks" / "data" / "J0437-4715_iptadr2_noise.json"
 TOL_PATHS = 1e-10
 TOL_CHI2 = 1e-8

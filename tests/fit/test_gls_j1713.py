@@ -26,7 +26,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-REF = pathlib.Path(__file__).parent / "data" / "pint_gls" / "J1713+0747.npz"
+from conftest import TEST_DATA
+
+REF = TEST_DATA / "pint_gls" / "J1713+0747.npz"
 STEM = "J1713+0747_NANOGrav_11yv0_short"
 
 #: Noise model against PINT's: per-TOA σ and ECORR weights are the same arithmetic on the same
@@ -38,7 +40,7 @@ TOL_RN = 1e-10
 #: (ours by the rule, PINT's to Δχ² < 1e-6), their residuals differ by 0.09 ns rms
 #: (docs/pint.md), and PINT's finite-difference columns carry ~1e-5 relative truncation error.
 TOL_DP_SIGMA = 0.01
-#: Formal errors and χ² against PINT's ``gn_fd`` run (the task's GLS levels of tests/test_gls.py).
+#: Formal errors and χ² against PINT's ``gn_fd`` run (the task's GLS levels of tests/fit/test_gls.py).
 TOL_ERR = 0.01
 TOL_CHI2 = 1e-3
 #: Our FD-check bounds per column (see the test): FD truncation + rounding of PINT's phase.
@@ -275,10 +277,10 @@ def test_iterated_gls_reaches_the_dense_stationary_point():
     """On a nonlinear toy with white + ECORR + red + DM noise: gls_fit(maxiter=20) converges in
     more than one step, and at its values the dense GLS normal equations are satisfied:
     the dense step (MᵀC⁻¹M)⁻¹MᵀC⁻¹r is below 1e-3 σ (the convergence rule's level)."""
-    from test_gls import _toy
-
     from jaxtiming.errors import JaxtimingError
     from jaxtiming.fit import gls_fit
+
+    from .test_gls import _toy
 
     nm, _, rng = _toy()
     t = np.linspace(0.0, 12.0, nm.ntoa)

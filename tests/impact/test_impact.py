@@ -119,9 +119,8 @@ def test_ecliptic_jacobian_is_the_position_angle_rotation(shared_data):
 
 @pytest.fixture(scope="module")
 def quick_report(tmp_path_factory):
-    import os
+    from conftest import SHARED as data
 
-    data = pathlib.Path(os.environ.get("JAXTIMING_SHARED", pathlib.Path(__file__).resolve().parents[2] / "shared"))
     rel = data / "data" / "NANOGrav_9yv1"
     if not rel.is_dir():
         pytest.skip(f"shared data not found at {rel}")
