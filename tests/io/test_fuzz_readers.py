@@ -114,10 +114,17 @@ def _run(reader: str, fn, files: list[pathlib.Path], check, one_line: bool = Fal
 # ---------------------------------------------------------------- seed lines (real files)
 
 def _real_lines(pattern: str, max_lines: int) -> list[list[str]]:
+    """The first ``max_lines`` lines of each shared file: the fixed reader sample for ``"par"``
+    and ``"tim"`` (tests/io/reader_sample.py: the seeds do not change when a data folder is added),
+    else every file matching the glob ``pattern`` under the shared data."""
     from conftest import DATA
 
+    from .reader_sample import PAR_SAMPLE, TIM_SAMPLE, existing
+
+    files = existing({"par": PAR_SAMPLE, "tim": TIM_SAMPLE}[pattern]) if pattern in ("par", "tim") \
+        else sorted(DATA.glob(pattern))
     out = []
-    for f in sorted(DATA.glob(pattern)):
+    for f in files:
         with open(f, encoding="utf-8", errors="replace", newline="") as fh:
             lines = [fh.readline() for _ in range(max_lines)]
         lines = [ln.rstrip("\n") for ln in lines if ln]
@@ -314,7 +321,7 @@ def test_fuzz_clock_file(data, workdir):
 
 def _load_seeds():
     try:
-        return (_real_lines("**/*.par", 400), _real_lines("**/*.tim", 40),
+        return (_real_lines("par", 400), _real_lines("tim", 40),
                 _real_lines("clock/*.clk", 40))
     except Exception:  # no shared data: the tests skip
         return [], [], []

@@ -20,7 +20,10 @@ from jaxtiming.io.par import (
 )
 from jaxtiming.io.tim import read_tim
 
-PARS = sorted(p for p in DATA.rglob("*.par") if "scripts" not in p.parts) if DATA.is_dir() else []
+from .reader_sample import PAR_SAMPLE, every_shared, sample_params
+
+#: the fixed sample read file by file in the default run (tests/io/reader_sample.py says why these)
+PARS = sample_params(PAR_SAMPLE)
 IPTA_J0437 = DATA / "J0437-4715_IPTADR2" / "J0437-4715.IPTADR2.par"
 REL = 1e-15  # float64 round trip: repr() is exact, re-derived epochs differ by <= 1 ulp
 MINIMAL = "PSRJ J0000+0000\nRAJ 01:00:00\nDECJ 10:00:00\nF0 100.0\n"
@@ -41,11 +44,32 @@ def _bad(text, tmp_path, name="bad.par"):
     return exc.value
 
 
-@pytest.mark.parametrize("path", PARS, ids=lambda p: str(p.relative_to(DATA)))
-def test_every_shared_par_parses(path, shared_data):
+def _check_parses(path):
     pf = quiet(read_par, path)
     assert pf.psr and pf.params["F0"] > 0 and pf.units == "TDB" and pf.path == str(path)
     assert pf.coords in ("equatorial", "ecliptic")
+
+
+def _every(check, suffix):
+    """``check`` on every shared file; one failure report naming each file that failed."""
+    failed = []
+    for path in every_shared(suffix):
+        try:
+            check(path)
+        except Exception as e:  # noqa: BLE001 - collected, reported below
+            failed.append(f"{path.relative_to(DATA)}: {type(e).__name__}: {e}")
+    assert not failed, "\n".join(failed)
+
+
+@pytest.mark.parametrize("path", PARS)
+def test_sample_par_parses(path, shared_data):
+    _check_parses(path)
+
+
+@pytest.mark.slow
+def test_every_shared_par_parses(shared_data):
+    """test_sample_par_parses on every shared par file (their number grows with the data)."""
+    _every(_check_parses, "par")
 
 
 def test_j0437_like_values(shared_data):
@@ -266,11 +290,21 @@ def _same(a, b):
     assert [(u.key, u.raw_tokens) for u in a.unused] == [(u.key, u.raw_tokens) for u in b.unused]
 
 
-@pytest.mark.parametrize("path", PARS, ids=lambda p: str(p.relative_to(DATA)))
-def test_round_trip(path, tmp_path, shared_data):
+def _check_round_trip(path, out):
     pf = quiet(read_par, path)
-    write_par(pf, tmp_path / "out.par")
-    _same(pf, quiet(read_par, tmp_path / "out.par"))
+    write_par(pf, out)
+    _same(pf, quiet(read_par, out))
+
+
+@pytest.mark.parametrize("path", PARS)
+def test_round_trip(path, tmp_path, shared_data):
+    _check_round_trip(path, tmp_path / "out.par")
+
+
+@pytest.mark.slow
+def test_every_shared_par_round_trips(tmp_path, shared_data):
+    """test_round_trip on every shared par file."""
+    _every(lambda path: _check_round_trip(path, tmp_path / "out.par"), "par")
 
 
 def test_round_trip_with_new_values(shared_data, tmp_path):

@@ -10,7 +10,10 @@ from conftest import DATA, PINT_REF
 from jaxtiming.errors import ParseError
 from jaxtiming.io.tim import read_tim, write_tim
 
-TIMS = sorted(p for p in DATA.rglob("*.tim") if "scripts" not in p.parts) if DATA.is_dir() else []
+from .reader_sample import TIM_SAMPLE, every_shared, sample_params
+
+#: the fixed sample read file by file in the default run (tests/io/reader_sample.py says why these)
+TIMS = sample_params(TIM_SAMPLE)
 PRINCETON = DATA / "examples_small" / "pint_NGC6440E_princeton" / "NGC6440E.tim"
 LEGACY = DATA / "J0437-4715_IPTADR2" / "tims" / "J0437-4715_ppta_legacy.tim"
 
@@ -33,8 +36,7 @@ def _exact(tim, i):
     return Fraction(int(tim.mjd_int[i])) + Fraction(float(tim.mjd_frac[i]))
 
 
-@pytest.mark.parametrize("path", TIMS, ids=lambda p: str(p.relative_to(DATA)))
-def test_every_shared_tim_parses(path, shared_data):
+def _check_parses(path):
     if path == PRINCETON:
         with pytest.raises(ParseError, match="Princeton/Parkes fixed-column TOA format is "
                            "not supported, convert with tempo2 -gr transform or PINT"):
@@ -49,6 +51,24 @@ def test_every_shared_tim_parses(path, shared_data):
     assert len(t.flags) == n and all(isinstance(f, dict) for f in t.flags)
     assert t.mjd_int.dtype == np.int64 and t.mjd_frac.dtype == np.float64
     assert ((t.mjd_frac >= 0) & (t.mjd_frac < 1)).all() and (t.error_us > 0).all()
+
+
+@pytest.mark.parametrize("path", TIMS)
+def test_sample_tim_parses(path, shared_data):
+    _check_parses(path)
+
+
+@pytest.mark.slow
+def test_every_shared_tim_parses(shared_data):
+    """test_sample_tim_parses on every shared tim file (their number grows with the data); one
+    failure report naming each file that failed."""
+    failed = []
+    for path in every_shared("tim"):
+        try:
+            _check_parses(path)
+        except Exception as e:  # noqa: BLE001 - collected, reported below
+            failed.append(f"{path.relative_to(DATA)}: {type(e).__name__}: {e}")
+    assert not failed, "\n".join(failed)
 
 
 @pytest.mark.parametrize("path, n, lo, hi", [
