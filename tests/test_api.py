@@ -1,12 +1,61 @@
-"""The package-level API: every lazily exported name resolves, also after its module is imported;
-the cache registry empties every cache."""
+"""The package-level API: every exported name is the object of its home module, also after every
+module of the package is imported; the cache registry empties every cache."""
+
+import importlib
+import inspect
+import pkgutil
+import sys
 
 import jaxtiming as jt
 
+#: the names that ``import jaxtiming`` binds eagerly, with their home modules
+_EAGER = {"JaxtimingError": "jaxtiming.errors", "ParseError": "jaxtiming.errors", "ModelError": "jaxtiming.errors",
+          "FitError": "jaxtiming.errors", "DegenerateFitError": "jaxtiming.errors",
+          "clear_caches": "jaxtiming.caches"}
 
-def test_every_exported_name_resolves():
+
+def _import_every_module():
+    """Import every subpackage and module of jaxtiming (imports only: nothing is compiled)."""
+    errors = []
+    names = [m.name for m in pkgutil.walk_packages(jt.__path__, "jaxtiming.", onerror=errors.append)]
+    for name in names:
+        importlib.import_module(name)
+    assert not errors, errors
+    assert {"jaxtiming.fit.fitter", "jaxtiming.predict.wls", "jaxtiming.montecarlo._sweep"} <= set(names)
+    return names
+
+
+def test_every_exported_name_is_its_home_modules_object():
+    """After every module is imported (so that every subpackage has been bound as an attribute of
+    its parent where Python would bind it), each name of ``jaxtiming.__all__`` is the very object
+    of the module ``jaxtiming._LAZY`` (or the eager imports) names as its home, and an exported
+    function or class is the object its defining module (``__module__``) holds under its name."""
+    _import_every_module()
+    assert set(jt.__all__) == set(jt._LAZY) | set(_EAGER) | {"__version__"}
+    assert isinstance(jt.__version__, str) and jt.__version__
     for name in jt.__all__:
-        assert getattr(jt, name) is not None
+        if name == "__version__":
+            continue
+        obj = getattr(jt, name)
+        home = importlib.import_module(jt._LAZY.get(name) or _EAGER[name])
+        assert obj is getattr(home, name), name
+        assert not inspect.ismodule(obj), f"jaxtiming.{name} is a module"
+        if inspect.isfunction(obj) or inspect.isclass(obj):
+            assert getattr(sys.modules[obj.__module__], obj.__name__) is obj, name
+
+
+def test_fit_predict_sweep_are_the_functions_after_every_import():
+    """``jt.fit``, ``jt.predict`` and ``jt.sweep`` are the functions of their defining modules,
+    not the packages of the same name, once every module (those packages included) is imported."""
+    _import_every_module()
+    from jaxtiming.fit.fitter import fit
+    from jaxtiming.montecarlo import sweep
+    from jaxtiming.predict.wls import predict
+
+    assert jt.fit is fit and inspect.isfunction(fit)
+    assert jt.predict is predict and inspect.isfunction(predict)
+    assert jt.sweep is sweep and inspect.isfunction(sweep)
+    assert sys.modules["jaxtiming.fit"].fit is fit and sys.modules["jaxtiming.predict"].predict is predict
 
 
 def test_sweep_is_the_function_after_the_montecarlo_package_is_imported():
@@ -55,11 +104,14 @@ def test_with_jumps_equals_a_pulsar_loaded_with_those_jumps():
     import pytest
 
     from jaxtiming.errors import ModelError
-    from jaxtiming.paper.config import JUMP_STRUCTURES
     from jaxtiming.pulsar import load_pulsar, with_flag_jumps
 
+    def instrument(group):     # RECEIVER_BACKEND -> the backend (cpsr2m/n, CPSR2m/n: one CPSR2)
+        be = group.partition("_")[2].upper()
+        return "CPSR2" if be.startswith("CPSR2") else be
+
     psr = jt.builtin_pulsar("J1713+0747")
-    lab = np.array([JUMP_STRUCTURES["one per instrument"](fl["f"]) for fl in psr.tim.flags])
+    lab = np.array([instrument(fl["f"]) for fl in psr.tim.flags])
     masks = {k: lab == k for k in np.unique(lab)}
     a = psr.with_jumps({**masks, "empty": np.zeros(len(lab), bool)})
     tim2 = dataclasses.replace(psr.tim, flags=tuple({**fl, "inst": k} for fl, k in zip(psr.tim.flags, lab)))
