@@ -145,14 +145,13 @@ def test_upper_limit_gradient_equals_finite_differences(j1713):
     (i.e. the observing density: n times the TOAs scales σ by 1/√n).  The root's tolerance
     (1e-13) over the steps (1e-3) bounds the difference's error by ~1e-10; bound 1e-6 relative."""
     from jaxtiming.gwb.spectra import as_spectrum
-    from jaxtiming.paper.config import VLBI_PARALLAX
     from jaxtiming.predict import delta_probability, upper_limit, upper_limit_gradient
 
     M = jnp.asarray(j1713.design_matrix())
     t = j1713.data["dt_hi"] + j1713.data["dt_lo"]
     sig = j1713.sigma_s
     j = list(j1713.fit_names).index("PX")
-    v, up, lo = VLBI_PARALLAX["J1713+0747"]
+    v, lo = 0.95, 0.05       # a VLBI-like parallax of J1713+0747 and its lower error [mas]
     mu, sref = v - float(j1713.params["PX"]), lo
     base = as_spectrum("powerlaw")
 
