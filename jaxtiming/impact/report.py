@@ -309,8 +309,9 @@ def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_gri
 
 
 def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary, timing, figures,
-                 members=None) -> None:
-    """``OUT/README.md``: what was done, the headline findings, the understated parameters."""
+                 members=None, sections=()) -> None:
+    """``OUT/README.md``: what was done, the headline findings, the understated parameters;
+    ``sections`` further Markdown lines (the VLBI comparison), before the list of files."""
     n_par = len(rows)
     under = sorted((r for r in rows if r["understated"] is not None and r["understated"] > UNDERSTATED),
                    key=lambda r: -r["understated"])
@@ -367,6 +368,7 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
                          f"{(r['p_exceed_1sigma'] or 0):.2f} | {r['ratio_wls']:.2f} | {r['ratio_gls']:.2f} |")
     else:
         lines.append("None.")
+    lines += list(sections)
     lines += ["", "## Files", "",
               "* `summary.json` — everything below, per pulsar and parameter (par-file units), the Monte-Carlo "
               "comparisons, correlations, timing and configuration;",

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.impact.vlbi import read_vlbi, vlbi_report
 
 __all__ = ["ImpactConfig", "run_impact", "quick_pulsars"]
 
@@ -30,7 +31,9 @@ class ImpactConfig:
     ``amplitude_range``); ``band`` [Hz] (default Ellis et al. 2012's 1e-9–1e-7 Hz); ``n_bins``
     quadrature bins of the background's covariance (8 nodes each); ``realisations`` of the
     Monte-Carlo check at each of the three amplitudes (0: no Monte Carlo); ``sources``
-    plane waves per realisation (Tempo2's GWbkgrd default 1000); ``pulsars`` a subset.
+    plane waves per realisation (Tempo2's GWbkgrd default 1000); ``pulsars`` a subset;
+    ``vlbi`` a VLBI parallax table (:func:`jaxtiming.io.vlbi.read_vlbi`; the report's timing
+    against VLBI section, :mod:`jaxtiming.impact.vlbi`).
     """
 
     array: str
@@ -48,6 +51,7 @@ class ImpactConfig:
     ephem: str | None = None
     clock_dir: str | None = None
     quick: bool = False
+    vlbi: str | None = None
 
     def __post_init__(self):
         from jaxtiming.gwb.spectra import as_spectrum
@@ -70,6 +74,8 @@ class ImpactConfig:
         object.__setattr__(self, "amplitude_range", tuple(float(b) for b in self.amplitude_range))
         if self.pulsars is not None:
             object.__setattr__(self, "pulsars", tuple(self.pulsars))
+        if self.vlbi is not None:
+            object.__setattr__(self, "vlbi", str(self.vlbi))
         lo, hi = self.amplitude_range
         if not (math.isfinite(self.amplitude) and 0 < lo <= self.amplitude <= hi and math.isfinite(hi)):
             raise JaxtimingError(f"impact: need 0 < range low <= amplitude <= range high, got {lo}, "
@@ -136,6 +142,7 @@ def _run(cfg, out, log):
 
     t_all = time.perf_counter()
     timing = {}
+    vlbi_table = read_vlbi(cfg.vlbi) if cfg.vlbi is not None else None      # before any compute
     pulsars = cfg.pulsars if cfg.pulsars is not None else (quick_pulsars(cfg.array) if cfg.quick else None)
     t0 = time.perf_counter()
     members = load_array(cfg.array, noise_dir=cfg.noise_dir, ephem=cfg.ephem, clock_dir=cfg.clock_dir,
@@ -171,6 +178,13 @@ def _run(cfg, out, log):
     write_csv(out / "groups.csv", groups)
     write_csv(out / "mc_comparisons.csv", comps)
     write_csv(out / "correlation_pairs.csv", corr["pairs"])
+    vlbi, vlbi_lines = None, []
+    if vlbi_table is not None:
+        vlbi, vlbi_lines, vlbi_files = vlbi_report(out, impacts, vlbi_table, source=cfg.vlbi,
+                                                   amplitude=cfg.amplitude, interval=cfg.amplitude_range)
+        figures += vlbi_files
+        log(f"VLBI parallaxes: {len(vlbi['pulsars'])} pulsar(s) matched, {len(vlbi['skipped'])} row(s) skipped"
+            + (f"; joint 95 % upper limit {vlbi['joint']['upper_limit_95']:.3g}" if vlbi["joint"] else ""))
     timing["report_s"] = time.perf_counter() - t0
     timing["total_s"] = time.perf_counter() - t_all
     config = {**asdict(cfg), "pulsars": [m.name for m in members], "origin_mjd": origin,
@@ -186,13 +200,14 @@ def _run(cfg, out, log):
         "noise": {m.name: {"source": m.noise_source, "components": list(m.noise.components())} for m in members},
         "warnings": {m.name: list(m.warnings) for m in members if m.warnings},
         "figures": figures,
+        **({"vlbi": vlbi} if vlbi is not None else {}),
         "timing_s": {**timing, "per_pulsar": {
             p.name: {"load_s": m.seconds, **{f"{k}_s": v for k, v in p.seconds.items()}}
             for m, p in zip(members, impacts)}},
     }
     write_summary(out, summary)
     write_readme(out, config=config, impacts=impacts, rows=rows, groups=groups, mc_summary=mc_summary,
-                 corr_summary=corr["summary"], timing=timing, figures=figures)
+                 corr_summary=corr["summary"], timing=timing, figures=figures, sections=vlbi_lines)
     log(f"wrote {out}/README.md, summary.json, {len(figures)} figure files, 4 CSV tables "
         f"({timing['total_s']:.1f} s)")
     return summary

@@ -1,0 +1,385 @@
+"""The paper's Table 3 for a whole array: timing parallaxes against VLBI ones, under the background.
+
+Ellis, McLaughlin & Verbiest (2012, Sect. 4.3) bound the background from one pulsar whose timing
+parallax π_T disagrees with its VLBI parallax π_V: the background spreads the fitted parallax, and
+an amplitude large enough makes a disagreement like the one seen likely.  Here that is done for
+every pulsar of a release with a VLBI parallax (:func:`jaxtiming.io.vlbi.read_vlbi`), from the
+release's exact prediction (:mod:`jaxtiming.impact.predict`), and once more jointly.
+
+Per pulsar (parallaxes in mas; the VLBI error σ_V is the one on the side of the timing value,
+:meth:`~jaxtiming.io.vlbi.VlbiParallax.error_towards`, as the paper does):
+
+* ``px_gwb_spread`` s(A) — the standard deviation of the offset the background induces in the
+  published (GLS) fit's PX at the report's amplitude A (``_lo``/``_hi``: at the ends of its
+  interval); s(A)² = A² s₁², s₁² the predicted variance per unit amplitude² (a fixed spectral shape);
+* ``delta_without`` = (π_T − π_V)/√(σ_T² + σ_V²), ``delta_with`` = (π_T − π_V)/√(σ_T² + σ_V² + s(A)²),
+  σ_T the published uncertainty (signed differences in units of the combined error, in quadrature);
+* ``limit_95_wls``/``limit_95_gls`` — the paper's own rule (:func:`pulsar_limit`): the fitted PX
+  ~ N(π_T, σ_f² + A² s₁²) with σ_f the fit's formal error and the truth the published value; the
+  limit is the smallest A where P(Δ > 2) reaches 95 %, Δ = |π_V − π_fit|/(σ_V + σ_f) (errors summed,
+  as the paper; :func:`jaxtiming.predict.delta_exceedance_probability` is the same formula).
+  0.0: the rule is met already at A = 0 (the difference alone is beyond 2 summed errors);
+  None: never reached below 1e-8.
+
+Jointly (:func:`joint_limit`): the differences d_i = π_T,i − π_V,i are independent,
+d_i ~ N(0, σ_T,i² + σ_V,i² + A² s₁,i²) (GLS fit) — the background's common (earth) term correlates
+the pulsars' parallax offsets through Hellings–Downs, which this ignores; the parallax responds to
+the background at 1/yr, where its spread is small against the errors, so the correlated part is a
+small fraction of a small term.  The log-likelihood of A is exact; the posterior under a prior
+uniform in A on [0, ``a_max``] (1e-11) is integrated by composite Gauss–Legendre quadrature
+(:data:`GL_NODES` nodes per panel; one linear panel [0, a₀] with a₀ = 1e-4 of the smallest scale
+√((σ_T² + σ_V²)/s₁²), then :data:`PANELS_PER_DECADE` panels per decade in ln A up to ``a_max``),
+and its error is bounded by the difference from the rule with half the nodes (``quadrature_error``,
+in posterior probability).  The 95 % upper limit is the posterior's 95 % quantile (bisection
+inside its panel, 60 steps), ``ng15_percentile`` the posterior CDF at the report's amplitude, and
+``likelihood_ratio`` = L(A)/L(0) how much the parallaxes alone favour (> 1) or disfavour (< 1)
+that amplitude over none.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+import warnings
+
+import numpy as np
+from scipy.optimize import brentq
+from scipy.special import erfc
+
+from jaxtiming.impact.report import write_csv
+from jaxtiming.io.output import atomic_write
+from jaxtiming.io.vlbi import read_vlbi
+
+__all__ = ["delta_probability", "pulsar_limit", "pulsar_rows", "log_likelihood", "joint_limit",
+           "vlbi_report", "read_vlbi", "GL_NODES", "PANELS_PER_DECADE", "A_MAX", "VLBI_CSV"]
+
+#: Gauss–Legendre nodes per quadrature panel, and panels per decade of amplitude
+GL_NODES = 20
+PANELS_PER_DECADE = 4
+#: the upper end of the uniform prior on A
+A_MAX = 1e-11
+#: where the report writes the per-pulsar table
+VLBI_CSV = "vlbi_parallaxes.csv"
+#: the per-pulsar limit's search range in A
+LIMIT_RANGE = (1e-20, 1e-8)
+
+
+# --------------------------------------------------------------------------- one pulsar
+
+def delta_probability(amplitude, px_timing, sigma_f, s1, px_vlbi, sigma_vlbi, threshold=2.0):
+    """P(Δ > threshold), Δ = |π_V − π_fit|/(σ_V + σ_f), π_fit ~ N(π_T, σ_f² + A² s₁²) (numpy)."""
+    A = np.asarray(amplitude, dtype=float)
+    s = np.sqrt(sigma_f**2 + (A * s1) ** 2)
+    c = threshold * (sigma_vlbi + sigma_f)
+    mu = px_vlbi - px_timing
+    z = math.sqrt(2.0) * s
+    return 0.5 * erfc((c - mu) / z) + 0.5 * erfc((c + mu) / z)
+
+
+def pulsar_limit(px_timing, sigma_f, s1, px_vlbi, err_plus, err_minus, *, level=0.95, threshold=2.0,
+                 lo=LIMIT_RANGE[0], hi=LIMIT_RANGE[1]):
+    """The paper's per-pulsar limit from plain numbers: π_T (the truth), σ_f (the fit's formal
+    error), s₁ (the background's PX spread per unit amplitude), π_V and its two errors (σ_V the one
+    on π_T's side) — all in the same unit.  The first A in [lo, hi] where P(Δ > threshold) reaches
+    ``level`` (a 801-point scan in ln A, then Brent's method to 1e-12 in ln A); 0.0 when it is
+    reached at ``lo`` already, None when never."""
+    if not (s1 > 0 and sigma_f > 0):
+        return None
+    sv = err_plus if px_timing > px_vlbi else err_minus
+
+    def f(la):
+        return float(delta_probability(math.exp(la), px_timing, sigma_f, s1, px_vlbi, sv, threshold)) - level
+
+    x = np.linspace(math.log(lo), math.log(hi), 801)
+    p = delta_probability(np.exp(x), px_timing, sigma_f, s1, px_vlbi, sv, threshold) - level
+    idx = np.flatnonzero(p >= 0)
+    if idx.size == 0:
+        return None
+    i = int(idx[0])
+    if i == 0:
+        return 0.0
+    return float(math.exp(brentq(f, x[i - 1], x[i], xtol=1e-12, rtol=1e-14)))
+
+
+def _f(x):
+    return None if x is None or not math.isfinite(float(x)) else float(x)
+
+
+def pulsar_rows(impacts, table, *, amplitude, interval, source=""):
+    """(rows, skipped): one row per release pulsar with a VLBI parallax and a fitted, published
+    PX (module notes); ``skipped`` {pulsar: reason} for the VLBI rows that are not used (not in the
+    release, PX not fitted or not published), with one warning naming them all."""
+    by_name = {p.name: p for p in impacts}
+    rows, skipped = [], {}
+    lo, hi = interval
+    for name, v in table.items():
+        p = by_name.get(name)
+        where = f"line {v.line}" if v.line is not None else "row"
+        if p is None:
+            skipped[name] = f"not in the release ({source} {where})".replace("( ", "(")
+            continue
+        if "PX" not in p.names:
+            skipped[name] = f"PX not fitted in the release ({source} {where})".replace("( ", "(")
+            continue
+        j = p.names.index("PX")
+        pt, pe = float(p.published_value[j]), float(p.published_error[j])
+        if not (math.isfinite(pt) and math.isfinite(pe) and pe > 0):
+            skipped[name] = f"the par file has no PX with an uncertainty ({source} {where})".replace("( ", "(")
+            continue
+        sv = v.error_towards(pt)
+        s1 = {f: math.sqrt(float(p.gwb_var(f, 1.0)[j])) for f in ("wls", "gls")}
+        fe = {f: float(p.formal_error[f][j]) for f in ("wls", "gls")}
+        d = pt - v.px_mas
+        base = pe**2 + sv**2
+        rows.append({
+            "pulsar": name, "px_timing": pt, "px_timing_err": pe, "px_formal_err_gls": fe["gls"],
+            "px_formal_err_wls": fe["wls"], "px_vlbi": v.px_mas, "px_vlbi_err_plus": v.err_plus_mas,
+            "px_vlbi_err_minus": v.err_minus_mas, "px_vlbi_err_used": sv,
+            "px_gwb_spread": amplitude * s1["gls"], "px_gwb_spread_lo": lo * s1["gls"],
+            "px_gwb_spread_hi": hi * s1["gls"], "px_gwb_spread_wls": amplitude * s1["wls"],
+            "px_gwb_spread_per_amplitude": s1["gls"],
+            "delta_without": d / math.sqrt(base), "delta_with": d / math.sqrt(base + (amplitude * s1["gls"]) ** 2),
+            "delta_with_lo": d / math.sqrt(base + (lo * s1["gls"]) ** 2),
+            "delta_with_hi": d / math.sqrt(base + (hi * s1["gls"]) ** 2),
+            **{f"limit_95_{f}": _f(pulsar_limit(pt, fe[f], s1[f], v.px_mas, v.err_plus_mas, v.err_minus_mas))
+               for f in ("wls", "gls")},
+            "vlbi_source": v.source,
+        })
+    if skipped:
+        warnings.warn(f"{source or 'VLBI table'}: {len(skipped)} VLBI row(s) skipped: "
+                      + "; ".join(f"{k} ({r})" for k, r in skipped.items()), UserWarning, stacklevel=2)
+    return rows, skipped
+
+
+# --------------------------------------------------------------------------- jointly
+
+def log_likelihood(amplitudes, d, var0, g):
+    """ln L(A) of independent d_i ~ N(0, var0_i + A² g_i), exact; ``amplitudes`` (..., M) and ``d``
+    (..., N) broadcast over the leading axes (a batch of trials), ``var0``/``g`` (N,).  Returns (..., M)."""
+    A = np.asarray(amplitudes, dtype=float)[..., None]
+    d = np.asarray(d, dtype=float)[..., None, :]
+    v = np.asarray(var0, dtype=float) + A**2 * np.asarray(g, dtype=float)
+    return -0.5 * np.sum(d**2 / v + np.log(2.0 * math.pi * v), axis=-1)
+
+
+class _Panels:
+    """The composite Gauss–Legendre rule of the module notes for one (var0, g)."""
+
+    def __init__(self, var0, g, a_max, n):
+        scales = np.sqrt(var0[g > 0] / g[g > 0])
+        a0 = min(1e-4 * float(scales.min()) if scales.size else a_max * 1e-6, a_max * 1e-6)
+        k = max(1, math.ceil(PANELS_PER_DECADE * math.log10(a_max / a0)))
+        self.edges = np.concatenate([[0.0], np.geomspace(a0, a_max, k + 1)])
+        self.log = np.arange(k + 1) > 0                   # panel 0 linear in A, the others in ln A
+        self.n = n
+
+    def nodes(self, left, right, log, n=None):
+        """(A, weight) of the rule over [left, right] (arrays broadcast; nodes on a new last axis),
+        the weight holding dA (A d ln A on log panels)."""
+        x, w = np.polynomial.legendre.leggauss(n or self.n)
+        left, right, log = (np.asarray(a)[..., None] for a in (left, right, log))
+        a = np.where(log, np.log(np.where(log, left, 1.0)), left)
+        b = np.where(log, np.log(np.where(log, right, 1.0)), right)
+        t = 0.5 * (a + b) + 0.5 * (b - a) * x
+        A = np.where(log, np.exp(t), t)
+        return A, 0.5 * (b - a) * w * np.where(log, A, 1.0)
+
+
+def joint_limit(d, var0, g, *, level=0.95, at=(), a_max=A_MAX, nodes=GL_NODES):
+    """The joint statement for one set of differences ``d`` (N,) or a batch (T, N), with
+    var0 = σ_T² + σ_V² and g = s₁² (N,): a dict of arrays over the batch (scalars for one set):
+    ``upper_limit`` (the posterior's ``level`` quantile), ``cdf`` (len(at), ...) the posterior CDF at
+    the amplitudes ``at``, ``quadrature_error`` (bound on the CDF's error, module notes) and
+    ``upper_limit_error`` (that bound over the posterior density at the limit)."""
+    var0, g = np.asarray(var0, dtype=float), np.asarray(g, dtype=float)
+    d = np.asarray(d, dtype=float)
+    one = d.ndim == 1
+    d = np.atleast_2d(d)                                               # (T, N)
+    T = d.shape[0]
+    pan = _Panels(var0, g, a_max, nodes)
+    left, right = pan.edges[:-1], pan.edges[1:]
+    sums = {}
+    for n in (nodes, nodes // 2):
+        A, w = pan.nodes(left, right, pan.log, n)                      # (P, n)
+        ll = log_likelihood(A.reshape(-1), d, var0, g)                 # (T, P·n)
+        sums[n] = (ll, w)
+    ll, w = sums[nodes]
+    lmax = ll.max(axis=1, keepdims=True)                               # the same shift for both rules
+    parts = {n: np.sum((np.exp(s[0] - lmax) * s[1].reshape(-1)).reshape(T, -1, n), axis=2)
+             for n, s in sums.items()}                                 # (T, P) per rule
+    Z = parts[nodes].sum(axis=1)
+    C = np.cumsum(parts[nodes], axis=1) / Z[:, None]
+    C2 = np.cumsum(parts[nodes // 2], axis=1) / Z[:, None]
+    qerr = np.max(np.abs(C - C2), axis=1)
+
+    def partial(k, upto):
+        """∫ from panel k's left edge to ``upto`` (T,) of the shifted likelihood, over Z."""
+        A, wt = pan.nodes(left[k], upto, pan.log[k])
+        return np.sum(np.exp(log_likelihood(A, d, var0, g) - lmax) * wt, axis=1) / Z
+
+    before = np.concatenate([np.zeros((T, 1)), C[:, :-1]], axis=1)
+    k = np.minimum(np.argmax(C >= level, axis=1), C.shape[1] - 1)     # the panel of the quantile
+    need = level - before[np.arange(T), k]
+    a, b = left[k].copy(), right[k].copy()
+    lg = pan.log[k]
+    for _ in range(60):                                                # bisection (in ln A on log panels)
+        m = np.where(lg, np.sqrt(np.where(lg, a * b, 1.0)), 0.5 * (a + b))
+        hi_side = partial(k, m) >= need
+        b, a = np.where(hi_side, m, b), np.where(hi_side, a, m)
+    ul = 0.5 * (a + b)
+    dens = np.exp(log_likelihood(ul[:, None], d, var0, g)[:, 0] - lmax[:, 0]) / Z
+    cdf = []
+    for x in np.atleast_1d(np.asarray(at, dtype=float)):
+        if x <= 0:
+            cdf.append(np.zeros(T))
+        elif x >= a_max:
+            cdf.append(np.ones(T))
+        else:
+            kx = int(np.searchsorted(pan.edges, x, side="right") - 1)
+            cdf.append(before[:, kx] + partial(np.full(T, kx), np.full(T, x)))
+    out = {"upper_limit": ul, "cdf": np.array(cdf).reshape(-1, T), "quadrature_error": qerr,
+           "upper_limit_error": qerr / dens}
+    if one:
+        out = {k_: (v[..., 0] if v.ndim else v) for k_, v in out.items()}
+        out = {k_: (float(v) if np.ndim(v) == 0 else v) for k_, v in out.items()}
+    return out
+
+
+def joint_summary(rows, *, amplitude, interval, a_max=A_MAX, grid=None):
+    """``vlbi.joint`` of the summary from the per-pulsar rows (GLS fit: the published one)."""
+    d = np.array([r["px_timing"] - r["px_vlbi"] for r in rows])
+    var0 = np.array([r["px_timing_err"] ** 2 + r["px_vlbi_err_used"] ** 2 for r in rows])
+    g = np.array([r["px_gwb_spread_per_amplitude"] ** 2 for r in rows])
+    amps = np.concatenate([[0.0], np.geomspace(1e-17, a_max, 151)]) if grid is None else np.asarray(grid)
+    ll = log_likelihood(amps, d, var0, g)
+    res = joint_limit(d, var0, g, at=(amplitude, *interval), a_max=a_max)
+    l0 = float(log_likelihood([0.0], d, var0, g)[0])
+    la = float(log_likelihood([amplitude], d, var0, g)[0])
+    i = int(np.argmax(ll))
+    return {"pulsars": [r["pulsar"] for r in rows], "amplitudes": amps.tolist(), "log_likelihood": ll.tolist(),
+            "upper_limit_95": res["upper_limit"], "ng15_percentile": float(res["cdf"][0]),
+            "cdf_interval": [float(res["cdf"][1]), float(res["cdf"][2])],
+            "amplitude": float(amplitude), "interval": list(map(float, interval)),
+            "log_likelihood_ratio": la - l0, "likelihood_ratio": math.exp(la - l0),
+            "max_likelihood_amplitude_on_grid": float(amps[i]),
+            "quadrature_error": res["quadrature_error"], "upper_limit_error": res["upper_limit_error"],
+            "prior": f"uniform in A on [0, {a_max:g}]", "consistent": bool(res["cdf"][0] < 0.95)}
+
+
+# --------------------------------------------------------------------------- report
+
+def _save(fig, out, stem):
+    paths = []
+    for ext in ("png", "pdf"):
+        p = pathlib.Path(out) / f"{stem}.{ext}"
+        atomic_write(p, lambda tmp: fig.savefig(tmp, format=ext, dpi=150 if ext == "png" else None,
+                                                 bbox_inches="tight"))
+        paths.append(p.name)
+    return paths
+
+
+def make_figure(out, rows, joint, *, amplitude, interval):
+    """``vlbi_parallax.png/.pdf``: the per-pulsar differences against the predicted spread, and
+    the joint profile likelihood."""
+    import matplotlib  # lazy: matplotlib only when a report draws its figures (import cost)
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # lazy: as above
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11.5, 4.6), layout="constrained")
+    s = np.array([r["px_gwb_spread"] for r in rows])
+    xerr = np.array([[r["px_gwb_spread"] - r["px_gwb_spread_lo"] for r in rows],
+                     [r["px_gwb_spread_hi"] - r["px_gwb_spread"] for r in rows]])
+    dw = np.array([r["delta_without"] for r in rows])
+    dg = np.array([r["delta_with"] for r in rows])
+    a1.axhspan(-2, 2, color="0.92", zorder=0)
+    for y in (-2, 2):
+        a1.axhline(y, color="0.6", lw=0.8, ls="--")
+    a1.axhline(0, color="0.6", lw=0.5)
+    a1.vlines(s, dw, dg, color="0.5", lw=0.8)
+    a1.plot(s, dw, "o", mfc="none", mec="C0", ms=7, label="without the background")
+    a1.errorbar(s, dg, xerr=xerr, fmt="o", color="C3", ms=4, lw=0.8,
+                label=f"with its spread at A = {amplitude:.2g} (bar: {interval[0]:.2g}–{interval[1]:.2g})")
+    for r, x, y in zip(rows, s, dw):
+        a1.annotate(r["pulsar"], (x, y), xytext=(4, 3), textcoords="offset points", fontsize=7)
+    a1.set_xscale("log")
+    a1.set_xlabel("predicted background spread of the timing parallax (GLS fit) [mas]")
+    a1.set_ylabel("(π_timing − π_VLBI) / combined σ")
+    a1.set_title("Per pulsar: timing − VLBI parallax", fontsize=10)
+    a1.legend(fontsize=7, loc="best")
+
+    A = np.asarray(joint["amplitudes"])
+    ll = np.asarray(joint["log_likelihood"])
+    pos = A > 0
+    l0 = ll[~pos][0] if (~pos).any() else ll[0]
+    a2.plot(A[pos], ll[pos] - l0, color="k", lw=1.5, label="ln L(A) − ln L(0)")
+    a2.axvspan(*interval, color="C0", alpha=0.2, label="NANOGrav 15-yr 90 %")
+    a2.axvline(amplitude, color="C0", lw=1.2, label=f"A = {amplitude:.2g} (CDF {joint['ng15_percentile']:.2f})")
+    a2.axvline(joint["upper_limit_95"], color="C3", ls="--", lw=1.2,
+               label=f"95 % upper limit {joint['upper_limit_95']:.2g}")
+    a2.axhline(0, color="0.7", lw=0.5)
+    a2.set_xscale("log")
+    a2.set_xlabel("background amplitude A")
+    a2.set_ylabel("ln L(A) − ln L(0)")
+    lo_y = max(float(np.min(ll[pos] - l0)), -30.0)
+    a2.set_ylim(lo_y, max(1.0, float(np.max(ll[pos] - l0)) + 0.5))
+    a2.set_title(f"Jointly, {len(rows)} pulsars (prior uniform in A)", fontsize=10)
+    a2.legend(fontsize=7, loc="lower left")
+    files = _save(fig, out, "vlbi_parallax")
+    plt.close(fig)
+    return files
+
+
+def _g(x, fmt=".3g"):
+    return "—" if x is None else format(x, fmt)
+
+
+def readme_lines(rows, skipped, joint, *, source, amplitude):
+    """The README section."""
+    lines = ["", "## Timing against VLBI parallaxes (Ellis et al. 2012, Table 3, for the array)", "",
+             f"VLBI parallaxes from `{source}`: {len(rows)} pulsar(s) of the release matched. Per pulsar: the "
+             "published timing PX ± its uncertainty, the VLBI PX (+/− errors; the one on the timing side is used), "
+             f"the background's spread s of the published (GLS) fit's PX at A = {amplitude:.2g}, the signed "
+             "difference timing − VLBI over the combined error in quadrature without and with s, and the paper's "
+             "own per-pulsar 95 % limit (P(Δ > 2) = 95 %, Δ = |π_V − π_fit| / (σ_V + σ_f), the truth the published "
+             "value) for the WLS and the GLS fit. Parallaxes in mas.", "",
+             "| pulsar | timing PX | VLBI PX | GWB spread | Δ without | Δ with | limit WLS | limit GLS |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['pulsar']} | {r['px_timing']:.3f} ± {r['px_timing_err']:.3f} | {r['px_vlbi']:.3f} "
+                     f"+{r['px_vlbi_err_plus']:.3f}/−{r['px_vlbi_err_minus']:.3f} | {r['px_gwb_spread']:.2g} | "
+                     f"{r['delta_without']:+.2f} | {r['delta_with']:+.2f} | {_g(r['limit_95_wls'], '.2g')} | "
+                     f"{_g(r['limit_95_gls'], '.2g')} |")
+    if skipped:
+        lines += ["", "Skipped VLBI rows: " + "; ".join(f"{k} — {v}" for k, v in skipped.items()) + "."]
+    if joint is not None:
+        verdict = ("consistent with" if joint["consistent"] else "in tension with")
+        ci = joint["cdf_interval"]
+        ratio = max(r["px_gwb_spread"] / math.hypot(r["px_timing_err"], r["px_vlbi_err_used"]) for r in rows)
+        lines += ["", f"**Jointly** (independent Gaussian differences, prior uniform in A on [0, {A_MAX:g}]): 95 % "
+                  f"upper limit A < {joint['upper_limit_95']:.3g} (quadrature error "
+                  f"{joint['upper_limit_error']:.1g}); A = {amplitude:.2g} lies at the "
+                  f"{100 * joint['ng15_percentile']:.1f} % point of the posterior (its 90 % interval at "
+                  f"{100 * ci[0]:.1f}–{100 * ci[1]:.1f} %), and L({amplitude:.2g}) / L(0) = "
+                  f"{joint['likelihood_ratio']:.4f}: the parallaxes alone are {verdict} the measured background "
+                  f"(at that amplitude the largest spread over a pulsar's combined error is {ratio:.2g}).",
+                  "", "![timing against VLBI parallaxes](vlbi_parallax.png)",
+                  "", f"Table: `{VLBI_CSV}`."]
+    return lines
+
+
+def vlbi_report(out, impacts, table, *, source, amplitude, interval, a_max=A_MAX):
+    """The report's VLBI part: returns (summary dict for ``summary.json['vlbi']``, README lines,
+    figure file names); writes ``OUT/vlbi_parallaxes.csv`` and the figure."""
+    rows, skipped = pulsar_rows(impacts, table, amplitude=amplitude, interval=interval, source=source)
+    joint = joint_summary(rows, amplitude=amplitude, interval=interval, a_max=a_max) if rows else None
+    write_csv(pathlib.Path(out) / VLBI_CSV, rows)
+    files = make_figure(out, rows, joint, amplitude=amplitude, interval=interval) if rows else []
+    keys = ("px_timing", "px_timing_err", "px_vlbi", "px_vlbi_err_plus", "px_vlbi_err_minus", "px_gwb_spread",
+            "delta_without", "delta_with", "limit_95_wls", "limit_95_gls")
+    summary = {"source": str(source), "unit": "mas",
+               "pulsars": {r["pulsar"]: {**{k: r[k] for k in keys},
+                                         **{k: v for k, v in r.items() if k not in keys and k != "pulsar"}}
+                           for r in rows},
+               "skipped": skipped, "joint": joint}
+    return summary, readme_lines(rows, skipped, joint, source=source, amplitude=amplitude), files
