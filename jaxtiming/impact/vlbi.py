@@ -114,17 +114,17 @@ def pulsar_rows(impacts, table, *, amplitude, interval, source=""):
     lo, hi = interval
     for name, v in table.items():
         p = by_name.get(name)
-        where = f"line {v.line}" if v.line is not None else "row"
+        at = f" (line {v.line})" if v.line is not None else ""
         if p is None:
-            skipped[name] = f"not in the release ({source} {where})".replace("( ", "(")
+            skipped[name] = "not in the release" + at
             continue
         if "PX" not in p.names:
-            skipped[name] = f"PX not fitted in the release ({source} {where})".replace("( ", "(")
+            skipped[name] = "PX not fitted in the release" + at
             continue
         j = p.names.index("PX")
         pt, pe = float(p.published_value[j]), float(p.published_error[j])
         if not (math.isfinite(pt) and math.isfinite(pe) and pe > 0):
-            skipped[name] = f"the par file has no PX with an uncertainty ({source} {where})".replace("( ", "(")
+            skipped[name] = "the par file has no PX with an uncertainty" + at
             continue
         sv = v.error_towards(pt)
         s1 = {f: math.sqrt(float(p.gwb_var(f, 1.0)[j])) for f in ("wls", "gls")}
@@ -147,7 +147,7 @@ def pulsar_rows(impacts, table, *, amplitude, interval, source=""):
         })
     if skipped:
         warnings.warn(f"{source or 'VLBI table'}: {len(skipped)} VLBI row(s) skipped: "
-                      + "; ".join(f"{k} ({r})" for k, r in skipped.items()), UserWarning, stacklevel=2)
+                      + "; ".join(f"{k}: {r}" for k, r in skipped.items()), UserWarning, stacklevel=2)
     return rows, skipped
 
 
@@ -306,7 +306,7 @@ def make_figure(out, rows, joint, *, amplitude, interval):
     a1.set_xlabel("predicted background spread of the timing parallax (GLS fit) [mas]")
     a1.set_ylabel("(π_timing − π_VLBI) / combined σ")
     a1.set_title("Per pulsar: timing − VLBI parallax", fontsize=10)
-    a1.legend(fontsize=7, loc="best")
+    a1.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
 
     A = np.asarray(joint["amplitudes"])
     ll = np.asarray(joint["log_likelihood"])
