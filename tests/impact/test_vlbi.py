@@ -208,6 +208,7 @@ def test_rows_skip_a_pulsar_without_px():
 
 # ----------------------------------------------------------------- (v) end to end
 
+@pytest.mark.slow          # ~65 s on 2 loaded cores (load and predict three pulsars)
 def test_run_impact_writes_the_vlbi_keys(tmp_path):
     from jaxtiming.impact.run import ImpactConfig, run_impact
 
