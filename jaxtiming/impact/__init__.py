@@ -8,9 +8,11 @@ par files).
   :func:`cross_covariance` for the induced offsets of two pulsars (Hellings–Downs correlated);
 * :func:`monte_carlo_check` — the array sweep (one shared plane-wave background per
   realisation, the release noise drawn exactly in parameter space) that checks the prediction;
+* :mod:`jaxtiming.impact.vlbi` — timing against VLBI parallaxes (the paper's Table 3 for the
+  array: per-pulsar limits and a joint one);
 * :func:`run_impact` / :class:`ImpactConfig` — the whole report (README, summary.json, CSV, figures).
 
-Imports run one way: ``predict`` → ``montecarlo`` → ``report`` → ``run``.
+Imports run one way: ``predict`` → ``montecarlo`` → ``report`` → ``vlbi`` → ``run``.
 """
 
 from jaxtiming.impact.predict import FITS, PulsarImpact, cross_covariance, ecliptic_jacobian, hd_matrix, predict_array

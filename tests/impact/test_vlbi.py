@@ -234,3 +234,14 @@ def test_run_impact_writes_the_vlbi_keys(tmp_path):
     readme = (tmp_path / "out" / "README.md").read_text()
     assert "Timing against VLBI parallaxes" in readme and "vlbi_parallax.png" in readme
     assert (tmp_path / "out" / "vlbi_parallaxes.csv").is_file() and (tmp_path / "out" / "vlbi_parallax.pdf").is_file()
+
+
+def test_bad_vlbi_file_is_refused_before_any_compute(tmp_path):
+    from jaxtiming.errors import ParseError
+    from jaxtiming.impact.run import ImpactConfig, run_impact
+
+    bad = tmp_path / "v.csv"
+    bad.write_text("psr,px_mas,px_err_plus_mas,px_err_minus_mas\nJ1,1.0,0.1,-0.1\n")
+    cfg = ImpactConfig(array=str(tmp_path / "no-release"), realisations=0, vlbi=str(bad))
+    with pytest.raises(ParseError, match=r"v\.csv:2: column px_err_minus_mas"):
+        run_impact(cfg, tmp_path / "out", log=lambda *a: None)
