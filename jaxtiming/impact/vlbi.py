@@ -22,11 +22,13 @@ Per pulsar (parallaxes in mas; the VLBI error σ_V is the one on the side of the
   None: never reached below 1e-8.
 
 Jointly (:func:`joint_limit`): the differences d_i = π_T,i − π_V,i are independent,
-d_i ~ N(0, σ_T,i² + σ_V,i² + A² s₁,i²) (GLS fit) — the background's common (earth) term correlates
-the pulsars' parallax offsets through Hellings–Downs, which this ignores; the parallax responds to
-the background at 1/yr, where its spread is small against the errors, so the correlated part is a
-small fraction of a small term.  The log-likelihood of A is exact; the posterior under a prior
-uniform in A on [0, ``a_max``] (1e-11) is integrated by composite Gauss–Legendre quadrature
+d_i ~ N(0, σ_T,i² + σ_V,i² + A² s₁,i²) (GLS fit).  Independence is an approximation: the
+background's common (earth) term correlates two pulsars' parallax offsets (Hellings–Downs,
+:func:`jaxtiming.impact.predict.cross_covariance`), which this ignores.  At the measured amplitude
+the spreads are far below the errors and it does not matter; near the joint limit, where they
+are comparable, the limit is approximate to that extent.  The log-likelihood of A is exact; the
+posterior under a prior uniform in A on [0, ``a_max``] (1e-11) is integrated by composite
+Gauss–Legendre quadrature
 (:data:`GL_NODES` nodes per panel; one linear panel [0, a₀] with a₀ = 1e-4 of the smallest scale
 √((σ_T² + σ_V²)/s₁²), then :data:`PANELS_PER_DECADE` panels per decade in ln A up to ``a_max``),
 and its error is bounded by the difference from the rule with half the nodes (``quadrature_error``,
