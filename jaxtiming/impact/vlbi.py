@@ -316,7 +316,8 @@ def make_figure(out, rows, joint, *, amplitude, interval):
     l0 = ll[~pos][0] if (~pos).any() else ll[0]
     a2.plot(A[pos], ll[pos] - l0, color="k", lw=1.5, label="ln L(A) − ln L(0)")
     a2.axvspan(*interval, color="C0", alpha=0.2, label="NANOGrav 15-yr 90 %")
-    a2.axvline(amplitude, color="C0", lw=1.2, label=f"A = {amplitude:.2g} (CDF {joint['ng15_percentile']:.2f})")
+    a2.axvline(amplitude, color="C0", lw=1.2,
+               label=f"A = {amplitude:.2g} (posterior CDF {100 * joint['ng15_percentile']:.2g} %)")
     a2.axvline(joint["upper_limit_95"], color="C3", ls="--", lw=1.2,
                label=f"95 % upper limit {joint['upper_limit_95']:.2g}")
     a2.axhline(0, color="0.7", lw=0.5)
@@ -352,6 +353,8 @@ def readme_lines(rows, skipped, joint, *, source, amplitude):
                      f"+{r['px_vlbi_err_plus']:.3f}/−{r['px_vlbi_err_minus']:.3f} | {r['px_gwb_spread']:.2g} | "
                      f"{r['delta_without']:+.2f} | {r['delta_with']:+.2f} | {_g(r['limit_95_wls'], '.2g')} | "
                      f"{_g(r['limit_95_gls'], '.2g')} |")
+    if any(r["limit_95_wls"] == 0.0 or r["limit_95_gls"] == 0.0 for r in rows):
+        lines += ["", "A limit of 0: the rule is met at A = 0 already (the difference alone exceeds 2 summed errors)."]
     if skipped:
         lines += ["", "Skipped VLBI rows: " + "; ".join(f"{k} — {v}" for k, v in skipped.items()) + "."]
     if joint is not None:
@@ -359,12 +362,21 @@ def readme_lines(rows, skipped, joint, *, source, amplitude):
         ci = joint["cdf_interval"]
         ratio = max(r["px_gwb_spread"] / math.hypot(r["px_timing_err"], r["px_vlbi_err_used"]) for r in rows)
         lines += ["", f"**Jointly** (independent Gaussian differences, prior uniform in A on [0, {A_MAX:g}]): 95 % "
-                  f"upper limit A < {joint['upper_limit_95']:.3g} (quadrature error "
+                  f"upper limit A < {joint['upper_limit_95']:.3g} (quadrature error on it "
                   f"{joint['upper_limit_error']:.1g}); A = {amplitude:.2g} lies at the "
-                  f"{100 * joint['ng15_percentile']:.1f} % point of the posterior (its 90 % interval at "
-                  f"{100 * ci[0]:.1f}–{100 * ci[1]:.1f} %), and L({amplitude:.2g}) / L(0) = "
+                  f"{100 * joint['ng15_percentile']:.2g} % point of the posterior (its 90 % interval at "
+                  f"{100 * ci[0]:.2g}–{100 * ci[1]:.2g} %), and L({amplitude:.2g}) / L(0) = "
                   f"{joint['likelihood_ratio']:.4f}: the parallaxes alone are {verdict} the measured background "
-                  f"(at that amplitude the largest spread over a pulsar's combined error is {ratio:.2g}).",
+                  f"(at that amplitude the largest spread over a pulsar's combined error is {ratio:.2g})."]
+        peak = max(joint["log_likelihood"]) - joint["log_likelihood"][0]
+        if peak > 1.0:
+            ml = joint["max_likelihood_amplitude_on_grid"]
+            lines[-1] += (f" The likelihood peaks at A ≈ {ml:.2g} (ln L − ln L(0) = {peak:.2f} on the grid): "
+                          "the differences scatter more than their errors allow, which "
+                          "extra background spread absorbs as well as any other unmodelled error would; under the "
+                          "uniform prior that puts the posterior's mass there, so a small percentile of the measured "
+                          "amplitude comes from the prior and this excess, not from a tension.")
+        lines += [
                   "", "![timing against VLBI parallaxes](vlbi_parallax.png)",
                   "", f"Table: `{VLBI_CSV}`."]
     return lines
