@@ -38,6 +38,9 @@ def add_parser(sub):
     p.add_argument("--pulsars", help="comma-separated subset of the pulsars")
     p.add_argument("--quick", action="store_true", help=f"the {QUICK_PULSARS} smallest pulsars, {QUICK_N_BINS} bins, "
                                                         f"{QUICK_REALISATIONS} realisations")
+    p.add_argument("--vlbi", metavar="CSV",
+                   help="VLBI parallaxes (psr, px_mas, px_err_plus_mas, px_err_minus_mas, ...): the timing-VLBI "
+                        "comparison per pulsar and the joint limit on the background's amplitude")
     p.add_argument("--seed", type=seed, default=0)
     add_clock(p)
     p.set_defaults(func=run)
@@ -61,5 +64,6 @@ def run(a):
     cfg = ImpactConfig(array=a.array, noise_dir=a.noise, spectrum=a.spectrum, amplitude=a.amplitude,
                        amplitude_range=_amplitude_range(a.amplitude_range), pulsar_term=not a.no_pulsar_term,
                        n_bins=a.n_bins, realisations=a.realisations, sources=a.sources, seed=a.seed, ephem=a.ephem,
-                       clock_dir=a.clock_dir, quick=a.quick, pulsars=csv_list(a.pulsars), **given)
+                       clock_dir=a.clock_dir, quick=a.quick, pulsars=csv_list(a.pulsars), vlbi=a.vlbi,
+                       **given)
     run_impact(cfg, a.output, log=lambda m: print(m, flush=True))
