@@ -24,7 +24,8 @@ def add_parser(sub):
     p.add_argument("--array", metavar="DIR",
                    help="every par/tim pair of DIR (X*.par with X*.tim, X = the name up to its first dot): "
                         "load, one WLS fit each, print the table")
-    p.add_argument("--noise", metavar="DIR", help="with --array: the NANOGrav PSR_noise.txt files (default: the --array directory)")
+    p.add_argument("--noise", metavar="DIR",
+                   help="with --array: the NANOGrav PSR_noise.txt files (default: the --array directory)")
     p.add_argument("--fit", action="store_true", help="fit the par file's fitted parameters and JUMPs")
     p.add_argument("--iterations", type=count, default=2, help="Gauss–Newton iterations of the fit")
     p.add_argument("--no-noise", action="store_true",
