@@ -255,7 +255,7 @@ def _cached_consistent_toas(name, par, tim, clock_dir):
     return tim
 
 
-_PULSARS = BoundedCache("paper.builtin_pulsars", max_items=8)
+_PULSARS = BoundedCache("simulate.builtin_pulsars", max_items=8)
 
 
 def builtin_pulsar(name: str, *, fit=None, clock_dir=None):
