@@ -184,8 +184,8 @@ def test_cached_response_equals_a_fresh_prediction(j1713):
     """predict_from_pulsar with M caches the fit's response per (pulsar, M, band): a second
     spectrum, the pulsar term off and white noise off reuse it and give what a fresh
     predict() gives (same operations, so equal to round-off: 1e-12 relative)."""
-    from jaxtiming.predict import wls as P
     from jaxtiming.gwb.spectra import as_spectrum
+    from jaxtiming.predict import wls as P
 
     M = np.asarray(j1713.design_matrix())
     t = j1713.data["dt_hi"] + j1713.data["dt_lo"]

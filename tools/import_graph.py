@@ -109,7 +109,7 @@ def lazy_imports(modules: dict[str, Path]):
     """(jaxtiming-internal count, external count, unjustified list) of the imports inside functions."""
     internal = external = 0
     unjustified = []
-    for mod, path in modules.items():
+    for path in modules.values():
         text = path.read_text()
         lines = text.splitlines()
         for node in function_imports(ast.parse(text)):

@@ -19,6 +19,7 @@ import numpy as np
 
 from jaxtiming.fit.fitter import wls_fit
 from jaxtiming.fit.result import weighted_rms
+from jaxtiming.model.timing import delays
 from jaxtiming.pulsar import Pulsar
 
 __all__ = ["residuals_report", "contributions", "orbital_phase", "plot_residuals"]
@@ -58,8 +59,6 @@ def contributions(psr: Pulsar, components=None, *, iterations: int = 2) -> dict:
     -------
     dict name -> {"std_us", "ptp_us", "wrms_off_us", "wrms_us", "delta_us"}
     """
-    from jaxtiming.model.timing import delays
-
     d = {k: np.asarray(v) for k, v in delays(psr.params, psr.data, spec=psr.spec).items()}
     if components is None:
         components = [k for k in d if k not in ("astrometry", "binary")]
@@ -90,10 +89,11 @@ def orbital_phase(psr: Pulsar) -> np.ndarray | None:
 def plot_residuals(psr: Pulsar, report: dict, path) -> None:
     """Residuals [µs] with error bars against MJD and, for a binary, against orbital phase
     (pre-fit, and post-fit when present), to ``path`` (matplotlib, Agg backend)."""
+    # lazy: matplotlib costs 0.4 s to import and only the figures need it
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: as matplotlib, once the Agg backend is chosen
 
     mjd = psr.toas.tdb_mjd
     err = np.asarray(psr.toas.error_us)

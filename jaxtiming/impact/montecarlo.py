@@ -21,6 +21,8 @@ import numpy as np
 
 from jaxtiming.constants import KPC_M
 from jaxtiming.impact.predict import FITS, is_summarised
+from jaxtiming.montecarlo import SweepConfig, build_array_kernel, sweep_array
+from jaxtiming.predict import exact_covariance
 
 #: distance [kpc] at which the pulsar term of a pulsar without a positive PX is drawn: only its
 #: phase depends on it, and for L ≫ c/f (1 kpc = 3.1e19 m against c/1e-9 Hz = 3.0e17 m) the pulsar
@@ -60,9 +62,6 @@ def monte_carlo_check(members, impacts, *, spectrum, amplitudes, band, realisati
     """Run the check.  Returns a dict: ``offsets`` {pulsar: (A, R, 3k)} for the stacked rows,
     ``rows`` {pulsar: [(fit, parameter index)]}, ``amplitudes``, ``realisations``, ``seconds``
     and the sweep's ``timing``."""
-    from jaxtiming.montecarlo import SweepConfig, build_array_kernel, sweep_array
-    from jaxtiming.predict import exact_covariance
-
     t0 = time.perf_counter()
     maps, rows = [], {}
     for m, imp in zip(members, impacts):

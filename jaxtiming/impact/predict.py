@@ -38,11 +38,15 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.gwb.orf import hd, unit_vector
+from jaxtiming.gwb.spectra import as_spectrum
+from jaxtiming.predict import GWBTruth, exact_covariance, fit_factor, gwb_basis_interpolated
+from jaxtiming.pulsar import ecliptic_to_equatorial
 from jaxtiming.release import ECLIPTIC_NAMES
 
 __all__ = ["FITS", "PulsarImpact", "predict_pulsar", "predict_array", "cross_covariance", "hd_matrix",
@@ -87,8 +91,6 @@ class PulsarImpact:
 
     def restricted(self, js) -> PulsarImpact:
         """The same prediction for the parameters ``js`` only (rows of every array)."""
-        from dataclasses import replace
-
         js = list(js)
         return replace(self, names=tuple(self.names[j] for j in js), units=tuple(self.units[j] for j in js),
                        published_value=self.published_value[js], published_error=self.published_error[js],
@@ -124,10 +126,6 @@ def ecliptic_jacobian(par) -> tuple[tuple, np.ndarray]:
     values, the inverse of the central-difference Jacobian of
     :func:`jaxtiming.pulsar.ecliptic_to_equatorial` (units: deg, deg, mas/yr, mas/yr per hour,
     deg, mas/yr, mas/yr).  ``names`` the ecliptic names present in the par file."""
-    from dataclasses import replace
-
-    from jaxtiming.pulsar import ecliptic_to_equatorial
-
     ecl = [k for k in ECLIPTIC_NAMES if k in par.params]
     if ecl != list(ECLIPTIC_NAMES):
         # a position without proper motion (or the reverse): give the missing ones a value of 0
@@ -189,10 +187,6 @@ def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pul
     its interpolated form (:func:`jaxtiming.predict.gwb_basis_interpolated`): G = P F is
     (P L) F_nodes, and the ``gls_gwb`` fit holds the background's covariance as its low-rank
     factor (~m columns rather than 2J; equal to it to round-off)."""
-    from jaxtiming.gwb.orf import unit_vector
-    from jaxtiming.gwb.spectra import as_spectrum
-    from jaxtiming.predict import GWBTruth, exact_covariance, fit_factor, gwb_basis_interpolated
-
     psr, nm = member.psr, member.noise
     sec = {}
     t0 = time.perf_counter()
@@ -242,8 +236,6 @@ def _unit(name, unit):
 def hd_matrix(directions) -> np.ndarray:
     """Hellings–Downs coefficients Γ_ab of unit vectors (P, 3): Γ → 1/2 as ζ → 0, diagonal 1/2
     (earth term only; :func:`jaxtiming.gwb.orf.hd`)."""
-    from jaxtiming.gwb.orf import hd
-
     d = np.asarray(directions)
     c = np.clip(d @ d.T, -1.0, 1.0)
     G = np.array(hd(c))

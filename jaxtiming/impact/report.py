@@ -27,7 +27,9 @@ import math
 import pathlib
 
 import numpy as np
+from scipy.special import erfc
 
+from jaxtiming.gwb.orf import hd
 from jaxtiming.impact.montecarlo import correlation_error, spread_and_error
 from jaxtiming.impact.predict import FITS, cross_covariance, hd_matrix, is_summarised
 from jaxtiming.io.output import atomic_write, atomic_write_text
@@ -49,8 +51,6 @@ def _f(x):
 
 def parameter_rows(impacts, mc=None, amplitude=None):
     """One dict per (pulsar, listed parameter) with the fields of the module notes."""
-    from scipy.special import erfc
-
     mc_ratio = _mc_ratios(impacts, mc) if mc is not None else {}
     rows = []
     for p in impacts:
@@ -225,11 +225,12 @@ def _save(fig, out, stem):
 
 def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_grid):
     """The three figures (PNG and PDF); returns their file names."""
+    # lazy: matplotlib costs 0.4 s to import and only the figures need it
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import LogNorm
+    import matplotlib.pyplot as plt  # lazy: as matplotlib, once the Agg backend is chosen
+    from matplotlib.colors import LogNorm  # lazy: as matplotlib
 
     files = []
     # 1. heat map pulsar × parameter of the error ratios, WLS and the published GLS fit
@@ -284,7 +285,6 @@ def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_gri
     plt.close(fig)
 
     # 3. cross-pulsar correlation against angular separation
-    from jaxtiming.gwb.orf import hd
 
     pars = [n for n in ("F0", "F1", "PX", "PMELONG") if any(q["parameter"] == n for q in corr["pairs"])]
     fig, axes = plt.subplots(1, max(1, len(pars)), figsize=(3.6 * max(1, len(pars)), 3.4), sharey=True, squeeze=False)

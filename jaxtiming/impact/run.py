@@ -14,6 +14,22 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.gwb.spectra import as_spectrum
+from jaxtiming.impact.montecarlo import monte_carlo_check
+from jaxtiming.impact.predict import FITS, predict_array
+from jaxtiming.impact.report import (
+    correlation_table,
+    group_rows,
+    make_figures,
+    mc_comparisons,
+    parameter_rows,
+    write_csv,
+    write_readme,
+    write_summary,
+)
+from jaxtiming.io.output import check_output_dir, on_disk_full, output_lock
+from jaxtiming.io.par import read_par
+from jaxtiming.release import find_pairs, load_array
 
 __all__ = ["ImpactConfig", "run_impact", "quick_pulsars"]
 
@@ -50,8 +66,6 @@ class ImpactConfig:
     quick: bool = False
 
     def __post_init__(self):
-        from jaxtiming.gwb.spectra import as_spectrum
-
         try:
             spec = as_spectrum(self.spectrum)
         except ValueError as e:
@@ -95,9 +109,6 @@ class ImpactConfig:
 
 def quick_pulsars(directory, n: int = QUICK_PULSARS) -> tuple:
     """The ``n`` pulsars of a release with the smallest tim files (the ``--quick`` subset)."""
-    from jaxtiming.io.par import read_par
-    from jaxtiming.release import find_pairs
-
     files = sorted(find_pairs(directory), key=lambda f: (f.tim.stat().st_size, f.stem))[:n]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")        # the loader reports each par file's warnings once
@@ -110,8 +121,6 @@ def run_impact(cfg: ImpactConfig, out, *, log=print) -> dict:
     The directory is checked before any compute and locked for the run
     (:mod:`jaxtiming.io.output`); every file is written whole or not at all, and a full disk is
     one line."""
-    from jaxtiming.io.output import check_output_dir, on_disk_full, output_lock
-
     out = check_output_dir(out, option="-o")           # before any compute
     out.mkdir(parents=True, exist_ok=True)
     with output_lock(out), on_disk_full(out, "every file of the report is written whole or not at all; "
@@ -120,20 +129,6 @@ def run_impact(cfg: ImpactConfig, out, *, log=print) -> dict:
 
 
 def _run(cfg, out, log):
-    from jaxtiming.impact.montecarlo import monte_carlo_check
-    from jaxtiming.impact.predict import FITS, predict_array
-    from jaxtiming.impact.report import (
-        correlation_table,
-        group_rows,
-        make_figures,
-        mc_comparisons,
-        parameter_rows,
-        write_csv,
-        write_readme,
-        write_summary,
-    )
-    from jaxtiming.release import load_array
-
     t_all = time.perf_counter()
     timing = {}
     pulsars = cfg.pulsars if cfg.pulsars is not None else (quick_pulsars(cfg.array) if cfg.quick else None)

@@ -21,11 +21,12 @@ import json
 import os
 import pathlib
 import re
+import tomllib
 
 import numpy as np
 
 from jaxtiming.errors import ParseError
-from jaxtiming.io.results import write_netcdf_atomic
+from jaxtiming.io.results import VARIABLE_UNITS, versions, write_netcdf_atomic
 
 __all__ = ["read_array_toml", "read_array_dir", "read_array_spec", "write_array_results", "pair_files", "file_stem"]
 
@@ -48,8 +49,6 @@ def read_array_toml(path):
     top-level key other than ``pulsar``, a table without ``par`` and ``tim`` or with other keys,
     a path that is not a non-empty string, names no regular file, or is listed twice.
     """
-    import tomllib
-
     path = pathlib.Path(path)
     f = str(path)
     try:
@@ -114,9 +113,8 @@ def read_array_toml(path):
 def write_array_results(path, out: dict, *, config_json: str, seed: int, inputs: dict,
                         extra_attrs: dict | None = None, note="") -> None:
     """Write the results of :func:`jaxtiming.montecarlo._array.sweep_array` to NetCDF-4 (atomically)."""
+    # lazy: xarray costs 0.4 s to import and only the NetCDF writers need it
     import xarray as xr
-
-    from jaxtiming.io.results import VARIABLE_UNITS, versions
 
     names = list(out["pulsars"])
     params = out["parameters"]

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import fcntl
 import hashlib
 import json
 import os
@@ -126,8 +127,6 @@ def _pid_alive(pid) -> bool:
 
 
 def _acquire(path, lock):
-    import fcntl
-
     for _ in range(10):                     # retried only when the file was replaced under us
         try:
             fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)

@@ -31,6 +31,7 @@ from fractions import Fraction
 import numpy as np
 
 from jaxtiming.errors import ParseError
+from jaxtiming.io.observatory import get_site
 
 __all__ = ["ParLine", "Jump", "ParFile", "read_par", "parse_par", "parse_par_lines",
            "interpret_par", "write_par", "convert_tcb_to_tdb", "canonical_key", "parse_number",
@@ -330,7 +331,6 @@ class Jump:
             lo, hi = (parse_float(v, f"the JUMP {sel[0]} range") for v in sel[1:3])
             return (x >= lo) & (x < hi)  # parse_float: float() would refuse Fortran '55000D0'
         if self.kind == "tel":
-            from jaxtiming.io.observatory import get_site
             return np.asarray(tim.site) == get_site(sel[1]).code
         return np.array([sel[1] in s for s in tim.names], dtype=bool)
 

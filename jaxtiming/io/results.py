@@ -13,12 +13,21 @@ results file) and the parts are removed.  Because every task's random numbers de
 
 from __future__ import annotations
 
+import errno
 import hashlib
+import io
 import json
+import os
 import pathlib
 import platform
+import shutil
 
+import astropy
+import jax
 import numpy as np
+
+import jaxtiming
+from jaxtiming.io.output import atomic_write
 
 __all__ = ["write_netcdf_atomic", "write_results", "file_sha256", "versions", "VARIABLE_UNITS"]
 
@@ -38,14 +47,10 @@ def file_sha256(path) -> str:
 
 
 def versions() -> dict:
-    import astropy
-    import jax
-
-    import jaxtiming
-
     out = {"jaxtiming": jaxtiming.__version__, "jax": jax.__version__, "numpy": np.__version__,
            "astropy": astropy.__version__, "python": platform.python_version()}
     try:
+        # lazy: xarray costs 0.4 s to import and only the NetCDF writers need it
         import xarray
         out["xarray"] = xarray.__version__
     except ImportError:
@@ -59,6 +64,7 @@ def write_results(path, out: dict, *, config_json: str, seed: int, inputs: dict,
 
     ``inputs`` maps input names to checksums (or descriptions for built-in data).
     """
+    # lazy: xarray costs 0.4 s to import and only the NetCDF writers need it
     import xarray as xr
 
     params = list(out["parameters"])
@@ -107,13 +113,6 @@ def write_netcdf_atomic(ds, path, *, note="") -> None:
     I/O raises ``OSError(ENOSPC)``.  A full disk — found before writing when the free space is
     short, or by the write itself — is one :class:`~jaxtiming.io.output.DiskFullError` line,
     with ``note``; the temporary file is removed."""
-    import errno
-    import io
-    import os
-    import shutil
-
-    from jaxtiming.io.output import atomic_write
-
     def write(tmp):
         buf = io.BytesIO()
         ds.to_netcdf(buf, engine="h5netcdf")

@@ -5,6 +5,8 @@ Transforms: pure; jit, vmap and jacfwd are safe (the split of F0 is a stop-gradi
 
 from __future__ import annotations
 
+import math
+
 import jax
 import jax.numpy as jnp
 
@@ -20,8 +22,6 @@ def f0_split_scale(f0: float) -> float:
     Then (round(F0·s)/s)·(n·86400 s) is exact in float64 for any whole number of days
     n < 2**16 (20 + 16 + 17 bits ≤ 53).
     """
-    import math
-
     return 2.0 ** (20 - math.ceil(math.log2(abs(f0))))
 
 

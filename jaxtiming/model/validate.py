@@ -34,6 +34,7 @@ import warnings
 import numpy as np
 
 from jaxtiming.errors import FitError, ModelError
+from jaxtiming.io.par import canonical_key
 
 __all__ = ["validate_inputs", "check_params", "check_noise_terms", "check_toas", "check_fit_size",
            "DuplicateToaWarning", "ZeroDofWarning"]
@@ -57,8 +58,6 @@ def _where(par, key) -> str:
 
 
 def _canon(key):
-    from jaxtiming.io.par import canonical_key
-
     return canonical_key(key)
 
 

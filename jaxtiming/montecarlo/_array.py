@@ -42,13 +42,21 @@ from dataclasses import dataclass, replace
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, NamedSharding, SingleDeviceSharding
+from jax.sharding import PartitionSpec as PS
 
+from jaxtiming.constants import KPC_M
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.fit import check_degeneracy, wls_factor
 from jaxtiming.gwb.fourier import batched_sinusoid_sum, demean
+from jaxtiming.gwb.orf import unit_vector
 from jaxtiming.gwb.planewave import gwbkgrd_sources, reduced_amplitude, source_bracket
+from jaxtiming.gwb.spectra import as_spectrum
+from jaxtiming.montecarlo._array_fast import array_fast_batch, build_array_basis
 from jaxtiming.montecarlo._checkpoint import PartStore, TaskLedger
+from jaxtiming.montecarlo._dask import run_dask
 from jaxtiming.montecarlo._kernel import white_finish
-from jaxtiming.montecarlo._sweep import INNER_BATCH, RNG_BLOCK
+from jaxtiming.montecarlo._sweep import INNER_BATCH, RNG_BLOCK, SweepConfig, _pulsar_distance_m
 
 __all__ = ["ArrayKernel", "build_array_kernel", "sweep_array", "array_batch", "array_residuals",
            "draw_array_inputs", "injected_residuals", "inject_array_residuals", "ArrayPartStore", "array_tasks"]
@@ -131,9 +139,6 @@ def build_array_kernel(pulsars, cfg, *, ref_mjd: float | None = None, maps=None)
     (several fits of one pulsar can be stacked as rows).  χ², wrms and the scaled formal errors
     belong to a least-squares fit and are NaN for such a kernel (``info["maps"]`` is True).
     """
-    from jaxtiming.gwb.orf import unit_vector
-    from jaxtiming.montecarlo._sweep import _pulsar_distance_m
-
     pulsars = list(pulsars)
     if not pulsars:
         raise JaxtimingError("array mode needs at least one pulsar")
@@ -206,8 +211,6 @@ def _put_map(arr, i, mp, n, name):
 
 def _put_wls(arr, i, psr, n, k):
     """Row i of the kernel from the pulsar's own linearised WLS fit."""
-    from jaxtiming.fit import check_degeneracy, wls_factor
-
     M = np.asarray(psr.design_matrix(), dtype=np.float64)
     sigma = np.asarray(psr.toas.error_us, dtype=np.float64) * 1e-6
     try:
@@ -302,8 +305,6 @@ class _ArrayRunner:
     """Runs tasks of one array sweep on ``ndev`` local devices (the realisation axis sharded)."""
 
     def __init__(self, kern: ArrayKernel, cfg, spectra, chunk: int, ndev: int = 1):
-        from jaxtiming.gwb.spectra import as_spectrum
-
         devs = jax.local_devices()
         if not 1 <= ndev <= len(devs):
             raise JaxtimingError(f"devices must be between 1 and the {len(devs)} local device(s), got {ndev}")
@@ -315,9 +316,6 @@ class _ArrayRunner:
         self.npar, self.P = kern.npar, kern.n_pulsars
         self.dofs = np.asarray(kern.dof)
         if ndev > 1:
-            from jax.sharding import Mesh, NamedSharding
-            from jax.sharding import PartitionSpec as PS
-
             self.mesh = Mesh(np.asarray(devs[:ndev]), ("r",))
             self.rep, self.shard = NamedSharding(self.mesh, PS()), NamedSharding(self.mesh, PS("r"))
         else:
@@ -326,8 +324,6 @@ class _ArrayRunner:
         self.kern = jax.device_put(kern, self.rep)
         self.bases = {}                             # band → fast-path basis (array_fast)
         if cfg.path == "fast":
-            from jaxtiming.montecarlo._array_fast import build_array_basis
-
             for c in self.cfgs:
                 if tuple(c.band) not in self.bases:
                     self.bases[tuple(c.band)] = jax.device_put(build_array_basis(kern, tuple(c.band)), self.rep)
@@ -349,15 +345,11 @@ class _ArrayRunner:
             if basis is None:
                 fn = lambda a: array_batch(kern, *a, amplitude, **kw)               # noqa: E731
             else:
-                from jaxtiming.montecarlo._array_fast import array_fast_batch
-
                 fn = lambda a: array_fast_batch(kern, basis, *a, amplitude, **kw)  # noqa: E731
             out = jax.lax.map(fn, xs)
             return tuple(o.reshape(nb * INNER_BATCH, *o.shape[2:]) for o in out)
 
         if self.mesh is not None:
-            from jax.sharding import PartitionSpec as PS
-
             body = jax.shard_map(body, mesh=self.mesh, in_specs=(PS(), PS(), PS("r"), PS("r"), PS("r"), PS("r"), PS()),
                                  out_specs=PS("r"), check_vma=False)
         t0 = time.perf_counter()
@@ -370,13 +362,9 @@ class _ArrayRunner:
         return self._compiled[s]
 
     def shard_spec(self):
-        from jax.sharding import SingleDeviceSharding
-
         return self.shard if self.mesh is not None else SingleDeviceSharding(self.shard)
 
     def rep_spec(self):
-        from jax.sharding import SingleDeviceSharding
-
         return self.rep if self.mesh is not None else SingleDeviceSharding(self.rep)
 
     def _empty(self):
@@ -462,7 +450,6 @@ def inject_array_residuals(pulsars, cfg, *, amplitude_index: int = 0, ref_mjd: f
     _check_config(cfg)
     if not 0 <= amplitude_index < len(cfg.amplitudes):
         raise JaxtimingError(f"amplitude_index {amplitude_index} outside the {len(cfg.amplitudes)} amplitude(s)")
-    from jaxtiming.constants import KPC_M
 
     bad = ([p.name for p in pulsars if not p.params.get("PX", 0.0) > 0]
            if cfg.pulsar_term and cfg.distance_kpc is None else [])
@@ -507,8 +494,6 @@ def default_chunk(cfg) -> int:
 
 def _dask_runner(payload):
     """A Dask worker's task runner, from the payload :func:`~jaxtiming.montecarlo._dask.run_dask` scatters."""
-    from jaxtiming.montecarlo._sweep import SweepConfig
-
     kern = ArrayKernel.from_numpy(payload["kernel"])
     return _ArrayRunner(kern, SweepConfig.from_json(payload["cfg"]), payload["spectra"], payload["chunk"], 1)
 
@@ -562,8 +547,6 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
     todo, finish, setup_s = ledger.todo, ledger.finish, ledger.setup_s
 
     if dask is not None:
-        from jaxtiming.montecarlo._dask import run_dask
-
         executor, extra = run_dask(dask, kern, cfg, spectra, chunk, todo, finish, build_runner=_dask_runner)
     else:
         ndev = len(jax.local_devices()) if devices is None else int(devices)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import pathlib
 import shutil
+import time
 import warnings
 
 from jaxtiming.errors import JaxtimingError
@@ -95,8 +96,6 @@ class TaskLedger:
     ``setup_s`` and ``first_s`` (the first computed task, after the set-up) time the run from ``t0``."""
 
     def __init__(self, tasks, put, *, store=None, progress=None, t0=None):
-        import time
-
         self._clock = time.perf_counter
         self.t0 = self._clock() if t0 is None else t0
         self.put, self.store, self.progress, self.total = put, store, progress, len(tasks)

@@ -25,6 +25,9 @@ import hashlib
 import os
 import time
 
+import numpy as np
+
+import jaxtiming
 from jaxtiming.caches import BoundedCache
 from jaxtiming.errors import JaxtimingError
 
@@ -54,6 +57,7 @@ def parse_dask(spec: str):
 
 def _client(dask):
     try:
+        # lazy: dask.distributed is an optional extra (0.35 s to import), needed by --dask only
         from distributed import Client, LocalCluster
     except ImportError:
         raise JaxtimingError("--dask needs the optional extra: pip install 'jaxtiming[dask]' "
@@ -62,9 +66,9 @@ def _client(dask):
         return dask, None, f"dask {dask.scheduler.address}", False
     kind, val = parse_dask(dask)
     if kind == "local":
-        import dask
+        from dask import config as dask_config  # lazy: as distributed (optional, --dask only)
 
-        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        with dask_config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
             cluster = LocalCluster(n_workers=val, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=None)
         return Client(cluster), cluster, f"dask local:{val}", True
@@ -77,8 +81,6 @@ def _client(dask):
 def _task(payload, task, build_runner):
     """Run one task in a worker: ``build_runner(payload)`` makes the runner (hence the compiled
     program) once per run and worker; it is cached here."""
-    import numpy as np
-
     key = payload["key"]
     if key not in _CACHE:
         _CACHE.put(key, build_runner(payload))
@@ -95,11 +97,9 @@ def run_dask(dask, kern, cfg, spectra, chunk, todo, finish, *, build_runner):
     completes.  ``build_runner(payload)`` — a module-level function, pickled by reference — makes a
     worker's task runner from the scattered payload (``kernel`` as numpy arrays, ``cfg`` JSON,
     ``spectra``, ``chunk``).  Returns (executor string, timing dict)."""
-    import jaxtiming
-
     client, cluster, executor, own = _client(dask)
     try:
-        from distributed import as_completed
+        from distributed import as_completed  # lazy: as distributed (optional, --dask only)
 
         arrays = kern.to_numpy()
         h = hashlib.sha256(cfg.to_json().encode() + repr(spectra).encode() + str(chunk).encode())

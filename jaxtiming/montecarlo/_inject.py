@@ -24,8 +24,11 @@ import numpy as np
 
 from jaxtiming.constants import DAY_S
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.gwb.fourier import fourier_basis, fourier_grid
+from jaxtiming.gwb.spectra import as_spectrum
 from jaxtiming.montecarlo._kernel import N_UNIFORM, direct_residuals, source_sinusoids
 from jaxtiming.montecarlo._sweep import RNG_BLOCK, SweepConfig, _pulsar_distance_m, draw_gaussian_inputs, draw_inputs
+from jaxtiming.toas.mjd import normalise_mjd
 
 __all__ = ["inject_residuals", "shifted_tim", "config_json"]
 
@@ -43,9 +46,6 @@ def inject_residuals(psr, amplitude: float, *, spectrum="powerlaw", band=None, s
     ``amplitude_index`` picks the random stream of that amplitude of a sweep grid (0: the first;
     a sweep with ``common_random`` uses 0 at every amplitude).
     """
-    from jaxtiming.gwb.fourier import fourier_basis, fourier_grid
-    from jaxtiming.gwb.spectra import as_spectrum
-
     cfg = SweepConfig(amplitudes=(float(amplitude),), realisations=int(realisations), sources=int(sources),
                       spectrum=spectrum, band=band, generator=generator, pulsar_term=pulsar_term, seed=int(seed),
                       distance_kpc=distance_kpc, n_freqs=int(n_freqs)).resolved()
@@ -96,8 +96,6 @@ def inject_residuals(psr, amplitude: float, *, spectrum="powerlaw", band=None, s
 def shifted_tim(tim, residual_s):
     """A copy of ``tim`` whose arrival times are later by ``residual_s`` (what Tempo2's GWbkgrd
     plugin writes: the background added to the TOAs)."""
-    from jaxtiming.toas.mjd import normalise_mjd
-
     mi, mf = normalise_mjd(tim.mjd_int, np.asarray(tim.mjd_frac) + np.asarray(residual_s) / DAY_S)
     return replace(tim, mjd_int=mi, mjd_frac=mf)
 

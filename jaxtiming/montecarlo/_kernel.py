@@ -32,16 +32,21 @@ Transforms: all kernels are pure and jit/vmap-safe; the basis is built on the ho
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import scipy.linalg
 
 from jaxtiming.caches import BoundedCache, fingerprint
 from jaxtiming.constants import C
-from jaxtiming.gwb.fourier import batched_sinusoid_sum, sincos
+from jaxtiming.errors import JaxtimingError
+from jaxtiming.fit import gls_apply, gls_factor, gls_whiten, wls_factor
+from jaxtiming.gwb.fourier import batched_sinusoid_sum, fourier_basis, fourier_grid, sincos
+from jaxtiming.noise import draw_noise
 
 __all__ = ["PulsarKernel", "build_kernel", "pad_kernel", "source_sinusoids", "fast_batch", "direct_batch",
            "direct_residuals", "N_UNIFORM", "GLSKernel", "NoiseArrays", "Whitener", "build_gls_kernel",
@@ -183,8 +188,6 @@ def pad_kernel(kern: PulsarKernel, n_par: int, n_cheb: int, rank: int) -> Pulsar
     kernels of other fits and bands run one compiled program.  Exact: the zeros add nothing to
     the real parameters' offsets, to χ² or to the white noise (given zero-padded ``z_par``); the
     padded parameters' offsets are 0.  ``dof`` stays the real fit's."""
-    import dataclasses
-
     P, M, L, fe, Q, Y = (np.asarray(x) for x in (kern.P, kern.M, kern.L, kern.formal_error, kern.Q, kern.Y))
     npar, nc, rk = P.shape[0], Q.shape[1] // 2, Y.shape[0]
     if n_par < npar or n_cheb < nc or rank < rk:
@@ -204,8 +207,6 @@ def build_kernel(M, sigma_s, t_s, band, *, dist_m, svd_rtol=1e-15) -> PulsarKern
     (any origin), ``band`` (flo, fhi) [Hz], ``dist_m`` pulsar distance [m] (0: no pulsar term).
     The Chebyshev terms and the rank are padded with zeros to bucket sizes (:func:`_bucket`).
     """
-    from jaxtiming.fit import wls_factor
-
     M = np.asarray(M, dtype=np.float64)
     sigma = np.asarray(sigma_s, dtype=np.float64)
     t = np.asarray(t_s, dtype=np.float64)
@@ -374,9 +375,6 @@ def build_fourier_kernel(M, sigma_s, t_s, band, spectrum, *, pulsar_term: bool, 
                          svd_rtol=1e-15) -> FourierKernel:
     """Host-side set-up of the Gaussian generator for one pulsar (autocorrelation 1 with the pulsar
     term, ½ without, as :func:`jaxtiming.gwb.orf.orf_matrix`)."""
-    from jaxtiming.fit import wls_factor
-    from jaxtiming.gwb.fourier import fourier_basis, fourier_grid
-
     M = np.asarray(M, dtype=np.float64)
     fac = wls_factor(jnp.asarray(M), jnp.asarray(np.asarray(sigma_s, dtype=np.float64)))
     P, cov, w = (np.asarray(x) for x in (fac.P, fac.cov, fac.weights))
@@ -505,8 +503,6 @@ class Whitener:
         d, epoch, c = (np.asarray(x) for x in (fac.d, fac.epoch, fac.c))
         N, ne = len(d), len(c) - 1
         if F.shape[1]:
-            import scipy.linalg
-
             G, ssc = np.asarray(fac.G), np.asarray(fac.ssc)
             Aw = scipy.linalg.cho_solve((np.asarray(fac.Lsig), True), G.T / ssc[:, None]) / ssc[:, None]
         else:
@@ -583,9 +579,6 @@ def build_gls_kernel(M, noise_model, t_s, band, *, dist_m, svd_rtol=1e-15) -> GL
     """Host-side set-up of the GLS sweep for one pulsar: ``noise_model`` a
     :class:`~jaxtiming.noise.NoiseModel` bound to its TOAs (its covariance is the fit's);
     the rest as :func:`build_kernel`."""
-    from jaxtiming.errors import JaxtimingError
-    from jaxtiming.fit import gls_factor, gls_whiten
-
     M = np.asarray(M, dtype=np.float64)
     na = NoiseArrays.from_model(noise_model)
     fac = gls_factor(jnp.asarray(M), na.sigma, na.epoch, na.J, na.F, na.phi)
@@ -618,8 +611,6 @@ def noise_draws(kern: GLSKernel, keys):
     """The noise model's realisations at the TOAs (B, N) [s]: ``keys`` (B, 3) uint32 rows
     (the block's key data, the realisation's index in its block), realisation key
     ``fold_in(block key, index)``, then :func:`jaxtiming.noise.draw_noise` (its component streams)."""
-    from jaxtiming.noise import draw_noise
-
     def one(row):
         k = jax.random.fold_in(row[:2], row[2])
         return draw_noise(k, kern.noise)["total"]
@@ -662,8 +653,6 @@ def gls_direct_batch(kern: GLSKernel, spectrum, u, g, z_par, z_chi, keys, amplit
                      white: bool, n_sources: int, poly_sine: bool, noise_draw: str):
     """GLS direct path: explicit residuals (background + the drawn noise) at every TOA fitted by
     :func:`jaxtiming.fit.gls_apply`; same inputs and outputs as :func:`gls_fast_batch`."""
-    from jaxtiming.fit import gls_apply
-
     amp, w, psi = _sinusoids(kern, u, g, amplitude, spectrum, pulsar_term, n_sources, poly_sine)
     R = direct_residuals(kern, amp, w, psi)
     if noise_draw == "parameter":

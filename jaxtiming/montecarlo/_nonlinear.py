@@ -26,7 +26,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxtiming.fit import WLS, formal_errors, wls_apply, wls_factor
+from jaxtiming.model.design import design_matrix
 from jaxtiming.model.timing import phase, residuals
+from jaxtiming.montecarlo._kernel import direct_residuals, source_sinusoids
 
 __all__ = ["NonlinearModel", "nonlinear_batch"]
 
@@ -53,9 +56,6 @@ class NonlinearModel:
 
 
 def _refit_one(model: NonlinearModel, r_inj, n_iter: int, phase_wrap: bool, fac0):
-    from jaxtiming.fit import formal_errors, wls_apply, wls_factor
-    from jaxtiming.model.design import design_matrix
-
     # the TOA arrives r_inj later: the emission time, hence the phase, moves by +r_inj
     data = dict(model.data, dt_lo=model.data["dt_lo"] + r_inj)
     p0 = model.params
@@ -108,9 +108,6 @@ def nonlinear_batch(model: NonlinearModel, kern, u, g, white, amplitude, *, spec
     """A batch of nonlinear realisations: plane-wave inputs ``u``, ``g`` as the fast path,
     ``white`` (B, N) standard normals for the explicit white noise → (offsets, formal errors,
     scaled formal errors, χ², wrms, phase_ok, largest |GWB residual| over the TOAs [s])."""
-    from jaxtiming.fit import WLS
-    from jaxtiming.montecarlo._kernel import direct_residuals, source_sinusoids
-
     amp, w, psi = source_sinusoids(u, g, amplitude, band=kern.band, spectrum=spectrum, dist_m=kern.dist_m,
                                    pulsar_term=pulsar_term, n_sources=n_sources, poly_sine=poly_sine)
     R = direct_residuals(kern, amp, w, psi)

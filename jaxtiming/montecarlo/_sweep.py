@@ -21,8 +21,11 @@ from __future__ import annotations
 import functools
 import json
 import math
+import multiprocessing as mp
+import os
 import time
-from dataclasses import asdict, dataclass, field
+import tomllib
+from dataclasses import asdict, dataclass, field, fields, replace
 
 import jax
 import jax.numpy as jnp
@@ -31,6 +34,7 @@ import numpy as np
 from jaxtiming.caches import BoundedCache, fingerprint, register
 from jaxtiming.constants import KPC_M
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.gwb.spectra import BANDS, as_spectrum
 from jaxtiming.montecarlo._checkpoint import TaskLedger
 from jaxtiming.montecarlo._kernel import (
     N_UNIFORM,
@@ -46,6 +50,7 @@ from jaxtiming.montecarlo._kernel import (
     gls_fast_batch,
     pad_kernel,
 )
+from jaxtiming.montecarlo._nonlinear import NonlinearModel, nonlinear_batch
 
 __all__ = ["SweepConfig", "sweep", "amplitude_grid", "draw_inputs", "draw_gaussian_inputs", "default_workers",
            "auto_chunk", "RNG_BLOCK", "INNER_BATCH", "noise_keys"]
@@ -145,7 +150,6 @@ class SweepConfig:
         if self.band is not None and not (len(self.band) == 2 and all(map(math.isfinite, self.band))
                                           and 0 < self.band[0] < self.band[1]):
             raise JaxtimingError(f"band must satisfy 0 < flo < fhi, got {self.band}")
-        from jaxtiming.gwb.spectra import as_spectrum
 
         as_spectrum(self.spectrum)          # an unknown or malformed spectrum fails here
         if self.fitter not in ("wls", "gls"):
@@ -162,10 +166,6 @@ class SweepConfig:
 
     def resolved(self) -> SweepConfig:
         """The configuration with the band filled in (explicit > the spectrum's > normal)."""
-        from dataclasses import replace
-
-        from jaxtiming.gwb.spectra import BANDS, as_spectrum
-
         if self.band is not None:
             return replace(self, band=tuple(float(b) for b in self.band))
         own = as_spectrum(self.spectrum).band
@@ -188,8 +188,6 @@ class SweepConfig:
     @classmethod
     def from_dict(cls, d: dict) -> SweepConfig:
         """Build from a mapping (a TOML ``[sweep]`` table); unknown keys are an error."""
-        from dataclasses import fields
-
         unknown = sorted(set(d) - {f.name for f in fields(cls)})
         if unknown:
             raise JaxtimingError(f"unknown [sweep] keys {unknown}")
@@ -198,8 +196,6 @@ class SweepConfig:
     @classmethod
     def from_toml(cls, path, table: str = "sweep") -> SweepConfig:
         """Read the ``[table]`` of a TOML file."""
-        import tomllib
-
         with open(path, "rb") as fh:
             doc = tomllib.load(fh)
         if table not in doc:
@@ -319,8 +315,6 @@ class _TaskRunner:
 
     def __init__(self, kern, cfg: SweepConfig, chunk: int, *, share: bool = False, npar: int | None = None,
                  dof: int | None = None):
-        from jaxtiming.gwb.spectra import as_spectrum
-
         # npar/dof given: ``kern`` is already a shared-program kernel (a worker's copy)
         self.npar = kern.M.shape[1] if npar is None else int(npar)
         self.dof = int(kern.dof) if dof is None else int(dof)
@@ -393,9 +387,6 @@ class _NonlinearRunner(_TaskRunner):
     noise (its own random stream, spawn_key (ia, block, 1)), iterated refits."""
 
     def __init__(self, psr, kern, cfg, chunk):
-        from jaxtiming.gwb.spectra import as_spectrum
-        from jaxtiming.montecarlo._nonlinear import NonlinearModel, nonlinear_batch
-
         self.kern, self.cfg = kern, cfg
         self.padded = INNER_BATCH * math.ceil(min(chunk, cfg.realisations) / INNER_BATCH)   # no task is longer
         self.npar = kern.M.shape[1]
@@ -439,8 +430,9 @@ _WORKER = register("montecarlo.worker_runners", {})
 
 
 def _worker_init():
-    import jaxtiming  # noqa: F401  (float64; the imports are the slow part of a worker's start)
-
+    """Nothing to run: unpickling this initializer imports this module, hence jaxtiming (float64)
+    and the kernel's imports, the slow part of a worker's start (the pool starts early so that
+    they overlap the set-up)."""
 
 def _worker_tasks(job):
     """Run a list of tasks in a worker, drawing the inputs of the next task while the current
@@ -466,8 +458,6 @@ def _start_pool(workers: int):
     """A pool of ``workers`` spawned processes (XLA:CPU runs the kernel's loops on one thread, so
     the processes are the parallelism).  Started early so that their imports overlap the set-up;
     they inherit the environment, hence the persistent compilation cache, of this process."""
-    import multiprocessing as mp
-
     ctx = mp.get_context("spawn")
     return ctx.Pool(workers, initializer=_worker_init)
 
@@ -502,8 +492,6 @@ def auto_chunk(cfg: SweepConfig, ntoa: int, npar: int, workers: int = 1) -> int:
 def default_workers() -> int:
     """Worker processes for a sweep: the CPU cores available (XLA:CPU runs the kernel's
     element-wise loops on one thread, so processes are what uses several cores)."""
-    import os
-
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:
@@ -573,8 +561,6 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
     if cfg.fitter == "gls":
         kern = build_gls_kernel(M, noise, t_s, tuple(cfg.band), dist_m=_pulsar_distance_m(psr, cfg))
     elif cfg.generator == "fourier":
-        from jaxtiming.gwb.spectra import as_spectrum
-
         kern = build_fourier_kernel(M, psr.toas.error_us * 1e-6, t_s, tuple(cfg.band), as_spectrum(cfg.spectrum),
                                     pulsar_term=cfg.pulsar_term, n_freqs=cfg.n_freqs)
     else:

@@ -10,6 +10,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.gwb.fourier import simulate_fourier
+from jaxtiming.noise import inject_noise
 from jaxtiming.predict import GWBTruth
 
 
@@ -29,13 +31,9 @@ def gaussian_monte_carlo(key, noise, gwb: GWBTruth | None, factors, *, realisati
     every factor of ``factors`` (a dict name → factor with ``.P``), and return for each name the
     sample spread sqrt(Σ δp²/R) (the offsets have mean zero exactly: a linear map of zero-mean
     noise) and the sample mean, plus the seconds taken."""
-    from jaxtiming.noise import inject_noise
-
     if generator not in ("direct", "fourier"):
         raise JaxtimingError(f"generator must be 'direct' or 'fourier', got {generator!r}")
     if gwb is not None and generator == "fourier":
-        from jaxtiming.gwb.fourier import simulate_fourier
-
         t_gw = jnp.asarray(gwb.t_s)
         fourier_draw = jax.jit(jax.vmap(lambda k: simulate_fourier(
             k, t_gw, None, gwb.spectrum, gwb.amplitude, band=gwb.band, n_freqs=gwb.n_bins,

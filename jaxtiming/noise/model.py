@@ -10,12 +10,15 @@ The covariance it describes is C = N + U J Uᵀ + F Φ Fᵀ.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from jaxtiming.errors import NoiseError
+from jaxtiming.model.astrometry import pulsar_direction
+from jaxtiming.model.dispersion import barycentric_frequency
 from jaxtiming.noise.ecorr import ecorr_epochs
+from jaxtiming.noise.fourier import chromatic_scale, powerlaw_prior, red_noise_basis
 from jaxtiming.noise.white import white_arrays
 
 __all__ = ["WhiteTerm", "PowerLaw", "NoiseSpec", "NoiseModel", "NoiseWarning",
@@ -87,7 +90,6 @@ class NoiseSpec:
     source: str = ""
 
     def replace(self, **kw) -> NoiseSpec:
-        from dataclasses import replace
         return replace(self, **kw)
 
 
@@ -162,8 +164,6 @@ class NoiseModel:
 
 
 def _gp_block(name, pl, t, tspan, freq_mhz):
-    from jaxtiming.noise.fourier import chromatic_scale, powerlaw_prior, red_noise_basis
-
     F, f = red_noise_basis(t, int(pl.nmodes), tspan, xp=np)
     if name == "dm":
         F = F * chromatic_scale(freq_mhz, xp=np)[:, None]
@@ -229,9 +229,6 @@ def noise_model_for(psr, spec: NoiseSpec, *, strict: bool = False, tspan_s=None,
     t = np.asarray(psr.data["dt_hi"]) + np.asarray(psr.data["dt_lo"])
     freq = np.asarray(psr.tim.freq_mhz, dtype=np.float64)
     if dm_frequency == "barycentric":
-        from jaxtiming.model.astrometry import pulsar_direction
-        from jaxtiming.model.dispersion import barycentric_frequency
-
         n_t = pulsar_direction(psr.params, np.asarray(psr.data["dt_pos_yr"]), xp=np)
         freq = barycentric_frequency(np.asarray(psr.data["freq_mhz"]), np.asarray(psr.data["ssb_obs_vel_c"]), n_t,
                                      xp=np)

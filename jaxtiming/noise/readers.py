@@ -19,6 +19,7 @@ import warnings
 from pathlib import Path
 
 from jaxtiming.errors import NoiseError, ParseError
+from jaxtiming.io.par import ParFile, check_characters, parse_float, read_par, text_lines, tokens
 from jaxtiming.noise.model import DEFAULT_NMODES, NoiseSpec, NoiseWarning, PowerLaw, WhiteTerm
 
 __all__ = ["noise_from_par", "noise_from_nanograv", "noise_from_json", "RNAMP_FACTOR"]
@@ -58,8 +59,6 @@ def noise_from_par(par, *, nmodes: int = DEFAULT_NMODES) -> NoiseSpec:
 
     ``nmodes``: Fourier modes where the par file has no ``TNRedC``/``TNDMC``.
     """
-    from jaxtiming.io.par import ParFile, read_par
-
     if not isinstance(par, ParFile):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -86,8 +85,6 @@ def noise_from_par(par, *, nmodes: int = DEFAULT_NMODES) -> NoiseSpec:
 def _num(tok, ln, path):
     """The par reader's numbers (:func:`jaxtiming.io.par.parse_float`: no nan/inf/overflow);
     a mode count (``TNRedC``, ``TNDMC``) a positive integer below 10**6."""
-    from jaxtiming.io.par import parse_float
-
     x = parse_float(tok, ln.key, path, ln.lineno)
     if ln.key.upper() in ("TNREDC", "TNDMC") and not (x == int(x) and 1 <= x < 10**6):
         raise ParseError(f"{ln.key} must be a positive integer (a number of Fourier modes), not {tok!r:.40}",
@@ -114,8 +111,6 @@ def _short(s: str) -> str:
 
 
 def _nanograv_number(tok, key, path, line):
-    from jaxtiming.io.par import parse_float
-
     try:
         return parse_float(tok, "its value", path, line)
     except ParseError as e:      # the key first: "file:line: key: why"
@@ -145,8 +140,6 @@ def noise_from_nanograv(path, *, flag: str = "f", nmodes: int = DEFAULT_NMODES) 
     :data:`GAMMA_RANGE`); a key given twice, a key without a backend, or one of the two red-noise
     lines without the other is a :class:`ParseError` (``file:line``).
     """
-    from jaxtiming.io.par import check_characters, text_lines, tokens
-
     path = os.fspath(path)
     try:
         data = Path(path).read_bytes()
@@ -220,8 +213,6 @@ class _JsonBadConstant(Exception):
 def _json_value(v, key, ctx, file):
     """A float from a JSON value (its text: no nan/inf/overflow) or a dict's int/float;
     ``ctx`` prefixes the key in messages ("" for a file, which ParseError names)."""
-    from jaxtiming.io.par import parse_float
-
     where = f"{ctx}[{_short(repr(key))}]"
     if isinstance(v, _JsonNumber):
         return parse_float(str(v), where, file)
@@ -338,8 +329,6 @@ def read_noise_file(path) -> dict:
         ``file:line`` for a line that is not ``key value`` with a number in range, an unknown
         key, a key given twice, or one red-noise line without the other.
     """
-    from jaxtiming.noise.readers import noise_from_nanograv
-
     spec = noise_from_nanograv(path)
     out = {"efac": {}, "equad_s": {}, "ecorr_s": {}, "red": {}}
     slot = {"T2EFAC": ("efac", 1.0), "T2EQUAD": ("equad_s", 1e-6), "ECORR": ("ecorr_s", 1e-6)}  # µs → s

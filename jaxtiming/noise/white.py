@@ -63,8 +63,6 @@ def apply_par_white_noise(par, tim):
     -------
     tim : TimFile with ``error_us`` replaced; report : dict (counts per kind, ECORR terms)
     """
-    from dataclasses import replace
-
     sig = np.asarray(tim.error_us, dtype=np.float64).copy()
     n = len(sig)
     terms = {k: [t for t in par.noise if t.kind == k] for k in ("T2EQUAD", "T2EFAC", "TNEF", "TNEQ", "ECORR")}

@@ -5,7 +5,7 @@ Modules: ``config``, ``compute``, ``figures``, ``report`` and ``run`` (the comma
 published tables and its two pulsars as built-in data sets live in :mod:`jaxtiming.simulate`
 (:mod:`~jaxtiming.simulate.ellis2012`, :mod:`~jaxtiming.simulate.builtin`), since every command's
 ``--pulsar`` uses them.  :func:`run_paper` is imported on
-first use, so that ``--pulsar`` does not load the report's plotting stack.
+first use: the command line's parser reads :mod:`~jaxtiming.paper.config` for every command.
 """
 
 __all__ = ["run_paper"]
@@ -13,6 +13,8 @@ __all__ = ["run_paper"]
 
 def __getattr__(name):
     if name == "run_paper":
+        # every command's parser imports jaxtiming.paper.config, which needs none of the run's imports
+        # lazy: jaxtiming.paper.run costs 1.5 s to import (fits, predictions, Monte Carlo, astropy.coordinates)
         from jaxtiming.paper.run import run_paper
 
         return run_paper

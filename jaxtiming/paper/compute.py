@@ -5,16 +5,32 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import pathlib
 import time
 import warnings
 
+import astropy.units as u
+import jax.numpy as jnp
 import numpy as np
+from astropy.coordinates import BarycentricTrueEcliptic, SkyCoord
 
 from jaxtiming.caches import BoundedCache, fingerprint
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.fit import wls_apply, wls_factor
+from jaxtiming.gwb.spectra import as_spectrum, load_models
+from jaxtiming.io.par import read_par
+from jaxtiming.io.tim import read_tim
+from jaxtiming.montecarlo import RNG_BLOCK, SweepConfig, sweep
 from jaxtiming.paper.config import JUMP_EVIDENCE_ROWS, JUMP_STRUCTURES, ROBUSTNESS_GRID, VLBI_PARALLAX
+from jaxtiming.predict import delta_exceedance_probability, predict, predict_from_pulsar
+from jaxtiming.pulsar import jump_masks, load_pulsar, select_tim, with_flag_jumps
+from jaxtiming.simulate.builtin import builtin_pulsar, read_builtin_par
 from jaxtiming.simulate.builtin_epochs import REAL_DATA
+from jaxtiming.simulate.ellis2012 import published_error, published_table
+from jaxtiming.simulate.fake import make_timfile
+from jaxtiming.simulate.schedule import uniform_schedule
 
 __all__ = ["load_pulsar_named", "run_sweep", "table_rows", "fraction_above", "limit_from_fraction",
            "upper_limits_mc", "upper_limits_predicted", "spectra_for_limits", "moments"]
@@ -66,8 +82,6 @@ def clear_design_cache():
 
 
 def predicted(psr, amplitudes, **kw):
-    from jaxtiming.predict import predict_from_pulsar
-
     return predict_from_pulsar(psr, amplitudes, M=design(psr), **kw)
 
 
@@ -80,12 +94,6 @@ def _quiet_load(fn, *a, **k):
 def load_real(name, data_dir, *, clock_dir=None):
     """The paper's timing model of ``name`` on real TOAs under ``data_dir`` (the shared-data
     layout, or ``DIR/NAME.tim``), a fitted JUMP per ``-f`` group (the largest held fixed)."""
-    import pathlib
-
-    from jaxtiming.io.tim import read_tim
-    from jaxtiming.pulsar import load_pulsar, select_tim, with_flag_jumps
-    from jaxtiming.simulate.builtin import read_builtin_par
-
     data_dir = pathlib.Path(data_dir)
     spec = REAL_DATA[name]
     cands = [data_dir / p for p in spec["tim"]]
@@ -112,8 +120,6 @@ def twenty_cm(psr):
     set otherwise kept); None when every TOA is already at 20 cm.  The subset is loaded (and
     barycentred) once per TOA set: a pulsar that differs only in its fitted set (``with_fit``,
     e.g. the XDOT fit) reuses it."""
-    from jaxtiming.pulsar import load_pulsar, select_tim
-
     f = np.asarray(psr.tim.freq_mhz)
     m = (f > BAND_20CM_MHZ[0]) & (f < BAND_20CM_MHZ[1])
     if m.all() or not m.any():
@@ -149,10 +155,6 @@ def efac_factors(psr, *, n_iter=4, min_toas=3):
     with its cached design matrix), the normalisation the paper's timing models had (its Sect.
     4.3: "backend specific error-multiplication factors").  Meaningful on real TOAs only;
     groups of fewer than ``min_toas`` TOAs keep factor 1."""
-    import jax.numpy as jnp
-
-    from jaxtiming.fit import wls_apply, wls_factor
-
     grp = np.array([fl.get("f") for fl in psr.tim.flags])
     r0 = jnp.asarray(psr.residuals())
     M = jnp.asarray(design(psr))
@@ -170,8 +172,6 @@ def efac_factors(psr, *, n_iter=4, min_toas=3):
 
 def with_error_factors(psr, factors):
     """The same pulsar with each ``-f`` group's TOA errors multiplied by ``factors[group]``."""
-    import dataclasses
-
     f = np.array([factors[fl.get("f")] for fl in psr.tim.flags])
     return dataclasses.replace(psr, toas=dataclasses.replace(psr.toas, error_us=np.asarray(psr.toas.error_us) * f))
 
@@ -210,11 +210,6 @@ def with_jump_structure(psr, label):
 def regrouped_ratios(psr, masks, amplitudes, band):
     """Predicted ratios of the fit with the pulsar's JUMPs replaced by one per mask of ``masks``
     (none: no JUMPs); the timing parameters' rows only."""
-    import jax.numpy as jnp
-
-    from jaxtiming.gwb.spectra import as_spectrum
-    from jaxtiming.predict import predict
-
     M, names = regrouped_jumps(psr, masks)
     t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
     pr = predict(jnp.asarray(M), psr.sigma_s, t, amplitudes, spectrum=as_spectrum("powerlaw"), band=band)
@@ -243,8 +238,6 @@ def infer_jump_structure(name, ratios):
     over :data:`JUMP_EVIDENCE_ROWS`, by the rms of ln(ours / published).  The astrometric rows
     are not used: they test the choice.  Returns {"adopted", "scores", "rows"}; "adopted" is
     None when no structure applies."""
-    from jaxtiming.simulate.ellis2012 import published_table
-
     tab = published_table(name)
     scores = {}
     for label, r in ratios.items():
@@ -258,11 +251,6 @@ def own_jump_masks(name, data_dir, psr):
     """{JUMP name: TOA mask} of the fitted JUMPs in the data set's own par file (the file the
     real TOAs were published with: IPTA DR2, PPTA DR1E) applied to ``psr``'s TOAs; None when the
     data directory has no such file.  JUMPs selecting none of these TOAs are dropped."""
-    import pathlib
-
-    from jaxtiming.io.par import read_par
-    from jaxtiming.pulsar import jump_masks
-
     cands = [pathlib.Path(data_dir) / p for p in REAL_DATA[name].get("par", ())]
     path = next((p for p in cands if p.is_file()), None)
     if path is None:
@@ -274,8 +262,6 @@ def own_jump_masks(name, data_dir, psr):
 
 def load_pulsar_named(name, data=None, *, clock_dir=None):
     """(Pulsar, source description) of the built-in ``name``, or of its real data under ``data``."""
-    from jaxtiming.simulate.builtin import builtin_pulsar
-
     if data is None:
         return builtin_pulsar(name, clock_dir=clock_dir), "built-in (paper's Table model, synthesised schedule)"
     return load_real(name, data, clock_dir=clock_dir)
@@ -288,8 +274,6 @@ def with_extra_fit(psr, extra):
 
 def run_sweep(psr, cfg, *, amplitudes, realisations, workers=1, **kw):
     """One sweep (see :func:`jaxtiming.montecarlo._sweep.sweep`) with the paper's options and ``kw``."""
-    from jaxtiming.montecarlo import RNG_BLOCK, SweepConfig, sweep
-
     sc = SweepConfig(amplitudes=tuple(float(a) for a in amplitudes), realisations=int(realisations),
                      sources=cfg.sources, generator=cfg.generator, seed=cfg.seed,
                      band=kw.pop("band", cfg.band), **kw)
@@ -324,8 +308,6 @@ def moments(x):
 
 def table_rows(name, out, out_xdot):
     """Rows of Table 1/2 from the A = 1e-14 sweeps (fit without XDOT; with it for its row)."""
-    from jaxtiming.simulate.ellis2012 import published_error, published_table
-
     tab = published_table(name)
     rows = {}
     for res in (out, out_xdot):
@@ -402,10 +384,6 @@ def upper_limits_predicted(name, psr, spectrum, band, px_true, amplitudes, *, pu
     """The same limits from the exact Gaussian prediction: P(Δ > 2) with the predicted spread
     of the fitted PX (GWB + white) and σ_T2 the formal error (unscaled) or the formal error
     times sqrt(expected reduced χ²) (scaled: the mean of Tempo2's scaling, an approximation)."""
-    import jax.numpy as jnp
-
-    from jaxtiming.predict import delta_exceedance_probability
-
     pr = predicted(psr, amplitudes, spectrum=spectrum, band=band, pulsar_term=pulsar_term)
     j = list(psr.fit_names).index("PX")
     s = np.sqrt(np.asarray(pr["covariance"])[:, j, j])
@@ -430,11 +408,6 @@ def limit_implied_by_published_table(name, amplitudes, table_amplitude=1e-14):
     (σ_g² − σ_f²) (the GWB part of the spread grows linearly with A; σ_f the published Tempo2
     error, σ_g the published spread at A_t = 1e-14), σ_T2 = σ_f (unscaled; the tables give
     nothing to scale it with).  Returns (limit or None, reached)."""
-    import jax.numpy as jnp
-
-    from jaxtiming.predict import delta_exceedance_probability
-    from jaxtiming.simulate.ellis2012 import published_table
-
     row = published_table(name)["PX"]
     pt = float(row["value"])
     sf, sg = row["tempo2_error"] * row["digit"], row["gwb_error"] * row["digit"]
@@ -456,8 +429,6 @@ def limit_mc_error(slope, realisations, level=0.95):
 def spectra_for_limits():
     """Table-3 rows {key: spectrum string}: the power law, the one known broken fit (svc08),
     and the robustness grid of broken shapes (``broken:F0,GAMMA``)."""
-    from jaxtiming.gwb.spectra import load_models
-
     rows = {"powerlaw": "powerlaw"}
     for name in load_models():
         rows[f"broken:{name}"] = f"broken:{name}"
@@ -472,9 +443,6 @@ def spectra_for_limits():
 
 def ecliptic_latitude_deg(psr):
     """Ecliptic latitude of the pulsar from astropy (BarycentricTrueEcliptic of J2000)."""
-    import astropy.units as u
-    from astropy.coordinates import BarycentricTrueEcliptic, SkyCoord
-
     c = SkyCoord(ra=psr.params["RAJ"] * 15.0 * u.deg, dec=psr.params["DECJ"] * u.deg, frame="icrs")
     return float(c.transform_to(BarycentricTrueEcliptic(equinox="J2000")).lat.deg)
 
@@ -489,11 +457,6 @@ def uniform_pulsar(name, *, years=15.0, per_year=6, error_us=0.2):
     """The paper's sampling test: the built-in timing model on a uniform bi-monthly schedule of
     ``years`` centred on the par file's PEPOCH, one TOA an epoch at 1400 MHz, equal errors,
     fitting :data:`UNIFORM_FIT`."""
-    from jaxtiming.pulsar import load_pulsar
-    from jaxtiming.simulate.builtin import read_builtin_par
-    from jaxtiming.simulate.fake import make_timfile
-    from jaxtiming.simulate.schedule import uniform_schedule
-
     par = read_builtin_par(name)
     pe = par.params["PEPOCH"]
     n = int(round(years * per_year)) + 1

@@ -4,8 +4,15 @@ from __future__ import annotations
 
 import math
 
+import jax
 import numpy as np
 
+import jaxtiming as jt
+from jaxtiming.gwb.planewave import draw_sources
+from jaxtiming.gwb.spectra import as_spectrum, load_models
+from jaxtiming.io.output import atomic_write
+from jaxtiming.montecarlo import inject_residuals
+from jaxtiming.paper.compute import design, spectra_for_limits
 from jaxtiming.paper.config import PULSARS
 
 __all__ = ["make_all"]
@@ -16,10 +23,11 @@ _LABELS = {"PX": r"$\pi$", "PMRA": r"$\mu_\alpha$", "PMDEC": r"$\mu_\delta$", "R
 
 
 def _plt():
+    # lazy: matplotlib costs 0.4 s to import and only the figures need it
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: as matplotlib, once the Agg backend is chosen
 
     return plt
 
@@ -30,8 +38,6 @@ _SAVE = {"dpi": 130, "bbox_inches": "tight"}
 
 
 def _save(fig, out, stem, names):
-    from jaxtiming.io.output import atomic_write
-
     for ext in ("png", "pdf"):              # whole files or none (a full disk leaves no half figure)
         atomic_write(out / f"{stem}.{ext}", lambda tmp: fig.savefig(
             tmp, format=ext, dpi=_SAVE["dpi"] if ext == "png" else None, bbox_inches=_SAVE["bbox_inches"]))
@@ -73,9 +79,6 @@ def fig1_panels(psr, M, *, seed, sources, band, amplitude=5e-13):
     the GW-induced astrometric offsets (PX, PMRA, PMDEC) make; and white noise plus the change the
     GW-induced offsets of the whole binary block (:data:`BINARY_BLOCK`) make together.  Also the
     injected GWB residuals (``"gwb"``), for scale."""
-    import jaxtiming as jt
-    from jaxtiming.montecarlo import inject_residuals
-
     sigma = np.asarray(psr.sigma_s)
     fac = jt.wls_factor(M, sigma)
     rng = np.random.default_rng(seed)
@@ -97,8 +100,6 @@ def fig1_panels(psr, M, *, seed, sources, band, amplitude=5e-13):
 
 def _fig1(out, r, cfg, names):
     """Residuals of J0437-4715 (:func:`fig1_panels`)."""
-    from jaxtiming.paper.compute import design
-
     psr = r["psr"]
     plt = _plt()
     sigma = np.asarray(psr.sigma_s)
@@ -184,9 +185,6 @@ def _fig4(out, psrs, names):
 
 
 def _fig5(out, cfg, names):
-    from jaxtiming.gwb.spectra import as_spectrum
-    from jaxtiming.paper.compute import spectra_for_limits
-
     plt = _plt()
     f = np.geomspace(1e-9, 1e-7, 300)
     A = 1e-14
@@ -204,10 +202,6 @@ def _fig5(out, cfg, names):
 
 
 def _fig6(out, cfg, names):
-    import jax
-
-    from jaxtiming.gwb.planewave import draw_sources
-    from jaxtiming.gwb.spectra import as_spectrum, load_models
 
     plt = _plt()
     A = 1e-14

@@ -7,6 +7,7 @@ import csv
 import io
 import json
 import math
+from statistics import NormalDist
 
 import numpy as np
 
@@ -87,8 +88,6 @@ def _user_params(names):
 
 def claims(results, cfg):
     """The paper's claims, each with the numbers that test it."""
-    from statistics import NormalDist
-
     def isf(p):                       # the normal's inverse survival function (stdlib)
         return NormalDist().inv_cdf(1.0 - p)
 

@@ -10,18 +10,44 @@ the run with one line, keeping ``runs/``.
 
 from __future__ import annotations
 
+import concurrent.futures
+import dataclasses
 import hashlib
 import json
 import math
+import multiprocessing as mp
 import pathlib
 import time
 import warnings
 from dataclasses import asdict, dataclass
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
+from jaxtiming.gwb.spectra import as_spectrum, tempo2_default_band
+from jaxtiming.io.output import (
+    DamagedPartError,
+    check_output_dir,
+    load_checked_npz,
+    on_disk_full,
+    output_lock,
+    save_checked_npz,
+)
+from jaxtiming.montecarlo import default_workers
 from jaxtiming.paper import compute as C
+from jaxtiming.paper import figures, report
 from jaxtiming.paper.config import PULSARS, PaperConfig
+from jaxtiming.predict import (
+    delta_exceedance_probability,
+    delta_probability,
+    predict,
+    upper_limit,
+    upper_limit_gradient,
+)
+from jaxtiming.pulsar import load_pulsar, with_flag_jumps
+from jaxtiming.simulate.builtin import builtin_schedule, read_builtin_par
+from jaxtiming.simulate.ellis2012 import published_table
 
 __all__ = ["run_paper"]
 
@@ -37,8 +63,6 @@ class _Store:
         root.mkdir(parents=True, exist_ok=True)
 
     def get(self, label, key, fn):
-        from jaxtiming.io.output import DamagedPartError, load_checked_npz, save_checked_npz
-
         full = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()
         npz = self.root / f"{label}-{full[:12]}.npz"
         if npz.exists():
@@ -92,9 +116,6 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
     pulsar's, and ``timing_s``'s parts add the two processes' times.  (On the 2-core development
     machine this saves ~10% of a cold quick run: XLA's compiler and runtime already keep the
     second core busy part of the time.)"""
-    from jaxtiming.io.output import check_output_dir, on_disk_full, output_lock
-    from jaxtiming.montecarlo import default_workers
-
     cfg = PaperConfig.quick(seed=seed, jumps=jumps) if quick else PaperConfig(seed=seed, jumps=jumps)
     cfg.validate()
     workers = default_workers() if workers is None else int(workers)
@@ -107,17 +128,12 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
 
 
 def _run_paper(out, cfg, data, clock_dir, switch_data, workers, log):
-    from jaxtiming.paper import figures, report
-
     job = _Job(str(out), cfg, None if data is None else str(data), None if clock_dir is None else str(clock_dir),
                None if switch_data is None else str(switch_data), workers)
     timer = C.Timer()
     names = list(PULSARS)
     pool = child = None
     if cfg.quick_mode and workers >= 2:
-        import concurrent.futures
-        import multiprocessing as mp
-
         pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
         name = names.pop()
         child = (name, pool.submit(_pulsar_part_in_process, name, job))
@@ -277,8 +293,6 @@ def _switches(name, psr, cfg, real_psr, tab, own=None, label=None, structures=No
     "efac": per-group EFACs}``.  ``label``: the fit's JUMP structure (the others are switches);
     ``structures``: :func:`~jaxtiming.paper.compute.jump_structure_ratios` of ``psr``, when
     already computed."""
-    from jaxtiming.gwb.spectra import tempo2_default_band
-
     A = [cfg.table_amplitude]
     t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
     span = float(t.max() - t.min())
@@ -330,10 +344,6 @@ def _schedule_spread(name, cfg, n, label=None):
     """Exact predicted error ratios at A = 1e-14 on ``n`` other draws of a built-in schedule
     (same backend groups, eras and counts; seeds 1000…; the JUMP structure ``label``): the
     sampling variance of a synthetic schedule, which the single built-in draw cannot show."""
-    from jaxtiming.pulsar import load_pulsar, with_flag_jumps
-    from jaxtiming.simulate.builtin import builtin_schedule, read_builtin_par
-    from jaxtiming.simulate.ellis2012 import published_table
-
     par0 = read_builtin_par(name)
     tab = published_table(name)
     vals = {}
@@ -357,14 +367,6 @@ def _limit_gradient(name, psr, cfg, px_true):
     """The exact power-law limit (σ_T2 unscaled) and its derivatives by the implicit function
     theorem: d ln A*/dα, d ln A*/d ln f_lo, d ln A*/d ln f_hi and d ln A*/d ln n for n times the
     TOAs on the same schedule (σ → σ/√n)."""
-    import dataclasses
-
-    import jax
-    import jax.numpy as jnp
-
-    from jaxtiming.gwb.spectra import as_spectrum
-    from jaxtiming.predict import delta_probability, upper_limit, upper_limit_gradient
-
     M = jnp.asarray(C.design(psr))
     t = psr.data["dt_hi"] + psr.data["dt_lo"]
     sig = psr.sigma_s
@@ -383,7 +385,6 @@ def _limit_gradient(name, psr, cfg, px_true):
            "ln_fhi": jnp.asarray(math.log(cfg.band[1])), "ln_n": jnp.asarray(0.0)}
     # at fixed θ the probability depends on A only through the PX spread: solve on that closed
     # form (one prediction), differentiate the full function once at the solution
-    from jaxtiming.predict import delta_exceedance_probability, predict
 
     pr = predict(M, sig, t, [1.0], spectrum=base, band=cfg.band, n_bins=100)
     c1 = float(pr["gwb_std"][0, j]) ** 2
@@ -401,8 +402,6 @@ def _limit_gradient(name, psr, cfg, px_true):
 
 def _limit_switches(name, psr, cfg, real_psr, px_true):
     """Predicted power-law limits (unscaled σ_T2) with one assumption changed at a time."""
-    from jaxtiming.gwb.spectra import tempo2_default_band
-
     t = np.asarray(psr.data["dt_hi"] + psr.data["dt_lo"])
     fine = C.grid((*cfg.limit_amplitudes[:2], 100 if cfg.quick_mode else 400))
     cases = {"no switch": (psr, cfg.band, True),

@@ -13,6 +13,8 @@ import scipy.linalg
 import scipy.special
 
 from jaxtiming.caches import BoundedCache, fingerprint
+from jaxtiming.errors import JaxtimingError
+from jaxtiming.gwb.spectra import as_spectrum
 
 _NODES_X, _NODES_W = np.polynomial.legendre.leggauss(8)
 
@@ -45,8 +47,6 @@ def gwb_basis(t_s, *, spectrum, amplitude, band=(1e-9, 1e-7), pulsar_term=True, 
     C_gwb = F diag(v) Fᵀ [s²], the quadrature basis of this module (the demeaned cos/sin of
     J = 8 ``n_bins`` frequencies, variances weight · f · P(f)); host arrays.  Drawing
     F (√v ∘ z), z ~ N(0, 1), gives residuals of exactly this covariance."""
-    from jaxtiming.gwb.spectra import as_spectrum
-
     f, q, F = _host_basis(np.asarray(t_s, dtype=np.float64), float(band[0]), float(band[1]), int(n_bins))
     v = _column_variances({"f": f, "q": q}, as_spectrum(spectrum), float(amplitude), pulsar_term)
     return F, np.asarray(v)
@@ -121,9 +121,6 @@ def gwb_basis_interpolated(t_s, *, spectrum, amplitude, band=(1e-9, 1e-7), pulsa
     and carried to the TOAs by barycentric interpolation.  Host arrays.  The interpolation is
     checked against the direct cos/sin on up to :data:`INTERP_CHECK_TOAS` TOAs; an error above
     :data:`INTERP_TOL` (which the node count rules out) raises."""
-    from jaxtiming.errors import JaxtimingError
-    from jaxtiming.gwb.spectra import as_spectrum
-
     t = np.asarray(t_s, dtype=np.float64)
     centre, half = 0.5 * (t.max() + t.min()), 0.5 * (t.max() - t.min())
     f, q = _nodes(_HostOps, float(band[0]), float(band[1]), int(n_bins))

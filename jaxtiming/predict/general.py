@@ -30,6 +30,8 @@ import numpy as np
 
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.fit import fit_covariance, fit_covariance_host, gls_factor, gls_factor_host, wls_factor, wls_factor_host
+from jaxtiming.gwb.spectra import as_spectrum
+from jaxtiming.predict.basis import gwb_basis
 
 __all__ = ["FITTERS", "GWBTruth", "fit_factor", "exact_covariance", "FitPrediction", "predict_fit"]
 
@@ -56,9 +58,6 @@ class GWBTruth:
 
     @classmethod
     def from_times(cls, t_s, *, spectrum, amplitude, band=(1e-9, 1e-7), pulsar_term=True, n_bins=200):
-        from jaxtiming.gwb.spectra import as_spectrum
-        from jaxtiming.predict.basis import gwb_basis
-
         spec = as_spectrum(spectrum)
         F, v = gwb_basis(t_s, spectrum=spec, amplitude=amplitude, band=band, pulsar_term=pulsar_term,
                          n_bins=n_bins)

@@ -7,6 +7,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+from jaxtiming.constants import DAY_S, YEAR_S
 from jaxtiming.predict.wls import _weighted_fit
 
 
@@ -33,12 +34,11 @@ def plot_transfer_functions(freqs, tf, names, *, path=None, band=None, span_s=No
                             params=("F0", "F1", "PX", "PMRA", "PMDEC", "PB")):
     """Figure of :func:`transfer_functions` over ``freqs`` with the band edges, 1/T, 1/yr, 2/yr and
     1/PB marked (matplotlib, Agg).  Returns the figure; saved to ``path`` when given."""
+    # lazy: matplotlib costs 0.4 s to import and only the figures need it
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from jaxtiming.constants import DAY_S, YEAR_S
+    import matplotlib.pyplot as plt  # lazy: as matplotlib, once the Agg backend is chosen
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     resp = np.asarray(tf["response"])

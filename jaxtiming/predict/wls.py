@@ -23,6 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxtiming.caches import BoundedCache, fingerprint
+from jaxtiming.gwb.spectra import BANDS, as_spectrum
 from jaxtiming.predict.basis import _basis, _column_variances, _host_basis, _HostOps, _JaxOps, _ops
 
 __all__ = ["predict", "predict_from_pulsar"]
@@ -165,8 +166,6 @@ def predict_from_pulsar(psr, amplitudes, *, spectrum="powerlaw", band=None, puls
     ``M``: its design matrix, when already at hand (computing it is the slow part).  With
     ``M`` given and a concrete band, the fit's response is cached per (pulsar, M, band), so
     further spectra, amplitudes and switches of the same pulsar cost a few small products."""
-    from jaxtiming.gwb.spectra import BANDS, as_spectrum
-
     spec = as_spectrum(spectrum)
     if alpha is not None:
         spec = dataclasses.replace(spec, alpha=alpha)

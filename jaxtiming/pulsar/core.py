@@ -7,7 +7,7 @@ Its methods call the pure JAX functions of :mod:`jaxtiming.model.timing` and
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import TYPE_CHECKING
 
@@ -18,6 +18,7 @@ import numpy as np
 from jaxtiming.caches import fingerprint
 from jaxtiming.errors import ModelError
 from jaxtiming.model.design import column_unit, design_matrix, residuals_and_design_jit
+from jaxtiming.model.layout import pack
 from jaxtiming.model.timing import ModelSpec, residuals_jit
 
 if TYPE_CHECKING:
@@ -114,8 +115,6 @@ class Pulsar:
         fit = tuple(self.fit_names if fit is None else fit)
         params = self.params if params is None else params
         if shared:
-            from jaxtiming.model.layout import pack
-
             ntoa = len(self.toas)
             packed = pack(params, self.data, self.spec, fit, ntoa, fittable=is_fittable, order=FITTABLE)
             if packed is not None:
@@ -130,8 +129,6 @@ class Pulsar:
     def with_fit(self, fit) -> Pulsar:
         """The same pulsar fitting ``fit`` instead (``Offset`` is always first), without reading
         or barycentring the TOAs again; every name must be a parameter of this model."""
-        from dataclasses import replace
-
         req = [k for k in fit if k != "Offset"]
         bad = [k for k in req if k not in self.params]
         if bad:
@@ -147,8 +144,6 @@ class Pulsar:
         JUMP (with the offset it would be degenerate), the rule of :func:`with_flag_jumps`.  The
         new JUMPs are named ``JUMPn`` after the existing ones, in the order of ``masks``.
         """
-        from dataclasses import replace
-
         n = len(self.toas)
         ms = {}
         for k, m in masks.items():

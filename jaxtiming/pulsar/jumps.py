@@ -6,10 +6,12 @@ Host-side numpy only.
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 
 from jaxtiming.errors import ModelError
+from jaxtiming.io.par import Jump
 
 
 def jump_masks(par, tim):
@@ -38,8 +40,6 @@ def jump_masks(par, tim):
 
 
 def select_tim(tim, mask):
-    from dataclasses import replace
-
     idx = np.flatnonzero(mask)
     kw = {}
     for f in ("names", "freq_mhz", "mjd_int", "mjd_frac", "error_us", "error_us_raw", "site",
@@ -56,10 +56,6 @@ def with_flag_jumps(par, tim, flag: str, *, fit: bool = True):
     This is how a multi-backend data set is modelled when its par file lacks the JUMPs (e.g. the
     paper's Tables 1 and 2 list none, but the real data have 13 ``-f`` groups for J0437-4715).
     """
-    from dataclasses import replace
-
-    from jaxtiming.io.par import Jump
-
     values = [f.get(flag) for f in tim.flags]
     if any(v is None for v in values):
         raise ModelError(f"{tim.path}: not every TOA has the flag -{flag}")

@@ -10,15 +10,23 @@ import math
 import os
 import re
 import warnings
+from dataclasses import replace
+from fractions import Fraction
 
 import numpy as np
 
 from jaxtiming.errors import ModelError
+from jaxtiming.io.observatory import get_site
+from jaxtiming.io.par import ParFile, canonical_key, read_par
+from jaxtiming.io.tim import TimFile, read_tim
 from jaxtiming.model.binary import check_binary
 from jaxtiming.model.timing import build_model
+from jaxtiming.model.validate import check_fit_size, validate_inputs
 from jaxtiming.noise import apply_par_white_noise
 from jaxtiming.pulsar.core import FITTABLE, FITTABLE_PREFIXED, Pulsar, is_fittable
 from jaxtiming.pulsar.jumps import jump_masks, select_tim
+from jaxtiming.toas.barycentre import build_toas
+from jaxtiming.toas.ephemeris import EphemerisError, resolve_ephemeris_name
 
 #: Obliquity of the ecliptic for ``ECL`` (arcsec; PINT's table, IERS2003 is tempo2's default).
 ECL_OBLIQUITY_ARCSEC = {"IERS2003": 84381.4059, "IERS2010": 84381.406}
@@ -26,9 +34,6 @@ ECL_OBLIQUITY_ARCSEC = {"IERS2003": 84381.4059, "IERS2010": 84381.406}
 
 def toas_from_tim(tim, *, ephem: str = "DE421", clock: str = "TT(TAI)", clock_dir=None):
     """Barycentre the TOAs of a :class:`~jaxtiming.io.tim.TimFile` → :class:`~jaxtiming.toas.container.Toas`."""
-    from jaxtiming.io.observatory import get_site
-    from jaxtiming.toas.barycentre import build_toas
-
     codes = np.asarray(tim.site)
     uniq = {c: get_site(c) for c in np.unique(codes)}
     xyz = np.stack([uniq[c].itrf_m if uniq[c].itrf_m is not None else np.zeros(3) for c in codes])
@@ -86,10 +91,6 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
     Ecliptic par files (ELONG/ELAT, LAMBDA/BETA) are converted to equatorial RAJ/DECJ/PMRA/PMDEC
     on reading (:func:`ecliptic_to_equatorial`, with a warning); the fit is then equatorial.
     """
-    from jaxtiming.io.par import ParFile, read_par
-    from jaxtiming.io.tim import TimFile, read_tim
-    from jaxtiming.model.validate import check_fit_size, validate_inputs
-
     if not isinstance(par, ParFile):
         par = read_par(os.fspath(par), tcb=tcb)
     check_binary(par.binary, set(par.params) | set(par.epochs), source=par.path)
@@ -124,8 +125,6 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
     if fit is None:
         names = default_fit(par, fitted_jumps)
     else:
-        from jaxtiming.io.par import canonical_key
-
         # par-file aliases name the model's parameter (A1DOT → XDOT, E → ECC, ...)
         req = [canonical_key(k) if canonical_key(k) != k.upper() else k
                for k in (k.strip() for k in fit) if k and k != "Offset"]
@@ -152,8 +151,6 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
 def _resolve_ephem(par, ephem) -> dict:
     """Which ephemeris :func:`load_pulsar` uses (checked before any barycentring): the explicit
     ``ephem`` (a substitution of the par's EPHEM is warned), else the par's EPHEM, else DE421."""
-    from jaxtiming.toas.ephemeris import EphemerisError, resolve_ephemeris_name
-
     if ephem is None:
         try:
             used = resolve_ephemeris_name(par.ephem or "DE421")
@@ -171,8 +168,6 @@ def _resolve_ephem(par, ephem) -> dict:
 def f0_remainder(par) -> float:
     """The par file's decimal F0 minus its float64 value [Hz] (0 when F0 was converted or is
     exactly a float64): what the float64 ``params["F0"]`` drops, kept by the spin phase."""
-    from fractions import Fraction
-
     text = par.value_text.get("F0")
     if text is None or "F0" not in par.params:
         return 0.0
@@ -219,8 +214,6 @@ def ecliptic_to_equatorial(par):
     cos KOM·e + sin KOM·n (measured from east toward north, KOM = 90° − θ), hence
     KOM_eq = 90° − (θ_ecl + ψ) = KOM_ecl − ψ.  Host-side numpy.
     """
-    from dataclasses import replace
-
     ecl = par.settings.get("ECL", "IERS2003").split()[0].upper()
     if ecl not in ECL_OBLIQUITY_ARCSEC:
         raise ModelError(f"{par.path}: ECL {ecl} is not supported (use {', '.join(ECL_OBLIQUITY_ARCSEC)})")

@@ -18,13 +18,23 @@ rms residual (0.199 µs, 0.198 µs).
 
 from __future__ import annotations
 
+import hashlib
 import importlib.resources as ir
+import os
+import pathlib
+import warnings
+from dataclasses import replace
 
 import numpy as np
 
 from jaxtiming.caches import BoundedCache, cache_dir
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.io.par import TCBConversionWarning, read_par
+from jaxtiming.pulsar import load_pulsar, with_flag_jumps
+from jaxtiming.simulate.builtin_epochs import load_epochs
 from jaxtiming.simulate.ellis2012 import PULSARS, published_table
+from jaxtiming.simulate.fake import fake_toas, make_timfile
+from jaxtiming.toas.mjd import normalise_mjd
 
 __all__ = ["builtin_pulsar", "builtin_schedule", "builtin_par_path", "read_builtin_par", "BACKENDS"]
 
@@ -98,10 +108,6 @@ def builtin_par_path(psr: str):
 def read_builtin_par(psr: str):
     """The built-in par file of ``psr``, read: its Tempo2 (TCB) values converted to TDB without
     the conversion warning, which is expected here (the file says why it is TCB)."""
-    import warnings
-
-    from jaxtiming.io.par import TCBConversionWarning, read_par
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TCBConversionWarning)
         return read_par(builtin_par_path(psr))
@@ -124,8 +130,6 @@ def _run_days(lo, hi, n, run_days, rng, exclude=()):
 def _slots(name, ntoa, rng):
     """[(group, bin, days, TOAs, error [µs])] of the epoch density, the TOAs brought to ``ntoa`` (thinned
     without replacement, or the surplus spread in proportion to the counts)."""
-    from jaxtiming.simulate.builtin_epochs import load_epochs
-
     dens = load_epochs()[name]
     rows = [(g, b, nd, nt, e) for g, *_ in BACKENDS[name] for b, nd, nt, e in dens["groups"][g]]
     nt = np.array([r[3] for r in rows])
@@ -139,9 +143,6 @@ def _slots(name, ntoa, rng):
 
 def builtin_schedule(name: str, *, seed: int | None = None):
     """The synthesised TimFile (before being moved onto the model) of a built-in pulsar."""
-    from jaxtiming.simulate.fake import make_timfile
-    from jaxtiming.toas.mjd import normalise_mjd
-
     if name not in PULSARS:
         raise JaxtimingError(f"no built-in pulsar {name!r}; known: {', '.join(PULSARS)}")
     tab = published_table(name)
@@ -200,9 +201,6 @@ _GENERATOR_SOURCES = ("simulate/fake.py", "pulsar", "io/par.py", "io/tim.py", "i
 def _generator_code_hash() -> str:
     """sha256 of the source files of the TOA generator (:data:`_GENERATOR_SOURCES`): a change to
     the timing model, the barycentring or the fake-TOA code gives new cache entries."""
-    import hashlib
-    import pathlib
-
     root = pathlib.Path(__file__).resolve().parents[1]
     h = hashlib.sha256()
     for rel in _GENERATOR_SOURCES:
@@ -215,9 +213,6 @@ def _generator_code_hash() -> str:
 
 def _clock_dir_hash(clock_dir) -> str:
     """sha256 of the clock directory's ``*.clk`` files (names and contents); "" for none."""
-    import hashlib
-    import pathlib
-
     if clock_dir is None:
         return ""
     h = hashlib.sha256()
@@ -231,12 +226,6 @@ def _cached_consistent_toas(name, par, tim, clock_dir):
     """The schedule moved onto the model (fake_toas), cached on disk by a hash of everything it
     depends on: the generator's code (:func:`_generator_code_hash`), the par file, the schedule
     (site MJDs, frequencies, sites) and the clock files."""
-    import hashlib
-    import os
-    from dataclasses import replace
-
-    from jaxtiming.simulate.fake import fake_toas
-
     h = hashlib.sha256()
     for part in (_generator_code_hash(), builtin_par_path(name).read_text(), _clock_dir_hash(clock_dir),
                  tim.mjd_int.tobytes(), tim.mjd_frac.tobytes(), tim.freq_mhz.tobytes(),
@@ -271,9 +260,6 @@ def builtin_pulsar(name: str, *, fit=None, clock_dir=None):
 
 
 def _build_builtin_pulsar(name, *, fit, clock_dir):
-    import warnings
-
-    from jaxtiming.pulsar import load_pulsar, with_flag_jumps
 
     par = read_builtin_par(name)
     tim = builtin_schedule(name)

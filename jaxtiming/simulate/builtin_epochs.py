@@ -33,6 +33,9 @@ import pathlib
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.io.results import file_sha256
+from jaxtiming.io.tim import read_tim
+from jaxtiming.pulsar import select_tim
 
 __all__ = ["BIN_DAYS", "epoch_density", "derive", "load_epochs", "EPOCHS_PATH", "MIN_GROUP_TOAS"]
 
@@ -70,11 +73,6 @@ def epoch_density(tim, flag: str = "f", bin_days: int = BIN_DAYS) -> dict:
 
 def derive(data_dir, bin_days: int = BIN_DAYS) -> dict:
     """The densities of both built-in pulsars from the shared-data layout under ``data_dir``."""
-    from jaxtiming.io.results import file_sha256
-    from jaxtiming.io.tim import read_tim
-    from jaxtiming.pulsar import select_tim
-    from jaxtiming.simulate.builtin_epochs import REAL_DATA
-
     out = {}
     for name, spec in REAL_DATA.items():
         rel = spec["tim"][0]

@@ -10,10 +10,16 @@ Host-side (it barycentres), JAX for the model.
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 
+import jax
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.io.observatory import get_site
+from jaxtiming.io.tim import TimFile
+from jaxtiming.noise import draw_noise, noise_from_par, noise_model_for
+from jaxtiming.pulsar import load_pulsar
 from jaxtiming.toas.mjd import normalise_mjd
 
 __all__ = ["fake_toas", "make_timfile", "correlated_noise"]
@@ -22,9 +28,6 @@ __all__ = ["fake_toas", "make_timfile", "correlated_noise"]
 def make_timfile(mjd_int, mjd_frac, *, freq_mhz, error_us, site="pks", flags=None, names=None,
                  path="fake.tim"):
     """A :class:`~jaxtiming.io.tim.TimFile` from arrays (frequencies/errors scalar or (N,))."""
-    from jaxtiming.io.observatory import get_site
-    from jaxtiming.io.tim import TimFile
-
     n = len(mjd_int)
     freq = np.broadcast_to(np.asarray(freq_mhz, dtype=np.float64), (n,)).copy()
     err = np.broadcast_to(np.asarray(error_us, dtype=np.float64), (n,)).copy()
@@ -66,10 +69,6 @@ def fake_toas(par, tim, *, noise: bool = True, seed: int | None = 0, clock_dir=N
     Phase zero is the PEPOCH (emission time = PEPOCH has phase 0); JUMPs are applied as in the
     model, so jumped groups carry their offsets.
     """
-    from dataclasses import replace
-
-    from jaxtiming.pulsar import load_pulsar
-
     mi, mf = np.asarray(tim.mjd_int), np.asarray(tim.mjd_frac)
     worst = np.inf
     for _ in range(n_iter):
@@ -98,10 +97,6 @@ def fake_toas(par, tim, *, noise: bool = True, seed: int | None = 0, clock_dir=N
 
 def correlated_noise(par, psr, seed) -> np.ndarray:
     """One draw [s] of the par file's ECORR + red + DM noise at ``psr``'s TOAs (zeros if none)."""
-    import jax
-
-    from jaxtiming.noise import draw_noise, noise_from_par, noise_model_for
-
     nm = noise_model_for(psr, noise_from_par(par))
     comps = [c for c in nm.components() if c != "white"]
     if not comps:

@@ -24,6 +24,10 @@ import warnings
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.io.par import parse_par
+from jaxtiming.pulsar import load_pulsar
+from jaxtiming.simulate.fake import fake_toas, make_timfile
+from jaxtiming.toas.mjd import normalise_mjd
 
 __all__ = ["synthetic_array", "synthetic_par_text", "synthetic_tim", "isotropic_directions"]
 
@@ -87,9 +91,6 @@ def synthetic_tim(span_yr, cadence_days, error_us, *, end_mjd, dm_freq_mhz=820.0
                   site="pks", jitter=0.2):
     """TimFile: epochs every ``cadence_days`` (± ``jitter`` × cadence) over the last ``span_yr`` years
     before ``end_mjd``, two TOAs each (1400 MHz and ``dm_freq_mhz``, 10 minutes apart)."""
-    from jaxtiming.simulate.fake import make_timfile
-    from jaxtiming.toas.mjd import normalise_mjd
-
     start = end_mjd - span_yr * 365.25
     n_ep = max(2, int(round(span_yr * 365.25 / cadence_days)) + 1)
     ep = np.linspace(start, end_mjd, n_ep)
@@ -124,9 +125,6 @@ def synthetic_array(n: int = 65, *, span_yr=(5.0, 10.0, 15.0), cadence_days=(14.
         is observed at the same times);
     consistent : move the TOAs onto the model (noise-free residuals < 1 ns) first.
     """
-    from jaxtiming.io.par import parse_par
-    from jaxtiming.pulsar import load_pulsar
-
     if n < 1:
         raise JaxtimingError(f"synthetic_array: need at least one pulsar, got n = {n}")
     spans = _per_pulsar(span_yr, n, "span_yr")
@@ -151,8 +149,6 @@ def synthetic_array(n: int = 65, *, span_yr=(5.0, 10.0, 15.0), cadence_days=(14.
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)     # no clock directory: none wanted
             if consistent:
-                from jaxtiming.simulate.fake import fake_toas
-
                 tim, _ = fake_toas(par, tim, noise=False)
             out.append(load_pulsar(par, tim))
     return out

@@ -39,6 +39,7 @@ import numpy as np
 from jaxtiming.caches import register
 from jaxtiming.constants import DAY_S
 from jaxtiming.errors import JaxtimingError, ParseError
+from jaxtiming.io.par import MJD_LIMIT, check_characters, parse_float, text_lines, tokens
 
 __all__ = [
     "CLOCK_DIR_ENV", "TT_TAI_S", "ClockFile", "ClockCorrection", "site_clock_name",
@@ -70,8 +71,6 @@ def _canon(name: str) -> str:
 @functools.lru_cache(maxsize=64)
 def _parse(path: str, _mtime_ns: int, _size: int):
     """Parse one .clk file -> (clock_from, clock_to, badness, mjd, offset). Cached per version."""
-    from jaxtiming.io.par import MJD_LIMIT, check_characters, parse_float, text_lines, tokens
-
     with open(path, encoding="utf-8", errors="replace", newline="") as fh:
         lines = text_lines(fh.read())
     if not lines[0].startswith("#"):

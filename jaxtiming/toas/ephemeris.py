@@ -35,6 +35,7 @@ import re
 
 import numpy as np
 from jplephem.ephem import Ephemeris
+from jplephem.spk import SPK
 
 from jaxtiming.caches import register
 from jaxtiming.constants import DAY_S
@@ -107,8 +108,6 @@ class SpkEphemeris:
     _PAIRS = {"emb": (0, 3), "earth": (3, 399), "sun": (0, 10)}
 
     def __init__(self, path: str):
-        from jplephem.spk import SPK
-
         self.path = path
         self.name = os.path.basename(path)
         spk = SPK.open(path)
