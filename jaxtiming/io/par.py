@@ -207,7 +207,7 @@ def parse_float(tok: str, what: str, file=None, line=None) -> float:
     token is well formed and its decimal exponent keeps it far inside the normal range (the
     edges, where "too large"/"too small" depends on the exact value, take the exact path).  A
     tim file's frequencies and errors and a clock file's rows are ~500,000 numbers per release,
-    and the exact arithmetic was a third of reading them."""
+    and the exact path for all of them would be a third of the reading time."""
     if len(tok) <= MAX_NUMBER_CHARS:
         m = _NUM.fullmatch(tok)
         if m is not None:

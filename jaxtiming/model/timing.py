@@ -9,8 +9,8 @@ binary in PINT (``frequency_dependent`` follows ``pulsar_system``), and JUMPs ar
 (PINT ``PhaseJump``, ``phase_jump`` after ``spindown``; Tempo2's ``formResiduals`` likewise
 evaluates the binary delay at the barycentric time and adds each JUMP as a phase JUMP·F0). A JUMP of J seconds enters
 here as a −J delay after the binary: the spin phase moves by J·F(t), PINT's ``PhaseJump`` J·F0
-up to J·F1·(t − PEPOCH) (< 1e-10 cycles for a 1 ms JUMP). The earlier order (FD and JUMPs
-before the binary) shifted the binary's time by the FD/JUMP delay and so changed its delay by
+up to J·F1·(t − PEPOCH) (< 1e-10 cycles for a 1 ms JUMP). Applying FD and JUMPs before
+the binary instead would shift the binary's time by the FD/JUMP delay and so change its delay by
 (that delay) × d(binary)/dt — up to 147 ns for J1640+2224 in the NANOGrav 9-year set.
 
 Host side, :func:`build_model` turns parameters and :class:`~jaxtiming.toas.container.Toas` into

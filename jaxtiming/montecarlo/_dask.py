@@ -13,9 +13,9 @@ other workers (``distributed.scheduler.allowed-failures``), and a task that rais
 
 Memory allocator.  Dask's nanny starts workers with ``MALLOC_TRIM_THRESHOLD_=65536``; setting it
 switches off glibc's dynamic mmap threshold, so every XLA buffer above 128 kB is mmap'ed and
-unmapped afresh and the kernel runs ~6x slower (measured: 50.8 s against 8.8 s for the same
-tasks).  The local cluster is started without that variable (Dask's own configuration, no libc
-calls); for an external cluster, start its workers without ``MALLOC_TRIM_THRESHOLD_`` (Dask's
+unmapped afresh and the kernel runs ~6x slower (measured on the same tasks).  The local cluster
+is started without that variable (Dask's own configuration, no libc calls); for an external
+cluster, start its workers without ``MALLOC_TRIM_THRESHOLD_`` (Dask's
 ``distributed.nanny.pre-spawn-environ`` setting) for the same speed.
 """
 

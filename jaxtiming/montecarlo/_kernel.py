@@ -64,7 +64,7 @@ class PulsarKernel:
 
     ``Q`` and ``Y`` map the sources' Chebyshev coefficients over ``band`` to the fitted offsets
     and to the compressed whitened post-fit residual.  (Splitting the band into sub-bands, each
-    with a multinomial share of the sources, cuts the flops by ~1.9x but was slower under
+    with a multinomial share of the sources, cuts the flops by ~1.9x but runs slower under
     XLA:CPU's per-loop overheads, so one expansion covers the whole band.)
     """
 

@@ -178,7 +178,7 @@ class SweepConfig:
 
     def to_json(self) -> str:
         """JSON of the fields; the GLS fields only when not their defaults, so a WLS sweep's record
-        (and its checkpoint fingerprint) is what it was before they existed."""
+        (and its checkpoint fingerprint) holds the WLS fields only."""
         d = asdict(self)
         for k, v in _GLS_DEFAULTS.items():
             if d[k] == v:

@@ -113,9 +113,8 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
     Each pulsar's part (its sweeps and predictions) is independent of the other's.  In quick
     mode the sweeps are too small for the worker pool, so with two or more workers the second
     pulsar's part runs in a process of its own, beside the first; its log lines follow the first
-    pulsar's, and ``timing_s``'s parts add the two processes' times.  (On the 2-core development
-    machine this saves ~10% of a cold quick run: XLA's compiler and runtime already keep the
-    second core busy part of the time.)"""
+    pulsar's, and ``timing_s``'s parts add the two processes' times.  (The gain is modest: XLA's
+    compiler and runtime already keep a second core busy part of the time.)"""
     cfg = PaperConfig.quick(seed=seed, jumps=jumps) if quick else PaperConfig(seed=seed, jumps=jumps)
     cfg.validate()
     workers = default_workers() if workers is None else int(workers)

@@ -12,12 +12,11 @@ weight of the data lies (position and proper motion: the annual term; parallax: 
 one), and that of the spin and DM parameters by the slow trend of the weights.  A 15-day bin
 places every day within ±7.5 d (±0.13 rad of annual phase) and resolves the band's highest
 frequency, 1e-7 Hz (116 d), eight times over.  Measured with the exact prediction at A = 1e-14
-over other draws of the schedule: placing each group's days uniformly over its whole era (the
-earlier built-in schedules) spread J0437-4715's RAJ error ratio over 4.6–15 and its PX ratio
-over 3.3–9.0 (20 draws); bins of days and TOAs alone gave 11–13 / 4.9–9.2 (30 d) and
-14.5–16 / 8.4–12 (15 d, 8 draws each); with each bin's weighted-rms error too, 15.1–18.0 and
-10.6–14.9 (20 draws, ``jaxtiming paper``'s schedule-spread table; the paper: 19 and 14; the
-real TOAs: 12.6 and 8.8).
+over other draws of the schedule: placing each group's days uniformly over its whole era spread
+J0437-4715's RAJ error ratio over 4.6–15 and its PX ratio over 3.3–9.0 (20 draws); bins of days
+and TOAs alone gave 11–13 / 4.9–9.2 (30 d) and 14.5–16 / 8.4–12 (15 d, 8 draws each); with each
+bin's weighted-rms error too, 15.1–18.0 and 10.6–14.9 (20 draws, ``jaxtiming paper``'s
+schedule-spread table; the paper: 19 and 14; the real TOAs: 12.6 and 8.8).
 
 Re-derive with ``python -m jaxtiming.simulate.builtin_epochs ../shared/data`` (the tests check that the
 stored file equals the derivation from the shared data).
