@@ -14,7 +14,23 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.gwb.spectra import as_spectrum
+from jaxtiming.impact.montecarlo import monte_carlo_check
+from jaxtiming.impact.predict import FITS, predict_array
+from jaxtiming.impact.report import (
+    correlation_table,
+    group_rows,
+    make_figures,
+    mc_comparisons,
+    parameter_rows,
+    write_csv,
+    write_readme,
+    write_summary,
+)
 from jaxtiming.impact.vlbi import read_vlbi, vlbi_report
+from jaxtiming.io.output import check_output_dir, on_disk_full, output_lock
+from jaxtiming.io.par import read_par
+from jaxtiming.release import find_pairs, load_array
 
 __all__ = ["ImpactConfig", "run_impact", "quick_pulsars"]
 
@@ -60,8 +76,6 @@ class ImpactConfig:
     vlbi: str | None = None
 
     def __post_init__(self):
-        from jaxtiming.gwb.spectra import as_spectrum
-
         if self.n_bins is None:
             object.__setattr__(self, "n_bins", QUICK_N_BINS if self.quick else N_BINS)
         if self.realisations is None:
@@ -112,9 +126,6 @@ class ImpactConfig:
 
 def quick_pulsars(directory, n: int = QUICK_PULSARS) -> tuple:
     """The ``n`` pulsars of a release with the smallest tim files (the ``--quick`` subset)."""
-    from jaxtiming.io.par import read_par
-    from jaxtiming.release import find_pairs
-
     files = sorted(find_pairs(directory), key=lambda f: (f.tim.stat().st_size, f.stem))[:n]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")        # the loader reports each par file's warnings once
@@ -127,8 +138,6 @@ def run_impact(cfg: ImpactConfig, out, *, log=print) -> dict:
     The directory is checked before any compute and locked for the run
     (:mod:`jaxtiming.io.output`); every file is written whole or not at all, and a full disk is
     one line."""
-    from jaxtiming.io.output import check_output_dir, on_disk_full, output_lock
-
     out = check_output_dir(out, option="-o")           # before any compute
     out.mkdir(parents=True, exist_ok=True)
     with output_lock(out), on_disk_full(out, "every file of the report is written whole or not at all; "
@@ -137,20 +146,6 @@ def run_impact(cfg: ImpactConfig, out, *, log=print) -> dict:
 
 
 def _run(cfg, out, log):
-    from jaxtiming.impact.montecarlo import monte_carlo_check
-    from jaxtiming.impact.predict import FITS, predict_array
-    from jaxtiming.impact.report import (
-        correlation_table,
-        group_rows,
-        make_figures,
-        mc_comparisons,
-        parameter_rows,
-        write_csv,
-        write_readme,
-        write_summary,
-    )
-    from jaxtiming.release import load_array
-
     t_all = time.perf_counter()
     timing = {}
     vlbi_table = read_vlbi(cfg.vlbi) if cfg.vlbi is not None else None      # before any compute

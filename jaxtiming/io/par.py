@@ -31,6 +31,7 @@ from fractions import Fraction
 import numpy as np
 
 from jaxtiming.errors import ParseError
+from jaxtiming.io.observatory import get_site
 
 __all__ = ["ParLine", "Jump", "ParFile", "read_par", "parse_par", "parse_par_lines",
            "interpret_par", "write_par", "convert_tcb_to_tdb", "canonical_key", "parse_number",
@@ -206,7 +207,7 @@ def parse_float(tok: str, what: str, file=None, line=None) -> float:
     token is well formed and its decimal exponent keeps it far inside the normal range (the
     edges, where "too large"/"too small" depends on the exact value, take the exact path).  A
     tim file's frequencies and errors and a clock file's rows are ~500,000 numbers per release,
-    and the exact arithmetic was a third of reading them."""
+    and the exact path for all of them would be a third of the reading time."""
     if len(tok) <= MAX_NUMBER_CHARS:
         m = _NUM.fullmatch(tok)
         if m is not None:
@@ -330,7 +331,6 @@ class Jump:
             lo, hi = (parse_float(v, f"the JUMP {sel[0]} range") for v in sel[1:3])
             return (x >= lo) & (x < hi)  # parse_float: float() would refuse Fortran '55000D0'
         if self.kind == "tel":
-            from jaxtiming.io.observatory import get_site
             return np.asarray(tim.site) == get_site(sel[1]).code
         return np.array([sel[1] in s for s in tim.names], dtype=bool)
 

@@ -10,12 +10,15 @@ The covariance it describes is C = N + U J Uᵀ + F Φ Fᵀ.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from jaxtiming.errors import NoiseError
+from jaxtiming.model.astrometry import pulsar_direction
+from jaxtiming.model.dispersion import barycentric_frequency
 from jaxtiming.noise.ecorr import ecorr_epochs
+from jaxtiming.noise.fourier import chromatic_scale, powerlaw_prior, red_noise_basis
 from jaxtiming.noise.white import white_arrays
 
 __all__ = ["WhiteTerm", "PowerLaw", "NoiseSpec", "NoiseModel", "NoiseWarning",
@@ -96,7 +99,6 @@ class NoiseSpec:
     chrom: PowerLaw | None = None
 
     def replace(self, **kw) -> NoiseSpec:
-        from dataclasses import replace
         return replace(self, **kw)
 
 
@@ -175,8 +177,6 @@ _BLOCK_INDEX = {"red": 0.0, "dm": 2.0, "chrom": 4.0, "gw": 0.0}
 
 
 def _gp_block(name, pl, t, tspan, freq_mhz):
-    from jaxtiming.noise.fourier import chromatic_scale, powerlaw_prior, red_noise_basis
-
     F, f = red_noise_basis(t, int(pl.nmodes), tspan, xp=np)
     index = _BLOCK_INDEX.get(name, 0.0) if pl.index is None else float(pl.index)
     if index:
@@ -243,9 +243,6 @@ def noise_model_for(psr, spec: NoiseSpec, *, strict: bool = False, tspan_s=None,
     t = np.asarray(psr.data["dt_hi"]) + np.asarray(psr.data["dt_lo"])
     freq = np.asarray(psr.tim.freq_mhz, dtype=np.float64)
     if dm_frequency == "barycentric":
-        from jaxtiming.model.astrometry import pulsar_direction
-        from jaxtiming.model.dispersion import barycentric_frequency
-
         n_t = pulsar_direction(psr.params, np.asarray(psr.data["dt_pos_yr"]), xp=np)
         freq = barycentric_frequency(np.asarray(psr.data["freq_mhz"]), np.asarray(psr.data["ssb_obs_vel_c"]), n_t,
                                      xp=np)
