@@ -24,6 +24,10 @@ import warnings
 from dataclasses import dataclass
 
 from jaxtiming.errors import ModelError
+from jaxtiming.io.array_spec import pair_files
+from jaxtiming.io.par import read_par
+from jaxtiming.model.timing import SUPPORTED_BINARIES
+from jaxtiming.toas.ephemeris import EphemerisError, resolve_ephemeris_name
 
 __all__ = ["PulsarFiles", "find_pairs", "check_release"]
 
@@ -46,7 +50,6 @@ def find_pairs(directory, *, noise_dir=None) -> list[PulsarFiles]:
     ``_`` (the NANOGrav layout); a missing one leaves that pulsar's uncertainties as they are (and
     says so in its warnings).
     """
-    from jaxtiming.io.array_spec import pair_files
 
     out = []
     for s, par, tim in pair_files(directory):
@@ -70,9 +73,6 @@ def check_release(files, *, ephem=None, warnings_out=None) -> list:
     are appended to ``warnings_out`` (one list of messages per file) when it is given, else
     re-issued.
     """
-    from jaxtiming.io.par import read_par
-    from jaxtiming.model.timing import SUPPORTED_BINARIES
-    from jaxtiming.toas.ephemeris import EphemerisError, resolve_ephemeris_name
 
     pars, bad_binary, bad_ephem = [], [], []
     for f in files:

@@ -36,9 +36,18 @@ import time
 import zlib
 from dataclasses import asdict, dataclass
 
+import jax
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.gwb.spectra import as_spectrum, gw_entries
+from jaxtiming.io.noise_dict import noise_dictionary, noise_json_text
+from jaxtiming.io.output import atomic_write, atomic_write_text, check_output_dir, on_disk_full, output_lock
+from jaxtiming.io.results import file_sha256, versions
+from jaxtiming.io.tim import write_tim
+from jaxtiming.montecarlo import SweepConfig, inject_array_residuals, shifted_tim
+from jaxtiming.noise import DEFAULT_NMODES, inject_noise, noise_from_nanograv, noise_from_par
+from jaxtiming.release.load import load_array
 
 __all__ = ["InjectArrayConfig", "inject_release", "noise_key", "DEFAULT_DISTANCE_KPC"]
 
@@ -71,14 +80,11 @@ class InjectArrayConfig:
 
 def noise_key(seed: int, name: str):
     """The JAX key of pulsar ``name``'s noise draws (realisation r: ``fold_in(key, r)``)."""
-    import jax
 
     return jax.random.fold_in(jax.random.key(int(seed)), zlib.crc32(name.encode()) & 0x7FFFFFFF)
 
 
 def _spec_of(member, nmodes):
-    from jaxtiming.noise import noise_from_nanograv, noise_from_par
-
     if member.noise_path is not None:
         return noise_from_nanograv(member.noise_path, nmodes=nmodes)
     return noise_from_par(member.psr.par, nmodes=nmodes)
@@ -95,9 +101,6 @@ def inject_release(cfg: InjectArrayConfig, out, *, log=print) -> dict:
     The directory is checked before any compute and locked for the run
     (:mod:`jaxtiming.io.output`); every file is written whole or not at all.
     """
-    from jaxtiming.gwb.spectra import as_spectrum
-    from jaxtiming.io.output import check_output_dir, on_disk_full, output_lock
-    from jaxtiming.montecarlo import SweepConfig
 
     out = check_output_dir(out, option="-o")
     if not pathlib.Path(cfg.array).is_dir():
@@ -122,17 +125,6 @@ def inject_release(cfg: InjectArrayConfig, out, *, log=print) -> dict:
 
 
 def _run(cfg, sweep_cfg, spec, amplitude, out, log):
-    import jax
-
-    from jaxtiming.gwb.spectra import gw_entries
-    from jaxtiming.io.noise_dict import noise_dictionary, noise_json_text
-    from jaxtiming.io.output import atomic_write, atomic_write_text
-    from jaxtiming.io.results import file_sha256, versions
-    from jaxtiming.io.tim import write_tim
-    from jaxtiming.montecarlo import inject_array_residuals, shifted_tim
-    from jaxtiming.noise import DEFAULT_NMODES, inject_noise
-    from jaxtiming.release.load import load_array
-
     t0 = time.perf_counter()
     members = load_array(cfg.array, noise_dir=cfg.noise_dir, ephem=cfg.ephem, clock_dir=cfg.clock_dir,
                          pulsars=cfg.pulsars, nmodes=DEFAULT_NMODES,

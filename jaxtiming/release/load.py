@@ -25,7 +25,10 @@ import numpy as np
 
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.fit import weighted_rms, wls_fit
-from jaxtiming.noise import apply_white_noise, read_noise_file
+from jaxtiming.io.par import read_par
+from jaxtiming.io.tim import read_tim
+from jaxtiming.noise import apply_white_noise, noise_from_nanograv, noise_from_par, noise_model_for, read_noise_file
+from jaxtiming.pulsar import load_pulsar
 from jaxtiming.release.files import PulsarFiles, check_release, find_pairs
 
 __all__ = ["ArrayMember", "load_array", "ECLIPTIC_NAMES", "ReleaseRow", "release_row", "load_release",
@@ -79,9 +82,6 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
         Fourier modes of the red/DM noise (default :data:`jaxtiming.noise.DEFAULT_NMODES`).
     progress : callable(done, total, name), optional
     """
-    from jaxtiming.io.par import read_par
-    from jaxtiming.noise import noise_from_nanograv, noise_from_par, noise_model_for
-    from jaxtiming.pulsar import load_pulsar
 
     directory = pathlib.Path(directory)
     if not directory.is_dir():
@@ -152,8 +152,6 @@ class ReleaseRow:
 def load_release_pulsar(files: PulsarFiles, *, par=None, ephem=None, clock_dir=None):
     """Load one pulsar of a release with its noise file's EFAC/EQUAD applied to the TOA
     uncertainties (when it has one): a Pulsar, weighted as PINT's ``ScaleToaError`` weights it."""
-    from jaxtiming.io.tim import read_tim
-    from jaxtiming.pulsar import load_pulsar
 
     tim = read_tim(os.fspath(files.tim))
     noise = None
