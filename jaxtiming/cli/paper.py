@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import os
 
+import jaxtiming.paper as paper  # run_paper is resolved at call time: the package loads its report stack lazily
 from jaxtiming.cli.common import add_clock, count, seed
-from jaxtiming.paper import run_paper
 from jaxtiming.paper.config import JUMP_STRUCTURES
 
 __all__ = ["add_parser", "run", "QUICK_XLA_FLAG"]
@@ -47,5 +47,6 @@ def process_environment(a) -> dict:
 
 def run(a):
     switch = a.switch_data or os.environ.get("JAXTIMING_DATA") or None
-    run_paper(a.output, quick=a.quick, data=a.data, clock_dir=a.clock_dir, switch_data=switch if not a.data else None,
-              seed=a.seed, workers=a.workers, jumps=a.jumps, log=lambda m: print(m, flush=True))
+    paper.run_paper(a.output, quick=a.quick, data=a.data, clock_dir=a.clock_dir,
+                    switch_data=switch if not a.data else None, seed=a.seed, workers=a.workers, jumps=a.jumps,
+                    log=lambda m: print(m, flush=True))
