@@ -1,0 +1,235 @@
+"""Names for the design-matrix columns of a Feather pulsar, which the files do not carry.
+
+Each column ``Mmat[:, i]`` is compared with what the timing model predicts for that pulsar from
+the file's own contents, up to a scale (sign and units are free) and, where the model has an
+unknown epoch, up to the span of the lower powers:
+
+* ``Offset``: a constant; ``F0``, ``F1``, ``F2``: the span {1, t, …, t^k} of the barycentric
+  time ``toas`` (PINT's −∂r/∂F0 = −(t − PEPOCH)/F0, with PEPOCH unknown);
+* astrometry, from the Earth's position r(t) (``planetssb[:, 2, :3]``, light-seconds; the
+  observatory's offset from the geocentre, ~0.02 ls, is not in the file) and the pulsar's
+  direction n(t) (``pos_t``): ``RAJ``/``DECJ``/``ELONG``/``ELAT`` r·e (e the unit tangent of
+  the coordinate at n(t), ecliptic with the IERS2010 obliquity), ``PMRA``/``PMDEC``/``PMELONG``/
+  ``PMELAT`` the span {t r·e, r·e} (POSEPOCH unknown), ``PX`` |r|² − (r·n)²;
+* ``DM``, ``DM1``, ``DM2``: ν⁻² {1, t, t²}; ``FD<k>``: log(ν / 1 GHz)^k, k = 1…6;
+* ``DMX_<key>``: ν⁻² inside one window of the ``dmx`` metadata (DMXR1 ≤ toas/86400 ≤ DMXR2),
+  zero outside, the window's own key;
+* ``JUMP:<flag>=<value>``: the indicator of the TOAs whose ``backend_flags`` (or a ``flags_*``
+  column) has that value, when the column is a constant on exactly those TOAs.
+
+Orbital parameters are not recognised (it would need the binary model and its parameter
+values, which the files do not carry): such columns stay ``col_<i>``.
+
+The match quality of a candidate is q = ‖m − Q Qᵀ m‖ / ‖m‖ (Q an orthonormal basis of the
+candidate's span, m the column): the sine of the angle between the column and the span.  A
+column gets the label of the smallest span (then the smallest q) with q below the kind's
+threshold (:data:`THRESHOLDS`), else ``col_<i>``; a label is never given twice (the better q
+keeps it).  The thresholds come from the distribution measured over the 49 shared files
+(NANOGrav 15-year, EPTA DR2; ``docs`` of :func:`label_columns`): matched columns lie at
+q ≲ 1e-5 (the astrometric ones limited by the missing observatory offset, 2·0.02/500 ≈ 8e-5 at
+most; the others at 1e-9 and below), the nearest wrong candidate at q ≳ 1e-2.
+
+Host-side numpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["ColumnLabel", "label_columns", "THRESHOLDS", "KINDS", "kind_of"]
+
+#: IERS2010 obliquity of the ecliptic (PINT's ECL IERS2010) [arcsec]
+OBLIQUITY_ARCSEC = 84381.406
+#: the largest q at which a candidate of each kind names a column (module notes)
+THRESHOLDS = {"offset": 1e-6, "spin": 1e-5, "astrometry": 3e-4, "px": 3e-4, "dm": 1e-5, "fd": 1e-4,
+              "dmx": 1e-6, "jump": 1e-9}
+#: report order of the kinds
+KINDS = ("offset", "spin", "astrometry", "px", "dm", "fd", "dmx", "jump", "unmatched")
+_MAX_FD = 6
+_EARTH = 2
+_ASTRO = ("RAJ", "DECJ", "ELONG", "ELAT")
+_PM = {"RAJ": "PMRA", "DECJ": "PMDEC", "ELONG": "PMELONG", "ELAT": "PMELAT"}
+
+
+@dataclass(frozen=True)
+class ColumnLabel:
+    """One column: ``index`` in the file, ``label`` (``col_<i>`` if unmatched), ``kind`` (one of
+    :data:`KINDS`), ``quality`` q of the label (the best candidate's q if unmatched), ``candidate``
+    the best candidate's name even when not below its threshold, ``next_quality`` the q of the
+    best candidate of another name (how far the nearest alternative is)."""
+
+    index: int
+    label: str
+    kind: str
+    quality: float
+    candidate: str
+    next_quality: float
+
+    @property
+    def matched(self) -> bool:
+        return self.kind != "unmatched"
+
+
+def kind_of(name: str) -> str:
+    """The kind of a label (:data:`KINDS`)."""
+    if name == "Offset":
+        return "offset"
+    if name in ("F0", "F1", "F2"):
+        return "spin"
+    if name in _ASTRO or name in _PM.values():
+        return "astrometry"
+    if name == "PX":
+        return "px"
+    if name in ("DM", "DM1", "DM2"):
+        return "dm"
+    if name.startswith("FD"):
+        return "fd"
+    if name.startswith("DMX_"):
+        return "dmx"
+    if name.startswith("JUMP:"):
+        return "jump"
+    return "unmatched"
+
+
+def _tangents(n):
+    """Unit tangents (N, 3) of RA, DEC, ecliptic longitude and latitude at directions n (N, 3)."""
+    x, y, z = n[:, 0], n[:, 1], n[:, 2]
+    ra = np.arctan2(y, x)
+    dec = np.arcsin(np.clip(z, -1, 1))
+    e_ra = np.stack([-np.sin(ra), np.cos(ra), np.zeros_like(ra)], axis=1)
+    e_dec = np.stack([-np.sin(dec) * np.cos(ra), -np.sin(dec) * np.sin(ra), np.cos(dec)], axis=1)
+    eps = math.radians(OBLIQUITY_ARCSEC / 3600.0)
+    R = np.array([[1, 0, 0], [0, math.cos(eps), math.sin(eps)], [0, -math.sin(eps), math.cos(eps)]])
+    ne = n @ R.T                                              # equatorial → ecliptic
+    lam = np.arctan2(ne[:, 1], ne[:, 0])
+    beta = np.arcsin(np.clip(ne[:, 2], -1, 1))
+    e_lam = np.stack([-np.sin(lam), np.cos(lam), np.zeros_like(lam)], axis=1) @ R
+    e_beta = np.stack([-np.sin(beta) * np.cos(lam), -np.sin(beta) * np.sin(lam), np.cos(beta)], axis=1) @ R
+    return {"RAJ": e_ra, "DECJ": e_dec, "ELONG": e_lam, "ELAT": e_beta}
+
+
+def _candidates(fp):
+    """{name: (N, k) span} of every candidate of this pulsar (module notes), without the jumps."""
+    t = np.asarray(fp.toas_s, dtype=np.float64)
+    tc = (t - 0.5 * (t.max() + t.min())) / max(0.5 * (t.max() - t.min()), 1.0)
+    one = np.ones_like(t)
+    nu = np.asarray(fp.freqs_mhz, dtype=np.float64)
+    c = {"Offset": one[:, None], "F0": np.stack([one, tc], 1), "F1": np.stack([one, tc, tc**2], 1),
+         "F2": np.stack([one, tc, tc**2, tc**3], 1)}
+    pl = np.asarray(fp.planetssb, dtype=np.float64)
+    r = pl[:, _EARTH, :3] if pl.ndim == 3 and pl.shape[1] > _EARTH else np.full((len(t), 3), np.nan)
+    n = np.asarray(fp.pos_t, dtype=np.float64)
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    if np.isfinite(r).all():
+        for k, e in _tangents(n).items():
+            a = np.sum(r * e, axis=1)
+            c[k] = a[:, None]
+            c[_PM[k]] = np.stack([a * tc, a], 1)
+        c["PX"] = (np.sum(r * r, axis=1) - np.sum(r * n, axis=1) ** 2)[:, None]
+    inv2 = (1000.0 / nu) ** 2
+    c["DM"] = inv2[:, None]
+    # the DM polynomial is in the site's time (Tempo2 and PINT alike): q ~ 500 s / span in ``toas``
+    st = np.asarray(fp.stoas_s, dtype=np.float64)
+    sc = (st - 0.5 * (t.max() + t.min())) / max(0.5 * (t.max() - t.min()), 1.0)
+    c["DM1"] = np.stack([inv2, inv2 * sc], 1)
+    c["DM2"] = np.stack([inv2, inv2 * sc, inv2 * sc**2], 1)
+    lg = np.log(nu / 1000.0)
+    for k in range(1, _MAX_FD + 1):
+        c[f"FD{k}"] = (lg**k)[:, None]
+    mjd = t / 86400.0
+    for key, w in (fp.dmx or {}).items():
+        try:
+            lo, hi = float(w["DMXR1"]), float(w["DMXR2"])
+        except (KeyError, TypeError, ValueError):
+            continue
+        inside = (mjd >= lo) & (mjd <= hi)
+        if inside.any():
+            c[key if key.startswith("DMX_") else f"DMX_{key}"] = np.where(inside, inv2, 0.0)[:, None]
+    return c
+
+
+def _jump_sets(fp):
+    """{support bytes: label} of every value of ``backend_flags`` and each flags_* column (file
+    order: the first flag that selects a set names it)."""
+    out = {}
+    cols = [("backend_flags", np.asarray(fp.backend_flags))] + [(k, np.asarray(v)) for k, v in fp.flags.items()]
+    n = len(fp.toas_s)
+    for name, col in cols:
+        vals, inv = np.unique(col, return_inverse=True)
+        if len(vals) > max(64, n // 4):                 # per-TOA values (snr, tobs, …): no JUMP selects them
+            continue
+        for j, v in enumerate(vals):
+            if v == "":
+                continue
+            mask = inv == j
+            out.setdefault(np.packbits(mask).tobytes(), f"JUMP:{name}={v}")
+    return out
+
+
+def _residuals(Mn, B):
+    """q of every column of Mn (N, m; unit columns) against the span of B (N, k)."""
+    Q, _ = np.linalg.qr(B / np.linalg.norm(B, axis=0))
+    R = Mn - Q @ (Q.T @ Mn)
+    return np.linalg.norm(R, axis=0)
+
+
+def label_columns(fp) -> list[ColumnLabel]:
+    """Label every column of ``fp.Mmat`` (a :class:`~jaxtiming.io.feather.FeatherPulsar`): module
+    notes.  Returns one :class:`ColumnLabel` per column, in file order."""
+    M = np.asarray(fp.Mmat, dtype=np.float64)
+    N, m = M.shape
+    norms = np.linalg.norm(M, axis=0)
+    Mn = M / np.where(norms > 0, norms, 1.0)
+    cands = _candidates(fp)
+    names = list(cands)
+    dims = np.array([cands[k].shape[1] for k in names])
+    q = np.full((len(names), m), np.inf)
+    # one-vector candidates: |cos| for all at once, then the exact residual where it is close
+    one = [i for i, k in enumerate(names) if dims[i] == 1]
+    B1 = np.stack([cands[names[i]][:, 0] for i in one], 1)
+    B1 = B1 / np.linalg.norm(B1, axis=0)
+    cos = np.abs(B1.T @ Mn)
+    for a, b in zip(*np.nonzero(cos > 0.9)):
+        v = Mn[:, b] - B1[:, a] * (B1[:, a] @ Mn[:, b])
+        q[one[a], b] = np.linalg.norm(v)
+    q[one] = np.where(np.isinf(q[one]), np.sqrt(np.clip(1 - cos**2, 0, 1)), q[one])
+    for i, k in enumerate(names):
+        if dims[i] > 1:
+            q[i] = _residuals(Mn, cands[k])
+    # jumps: a column constant on its support, the support one flag value's TOAs
+    jumps = _jump_sets(fp)
+    jq, jname = np.full(m, np.inf), [None] * m
+    for b in range(m):
+        nz = M[:, b] != 0
+        if not nz.any() or nz.all():
+            continue
+        lab = jumps.get(np.packbits(nz).tobytes())
+        if lab is not None:
+            ind = nz / math.sqrt(nz.sum())
+            jq[b] = np.linalg.norm(Mn[:, b] - ind * (ind @ Mn[:, b]))
+            jname[b] = lab
+    kinds = [kind_of(k) for k in names]
+    best = []
+    for b in range(m):
+        opts = [(dims[i], q[i, b], names[i], kinds[i]) for i in range(len(names))]
+        if jname[b] is not None:
+            opts.append((1, jq[b], jname[b], "jump"))
+        ok = sorted(o for o in opts if o[1] <= THRESHOLDS[o[3]])
+        by_q = sorted(opts, key=lambda o: o[1])
+        pick = ok[0] if ok else by_q[0]
+        nxt = next((o[1] for o in by_q if o[2] != pick[2]), np.inf)
+        best.append((b, pick, bool(ok), float(nxt)))
+    # a label is given once: the column with the smaller q keeps it
+    owner = {}
+    for b, pick, ok, _ in best:
+        if ok and (pick[2] not in owner or pick[1] < best[owner[pick[2]]][1][1]):
+            owner[pick[2]] = b
+    out = []
+    for b, pick, ok, nxt in best:
+        ok = ok and owner.get(pick[2]) == b
+        out.append(ColumnLabel(index=b, label=pick[2] if ok else f"col_{b}", kind=pick[3] if ok else "unmatched",
+                               quality=float(pick[1]), candidate=pick[2], next_quality=nxt))
+    return out
