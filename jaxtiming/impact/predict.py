@@ -183,7 +183,10 @@ def _published(member, names):
 
 def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pulsar_term: bool = True,
                    origin_mjd: float, keep_maps: bool = False) -> PulsarImpact:
-    """The exact prediction for one :class:`~jaxtiming.release.ArrayMember`.
+    """The exact prediction for one :class:`~jaxtiming.release.ArrayMember` or
+    :class:`~jaxtiming.release.feather_members.FeatherMember` (the file's design matrix and
+    noise dictionary, its column labels as names, no published values: the published error is
+    the GLS formal error).
 
     On the host (numpy/LAPACK; no XLA program per pulsar shape), with the background's basis in
     its interpolated form (:func:`jaxtiming.predict.gwb_basis_interpolated`): G = P F is
@@ -193,14 +196,21 @@ def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pul
     from jaxtiming.gwb.spectra import as_spectrum
     from jaxtiming.predict import GWBTruth, exact_covariance, fit_factor, gwb_basis_interpolated
 
-    psr, nm = member.psr, member.noise
+    feather = getattr(member, "feather", False)      # a FeatherMember: design(), names, t_mjd, direction
+    nm = member.noise
     sec = {}
     t0 = time.perf_counter()
-    M = np.asarray(psr.design_matrix(shared=True), dtype=np.float64)
+    if feather:
+        M = member.design()
+        names = tuple(member.names)
+        t = (np.asarray(member.t_mjd, dtype=np.float64) - origin_mjd) * 86400.0
+    else:
+        psr = member.psr
+        M = np.asarray(psr.design_matrix(shared=True), dtype=np.float64)
+        names = tuple(psr.fit_names)
+        t = ((np.asarray(psr.toas.tdb_int, dtype=np.float64) - math.floor(origin_mjd)) * 86400.0
+             + (np.asarray(psr.toas.tdb_frac) - (origin_mjd - math.floor(origin_mjd))) * 86400.0)
     sec["design"] = time.perf_counter() - t0
-    names = tuple(psr.fit_names)
-    t = ((np.asarray(psr.toas.tdb_int, dtype=np.float64) - math.floor(origin_mjd)) * 86400.0
-         + (np.asarray(psr.toas.tdb_frac) - (origin_mjd - math.floor(origin_mjd))) * 86400.0)
     t0 = time.perf_counter()
     basis = gwb_basis_interpolated(t, spectrum=spectrum, amplitude=amplitude, band=band, pulsar_term=pulsar_term,
                                    n_bins=n_bins)
@@ -223,13 +233,19 @@ def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pul
             maps[fit] = P
         sec[fit] = time.perf_counter() - t0
         del fac
-    val, err = _published(member, rep)
-    units = tuple(_unit(n, u) for n, u in zip(rep, psr.column_units()))
-    return PulsarImpact(name=psr.name, names=rep, units=units, published_value=val, published_error=err,
+    if feather:
+        # no values or uncertainties in the file: the published σ is the GLS formal error of its own model
+        val, err = member.published_arrays(rep)
+        err = formal["gls"].copy()
+        units, direction = tuple(member.units), np.asarray(member.direction)
+    else:
+        val, err = _published(member, rep)
+        units = tuple(_unit(n, u) for n, u in zip(rep, psr.column_units()))
+        direction = np.asarray(unit_vector(psr.params["RAJ"] * math.pi / 12.0, psr.params["DECJ"] * math.pi / 180.0))
+    return PulsarImpact(name=member.name, names=rep, units=units, published_value=val, published_error=err,
                         formal_error=formal, noise_cov=ncov, G=G, v=basis.v, f=basis.f,
                         centre_s=0.5 * (float(t.max()) + float(t.min())),
-                        direction=np.asarray(unit_vector(psr.params["RAJ"] * math.pi / 12.0,
-                                                         psr.params["DECJ"] * math.pi / 180.0)),
+                        direction=direction,
                         amplitude=float(amplitude), ntoa=int(len(t)), pulsar_term=bool(pulsar_term), seconds=sec,
                         maps=maps if keep_maps else None)
 
@@ -274,8 +290,9 @@ def predict_array(members, *, spectrum, amplitude: float, band, n_bins: int, pul
                   keep_maps: bool = False, progress=None):
     """:func:`predict_pulsar` for every member, from one common time origin (the integer TDB day
     nearest the middle of all TOAs).  Returns ``(impacts, origin_mjd)``."""
-    lo = min(float(m.psr.toas.tdb_mjd.min()) for m in members)
-    hi = max(float(m.psr.toas.tdb_mjd.max()) for m in members)
+    mjd = [m.t_mjd if getattr(m, "feather", False) else m.psr.toas.tdb_mjd for m in members]
+    lo = min(float(np.min(t)) for t in mjd)
+    hi = max(float(np.max(t)) for t in mjd)
     origin = float(round(0.5 * (lo + hi)))
     out = []
     for i, m in enumerate(members):
