@@ -321,7 +321,7 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
     lines = [
         "# The GW background and this array's timing parameters",
         "",
-        f"Made by `jaxtiming impact` for `{config['array']}`: {len(impacts)} pulsars, "
+        f"Made by `jaxtiming impact` for `{config.get('array') or config.get('feather')}`: {len(impacts)} pulsars, "
         f"{sum(p.ntoa for p in impacts)} TOAs, {n_par} listed parameters (DMX and JUMPs summarised in "
         "`groups.csv`). Background: "
         f"{config['spectrum']} spectrum, A = {config['amplitude']:.3g} (range {config['amplitude_range'][0]:.2g}–"

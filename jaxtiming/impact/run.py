@@ -7,6 +7,7 @@ load → exact prediction → Monte-Carlo check → tables, figures, README and 
 from __future__ import annotations
 
 import math
+import os
 import time
 import warnings
 from dataclasses import asdict, dataclass
@@ -14,6 +15,14 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
+from jaxtiming.impact.feather import (
+    FEATHER_NO_MC,
+    add_columns,
+    feather_readme_lines,
+    feather_summary,
+    load_feather_members,
+    member_ntoa,
+)
 from jaxtiming.impact.vlbi import read_vlbi, vlbi_report
 
 __all__ = ["ImpactConfig", "run_impact", "quick_pulsars"]
@@ -39,10 +48,13 @@ class ImpactConfig:
     smallest tim files (unless ``pulsars``), and by default :data:`QUICK_N_BINS` bins and
     :data:`QUICK_REALISATIONS` realisations.  ``vlbi``: a VLBI parallax table
     (:func:`jaxtiming.io.vlbi.read_vlbi`; the report's timing-against-VLBI section,
-    :mod:`jaxtiming.impact.vlbi`).
+    :mod:`jaxtiming.impact.vlbi`).  ``feather``: instead of ``array``, a directory of Feather files
+    (or a list of files/directories; :mod:`jaxtiming.release.feather_members`): the files' own
+    design matrices and noise dictionaries, no Monte Carlo (it builds its kernel from par/tim
+    pulsars).
     """
 
-    array: str
+    array: str | None = None
     noise_dir: str | None = None
     spectrum: str = "ng15"
     amplitude: float | None = None
@@ -58,8 +70,15 @@ class ImpactConfig:
     clock_dir: str | None = None
     quick: bool = False
     vlbi: str | None = None
+    feather: object = None
 
     def __post_init__(self):
+        if (self.array is None) == (self.feather is None):
+            raise JaxtimingError("impact: give one of array (par/tim release) or feather (Feather files)")
+        if self.feather is not None:
+            f = self.feather
+            object.__setattr__(self, "feather", str(f) if isinstance(f, (str, os.PathLike)) else
+                               tuple(str(x) for x in f))
         from jaxtiming.gwb.spectra import as_spectrum
 
         if self.n_bins is None:
@@ -154,22 +173,27 @@ def _run(cfg, out, log):
     t_all = time.perf_counter()
     timing = {}
     vlbi_table = read_vlbi(cfg.vlbi) if cfg.vlbi is not None else None      # before any compute
-    pulsars = cfg.pulsars if cfg.pulsars is not None else (quick_pulsars(cfg.array) if cfg.quick else None)
     t0 = time.perf_counter()
-    members = load_array(cfg.array, noise_dir=cfg.noise_dir, ephem=cfg.ephem, clock_dir=cfg.clock_dir,
-                         pulsars=pulsars, progress=lambda i, n, name: log(f"  loaded {name} ({i}/{n})"))
+    if cfg.feather is not None:
+        members = load_feather_members(cfg, log)
+    else:
+        pulsars = cfg.pulsars if cfg.pulsars is not None else (quick_pulsars(cfg.array) if cfg.quick else None)
+        members = load_array(cfg.array, noise_dir=cfg.noise_dir, ephem=cfg.ephem, clock_dir=cfg.clock_dir,
+                             pulsars=pulsars, progress=lambda i, n, name: log(f"  loaded {name} ({i}/{n})"))
     timing["load_s"] = time.perf_counter() - t0
-    log(f"loaded {len(members)} pulsars ({sum(len(m.psr.toas) for m in members)} TOAs) in "
+    log(f"loaded {len(members)} pulsars ({sum(member_ntoa(m) for m in members)} TOAs) in "
         f"{timing['load_s']:.1f} s")
     t0 = time.perf_counter()
     impacts, origin = predict_array(members, spectrum=cfg.spectrum, amplitude=cfg.amplitude, band=cfg.band,
                                     n_bins=cfg.n_bins, pulsar_term=cfg.pulsar_term,
-                                    keep_maps=cfg.realisations > 0,
+                                    keep_maps=cfg.realisations > 0 and cfg.feather is None,
                                     progress=lambda i, n, name: log(f"  predicted {name} ({i}/{n})"))
     timing["predict_s"] = time.perf_counter() - t0
     log(f"exact prediction, {len(FITS)} fits per pulsar: {timing['predict_s']:.1f} s")
     mc = None
-    if cfg.realisations:
+    if cfg.realisations and cfg.feather is not None:
+        log(f"Monte Carlo: skipped for Feather files ({FEATHER_NO_MC})")
+    elif cfg.realisations:
         t0 = time.perf_counter()
         mc = monte_carlo_check(members, impacts, spectrum=cfg.spectrum, amplitudes=cfg.mc_amplitudes, band=cfg.band,
                                realisations=cfg.realisations, seed=cfg.seed, sources=cfg.sources,
@@ -179,6 +203,8 @@ def _run(cfg, out, log):
             f"{timing['monte_carlo_s']:.1f} s")
     t0 = time.perf_counter()
     rows = parameter_rows(impacts, mc)
+    if cfg.feather is not None:
+        add_columns(rows, members)
     groups = group_rows(impacts)
     comps, mc_summary = mc_comparisons(impacts, mc) if mc is not None else ([], None)
     corr = correlation_table(impacts, mc)
@@ -196,6 +222,8 @@ def _run(cfg, out, log):
         figures += vlbi_files
         log(f"VLBI parallaxes: {len(vlbi['pulsars'])} pulsar(s) matched, {len(vlbi['skipped'])} row(s) skipped"
             + (f"; joint 95 % upper limit {vlbi['joint']['upper_limit_95']:.3g}" if vlbi["joint"] else ""))
+    if cfg.feather is not None:
+        vlbi_lines = feather_readme_lines(members, rows, realisations=cfg.realisations) + list(vlbi_lines)
     timing["report_s"] = time.perf_counter() - t0
     timing["total_s"] = time.perf_counter() - t_all
     config = {**asdict(cfg), "pulsars": [m.name for m in members], "origin_mjd": origin,
@@ -212,6 +240,7 @@ def _run(cfg, out, log):
         "warnings": {m.name: list(m.warnings) for m in members if m.warnings},
         "figures": figures,
         **({"vlbi": vlbi} if vlbi is not None else {}),
+        **({"feather": feather_summary(members, rows)} if cfg.feather is not None else {}),
         "timing_s": {**timing, "per_pulsar": {
             p.name: {"load_s": m.seconds, **{f"{k}_s": v for k, v in p.seconds.items()}}
             for m, p in zip(members, impacts)}},
