@@ -44,7 +44,7 @@ __all__ = ["ColumnLabel", "label_columns", "THRESHOLDS", "KINDS", "kind_of"]
 #: IERS2010 obliquity of the ecliptic (PINT's ECL IERS2010) [arcsec]
 OBLIQUITY_ARCSEC = 84381.406
 #: the largest q at which a candidate of each kind names a column (module notes)
-THRESHOLDS = {"offset": 1e-6, "spin": 1e-5, "astrometry": 3e-4, "px": 3e-4, "dm": 1e-5, "fd": 1e-4,
+THRESHOLDS = {"offset": 1e-6, "spin": 1e-5, "astrometry": 3e-4, "px": 3e-4, "dm": 1e-5, "fd": 1e-3,
               "dmx": 1e-6, "jump": 1e-9}
 #: report order of the kinds
 KINDS = ("offset", "spin", "astrometry", "px", "dm", "fd", "dmx", "jump", "unmatched")

@@ -1,0 +1,93 @@
+"""Feather column labels: a simulated file whose truth is known (jaxtiming's own design matrix of
+B1855+09, columns shuffled) and the counts on the shared files."""
+
+import math
+import os
+import pathlib
+import warnings
+
+import numpy as np
+import pytest
+
+from jaxtiming.io.feather import FeatherPulsar, read_feather
+from jaxtiming.release.feather_columns import THRESHOLDS, kind_of, label_columns
+
+DATA = pathlib.Path(os.environ.get("JAXTIMING_SHARED", "/work/shared")) / "data"
+NG9 = DATA / "NANOGrav_9yv1"
+NG15 = DATA / "NANOGrav_15yv1_feather"
+EPTA = DATA / "EPTA_DR2_feather"
+
+
+@pytest.mark.skipif(not (NG9 / "B1855+09_NANOGrav_9yv1.tim").exists(), reason="NANOGrav 9-year files not present")
+def test_labels_of_a_simulated_file():
+    from jaxtiming.pulsar import load_pulsar
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        psr = load_pulsar(NG9 / "B1855+09_NANOGrav_9yv1.gls.par", NG9 / "B1855+09_NANOGrav_9yv1.tim",
+                         ephem="DE421")   # the simulated file needs only self-consistency
+    M = np.asarray(psr.design_matrix(), dtype=np.float64)
+    names = list(psr.fit_names)
+    rng = np.random.default_rng(1)
+    perm = rng.permutation(len(names))
+    t = psr.toas
+    n = len(t)
+    ra, dec = psr.params["RAJ"] * math.pi / 12, psr.params["DECJ"] * math.pi / 180
+    pos = np.array([math.cos(dec) * math.cos(ra), math.cos(dec) * math.sin(ra), math.sin(dec)])
+    planets = np.full((n, 9, 6), np.nan)
+    planets[:, 2, :3] = t.ssb_obs_pos_ls                    # the observatory: jaxtiming's own position
+    flags = {k: np.array([f.get(k, "") for f in psr.tim.flags]) for k in ("f", "fe", "be")}
+    dmx = {k: {"DMXR1": psr.par.params[f"DMXR1_{k[4:]}"], "DMXR2": psr.par.params[f"DMXR2_{k[4:]}"]}
+           for k in names if k.startswith("DMX_")}
+    tdb = (np.asarray(t.tdb_int, dtype=np.float64) + np.asarray(t.tdb_frac)) * 86400.0
+    fp = FeatherPulsar(name=psr.name, toas_s=tdb, stoas_s=tdb, toaerrs_s=np.asarray(t.error_us) * 1e-6,
+                       residuals_s=np.zeros(n), freqs_mhz=np.asarray(t.freq_mhz), backend_flags=flags["f"],
+                       flags=flags, Mmat=M[:, perm], sunssb=np.zeros((n, 6)), pos_t=np.tile(pos, (n, 1)),
+                       planetssb=planets, pos=pos, dmx=dmx)
+    labs = label_columns(fp)
+    got = {names[perm[lab.index]]: lab for lab in labs}
+    missed_dmx = []
+    for truth, lab in got.items():
+        if truth.startswith("JUMP"):
+            assert lab.label.startswith("JUMP:"), (truth, lab)
+            mask = M[:, names.index(truth)] != 0
+            flag, value = lab.label[5:].split("=", 1)
+            vals = fp.backend_flags if flag == "backend_flags" else fp.flags[flag]
+            assert np.array_equal(vals == value, mask)
+        elif truth in ("PB", "A1", "TASC", "EPS1", "EPS2", "M2", "SINI", "XDOT", "PBDOT", "T0", "OM", "ECC",
+                       "H3", "STIG"):
+            assert lab.label == f"col_{lab.index}"             # orbital: not recognised, never named
+        elif truth.startswith("DMX_") and lab.label == f"col_{lab.index}":
+            missed_dmx.append(truth)      # a window whose TOAs the time scales select differently: unnamed
+        else:
+            assert lab.label == truth, (truth, lab)
+            assert lab.quality <= THRESHOLDS[kind_of(truth)]
+    # OPEN: every DMX window of this simulated file stays unnamed (q ~ 0.5: the supports differ — how
+    # jaxtiming selects a window's TOAs is not what the candidate assumes); never a wrong label
+    assert all(k.startswith("DMX_") for k in missed_dmx)
+    assert {"Offset", "F0", "F1", "RAJ", "DECJ", "PMRA", "PMDEC", "PX"} <= {lab.label for lab in labs}
+
+
+def _counts(files):
+    out = {}
+    for f in files:
+        for lab in label_columns(read_feather(f)):
+            out[lab.kind] = out.get(lab.kind, 0) + 1
+            assert lab.matched == (lab.quality <= THRESHOLDS.get(lab.kind, -1))
+    return out
+
+
+@pytest.mark.skipif(not EPTA.is_dir(), reason="shared Feather files not present")
+def test_counts_two_files():
+    c = _counts([NG15 / "v1p1_de440_pint_bipm2019-J0605+3757.feather", EPTA / "J1801-1417.feather"])
+    assert c == {"offset": 2, "spin": 4, "astrometry": 8, "px": 2, "dmx": 26, "jump": 6, "dm": 3, "unmatched": 5}, c
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not EPTA.is_dir(), reason="shared Feather files not present")
+def test_counts_all_shared_files():
+    files = sorted(NG15.glob("*.feather")) + sorted(EPTA.glob("*.feather"))
+    assert len(files) == 49
+    c = _counts(files)
+    assert c == {"dmx": 2662, "jump": 613, "unmatched": 242, "astrometry": 188, "spin": 99, "dm": 56,
+                 "offset": 49, "px": 47, "fd": 41}, c
