@@ -32,7 +32,7 @@ from scipy.special import erfc
 from jaxtiming.gwb.orf import hd
 from jaxtiming.impact.montecarlo import correlation_error, spread_and_error
 from jaxtiming.impact.predict import FITS, cross_covariance, hd_matrix, is_summarised
-from jaxtiming.io.output import atomic_write, atomic_write_text
+from jaxtiming.io.output import atomic_write_text, save_figure
 
 __all__ = ["CORRELATED", "parameter_rows", "group_rows", "mc_comparisons", "correlation_table",
            "write_csv", "make_figures", "write_readme", "UNDERSTATED"]
@@ -213,16 +213,6 @@ def write_csv(path, rows) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
-def _save(fig, out, stem):
-    paths = []
-    for ext in ("png", "pdf"):
-        p = pathlib.Path(out) / f"{stem}.{ext}"
-        atomic_write(p, lambda tmp: fig.savefig(tmp, format=ext, dpi=150 if ext == "png" else None,
-                                                 bbox_inches="tight"))
-        paths.append(p.name)
-    return paths
-
-
 def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_grid):
     """The three figures (PNG and PDF); returns their file names."""
     # lazy: matplotlib costs 0.4 s to import and only the figures need it
@@ -254,7 +244,7 @@ def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_gri
     fig.colorbar(im, ax=axes, label="error ratio (true spread / formal error)")
     fig.suptitle(f"GW background A = {amplitude:.2g}: error ratio per pulsar and parameter (grey: not fitted)",
                  fontsize=10)
-    files += _save(fig, out, "ratio_heatmap")
+    files += save_figure(fig, out, "ratio_heatmap")
     plt.close(fig)
 
     # 2. ratio against amplitude for the astrometric parameters (published GLS fit)
@@ -281,7 +271,7 @@ def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_gri
     axes[0][0].legend(fontsize=7, loc="upper left")
     fig.suptitle("Astrometric parameters: error ratio of the published (GLS) fit against the background amplitude",
                  fontsize=10)
-    files += _save(fig, out, "ratio_vs_amplitude")
+    files += save_figure(fig, out, "ratio_vs_amplitude")
     plt.close(fig)
 
     # 3. cross-pulsar correlation against angular separation
@@ -303,7 +293,7 @@ def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_gri
     axes[0][0].set_ylabel("correlation of the offsets")
     axes[0][0].legend(fontsize=7)
     fig.suptitle("Correlation of the parameter offsets between pulsar pairs", fontsize=10)
-    files += _save(fig, out, "correlation_vs_separation")
+    files += save_figure(fig, out, "correlation_vs_separation")
     plt.close(fig)
     return files
 

@@ -49,7 +49,7 @@ from scipy.optimize import brentq
 from scipy.special import erfc
 
 from jaxtiming.impact.report import write_csv
-from jaxtiming.io.output import atomic_write
+from jaxtiming.io.output import save_figure
 from jaxtiming.io.vlbi import read_vlbi
 
 __all__ = ["delta_probability", "pulsar_limit", "pulsar_rows", "log_likelihood", "joint_limit",
@@ -270,16 +270,6 @@ def joint_summary(rows, *, amplitude, interval, a_max=A_MAX, grid=None):
 
 # --------------------------------------------------------------------------- report
 
-def _save(fig, out, stem):
-    paths = []
-    for ext in ("png", "pdf"):
-        p = pathlib.Path(out) / f"{stem}.{ext}"
-        atomic_write(p, lambda tmp: fig.savefig(tmp, format=ext, dpi=150 if ext == "png" else None,
-                                                 bbox_inches="tight"))
-        paths.append(p.name)
-    return paths
-
-
 def make_figure(out, rows, joint, *, amplitude, interval):
     """``vlbi_parallax.png/.pdf``: the per-pulsar differences against the predicted spread, and
     the joint profile likelihood."""
@@ -328,7 +318,7 @@ def make_figure(out, rows, joint, *, amplitude, interval):
     a2.set_ylim(lo_y, max(1.0, float(np.max(ll[pos] - l0)) + 0.5))
     a2.set_title(f"Jointly, {len(rows)} pulsars (prior uniform in A)", fontsize=10)
     a2.legend(fontsize=7, loc="lower left")
-    files = _save(fig, out, "vlbi_parallax")
+    files = save_figure(fig, out, "vlbi_parallax")
     plt.close(fig)
     return files
 

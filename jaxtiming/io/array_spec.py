@@ -26,7 +26,7 @@ import tomllib
 import numpy as np
 
 from jaxtiming.errors import ParseError
-from jaxtiming.io.results import VARIABLE_UNITS, versions, write_netcdf_atomic
+from jaxtiming.io.results import label_variables, versions, write_netcdf_atomic
 
 __all__ = ["read_array_toml", "read_array_dir", "read_array_spec", "write_array_results", "pair_files", "file_stem"]
 
@@ -140,11 +140,7 @@ def write_array_results(path, out: dict, *, config_json: str, seed: int, inputs:
         "parameter_name": (("pulsar", "parameter"), table),
         "ntoa": (("pulsar",), np.asarray(out["ntoa"], dtype=np.int64)),
     }, coords=coords)
-    for k, u in VARIABLE_UNITS.items():
-        if k in ds:
-            ds[k].attrs["units"] = u
-    ds["amplitude"].attrs["units"] = "1 (h_c at f = 1/yr)"
-    ds["offset"].attrs["description"] = "fitted minus true parameter value (NaN: parameter not in this pulsar's fit)"
+    label_variables(ds, offset="fitted minus true parameter value (NaN: parameter not in this pulsar's fit)")
     ds["formal_error"].attrs["description"] = "linearised fit's formal error (the same in every realisation)"
     ds.attrs.update({
         "title": f"jaxtiming array sweep: {len(names)} pulsars", "pulsars": json.dumps(names),

@@ -38,7 +38,7 @@ import numpy as np
 
 from jaxtiming.errors import JaxtimingError
 
-__all__ = ["check_output_file", "check_output_dir", "output_lock", "lock_path", "atomic_write",
+__all__ = ["check_output_file", "check_output_dir", "output_lock", "lock_path", "atomic_write", "save_figure",
            "atomic_write_text", "on_disk_full", "is_disk_full", "DiskFullError", "save_checked_npz",
            "load_checked_npz", "DamagedPartError", "tmp_path_for"]
 
@@ -353,3 +353,15 @@ def load_checked_npz(path, *, fingerprint: str, meta: dict | None = None) -> tup
         if json.loads(json.dumps(m["meta"].get(k), default=str)) != json.loads(json.dumps(v, default=str)):
             raise DamagedPartError(path, f"foreign ({k} {m['meta'].get(k)!r}, expected {v!r})")
     return arrays, m["meta"]
+
+
+def save_figure(fig, out, stem, *, dpi: int = 150, bbox_inches="tight") -> list[str]:
+    """Write a matplotlib figure as ``out/stem.png`` (``dpi``) and ``out/stem.pdf``, each whole or
+    not at all (:func:`atomic_write`); returns the file names."""
+    names = []
+    for ext in ("png", "pdf"):
+        atomic_write(pathlib.Path(out) / f"{stem}.{ext}",
+                     lambda tmp, ext=ext: fig.savefig(tmp, format=ext, dpi=dpi if ext == "png" else None,
+                                                      bbox_inches=bbox_inches))
+        names.append(f"{stem}.{ext}")
+    return names

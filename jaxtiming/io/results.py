@@ -29,7 +29,7 @@ import numpy as np
 import jaxtiming
 from jaxtiming.io.output import atomic_write
 
-__all__ = ["write_netcdf_atomic", "write_results", "file_sha256", "versions", "VARIABLE_UNITS"]
+__all__ = ["write_netcdf_atomic", "write_results", "file_sha256", "versions", "VARIABLE_UNITS", "label_variables"]
 
 #: units of the result variables (offsets and errors are in each parameter's par-file unit)
 VARIABLE_UNITS = {"offset": "par-file unit of the parameter (fitted minus true)",
@@ -58,6 +58,16 @@ def versions() -> dict:
     return out
 
 
+def label_variables(ds, *, offset: str) -> None:
+    """Units of every variable of a sweep dataset (:data:`VARIABLE_UNITS`, the amplitude's) and the
+    description of its ``offset``."""
+    for k, u in VARIABLE_UNITS.items():
+        if k in ds:
+            ds[k].attrs["units"] = u
+    ds["amplitude"].attrs["units"] = "1 (h_c at f = 1/yr)"
+    ds["offset"].attrs["description"] = offset
+
+
 def write_results(path, out: dict, *, config_json: str, seed: int, inputs: dict, executor: str,
                   pulsar: str, extra_attrs: dict | None = None, note="") -> None:
     """Write the arrays of :func:`jaxtiming.montecarlo._sweep.sweep` to a NetCDF-4 file (atomically).
@@ -84,11 +94,7 @@ def write_results(path, out: dict, *, config_json: str, seed: int, inputs: dict,
     if "peak_gwb_s" in out:         # nonlinear sweeps only
         data["peak_gwb"] = (dims2, out["peak_gwb_s"])
     ds = xr.Dataset(data, coords=coords)
-    for k, u in VARIABLE_UNITS.items():
-        if k in ds:
-            ds[k].attrs["units"] = u
-    ds["amplitude"].attrs["units"] = "1 (h_c at f = 1/yr)"
-    ds["offset"].attrs["description"] = "fitted minus true parameter value"
+    label_variables(ds, offset="fitted minus true parameter value")
     ds["formal_error_scaled"].attrs["description"] = "formal error times sqrt(reduced chi2) (Tempo2's report)"
     if "peak_gwb" in ds:
         ds["peak_gwb"].attrs["description"] = "largest |GWB residual| over the TOAs (nonlinear sweeps)"

@@ -10,7 +10,7 @@ import numpy as np
 import jaxtiming as jt
 from jaxtiming.gwb.planewave import draw_sources
 from jaxtiming.gwb.spectra import as_spectrum, load_models
-from jaxtiming.io.output import atomic_write
+from jaxtiming.io.output import save_figure
 from jaxtiming.montecarlo import inject_residuals
 from jaxtiming.paper.compute import design, spectra_for_limits
 from jaxtiming.paper.config import PULSARS
@@ -38,10 +38,7 @@ _SAVE = {"dpi": 130, "bbox_inches": "tight"}
 
 
 def _save(fig, out, stem, names):
-    for ext in ("png", "pdf"):              # whole files or none (a full disk leaves no half figure)
-        atomic_write(out / f"{stem}.{ext}", lambda tmp: fig.savefig(
-            tmp, format=ext, dpi=_SAVE["dpi"] if ext == "png" else None, bbox_inches=_SAVE["bbox_inches"]))
-        names.append(f"{stem}.{ext}")
+    names += save_figure(fig, out, stem, **_SAVE)      # whole files or none (a full disk leaves no half figure)
     _plt().close(fig)
 
 
