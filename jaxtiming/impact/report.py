@@ -309,9 +309,11 @@ def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_gri
 
 
 def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary, timing, figures,
-                 members=None, sections=()) -> None:
+                 members=None, sections=(), ephemeris=None) -> None:
     """``OUT/README.md``: what was done, the headline findings, the understated parameters;
-    ``sections`` further Markdown lines (the VLBI comparison), before the list of files."""
+    ``sections`` further Markdown lines (the VLBI comparison), before the list of files;
+    ``ephemeris`` {pulsar: :attr:`~jaxtiming.pulsar.Pulsar.ephemeris_label`} (a substitution of
+    the par files' EPHEM is stated)."""
     n_par = len(rows)
     under = sorted((r for r in rows if r["understated"] is not None and r["understated"] > UNDERSTATED),
                    key=lambda r: -r["understated"])
@@ -328,6 +330,7 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
         f"{config['amplitude_range'][1]:.2g}), band {config['band'][0]:.3g}–{config['band'][1]:.3g} Hz, "
         f"pulsar term {'on' if config['pulsar_term'] else 'off'}; noise: each pulsar's release noise model.",
         "",
+        *([f"Ephemeris: {_ephemeris_line(ephemeris)}.", ""] if ephemeris else []),
         "Three fits of every pulsar: **WLS** with the white noise, **GLS** with the release's noise model "
         "(how the published values were made) and **GLS + GWB**, whose covariance also holds the background. "
         "The error ratio is the true spread of a parameter (noise + background) over the fit's formal error; "
@@ -377,6 +380,17 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
               "", "## Timing", "",
               ", ".join(f"{k} {v:.1f} s" for k, v in timing.items()), ""]
     atomic_write_text(pathlib.Path(out) / "README.md", "\n".join(lines))
+
+
+def _ephemeris_line(ephemeris: dict) -> str:
+    """One sentence of the ephemerides used: ``"DE440 (replaces ...) for all 3 pulsars"``."""
+    by = {}
+    for name, label in ephemeris.items():
+        by.setdefault(label or "not recorded", []).append(name)
+    if len(by) == 1:
+        (label, names), = by.items()
+        return f"{label} for all {len(names)} pulsars"
+    return "; ".join(f"{label} for {', '.join(names)}" for label, names in by.items())
 
 
 def write_summary(out, payload) -> None:

@@ -204,6 +204,7 @@ def _run(cfg, out, log):
         "monte_carlo": mc_summary,
         "correlations": {**corr["summary"], "predicted": corr["predicted"], "mc": corr["mc"]},
         "noise": {m.name: {"source": m.noise_source, "components": list(m.noise.components())} for m in members},
+        "ephemeris": {m.name: m.psr.ephemeris_label for m in members},
         "warnings": {m.name: list(m.warnings) for m in members if m.warnings},
         "figures": figures,
         **({"vlbi": vlbi} if vlbi is not None else {}),
@@ -213,7 +214,8 @@ def _run(cfg, out, log):
     }
     write_summary(out, summary)
     write_readme(out, config=config, impacts=impacts, rows=rows, groups=groups, mc_summary=mc_summary,
-                 corr_summary=corr["summary"], timing=timing, figures=figures, sections=vlbi_lines)
+                 corr_summary=corr["summary"], timing=timing, figures=figures, sections=vlbi_lines,
+                 ephemeris=summary["ephemeris"])
     log(f"wrote {out}/README.md, summary.json, {len(figures)} figure files, 4 CSV tables "
         f"({timing['total_s']:.1f} s)")
     return summary

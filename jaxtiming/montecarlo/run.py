@@ -99,7 +99,8 @@ def run_sweep(psr_or_pulsars, cfg, output, *, inputs: dict, chunk: int | None = 
     write_results(output, out, config_json=cfg.to_json(), seed=cfg.seed, inputs=inputs,
                   executor=executor, pulsar=psr.name,
                   extra_attrs={"n_tasks": tm["tasks"], "resumed_tasks": out["resumed"],
-                               "discarded_parts": out["discarded"], **noise_attrs},
+                               "discarded_parts": out["discarded"], "ephemeris": psr.ephemeris_label,
+                               **noise_attrs},
                   note=_parts_note(store))
     store.remove()
     return out
@@ -114,7 +115,8 @@ def _run_array(pulsars, cfg, output, *, inputs, chunk, dask, t0, t_start):
     tm["command_s"] = time.perf_counter() - t_start
     out["resumed"], out["discarded"] = store.loaded, len(store.discarded)
     write_array_results(output, out, config_json=cfg.to_json(), seed=cfg.seed, inputs=inputs,
-                        extra_attrs={"resumed_tasks": out["resumed"], "discarded_parts": out["discarded"]},
+                        extra_attrs={"resumed_tasks": out["resumed"], "discarded_parts": out["discarded"],
+                                     "ephemeris": json.dumps({p.name: p.ephemeris_label for p in pulsars})},
                         note=_parts_note(store))
     store.remove()
     return out

@@ -260,7 +260,8 @@ def write_all(out, results, cfg):
                           "table_realisations": cfg.table_realisations,
                           "limit_amplitudes": list(cfg.limit_amplitudes), "limit_realisations": cfg.limit_realisations,
                           "jumps": cfg.jumps},
-               "jump_structure": {n: psrs[n]["jumps"] for n in PULSARS}}
+               "jump_structure": {n: psrs[n]["jumps"] for n in PULSARS},
+               "ephemeris": {n: psrs[n].get("ephemeris", "") for n in PULSARS}}
     md_tables = []
     for name in PULSARS:
         rows = explain_rows(psrs[name]["table"], psrs[name]["switches"],

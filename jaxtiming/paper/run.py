@@ -227,7 +227,8 @@ def _pulsar_part(name, job, log, timer):
             C.design(p)
     log(f"{name}: {len(psr.toas)} TOAs, {len(psr.fit_names)} fitted ({src}); JUMPs: "
         + (f"{label} ({jumps['chosen_by']})" if label else "as loaded (no -f groups)"))
-    r = {"source": src, "ntoa": len(psr.toas), "fit": list(psr.fit_names), "jumps": jumps}
+    r = {"source": src, "ntoa": len(psr.toas), "fit": list(psr.fit_names), "jumps": jumps,
+         "ephemeris": psr.ephemeris_label}
     # Tables 1-2: exactly A = 1e-14
     tab = sweep("table", psr, amplitudes=(cfg.table_amplitude,), realisations=cfg.table_realisations)
     tabx = sweep("table-xdot", psrx, amplitudes=(cfg.table_amplitude,), realisations=cfg.table_realisations)

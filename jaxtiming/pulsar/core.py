@@ -84,6 +84,16 @@ class Pulsar:
     #: "substituted": True when an explicit ``ephem=`` replaced the par file's}``.
     ephemeris: dict = field(default_factory=dict)
 
+    @property
+    def ephemeris_label(self) -> str:
+        """The ephemeris used, for every output: ``"DE421"``, or ``"DE440 (replaces DE436)"`` (the par
+        file's EPHEM) after an explicit substitution; ``""`` when not recorded."""
+        e = self.ephemeris or {}
+        used = e.get("used")
+        if not used:
+            return ""
+        return f"{used} (replaces {e.get('par')})" if e.get("substituted") else str(used)
+
     @cached_property
     def toa_key(self) -> str:
         """Fingerprint of the TOAs (barycentric times, frequencies, uncertainties, sites, flags)."""

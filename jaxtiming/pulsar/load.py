@@ -155,7 +155,9 @@ def _resolve_ephem(par, ephem) -> dict:
         try:
             used = resolve_ephemeris_name(par.ephem or "DE421")
         except EphemerisError as e:
-            raise EphemerisError(f"{par.path}: EPHEM {par.ephem}: {e}") from None
+            line = next((ln.lineno for ln in par.lines if ln.key.upper() == "EPHEM"), None)
+            where = f"{par.path}:{line}" if line is not None else f"{par.path}"
+            raise EphemerisError(f"{where}: EPHEM {par.ephem}: {e}") from None
         return {"par": par.ephem, "used": used, "substituted": False}
     used = resolve_ephemeris_name(ephem)
     name = os.path.basename(used).split(".")[0].upper()      # "DE421", or "DE440" of .../de440.bsp

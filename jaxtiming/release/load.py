@@ -178,12 +178,11 @@ def release_row(member: ArrayMember, *, fit: bool = True) -> ReleaseRow:
     # post-fit: the model re-evaluated at the fitted values (what PINT and Tempo2 report;
     # equal to the linearised r − MΔp unless the step is nonlinear, e.g. DDK's KIN)
     post = weighted_rms(res.refit_residuals_s, sigma) * 1e6 if res else float("nan")
-    eph = psr.ephemeris
     return ReleaseRow(
         pulsar=psr.name, binary=psr.par.binary or "none", ntoa=len(psr.toas), prefit_wrms_us=pre,
         postfit_wrms_us=post, chi2_reduced=res.chi2_reduced if res else float("nan"),
         dof=res.dof if res else 0, nfit=len(res.names) if res else 0,
-        ephem=eph["used"] + (f" (replaces {eph['par']})" if eph.get("substituted") else ""),
+        ephem=psr.ephemeris_label,
         noise=member.noise_path.name if member.noise_path else member.noise_source,
         seconds=member.seconds + time.perf_counter() - t0, warnings=msgs)
 

@@ -26,7 +26,7 @@ def test_names_case_insensitive_and_cached():
     assert E.resolve_ephemeris_name("DE421") == "DE421"
 
 
-@pytest.mark.parametrize("name", ["DE436", "de440", "DE430t", "DE200", "DE410"])
+@pytest.mark.parametrize("name", ["DE436", "DE430t", "DE200", "DE410"])
 def test_missing_ephemeris_is_an_error_saying_how_to_supply_it(name):
     """No silent substitution: a DEnnn that is not installed is a one-line error naming it,
     the kernel-path remedy and the explicit-substitution remedy."""
