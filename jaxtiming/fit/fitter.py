@@ -18,7 +18,7 @@ from dataclasses import replace
 import jax.numpy as jnp
 import numpy as np
 
-from jaxtiming.errors import JaxtimingError, NoiseError
+from jaxtiming.errors import FitError, JaxtimingError, NoiseError
 from jaxtiming.fit.gls import gls_apply, gls_factor, gls_formal_errors
 from jaxtiming.fit.result import FitResult, weighted_rms
 from jaxtiming.fit.wls import degeneracy_from_svd, wls_solve_host
@@ -29,14 +29,57 @@ from jaxtiming.model.validate import check_fit_size
 from jaxtiming.noise import DEFAULT_NMODES, NoiseModel, NoiseSpec, noise_model_for, resolve_noise
 from jaxtiming.pulsar import FITTABLE, is_fittable
 
-__all__ = ["fit", "wls_fit", "gls_fit", "GLS_TOL_SIGMA", "FITTERS"]
+__all__ = ["fit", "wls_fit", "gls_fit", "check_domain", "GLS_TOL_SIGMA", "FITTERS", "DOWNHILL_MIN_LAMBDA",
+           "DOWNHILL_CHI2_TOL"]
 
 #: The fitters of :func:`fit`.
 FITTERS = ("wls", "gls")
 
+#: ``downhill=True``: the smallest fraction of a step tried (halving from 1, as PINT's
+#: ``DownhillWLSFitter``, whose ``min_lambda`` is 1e-3) before the fit stops at its last values.
+DOWNHILL_MIN_LAMBDA = 1e-3
+#: ``downhill=True``: a step is downhill when χ² rises by no more than this (absolute; PINT's
+#: ``required_chi2_decrease`` default): at the minimum, round-off alone moves χ² by ~1e-9 of itself.
+DOWNHILL_CHI2_TOL = 1e-2
+
+
+def _domain_problem(params, names):
+    """``(parameter, value, rule)`` of the first fitted parameter outside the timing model's
+    domain, else None: |SINI| ≤ 1, M2 ≥ 0, 0 ≤ ECC < 1, 0 ≤ KIN ≤ 180 (degrees)."""
+    rules = (("SINI", lambda v: abs(v) <= 1.0, "|SINI| <= 1"), ("M2", lambda v: v >= 0.0, "M2 >= 0"),
+             ("ECC", lambda v: 0.0 <= v < 1.0, "0 <= ECC < 1"),
+             ("KIN", lambda v: 0.0 <= v <= 180.0, "0 <= KIN <= 180 deg"))
+    for key, ok, rule in rules:
+        if key in names and key in params:
+            v = float(params[key])
+            if not (np.isfinite(v) and ok(v)):
+                return key, v, rule
+    bad = [k for k in names if k in params and not np.all(np.isfinite(np.asarray(params[k], dtype=float)))]
+    if bad:
+        return bad[0], float(np.asarray(params[bad[0]], dtype=float).ravel()[0]), "a finite value"
+    return None
+
+
+def check_domain(name, params, names, iteration, residuals=None) -> None:
+    """Raise a one-line :class:`~jaxtiming.errors.FitError` when the fitted ``params`` of
+    ``iteration`` leave the model's domain (see :func:`_domain_problem`), or when the model
+    ``residuals`` at them are not finite at some TOA; the message names the pulsar ``name``, the
+    parameter, the iteration and the value."""
+    bad = _domain_problem(params, names)
+    if bad is not None:
+        key, v, rule = bad
+        raise FitError(f"{name}: fit iteration {iteration} left the timing model's domain: {key} = {v:.6g} "
+                       f"(needs {rule}); fit fewer parameters, start nearer the solution, or fit(..., downhill=True)")
+    if residuals is not None:
+        nonfinite = int(np.count_nonzero(~np.isfinite(np.asarray(residuals))))
+        if nonfinite:
+            raise FitError(f"{name}: fit iteration {iteration}: the model at the fitted values is not finite at "
+                           f"{nonfinite} of {np.size(residuals)} TOAs; fit fewer parameters, start nearer the "
+                           "solution, or fit(..., downhill=True)")
+
 
 def fit(psr, *, fitter: str = "wls", noise=None, fit=None, iterations: int = 1,
-        tol_sigma: float | None = None, nmodes: int = DEFAULT_NMODES) -> FitResult:
+        tol_sigma: float | None = None, nmodes: int = DEFAULT_NMODES, downhill: bool = False) -> FitResult:
     """Fit ``psr`` (a :class:`~jaxtiming.pulsar.Pulsar`) from its parameter values.
 
     Parameters
@@ -58,6 +101,19 @@ def fit(psr, *, fitter: str = "wls", noise=None, fit=None, iterations: int = 1,
         The GLS convergence rule (default :data:`GLS_TOL_SIGMA`).
     nmodes : int
         Fourier modes of red/DM noise read from a source that names none (``resolve_noise``).
+    downhill : bool
+        WLS only: PINT's ``DownhillWLSFitter`` safeguard (:func:`wls_fit`): a step that raises
+        χ², leaves the model's domain or makes the model non-finite is halved (and warned).
+        Default False: the plain Gauss–Newton steps, and a step that leaves the domain is a
+        :class:`~jaxtiming.errors.FitError`.
+
+    Raises
+    ------
+    FitError
+        One line naming the pulsar, the parameter, the iteration and the value, when an iterated
+        fit leaves the model's domain (|SINI| > 1, M2 < 0, ECC outside [0, 1), KIN outside
+        [0, 180]) or the model is not finite at some TOA; or when the solve is singular or its
+        step not finite.
     """
     if fitter not in FITTERS:
         raise JaxtimingError(f"fitter must be one of {', '.join(FITTERS)}, got {fitter!r}")
@@ -66,7 +122,9 @@ def fit(psr, *, fitter: str = "wls", noise=None, fit=None, iterations: int = 1,
             raise JaxtimingError("noise= needs fitter='gls' (the WLS fit weights by the TOA uncertainties)")
         if tol_sigma is not None:
             raise JaxtimingError("tol_sigma= applies to fitter='gls' only")
-        return wls_fit(psr, fit=fit, iterations=iterations)
+        return wls_fit(psr, fit=fit, iterations=iterations, downhill=downhill)
+    if downhill:
+        raise JaxtimingError("downhill=True applies to fitter='wls' only")
     if isinstance(noise, NoiseModel):
         return gls_fit(psr, noise, fit=fit, maxiter=iterations,
                        tol_sigma=GLS_TOL_SIGMA if tol_sigma is None else tol_sigma)
@@ -76,31 +134,99 @@ def fit(psr, *, fitter: str = "wls", noise=None, fit=None, iterations: int = 1,
     return replace(res, noise=spec.source if isinstance(noise, NoiseSpec) else str(noise or "par"))
 
 
-def wls_fit(psr, *, fit=None, iterations: int = 1) -> FitResult:
-    """Weighted least-squares fit, relinearised ``iterations`` times (1 = linearised fit)."""
+def wls_fit(psr, *, fit=None, iterations: int = 1, downhill: bool = False) -> FitResult:
+    """Weighted least-squares fit, relinearised ``iterations`` times (1 = linearised fit).
+
+    The result's ``wrms_us`` and ``chi2`` are those of the model re-evaluated at the fitted
+    values (``refit_residuals_s``, what PINT's ``WLSFitter`` and Tempo2 report; χ² about their
+    weighted mean when ``Offset`` is fitted, see :func:`_refit_chi2`); the χ² of the
+    last linearised step, r − MΔp, is ``chi2_linearised`` (equal unless the step is nonlinear).
+    ``formal_error_scaled`` is scaled by the linearised χ² (the step's own covariance).
+
+    Every step is checked (:func:`check_domain`): a fitted value outside the model's domain, or a
+    model not finite at some TOA, is a one-line :class:`~jaxtiming.errors.FitError` naming the
+    pulsar, parameter, iteration and value; a singular solve or a non-finite step too.
+
+    ``downhill=True``: PINT's ``DownhillWLSFitter`` rule instead — each step is tried at
+    λ = 1, ½, ¼, … of its length until the re-evaluated χ² does not rise (by more than
+    :data:`DOWNHILL_CHI2_TOL`) and the model stays in
+    its domain and finite; a shortened step is warned.  Below λ = :data:`DOWNHILL_MIN_LAMBDA`
+    the fit stops at the last accepted values (``converged`` False, warned).  For a fit whose
+    full steps are downhill the result is the same as without it.
+    """
     if int(iterations) != iterations or iterations < 1:
         raise JaxtimingError(f"wls_fit: iterations must be an integer ≥ 1, got {iterations!r}")
     names = tuple(psr.fit_names if fit is None else fit)
     check_fit_size(len(psr.tim.names), names, str(psr.tim.path))
     sigma = psr.sigma_s
+    w = 1.0 / np.asarray(sigma) ** 2
     p = dict(psr.params)
     total = np.zeros(len(names))
     r0 = None
-    for _ in range(int(iterations)):
-        out = _fit_step(p, psr.data, np.asarray(sigma), spec=psr.spec, fit=names, ntoa=len(psr.toas))
+    converged, taken, last = True, 0, None
+    for it in range(1, int(iterations) + 1):
+        out = _fit_step(p, psr.data, np.asarray(sigma), spec=psr.spec, fit=names, ntoa=len(psr.toas),
+                        name=psr.name, iteration=it)
         if r0 is None:
             r0 = out["r"]
+        if not downhill:
+            check_domain(psr.name, out["params"], names, it, out["refit"])
+        else:
+            chi2_now = float(np.sum(out["r"] ** 2 * w))
+            lam, why = 1.0, None
+            while True:
+                if lam < 1.0:
+                    new = {**p, **{k: p[k] + lam * out["dp"][i] for i, k in enumerate(names)}}
+                    out = {**out, "params": new, "refit": out["evaluate"](new), "dp": lam * out["dp_full"],
+                           "post": out["r"] - lam * (out["r"] - out["post_full"])}
+                bad = _domain_problem(out["params"], names)
+                refit = out["refit"]
+                downhill_ok = float(np.sum(refit ** 2 * w)) <= chi2_now + DOWNHILL_CHI2_TOL
+                if bad is None and np.all(np.isfinite(refit)) and downhill_ok:
+                    break
+                why = why or (f"{bad[0]} = {bad[1]:.6g} outside {bad[2]}" if bad is not None else
+                              "model not finite" if not np.all(np.isfinite(refit)) else "χ² rose")
+                lam *= 0.5
+                if lam < DOWNHILL_MIN_LAMBDA:
+                    break
+            if lam < DOWNHILL_MIN_LAMBDA:
+                warnings.warn(f"{psr.name}: downhill WLS fit: no step of iteration {it} lowers χ² within the "
+                              f"model's domain ({why}, λ down to {DOWNHILL_MIN_LAMBDA:g}); stopped at the values "
+                              f"of iteration {it - 1}", stacklevel=2)
+                converged = False
+                if last is None:                 # not even the first step: the starting values
+                    last = {**out, "params": dict(p), "refit": out["r"], "dp": np.zeros(len(names)),
+                            "post": out["r"], "chi2": float(np.sum(out["r"] ** 2 * w))}
+                out = last
+                break
+            if lam < 1.0:
+                warnings.warn(f"{psr.name}: downhill WLS fit: step of iteration {it} halved to λ = {lam:g} "
+                              f"({why} at the full step)", stacklevel=2)
+                post = out["post"]
+                out["chi2"] = float(np.sum(post * post * w))
+        last = out
+        taken = it
         total += out["dp"]
         p = out["params"]
-    post = out["post"]
+    post, refit = out["post"], out["refit"]
     return FitResult(fitter="wls", names=names, values={k: p[k] for k in names}, offsets=total,
                      formal_error=out["err"], formal_error_scaled=out["err_scaled"],
-                     chi2=float(out["chi2"]), dof=len(r0) - len(names), wrms_us=weighted_rms(post, sigma) * 1e6,
+                     chi2=_refit_chi2(refit, w, "Offset" in names), chi2_linearised=float(out["chi2"]),
+                     dof=len(r0) - len(names), wrms_us=weighted_rms(refit, sigma) * 1e6,
                      prefit_wrms_us=weighted_rms(r0, sigma) * 1e6, postfit_residuals_s=post,
-                     prefit_residuals_s=r0, refit_residuals_s=out["refit"], iterations=int(iterations))
+                     prefit_residuals_s=r0, refit_residuals_s=refit, iterations=taken, converged=converged)
 
 
-def _fit_step(params, data, sigma_s, *, spec, fit, ntoa):
+def _refit_chi2(refit, w, offset: bool) -> float:
+    """χ² of the re-evaluated residuals; with ``Offset`` fitted, about their weighted mean (the
+    model wraps each TOA to the nearest pulse *before* subtracting Offset, so a fitted Offset
+    near ½ cycle can leave the re-evaluated residuals one constant cycle away)."""
+    if offset:
+        refit = refit - np.sum(w * refit) / np.sum(w)
+    return float(np.sum(refit * refit * w))
+
+
+def _fit_step(params, data, sigma_s, *, spec, fit, ntoa, name="", iteration=1):
     """One linearised WLS step of :func:`wls_fit`: pre-fit residuals, design matrix, the fit
     (host numpy, :func:`~jaxtiming.fit.wls_solve_host`) and the residuals of the model
     re-evaluated at p + Δp.  The model runs in the shared layout of
@@ -114,13 +240,23 @@ def _fit_step(params, data, sigma_s, *, spec, fit, ntoa):
         pp, pd, ps, cols, index, rename = packed
         r, M = residuals_and_design_jit(pp, pd, spec=ps, fit=cols)
         r, M = np.asarray(r)[:ntoa], np.asarray(M)[:ntoa][:, index]
-    out = wls_solve_host(M, sigma_s, r)
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(M))):
+        raise FitError(f"{name}: fit iteration {iteration}: the model or its design matrix is not finite at "
+                       f"{int(np.count_nonzero(~np.isfinite(r) | ~np.all(np.isfinite(M), axis=1)))} of {len(r)} TOAs")
+    try:
+        out = wls_solve_host(M, sigma_s, r)
+    except np.linalg.LinAlgError as e:
+        raise FitError(f"{name}: fit iteration {iteration}: the WLS solve failed ({e})") from None
     degeneracy_from_svd(out["norms"], out["S"], out["v_last"], fit)
     dp = out["dp"]
+    if not np.all(np.isfinite(dp)):
+        raise FitError(f"{name}: fit iteration {iteration}: the WLS step is not finite "
+                       f"({', '.join(k for k, x in zip(fit, dp) if not np.isfinite(x))})")
     new = {**params, **{k: params[k] + dp[i] for i, k in enumerate(fit)}}
-    if packed is None:
-        refit = np.asarray(residuals_jit(new, data, spec=spec))
-    else:
+
+    def evaluate(new):
+        if packed is None:
+            return np.asarray(residuals_jit(new, data, spec=spec))
         pnew = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in pp.items()}
         for k in fit:
             if k in rename:
@@ -128,8 +264,10 @@ def _fit_step(params, data, sigma_s, *, spec, fit, ntoa):
                 pnew[vec][i] = new[k]
             else:
                 pnew[k] = float(new[k])     # a Python float, as in the layout: one weak type
-        refit = np.asarray(residuals_jit(pnew, pd, spec=ps))[:ntoa]
-    return {"r": r, "M": M, **out, "refit": refit, "params": new}
+        return np.asarray(residuals_jit(pnew, pd, spec=ps))[:ntoa]
+
+    return {"r": r, "M": M, **out, "refit": evaluate(new), "params": new, "evaluate": evaluate,
+            "dp_full": dp, "post_full": out["post"]}
 
 
 #: Convergence rule of an iterated :func:`gls_fit`: stop when every parameter's last step is
@@ -154,9 +292,13 @@ def _gls_noise_arrays(psr, noise):
     return tuple(jnp.asarray(x) for x in (sig, ep, J, F, phi))
 
 
-def _gls_step(psr, params, names, arrays):
+def _gls_step(psr, params, names, arrays, iteration=1):
     """One linearised GLS step at ``params``: (Δp, post-fit residuals, χ², formal errors, factor)."""
     r = jnp.asarray(psr.residuals() if params is None else psr.residuals(params))
+    nonfinite = int(np.count_nonzero(~np.isfinite(np.asarray(r))))
+    if nonfinite:
+        raise FitError(f"{psr.name}: fit iteration {iteration}: the model is not finite at {nonfinite} of "
+                       f"{r.shape[0]} TOAs" + (" (at the values of the previous step)" if iteration > 1 else ""))
     M = jnp.asarray(psr.design_matrix(fit=names) if params is None else psr.design_matrix(params, fit=names))
     fac = gls_factor(M, *arrays)
     dp, post, chi2 = gls_apply(fac, r)
@@ -164,7 +306,11 @@ def _gls_step(psr, params, names, arrays):
     if not (np.all(np.isfinite(np.asarray(fac.Lsig))) and np.all(np.isfinite(err)) and np.isfinite(float(chi2))):
         raise NoiseError(f"{psr.name}: noise covariance (or MᵀC⁻¹M) is not positive definite: "
                          "the Cholesky/eigen factor failed")
-    return np.asarray(dp), post, chi2, err, fac
+    dp = np.asarray(dp)
+    if not np.all(np.isfinite(dp)):
+        raise FitError(f"{psr.name}: fit iteration {iteration}: the GLS step is not finite "
+                       f"({', '.join(k for k, x in zip(names, dp) if not np.isfinite(x))})")
+    return dp, post, chi2, err, fac
 
 
 def _carry_f0(psr, names, p, total):
@@ -192,7 +338,9 @@ def gls_fit(psr, noise, *, fit=None, maxiter: int = 1, tol_sigma: float = GLS_TO
     The result's χ², post-fit residuals, errors and factor are those of the last linearised step.
 
     Raises :class:`~jaxtiming.errors.NoiseError` when the noise covariance (or MᵀC⁻¹M) is not
-    positive definite, naming the pulsar; :class:`~jaxtiming.errors.JaxtimingError` for
+    positive definite, naming the pulsar; :class:`~jaxtiming.errors.FitError` (one line: pulsar,
+    parameter, iteration, value) when a step leaves the model's domain (:func:`check_domain`),
+    the model is not finite at some TOA, or the step is not finite; :class:`~jaxtiming.errors.JaxtimingError` for
     ``maxiter < 1`` or ``tol_sigma <= 0``.
 
     ``offsets`` are exact sums of the steps; ``values["F0"]`` is the nearest float64 (the phase
@@ -207,13 +355,15 @@ def gls_fit(psr, noise, *, fit=None, maxiter: int = 1, tol_sigma: float = GLS_TO
     dp, post, chi2, err, fac = _gls_step(psr, None, names, arrays)
     total = dp
     p = {**psr.params, **{k: psr.params[k] + dp[i] for i, k in enumerate(names)}}
+    check_domain(psr.name, p, names, 1)
     n, converged = 1, bool(np.max(np.abs(dp) / err) < tol_sigma)
     while not converged and n < maxiter:
         cur = _carry_f0(psr, names, p, total)            # from the starting pulsar every step
-        dp, post, chi2, err, fac = _gls_step(cur, p, names, arrays)
+        dp, post, chi2, err, fac = _gls_step(cur, p, names, arrays, iteration=n + 1)
         n += 1
         total = total + dp
         p = {**p, **{k: p[k] + dp[i] for i, k in enumerate(names)}}
+        check_domain(psr.name, p, names, n)
         converged = bool(np.max(np.abs(dp) / err) < tol_sigma)
     if not converged and maxiter > 1:
         warnings.warn(f"{psr.name}: GLS fit not converged after {maxiter} steps (last step "

@@ -32,8 +32,15 @@ def residuals_report(psr: Pulsar, *, fit: bool = True, iterations: int = 2) -> d
     -------
     dict
         ``ntoa``; ``prefit``: ``wrms_us``, ``residuals_s``; with ``fit``, ``postfit``:
-        ``wrms_us``, ``chi2_reduced``, ``chi2``, ``dof``, ``residuals_s``, ``fit`` (the FitResult).
-        Residuals are in seconds, weighted mean not removed.
+        ``wrms_us``, ``chi2_reduced``, ``chi2``, ``chi2_linearised``, ``dof``, ``residuals_s``,
+        ``fit`` (the FitResult).  Post-fit is the model re-evaluated at the fitted values
+        (``FitResult.refit_residuals_s``, the wrms and χ² every command reports), not the
+        linearised r − MΔp.  Residuals are in seconds, weighted mean not removed.
+
+    Raises
+    ------
+    FitError
+        When the fit leaves the model's domain or its solve fails (:func:`jaxtiming.fit.wls_fit`).
     """
     sigma = np.asarray(psr.toas.error_us) * 1e-6
     r0 = psr.residuals()
@@ -41,8 +48,8 @@ def residuals_report(psr: Pulsar, *, fit: bool = True, iterations: int = 2) -> d
     if fit:
         res = wls_fit(psr, iterations=iterations)
         out["postfit"] = {"wrms_us": float(res.wrms_us), "chi2_reduced": float(res.chi2_reduced),
-                          "chi2": float(res.chi2), "dof": int(res.dof),
-                          "residuals_s": np.asarray(res.postfit_residuals_s), "fit": res}
+                          "chi2": float(res.chi2), "chi2_linearised": float(res.chi2_linearised),
+                          "dof": int(res.dof), "residuals_s": np.asarray(res.refit_residuals_s), "fit": res}
     return out
 
 

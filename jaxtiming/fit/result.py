@@ -31,13 +31,17 @@ class FitResult:
     names : the fitted columns (``Offset`` first)
     values : {name: fitted value}; offsets : Δp (fitted − starting values), exact sums of the steps
     formal_error : 1-σ errors of the last linearised step, unscaled
-    chi2, dof : χ² of the last linearised step and its degrees of freedom
+    chi2, dof : χ² and its degrees of freedom.  WLS: χ² of the model re-evaluated at the
+        fitted values (``refit_residuals_s``), the number every command reports; GLS: of the
+        last linearised step
+    chi2_linearised : χ² of the last linearised step, r − MΔp (WLS; equal to ``chi2`` for GLS)
     postfit_residuals_s : r − M Δp of the last step [s]
     prefit_residuals_s : the residuals at the starting values [s] (WLS)
     refit_residuals_s : the model re-evaluated at the fitted values [s] (WLS: what PINT's
         ``WLSFitter`` and Tempo2 report after a fit; equal to ``postfit_residuals_s`` unless the
         step is nonlinear)
-    wrms_us, prefit_wrms_us : weighted rms of the post- and pre-fit residuals [µs] (WLS)
+    wrms_us, prefit_wrms_us : weighted rms [µs] of the re-evaluated post-fit residuals
+        (``refit_residuals_s``) and of the pre-fit residuals (WLS)
     factor : the GLS factor (:class:`~jaxtiming.fit.GLS`, for :func:`~jaxtiming.fit.gls_apply`
         on more residual vectors); None for WLS
     iterations : linearised steps taken; converged : whether the last met the convergence rule
@@ -63,8 +67,11 @@ class FitResult:
     converged: bool = True
     noise: str = ""
     tol_sigma: float | None = None
+    chi2_linearised: float | None = None
 
     def __post_init__(self):
+        if self.chi2_linearised is None:
+            self.chi2_linearised = self.chi2
         if self.formal_error_scaled is None:
             self.formal_error_scaled = np.asarray(self.formal_error) * math.sqrt(self.chi2_reduced)
 

@@ -37,7 +37,7 @@ CLOCK = DATA / "clock"
 J0437_WRMS_MAX_US = 0.30
 #: Measured 0.470 µs; ±6 % (see the module docstring).
 J1713_WRMS_US = (0.42, 0.50)
-#: Measured 0.171 µs, χ²/dof 1.11.
+#: Measured (3 iterations, re-evaluated model) 0.178 µs, χ²/dof 1.20.
 NANOGRAV_WRMS_MAX_US = 0.19
 NANOGRAV_CHI2R = (0.9, 1.3)
 
@@ -125,7 +125,9 @@ def test_nanograv_j1713_parses_and_fits(shared_data):
     assert sum(k.startswith("DMX_") for k in psr.fit_names) == 31
     assert {"FD1", "FD5", "RAJ", "PMDEC"} <= set(psr.fit_names)
     assert len(psr.noise["ecorr"]) == 4                  # parsed and reported, not weighted
-    rep = residuals_report(psr, fit=True, iterations=2)
+    # The re-evaluated model (what is reported since issue 25): 2 iterations leave the DDK fit
+    # unconverged (measured wrms 0.96 µs; the linearised r − MΔp said 0.171 µs), 3 reach 0.178 µs.
+    rep = residuals_report(psr, fit=True, iterations=3)
     pf = rep["postfit"]
     print(f"\nNANOGrav J1713+0747: post-fit {pf['wrms_us']:.4f} us, chi2r {pf['chi2_reduced']:.3f}")
     assert pf["wrms_us"] <= NANOGRAV_WRMS_MAX_US
