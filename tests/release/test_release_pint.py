@@ -337,4 +337,4 @@ def test_missing_par_ephemeris_is_one_line_error_before_barycentring(shared_data
         with pytest.raises(EphemerisError) as exc:
             load_pulsar(NG9 / "J0030+0451_NANOGrav_9yv1.gls.par", NG9 / "J0030+0451_NANOGrav_9yv1.tim")
     msg = str(exc.value)
-    assert "\n" not in msg and "J0030+0451_NANOGrav_9yv1.gls.par: EPHEM DE430" in msg and "de430.bsp" in msg
+    assert "\n" not in msg and "J0030+0451_NANOGrav_9yv1.gls.par:375: EPHEM DE430" in msg and "de430.bsp" in msg
