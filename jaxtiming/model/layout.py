@@ -13,6 +13,7 @@ layout that depends only on the binary model and a few size buckets:
   ``FD[]``: :func:`~jaxtiming.model.timing.stacked`), padded to a bucket with zeros (zero mask
   rows for DMX and JUMP, a zero coefficient for FD): an added 0·x;
 * the F0 split scale moved from the spec into the data (the same power of two);
+* the TZR TOA (``data["tzr"]``, one row) kept unpadded, its DMX/JUMP mask rows padded with zeros;
 * parameters the model never reads (DMX ranges and epochs, START, FINISH, TZR*) dropped, and
   the optional parameters of :data:`NEUTRAL` (absent means 0 in the model code) added as 0;
 * the design-matrix columns: every fittable parameter of the layout; :func:`pack` returns the
@@ -94,7 +95,7 @@ def pack(params: dict, data: dict, spec, fit: tuple, ntoa: int, *, fittable, ord
     d = {}
     for key, v in data.items():
         a = np.asarray(v)
-        if key in _MASKS:
+        if key in _MASKS or key == "tzr":
             continue
         if a.ndim == 0:
             a = np.asarray(float(a))        # one (strong) float64 type for every pulsar's scalars
@@ -126,6 +127,16 @@ def pack(params: dict, data: dict, spec, fit: tuple, ntoa: int, *, fittable, ord
             out = np.zeros((size, npad))
             out[: m.shape[0], :n] = m
             d[mask] = out
+    if "tzr" in data:
+        # the TZR TOA: one row, not padded; its mask rows padded like the TOAs'
+        tz = {k: np.asarray(v) for k, v in data["tzr"].items() if k not in _MASKS}
+        for _, _, size, mask in blocks:
+            if mask is not None:
+                out = np.zeros((size, 1))
+                m = np.asarray(data["tzr"][mask])
+                out[: m.shape[0]] = m
+                tz[mask] = out
+        d["tzr"] = tz
     vec_of = {b[0]: b for b in blocks}
     spec_p = replace(spec, dmx=("DMX[]",) if spec.dmx else (), jumps=("JUMP[]",) if spec.jumps else (),
                      fd=("FD[]",), f0_scale=1.0)

@@ -104,6 +104,40 @@ def _device(x):
     return jax.device_put(np.array(x, dtype=np.float64))
 
 
+def _toa_arrays(toas, pep, pos, dm) -> dict:
+    """The per-TOA arrays of ``data`` (times from the exact (int, frac) epochs ``pep``, ``pos``, ``dm``)."""
+    (pep_i, pep_f), (pos_i, pos_f), (dm_i, dm_f) = pep, pos, dm
+    tdb_i = np.asarray(toas.tdb_int, dtype=np.int64)
+    tdb_f = np.asarray(toas.tdb_frac, dtype=np.float64)
+    if np.any(np.abs(tdb_i - pep_i) >= MAX_DAYS_FROM_PEPOCH):
+        raise ModelError("TOAs more than 2**16 days from PEPOCH are not supported")
+    return {
+        "dt_hi": _device((tdb_i - pep_i).astype(np.float64) * DAY_S),
+        "dt_lo": _device((tdb_f - pep_f) * DAY_S),
+        "dt_pos_yr": _device(((tdb_i - pos_i) + (tdb_f - pos_f)) / JULIAN_YEAR_D),
+        "dt_dm_yr": _device(((tdb_i - dm_i) + (tdb_f - dm_f)) / JULIAN_YEAR_D),
+        "freq_mhz": _device(toas.freq_mhz),
+        "ssb_obs_pos_ls": _device(toas.ssb_obs_pos_ls),
+        "ssb_obs_vel_c": _device(toas.ssb_obs_vel_c),
+        "obs_sun_pos_ls": _device(toas.obs_sun_pos_ls),
+    }
+
+
+def _mask_arrays(toas, dmx, dmx_names, dmoff_mjd, dmoff_names) -> dict:
+    """DMX masks (PINT's inclusive rule on the site MJD) and DMMODEL hat-function weights."""
+    site_mjd = np.asarray(toas.mjd_int, dtype=np.float64) + np.asarray(toas.mjd_frac, dtype=np.float64)
+    out = {}
+    if dmx_names:
+        out["dmx_masks"] = _device(np.stack([((site_mjd >= lo) & (site_mjd <= hi)).astype(np.float64)
+                                             for lo, hi in (dmx[k] for k in dmx_names)]))
+    if dmoff_names:
+        nodes = np.array([dmoff_mjd[k] for k in dmoff_names], dtype=np.float64)
+        eye = np.eye(len(nodes))
+        # hat functions, constant outside the nodes
+        out["dmoff_weights"] = _device(np.stack([np.interp(site_mjd, nodes, eye[i]) for i in range(len(nodes))]))
+    return out
+
+
 def _split_epoch(value) -> tuple[int, float]:
     if isinstance(value, tuple):
         i, f = value
@@ -116,7 +150,7 @@ def _split_epoch(value) -> tuple[int, float]:
 def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
                 jumps: dict | None = None, pulse_numbers: np.ndarray | None = None,
                 dmx: dict | None = None, dmoff_mjd: dict | None = None,
-                dm_series: str = "taylor", f0_lo: float = 0.0):
+                dm_series: str = "taylor", f0_lo: float = 0.0, tzr=None):
     """Host-side set-up of a timing model for one pulsar.
 
     Parameters
@@ -142,6 +176,10 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
     f0_lo : float
         Exact F0 minus ``params["F0"]`` [Hz] (the par file's decimal beyond float64; see
         :func:`~jaxtiming.model.spin.spin_phase`); 0 when F0 is a float64.
+    tzr : jaxtiming.toas.container.Toas of one TOA, optional
+        The TZR TOA (``TZRMJD`` at ``TZRSITE``, ``TZRFRQ``; barycentred with the pulsar's TOAs):
+        :func:`phase` is then the absolute phase, φ(TOA) − φ(TZR), stored as ``data["tzr"]``
+        (the per-TOA arrays of that one TOA).  None: the phase is relative to PEPOCH.
 
     Returns
     -------
@@ -162,20 +200,7 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
     pep_i, pep_f = _split_epoch(epochs["PEPOCH"])
     pos_i, pos_f = _split_epoch(epochs.get("POSEPOCH", epochs["PEPOCH"]))
     dm_i, dm_f = _split_epoch(epochs.get("DMEPOCH", epochs["PEPOCH"]))
-    tdb_i = np.asarray(toas.tdb_int, dtype=np.int64)
-    tdb_f = np.asarray(toas.tdb_frac, dtype=np.float64)
-    if np.any(np.abs(tdb_i - pep_i) >= MAX_DAYS_FROM_PEPOCH):
-        raise ModelError("TOAs more than 2**16 days from PEPOCH are not supported")
-    data = {
-        "dt_hi": _device((tdb_i - pep_i).astype(np.float64) * DAY_S),
-        "dt_lo": _device((tdb_f - pep_f) * DAY_S),
-        "dt_pos_yr": _device(((tdb_i - pos_i) + (tdb_f - pos_f)) / JULIAN_YEAR_D),
-        "dt_dm_yr": _device(((tdb_i - dm_i) + (tdb_f - dm_f)) / JULIAN_YEAR_D),
-        "freq_mhz": _device(toas.freq_mhz),
-        "ssb_obs_pos_ls": _device(toas.ssb_obs_pos_ls),
-        "ssb_obs_vel_c": _device(toas.ssb_obs_vel_c),
-        "obs_sun_pos_ls": _device(toas.obs_sun_pos_ls),
-    }
+    data = _toa_arrays(toas, (pep_i, pep_f), (pos_i, pos_f), (dm_i, dm_f))
     for key in EPOCH_KEYS:
         if key in epochs or key in p:
             ei, ef = _split_epoch(epochs.get(key, p.get(key)))
@@ -194,23 +219,25 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
         data["pulse_number"] = _device(pulse_numbers)
     if dm_series not in DM_SERIES:
         raise ModelError(f"dm_series must be one of {', '.join(DM_SERIES)}, not {dm_series!r}")
-    site_mjd = np.asarray(toas.mjd_int, dtype=np.float64) + np.asarray(toas.mjd_frac, dtype=np.float64)
-    dmx_names = ()
-    if dmx:
-        dmx_names = tuple(dmx)
-        data["dmx_masks"] = _device(np.stack([((site_mjd >= lo) & (site_mjd <= hi)).astype(np.float64)
-                                              for lo, hi in (dmx[k] for k in dmx_names)]))
-        for k in dmx_names:
-            p.setdefault(k, 0.0)
+    dmx_names = tuple(dmx) if dmx else ()
+    for k in dmx_names:
+        p.setdefault(k, 0.0)
     dmoff_names = ()
     if dmoff_mjd:
         dmoff_names = tuple(sorted(dmoff_mjd, key=lambda k: dmoff_mjd[k]))
         nodes = np.array([dmoff_mjd[k] for k in dmoff_names], dtype=np.float64)
         if np.any(np.diff(nodes) <= 0):
             raise ModelError("DMMODEL: two DMOFF nodes at the same MJD")
-        eye = np.eye(len(nodes))
-        w = np.stack([np.interp(site_mjd, nodes, eye[i]) for i in range(len(nodes))])
-        data["dmoff_weights"] = _device(w)           # hat functions, constant outside the nodes
+    data.update(_mask_arrays(toas, dmx, dmx_names, dmoff_mjd, dmoff_names))
+    if tzr is not None:
+        # the TZR TOA (absolute phase): the same per-TOA arrays, one row; no flags, so no JUMP
+        if len(tzr) != 1:
+            raise ModelError(f"the TZR TOA must be one TOA, not {len(tzr)}")
+        tz = _toa_arrays(tzr, (pep_i, pep_f), (pos_i, pos_f), (dm_i, dm_f))
+        tz.update(_mask_arrays(tzr, dmx, dmx_names, dmoff_mjd, dmoff_names))
+        if jump_names:
+            tz["jump_masks"] = _device(np.zeros((len(jump_names), 1)))
+        data["tzr"] = tz
     fd_names = tuple(sorted((k for k in p if len(k) == 3 and k.startswith("FD") and k[2].isdigit()),
                             key=lambda k: int(k[2:])))
     solar_wind = float(p.get("NE_SW", 0.0)) != 0.0
@@ -247,7 +274,11 @@ def delays(params, data, *, spec: ModelSpec):
     out = {}
     out["astrometry"] = roemer_parallax_delay(data["ssb_obs_pos_ls"], n_t, params.get("PX", 0.0))
     out["solar_shapiro"] = solar_shapiro_delay(data["obs_sun_pos_ls"], n_t)
-    f_bary = barycentric_frequency(data["freq_mhz"], data["ssb_obs_vel_c"], n_t)
+    # infinite frequency (a TZRFRQ left out, a barycentric TOA): no dispersion and no FD delay, as
+    # in PINT (FD's log-frequency set to 0); the frequency is replaced by 1 MHz under the mask so
+    # that no inf·0 reaches a derivative
+    finite = jnp.isfinite(data["freq_mhz"])
+    f_bary = barycentric_frequency(jnp.where(finite, data["freq_mhz"], 1.0), data["ssb_obs_vel_c"], n_t)
     if spec.dmoff:
         dm = params.get("DM", 0.0) + jnp.stack([params[k] for k in spec.dmoff]) @ data["dmoff_weights"]
     else:
@@ -257,10 +288,10 @@ def delays(params, data, *, spec: ModelSpec):
             if "dmx" in spec.off:
                 dmx = jnp.zeros_like(dmx)
             dm = dm + dmx
-    out["dispersion"] = dispersion_delay(params, data["dt_dm_yr"], f_bary, dm=dm)
+    out["dispersion"] = jnp.where(finite, dispersion_delay(params, data["dt_dm_yr"], f_bary, dm=dm), 0.0)
     if spec.solar_wind:
-        out["solar_wind"] = dispersion_delay(
-            params, data["dt_dm_yr"], f_bary, dm=solar_wind_dm(data["obs_sun_pos_ls"], n_t, params["NE_SW"]))
+        out["solar_wind"] = jnp.where(finite, dispersion_delay(
+            params, data["dt_dm_yr"], f_bary, dm=solar_wind_dm(data["obs_sun_pos_ls"], n_t, params["NE_SW"])), 0.0)
     for k in spec.off:
         if k in out:
             out[k] = jnp.zeros_like(out[k])
@@ -272,7 +303,7 @@ def delays(params, data, *, spec: ModelSpec):
         geom = {"ssb_obs_pos_ls": data["ssb_obs_pos_ls"], "psr_dir": n0, "east": east, "north": north}
         out["binary"] = binary_delay(tt, params, geom, model=spec.binary, nharms=spec.nharms)
     if spec.fd:
-        out["fd"] = fd_delay(params, f_bary, spec.fd)
+        out["fd"] = jnp.where(finite, fd_delay(params, f_bary, spec.fd), 0.0)
     if spec.jumps:
         # Tempo2/PINT sign: a positive JUMP moves the selected TOAs later (adds to their
         # residuals before the fit), i.e. it is a negative delay; a phase offset (after the
@@ -286,7 +317,26 @@ def delays(params, data, *, spec: ModelSpec):
 
 
 def phase(params, data, *, spec: ModelSpec):
-    """Model pulse phase at the TOAs as (big, small) [cycles]; φ = big + small, see spin_phase."""
+    """Model pulse phase at the TOAs as (big, small) [cycles]; φ = big + small, see spin_phase.
+
+    With a TZR TOA (``data["tzr"]``, :func:`build_model`'s ``tzr``) it is the absolute phase
+    φ(TOA) − φ(TZR) of Tempo2 and PINT (``AbsPhase``): the TZR's phase is evaluated by the same
+    model, so its dependence on the parameters is part of every derivative (a constant row
+    subtracted from the design matrix; PINT 1.1.8's analytic ``designmatrix`` leaves it out,
+    which only moves the fitted Offset).
+    """
+    big, small = _phase_rel(params, data, spec)
+    if "tzr" in data:
+        tz = {k: v for k, v in data.items() if k not in ("tzr", "pulse_number")}
+        tz.update(data["tzr"])
+        tbig, tsmall = _phase_rel(params, tz, spec)
+        # big − tbig is exact (both are the 20-bit F0 times whole days)
+        big, small = big - tbig, small - tsmall
+    return big, small
+
+
+def _phase_rel(params, data, spec):
+    """φ relative to PEPOCH (no TZR) as (big, small)."""
     total = sum(delays(params, data, spec=spec).values())
     # the F0 split scale is static (spec) unless the data carry it (a power of two either way:
     # the same exact split; :mod:`jaxtiming.model.layout` moves it to the data so that pulsars
@@ -298,7 +348,8 @@ def phase(params, data, *, spec: ModelSpec):
 def residuals(params, data, *, spec: ModelSpec):
     """Time residuals [s]: (φ − N − Offset)/F0, N the pulse number of each TOA.
 
-    N is ``data["pulse_number"]`` when given, else the nearest integer.  The sign follows
+    N is ``data["pulse_number"]`` when given, else the nearest integer; φ is the absolute
+    phase (relative to the TZR TOA) when the data carry one, so N is PINT's pulse number.  The sign follows
     Tempo2/PINT: a TOA arriving late has a positive residual.  The 1/F0 factor is held
     constant under differentiation, so −∂r/∂p is PINT's design matrix −(∂φ/∂p)/F0.
     """

@@ -161,6 +161,8 @@ class Pulsar:
         rows = ([np.asarray(data["jump_masks"])] if old else []) + [m.astype(np.float64)[None] for m in ms.values()]
         if rows:
             data["jump_masks"] = jnp.asarray(np.vstack(rows))
+        if "tzr" in data and old + new:         # the TZR TOA has no flags: no JUMP selects it
+            data["tzr"] = {**data["tzr"], "jump_masks": jnp.zeros((len(old + new), 1))}
         fit = [k for k in self.fit_names if k != "Offset" and k not in old] + list(new)
         return replace(self, params={**self.params, **dict.fromkeys(new, 0.0)}, data=data,
                        spec=replace(self.spec, jumps=old + new), fit_names=("Offset", *fit))
