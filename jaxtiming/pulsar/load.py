@@ -44,6 +44,32 @@ def toas_from_tim(tim, *, ephem: str = "DE421", clock: str = "TT(TAI)", clock_di
                       clock_dir=clock_dir, source=str(tim.path))
 
 
+def tzr_timfile(par) -> TimFile | None:
+    """The par file's TZR TOA as a one-row :class:`~jaxtiming.io.tim.TimFile`, or None without
+    ``TZRMJD``.  PINT's ``AbsPhase`` defaults: ``TZRSITE`` absent → the barycentre ``@`` (the
+    MJD is then TDB), ``TZRFRQ`` absent or 0 → infinite frequency.  The TOA has no flags."""
+    if "TZRMJD" not in par.epochs:
+        return None
+    mi, mf = par.epochs["TZRMJD"]
+    site = (par.settings.get("TZRSITE") or "@").split()[0]
+    freq = float(par.params.get("TZRFRQ", 0.0) or 0.0)
+    if freq == 0.0:
+        freq = math.inf
+    one = np.ones(1)
+    return TimFile(path=f"{par.path} (TZR)", names=np.array(["TZR"]), freq_mhz=freq * one,
+                   mjd_int=np.array([int(mi)], dtype=np.int64), mjd_frac=np.array([float(mf)]),
+                   error_us=one, error_us_raw=one, site=np.array([get_site(site).code]), flags=({},),
+                   lineno=np.zeros(1, dtype=np.int64), file=np.array([str(par.path)]),
+                   time_offset_s=np.zeros(1))
+
+
+def tzr_toas(par, *, ephem: str = "DE421", clock: str = "TT(TAI)", clock_dir=None):
+    """The par file's TZR TOA barycentred like the pulsar's TOAs (same clock chain and
+    ephemeris; :func:`toas_from_tim` of :func:`tzr_timfile`), or None without ``TZRMJD``."""
+    tim = tzr_timfile(par)
+    return None if tim is None else toas_from_tim(tim, ephem=ephem, clock=clock, clock_dir=clock_dir)
+
+
 def default_fit(par, jump_names=()) -> tuple:
     """``Offset`` plus the par file's fitted parameters the model implements, in column order."""
     fitted = [k for k in FITTABLE if k in par.fit and k in par.params]
@@ -88,6 +114,9 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
 
     Notes
     -----
+    With ``TZRMJD`` the phase is absolute (:func:`tzr_toas`: φ(TOA) − φ(TZR), Tempo2/PINT), so
+    residuals and pulse numbers are PINT's; without it, relative to PEPOCH (PINT would put a TZR
+    at the first TOA after PEPOCH, at the barycentre: a constant, absorbed by the Offset).
     Ecliptic par files (ELONG/ELAT, LAMBDA/BETA) are converted to equatorial RAJ/DECJ/PMRA/PMDEC
     on reading (:func:`ecliptic_to_equatorial`, with a warning); the fit is then equatorial.
     """
@@ -119,9 +148,10 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
         dmoff = {f"DMOFF_{i + 1:04d}": d.mjd for i, d in enumerate(par.dmoff)}
         params.update({f"DMOFF_{i + 1:04d}": d.value for i, d in enumerate(par.dmoff)})
     validate_inputs(par, tim, params)
+    tzr = tzr_toas(par, ephem=ephem_used["used"], clock=clock, clock_dir=clock_dir)
     p, data, spec = build_model(params, par.epochs, toas, binary=par.binary, jumps=masks, dmx=dmx,
                                 dmoff_mjd=dmoff, dm_series=dm_series or dm_series_of(par),
-                                f0_lo=f0_remainder(par))
+                                f0_lo=f0_remainder(par), tzr=tzr)
     if fit is None:
         names = default_fit(par, fitted_jumps)
     else:
