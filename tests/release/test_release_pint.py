@@ -7,16 +7,19 @@ substituted explicitly (``ephem="DE421"``) on both sides; the excerpt names DE42
 
 Checks, per data set:
 
-* pre-fit residuals: ours − PINT's, after removing the mean difference (the two codes put phase
-  zero at different epochs: PINT at the par file's TZR TOA, ours at PEPOCH, so the difference has
-  an arbitrary constant; PINT's are stored with ``subtract_mean=False``, so no weighted mean was
-  taken out on its side and an unweighted mean of the difference is all that is removed), ≤ 1 ns
+* pre-fit residuals: ours − PINT's, after removing the mean difference (both codes put phase
+  zero at the par file's TZR TOA — PINT's ``AbsPhase``, ours ``data["tzr"]`` — so no TOA is
+  folded by a whole pulse any more, but PINT evaluates its TZR TOA with its default BIPM version
+  rather than the par's CLK, a constant; PINT's are stored with ``subtract_mean=False``, so no
+  weighted mean was taken out on its side and an unweighted mean of the difference is all that
+  is removed), ≤ 1 ns
   rms and ≤ 3 ns max.  The bound is the issue's; it leaves room for the barycentring differences
   measured earlier (< 1 ns of TDB, < 1 mm of position) and nothing else;
 * design matrix (J1909-3744, J1614-2230 ELL1; B1855+09, J1640+2224 DD; B1937+21 isolated; J1713+0747
   DDK): every non-DMX column within 1e-5 of the column's largest value of PINT's analytic column
   (exact up to PINT's longdouble arithmetic; stored as float32, 6e-8 relative), PINT's columns
-  computed on ``model.as_ICRS()`` so that they are RAJ/DECJ/PMRA/PMDEC like ours.  DDK's PX, PMRA,
+  computed on ``model.as_ICRS()`` so that they are RAJ/DECJ/PMRA/PMDEC like ours, against our
+  relative-phase matrix (PINT's leaves out the TZR TOA's derivative, a constant row).  DDK's PX, PMRA,
   PMDEC against PINT's central finite differences instead (its analytic columns leave out the
   Kopeikin terms), within 1e-4 (the finite differences' noise floor, see ``test_design_pint.py``),
   and so are ELL1's PB, TASC, PBDOT: PINT's analytic ELL1 columns are 4.4e-4 (J1909-3744) and
@@ -41,6 +44,7 @@ from __future__ import annotations
 import functools
 import os
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -170,7 +174,15 @@ def test_design_matrix_matches_pint(name, shared_data):
     psr = _pulsar(name)
     ref = _ref(name)
     cols = [_our_name(str(c)) for c in ref["design_names"]]
-    M = psr.design_matrix(fit=tuple(cols))
+    # PINT 1.1.8's analytic designmatrix (``d_phase_d_param``) and the stored finite differences
+    # (``abs_phase=False``) leave out the TZR TOA's own derivative, which our absolute phase
+    # carries (one constant row subtracted from every row, absorbed by the Offset): compare the
+    # relative-phase matrix, and check that the two differ by that one row only
+    rel = replace(psr, data={k: v for k, v in psr.data.items() if k != "tzr"})
+    M = rel.design_matrix(fit=tuple(cols))
+    if "tzr" in psr.data:
+        d = psr.design_matrix(fit=tuple(cols)) - M
+        assert np.max(np.abs(d - d[:1]) / np.max(np.abs(M), axis=0)) < 1e-9
     P = ref["design"].astype(np.float64)
     fd = dict(zip((str(c) for c in ref["design_fd_names"]), ref["design_fd"].T)) if "design_fd" in ref.files else {}
     bad = []
