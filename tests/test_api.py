@@ -67,10 +67,7 @@ def test_sweep_is_the_function_after_the_montecarlo_package_is_imported():
     import jaxtiming.montecarlo._sweep  # noqa: F401
 
     assert inspect.isfunction(jt.sweep) and jt.sweep is jaxtiming.montecarlo.sweep
-    cfg = jt.SweepConfig(amplitudes=(1e-14,), realisations=2, sources=10)
-    psr = jt.builtin_pulsar("J1713+0747")
-    out = jt.sweep(psr, cfg)
-    assert out["offset"].shape == (1, 2, len(psr.fit_names))
+    # (that the function runs and what it returns: tests/montecarlo/test_sweep.py)
 
 
 def test_with_fit_equals_a_reloaded_pulsar():

@@ -232,7 +232,7 @@ def _run(cfg, out, log):
         "monte_carlo": mc_summary,
         "correlations": {**corr["summary"], "predicted": corr["predicted"], "mc": corr["mc"]},
         "noise": {m.name: {"source": m.noise_source, "components": list(m.noise.components())} for m in members},
-        "ephemeris": {m.name: m.psr.ephemeris_label for m in members},
+        "ephemeris": {m.name: m.psr.ephemeris_label for m in members if not getattr(m, "feather", False)},
         "warnings": {m.name: list(m.warnings) for m in members if m.warnings},
         "figures": figures,
         **({"vlbi": vlbi} if vlbi is not None else {}),

@@ -17,6 +17,7 @@ ours.  The independent check is the objective: the offset-marginalised GLS χ² 
 PINT's values and at ours (docs/pint.md has the table).
 """
 
+import dataclasses
 import functools
 import pathlib
 import warnings
@@ -138,7 +139,11 @@ def test_pint_ddk_columns_are_incomplete_and_ours_match_its_finite_differences(p
     its KIN/KOM columns are complete (equal to ours to 1e-8)."""
     p, _ = psr
     names = [str(n) for n in ref["fd_names"]]
-    M = p.design_matrix(fit=tuple(names))
+    # the references leave out the TZR TOA's own derivative (PINT's designmatrix; FD with
+    # abs_phase=False): compare our relative-phase matrix (the absolute-phase one differs by one
+    # constant row per column, which the Offset absorbs; tests/release/test_release_pint.py)
+    rel = dataclasses.replace(p, data={k: v for k, v in p.data.items() if k != "tzr"})
+    M = rel.design_matrix(fit=tuple(names))
     fd, an = ref["design_fd"], ref["design_analytic"]
     scale = np.abs(fd).max(axis=0)
     ours = np.abs(M - fd).max(axis=0) / scale

@@ -90,7 +90,7 @@ def test_fit_equals_the_factor_of_the_own_layout(psr):
     err = np.asarray(formal_errors(fac))
     assert np.max(np.abs(res.offsets - np.asarray(dp)) / err) < 1e-6
     assert np.allclose(res.formal_error, err, rtol=1e-9)
-    assert np.isclose(res.chi2, float(chi2), rtol=1e-6)
+    assert np.isclose(res.chi2_linearised, float(chi2), rtol=1e-6)   # the factor's χ² is the linearised one
     # the post-fit model re-evaluated at the fitted values: the own layout's residuals there
     again = psr.residuals({**psr.params, **res.values})
     assert np.max(np.abs(res.refit_residuals_s - again)) < 1e-10

@@ -1,6 +1,7 @@
 """Feather column labels: a simulated file whose truth is known (jaxtiming's own design matrix of
 B1855+09, columns shuffled) and the counts on the shared files."""
 
+import dataclasses
 import math
 import os
 import pathlib
@@ -26,6 +27,9 @@ def test_labels_of_a_simulated_file():
         warnings.simplefilter("ignore")
         psr = load_pulsar(NG9 / "B1855+09_NANOGrav_9yv1.gls.par", NG9 / "B1855+09_NANOGrav_9yv1.tim",
                          ephem="DE421")   # the simulated file needs only self-consistency
+    # the design matrix in PINT's relative-phase form (what the files hold): without the TZR TOA's
+    # own derivative, a constant row per column that the Offset absorbs
+    psr = dataclasses.replace(psr, data={k: v for k, v in psr.data.items() if k != "tzr"})
     M = np.asarray(psr.design_matrix(), dtype=np.float64)
     names = list(psr.fit_names)
     rng = np.random.default_rng(1)
