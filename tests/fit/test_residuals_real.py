@@ -55,6 +55,9 @@ def j0437(shared_data):
     return _load(J0437_PAR, J0437_TIM, ephem="DE421")      # the par's DE436 is not installed
 
 
+# slow (about 50 s on 2 cores): the other J0437-4715 real-TOA fit, test_paper_table_solution_on_the_real_toas,
+# and the noise-term counts of test_noise_model stay in the default run
+@pytest.mark.slow
 def test_j0437_legacy_ipta_dr2_refitted(j0437):
     from jaxtiming.fit import contributions, residuals_report
 

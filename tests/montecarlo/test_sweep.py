@@ -114,6 +114,9 @@ def _cli(args, **kw):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, **kw)
 
 
+# slow (about 50 s: three sweep processes): resuming from checkpoint parts after an interruption, and
+# damaged or foreign parts, stay in the default run in tests/montecarlo/test_faults.py
+@pytest.mark.slow
 def test_resume_after_sigkill_equals_uninterrupted_run(tmp_path):
     xr = pytest.importorskip("xarray")
     common = ["sweep", "--pulsar", "J1713+0747", "--amplitudes", "1e-15:1e-13:8", "--realisations", "100",
