@@ -21,15 +21,10 @@ import numpy as np
 
 from jaxtiming.constants import KPC_M
 from jaxtiming.impact.predict import FITS, is_summarised
-from jaxtiming.montecarlo import SweepConfig, build_array_kernel, sweep_array
+from jaxtiming.montecarlo import DEFAULT_DISTANCE_KPC, SweepConfig, build_array_kernel, sweep_array
 from jaxtiming.predict import exact_covariance
 
-#: distance [kpc] at which the pulsar term of a pulsar without a positive PX is drawn: only its
-#: phase depends on it, and for L ≫ c/f (1 kpc = 3.1e19 m against c/1e-9 Hz = 3.0e17 m) the pulsar
-#: terms are uncorrelated between pulsars and with the earth term whatever L is
-DEFAULT_DISTANCE_KPC = 1.0
-
-__all__ = ["DEFAULT_DISTANCE_KPC", "check_rows", "monte_carlo_check", "spread_and_error", "correlation_error"]
+__all__ = ["check_rows", "monte_carlo_check", "spread_and_error", "correlation_error"]
 
 
 def check_rows(impact) -> list[int]:

@@ -26,7 +26,13 @@ The package is called ``montecarlo`` rather than ``sweep`` so that ``jaxtiming.s
 function.
 """
 
-from jaxtiming.montecarlo._array import ArrayPartStore, build_array_kernel, inject_array_residuals, sweep_array
+from jaxtiming.montecarlo._array import (
+    DEFAULT_DISTANCE_KPC,
+    ArrayPartStore,
+    build_array_kernel,
+    inject_array_residuals,
+    sweep_array,
+)
 from jaxtiming.montecarlo._checkpoint import PartStore, TaskLedger
 from jaxtiming.montecarlo._dask import parse_dask
 from jaxtiming.montecarlo._inject import config_json, inject_residuals, shifted_tim
@@ -42,7 +48,8 @@ from jaxtiming.montecarlo._sweep import (
 from jaxtiming.montecarlo.gaussian import gaussian_monte_carlo, mc_ratio_error
 from jaxtiming.montecarlo.run import run_sweep, sweep_noise_model, sweep_output
 
-__all__ = ["sweep", "SweepConfig", "sweep_array", "build_array_kernel", "amplitude_grid", "default_workers",
+__all__ = ["DEFAULT_DISTANCE_KPC", "sweep", "SweepConfig", "sweep_array", "build_array_kernel", "amplitude_grid",
+           "default_workers",
            "auto_chunk", "parse_dask", "ArrayPartStore", "RNG_BLOCK", "PartStore", "TaskLedger",
            "inject_residuals", "inject_array_residuals", "shifted_tim", "config_json",
            "gaussian_monte_carlo", "mc_ratio_error", "run_sweep", "sweep_output", "sweep_noise_model",

@@ -115,6 +115,13 @@ class ArrayKernel:
 _FIELDS = ("tau", "mask", "P", "M", "weights", "L", "formal_error", "dof", "dirs", "dists")
 
 
+
+#: distance [kpc] at which an array's pulsar term is drawn for a pulsar without a positive PX (the
+#: impact report's Monte-Carlo check and a simulated release use it): only the pulsar term's phase
+#: depends on it, and for L ≫ c/f (1 kpc = 3.1e19 m against c/1e-9 Hz = 3.0e17 m) the pulsar terms
+#: are uncorrelated between pulsars and with the earth term whatever L is
+DEFAULT_DISTANCE_KPC = 1.0
+
 def _check_config(cfg) -> None:
     cfg.validate()
     if cfg.generator != "planewave":

@@ -45,17 +45,12 @@ from jaxtiming.io.noise_dict import noise_dictionary, noise_json_text
 from jaxtiming.io.output import atomic_write, atomic_write_text, check_output_dir, on_disk_full, output_lock
 from jaxtiming.io.results import file_sha256, versions
 from jaxtiming.io.tim import write_tim
-from jaxtiming.montecarlo import SweepConfig, inject_array_residuals, shifted_tim
+from jaxtiming.montecarlo import DEFAULT_DISTANCE_KPC, SweepConfig, inject_array_residuals, shifted_tim
 from jaxtiming.noise import DEFAULT_NMODES, inject_noise, noise_from_nanograv, noise_from_par
 from jaxtiming.release.load import load_array
 
-__all__ = ["InjectArrayConfig", "inject_release", "noise_key", "DEFAULT_DISTANCE_KPC"]
+__all__ = ["InjectArrayConfig", "inject_release", "noise_key"]
 
-#: distance [kpc] of the pulsar term of a pulsar whose par file has no positive PX (warned and
-#: recorded in injection.json): only the pulsar term's phase depends on it, and for L ≫ c/f
-#: (1 kpc = 3.1e19 m against c/1e-9 Hz = 3.0e17 m) the pulsar terms are uncorrelated between
-#: pulsars and with the earth term whatever L is (the convention of ``jaxtiming impact``)
-DEFAULT_DISTANCE_KPC = 1.0
 
 
 @dataclass(frozen=True)
