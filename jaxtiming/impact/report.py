@@ -298,6 +298,12 @@ def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_gri
     return files
 
 
+def _source(config) -> str:
+    """The release a report is of: its directory, or its Feather directory or files."""
+    src = config.get("array") or config.get("feather")
+    return ", ".join(map(str, src)) if isinstance(src, (list, tuple)) else str(src)
+
+
 def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary, timing, figures,
                  members=None, sections=(), ephemeris=None) -> None:
     """``OUT/README.md``: what was done, the headline findings, the understated parameters;
@@ -313,7 +319,7 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
     lines = [
         "# The GW background and this array's timing parameters",
         "",
-        f"Made by `jaxtiming impact` for `{config.get('array') or config.get('feather')}`: {len(impacts)} pulsars, "
+        f"Made by `jaxtiming impact` for `{_source(config)}`: {len(impacts)} pulsars, "
         f"{sum(p.ntoa for p in impacts)} TOAs, {n_par} listed parameters (DMX and JUMPs summarised in "
         "`groups.csv`). Background: "
         f"{config['spectrum']} spectrum, A = {config['amplitude']:.3g} (range {config['amplitude_range'][0]:.2g}–"
