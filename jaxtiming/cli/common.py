@@ -14,8 +14,8 @@ from jaxtiming.io.output import check_output_file
 from jaxtiming.noise import DEFAULT_NMODES
 
 __all__ = ["Parser", "count", "seed", "positive", "finite", "number", "add_clock", "add_target", "add_noise",
-           "add_nmodes", "add_spectrum", "band", "fit_list", "csv_list", "output_file", "Progress",
-           "NOISE_RULE", "BUILTIN_HELP", "T_START"]
+           "add_nmodes", "add_par_suffix", "add_spectrum", "band", "fit_list", "csv_list", "output_file", "Progress",
+           "NOISE_RULE", "BUILTIN_HELP", "ARRAY_DIR_HELP", "T_START"]
 
 #: when the command line's modules started loading (:func:`time.perf_counter`): a sweep's start-up time
 T_START = time.perf_counter()
@@ -26,6 +26,11 @@ NOISE_RULE = ("'par' (default: the par file's noise keys; none: white noise at t
               "PSR_noise.txt")
 
 BUILTIN_HELP = "built-in pulsar: J0437-4715 or J1713+0747 (instead of --par/--tim)"
+
+#: what ``--array DIR`` reads, in one line (docs/cli.md, *Release directories*, gives it in full)
+ARRAY_DIR_HELP = ("a release directory: DIR/*.par + DIR/*.tim, or DIR/par/*.par + DIR/tim/*.tim (the release's "
+                  "own layout, e.g. NANOGrav_12yv4/narrowband); X*.par pairs with X*.tim, X = the name up to "
+                  "its first dot")
 
 
 class Parser(argparse.ArgumentParser):
@@ -83,6 +88,14 @@ def add_target(p, *, fit=True, multi=False):
 def add_noise(p, what: str):
     """``--noise SOURCE`` (``what``: what the noise model is for), read by the one rule."""
     p.add_argument("--noise", default=None, metavar="SOURCE", help=f"{what}: {NOISE_RULE}")
+
+
+def add_par_suffix(p):
+    """``--par-suffix SUFFIX``: which of a pulsar's several par files ``--array DIR`` takes."""
+    p.add_argument("--par-suffix", metavar="SUFFIX",
+                   help="with --array DIR: of a pulsar with several par files, the one named as its tim file "
+                        "without .tim plus SUFFIX (e.g. .gls.t2.par); default the one that is not a tempo2 "
+                        "alternate (X.gls.par over X.gls.t2.par); the choice is reported in one line")
 
 
 def add_nmodes(p):

@@ -5,7 +5,17 @@ too), the exact spread of every parameter predicted, checked by Monte Carlo, wri
 
 from __future__ import annotations
 
-from jaxtiming.cli.common import add_clock, band, count, csv_list, number, positive, seed
+from jaxtiming.cli.common import (
+    ARRAY_DIR_HELP,
+    add_clock,
+    add_par_suffix,
+    band,
+    count,
+    csv_list,
+    number,
+    positive,
+    seed,
+)
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.impact.run import (
     N_BINS,
@@ -23,11 +33,12 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub):
     p = sub.add_parser("impact", help="what the measured GW background does to every parameter of a real array")
     src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("--array", help="release directory of par/tim pairs (e.g. NANOGrav_9yv1)")
+    src.add_argument("--array", metavar="DIR", help=f"{ARRAY_DIR_HELP} (e.g. NANOGrav_9yv1)")
     src.add_argument("--feather", nargs="+", metavar="DIR",
                      help="Feather files or directories of them (e.g. NANOGrav_15yv1_feather): the files' design "
                           "matrices and noise dictionaries; no Monte Carlo")
     p.add_argument("--noise", help="directory of PSR_noise.txt files (default: the --array directory)")
+    add_par_suffix(p)
     p.add_argument("-o", "--output", default="impact", help="report directory (default ./impact)")
     p.add_argument("--spectrum", default="ng15", help="background spectrum (default ng15: A = 2.4e-15, γ = 13/3)")
     p.add_argument("--amplitude", type=positive, help="amplitude (default the spectrum's own)")
@@ -69,6 +80,6 @@ def run(a):
                        amplitude_range=_amplitude_range(a.amplitude_range), pulsar_term=not a.no_pulsar_term,
                        n_bins=a.n_bins, realisations=a.realisations, sources=a.sources, seed=a.seed, ephem=a.ephem,
                        clock_dir=a.clock_dir, quick=a.quick, pulsars=csv_list(a.pulsars), vlbi=a.vlbi,
-                       feather=None if a.feather is None else tuple(a.feather),
+                       feather=None if a.feather is None else tuple(a.feather), par_suffix=a.par_suffix,
                        **given)
     run_impact(cfg, a.output, log=lambda m: print(m, flush=True))

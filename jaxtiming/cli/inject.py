@@ -7,7 +7,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxtiming.cli.common import BUILTIN_HELP, add_clock, band, count, csv_list, output_file, positive, seed
+from jaxtiming.cli.common import (
+    ARRAY_DIR_HELP,
+    BUILTIN_HELP,
+    add_clock,
+    add_par_suffix,
+    band,
+    count,
+    csv_list,
+    output_file,
+    positive,
+    seed,
+)
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.gwb.spectra import as_spectrum
 from jaxtiming.io.tim import write_tim
@@ -25,12 +36,13 @@ def add_parser(sub):
     p.add_argument("--par")
     p.add_argument("--tim")
     p.add_argument("--array", metavar="DIR",
-                   help="every par/tim pair of a release directory: one shared background per realisation plus "
+                   help=f"every par/tim pair of {ARRAY_DIR_HELP}: one shared background per realisation plus "
                         "each pulsar's release noise, written to -o OUTDIR (real_NNNN/PSR.par, PSR.tim, "
                         "noise.json, injection.json)")
     p.add_argument("--noise", metavar="DIR", help="with --array: the PSR_noise.txt files (default: DIR itself)")
     p.add_argument("--no-noise", action="store_true", help="with --array: inject the background only")
     p.add_argument("--pulsars", help="with --array: comma-separated subset of the pulsars")
+    add_par_suffix(p)
     p.add_argument("--amplitude", type=positive, help="A of h_c at f = 1/yr (default: the spectrum's own, "
                                                       "e.g. ng15's 2.4e-15)")
     p.add_argument("--spectrum", default=None,
@@ -53,7 +65,8 @@ def run(a):
         return _run_array(a)
     if not (a.pulsar or (a.par and a.tim)):
         raise JaxtimingError("inject needs --pulsar NAME or --par and --tim (one pulsar), or --array DIR (a release)")
-    for opt, v in (("--noise", a.noise), ("--no-noise", a.no_noise or None), ("--pulsars", a.pulsars)):
+    for opt, v in (("--noise", a.noise), ("--no-noise", a.no_noise or None), ("--pulsars", a.pulsars),
+                   ("--par-suffix", a.par_suffix)):
         if v is not None:
             raise JaxtimingError(f"{opt} applies to --array only")
     out = output_file(a.output, ".tim", ".npz")
@@ -87,5 +100,6 @@ def _run_array(a):
     cfg = InjectArrayConfig(array=a.array, noise_dir=a.noise, realisations=a.realisations, seed=a.seed,
                             amplitude=a.amplitude, spectrum=a.spectrum or "ng15", band=band(a.band),
                             sources=a.sources, pulsar_term=not a.no_pulsar_term, distance_kpc=a.distance_kpc,
-                            noise=not a.no_noise, ephem=a.ephem, clock_dir=a.clock_dir, pulsars=csv_list(a.pulsars))
+                            noise=not a.no_noise, ephem=a.ephem, clock_dir=a.clock_dir, pulsars=csv_list(a.pulsars),
+                            par_suffix=a.par_suffix)
     inject_release(cfg, a.output, log=lambda m: print(m, flush=True))

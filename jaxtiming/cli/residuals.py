@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import json
 
-from jaxtiming.cli.common import BUILTIN_HELP, Progress, add_clock, count
+from jaxtiming.cli.common import ARRAY_DIR_HELP, BUILTIN_HELP, Progress, add_clock, add_par_suffix, count
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.fit import plot_residuals, residuals_report
 from jaxtiming.release import load_release
@@ -22,10 +22,10 @@ def add_parser(sub):
     p.add_argument("--par", help="par file (required without --pulsar or --array)")
     p.add_argument("--tim", help="tim file (required without --pulsar or --array)")
     p.add_argument("--array", metavar="DIR",
-                   help="every par/tim pair of DIR (X*.par with X*.tim, X = the name up to its first dot): "
-                        "load, one WLS fit each, print the table")
+                   help=f"every par/tim pair of {ARRAY_DIR_HELP}: load, one WLS fit each, print the table")
     p.add_argument("--noise", metavar="DIR",
                    help="with --array: the NANOGrav PSR_noise.txt files (default: the --array directory)")
+    add_par_suffix(p)
     p.add_argument("--fit", action="store_true", help="fit the par file's fitted parameters and JUMPs")
     p.add_argument("--iterations", type=count, default=2, help="Gauss–Newton iterations of the fit")
     p.add_argument("--no-noise", action="store_true",
@@ -42,8 +42,9 @@ def run(a):
         return _run_array(a)
     if not (a.pulsar or (a.par and a.tim)):
         raise JaxtimingError("give --par and --tim, --pulsar NAME, or --array DIR")
-    if a.noise is not None:
-        raise JaxtimingError("--noise DIR applies to --array only")
+    for opt, v in (("--noise DIR", a.noise), ("--par-suffix", a.par_suffix)):
+        if v is not None:
+            raise JaxtimingError(f"{opt} applies to --array only")
     psr, _ = load_target(a.pulsar, a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, noise=not a.no_noise)
     rep = residuals_report(psr, fit=a.fit, iterations=a.iterations)
     if a.output:
@@ -67,7 +68,7 @@ def _run_array(a):
         raise JaxtimingError("--array replaces --par/--tim (and has no plot, -o)")
     prog = Progress("release")
     rows = load_release(a.array, noise_dir=a.noise, ephem=a.ephem, clock_dir=a.clock_dir,
-                        progress=lambda i, n, name: prog(i, n))
+                        par_suffix=a.par_suffix, progress=lambda i, n, name: prog(i, n))
     if a.json:
         print(json.dumps({"pulsars": [r.to_dict() for r in rows]}, indent=1))
         return

@@ -6,11 +6,13 @@ background) and refitted, amplitudes × realisations, checkpointed and written t
 from __future__ import annotations
 
 from jaxtiming.cli.common import (
+    ARRAY_DIR_HELP,
     T_START,
     Progress,
     add_clock,
     add_nmodes,
     add_noise,
+    add_par_suffix,
     add_spectrum,
     add_target,
     band,
@@ -30,8 +32,9 @@ def add_parser(sub):
     p = sub.add_parser("sweep", help="the Monte-Carlo grid: inject GW backgrounds and refit (NetCDF results)")
     add_target(p, fit=False, multi=True)
     add_spectrum(p, DEFAULT_AMPLITUDES)
-    p.add_argument("--array", help="array mode, one shared background: a directory of par/tim pairs "
-                                   "(STEM*.par with STEM*.tim), or a TOML file of [[pulsar]] tables (par, tim)")
+    p.add_argument("--array", help=f"array mode, one shared background: {ARRAY_DIR_HELP}; or a TOML file of "
+                                   "[[pulsar]] tables (par, tim)")
+    add_par_suffix(p)
     p.add_argument("--dask", help="run the tasks on Dask: local:N (N worker processes here) or a scheduler address")
     p.add_argument("--realisations", type=count, default=1000)
     p.add_argument("--sources", type=count, default=1000)
@@ -81,7 +84,7 @@ def _array_pairs(a):
     if a.array:
         if pars or tims or a.pulsar:
             raise JaxtimingError("give either --array FILE or --par/--tim pairs (or --pulsar), not both")
-        return read_array_spec(a.array)
+        return read_array_spec(a.array, par_suffix=a.par_suffix)
     if a.pulsar:
         raise JaxtimingError("array mode (several pulsars or --dask) takes --par/--tim pairs or --array FILE, "
                              "not --pulsar")
@@ -91,6 +94,8 @@ def _array_pairs(a):
 
 
 def run(a):
+    if a.par_suffix is not None and not a.array:
+        raise JaxtimingError("--par-suffix applies to --array DIR only")
     cfg = _config(a)
     array = bool(a.array or a.dask or len(a.par or []) > 1 or len(a.tim or []) > 1)
     with sweep_output(a.output):

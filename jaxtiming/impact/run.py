@@ -67,7 +67,8 @@ class ImpactConfig:
     :mod:`jaxtiming.impact.vlbi`).  ``feather``: instead of ``array``, a directory of Feather files
     (or a list of files/directories; :mod:`jaxtiming.release.feather_members`): the files' own
     design matrices and noise dictionaries, no Monte Carlo (it builds its kernel from par/tim
-    pulsars).
+    pulsars).  ``par_suffix``: which of a pulsar's several par files in ``array``
+    (:func:`jaxtiming.release.load_array`).
     """
 
     array: str | None = None
@@ -87,10 +88,13 @@ class ImpactConfig:
     quick: bool = False
     vlbi: str | None = None
     feather: object = None
+    par_suffix: str | None = None
 
     def __post_init__(self):
         if (self.array is None) == (self.feather is None):
             raise JaxtimingError("impact: give one of array (par/tim release) or feather (Feather files)")
+        if self.par_suffix is not None and self.array is None:
+            raise JaxtimingError("impact: par_suffix (--par-suffix) chooses among the par files of array")
         if self.feather is not None:
             f = self.feather
             object.__setattr__(self, "feather", str(f) if isinstance(f, (str, os.PathLike)) else
@@ -143,9 +147,9 @@ class ImpactConfig:
         return (lo, self.amplitude, hi)
 
 
-def quick_pulsars(directory, n: int = QUICK_PULSARS) -> tuple:
+def quick_pulsars(directory, n: int = QUICK_PULSARS, *, par_suffix=None) -> tuple:
     """The ``n`` pulsars of a release with the smallest tim files (the ``--quick`` subset)."""
-    files = sorted(find_pairs(directory), key=lambda f: (f.tim.stat().st_size, f.stem))[:n]
+    files = sorted(find_pairs(directory, par_suffix=par_suffix), key=lambda f: (f.tim.stat().st_size, f.stem))[:n]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")        # the loader reports each par file's warnings once
         return tuple(read_par(f.par).psr for f in files)
@@ -172,9 +176,11 @@ def _run(cfg, out, log):
     if cfg.feather is not None:
         members = load_feather_members(cfg, log)
     else:
-        pulsars = cfg.pulsars if cfg.pulsars is not None else (quick_pulsars(cfg.array) if cfg.quick else None)
+        pulsars = cfg.pulsars if cfg.pulsars is not None else (
+            quick_pulsars(cfg.array, par_suffix=cfg.par_suffix) if cfg.quick else None)
         members = load_array(cfg.array, noise_dir=cfg.noise_dir, ephem=cfg.ephem, clock_dir=cfg.clock_dir,
-                             pulsars=pulsars, progress=lambda i, n, name: log(f"  loaded {name} ({i}/{n})"))
+                             pulsars=pulsars, par_suffix=cfg.par_suffix,
+                             progress=lambda i, n, name: log(f"  loaded {name} ({i}/{n})"))
     timing["load_s"] = time.perf_counter() - t0
     log(f"loaded {len(members)} pulsars ({sum(member_ntoa(m) for m in members)} TOAs) in "
         f"{timing['load_s']:.1f} s")

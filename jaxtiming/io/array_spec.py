@@ -1,5 +1,5 @@
-"""Array-mode files: the pulsar list (a directory of par/tim pairs, :func:`pair_files`, or TOML), the
-NetCDF results with a ``pulsar`` dimension.
+"""Array-mode files: the pulsar list (a directory of par/tim pairs, :func:`pair_files` — flat, or a
+release's own ``par/`` + ``tim/`` layout — or TOML), the NetCDF results with a ``pulsar`` dimension.
 
 The TOML list::
 
@@ -22,13 +22,16 @@ import os
 import pathlib
 import re
 import tomllib
+import warnings
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from jaxtiming.errors import ParseError
 from jaxtiming.io.results import label_variables, versions, write_netcdf_atomic
 
-__all__ = ["read_array_toml", "read_array_dir", "read_array_spec", "write_array_results", "pair_files", "file_stem"]
+__all__ = ["read_array_toml", "read_array_dir", "read_array_spec", "write_array_results", "pair_files", "file_stem",
+           "pair_release", "PairedFiles", "ParChoiceWarning", "is_tempo2_alternate", "release_dirs"]
 
 
 #: Longest line of an array TOML read: a key and a path (PATH_MAX is 4096 on Linux).  tomllib
@@ -161,55 +164,215 @@ def file_stem(path) -> str:
     return pathlib.Path(path).name.split(".", 1)[0]
 
 
-def pair_files(directory) -> list[tuple[str, pathlib.Path, pathlib.Path]]:
-    """[(stem, par, tim), ...] of a directory of par/tim pairs, sorted by stem.
+class ParChoiceWarning(UserWarning):
+    """Some pulsars of a release directory have several par files and one was taken for each
+    (:func:`pair_files`); the one-line message names them, the file taken and the others."""
 
-    Pairing rule: a file's stem is its name up to the first dot (:func:`file_stem`); ``STEM*.par``
-    pairs with the one ``STEM*.tim`` of the same stem (``X.gls.par`` with ``X.tim``, ``X.par``
-    with ``X.tim``).  A par file without a tim file, a tim file without a par file, or a stem with
-    two par or two tim candidates, a ``.par``/``.tim`` entry that is not a regular file (a
-    directory, a broken link) or has no stem (``.x.par``) is one error naming every such file:
-    nothing is left out silently.
+
+def is_tempo2_alternate(name) -> bool:
+    """Whether a par file's name marks it as a release's tempo2 alternate: a ``t2`` component
+    between its stem and ``.par`` (``X.gls.t2.par``, ``X.t2.par``, ``X.t2.gls.par``; NANOGrav:
+    "tempo2 requires an alternate par file")."""
+    parts = pathlib.Path(name).name.split(".")[1:-1]
+    return any(p.lower() == "t2" for p in parts)
+
+
+@dataclass(frozen=True)
+class PairedFiles:
+    """The par/tim pairs of a release directory (:func:`pair_release`).
+
+    ``layout``: ``"flat"`` (``DIR/*.par`` + ``DIR/*.tim``) or ``"par/tim"`` (``DIR/par/*.par`` +
+    ``DIR/tim/*.tim``, a release's own layout); ``pairs``: (stem, par, tim), sorted by stem;
+    ``alternates``: {stem: (par, ...)} the par files not taken where a stem had several;
+    ``par_suffix``: the option that chose among them (None: the default rule).
     """
+
+    directory: pathlib.Path
+    layout: str
+    pairs: tuple
+    alternates: dict = field(default_factory=dict)
+    par_suffix: str | None = None
+
+    def report(self) -> str | None:
+        """One line naming every pulsar with several par files, the one taken and the others
+        (None when no pulsar had a choice)."""
+        if not self.alternates:
+            return None
+        taken = {s: p for s, p, _ in self.pairs}
+        rule = (f"par_suffix {self.par_suffix} where a pulsar has it, else the one that is not a tempo2 "
+                "alternate" if self.par_suffix else "the one that is not a tempo2 alternate (*.t2.*)")
+        items = [f"{_show(taken[s].name)} (not {', '.join(_show(x.name) for x in alt)})"
+                 for s, alt in sorted(self.alternates.items())]
+        n = len(items)
+        return (f"{self.directory}: {n} pulsar{'s' if n > 1 else ''} with several par files, one taken "
+                f"each ({rule}; par_suffix= / --par-suffix chooses another): " + "; ".join(items))
+
+
+def _check_par_suffix(par_suffix):
+    if par_suffix is None:
+        return None
+    if not isinstance(par_suffix, str) or not par_suffix.startswith(".") or not par_suffix.endswith(".par") \
+            or "/" in par_suffix or os.sep in par_suffix or len(par_suffix) < 5:
+        raise ParseError(f"par_suffix must be a file-name ending that starts with '.' and ends with '.par' "
+                         f"(e.g. .gls.t2.par), not {par_suffix!r:.60}")
+    return par_suffix
+
+
+def release_dirs(directory) -> tuple[str, pathlib.Path, pathlib.Path]:
+    """(layout, par directory, tim directory) of ``directory``: ``"par/tim"`` when it has both a
+    ``par/`` and a ``tim/`` subdirectory and no ``*.par``/``*.tim`` of its own, else ``"flat"``.
+    Both at once is an error (which set is meant is not clear)."""
     d = pathlib.Path(directory)
     if not d.is_dir():
         raise ParseError("not a directory", file=str(d))
-    pars, tims, problems = {}, {}, []
+    if not ((d / "par").is_dir() and (d / "tim").is_dir()):
+        return "flat", d, d
     try:
-        entries = sorted(d.iterdir())
+        own = sorted(f.name for f in d.iterdir() if f.suffix in (".par", ".tim"))
     except OSError as e:
         raise ParseError(f"cannot list the directory: {e.strerror or e}", file=str(d)) from None
+    if own:
+        raise ParseError(f"both par/ and tim/ subdirectories and par/tim files of its own ({_show(own[0])}"
+                         f"{', ...' if len(own) > 1 else ''}): give the directory that holds one set",
+                         file=str(d))
+    return "par/tim", d / "par", d / "tim"
+
+
+def _candidates(folder, suffixes, d, problems):
+    """{stem: [file, ...]} of the ``suffixes`` entries of ``folder``; odd entries to ``problems``."""
+    out = {}
+    try:
+        entries = sorted(folder.iterdir())
+    except OSError as e:
+        raise ParseError(f"cannot list the directory: {e.strerror or e}", file=str(folder)) from None
     for f in entries:
-        if f.suffix not in (".par", ".tim"):
+        if f.suffix not in suffixes:
             continue
+        shown = _show(str(f.relative_to(d)))
         if not f.is_file():     # a directory, a broken link: not silently left out
-            problems.append(f"{_show(f.name)} is not a regular file")
+            problems.append(f"{shown} is not a regular file")
         elif not file_stem(f):
-            problems.append(f"{_show(f.name)} has no stem (its name starts with a dot)")
+            problems.append(f"{shown} has no stem (its name starts with a dot)")
         else:
-            (pars if f.suffix == ".par" else tims).setdefault(file_stem(f), []).append(f)
+            out.setdefault(file_stem(f), []).append(f)
+    return out
+
+
+def _release_hint(d) -> str:
+    """Why a directory without pairs may still be meant: it has ``par/`` but no ``tim/`` (or the
+    reverse), or it holds release folders (``SUB/par`` + ``SUB/tim``: NANOGrav's ``narrowband/``,
+    ``wideband/``); else ''."""
+    one = [n for n in ("par", "tim") if (d / n).is_dir()]
+    if len(one) == 1:
+        return f" (it has a {one[0]}/ subdirectory but no {'tim' if one[0] == 'par' else 'par'}/)"
+    try:
+        subs = sorted(s.name for s in d.iterdir() if s.is_dir() and (s / "par").is_dir() and (s / "tim").is_dir())
+    except OSError:
+        return ""
+    return (f" (its subdirector{'ies' if len(subs) > 1 else 'y'} {', '.join(map(_show, subs))} "
+            f"{'are release folders' if len(subs) > 1 else 'is a release folder'}, par/ + tim/: give one)"
+            if subs else "")
+
+
+def _choose(stem, pars, tim, par_suffix):
+    """(the par file taken, the others) of a stem with several par files, or None (ambiguous)."""
+    base = tim.name[: -len(".tim")]
+    if par_suffix is not None:
+        hit = [p for p in pars if p.name == base + par_suffix]
+        if hit:
+            return hit[0], tuple(p for p in pars if p is not hit[0])
+    primary = [p for p in pars if not is_tempo2_alternate(p.name)]
+    if len(primary) == 1:
+        return primary[0], tuple(p for p in pars if p is not primary[0])
+    return None
+
+
+def pair_release(directory, *, par_suffix: str | None = None) -> PairedFiles:
+    """The par/tim pairs of a release directory, flat or in its own layout, with the choices made.
+
+    Layout (:func:`release_dirs`): ``DIR/*.par`` + ``DIR/*.tim``, or ``DIR/par/*.par`` +
+    ``DIR/tim/*.tim`` (the NANOGrav 12.5-year release's ``narrowband/`` and ``wideband/``).
+
+    Pairing rule: a file's stem is its name up to the first dot (:func:`file_stem`); ``STEM*.par``
+    pairs with the one ``STEM*.tim`` of the same stem (``X.gls.par`` with ``X.tim``,
+    ``X.wb.gls.par`` with ``X.wb.tim``, ``X.par`` with ``X.tim``).  A stem with several par files
+    takes, with ``par_suffix``, the one named as its tim file without ``.tim`` plus ``par_suffix``
+    (``X.gls.t2.par`` for ``X.tim`` and ``.gls.t2.par``) where it has one; otherwise the one that
+    is not a tempo2 alternate (:func:`is_tempo2_alternate`: ``X.gls.par`` over ``X.gls.t2.par``,
+    the tempo-format file, NANOGrav's primary); the others are in ``alternates``
+    (:meth:`PairedFiles.report`).  One error naming every such file: a par file without a tim
+    file, a tim file without a par file, a stem with two tim files or with several par files and
+    no rule to choose (``X.par`` and ``X.gls.par``), a ``.par``/``.tim`` entry that is not a
+    regular file (a directory, a broken link) or has no stem (``.x.par``), and a ``par_suffix``
+    that names no par file of the directory: nothing is left out silently.
+    """
+    par_suffix = _check_par_suffix(par_suffix)
+    d = pathlib.Path(directory)
+    layout, par_dir, tim_dir = release_dirs(d)
+    problems = []
+    if layout == "flat":
+        found = _candidates(d, (".par", ".tim"), d, problems)
+        pars = {s: [f for f in v if f.suffix == ".par"] for s, v in found.items()}
+        tims = {s: [f for f in v if f.suffix == ".tim"] for s, v in found.items()}
+        pars, tims = ({s: v for s, v in x.items() if v} for x in (pars, tims))
+    else:
+        pars = _candidates(par_dir, (".par",), d, problems)
+        tims = _candidates(tim_dir, (".tim",), d, problems)
     if not pars and not tims and not problems:
-        raise ParseError("no par/tim pairs in this directory", file=str(d))
+        raise ParseError("no par/tim pairs in this directory" + (
+            " (nor in its par/ and tim/)" if layout != "flat" else _release_hint(d)), file=str(d))
+    par_glob = "par/" if layout != "flat" else ""
+    tim_glob = "tim/" if layout != "flat" else ""
+    pairs, alternates = [], {}
     for s in sorted(set(pars) | set(tims)):
         p, t = pars.get(s, []), tims.get(s, [])
+        names = [_show(str(x.relative_to(d))) for x in p + t]
         if not t:
-            problems.append(f"{', '.join(_show(x.name) for x in p)} has no tim file {_show(s)}*.tim")
+            problems.append(f"{', '.join(names)} has no tim file {tim_glob}{_show(s)}*.tim")
         elif not p:
-            problems.append(f"{', '.join(_show(x.name) for x in t)} has no par file {_show(s)}*.par")
-        elif len(p) > 1 or len(t) > 1:
-            problems.append(f"stem {_show(s)} has {len(p)} par and {len(t)} tim candidates: "
-                            f"{', '.join(_show(x.name) for x in p + t)}")
+            problems.append(f"{', '.join(names)} has no par file {par_glob}{_show(s)}*.par")
+        elif len(t) > 1:
+            problems.append(f"stem {_show(s)} has {len(p)} par and {len(t)} tim candidates: {', '.join(names)}")
+        elif len(p) == 1:
+            pairs.append((s, p[0], t[0]))
+        else:
+            choice = _choose(s, p, t[0], par_suffix)
+            if choice is None:
+                problems.append(f"stem {_show(s)} has {len(p)} par candidates and no rule to choose one "
+                                f"(give par_suffix= / --par-suffix): {', '.join(names)}")
+            else:
+                pairs.append((s, choice[0], t[0]))
+                alternates[s] = choice[1]
+    if par_suffix is not None and not any(p.name.endswith(par_suffix) for v in pars.values() for p in v):
+        problems.append(f"par_suffix {par_suffix}: no par file {par_glob}*{par_suffix}")
     if problems:
         raise ParseError("cannot pair par/tim files: " + "; ".join(problems), file=str(d))
-    return [(s, pars[s][0], tims[s][0]) for s in sorted(pars)]
+    return PairedFiles(directory=d, layout=layout, pairs=tuple(pairs), alternates=alternates,
+                       par_suffix=par_suffix)
 
 
-def read_array_dir(path):
+def pair_files(directory, *, par_suffix: str | None = None) -> list[tuple[str, pathlib.Path, pathlib.Path]]:
+    """[(stem, par, tim), ...] of a release directory (:func:`pair_release`: flat or ``par/`` +
+    ``tim/``), sorted by stem.  Where a pulsar had several par files, the choice is reported in
+    one :class:`ParChoiceWarning` (:meth:`PairedFiles.report`)."""
+    found = pair_release(directory, par_suffix=par_suffix)
+    msg = found.report()
+    if msg is not None:
+        warnings.warn(msg, ParChoiceWarning, stacklevel=2)
+    return list(found.pairs)
+
+
+def read_array_dir(path, *, par_suffix: str | None = None):
     """[(par, tim), ...] of a directory of par/tim pairs (:func:`pair_files`), sorted by stem."""
-    return [(str(p), str(t)) for _, p, t in pair_files(path)]
+    return [(str(p), str(t)) for _, p, t in pair_files(path, par_suffix=par_suffix)]
 
 
-def read_array_spec(path):
-    """The pulsars of ``--array PATH``: a directory (:func:`read_array_dir`) or a TOML list
-    (:func:`read_array_toml`)."""
-    return read_array_dir(path) if pathlib.Path(path).is_dir() else read_array_toml(path)
+def read_array_spec(path, *, par_suffix: str | None = None):
+    """The pulsars of ``--array PATH``: a directory (:func:`read_array_dir`, flat or ``par/`` +
+    ``tim/``) or a TOML list (:func:`read_array_toml`; ``par_suffix`` applies to a directory only)."""
+    if pathlib.Path(path).is_dir():
+        return read_array_dir(path, par_suffix=par_suffix)
+    if par_suffix is not None:
+        raise ParseError("par_suffix (--par-suffix) chooses among a directory's par files; a TOML list "
+                         "names each par file itself", file=str(path))
+    return read_array_toml(path)

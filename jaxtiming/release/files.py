@@ -42,17 +42,21 @@ class PulsarFiles:
     noise: pathlib.Path | None = None
 
 
-def find_pairs(directory, *, noise_dir=None) -> list[PulsarFiles]:
-    """The par/tim pairs of ``directory`` (:func:`jaxtiming.io.array_spec.pair_files`: a file's stem
-    is its name up to the first dot; ``STEM*.par`` pairs with the one ``STEM*.tim``; anything
-    unpaired or ambiguous is one error naming the files), sorted by stem.  With ``noise_dir``, the
+def find_pairs(directory, *, noise_dir=None, par_suffix=None) -> list[PulsarFiles]:
+    """The par/tim pairs of ``directory`` (:func:`jaxtiming.io.array_spec.pair_files`: flat
+    ``DIR/*.par`` + ``DIR/*.tim``, or a release's own ``DIR/par/`` + ``DIR/tim/``; a file's stem
+    is its name up to the first dot; ``STEM*.par`` pairs with the one ``STEM*.tim``; of several par
+    files of one stem the one that is not a tempo2 alternate (``X.gls.par`` over ``X.gls.t2.par``),
+    or with ``par_suffix`` the one named as the tim file without ``.tim`` plus ``par_suffix``, the
+    choice reported in one :class:`~jaxtiming.io.array_spec.ParChoiceWarning`; anything unpaired or
+    ambiguous is one error naming the files), sorted by stem.  With ``noise_dir``, the
     noise file of a pulsar is ``noise_dir/PSR_noise.txt`` where PSR is the stem up to its first
     ``_`` (the NANOGrav layout); a missing one leaves that pulsar's uncertainties as they are (and
     says so in its warnings).
     """
 
     out = []
-    for s, par, tim in pair_files(directory):
+    for s, par, tim in pair_files(directory, par_suffix=par_suffix):
         noise = None
         if noise_dir is not None:
             cand = pathlib.Path(noise_dir) / f"{s.split('_', 1)[0]}_noise.txt"

@@ -55,7 +55,8 @@ __all__ = ["InjectArrayConfig", "inject_release", "noise_key"]
 
 @dataclass(frozen=True)
 class InjectArrayConfig:
-    """Options of ``inject --array`` (see :func:`inject_release`)."""
+    """Options of ``inject --array`` (see :func:`inject_release`); ``par_suffix``: which of a
+    pulsar's several par files (:func:`jaxtiming.release.load_array`)."""
 
     array: str
     noise_dir: str | None = None
@@ -71,6 +72,7 @@ class InjectArrayConfig:
     ephem: str | None = None
     clock_dir: str | None = None
     pulsars: tuple | None = None
+    par_suffix: str | None = None
 
 
 def noise_key(seed: int, name: str):
@@ -122,7 +124,7 @@ def inject_release(cfg: InjectArrayConfig, out, *, log=print) -> dict:
 def _run(cfg, sweep_cfg, spec, amplitude, out, log):
     t0 = time.perf_counter()
     members = load_array(cfg.array, noise_dir=cfg.noise_dir, ephem=cfg.ephem, clock_dir=cfg.clock_dir,
-                         pulsars=cfg.pulsars, nmodes=DEFAULT_NMODES,
+                         pulsars=cfg.pulsars, nmodes=DEFAULT_NMODES, par_suffix=cfg.par_suffix,
                          progress=lambda d, n, name: log(f"loaded {name} ({d}/{n})"))
     for m in members:
         for w in m.warnings:

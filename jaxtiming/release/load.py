@@ -64,13 +64,15 @@ class ArrayMember:
 
 
 def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars=None,
-               nmodes: int | None = None, progress=None) -> list[ArrayMember]:
+               nmodes: int | None = None, progress=None, par_suffix: str | None = None) -> list[ArrayMember]:
     """Load every pulsar of a release directory for :func:`jaxtiming.impact.predict_array`.
 
     Parameters
     ----------
     directory : path
-        par/tim pairs (the NANOGrav layout: ``PSR_*.par``, ``PSR_*.tim``).
+        par/tim pairs (:func:`jaxtiming.release.find_pairs`): flat (``PSR_*.par``, ``PSR_*.tim``,
+        NANOGrav 9/11-year) or in a release's own layout, ``directory/par/*.par`` +
+        ``directory/tim/*.tim`` (NANOGrav 12.5-year ``narrowband/``, ``wideband/``).
     noise_dir : path, optional
         ``PSR_noise.txt`` files; default ``directory`` itself.
     ephem : str or path, optional
@@ -81,12 +83,17 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
     nmodes : int, optional
         Fourier modes of the red/DM noise (default :data:`jaxtiming.noise.DEFAULT_NMODES`).
     progress : callable(done, total, name), optional
+    par_suffix : str, optional
+        Of a pulsar with several par files, the one named as its tim file without ``.tim`` plus
+        ``par_suffix`` (e.g. ``".gls.t2.par"``); default the one that is not a tempo2 alternate
+        (``X.gls.par`` over ``X.gls.t2.par``).  The choice is reported in one
+        :class:`~jaxtiming.io.array_spec.ParChoiceWarning`.
     """
 
     directory = pathlib.Path(directory)
     if not directory.is_dir():
         raise JaxtimingError(f"--array {directory}: not a directory")
-    files = find_pairs(directory, noise_dir=directory if noise_dir is None else noise_dir)
+    files = find_pairs(directory, noise_dir=directory if noise_dir is None else noise_dir, par_suffix=par_suffix)
     if not files:
         raise JaxtimingError(f"{directory}: no par/tim pairs")
     par_warn = []
@@ -188,14 +195,14 @@ def release_row(member: ArrayMember, *, fit: bool = True) -> ReleaseRow:
 
 
 def load_release(directory, *, noise_dir=None, ephem=None, clock_dir=None, fit: bool = True,
-                 progress=None) -> list[ReleaseRow]:
+                 progress=None, par_suffix: str | None = None) -> list[ReleaseRow]:
     """Load every pulsar of ``directory`` (:func:`load_array`) and fit each once by WLS
     (:func:`release_row`): the rows of ``jaxtiming residuals --array``.
 
     Parameters
     ----------
     directory : path
-        The par/tim pairs.
+        The par/tim pairs, flat or ``directory/par/`` + ``directory/tim/`` (:func:`load_array`).
     noise_dir : path, optional
         NANOGrav ``PSR_noise.txt`` files (default the release directory itself, as for
         :func:`load_array`); a pulsar without one is weighted by its par file's noise keys.
@@ -208,6 +215,9 @@ def load_release(directory, *, noise_dir=None, ephem=None, clock_dir=None, fit: 
     fit : bool
         One linearised WLS fit of the par file's fitted parameters (else pre-fit only).
     progress : callable(done, total, name), optional
+    par_suffix : str, optional
+        Which of a pulsar's several par files (:func:`load_array`).
     """
-    members = load_array(directory, noise_dir=noise_dir, ephem=ephem, clock_dir=clock_dir, progress=progress)
+    members = load_array(directory, noise_dir=noise_dir, ephem=ephem, clock_dir=clock_dir, progress=progress,
+                         par_suffix=par_suffix)
     return [release_row(m, fit=fit) for m in members]

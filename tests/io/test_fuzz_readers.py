@@ -39,7 +39,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from jaxtiming.errors import ParseError
-from jaxtiming.io.array_spec import pair_files, read_array_spec, read_array_toml
+from jaxtiming.io.array_spec import pair_files, pair_release, read_array_spec, read_array_toml
 from jaxtiming.io.observatory import load_sites
 from jaxtiming.io.par import parse_par, read_par
 from jaxtiming.io.tim import read_tim
@@ -583,6 +583,7 @@ DIR_STEMS = ["B1855+09", "B1855+09_NANOGrav_9yv1", "J1909-3744", "x", "", ".x", 
 #: what one stem contributes: mostly a good pair, else an unpaired, doubled or odd file
 DIR_PATTERNS = {"pair": [".par", ".tim"], "gls": [".gls.par", ".tim"], "par": [".par"], "tim": [".tim"],
                 "two_par": [".par", ".gls.par", ".tim"], "two_tim": [".par", ".tim", ".x.tim"],
+                "t2": [".gls.par", ".gls.t2.par", ".tim"],
                 "other": [".PAR", ".par.bak", "_noise.txt", ".tim~"]}
 
 
@@ -617,7 +618,11 @@ def test_fuzz_pair_files(entries, tmp_path_factory):
             _make_entry(d, stem + suf, kind if j == 0 else "file")
 
     def check(rows):
-        got = [p for _, p, t in rows] + [t for _, p, t in rows]
+        # a tempo2 alternate left out is named in the one-line report (ParChoiceWarning)
+        found = pair_release(d)
+        alt = [p for v in found.alternates.values() for p in v]
+        assert all(p.name in found.report() for p in alt)
+        got = [p for _, p, t in rows] + [t for _, p, t in rows] + alt
         want = [f for f in d.iterdir() if f.suffix in (".par", ".tim")]
         assert sorted(got) == sorted(want), (got, want)
         assert all(s == p.name.split(".", 1)[0] == t.name.split(".", 1)[0] for s, p, t in rows)
