@@ -38,7 +38,7 @@ __all__ = ["ParLine", "Jump", "ParFile", "read_par", "parse_par", "parse_par_lin
            "split_mjd", "format_mjd", "UnusedParameterWarning", "TCBConversionWarning",
            "NUMERIC_KEYS", "EPOCH_KEYS", "SETTING_KEYS", "IFTE_K", "IFTE_MJD0", "NoiseTerm",
            "DmOffset", "is_numeric_key", "NOISE_KEYS", "parse_float", "text_lines", "tokens",
-           "check_characters", "MAX_NUMBER_CHARS", "MJD_LIMIT"]
+           "check_characters", "MAX_NUMBER_CHARS", "MJD_LIMIT", "NOISE_MODEL_KEYS", "IGNORED_SETTINGS"]
 
 IFTE_MJD0 = Fraction("43144.0003725")  # Irwin & Fukushima (1999), as tempo2 and PINT use
 IFTE_KM1 = 1.55051979176e-8
@@ -148,8 +148,24 @@ def _parse_dmoff(ln, file) -> DmOffset:
     return DmOffset(mjd, val, unc, ln.lineno)
 
 
+#: Keys kept as lines (:attr:`ParFile.unused`, written back verbatim) that the noise model reads
+#: (:func:`jaxtiming.noise.noise_from_par`: the red and DM power laws, tempo's RNAMP/RNIDX, and
+#: T2ECORR): not reported as unused.
+NOISE_MODEL_KEYS = frozenset("TNREDAMP TNREDGAM TNREDC TNDMAMP TNDMGAM TNDMC RNAMP RNIDX T2ECORR".split())
+#: Recognised settings (:data:`SETTING_KEYS`, kept in :attr:`ParFile.settings`) whose value
+#: jaxtiming does not apply (it has one method of its own for each): named in the file's
+#: :class:`UnusedParameterWarning`.  Earth orientation (T2CMETHOD) is astropy's, TT → TDB
+#: (TIMEEPH) ERFA's ``dtdb``; no tropospheric (CORRECT_TROPOSPHERE) or planetary Shapiro
+#: (PLANET_SHAPIRO) delay; DILATEFREQ, K96 and SWM are not read (DDK has the Kopeikin terms,
+#: the solar wind is SWM 0); DMX (the width of new DMX bins), MODE and NITS instruct a tempo fit.
+#: Not listed: what a model reads, and NTOA, TRES, CHI2R (a previous fit's report).
+IGNORED_SETTINGS = frozenset("T2CMETHOD TIMEEPH CORRECT_TROPOSPHERE PLANET_SHAPIRO DILATEFREQ K96 SWM DMX "
+                             "MODE NITS".split())
+
+
 class UnusedParameterWarning(UserWarning):
-    """Par keywords that are kept (and written back) but not used by the model."""
+    """Par keywords that are kept (and written back) but not used by the model, and recognised
+    settings whose value is not applied (:data:`IGNORED_SETTINGS`): one warning per file."""
 
 
 class TCBConversionWarning(UserWarning):
@@ -355,7 +371,8 @@ class ParFile:
     coords : {'equatorial', 'ecliptic'}
     jumps : tuple of Jump
     settings : dict[str, str] — other recognised non-numeric keys (TZRSITE, MODE, …)
-    unused : tuple of ParLine — keys the model does not use, written back verbatim
+    unused : tuple of ParLine — keys the timing model does not use, written back verbatim (the
+        noise model reads :data:`NOISE_MODEL_KEYS` from them)
     lines : tuple of ParLine — every line, in file order
     tcb_converted : bool — the file was UNITS TCB and has been converted to TDB
     value_text : dict[str, str] — the file's value text, for keys still holding it
@@ -599,15 +616,7 @@ def interpret_par(lines: list[ParLine], path=None) -> ParFile:
         unc.update({j.name: j.unc} if j.unc is not None else {})
         fit.update({j.name} if j.fit else ())
     units = settings.get("UNITS", "TDB").split()[0].upper()
-    if unused:
-        keys = list(dict.fromkeys(u.key for u in unused))
-        where = {k: [str(u.lineno) for u in unused if u.key == k] for k in keys}
-        known = [k for k in keys if _UNMODELLED.match(k.upper())]
-        warnings.warn(f"{file or 'par text'}: {len(keys)} keyword(s) kept but not used by the "
-                      "jaxtiming model (written back unchanged): "
-                      + ", ".join(f"{k} (line{'s' if len(where[k]) > 1 else ''} {', '.join(where[k])})" for k in keys)
-                      + (f" (recognised but unmodelled: {', '.join(known)})" if known else ""),
-                      UnusedParameterWarning, stacklevel=4)
+    _warn_unused(file, unused, settings, seen)
     return ParFile(path=file, psr=psr, params=params, epochs=epochs, fit=frozenset(fit),
                    uncertainties=unc, flags=flags, binary=settings.get("BINARY", "").upper()
                    .split()[0] if "BINARY" in settings else None,
@@ -616,6 +625,28 @@ def interpret_par(lines: list[ParLine], path=None) -> ParFile:
                    coords="ecliptic" if pos == "ELONG/ELAT" else "equatorial", jumps=tuple(jumps),
                    settings=settings, unused=tuple(unused), lines=tuple(lines), value_text=text,
                    noise=tuple(noise), dmmodel=dmmodel, dmoff=tuple(dmoff))
+
+
+def _warn_unused(file, unused, settings, seen) -> None:
+    """One :class:`UnusedParameterWarning` for a file: the keys kept but not used (not those the
+    noise model reads, :data:`NOISE_MODEL_KEYS`), with their lines, and the recognised settings
+    that are not applied (:data:`IGNORED_SETTINGS`), with their values and lines."""
+    kept = [u for u in unused if u.key.upper() not in NOISE_MODEL_KEYS]
+    ignored = sorted((k for k in settings if k in IGNORED_SETTINGS), key=lambda k: seen.get(k, 0))
+    if not kept and not ignored:
+        return
+    parts = []
+    if kept:
+        keys = list(dict.fromkeys(u.key for u in kept))
+        where = {k: [str(u.lineno) for u in kept if u.key == k] for k in keys}
+        known = [k for k in keys if _UNMODELLED.match(k.upper())]
+        parts.append(f"{len(keys)} keyword(s) kept but not used by the jaxtiming model (written back unchanged): "
+                     + ", ".join(f"{k} (line{'s' if len(where[k]) > 1 else ''} {', '.join(where[k])})" for k in keys)
+                     + (f" (recognised but unmodelled: {', '.join(known)})" if known else ""))
+    if ignored:
+        parts.append(f"{len(ignored)} setting(s) recognised but not applied (jaxtiming's own method applies): "
+                     + ", ".join(f"{k} {settings[k]} (line {seen[k]})" for k in ignored))
+    warnings.warn(f"{file or 'par text'}: " + "; ".join(parts), UnusedParameterWarning, stacklevel=5)
 
 
 def convert_tcb_to_tdb(parfile: ParFile) -> ParFile:
@@ -690,7 +721,9 @@ def read_par(path, *, tcb: str = "convert") -> ParFile:
     Returns
     -------
     ParFile
-        Unused keys are listed in one :class:`UnusedParameterWarning` naming the file.
+        Unused keys (not :data:`NOISE_MODEL_KEYS`, which the noise model reads) and recognised
+        settings that are not applied (:data:`IGNORED_SETTINGS`, e.g. ``T2CMETHOD TEMPO``) are
+        listed in one :class:`UnusedParameterWarning` naming the file.
 
     Raises
     ------

@@ -222,6 +222,41 @@ def test_unknown_keys_kept_warned_once_and_written_back(tmp_path):
     assert read_par(io_path(tmp_path, text)).params["DMX_0001"] == 1e-3
 
 
+def test_noise_model_keys_are_not_unused_and_ignored_settings_are_named(tmp_path):
+    """RNAMP/RNIDX (tempo red noise) and the other keys the noise model reads are not reported as
+    unused; recognised settings that are not applied (T2CMETHOD TEMPO, ...) are named, with their
+    values and lines, in the same one warning per file."""
+    from jaxtiming.io.par import IGNORED_SETTINGS, NOISE_MODEL_KEYS
+    from jaxtiming.noise import noise_from_par
+    from jaxtiming.noise.readers import _GP_KEYS
+
+    assert NOISE_MODEL_KEYS == set(_GP_KEYS) | {"T2ECORR"}      # the keys noise_from_par reads
+    n = MINIMAL.count("\n")
+    p = tmp_path / "n.par"
+    p.write_text(MINIMAL + "RNAMP 0.05\nRNIDX -3.4\nT2ECORR -f X 0.5\nT2CMETHOD TEMPO\nPLANET_SHAPIRO N\nINFO -f\n"
+                 "EPHVER 2\n")
+    with pytest.warns(UnusedParameterWarning) as rec:
+        pf = read_par(p)
+    assert len(rec) == 1
+    msg = str(rec[0].message)
+    assert "RNAMP" not in msg and "RNIDX" not in msg and "T2ECORR" not in msg and "EPHVER" not in msg
+    assert f"1 keyword(s) kept but not used by the jaxtiming model (written back unchanged): INFO (line {n + 6})" in msg
+    assert (f"2 setting(s) recognised but not applied (jaxtiming's own method applies): T2CMETHOD TEMPO "
+            f"(line {n + 4}), PLANET_SHAPIRO N (line {n + 5})") in msg
+    assert {"T2CMETHOD", "PLANET_SHAPIRO"} <= IGNORED_SETTINGS and "EPHVER" not in IGNORED_SETTINGS
+    spec = noise_from_par(pf)                                  # read, as the warning no longer says otherwise
+    assert spec.red is not None and [w.kind for w in spec.white] == ["ECORR"]
+    q = tmp_path / "q.par"
+    q.write_text(MINIMAL + "RNAMP 0.05\nRNIDX -3.4\nCLK TT(TAI)\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                          # nothing unused, nothing ignored: silent
+        read_par(q)
+    q.write_text(MINIMAL + "TIMEEPH FB90\n")
+    with pytest.warns(UnusedParameterWarning, match=rf"q.par: 1 setting\(s\) recognised but not applied .*: "
+                                                    rf"TIMEEPH FB90 \(line {n + 1}\)$"):
+        read_par(q)
+
+
 def io_path(tmp_path, text):
     q = tmp_path / "back.par"
     q.write_text(text)
