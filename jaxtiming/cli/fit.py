@@ -1,5 +1,6 @@
 """``jaxtiming fit``: the weighted (``--fitter wls``) or generalised (``--fitter gls``, with the
-``--noise`` model's covariance) least-squares fit of one pulsar; a table of fitted values and
+``--noise`` model's covariance) least-squares fit of one pulsar; a table of fitted values (every
+digit the fit holds: F0 with its sub-ulp remainder, :meth:`jaxtiming.fit.FitResult.value_text`) and
 errors, or with ``--json`` the :meth:`jaxtiming.fit.FitResult.to_dict` layout."""
 
 from __future__ import annotations
@@ -48,18 +49,18 @@ def run(a):
 
 def _print_wls(psr, res):
     print(f"PSR {psr.name}: {len(psr.toas)} TOAs, {len(res.names)} fitted parameters")
-    print(f"{'parameter':10s} {'value':>26s} {'formal error':>14s} {'scaled error':>14s}")
+    print(f"{'parameter':10s} {'value':>34s} {'formal error':>14s} {'scaled error':>14s}")
     for k, e, s in zip(res.names, res.formal_error, res.formal_error_scaled):
-        print(f"{k:10s} {res.values[k]:26.17g} {e:14.4e} {s:14.4e}")
+        print(f"{k:10s} {res.value_text(k):>34s} {e:14.4e} {s:14.4e}")
     print(f"pre-fit wrms {res.prefit_wrms_us:.4f} us; post-fit wrms {res.wrms_us:.4f} us; "
           f"reduced chi2 {res.chi2_reduced:.4f} ({res.dof} dof)")
 
 
 def _print_gls(psr, res, a):
     print(f"PSR {psr.name}: {len(psr.toas)} TOAs, {len(res.names)} fitted parameters, GLS (noise: {res.noise})")
-    print(f"{'parameter':10s} {'value':>26s} {'formal error':>14s}")
+    print(f"{'parameter':10s} {'value':>34s} {'formal error':>14s}")
     for k, e in zip(res.names, res.formal_error):
-        print(f"{k:10s} {res.values[k]:26.17g} {e:14.4e}")
+        print(f"{k:10s} {res.value_text(k):>34s} {e:14.4e}")
     print(f"chi2 {res.chi2:.4f} ({res.dof} dof; reduced {res.chi2_reduced:.4f})")
     if a.iterations > 1:
         print(f"{res.iterations} Gauss–Newton step(s); "

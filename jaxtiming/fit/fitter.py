@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import replace
+from fractions import Fraction
 
 import jax.numpy as jnp
 import numpy as np
@@ -22,6 +23,7 @@ from jaxtiming.errors import FitError, JaxtimingError, NoiseError
 from jaxtiming.fit.gls import gls_apply, gls_factor, gls_formal_errors
 from jaxtiming.fit.result import FitResult, weighted_rms
 from jaxtiming.fit.wls import degeneracy_from_svd, wls_solve_host
+from jaxtiming.io.par import EPOCH_KEYS
 from jaxtiming.model.design import residuals_and_design_jit
 from jaxtiming.model.layout import pack
 from jaxtiming.model.timing import residuals_jit
@@ -214,7 +216,24 @@ def wls_fit(psr, *, fit=None, iterations: int = 1, downhill: bool = False) -> Fi
                      chi2=_refit_chi2(refit, w, "Offset" in names), chi2_linearised=float(out["chi2"]),
                      dof=len(r0) - len(names), wrms_us=weighted_rms(refit, sigma) * 1e6,
                      prefit_wrms_us=weighted_rms(r0, sigma) * 1e6, postfit_residuals_s=post,
-                     prefit_residuals_s=r0, refit_residuals_s=refit, iterations=taken, converged=converged)
+                     prefit_residuals_s=r0, refit_residuals_s=refit, iterations=taken, converged=converged,
+                     remainders=_remainders(psr, names, psr.data.get("f0_lo", 0.0)))
+
+
+def _remainders(psr, names, f0_lo) -> dict:
+    """:attr:`FitResult.remainders`: what the model adds to the fitted float64 values — F0's
+    ``f0_lo`` (the spin phase uses F0 + f0_lo) and, for a fitted epoch (T0, TASC), its exact
+    reference (the par file's ``(int, frac)``) minus the float64 the model is taken about
+    (``data[KEY_ref]``: the model's epoch is that exact reference + (value − KEY_ref))."""
+    out = {"F0": float(f0_lo)} if "F0" in names and float(f0_lo) else {}
+    for k in names:
+        ref = psr.data.get(f"{k}_ref") if k in EPOCH_KEYS else None
+        if ref is not None and k in psr.par.epochs:
+            i, f = psr.par.epochs[k]
+            r = float(Fraction(int(i)) + Fraction(float(f)) - Fraction(float(ref)))
+            if r:
+                out[k] = r
+    return out
 
 
 def _refit_chi2(refit, w, offset: bool) -> float:
@@ -344,7 +363,8 @@ def gls_fit(psr, noise, *, fit=None, maxiter: int = 1, tol_sigma: float = GLS_TO
     ``maxiter < 1`` or ``tol_sigma <= 0``.
 
     ``offsets`` are exact sums of the steps; ``values["F0"]`` is the nearest float64 (the phase
-    of the iterated model keeps F0's sub-ulp part, see :func:`_carry_f0`).
+    of the iterated model keeps F0's sub-ulp part, see :func:`_carry_f0`), and the result's
+    ``remainders`` hold that part (:meth:`FitResult.exact_value`, :meth:`FitResult.par_values`).
     """
     if int(maxiter) != maxiter or maxiter < 1:
         raise JaxtimingError(f"gls_fit: maxiter must be an integer ≥ 1, got {maxiter!r}")
@@ -368,7 +388,9 @@ def gls_fit(psr, noise, *, fit=None, maxiter: int = 1, tol_sigma: float = GLS_TO
     if not converged and maxiter > 1:
         warnings.warn(f"{psr.name}: GLS fit not converged after {maxiter} steps (last step "
              f"{np.max(np.abs(dp) / err):.2g} σ > {tol_sigma:g} σ)", stacklevel=3)
+    f0_lo = _carry_f0(psr, names, p, total).data.get("f0_lo", 0.0)    # the model's F0 = p["F0"] + f0_lo
     return FitResult(fitter="gls", names=names, values={k: p[k] for k in names},
                      offsets=total, formal_error=err, chi2=float(chi2), dof=len(post) - len(names),
                      postfit_residuals_s=np.asarray(post), factor=fac, iterations=n, converged=converged,
-                     noise=getattr(noise, "source", ""), tol_sigma=tol_sigma)
+                     noise=getattr(noise, "source", ""), tol_sigma=tol_sigma,
+                     remainders=_remainders(psr, names, f0_lo))

@@ -7,8 +7,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from fractions import Fraction
 
 import numpy as np
+
+from jaxtiming.io.par import format_exact
 
 __all__ = ["FitResult", "weighted_rms"]
 
@@ -47,6 +50,12 @@ class FitResult:
     iterations : linearised steps taken; converged : whether the last met the convergence rule
         (:data:`~jaxtiming.fit.GLS_TOL_SIGMA`; for one step it only says so)
     noise : what the GLS covariance is (the source of the noise model); empty for WLS
+    remainders : {name: r} the part of a fitted value below its float64 ``values[name]`` that the
+        model adds (F0's ``f0_lo``, the sub-ulp remainder of F0 the spin phase carries; a fitted
+        epoch's exact reference, T0/TASC): the model's value is ``values[name] + r``, exactly
+        (:meth:`exact_value`).  A float64 F0 of ~300 Hz is resolved to ½ ulp ≈ 3e-14 Hz (1e-3 of
+        J2317+1439's published NANOGrav 12.5-year σ(F0), and the size of a converging fit's last
+        steps): a value written without its remainder moves by up to that much.
     """
 
     names: tuple
@@ -68,6 +77,7 @@ class FitResult:
     noise: str = ""
     tol_sigma: float | None = None
     chi2_linearised: float | None = None
+    remainders: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.chi2_linearised is None:
@@ -80,14 +90,34 @@ class FitResult:
         """χ² / dof (NaN without degrees of freedom)."""
         return self.chi2 / self.dof if self.dof > 0 else math.nan
 
+    def exact_value(self, name: str) -> Fraction:
+        """The fitted value of ``name`` as the model holds it, exactly: ``values[name]`` plus its
+        remainder (:attr:`remainders`)."""
+        return Fraction(float(self.values[name])) + Fraction(float(self.remainders.get(name, 0.0)))
+
+    def value_text(self, name: str) -> str:
+        """The fitted value of ``name`` as a decimal string with every digit the model holds
+        (:func:`jaxtiming.io.par.format_exact`: ``repr`` of the float64 where there is no
+        remainder), in par-file units as ``values``."""
+        return format_exact(self.exact_value(name))
+
+    def par_values(self) -> dict:
+        """``{name: value}`` of the fitted par-file parameters (``Offset`` left out) for
+        :func:`jaxtiming.io.par.write_par`'s ``params``: exact (a Fraction) where the value has a
+        remainder, so that the par file written reads back as the fitted value."""
+        return {k: self.exact_value(k) if self.remainders.get(k) else float(self.values[k])
+                for k in self.names if k != "Offset"}
+
     def to_dict(self) -> dict:
-        """The ``jaxtiming fit --json`` layout: per parameter its value, formal error and the error
-        scaled by √χ²ᵣ; χ², dof, χ²ᵣ; the WLS weighted rms, or the GLS noise and iterations."""
+        """The ``jaxtiming fit --json`` layout: per parameter its value (``value`` the float64,
+        ``value_text`` the decimal string with every digit, :meth:`value_text`), formal error and
+        the error scaled by √χ²ᵣ; χ², dof, χ²ᵣ; the WLS weighted rms, or the GLS noise and
+        iterations."""
         out = {"fitter": self.fitter}
         if self.fitter == "gls":
             out["noise"] = self.noise
-        out["parameters"] = {k: {"value": float(self.values[k]), "formal_error": float(e),
-                                 "formal_error_scaled": float(s)}
+        out["parameters"] = {k: {"value": float(self.values[k]), "value_text": self.value_text(k),
+                                 "formal_error": float(e), "formal_error_scaled": float(s)}
                              for k, e, s in zip(self.names, self.formal_error, self.formal_error_scaled)}
         if self.fitter == "wls":
             out["wrms_us"] = float(self.wrms_us)

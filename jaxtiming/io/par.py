@@ -19,6 +19,7 @@ fittable parameters; every raw flag is in :attr:`ParFile.flags` (tempo2 uses ``S
 from __future__ import annotations
 
 import dataclasses
+import decimal
 import math
 import os
 import re
@@ -38,7 +39,8 @@ __all__ = ["ParLine", "Jump", "ParFile", "read_par", "parse_par", "parse_par_lin
            "split_mjd", "format_mjd", "UnusedParameterWarning", "TCBConversionWarning",
            "NUMERIC_KEYS", "EPOCH_KEYS", "SETTING_KEYS", "IFTE_K", "IFTE_MJD0", "NoiseTerm",
            "DmOffset", "is_numeric_key", "NOISE_KEYS", "parse_float", "text_lines", "tokens",
-           "check_characters", "MAX_NUMBER_CHARS", "MJD_LIMIT", "NOISE_MODEL_KEYS", "IGNORED_SETTINGS"]
+           "check_characters", "MAX_NUMBER_CHARS", "MJD_LIMIT", "NOISE_MODEL_KEYS", "IGNORED_SETTINGS",
+           "format_exact"]
 
 IFTE_MJD0 = Fraction("43144.0003725")  # Irwin & Fukushima (1999), as tempo2 and PINT use
 IFTE_KM1 = 1.55051979176e-8
@@ -269,6 +271,45 @@ def format_mjd(mjd_int: int, mjd_frac: float, min_decimals: int = 20) -> str:
     mjd_int, mjd_frac = int(mjd_int) + whole, float(mjd_frac) - whole
     digits = format(Decimal(repr(mjd_frac)), "f").partition(".")[2]
     return f"{mjd_int}.{digits.ljust(min_decimals, '0')}"
+
+
+def format_exact(x) -> str:
+    """The shortest decimal string that reads back as ``x`` held as a float64 plus a sub-ulp
+    remainder: its float64 is ``float(x)`` and the rest (the decimal minus that float64, rounded to
+    float64) is ``float(x − float(x))`` — how the par reader keeps F0 (:func:`parse_number`, then
+    ``jaxtiming.pulsar.f0_remainder``) and how a fit holds it (F0 + ``f0_lo``).  ``x``: a float,
+    int, :class:`~fractions.Fraction` or :class:`~decimal.Decimal`; a value that is a float64
+    gives ``repr`` (17 significant digits at most), one with a remainder ~33.
+
+    Host-side Python; no JAX transforms apply.
+    """
+    if isinstance(x, (float, np.floating)) and not math.isfinite(x):
+        return repr(float(x))
+    q = Fraction(x)
+    h = float(q)
+    lo = float(q - Fraction(h))
+    if lo == 0.0:
+        return repr(h)
+    for digits in range(17, 61):
+        with decimal.localcontext() as ctx:
+            ctx.prec, ctx.rounding = digits, decimal.ROUND_HALF_EVEN
+            text = str(Decimal(q.numerator) / Decimal(q.denominator))
+        back = Fraction(text)
+        if float(back) == h and float(back - Fraction(h)) == lo:
+            break
+    return text
+
+
+def _reads_as(k: str, text: str, x: Fraction) -> bool:
+    """Whether the par value ``text`` of ``k`` reads back as ``x`` (model units: the same float64
+    and remainder)."""
+    try:
+        t = parse_number(text, "")
+    except ParseError:
+        return False
+    if k in _E12 and abs(t) > Fraction(1, 10**7):
+        t = t / 10**12
+    return float(t) == float(x) and float(t - Fraction(float(t))) == float(x - Fraction(float(x)))
 
 
 _SEX_INT = re.compile(r"[0-9]+", re.ASCII)
@@ -742,7 +783,26 @@ def read_par(path, *, tcb: str = "convert") -> ParFile:
     return parse_par(text, path=os.fspath(path), tcb=tcb)
 
 
+def _exact_str(k, pf, x: Fraction, orig):
+    """The text of an exact value (a Fraction): every digit the reader keeps — an epoch as its
+    exact ``(int, frac)``, any other key by :func:`format_exact` (F0 with its remainder)."""
+    if k in ("RAJ", "DECJ"):
+        return _value_str(k, pf, float(x), orig)
+    if k in EPOCH_KEYS:
+        i = math.floor(x)
+        f = float(x - i)
+        i, f = (i + 1, 0.0) if f == 1.0 else (i, f)
+        if orig is not None and pf.value_text.get(k) == orig and pf.epochs.get(k) == (i, f):
+            return orig
+        return format_mjd(i, f, min_decimals=1)
+    if orig is not None and pf.value_text.get(k) == orig and _reads_as(k, orig, x):
+        return orig  # unchanged: keep the file's digits
+    return format_exact(x * 10**12 if k in _E12 and abs(x) > Fraction(1, 10**7) else x)
+
+
 def _value_str(k, pf, v, orig):
+    if isinstance(v, (Fraction, Decimal)):
+        return _exact_str(k, pf, Fraction(v), orig)
     if orig is not None and pf.value_text.get(k) == orig and pf.params.get(k) == v:
         return orig  # unchanged: keep the file's digits
     if k in ("RAJ", "DECJ"):
@@ -776,8 +836,12 @@ def write_par(parfile: ParFile, path_or_stream, params=None, uncertainties=None)
         New values in model units (as :attr:`ParFile.params`, ``JUMPn`` included); numeric
         keys missing from the file are appended.  Unchanged values keep the file's digits, new
         ones are written with ``repr`` precision, RAJ/DECJ with at least 10/9 decimals of
-        seconds and more when needed to read back the same float64.  Unused lines are written
-        back verbatim; comments are dropped.
+        seconds and more when needed to read back the same float64.  A value given exactly, as a
+        :class:`~fractions.Fraction` or :class:`~decimal.Decimal` (a fit's F0 with its sub-ulp
+        remainder, a fitted epoch: :meth:`jaxtiming.fit.FitResult.par_values`), is written with
+        every digit the reader keeps (:func:`format_exact`; epochs as their exact ``(int,
+        frac)``), so that it reads back as the same value.  Unused lines are written back
+        verbatim; comments are dropped.
     """
     p, u = {**parfile.params, **(params or {})}, {**parfile.uncertainties, **(uncertainties or {})}
     bad = [k for k in {**(params or {}), **(uncertainties or {})}

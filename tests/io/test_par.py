@@ -366,3 +366,34 @@ def test_write_keeps_digits_of_unchanged_values(shared_data):
     f0 = pf.raw("F0").split()[1]
     assert f" {f0} " in out.getvalue() and len(f0) > 18
     assert math.isfinite(pf.params["F0"])
+
+
+def test_format_exact_reads_back_as_float64_and_remainder():
+    """The shortest decimal whose float64 and sub-ulp remainder (as the reader keeps F0) are the
+    value's: a float64 is its repr; a float64 + remainder takes ~33 digits and reads back bit for
+    bit; exact values written by write_par read back so (F0, an E-12 key, an epoch)."""
+    import numpy as np
+
+    from jaxtiming.io.par import format_exact
+    from jaxtiming.pulsar import f0_remainder
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        h = float(10 ** rng.uniform(-20, 4) * rng.choice([-1, 1]))
+        lo = float(rng.uniform(-0.5, 0.5) * math.ulp(h))
+        x = Fraction(h) + Fraction(lo)
+        text = format_exact(x)
+        back = Fraction(text)
+        assert float(back) == float(x) and float(back - Fraction(float(back))) == float(x - Fraction(float(x))), text
+        assert len(text.lstrip("-").replace(".", "").split("E")[0].lstrip("0")) <= 40, text
+        assert format_exact(h) == repr(h) == format_exact(Fraction(h))
+    f0 = Fraction(173.6879458121843) + Fraction(3, 10) * Fraction(math.ulp(173.6879458121843))
+    pf = quiet(parse_par, MINIMAL + "PEPOCH 55000\nPBDOT 1.5 1\nT0 55000.1 1\n")
+    out = io.StringIO()
+    t0 = Fraction(55000) + Fraction(1, 10) + Fraction(1, 10**17)
+    write_par(pf, out, params={"F0": f0, "PBDOT": Fraction(3, 2 * 10**12), "T0": t0})
+    back = quiet(parse_par, out.getvalue())
+    assert back.params["F0"] == float(f0) and f0_remainder(back) == float(f0 - Fraction(float(f0)))
+    assert back.raw("PBDOT").split()[1] == "1.5"                # unchanged: the file's digits (1e-12 units)
+    i, f = back.epochs["T0"]
+    assert (i, f) == (55000, float(Fraction(1, 10) + Fraction(1, 10**17)))
