@@ -58,3 +58,17 @@ def test_load_array_par_suffix(release):
         members = load_array(d, par_suffix=".gls.t2.par", pulsars=["ALTERNATE"])
     assert [m.name for m in members] == ["ALTERNATE"] and members[0].par_path.name.endswith(".gls.t2.par")
     assert members[0].tim_path == d / "tim" / f"{alt}_NG.tim"
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["inject", "--pulsar", "J0437-4715", "--amplitude", "1e-14", "-o", "{tmp}/x.npz"],
+     "--par-suffix applies to --array only"),
+    (["sweep", "--pulsar", "J0437-4715", "-o", "{tmp}/x.nc"], "--par-suffix applies to --array DIR only"),
+    (["impact", "--feather", "{tmp}", "-o", "{tmp}/o"],
+     "par_suffix (--par-suffix) chooses among the par files of array"),
+])
+def test_par_suffix_without_a_release_directory_is_an_error(argv, msg, tmp_path, capsys):
+    argv = [a.format(tmp=tmp_path) for a in argv] + ["--par-suffix", ".gls.t2.par"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and msg in err[0], err
