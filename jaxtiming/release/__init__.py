@@ -1,7 +1,9 @@
 """A data release: one loader of a release directory and its noise, and the writer of simulated ones.
 
-* :func:`find_pairs` / :func:`check_release` — the par/tim pairs of a directory, every model
-  checked before any TOA is barycentred (one error listing every pulsar);
+* :func:`find_pairs` / :func:`check_release` — the par/tim pairs of a directory (flat, or the
+  release's own ``par/`` + ``tim/``; of several par files of a pulsar the tempo-format one, or
+  ``par_suffix``'s, the choice reported), every model checked before any TOA is barycentred (one
+  error listing every pulsar);
 * :func:`load_array` → :class:`ArrayMember` — every pulsar loaded with its noise model (the
   release's ``PSR_noise.txt``, else the par file's keys) and its published par file: what
   ``impact`` and ``inject --array`` use;
