@@ -621,7 +621,7 @@ def test_fuzz_pair_files(entries, tmp_path_factory):
         # a tempo2 alternate left out is named in the one-line report (ParChoiceWarning)
         found = pair_release(d)
         alt = [p for v in found.alternates.values() for p in v]
-        assert all(p.name in found.report() for p in alt)
+        assert all((p.name if p.name.isprintable() else repr(p.name)) in found.report() for p in alt)
         got = [p for _, p, t in rows] + [t for _, p, t in rows] + alt
         want = [f for f in d.iterdir() if f.suffix in (".par", ".tim")]
         assert sorted(got) == sorted(want), (got, want)
