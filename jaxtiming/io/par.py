@@ -19,6 +19,7 @@ fittable parameters; every raw flag is in :attr:`ParFile.flags` (tempo2 uses ``S
 from __future__ import annotations
 
 import dataclasses
+import decimal
 import math
 import os
 import re
@@ -38,7 +39,8 @@ __all__ = ["ParLine", "Jump", "ParFile", "read_par", "parse_par", "parse_par_lin
            "split_mjd", "format_mjd", "UnusedParameterWarning", "TCBConversionWarning",
            "NUMERIC_KEYS", "EPOCH_KEYS", "SETTING_KEYS", "IFTE_K", "IFTE_MJD0", "NoiseTerm",
            "DmOffset", "is_numeric_key", "NOISE_KEYS", "parse_float", "text_lines", "tokens",
-           "check_characters", "MAX_NUMBER_CHARS", "MJD_LIMIT"]
+           "check_characters", "MAX_NUMBER_CHARS", "MJD_LIMIT", "NOISE_MODEL_KEYS", "IGNORED_SETTINGS",
+           "format_exact"]
 
 IFTE_MJD0 = Fraction("43144.0003725")  # Irwin & Fukushima (1999), as tempo2 and PINT use
 IFTE_KM1 = 1.55051979176e-8
@@ -148,8 +150,24 @@ def _parse_dmoff(ln, file) -> DmOffset:
     return DmOffset(mjd, val, unc, ln.lineno)
 
 
+#: Keys kept as lines (:attr:`ParFile.unused`, written back verbatim) that the noise model reads
+#: (:func:`jaxtiming.noise.noise_from_par`: the red and DM power laws, tempo's RNAMP/RNIDX, and
+#: T2ECORR): not reported as unused.
+NOISE_MODEL_KEYS = frozenset("TNREDAMP TNREDGAM TNREDC TNDMAMP TNDMGAM TNDMC RNAMP RNIDX T2ECORR".split())
+#: Recognised settings (:data:`SETTING_KEYS`, kept in :attr:`ParFile.settings`) whose value
+#: jaxtiming does not apply (it has one method of its own for each): named in the file's
+#: :class:`UnusedParameterWarning`.  Earth orientation (T2CMETHOD) is astropy's, TT → TDB
+#: (TIMEEPH) ERFA's ``dtdb``; no tropospheric (CORRECT_TROPOSPHERE) or planetary Shapiro
+#: (PLANET_SHAPIRO) delay; DILATEFREQ, K96 and SWM are not read (DDK has the Kopeikin terms,
+#: the solar wind is SWM 0); DMX (the width of new DMX bins), MODE and NITS instruct a tempo fit.
+#: Not listed: what a model reads, and NTOA, TRES, CHI2R (a previous fit's report).
+IGNORED_SETTINGS = frozenset("T2CMETHOD TIMEEPH CORRECT_TROPOSPHERE PLANET_SHAPIRO DILATEFREQ K96 SWM DMX "
+                             "MODE NITS".split())
+
+
 class UnusedParameterWarning(UserWarning):
-    """Par keywords that are kept (and written back) but not used by the model."""
+    """Par keywords that are kept (and written back) but not used by the model, and recognised
+    settings whose value is not applied (:data:`IGNORED_SETTINGS`): one warning per file."""
 
 
 class TCBConversionWarning(UserWarning):
@@ -255,6 +273,45 @@ def format_mjd(mjd_int: int, mjd_frac: float, min_decimals: int = 20) -> str:
     return f"{mjd_int}.{digits.ljust(min_decimals, '0')}"
 
 
+def format_exact(x) -> str:
+    """The shortest decimal string that reads back as ``x`` held as a float64 plus a sub-ulp
+    remainder: its float64 is ``float(x)`` and the rest (the decimal minus that float64, rounded to
+    float64) is ``float(x − float(x))`` — how the par reader keeps F0 (:func:`parse_number`, then
+    ``jaxtiming.pulsar.f0_remainder``) and how a fit holds it (F0 + ``f0_lo``).  ``x``: a float,
+    int, :class:`~fractions.Fraction` or :class:`~decimal.Decimal`; a value that is a float64
+    gives ``repr`` (17 significant digits at most), one with a remainder ~33.
+
+    Host-side Python; no JAX transforms apply.
+    """
+    if isinstance(x, (float, np.floating)) and not math.isfinite(x):
+        return repr(float(x))
+    q = Fraction(x)
+    h = float(q)
+    lo = float(q - Fraction(h))
+    if lo == 0.0:
+        return repr(h)
+    for digits in range(17, 61):
+        with decimal.localcontext() as ctx:
+            ctx.prec, ctx.rounding = digits, decimal.ROUND_HALF_EVEN
+            text = str(Decimal(q.numerator) / Decimal(q.denominator))
+        back = Fraction(text)
+        if float(back) == h and float(back - Fraction(h)) == lo:
+            break
+    return text
+
+
+def _reads_as(k: str, text: str, x: Fraction) -> bool:
+    """Whether the par value ``text`` of ``k`` reads back as ``x`` (model units: the same float64
+    and remainder)."""
+    try:
+        t = parse_number(text, "")
+    except ParseError:
+        return False
+    if k in _E12 and abs(t) > Fraction(1, 10**7):
+        t = t / 10**12
+    return float(t) == float(x) and float(t - Fraction(float(t))) == float(x - Fraction(float(x)))
+
+
 _SEX_INT = re.compile(r"[0-9]+", re.ASCII)
 _SEX_LAST = re.compile(r"[0-9]+\.?[0-9]*|\.[0-9]+", re.ASCII)
 
@@ -355,7 +412,8 @@ class ParFile:
     coords : {'equatorial', 'ecliptic'}
     jumps : tuple of Jump
     settings : dict[str, str] — other recognised non-numeric keys (TZRSITE, MODE, …)
-    unused : tuple of ParLine — keys the model does not use, written back verbatim
+    unused : tuple of ParLine — keys the timing model does not use, written back verbatim (the
+        noise model reads :data:`NOISE_MODEL_KEYS` from them)
     lines : tuple of ParLine — every line, in file order
     tcb_converted : bool — the file was UNITS TCB and has been converted to TDB
     value_text : dict[str, str] — the file's value text, for keys still holding it
@@ -599,15 +657,7 @@ def interpret_par(lines: list[ParLine], path=None) -> ParFile:
         unc.update({j.name: j.unc} if j.unc is not None else {})
         fit.update({j.name} if j.fit else ())
     units = settings.get("UNITS", "TDB").split()[0].upper()
-    if unused:
-        keys = list(dict.fromkeys(u.key for u in unused))
-        where = {k: [str(u.lineno) for u in unused if u.key == k] for k in keys}
-        known = [k for k in keys if _UNMODELLED.match(k.upper())]
-        warnings.warn(f"{file or 'par text'}: {len(keys)} keyword(s) kept but not used by the "
-                      "jaxtiming model (written back unchanged): "
-                      + ", ".join(f"{k} (line{'s' if len(where[k]) > 1 else ''} {', '.join(where[k])})" for k in keys)
-                      + (f" (recognised but unmodelled: {', '.join(known)})" if known else ""),
-                      UnusedParameterWarning, stacklevel=4)
+    _warn_unused(file, unused, settings, seen)
     return ParFile(path=file, psr=psr, params=params, epochs=epochs, fit=frozenset(fit),
                    uncertainties=unc, flags=flags, binary=settings.get("BINARY", "").upper()
                    .split()[0] if "BINARY" in settings else None,
@@ -616,6 +666,28 @@ def interpret_par(lines: list[ParLine], path=None) -> ParFile:
                    coords="ecliptic" if pos == "ELONG/ELAT" else "equatorial", jumps=tuple(jumps),
                    settings=settings, unused=tuple(unused), lines=tuple(lines), value_text=text,
                    noise=tuple(noise), dmmodel=dmmodel, dmoff=tuple(dmoff))
+
+
+def _warn_unused(file, unused, settings, seen) -> None:
+    """One :class:`UnusedParameterWarning` for a file: the keys kept but not used (not those the
+    noise model reads, :data:`NOISE_MODEL_KEYS`), with their lines, and the recognised settings
+    that are not applied (:data:`IGNORED_SETTINGS`), with their values and lines."""
+    kept = [u for u in unused if u.key.upper() not in NOISE_MODEL_KEYS]
+    ignored = sorted((k for k in settings if k in IGNORED_SETTINGS), key=lambda k: seen.get(k, 0))
+    if not kept and not ignored:
+        return
+    parts = []
+    if kept:
+        keys = list(dict.fromkeys(u.key for u in kept))
+        where = {k: [str(u.lineno) for u in kept if u.key == k] for k in keys}
+        known = [k for k in keys if _UNMODELLED.match(k.upper())]
+        parts.append(f"{len(keys)} keyword(s) kept but not used by the jaxtiming model (written back unchanged): "
+                     + ", ".join(f"{k} (line{'s' if len(where[k]) > 1 else ''} {', '.join(where[k])})" for k in keys)
+                     + (f" (recognised but unmodelled: {', '.join(known)})" if known else ""))
+    if ignored:
+        parts.append(f"{len(ignored)} setting(s) recognised but not applied (jaxtiming's own method applies): "
+                     + ", ".join(f"{k} {settings[k]} (line {seen[k]})" for k in ignored))
+    warnings.warn(f"{file or 'par text'}: " + "; ".join(parts), UnusedParameterWarning, stacklevel=5)
 
 
 def convert_tcb_to_tdb(parfile: ParFile) -> ParFile:
@@ -690,7 +762,9 @@ def read_par(path, *, tcb: str = "convert") -> ParFile:
     Returns
     -------
     ParFile
-        Unused keys are listed in one :class:`UnusedParameterWarning` naming the file.
+        Unused keys (not :data:`NOISE_MODEL_KEYS`, which the noise model reads) and recognised
+        settings that are not applied (:data:`IGNORED_SETTINGS`, e.g. ``T2CMETHOD TEMPO``) are
+        listed in one :class:`UnusedParameterWarning` naming the file.
 
     Raises
     ------
@@ -709,7 +783,26 @@ def read_par(path, *, tcb: str = "convert") -> ParFile:
     return parse_par(text, path=os.fspath(path), tcb=tcb)
 
 
+def _exact_str(k, pf, x: Fraction, orig):
+    """The text of an exact value (a Fraction): every digit the reader keeps — an epoch as its
+    exact ``(int, frac)``, any other key by :func:`format_exact` (F0 with its remainder)."""
+    if k in ("RAJ", "DECJ"):
+        return _value_str(k, pf, float(x), orig)
+    if k in EPOCH_KEYS:
+        i = math.floor(x)
+        f = float(x - i)
+        i, f = (i + 1, 0.0) if f == 1.0 else (i, f)
+        if orig is not None and pf.value_text.get(k) == orig and pf.epochs.get(k) == (i, f):
+            return orig
+        return format_mjd(i, f, min_decimals=1)
+    if orig is not None and pf.value_text.get(k) == orig and _reads_as(k, orig, x):
+        return orig  # unchanged: keep the file's digits
+    return format_exact(x * 10**12 if k in _E12 and abs(x) > Fraction(1, 10**7) else x)
+
+
 def _value_str(k, pf, v, orig):
+    if isinstance(v, (Fraction, Decimal)):
+        return _exact_str(k, pf, Fraction(v), orig)
     if orig is not None and pf.value_text.get(k) == orig and pf.params.get(k) == v:
         return orig  # unchanged: keep the file's digits
     if k in ("RAJ", "DECJ"):
@@ -743,8 +836,12 @@ def write_par(parfile: ParFile, path_or_stream, params=None, uncertainties=None)
         New values in model units (as :attr:`ParFile.params`, ``JUMPn`` included); numeric
         keys missing from the file are appended.  Unchanged values keep the file's digits, new
         ones are written with ``repr`` precision, RAJ/DECJ with at least 10/9 decimals of
-        seconds and more when needed to read back the same float64.  Unused lines are written
-        back verbatim; comments are dropped.
+        seconds and more when needed to read back the same float64.  A value given exactly, as a
+        :class:`~fractions.Fraction` or :class:`~decimal.Decimal` (a fit's F0 with its sub-ulp
+        remainder, a fitted epoch: :meth:`jaxtiming.fit.FitResult.par_values`), is written with
+        every digit the reader keeps (:func:`format_exact`; epochs as their exact ``(int,
+        frac)``), so that it reads back as the same value.  Unused lines are written back
+        verbatim; comments are dropped.
     """
     p, u = {**parfile.params, **(params or {})}, {**parfile.uncertainties, **(uncertainties or {})}
     bad = [k for k in {**(params or {}), **(uncertainties or {})}

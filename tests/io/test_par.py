@@ -222,6 +222,41 @@ def test_unknown_keys_kept_warned_once_and_written_back(tmp_path):
     assert read_par(io_path(tmp_path, text)).params["DMX_0001"] == 1e-3
 
 
+def test_noise_model_keys_are_not_unused_and_ignored_settings_are_named(tmp_path):
+    """RNAMP/RNIDX (tempo red noise) and the other keys the noise model reads are not reported as
+    unused; recognised settings that are not applied (T2CMETHOD TEMPO, ...) are named, with their
+    values and lines, in the same one warning per file."""
+    from jaxtiming.io.par import IGNORED_SETTINGS, NOISE_MODEL_KEYS
+    from jaxtiming.noise import noise_from_par
+    from jaxtiming.noise.readers import _GP_KEYS
+
+    assert NOISE_MODEL_KEYS == set(_GP_KEYS) | {"T2ECORR"}      # the keys noise_from_par reads
+    n = MINIMAL.count("\n")
+    p = tmp_path / "n.par"
+    p.write_text(MINIMAL + "RNAMP 0.05\nRNIDX -3.4\nT2ECORR -f X 0.5\nT2CMETHOD TEMPO\nPLANET_SHAPIRO N\nINFO -f\n"
+                 "EPHVER 2\n")
+    with pytest.warns(UnusedParameterWarning) as rec:
+        pf = read_par(p)
+    assert len(rec) == 1
+    msg = str(rec[0].message)
+    assert "RNAMP" not in msg and "RNIDX" not in msg and "T2ECORR" not in msg and "EPHVER" not in msg
+    assert f"1 keyword(s) kept but not used by the jaxtiming model (written back unchanged): INFO (line {n + 6})" in msg
+    assert (f"2 setting(s) recognised but not applied (jaxtiming's own method applies): T2CMETHOD TEMPO "
+            f"(line {n + 4}), PLANET_SHAPIRO N (line {n + 5})") in msg
+    assert {"T2CMETHOD", "PLANET_SHAPIRO"} <= IGNORED_SETTINGS and "EPHVER" not in IGNORED_SETTINGS
+    spec = noise_from_par(pf)                                  # read, as the warning no longer says otherwise
+    assert spec.red is not None and [w.kind for w in spec.white] == ["ECORR"]
+    q = tmp_path / "q.par"
+    q.write_text(MINIMAL + "RNAMP 0.05\nRNIDX -3.4\nCLK TT(TAI)\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                          # nothing unused, nothing ignored: silent
+        read_par(q)
+    q.write_text(MINIMAL + "TIMEEPH FB90\n")
+    with pytest.warns(UnusedParameterWarning, match=rf"q.par: 1 setting\(s\) recognised but not applied .*: "
+                                                    rf"TIMEEPH FB90 \(line {n + 1}\)$"):
+        read_par(q)
+
+
 def io_path(tmp_path, text):
     q = tmp_path / "back.par"
     q.write_text(text)
@@ -331,3 +366,34 @@ def test_write_keeps_digits_of_unchanged_values(shared_data):
     f0 = pf.raw("F0").split()[1]
     assert f" {f0} " in out.getvalue() and len(f0) > 18
     assert math.isfinite(pf.params["F0"])
+
+
+def test_format_exact_reads_back_as_float64_and_remainder():
+    """The shortest decimal whose float64 and sub-ulp remainder (as the reader keeps F0) are the
+    value's: a float64 is its repr; a float64 + remainder takes ~33 digits and reads back bit for
+    bit; exact values written by write_par read back so (F0, an E-12 key, an epoch)."""
+    import numpy as np
+
+    from jaxtiming.io.par import format_exact
+    from jaxtiming.pulsar import f0_remainder
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        h = float(10 ** rng.uniform(-20, 4) * rng.choice([-1, 1]))
+        lo = float(rng.uniform(-0.5, 0.5) * math.ulp(h))
+        x = Fraction(h) + Fraction(lo)
+        text = format_exact(x)
+        back = Fraction(text)
+        assert float(back) == float(x) and float(back - Fraction(float(back))) == float(x - Fraction(float(x))), text
+        assert len(text.lstrip("-").replace(".", "").split("E")[0].lstrip("0")) <= 40, text
+        assert format_exact(h) == repr(h) == format_exact(Fraction(h))
+    f0 = Fraction(173.6879458121843) + Fraction(3, 10) * Fraction(math.ulp(173.6879458121843))
+    pf = quiet(parse_par, MINIMAL + "PEPOCH 55000\nPBDOT 1.5 1\nT0 55000.1 1\n")
+    out = io.StringIO()
+    t0 = Fraction(55000) + Fraction(1, 10) + Fraction(1, 10**17)
+    write_par(pf, out, params={"F0": f0, "PBDOT": Fraction(3, 2 * 10**12), "T0": t0})
+    back = quiet(parse_par, out.getvalue())
+    assert back.params["F0"] == float(f0) and f0_remainder(back) == float(f0 - Fraction(float(f0)))
+    assert back.raw("PBDOT").split()[1] == "1.5"                # unchanged: the file's digits (1e-12 units)
+    i, f = back.epochs["T0"]
+    assert (i, f) == (55000, float(Fraction(1, 10) + Fraction(1, 10**17)))
