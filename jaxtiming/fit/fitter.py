@@ -22,9 +22,9 @@ from jaxtiming.errors import FitError, JaxtimingError, NoiseError
 from jaxtiming.fit.gls import gls_apply, gls_factor, gls_formal_errors
 from jaxtiming.fit.result import FitResult, weighted_rms
 from jaxtiming.fit.wls import degeneracy_from_svd, wls_solve_host
-from jaxtiming.model.design import residuals_and_design_jit
+from jaxtiming.model.design import residuals_and_design_jit, wideband_residuals_and_design_jit
 from jaxtiming.model.layout import pack
-from jaxtiming.model.timing import residuals_jit
+from jaxtiming.model.timing import dm_residuals_jit, residuals_jit
 from jaxtiming.model.validate import check_fit_size
 from jaxtiming.noise import DEFAULT_NMODES, NoiseModel, NoiseSpec, noise_model_for, resolve_noise
 from jaxtiming.pulsar import FITTABLE, is_fittable
@@ -158,15 +158,18 @@ def wls_fit(psr, *, fit=None, iterations: int = 1, downhill: bool = False) -> Fi
         raise JaxtimingError(f"wls_fit: iterations must be an integer ≥ 1, got {iterations!r}")
     names = tuple(psr.fit_names if fit is None else fit)
     check_fit_size(len(psr.tim.names), names, str(psr.tim.path))
-    sigma = psr.sigma_s
-    w = 1.0 / np.asarray(sigma) ** 2
+    n = len(psr.toas)
+    sigma = np.asarray(psr.sigma_s)
+    if psr.is_wideband:                      # the joint fit: time block, then DM block
+        sigma = np.concatenate([sigma, np.asarray(psr.dm_sigma, dtype=np.float64)])
+    w = 1.0 / sigma**2
     p = dict(psr.params)
     total = np.zeros(len(names))
     r0 = None
     converged, taken, last = True, 0, None
     for it in range(1, int(iterations) + 1):
-        out = _fit_step(p, psr.data, np.asarray(sigma), spec=psr.spec, fit=names, ntoa=len(psr.toas),
-                        name=psr.name, iteration=it)
+        out = _fit_step(p, psr.data, sigma, spec=psr.spec, fit=names, ntoa=n,
+                        name=psr.name, iteration=it, wideband=psr.is_wideband)
         if r0 is None:
             r0 = out["r"]
         if not downhill:
@@ -209,12 +212,28 @@ def wls_fit(psr, *, fit=None, iterations: int = 1, downhill: bool = False) -> Fi
         total += out["dp"]
         p = out["params"]
     post, refit = out["post"], out["refit"]
+    chi2 = _refit_chi2(refit[:n], w[:n], "Offset" in names) + float(np.sum(refit[n:] ** 2 * w[n:]))
     return FitResult(fitter="wls", names=names, values={k: p[k] for k in names}, offsets=total,
                      formal_error=out["err"], formal_error_scaled=out["err_scaled"],
-                     chi2=_refit_chi2(refit, w, "Offset" in names), chi2_linearised=float(out["chi2"]),
-                     dof=len(r0) - len(names), wrms_us=weighted_rms(refit, sigma) * 1e6,
-                     prefit_wrms_us=weighted_rms(r0, sigma) * 1e6, postfit_residuals_s=post,
-                     prefit_residuals_s=r0, refit_residuals_s=refit, iterations=taken, converged=converged)
+                     chi2=chi2, chi2_linearised=float(out["chi2"]),
+                     dof=len(r0) - len(names), wrms_us=weighted_rms(refit[:n], sigma[:n]) * 1e6,
+                     prefit_wrms_us=weighted_rms(r0[:n], sigma[:n]) * 1e6, postfit_residuals_s=post[:n],
+                     prefit_residuals_s=r0[:n], refit_residuals_s=refit[:n], iterations=taken, converged=converged,
+                     **_dm_block(psr, r0, post, refit, sigma))
+
+
+def _dm_block(psr, r0, post, refit, sigma) -> dict:
+    """The DM-block fields of a wideband :class:`FitResult` (stacked arrays: time rows, then DM rows)."""
+    if not psr.is_wideband:
+        return {}
+    n = len(psr.toas)
+    out = {"dm_postfit_residuals": np.asarray(post)[n:]}
+    if r0 is not None:
+        out["dm_prefit_residuals"] = np.asarray(r0)[n:]
+    if refit is not None:
+        out["dm_refit_residuals"] = np.asarray(refit)[n:]
+        out["dm_wrms"] = weighted_rms(np.asarray(refit)[n:], sigma[n:])
+    return out
 
 
 def _refit_chi2(refit, w, offset: bool) -> float:
@@ -226,14 +245,21 @@ def _refit_chi2(refit, w, offset: bool) -> float:
     return float(np.sum(refit * refit * w))
 
 
-def _fit_step(params, data, sigma_s, *, spec, fit, ntoa, name="", iteration=1):
+def _fit_step(params, data, sigma_s, *, spec, fit, ntoa, name="", iteration=1, wideband=False):
     """One linearised WLS step of :func:`wls_fit`: pre-fit residuals, design matrix, the fit
     (host numpy, :func:`~jaxtiming.fit.wls_solve_host`) and the residuals of the model
     re-evaluated at p + Δp.  The model runs in the shared layout of
     :func:`jaxtiming.model.layout.pack` (one compiled program for every pulsar of a binary model
-    and TOA bucket) when it covers the model, else in the pulsar's own."""
-    packed = pack(params, data, spec, fit, ntoa, fittable=is_fittable, order=FITTABLE)
-    if packed is None:
+    and TOA bucket) when it covers the model, else in the pulsar's own.
+
+    ``wideband``: residuals, design matrix and ``sigma_s`` are the two blocks stacked — time
+    [s] rows, then DM [pc cm⁻³] rows (:func:`~jaxtiming.model.design.wideband_residuals_and_design`);
+    the weighted least squares of that stack is PINT's ``WidebandTOAFitter`` without red noise."""
+    packed = None if wideband else pack(params, data, spec, fit, ntoa, fittable=is_fittable, order=FITTABLE)
+    if wideband:
+        r, d, M, Md = wideband_residuals_and_design_jit(params, data, spec=spec, fit=fit)
+        r, M = np.concatenate([np.asarray(r), np.asarray(d)]), np.vstack([np.asarray(M), np.asarray(Md)])
+    elif packed is None:
         r, M = residuals_and_design_jit(params, data, spec=spec, fit=fit)
         r, M = np.asarray(r), np.asarray(M)
     else:
@@ -255,6 +281,9 @@ def _fit_step(params, data, sigma_s, *, spec, fit, ntoa, name="", iteration=1):
     new = {**params, **{k: params[k] + dp[i] for i, k in enumerate(fit)}}
 
     def evaluate(new):
+        if wideband:
+            return np.concatenate([np.asarray(residuals_jit(new, data, spec=spec)),
+                                   np.asarray(dm_residuals_jit(new, data, spec=spec))])
         if packed is None:
             return np.asarray(residuals_jit(new, data, spec=spec))
         pnew = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in pp.items()}
@@ -282,6 +311,13 @@ def _gls_noise_arrays(psr, noise):
     sig = noise.sigma_s()
     ep, J = noise.ecorr()
     F, phi = noise.basis()
+    if psr.is_wideband:
+        # the DM measurements: white, σ_DM after DMEFAC/DMEQUAD, in no ECORR epoch, outside the
+        # GP bases (PINT's WidebandTOAFitter: the noise basis has zero DM rows)
+        n = len(sig)
+        sig = np.concatenate([sig, np.asarray(psr.dm_sigma, dtype=np.float64)])
+        ep = np.concatenate([np.asarray(ep), np.full(n, -1, dtype=np.asarray(ep).dtype)])
+        F = np.vstack([np.asarray(F), np.zeros((n, np.asarray(F).shape[1]))])
     bad = [what for what, ok in (("white σ", np.all(sig > 0) and np.all(np.isfinite(sig))),
                                  ("ECORR weights", np.all(J >= 0) and np.all(np.isfinite(J))),
                                  ("GP prior Φ", np.all(phi > 0) and np.all(np.isfinite(phi))))
@@ -294,12 +330,17 @@ def _gls_noise_arrays(psr, noise):
 
 def _gls_step(psr, params, names, arrays, iteration=1):
     """One linearised GLS step at ``params``: (Δp, post-fit residuals, χ², formal errors, factor)."""
-    r = jnp.asarray(psr.residuals() if params is None else psr.residuals(params))
+    if psr.is_wideband:                      # both blocks stacked, as in the noise arrays
+        r, d, M, Md = psr.wideband_blocks(params, fit=names)
+        r, M = jnp.asarray(np.concatenate([r, d])), jnp.asarray(np.vstack([M, Md]))
+    else:
+        r = jnp.asarray(psr.residuals() if params is None else psr.residuals(params))
     nonfinite = int(np.count_nonzero(~np.isfinite(np.asarray(r))))
     if nonfinite:
         raise FitError(f"{psr.name}: fit iteration {iteration}: the model is not finite at {nonfinite} of "
                        f"{r.shape[0]} TOAs" + (" (at the values of the previous step)" if iteration > 1 else ""))
-    M = jnp.asarray(psr.design_matrix(fit=names) if params is None else psr.design_matrix(params, fit=names))
+    if not psr.is_wideband:
+        M = jnp.asarray(psr.design_matrix(fit=names) if params is None else psr.design_matrix(params, fit=names))
     fac = gls_factor(M, *arrays)
     dp, post, chi2 = gls_apply(fac, r)
     err = np.asarray(gls_formal_errors(fac))
@@ -368,7 +409,10 @@ def gls_fit(psr, noise, *, fit=None, maxiter: int = 1, tol_sigma: float = GLS_TO
     if not converged and maxiter > 1:
         warnings.warn(f"{psr.name}: GLS fit not converged after {maxiter} steps (last step "
              f"{np.max(np.abs(dp) / err):.2g} σ > {tol_sigma:g} σ)", stacklevel=3)
+    post = np.asarray(post)
+    ntoa = len(psr.toas)
     return FitResult(fitter="gls", names=names, values={k: p[k] for k in names},
                      offsets=total, formal_error=err, chi2=float(chi2), dof=len(post) - len(names),
-                     postfit_residuals_s=np.asarray(post), factor=fac, iterations=n, converged=converged,
-                     noise=getattr(noise, "source", ""), tol_sigma=tol_sigma)
+                     postfit_residuals_s=post[:ntoa], factor=fac, iterations=n, converged=converged,
+                     noise=getattr(noise, "source", ""), tol_sigma=tol_sigma,
+                     **_dm_block(psr, None, post, None, None))

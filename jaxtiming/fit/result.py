@@ -47,6 +47,11 @@ class FitResult:
     iterations : linearised steps taken; converged : whether the last met the convergence rule
         (:data:`~jaxtiming.fit.GLS_TOL_SIGMA`; for one step it only says so)
     noise : what the GLS covariance is (the source of the noise model); empty for WLS
+    dm_prefit_residuals, dm_postfit_residuals, dm_refit_residuals : wideband fits only (else
+        None): the DM block [pc cm⁻³] as the time block above (pre-fit WLS, last linearised
+        step, re-evaluated WLS); dm_wrms [pc cm⁻³] of the re-evaluated DM residuals.  χ² and dof
+        then count both blocks (dof = 2 N_TOA − npar, PINT's ``WidebandTOAFitter``); ``wrms_us``
+        is the time block's.
     """
 
     names: tuple
@@ -68,6 +73,10 @@ class FitResult:
     noise: str = ""
     tol_sigma: float | None = None
     chi2_linearised: float | None = None
+    dm_prefit_residuals: np.ndarray | None = field(default=None, repr=False)
+    dm_postfit_residuals: np.ndarray | None = field(default=None, repr=False)
+    dm_refit_residuals: np.ndarray | None = field(default=None, repr=False)
+    dm_wrms: float | None = None
 
     def __post_init__(self):
         if self.chi2_linearised is None:
@@ -91,6 +100,8 @@ class FitResult:
                              for k, e, s in zip(self.names, self.formal_error, self.formal_error_scaled)}
         if self.fitter == "wls":
             out["wrms_us"] = float(self.wrms_us)
+        if self.dm_wrms is not None:
+            out["dm_wrms"] = float(self.dm_wrms)
         out.update({"chi2_reduced": float(self.chi2_reduced), "chi2": float(self.chi2), "dof": int(self.dof)})
         if self.fitter == "gls":
             out.update({"iterations": int(self.iterations), "converged": bool(self.converged),

@@ -33,11 +33,11 @@ import numpy as np
 from jaxtiming.errors import ParseError
 from jaxtiming.io.observatory import get_site
 
-__all__ = ["ParLine", "Jump", "ParFile", "read_par", "parse_par", "parse_par_lines",
+__all__ = ["ParLine", "Jump", "DmJump", "ParFile", "read_par", "parse_par", "parse_par_lines",
            "interpret_par", "write_par", "convert_tcb_to_tdb", "canonical_key", "parse_number",
            "split_mjd", "format_mjd", "UnusedParameterWarning", "TCBConversionWarning",
            "NUMERIC_KEYS", "EPOCH_KEYS", "SETTING_KEYS", "IFTE_K", "IFTE_MJD0", "NoiseTerm",
-           "DmOffset", "is_numeric_key", "NOISE_KEYS", "parse_float", "text_lines", "tokens",
+           "DmOffset", "is_numeric_key", "NOISE_KEYS", "DM_NOISE_KEYS", "parse_float", "text_lines", "tokens",
            "check_characters", "MAX_NUMBER_CHARS", "MJD_LIMIT"]
 
 IFTE_MJD0 = Fraction("43144.0003725")  # Irwin & Fukushima (1999), as tempo2 and PINT use
@@ -50,7 +50,7 @@ NUMERIC_KEYS = frozenset(EPOCH_KEYS) | frozenset(
     "TZRFRQ NE_SW".split())
 SETTING_KEYS = frozenset("PSR BINARY EPHEM CLK UNITS TZRSITE NTOA MODE TRES CHI2R NITS "
                          "DILATEFREQ TIMEEPH T2CMETHOD CORRECT_TROPOSPHERE PLANET_SHAPIRO DMX ECL "
-                         "EPHVER K96 SWM".split())
+                         "EPHVER K96 SWM DMDATA".split())
 _NOT_FITTABLE = frozenset("PEPOCH POSEPOCH DMEPOCH TZRMJD TZRFRQ START FINISH NE_SW NHARMS".split())
 #: Prefixed numeric keys: DMX ranges (``DMX_0001`` fittable; the range ends, epoch and
 #: frequencies not), the FD profile-evolution terms ``FD1``…``FD9`` and the orbital frequency
@@ -59,6 +59,9 @@ _PREFIXED = re.compile(r"^(DMX_|DMXR1_|DMXR2_|DMXEP_|DMXF1_|DMXF2_)\d+$|^FD[1-9]
 _PREFIXED_NOT_FITTABLE = re.compile(r"^(DMXR1_|DMXR2_|DMXEP_|DMXF1_|DMXF2_)\d+$")
 #: White-noise keys read from the par file (``KEY -flag value x``), see :class:`NoiseTerm`.
 NOISE_KEYS = frozenset("EFAC EQUAD T2EFAC T2EQUAD TNEF TNEQ ECORR TNECORR".split())
+#: Wideband DM-measurement noise keys (``DMEFAC -flag value f``, ``DMEQUAD -flag value q``
+#: [pc cm⁻³]), in :attr:`ParFile.dm_noise`; they scale the tim file's ``-pp_dme``.
+DM_NOISE_KEYS = frozenset(("DMEFAC", "DMEQUAD"))
 _UNMODELLED = re.compile(r"^(CONSTRAIN|TNRED.*|TNDM.*|TNSUBTRACT.*|RNAMP|RNIDX|INFO)$")
 _ALIASES = {"PSRJ": "PSR", "PSRB": "PSR", "E": "ECC", "A1DOT": "XDOT", "LAMBDA": "ELONG",
             "BETA": "ELAT", "PMLAMBDA": "PMELONG", "PMBETA": "PMELAT", "TZRFREQ": "TZRFRQ",
@@ -94,8 +97,9 @@ class NoiseTerm:
     """A white-noise line of the par file, ``KEY -flag value x`` (e.g. ``TNEF -group G 0.99``).
 
     ``kind`` is the canonical key: ``T2EFAC`` (also ``EFAC``), ``T2EQUAD`` (also ``EQUAD``) [µs],
-    ``TNEF``, ``TNEQ`` [log10 s], ``ECORR`` (also ``TNECORR``) [µs].  It applies to the TOAs
-    whose tim flag ``flag`` (without ``-``) equals ``value``.
+    ``TNEF``, ``TNEQ`` [log10 s], ``ECORR`` (also ``TNECORR``) [µs]; for the wideband DM
+    measurements (:attr:`ParFile.dm_noise`) ``DMEFAC`` and ``DMEQUAD`` [pc cm⁻³].  It applies to
+    the TOAs whose tim flag ``flag`` (without ``-``) equals ``value``.
     """
 
     kind: str
@@ -127,11 +131,12 @@ def _parse_noise(k, ln, file) -> NoiseTerm:
         raise ParseError(f"{ln.key} must be '{ln.key} -flag value number'", file=file, line=ln.lineno)
     x = float(parse_number(t[2], ln.key, file, ln.lineno))
     kind = _NOISE_CANON.get(k, k)
-    if kind in ("T2EFAC", "TNEF") and not x > 0:
+    if kind in ("T2EFAC", "TNEF", "DMEFAC") and not x > 0:
         raise ParseError(f"{ln.key} {t[2]} must be > 0 (a factor on the TOA uncertainties)",
                          file=file, line=ln.lineno)
-    if kind in ("T2EQUAD", "ECORR") and x < 0:
-        raise ParseError(f"{ln.key} {t[2]} must be >= 0 (us)", file=file, line=ln.lineno)
+    if kind in ("T2EQUAD", "ECORR", "DMEQUAD") and x < 0:
+        raise ParseError(f"{ln.key} {t[2]} must be >= 0 ({'pc cm^-3' if kind == 'DMEQUAD' else 'us'})",
+                         file=file, line=ln.lineno)
     if kind == "TNEQ" and not -300 <= x <= 300:  # 10**x s in µs must be a finite float64
         raise ParseError(f"{ln.key} {t[2]} (log10 s) must be within ±300", file=file,
                          line=ln.lineno)
@@ -336,6 +341,25 @@ class Jump:
 
 
 @dataclass(frozen=True)
+class DmJump:
+    """A wideband ``DMJUMP``: an offset of the DM *measurements* (``-pp_dm``) of the TOAs it
+    selects, ``value`` [pc cm⁻³]; the dispersion delay is not changed (tempo, PINT's
+    ``DispersionJump``).  The selection grammar is JUMP's (``kind``, ``selector``: see
+    :class:`Jump`); ``name`` is ``DMJUMP1``, ``DMJUMP2``, … in file order.  The model DM of a
+    selected TOA is DM(t) − value (PINT's sign)."""
+
+    name: str
+    kind: str
+    selector: tuple[str, ...]
+    value: float
+    fit: bool
+    unc: float | None
+    lineno: int
+
+    selects = Jump.selects
+
+
+@dataclass(frozen=True)
 class ParFile:
     """An interpreted par file; treat as immutable (use :func:`dataclasses.replace`).
 
@@ -363,6 +387,9 @@ class ParFile:
     dmmodel : None or (value, fit) — Tempo2 ``DMMODEL``: ``value`` None means ``DMMODEL DM``
         (the mean DM is the DM parameter)
     dmoff : tuple of DmOffset — the ``DMOFF`` nodes of the DMMODEL
+    dm_noise : tuple of NoiseTerm — the wideband ``DMEFAC``/``DMEQUAD`` lines, in file order
+    dmjumps : tuple of DmJump — the wideband ``DMJUMP`` lines (values also in ``params`` as
+        ``DMJUMPn``, fitted ones in ``fit``)
     """
 
     path: str | None
@@ -387,6 +414,13 @@ class ParFile:
     noise: tuple[NoiseTerm, ...] = ()
     dmmodel: tuple | None = None
     dmoff: tuple[DmOffset, ...] = ()
+    dm_noise: tuple[NoiseTerm, ...] = ()
+    dmjumps: tuple[DmJump, ...] = ()
+
+    @property
+    def dmdata(self) -> bool:
+        """``DMDATA 1``: the tim file's wideband DM measurements (``-pp_dm``) are data of the fit."""
+        return self.settings.get("DMDATA", "0").split()[0] == "1"
 
     def raw(self, key: str) -> str:
         """Original text ``"KEY tokens…"`` of the first line for ``key`` (aliases, ``JUMPn``)."""
@@ -473,21 +507,22 @@ def _value_flag_unc(k, toks, file, line):
     return toks[0], flag, unc
 
 
-def _parse_jump(idx, ln, file) -> Jump:
+def _parse_jump(idx, ln, file, what: str = "JUMP") -> Jump:
+    """One ``JUMP`` (or, ``what="DMJUMP"``, ``DMJUMP``: the same grammar) line."""
     t, head = ln.raw_tokens, (ln.raw_tokens[0].upper() if ln.raw_tokens else "")
     kind = head.lower() if head in ("MJD", "FREQ", "TEL", "NAME") else \
         "flag" if head.startswith("-") else None
     nsel = 3 if kind in ("mjd", "freq") else 2
     if kind is None or len(t) < nsel:
-        raise ParseError("JUMP must be 'JUMP -flag value offset [fit] [unc]' or 'JUMP MJD|FREQ "
-                         "lo hi …', 'JUMP TEL site …', 'JUMP NAME s …'", file=file,
+        raise ParseError(f"{what} must be '{what} -flag value offset [fit] [unc]' or '{what} MJD|FREQ "
+                         f"lo hi …', '{what} TEL site …', '{what} NAME s …'", file=file,
                          line=ln.lineno)
     for s in t[1:nsel] if nsel == 3 else ():
-        parse_number(s, f"the JUMP {head} range", file, ln.lineno)
+        parse_number(s, f"the {what} {head} range", file, ln.lineno)
     if len(t) == nsel:  # tempo2: no offset given → 0, fitted
-        return Jump(f"JUMP{idx}", kind, t, 0.0, True, None, ln.lineno)
-    v, flag, unc = _value_flag_unc("JUMP", t[nsel:], file, ln.lineno)
-    return Jump(f"JUMP{idx}", kind, t[:nsel], float(parse_number(v, "JUMP", file, ln.lineno)),
+        return Jump(f"{what}{idx}", kind, t, 0.0, True, None, ln.lineno)
+    v, flag, unc = _value_flag_unc(what, t[nsel:], file, ln.lineno)
+    return Jump(f"{what}{idx}", kind, t[:nsel], float(parse_number(v, what, file, ln.lineno)),
                 flag in (1, 2), None if unc is None else float(unc), ln.lineno)
 
 
@@ -529,6 +564,8 @@ def _check_setting(k, ln, file) -> None:
     if k in _INT_SETTINGS and not re.fullmatch(r"[0-9]{1,12}", v, re.ASCII):
         raise ParseError(f"{ln.key} must be a non-negative integer, not '{v[:40]}'", file=file,
                          line=ln.lineno)
+    if k == "DMDATA" and v not in ("0", "1"):
+        raise ParseError(f"{ln.key} must be 0 or 1, not '{v[:40]}'", file=file, line=ln.lineno)
 
 
 def interpret_par(lines: list[ParLine], path=None) -> ParFile:
@@ -538,14 +575,22 @@ def interpret_par(lines: list[ParLine], path=None) -> ParFile:
         raise ParseError("empty par file: no parameter lines", file=file)
     out = params, epochs, unc, flags, text = {}, {}, {}, {}, {}
     settings, names, jumps, unused, seen, sini_kin = {}, {}, [], [], {}, False
-    noise, dmoff, dmmodel = [], [], None
+    noise, dmoff, dmmodel, dm_noise, dmjumps = [], [], None, [], []
     for ln in lines:
         k = canonical_key(ln.key)
         if k == "JUMP":
             jumps.append(_parse_jump(len(jumps) + 1, ln, file))
             continue
+        if k == "DMJUMP":
+            j = _parse_jump(len(dmjumps) + 1, ln, file, what="DMJUMP")
+            dmjumps.append(DmJump(f"DMJUMP{len(dmjumps) + 1}", j.kind, j.selector, j.offset_s,
+                                  j.fit, j.unc, j.lineno))
+            continue
         if k in NOISE_KEYS:
             noise.append(_parse_noise(k, ln, file))
+            continue
+        if k in DM_NOISE_KEYS:
+            dm_noise.append(_parse_noise(k, ln, file))
             continue
         if k == "DMOFF":
             dmoff.append(_parse_dmoff(ln, file))
@@ -598,6 +643,10 @@ def interpret_par(lines: list[ParLine], path=None) -> ParFile:
         params[j.name] = j.offset_s
         unc.update({j.name: j.unc} if j.unc is not None else {})
         fit.update({j.name} if j.fit else ())
+    for j in dmjumps:
+        params[j.name] = j.value
+        unc.update({j.name: j.unc} if j.unc is not None else {})
+        fit.update({j.name} if j.fit else ())
     units = settings.get("UNITS", "TDB").split()[0].upper()
     if unused:
         keys = list(dict.fromkeys(u.key for u in unused))
@@ -615,7 +664,8 @@ def interpret_par(lines: list[ParLine], path=None) -> ParFile:
                    clock=settings.get("CLK"), sini_kin=sini_kin,
                    coords="ecliptic" if pos == "ELONG/ELAT" else "equatorial", jumps=tuple(jumps),
                    settings=settings, unused=tuple(unused), lines=tuple(lines), value_text=text,
-                   noise=tuple(noise), dmmodel=dmmodel, dmoff=tuple(dmoff))
+                   noise=tuple(noise), dmmodel=dmmodel, dmoff=tuple(dmoff), dm_noise=tuple(dm_noise),
+                   dmjumps=tuple(dmjumps))
 
 
 def convert_tcb_to_tdb(parfile: ParFile) -> ParFile:
@@ -748,19 +798,20 @@ def write_par(parfile: ParFile, path_or_stream, params=None, uncertainties=None)
     """
     p, u = {**parfile.params, **(params or {})}, {**parfile.uncertainties, **(uncertainties or {})}
     bad = [k for k in {**(params or {}), **(uncertainties or {})}
-           if not is_numeric_key(k) and not (k.startswith("JUMP") and k in parfile.params)]
+           if not is_numeric_key(k) and not (k.startswith(("JUMP", "DMJUMP")) and k in parfile.params)]
     if bad:
         raise ValueError(f"write_par: cannot write {sorted(bad)}: not par-file model keys")
     out = [f"# written by jaxtiming from {parfile.path or 'memory'}"
            + (" (converted from TCB)" if parfile.tcb_converted else "")]
-    jumps, done = iter(parfile.jumps), set()
+    jumps, dmjumps, done = iter(parfile.jumps), iter(parfile.dmjumps), set()
     for ln in parfile.lines:
         k = canonical_key(ln.key)
-        if k == "JUMP":
-            j = next(jumps)
+        if k in ("JUMP", "DMJUMP"):
+            j = next(jumps if k == "JUMP" else dmjumps)
             rest = ln.raw_tokens[len(j.selector):]
-            v = rest[0] if rest and p[j.name] == j.offset_s else repr(float(p[j.name]))
-            out.append(" ".join(["JUMP", *j.selector, v, "1" if j.fit else "0"]
+            start = j.offset_s if k == "JUMP" else j.value
+            v = rest[0] if rest and p[j.name] == start else repr(float(p[j.name]))
+            out.append(" ".join([k, *j.selector, v, "1" if j.fit else "0"]
                                 + ([repr(float(u[j.name]))] if j.name in u else [])))
         elif k == "SINI" and parfile.sini_kin:
             out.append("SINI KIN")

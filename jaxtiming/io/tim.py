@@ -42,7 +42,7 @@ from jaxtiming.errors import ParseError
 from jaxtiming.io.observatory import SiteTable, UnknownSiteError, load_sites
 from jaxtiming.io.par import MJD_LIMIT, check_characters, format_mjd, parse_float, split_mjd, text_lines, tokens
 
-__all__ = ["TimFile", "read_tim", "write_tim", "TIM_COMMANDS"]
+__all__ = ["TimFile", "read_tim", "write_tim", "TIM_COMMANDS", "wideband_dm", "WIDEBAND_FLAGS"]
 
 TIM_COMMANDS = frozenset("FORMAT MODE INCLUDE EFAC EQUAD T2EFAC T2EQUAD GLOBAL_EFAC SIGMA ESET "
                          "EFLOOR EMAX EMIN FMAX FMIN TIME SKIP NOSKIP JUMP END INFO "
@@ -365,6 +365,39 @@ def read_tim(path, *, sites: SiteTable | None = None) -> TimFile:
                    lineno=np.array(col[8], dtype=np.int64), file=np.array(col[9], dtype=str),
                    time_offset_s=np.array(col[10], dtype=np.float64), skipped=ctx.skipped,
                    deleted=ctx.deleted, mode=ctx.mode)
+
+
+#: The tim flags of a wideband TOA's DM measurement [pc cm⁻³] and its uncertainty [pc cm⁻³]
+#: (NANOGrav 12.5-year wideband release; PINT's ``TOAs.get_dm_errors``).
+WIDEBAND_FLAGS = ("pp_dm", "pp_dme")
+
+
+def wideband_dm(tim: TimFile) -> tuple[np.ndarray, np.ndarray] | None:
+    """The wideband DM measurements of ``tim``: ``(dm, dm_error)`` [pc cm⁻³] from the ``-pp_dm``
+    and ``-pp_dme`` flags of every TOA, or None when no TOA has ``-pp_dm``.
+
+    Every TOA must carry both flags once one does, each a finite number with a positive
+    uncertainty: otherwise a one-line :class:`~jaxtiming.errors.ParseError` names the file and
+    line of the first TOA that does not (a partial set cannot be fitted jointly; PINT's
+    ``WidebandTOAFitter`` also needs a DM for every TOA).
+    """
+    has = np.array(["pp_dm" in f for f in tim.flags], dtype=bool)
+    if not has.any():
+        return None
+    n = len(tim.flags)
+    dm, err = np.empty(n), np.empty(n)
+    for i, f in enumerate(tim.flags):
+        where = {"file": str(tim.file[i]), "line": int(tim.lineno[i])}
+        missing = [k for k in WIDEBAND_FLAGS if k not in f]
+        if missing:
+            raise ParseError(f"wideband TOA without -{' -'.join(missing)} ({int(has.sum())} of {n} TOAs carry "
+                             "-pp_dm: every TOA needs its DM measurement and its uncertainty)", **where)
+        dm[i] = _num(f["pp_dm"], "-pp_dm", where["file"], where["line"])
+        err[i] = _num(f["pp_dme"], "-pp_dme", where["file"], where["line"])
+        if not err[i] > 0:
+            raise ParseError(f"-pp_dme {f['pp_dme']} must be > 0 (the DM measurement's uncertainty, pc cm^-3)",
+                             **where)
+    return dm, err
 
 
 def write_tim(timfile: TimFile, path, mjd_int=None, mjd_frac=None, error_us=None) -> None:

@@ -13,9 +13,10 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from jaxtiming.model.timing import residuals
+from jaxtiming.model.timing import dm_residuals, residuals
 
-__all__ = ["design_matrix", "residuals_and_design", "residuals_and_design_jit", "COLUMN_UNITS", "column_unit"]
+__all__ = ["design_matrix", "residuals_and_design", "residuals_and_design_jit", "COLUMN_UNITS", "column_unit",
+           "wideband_residuals_and_design", "wideband_residuals_and_design_jit"]
 
 #: Units of the parameter of every column (the column itself is seconds per this unit).
 COLUMN_UNITS = {
@@ -33,6 +34,8 @@ def column_unit(name: str) -> str:
     """Unit of the parameter behind a design-matrix column (JUMPs are seconds)."""
     if name.startswith("JUMP"):
         return "s"
+    if name.startswith("DMJUMP"):
+        return "pc/cm^3"
     return COLUMN_UNITS.get(name, "")
 
 
@@ -76,3 +79,32 @@ def residuals_and_design(params, data, *, spec, fit: tuple):
 def residuals_and_design_jit(params, data, *, spec, fit: tuple):
     """:func:`residuals_and_design` as one XLA program (``spec`` and ``fit`` static)."""
     return residuals_and_design(params, data, spec=spec, fit=fit)
+
+
+def wideband_residuals_and_design(params, data, *, spec, fit: tuple):
+    """The two blocks of a wideband pulsar, from one forward-mode pass: ``(r, dm_r, M, M_dm)`` —
+    time residuals [s] and DM residuals [pc cm⁻³] (:func:`~jaxtiming.model.timing.dm_residuals`),
+    and their design matrices −∂r/∂p [s per unit] and −∂(dm_r)/∂p = ∂DM_model/∂p [pc cm⁻³ per
+    unit] (PINT's ``TimingModel.dm_designmatrix``: zero for the Offset, the spin, astrometric
+    and binary columns and the JUMPs; 1 for DM and the DMX in range; −1 for a DMJUMP on its TOAs).
+    Stacked, [[M], [M_dm]] is the design matrix of PINT's ``WidebandTOAFitter``.
+    Pure; call it inside ``jit`` (``spec`` and ``fit`` static)."""
+    sub = {k: params[k] for k in fit}
+
+    def both(q):
+        full = {**params, **q}
+        r = residuals(full, data, spec=spec)
+        d = dm_residuals(full, data, spec=spec)
+        out = jnp.concatenate([r, d])
+        return out, out
+
+    jac, out = jax.jacfwd(both, has_aux=True)(sub)
+    n = out.shape[0] // 2
+    M = -jnp.concatenate([jac[k].reshape(out.shape[0], -1) for k in fit], axis=1)
+    return out[:n], out[n:], M[:n], M[n:]
+
+
+@partial(jax.jit, static_argnames=("spec", "fit"))
+def wideband_residuals_and_design_jit(params, data, *, spec, fit: tuple):
+    """:func:`wideband_residuals_and_design` as one XLA program (``spec`` and ``fit`` static)."""
+    return wideband_residuals_and_design(params, data, spec=spec, fit=fit)

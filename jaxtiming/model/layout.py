@@ -81,10 +81,10 @@ def pack(params: dict, data: dict, spec, fit: tuple, ntoa: int, *, fittable, ord
         ``DMX[]``, ``JUMP[]``, ``FD[]``, give one column per entry), ``index`` (len(fit),) the
         column of each name of ``fit``, ``rename`` {pulsar's name: (vector, entry)} for its
         DMX, JUMP and FD parameters.  None when the model has a part this layout does not
-        cover (a Tempo2 DMMODEL, components switched off) or a name of ``fit`` is not a
+        cover (a Tempo2 DMMODEL, components switched off, wideband DM data) or a name of ``fit`` is not a
         parameter: the caller uses the pulsar's own layout.
     """
-    if spec.dmoff or spec.off or any(k not in params for k in fit):
+    if spec.dmoff or spec.off or spec.dmjumps or "dm_data" in data or any(k not in params for k in fit):
         return None
     p = {k: float(v) for k, v in params.items()
          if not UNUSED.match(k) and k not in spec.dmx and k not in spec.jumps and k not in spec.fd}

@@ -46,7 +46,7 @@ from jaxtiming.model.shapiro import solar_shapiro_delay
 from jaxtiming.model.spin import MAX_DAYS_FROM_PEPOCH, f0_split_scale, spin_phase
 
 __all__ = ["ModelSpec", "build_model", "delays", "phase", "residuals", "residuals_jit", "EPOCH_KEYS",
-           "SUPPORTED_BINARIES"]
+           "SUPPORTED_BINARIES", "interstellar_dm", "dm_model", "dm_residuals", "dm_residuals_jit"]
 
 #: Epoch-like parameters that may be fitted (their reference values are split exactly on the host).
 EPOCH_KEYS = ("T0", "TASC")
@@ -84,6 +84,9 @@ class ModelSpec:
         Include the NE_SW solar-wind dispersion.
     off : tuple of str
         Delay components switched off (names of :func:`delays`' keys), for diagnostics.
+    dmjumps : tuple of str
+        Wideband ``DMJUMP`` parameters, in the order of ``data["dmjump_masks"]`` rows: offsets of
+        the DM measurements only (:func:`dm_model`), not of the dispersion delay.
     """
 
     binary: str | None
@@ -96,6 +99,7 @@ class ModelSpec:
     fd: tuple = ()
     solar_wind: bool = False
     off: tuple = ()
+    dmjumps: tuple = ()
 
 
 def _device(x):
@@ -150,7 +154,8 @@ def _split_epoch(value) -> tuple[int, float]:
 def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
                 jumps: dict | None = None, pulse_numbers: np.ndarray | None = None,
                 dmx: dict | None = None, dmoff_mjd: dict | None = None,
-                dm_series: str = "taylor", f0_lo: float = 0.0, tzr=None):
+                dm_series: str = "taylor", f0_lo: float = 0.0, tzr=None, dm_data=None,
+                dmjumps: dict | None = None):
     """Host-side set-up of a timing model for one pulsar.
 
     Parameters
@@ -180,6 +185,11 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
         The TZR TOA (``TZRMJD`` at ``TZRSITE``, ``TZRFRQ``; barycentred with the pulsar's TOAs):
         :func:`phase` is then the absolute phase, φ(TOA) − φ(TZR), stored as ``data["tzr"]``
         (the per-TOA arrays of that one TOA).  None: the phase is relative to PEPOCH.
+    dm_data : (N,) array, optional
+        Wideband DM measurements [pc cm⁻³] (the tim file's ``-pp_dm``), ``data["dm_data"]``:
+        :func:`dm_residuals` is then defined.
+    dmjumps : dict name -> boolean mask over the TOAs, optional (wideband only)
+        ``DMJUMP`` offsets of the DM measurements (values ``params[name]``; :func:`dm_model`).
 
     Returns
     -------
@@ -238,6 +248,19 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
         if jump_names:
             tz["jump_masks"] = _device(np.zeros((len(jump_names), 1)))
         data["tzr"] = tz
+    dmjump_names = ()
+    if dm_data is not None:
+        dm_data = np.asarray(dm_data, dtype=np.float64)
+        if dm_data.shape != (len(toas),):
+            raise ModelError(f"dm_data has shape {dm_data.shape}, expected ({len(toas)},)")
+        data["dm_data"] = _device(dm_data)
+    if dmjumps:
+        if dm_data is None:
+            raise ModelError("DMJUMPs need wideband DM data (dm_data)")
+        dmjump_names = tuple(dmjumps)
+        data["dmjump_masks"] = _device(np.stack([np.asarray(dmjumps[k], dtype=np.float64) for k in dmjump_names]))
+        for k in dmjump_names:
+            p.setdefault(k, 0.0)
     fd_names = tuple(sorted((k for k in p if len(k) == 3 and k.startswith("FD") and k[2].isdigit()),
                             key=lambda k: int(k[2:])))
     solar_wind = float(p.get("NE_SW", 0.0)) != 0.0
@@ -246,7 +269,7 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
         data["f0_lo"] = jnp.asarray(float(f0_lo))
     spec = ModelSpec(binary=binary, nharms=nharms, jumps=jump_names, f0_scale=f0_split_scale(p["F0"]),
                      dm_series=dm_series, dmx=dmx_names, dmoff=dmoff_names, fd=fd_names,
-                     solar_wind=solar_wind)
+                     solar_wind=solar_wind, dmjumps=dmjump_names)
     return p, data, spec
 
 
@@ -268,6 +291,40 @@ def _epoch_seconds(params, data, key):
     return data[f"{key}_ref_s"] + (params[key] - data[f"{key}_ref"]) * DAY_S
 
 
+def interstellar_dm(params, data, *, spec: ModelSpec):
+    """The interstellar DM [pc cm⁻³] at each TOA: the DM polynomial plus DMX, or the Tempo2
+    DMMODEL (which replaces both); what the dispersion delay is made of, without the solar wind."""
+    if spec.dmoff:
+        return params.get("DM", 0.0) + jnp.stack([params[k] for k in spec.dmoff]) @ data["dmoff_weights"]
+    dm = dm_value(params, data["dt_dm_yr"], series=spec.dm_series)
+    if spec.dmx:
+        dmx = stacked(params, spec.dmx) @ data["dmx_masks"]
+        if "dmx" in spec.off:
+            dmx = jnp.zeros_like(dmx)
+        dm = dm + dmx
+    return dm
+
+
+def dm_model(params, data, *, spec: ModelSpec):
+    """The model's DM [pc cm⁻³] at each TOA, what a wideband DM measurement measures: the
+    interstellar DM (:func:`interstellar_dm`) plus the solar wind's, minus the DMJUMP of the TOA's
+    receiver (PINT 1.1.8's ``TimingModel.total_dm``: ``base_dm`` + ``dmx_dm`` + ``solar_wind_dm`` +
+    ``jump_dm``, whose ``DispersionJump.jump_dm`` is −DMJUMP on the selected TOAs)."""
+    dm = interstellar_dm(params, data, spec=spec)
+    if spec.solar_wind:
+        n_t = pulsar_direction(params, data["dt_pos_yr"])
+        dm = dm + solar_wind_dm(data["obs_sun_pos_ls"], n_t, params["NE_SW"])
+    if spec.dmjumps:
+        dm = dm - stacked(params, spec.dmjumps) @ data["dmjump_masks"]
+    return dm
+
+
+def dm_residuals(params, data, *, spec: ModelSpec):
+    """Wideband DM residuals [pc cm⁻³]: measured DM (``data["dm_data"]``) minus :func:`dm_model`
+    (PINT's ``WidebandDMResiduals``, no mean removed)."""
+    return data["dm_data"] - dm_model(params, data, spec=spec)
+
+
 def delays(params, data, *, spec: ModelSpec):
     """Every delay component [s], in the order they are applied (dict, insertion-ordered)."""
     n_t = pulsar_direction(params, data["dt_pos_yr"])
@@ -279,15 +336,7 @@ def delays(params, data, *, spec: ModelSpec):
     # that no inf·0 reaches a derivative
     finite = jnp.isfinite(data["freq_mhz"])
     f_bary = barycentric_frequency(jnp.where(finite, data["freq_mhz"], 1.0), data["ssb_obs_vel_c"], n_t)
-    if spec.dmoff:
-        dm = params.get("DM", 0.0) + jnp.stack([params[k] for k in spec.dmoff]) @ data["dmoff_weights"]
-    else:
-        dm = dm_value(params, data["dt_dm_yr"], series=spec.dm_series)
-        if spec.dmx:
-            dmx = stacked(params, spec.dmx) @ data["dmx_masks"]
-            if "dmx" in spec.off:
-                dmx = jnp.zeros_like(dmx)
-            dm = dm + dmx
+    dm = interstellar_dm(params, data, spec=spec)
     out["dispersion"] = jnp.where(finite, dispersion_delay(params, data["dt_dm_yr"], f_bary, dm=dm), 0.0)
     if spec.solar_wind:
         out["solar_wind"] = jnp.where(finite, dispersion_delay(
@@ -368,3 +417,6 @@ def residuals(params, data, *, spec: ModelSpec):
 #: its few hundred operations on its own; the host-side :class:`~jaxtiming.pulsar.Pulsar` uses
 #: this instead.  Same operations, same values (``tests/model/test_speed.py`` compares them).
 residuals_jit = jax.jit(residuals, static_argnames=("spec",))
+
+#: :func:`dm_residuals` as one XLA program (``spec`` static).
+dm_residuals_jit = jax.jit(dm_residuals, static_argnames=("spec",))

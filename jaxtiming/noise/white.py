@@ -21,7 +21,7 @@ from dataclasses import replace
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["white_sigma", "white_arrays", "apply_par_white_noise", "apply_white_noise"]
+__all__ = ["white_sigma", "white_arrays", "apply_par_white_noise", "apply_white_noise", "apply_dm_white_noise"]
 
 
 def white_sigma(sigma_s, efac, t2equad_s, tnequad_s):
@@ -121,3 +121,31 @@ def apply_white_noise(tim, noise: dict, *, flag: str = "f", source=""):
         warnings.warn(f"{source}: {report['no_efac']} TOAs have no EFAC term (-{flag} value not in the "
                       "noise file): their uncertainties are left unscaled", stacklevel=2)
     return replace(tim, error_us=sig), report
+
+
+def apply_dm_white_noise(par, tim, dm_error):
+    """The wideband DM uncertainties [pc cm⁻³] after the par file's ``DMEQUAD`` and ``DMEFAC``.
+
+    PINT 1.1.8's ``ScaleDmError.scale_dm_sigma``: every ``DMEQUAD`` q whose flag selects the TOA
+    first, σ → √(σ² + q²), then every ``DMEFAC`` f, σ → f σ (tempo's wideband convention; the
+    same order as Tempo2's T2EQUAD before T2EFAC).  ``dm_error`` is the tim file's ``-pp_dme``.
+
+    Returns ``(sigma, report)``: report counts the TOAs each kind reached and lists the terms
+    that select no TOA (warned).
+    """
+    sig = np.asarray(dm_error, dtype=np.float64).copy()
+    report = {"applied": {}, "unmatched": []}
+    for kind, apply in (("DMEQUAD", lambda s, x: np.hypot(s, x)), ("DMEFAC", lambda s, x: s * x)):
+        count = 0
+        for t in (t for t in par.dm_noise if t.kind == kind):
+            m = t.selects(tim)
+            if not m.any():
+                report["unmatched"].append(f"{t.kind} -{t.flag} {t.value}")
+            sig[m] = apply(sig[m], t.x)
+            count += int(m.sum())
+        report["applied"][kind] = count
+    if report["unmatched"]:
+        warnings.warn(f"{par.path}: {len(report['unmatched'])} DM noise term(s) select no TOA: "
+                      + ", ".join(report["unmatched"][:5]) + (" ..." if len(report["unmatched"]) > 5 else ""),
+                      stacklevel=3)
+    return sig, report

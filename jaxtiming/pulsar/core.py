@@ -17,9 +17,14 @@ import numpy as np
 
 from jaxtiming.caches import fingerprint
 from jaxtiming.errors import ModelError
-from jaxtiming.model.design import column_unit, design_matrix, residuals_and_design_jit
+from jaxtiming.model.design import (
+    column_unit,
+    design_matrix,
+    residuals_and_design_jit,
+    wideband_residuals_and_design_jit,
+)
 from jaxtiming.model.layout import pack
-from jaxtiming.model.timing import ModelSpec, residuals_jit
+from jaxtiming.model.timing import ModelSpec, dm_residuals_jit, residuals_jit
 
 if TYPE_CHECKING:
     from jaxtiming.io.par import ParFile
@@ -40,8 +45,8 @@ FITTABLE = ("RAJ", "DECJ", "PMRA", "PMDEC", "PX", "F0", "F1", "F2", "DM", "DM1",
             "KIN", "KOM", "GAMMA")
 #: Prefixed fittable parameters (after the fixed ones, in par-file order): DMX values, FD terms,
 #: higher orbital-frequency derivatives (FB4…), Tempo2 DMMODEL nodes (``DMOFF_0001``…; fitted
-#: only when asked for by name).
-FITTABLE_PREFIXED = re.compile(r"^(DMX_\d+|FD[1-9]|FB([4-9]|\d\d+)|DMOFF_\d+)$")
+#: only when asked for by name), wideband DMJUMPs (``DMJUMP1``…; a wideband pulsar's only).
+FITTABLE_PREFIXED = re.compile(r"^(DMX_\d+|FD[1-9]|FB([4-9]|\d\d+)|DMOFF_\d+|DMJUMP\d+)$")
 
 
 def is_fittable(name: str) -> bool:
@@ -69,6 +74,10 @@ class Pulsar:
     params, data, spec : the inputs of the pure model functions
     fit_names : tuple, the design-matrix columns (``Offset`` first)
     noise : dict, what :func:`apply_par_white_noise` applied
+    dm_sigma : (N,) array or None
+        Wideband pulsars (``DMDATA 1``, :mod:`jaxtiming.pulsar.wideband`): the uncertainties
+        [pc cm⁻³] of the DM measurements ``data["dm_data"]`` after ``DMEQUAD``/``DMEFAC``; None for
+        narrowband data.
     """
 
     name: str
@@ -83,6 +92,7 @@ class Pulsar:
     #: The ephemeris used: ``{"par": the par's EPHEM or None, "used": name or kernel path,
     #: "substituted": True when an explicit ``ephem=`` replaced the par file's}``.
     ephemeris: dict = field(default_factory=dict)
+    dm_sigma: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def ephemeris_label(self) -> str:
@@ -114,6 +124,28 @@ class Pulsar:
     def residuals(self, params=None) -> np.ndarray:
         """Time residuals [s] (no mean removed)."""
         return np.asarray(residuals_jit(self.params if params is None else params, self.data, spec=self.spec))
+
+    @property
+    def is_wideband(self) -> bool:
+        """True when the DM measurements of wideband TOAs are data of the fit (``DMDATA 1``)."""
+        return self.dm_sigma is not None
+
+    def dm_residuals(self, params=None) -> np.ndarray:
+        """Wideband DM residuals [pc cm⁻³], measured − model, in TOA order (no mean removed);
+        PINT's ``WidebandTOAResiduals(...).dm.resids``.  Narrowband pulsars have none (an error)."""
+        if not self.is_wideband:
+            raise ModelError(f"{self.name}: no wideband DM measurements (narrowband TOAs, or no DMDATA 1)")
+        return np.asarray(dm_residuals_jit(self.params if params is None else params, self.data, spec=self.spec))
+
+    def wideband_blocks(self, params=None, fit=None):
+        """``(r, dm_r, M, M_dm)`` of a wideband pulsar: both residual blocks and their design
+        matrices (:func:`~jaxtiming.model.design.wideband_residuals_and_design`), one pass."""
+        if not self.is_wideband:
+            raise ModelError(f"{self.name}: no wideband DM measurements (narrowband TOAs, or no DMDATA 1)")
+        fit = tuple(self.fit_names if fit is None else fit)
+        out = wideband_residuals_and_design_jit(self.params if params is None else params, self.data,
+                                                spec=self.spec, fit=fit)
+        return tuple(np.asarray(x) for x in out)
 
     def design_matrix(self, params=None, fit=None, *, shared: bool = False) -> np.ndarray:
         """Design matrix (N, nfit) [s per par-file unit], PINT's sign: M = −∂r/∂p.

@@ -25,6 +25,7 @@ from jaxtiming.model.validate import check_fit_size, validate_inputs
 from jaxtiming.noise import apply_par_white_noise
 from jaxtiming.pulsar.core import FITTABLE, FITTABLE_PREFIXED, Pulsar, is_fittable
 from jaxtiming.pulsar.jumps import jump_masks, select_tim
+from jaxtiming.pulsar.wideband import wideband_inputs
 from jaxtiming.toas.barycentre import build_toas
 from jaxtiming.toas.ephemeris import EphemerisError, resolve_ephemeris_name
 
@@ -70,11 +71,12 @@ def tzr_toas(par, *, ephem: str = "DE421", clock: str = "TT(TAI)", clock_dir=Non
     return None if tim is None else toas_from_tim(tim, ephem=ephem, clock=clock, clock_dir=clock_dir)
 
 
-def default_fit(par, jump_names=()) -> tuple:
-    """``Offset`` plus the par file's fitted parameters the model implements, in column order."""
+def default_fit(par, jump_names=(), *, wideband: bool = False) -> tuple:
+    """``Offset`` plus the par file's fitted parameters the model implements, in column order
+    (fitted DMJUMPs only for a ``wideband`` fit: they move the DM measurements alone)."""
     fitted = [k for k in FITTABLE if k in par.fit and k in par.params]
     fitted += [k for k in par.params if FITTABLE_PREFIXED.match(k) and k in par.fit
-               and not k.startswith("DMOFF")]
+               and not k.startswith("DMOFF") and (wideband or not k.startswith("DMJUMP"))]
     if par.binary and par.binary.upper() == "T2" and "KIN" in par.params:
         fitted = [k for k in fitted if k != "SINI"]
     if par.dmmodel is not None:     # Tempo2: DMX and the DM derivatives are unused under DMMODEL
@@ -135,11 +137,14 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
     tim_noised = tim                       # psr.tim keeps the tim file's σ; psr.toas the par's
     if noise and par.noise:
         tim_noised, noise_report = apply_par_white_noise(par, tim)
+    wb = wideband_inputs(par, tim, noise=noise)          # its bad input is an error before barycentring
     clock = par.clock or "TT(TAI)"
     ephem_used = _resolve_ephem(par, ephem)
     toas = toas_from_tim(tim_noised, ephem=ephem_used["used"], clock=clock, clock_dir=clock_dir)
     masks, fitted_jumps = jump_masks(par, tim)
-    params = {k: v for k, v in par.params.items() if not k.startswith("JUMP") or k in masks}
+    dmjumps = {} if wb is None else wb["dmjumps"]
+    params = {k: v for k, v in par.params.items() if not k.startswith(("JUMP", "DMJUMP")) or k in masks
+              or k in dmjumps}
     dmx, dmoff = _dmx_ranges(par), None
     if par.dmmodel is not None:
         dmx = None
@@ -151,9 +156,10 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
     tzr = tzr_toas(par, ephem=ephem_used["used"], clock=clock, clock_dir=clock_dir)
     p, data, spec = build_model(params, par.epochs, toas, binary=par.binary, jumps=masks, dmx=dmx,
                                 dmoff_mjd=dmoff, dm_series=dm_series or dm_series_of(par),
-                                f0_lo=f0_remainder(par), tzr=tzr)
+                                f0_lo=f0_remainder(par), tzr=tzr, dm_data=None if wb is None else wb["dm"],
+                                dmjumps=dmjumps or None)
     if fit is None:
-        names = default_fit(par, fitted_jumps)
+        names = default_fit(par, fitted_jumps, wideband=wb is not None)
     else:
         # par-file aliases name the model's parameter (A1DOT → XDOT, E → ECC, ...)
         req = [canonical_key(k) if canonical_key(k) != k.upper() else k
@@ -161,10 +167,11 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
         dup = sorted({k for k in req if req.count(k) > 1})
         if dup:
             raise ModelError(f"{par.path}: fit list names {', '.join(dup)} more than once")
-        bad = [k for k in req if not is_fittable(k) and k not in masks]
+        bad = [k for k in req if (not is_fittable(k) and k not in masks) or (k.startswith("DMJUMP") and k not in p)]
         if bad:
             raise ModelError(f"cannot fit {', '.join(bad)}: not a parameter of this timing model "
-                             f"(fittable: {', '.join(FITTABLE)}, DMX_nnnn, FDn, DMOFF_nnnn, JUMPn)")
+                             f"(fittable: {', '.join(FITTABLE)}, DMX_nnnn, FDn, DMOFF_nnnn, JUMPn, and a wideband "
+                             "pulsar's DMJUMPn)")
         if spec.binary is None:
             orbital = [k for k in req if k in FITTABLE[FITTABLE.index("PB"):]]
             if orbital:
@@ -175,7 +182,8 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
         names = ("Offset", *req)
     check_fit_size(len(tim.names), names, str(tim.path))
     return Pulsar(name=par.psr, par=par, tim=tim, toas=toas, params=p, data=data, spec=spec,
-                  fit_names=tuple(names), noise=noise_report, ephemeris=ephem_used)
+                  fit_names=tuple(names), noise={**noise_report, **({"dm": wb["report"]} if wb else {})},
+                  ephemeris=ephem_used, dm_sigma=None if wb is None else wb["dm_sigma"])
 
 
 def _resolve_ephem(par, ephem) -> dict:
