@@ -3,7 +3,7 @@
 Layout
 ------
 The tests are arranged by the package they test (``tests/io/``, ``tests/toas/``, ``tests/model/``,
-``tests/noise/``, ``tests/fit/``, ``tests/gwb/``, ``tests/predict/``, ``tests/montecarlo/``,
+``tests/noise/``, ``tests/pulsar/``, ``tests/fit/``, ``tests/gwb/``, ``tests/predict/``, ``tests/montecarlo/``,
 ``tests/simulate/``, ``tests/release/``, ``tests/impact/``, ``tests/paper/``, ``tests/cli/``); the
 top level keeps only the cross-cutting files (API, import graph, README, notebooks, benchmarks
 table, interoperability).  Every folder is a package (an empty ``__init__.py``), so pytest

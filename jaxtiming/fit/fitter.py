@@ -222,9 +222,14 @@ def wls_fit(psr, *, fit=None, iterations: int = 1, downhill: bool = False) -> Fi
                      **_dm_block(psr, r0, post, refit, sigma))
 
 
+def _wideband(psr) -> bool:
+    """A wideband pulsar (its DM measurements are data); False for objects without the attribute."""
+    return bool(getattr(psr, "is_wideband", False))
+
+
 def _dm_block(psr, r0, post, refit, sigma) -> dict:
     """The DM-block fields of a wideband :class:`FitResult` (stacked arrays: time rows, then DM rows)."""
-    if not psr.is_wideband:
+    if not _wideband(psr):
         return {}
     n = len(psr.toas)
     out = {"dm_postfit_residuals": np.asarray(post)[n:]}
@@ -311,7 +316,7 @@ def _gls_noise_arrays(psr, noise):
     sig = noise.sigma_s()
     ep, J = noise.ecorr()
     F, phi = noise.basis()
-    if psr.is_wideband:
+    if _wideband(psr):
         # the DM measurements: white, σ_DM after DMEFAC/DMEQUAD, in no ECORR epoch, outside the
         # GP bases (PINT's WidebandTOAFitter: the noise basis has zero DM rows)
         n = len(sig)
@@ -330,7 +335,7 @@ def _gls_noise_arrays(psr, noise):
 
 def _gls_step(psr, params, names, arrays, iteration=1):
     """One linearised GLS step at ``params``: (Δp, post-fit residuals, χ², formal errors, factor)."""
-    if psr.is_wideband:                      # both blocks stacked, as in the noise arrays
+    if _wideband(psr):                       # both blocks stacked, as in the noise arrays
         r, d, M, Md = psr.wideband_blocks(params, fit=names)
         r, M = jnp.asarray(np.concatenate([r, d])), jnp.asarray(np.vstack([M, Md]))
     else:
@@ -339,7 +344,7 @@ def _gls_step(psr, params, names, arrays, iteration=1):
     if nonfinite:
         raise FitError(f"{psr.name}: fit iteration {iteration}: the model is not finite at {nonfinite} of "
                        f"{r.shape[0]} TOAs" + (" (at the values of the previous step)" if iteration > 1 else ""))
-    if not psr.is_wideband:
+    if not _wideband(psr):
         M = jnp.asarray(psr.design_matrix(fit=names) if params is None else psr.design_matrix(params, fit=names))
     fac = gls_factor(M, *arrays)
     dp, post, chi2 = gls_apply(fac, r)

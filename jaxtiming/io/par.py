@@ -420,7 +420,7 @@ class ParFile:
     @property
     def dmdata(self) -> bool:
         """``DMDATA 1``: the tim file's wideband DM measurements (``-pp_dm``) are data of the fit."""
-        return self.settings.get("DMDATA", "0").split()[0] == "1"
+        return self.settings.get("DMDATA", "0").split()[0].upper() in _BOOL_TRUE
 
     def raw(self, key: str) -> str:
         """Original text ``"KEY tokens…"`` of the first line for ``key`` (aliases, ``JUMPn``)."""
@@ -556,6 +556,9 @@ def _numeric(k, ln, file, out):
 #: Integer settings (EPHVER is not one: real files say ``EPHVER TEMPO2``; TRES and CHI2R are
 #: a previous fit's report, kept as text).
 _INT_SETTINGS = frozenset("MODE NTOA NITS".split())
+#: Spellings of a boolean setting (DMDATA): tempo's 0/1 and PINT's written Y/N (its ``boolParameter``).
+_BOOL_TRUE = ("1", "Y", "YES", "T", "TRUE")
+_BOOL_FALSE = ("0", "N", "NO", "F", "FALSE")
 
 
 def _check_setting(k, ln, file) -> None:
@@ -564,8 +567,8 @@ def _check_setting(k, ln, file) -> None:
     if k in _INT_SETTINGS and not re.fullmatch(r"[0-9]{1,12}", v, re.ASCII):
         raise ParseError(f"{ln.key} must be a non-negative integer, not '{v[:40]}'", file=file,
                          line=ln.lineno)
-    if k == "DMDATA" and v not in ("0", "1"):
-        raise ParseError(f"{ln.key} must be 0 or 1, not '{v[:40]}'", file=file, line=ln.lineno)
+    if k == "DMDATA" and v.upper() not in _BOOL_TRUE + _BOOL_FALSE:
+        raise ParseError(f"{ln.key} must be 0 or 1 (or Y/N), not '{v[:40]}'", file=file, line=ln.lineno)
 
 
 def interpret_par(lines: list[ParLine], path=None) -> ParFile:

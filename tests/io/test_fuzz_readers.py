@@ -227,6 +227,14 @@ def check_parfile(pf):
         assert abs(i) < 10**7 and 0 <= f < 1, (k, i, f)
     for t in pf.noise:
         _finite(t.x, t.kind)
+    for t in pf.dm_noise:
+        _finite(t.x, t.kind)
+        assert t.x > 0 if t.kind == "DMEFAC" else t.x >= 0, t
+    for j in pf.dmjumps:
+        _finite(j.value, j.name)
+        assert pf.params[j.name] == j.value
+    assert pf.settings.get("DMDATA", "0").split()[0].upper() in ("0", "1", "Y", "N", "YES", "NO", "T", "F", "TRUE",
+                                                                 "FALSE")
     for d in pf.dmoff:
         _finite(d.mjd, "DMOFF mjd")
         _finite(d.value, "DMOFF value")
@@ -274,7 +282,10 @@ def sites():
 PAR_EXTRA = ["PSRJ J1111+1111", "F0 -1", "PB 0", "ECC 1.5", "SINI 2", "JUMP -fe L-wide 1e999 1",
              "T2EFAC -f x -2", "TNEQ -f x 400", "DMX_0001 1e999 1", "DMOFF 1e30 1", "MODE 1e999",
              "RAJ +-10:00:00", "DECJ 10:00:3e1", "# a\x1eF1 0 1", "-DMXR1_0047 1", "1e99999 1",
-             "UNITS TCB", "TZRFRQ inf", "EPS1 nan", "C comment", "INCLUDE x.par"]
+             "UNITS TCB", "TZRFRQ inf", "EPS1 nan", "C comment", "INCLUDE x.par",
+             "DMDATA 1", "DMDATA 2", "DMDATA x", "DMEFAC -f x 0", "DMEFAC -f x 1e999", "DMEQUAD -f x -1",
+             "DMEQUAD -f x 1e-4", "DMJUMP -fe L-wide 0.0002", "DMJUMP -fe L-wide 1e999 1", "DMJUMP", "DMJUMP MJD 1",
+             "DMEFAC -f"]
 TIM_EXTRA = ["INCLUDE {self}", "INCLUDE loop_a.tim", "INCLUDE missing.tim", "INCLUDE adir",
              "INCLUDE junk.bin", "INCLUDE good.tim", "EFAC -1", "EFAC 0", "EQUAD -3",
              "T2EQUAD -f x 1e999", "T2EFAC -f x 0", "GLOBAL_EFAC 1e308", "TIME 1e300", "MODE 1e999",
@@ -995,3 +1006,40 @@ def test_parse_float_fast_path_is_the_exact_rounding(tok):
         return
     got = parse_float(tok, "x")
     assert got == want and np.signbit(got) == np.signbit(want), (tok, got, want)
+
+
+# ---------------------------------------------------------------- wideband DM measurements
+
+_WB_SEEDS = _real_lines("NANOGrav_12yv4/wideband/tim/J1713+0747_NANOGrav_12yv4.wb.tim", 12)
+WB_EXTRA = ["x 1400 55000 1.5 ao -pp_dm 15.99 -pp_dme 0.001 -fe L-wide", "x 1400 55000 1.5 ao -pp_dm 15.99",
+            "x 1400 55000 1.5 ao -pp_dme 0.001", "x 1400 55000 1.5 ao -pp_dm nan -pp_dme 0.001",
+            "x 1400 55000 1.5 ao -pp_dm 1e999 -pp_dme 0.001", "x 1400 55000 1.5 ao -pp_dm 15 -pp_dme 0",
+            "x 1400 55000 1.5 ao -pp_dm 15 -pp_dme -1", "x 1400 55000 1.5 ao -pp_dm -pp_dme 0.001"]
+
+
+@settings(settings.get_profile(PROFILE))
+@given(data=st.data())
+def test_fuzz_wideband_dm(data, workdir, sites):
+    """The wideband reader (:func:`jaxtiming.io.tim.wideband_dm`) on mutated wideband tim files:
+    finite DMs with positive uncertainties for every TOA, None (no ``-pp_dm`` at all), or a
+    ParseError naming the file and a line of it."""
+    from jaxtiming.io.tim import wideband_dm
+
+    seeds = _WB_SEEDS or pytest.skip("no shared wideband tim file")
+    blob = data.draw(mutated_text(seeds, WB_EXTRA))
+    path = workdir / "fuzz_wb.tim"
+    path.write_bytes(blob)
+
+    def check(out):
+        tim, dm = out
+        if dm is None:
+            assert not any("pp_dm" in f for f in tim.flags)
+            return
+        assert dm[0].shape == dm[1].shape == (len(tim),)
+        assert np.all(np.isfinite(dm[0])) and np.all(np.isfinite(dm[1]) & (dm[1] > 0))
+
+    def read():
+        tim = read_tim(path, sites=sites)
+        return tim, wideband_dm(tim)
+
+    _run("wideband_dm", read, [path], check, one_line=True)
