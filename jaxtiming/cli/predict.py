@@ -70,8 +70,8 @@ def run(a):
     spec, amps = _spectrum_and_amplitudes(a)
     psr, _ = load_target(a.pulsar, a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=fit_list(a.fit))
     noise = resolve_noise(a.noise, psr, gw=False, option="--noise")
-    if a.fitter == "wls" and not (noise.white or noise.red or noise.dm or noise.gw):
-        return _white(a, psr, spec, amps)
+    if a.fitter == "wls" and not (noise.white or noise.red or noise.dm or noise.gw) and not psr.is_wideband:
+        return _white(a, psr, spec, amps)       # a wideband fit is the joint one: the general path below
     if a.no_white:
         raise JaxtimingError("--no-white applies to the white-noise WLS prediction only (--fitter wls, no noise "
                              "terms: --noise white or a par file without noise keys)")

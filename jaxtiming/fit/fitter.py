@@ -28,7 +28,7 @@ from jaxtiming.model.design import residuals_and_design_jit, wideband_residuals_
 from jaxtiming.model.layout import pack
 from jaxtiming.model.timing import dm_residuals_jit, residuals_jit
 from jaxtiming.model.validate import check_fit_size
-from jaxtiming.noise import DEFAULT_NMODES, NoiseModel, NoiseSpec, noise_model_for, resolve_noise
+from jaxtiming.noise import DEFAULT_NMODES, NoiseModel, NoiseSpec, noise_model_for, resolve_noise, stack_dm_rows
 from jaxtiming.pulsar import FITTABLE, is_fittable
 
 __all__ = ["fit", "wls_fit", "gls_fit", "check_domain", "GLS_TOL_SIGMA", "FITTERS", "DOWNHILL_MIN_LAMBDA",
@@ -332,16 +332,11 @@ def _gls_noise_arrays(psr, noise):
     """(σ, ECORR epoch, J, F, φ) of ``noise`` as JAX arrays, checked positive definite."""
     if noise.ntoa != len(psr.toas):
         raise NoiseError(f"{psr.name}: noise model has {noise.ntoa} TOAs, the pulsar {len(psr.toas)}")
+    if _wideband(psr):          # the stacked blocks' covariance (PINT's WidebandTOAFitter)
+        noise = stack_dm_rows(noise, psr.dm_sigma)
     sig = noise.sigma_s()
     ep, J = noise.ecorr()
     F, phi = noise.basis()
-    if _wideband(psr):
-        # the DM measurements: white, σ_DM after DMEFAC/DMEQUAD, in no ECORR epoch, outside the
-        # GP bases (PINT's WidebandTOAFitter: the noise basis has zero DM rows)
-        n = len(sig)
-        sig = np.concatenate([sig, np.asarray(psr.dm_sigma, dtype=np.float64)])
-        ep = np.concatenate([np.asarray(ep), np.full(n, -1, dtype=np.asarray(ep).dtype)])
-        F = np.vstack([np.asarray(F), np.zeros((n, np.asarray(F).shape[1]))])
     bad = [what for what, ok in (("white σ", np.all(sig > 0) and np.all(np.isfinite(sig))),
                                  ("ECORR weights", np.all(J >= 0) and np.all(np.isfinite(J))),
                                  ("GP prior Φ", np.all(phi > 0) and np.all(np.isfinite(phi))))

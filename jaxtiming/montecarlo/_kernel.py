@@ -312,9 +312,13 @@ def fast_batch(kern: PulsarKernel, spectrum, u, g, z_par, z_chi, amplitude, *, p
 
 
 def direct_residuals(kern: PulsarKernel, amp, w, psi, block: int = 128):
-    """R(τ) = Σ_k amp_k cos(ω_k τ + ψ_k) at every TOA, mean removed; (B, K) → (B, N)."""
+    """R(τ) = Σ_k amp_k cos(ω_k τ + ψ_k) at every TOA, mean removed; (B, K) → (B, N).  A kernel
+    with a ``gw_mask`` (wideband) has R zero on its DM rows (the constant left on the TOA rows is
+    the fitted Offset's)."""
     R = batched_sinusoid_sum(amp, w, psi, kern.tau, block)
-    return R - jnp.mean(R, -1, keepdims=True)
+    R = R - jnp.mean(R, -1, keepdims=True)
+    mask = getattr(kern, "gw_mask", None)
+    return R if mask is None else R * mask
 
 
 def direct_batch(kern: PulsarKernel, spectrum, u, g, z_par, z_chi, amplitude, *, pulsar_term: bool,
@@ -542,7 +546,9 @@ class GLSKernel:
     """One pulsar's GLS fit and plane-wave fast-path basis (a pytree; see the section notes).
 
     As :class:`PulsarKernel` with P, L, formal_error of the GLS fit, ``weights`` the white 1/σ²
-    (for the wrms), and ``Uw`` (rank, N + k + n_epoch) the left singular vectors of the whitened
+    (for the wrms; zero on DM rows), ``gw_mask`` (a wideband pulsar's stacked [time; DM] rows: 1
+    where the background enters, 0 on the DM measurements; None: every row), and ``Uw``
+    (rank, N + k + n_epoch) the left singular vectors of the whitened
     post-fit basis (rows past the rank zero), ``fac`` the GLS factor and ``noise`` its arrays.
     """
 
@@ -561,10 +567,11 @@ class GLSKernel:
     fac: object
     noise: NoiseArrays
     whiten: Whitener
+    gw_mask: jax.Array | None = None      # (N,) 1 on rows the background moves (TOAs), 0 on DM rows
 
     def tree_flatten(self):
         return (self.P, self.M, self.weights, self.L, self.formal_error, self.Q, self.Y, self.Uw, self.tau,
-                self.band, self.dist_m, self.dof, self.fac, self.noise, self.whiten), None
+                self.band, self.dist_m, self.dof, self.fac, self.noise, self.whiten, self.gw_mask), None
 
     @classmethod
     def tree_unflatten(cls, aux, ch):
@@ -575,12 +582,15 @@ class GLSKernel:
     poly_sine = PulsarKernel.poly_sine
 
 
-def build_gls_kernel(M, noise_model, t_s, band, *, dist_m, svd_rtol=1e-15) -> GLSKernel:
+def build_gls_kernel(M, noise_model, t_s, band, *, dist_m, svd_rtol=1e-15, gw_rows=None) -> GLSKernel:
     """Host-side set-up of the GLS sweep for one pulsar: ``noise_model`` a
     :class:`~jaxtiming.noise.NoiseModel` bound to its TOAs (its covariance is the fit's);
-    the rest as :func:`build_kernel`."""
+    the rest as :func:`build_kernel`.  ``gw_rows`` (N,) bool: the rows the background moves (a
+    wideband pulsar's stack [time; DM] of :func:`jaxtiming.noise.stack_dm_rows`: its TOA rows),
+    the background basis being zero on the others; None: every row."""
     M = np.asarray(M, dtype=np.float64)
     na = NoiseArrays.from_model(noise_model)
+    mask = None if gw_rows is None else np.asarray(gw_rows, dtype=np.float64)
     fac = gls_factor(jnp.asarray(M), na.sigma, na.epoch, na.J, na.F, na.phi)
     cov = np.asarray(fac.cov)
     if not (np.all(np.isfinite(cov)) and np.all(np.isfinite(np.asarray(fac.Lsig)))):
@@ -590,6 +600,8 @@ def build_gls_kernel(M, noise_model, t_s, band, *, dist_m, svd_rtol=1e-15) -> GL
     t = np.asarray(t_s, dtype=np.float64)
     tau = t - 0.5 * (t.max() + t.min())
     X = _cached_chebyshev_design(tau, tuple(float(b) for b in band))
+    if mask is not None:
+        X = X * mask[:, None]
     Q = P @ X
     W = np.asarray(gls_whiten(fac, na.F, na.phi, na.J, jnp.asarray((X - M @ Q).T))).T     # (N + k + ne, 2nc)
     U, S, Vt = np.linalg.svd(W, full_matrices=False)
@@ -599,12 +611,14 @@ def build_gls_kernel(M, noise_model, t_s, band, *, dist_m, svd_rtol=1e-15) -> GL
     Uw = np.zeros((Yp.shape[0], W.shape[0]))
     Uw[:rank] = U[:, :rank].T
     sig = np.asarray(na.sigma)
-    return GLSKernel(P=jnp.asarray(P), M=jnp.asarray(M), weights=jnp.asarray(1.0 / sig**2), L=jnp.asarray(L),
+    weights = 1.0 / sig**2 if mask is None else mask / sig**2
+    return GLSKernel(P=jnp.asarray(P), M=jnp.asarray(M), weights=jnp.asarray(weights), L=jnp.asarray(L),
                      formal_error=jnp.asarray(np.sqrt(np.diag(cov))), Q=jnp.asarray(Qp), Y=jnp.asarray(Yp),
                      Uw=jnp.asarray(Uw), tau=jnp.asarray(tau), band=jnp.asarray([float(b) for b in band]),
                      dist_m=jnp.asarray(float(dist_m)), dof=jnp.asarray(float(M.shape[0] - M.shape[1])),
                      fac=fac, noise=na, whiten=Whitener.build(fac, np.asarray(na.F), np.asarray(na.phi),
-                                                              np.asarray(na.J)))
+                                                              np.asarray(na.J)),
+                     gw_mask=None if mask is None else jnp.asarray(mask))
 
 
 def noise_draws(kern: GLSKernel, keys):

@@ -38,6 +38,7 @@ from jaxtiming.gwb.spectra import BANDS, as_spectrum
 from jaxtiming.montecarlo._checkpoint import TaskLedger
 from jaxtiming.montecarlo._kernel import (
     N_UNIFORM,
+    GLSKernel,
     PulsarKernel,
     build_fourier_kernel,
     build_gls_kernel,
@@ -51,6 +52,7 @@ from jaxtiming.montecarlo._kernel import (
     pad_kernel,
 )
 from jaxtiming.montecarlo._nonlinear import NonlinearModel, nonlinear_batch
+from jaxtiming.noise import noise_model_for, resolve_noise, stack_dm_rows
 
 __all__ = ["SweepConfig", "sweep", "amplitude_grid", "draw_inputs", "draw_gaussian_inputs", "default_workers",
            "auto_chunk", "RNG_BLOCK", "INNER_BATCH", "noise_keys"]
@@ -270,7 +272,7 @@ def _pulsar_distance_m(psr, cfg) -> float:
 
 
 def _chunk_runner(kern, cfg):
-    if cfg.fitter == "gls":
+    if cfg.fitter == "gls" or isinstance(kern, GLSKernel):      # a wideband WLS sweep runs the GLS kernel
         return _jitted_runner("gls", cfg.path, (
             ("pulsar_term", bool(cfg.pulsar_term and float(kern.dist_m) > 0)), ("white", cfg.white),
             ("n_sources", cfg.sources), ("poly_sine", kern.poly_sine), ("noise_draw", cfg.noise_draw)))
@@ -563,7 +565,22 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
     if M.shape != (len(psr.toas), len(psr.fit_names)):
         raise JaxtimingError(f"sweep of {psr.name}: design matrix of shape {M.shape}, expected "
                              f"({len(psr.toas)}, {len(psr.fit_names)})")
-    if cfg.fitter == "gls":
+    wideband = bool(getattr(psr, "is_wideband", False))
+    if wideband and (cfg.nonlinear or cfg.generator != "planewave"):
+        raise JaxtimingError(f"sweep of {psr.name}: a wideband pulsar's sweep is the linearised plane-wave one "
+                             "(no --nonlinear, --generator fourier)")
+    if wideband:
+        # the joint fit of both blocks (jaxtiming.fit.fit): the stacked [time; DM] design matrix and
+        # covariance; the background moves the TOA rows only, the noise draws include the DM
+        # measurements' noise.  A WLS sweep is the GLS with the white covariance (the same fit).
+        _, _, _, Md = psr.wideband_blocks()
+        M = np.vstack([M, Md])
+        noise = stack_dm_rows(noise if noise is not None else noise_model_for(psr, resolve_noise("white", psr)),
+                              psr.dm_sigma)
+        kern = build_gls_kernel(M, noise, np.concatenate([t_s, t_s]), tuple(cfg.band),
+                                dist_m=_pulsar_distance_m(psr, cfg),
+                                gw_rows=np.concatenate([np.ones(len(t_s), bool), np.zeros(len(t_s), bool)]))
+    elif cfg.fitter == "gls":
         kern = build_gls_kernel(M, noise, t_s, tuple(cfg.band), dist_m=_pulsar_distance_m(psr, cfg))
     elif cfg.generator == "fourier":
         kern = build_fourier_kernel(M, psr.toas.error_us * 1e-6, t_s, tuple(cfg.band), as_spectrum(cfg.spectrum),
@@ -586,7 +603,7 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
     ledger = TaskLedger(tasks, lambda t, part: _put(out, t, part), store=store, progress=progress, t0=t0)
     todo, finish, setup_s = ledger.todo, ledger.finish, ledger.setup_s
 
-    runner_cls = _GLSTaskRunner if cfg.fitter == "gls" else _TaskRunner
+    runner_cls = _GLSTaskRunner if cfg.fitter == "gls" or wideband else _TaskRunner
     if cfg.nonlinear or pool is None or len(todo) <= 1:
         runner = (_NonlinearRunner(psr, kern, cfg, chunk) if cfg.nonlinear
                   else runner_cls(kern, cfg, chunk, share=share))

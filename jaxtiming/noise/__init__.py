@@ -21,6 +21,7 @@ from jaxtiming.noise.model import (
                                    WhiteTerm,
                                    build_noise_model,
                                    noise_model_for,
+                                   stack_dm_rows,
 )
 from jaxtiming.noise.readers import RNAMP_FACTOR, noise_from_json, noise_from_nanograv, noise_from_par, read_noise_file
 from jaxtiming.noise.resolve import NOISE_SOURCES, resolve_noise
@@ -38,4 +39,4 @@ __all__ = ["ECORR_DT_S", "ECORR_NMIN", "ecorr_epochs", "DM_REF_MHZ", "chromatic_
            "build_noise_model", "noise_model_for", "RNAMP_FACTOR", "noise_from_json",
            "noise_from_nanograv", "noise_from_par", "white_arrays", "white_sigma", "read_noise_file",
            "resolve_noise", "NOISE_SOURCES", "apply_par_white_noise", "apply_white_noise",
-           "noise_from_feather", "feather_noise_model", "apply_dm_white_noise"]
+           "noise_from_feather", "feather_noise_model", "apply_dm_white_noise", "stack_dm_rows"]

@@ -22,7 +22,7 @@ from jaxtiming.noise.fourier import chromatic_scale, powerlaw_prior, red_noise_b
 from jaxtiming.noise.white import white_arrays
 
 __all__ = ["WhiteTerm", "PowerLaw", "NoiseSpec", "NoiseModel", "NoiseWarning",
-           "build_noise_model", "noise_model_for", "WHITE_KINDS", "DEFAULT_NMODES"]
+           "build_noise_model", "noise_model_for", "WHITE_KINDS", "DEFAULT_NMODES", "stack_dm_rows"]
 
 #: White-term kinds and the unit of ``x``: T2EFAC, TNEF (-), T2EQUAD [µs], TNEQ [log10 s], ECORR [µs].
 WHITE_KINDS = ("T2EFAC", "T2EQUAD", "TNEF", "TNEQ", "ECORR")
@@ -170,6 +170,27 @@ class NoiseModel:
             F, phi = self.basis(gp)
             C += (F * phi) @ F.T
         return C
+
+
+def stack_dm_rows(nm: NoiseModel, dm_sigma) -> NoiseModel:
+    """The noise model of a wideband pulsar's stacked data [time residuals; DM residuals]: ``nm``'s
+    N TOA rows, then N rows of the DM measurements, white with σ = ``dm_sigma`` [pc cm⁻³] (after
+    DMEFAC/DMEQUAD), in no ECORR epoch and outside every GP basis (zero rows of F) — PINT's
+    ``WidebandTOAFitter`` covariance, block diagonal.  Units are the rows' own (s, then pc cm⁻³);
+    every consumer (the GLS factor, :func:`jaxtiming.noise.draw_noise`, the exact prediction) works
+    on the stack as on any vector with that covariance."""
+    dm = np.asarray(dm_sigma, dtype=np.float64)
+    n = nm.ntoa
+    if dm.shape != (n,):
+        raise NoiseError(f"{nm.psr}: {dm.shape[0] if dm.ndim else 0} DM uncertainties for {n} TOAs")
+    if not (np.all(np.isfinite(dm)) and np.all(dm > 0)):
+        raise NoiseError(f"{nm.psr}: DM-measurement uncertainties must be positive and finite")
+    t = None if nm.t_s is None else np.concatenate([nm.t_s, nm.t_s])
+    return replace(nm, sigma_raw_s=np.concatenate([nm.sigma_raw_s, dm]), efac=np.concatenate([nm.efac, np.ones(n)]),
+                   t2equad_s=np.concatenate([nm.t2equad_s, np.zeros(n)]),
+                   tnequad_s=np.concatenate([nm.tnequad_s, np.zeros(n)]),
+                   ecorr_epoch=np.concatenate([nm.ecorr_epoch, np.full(n, -1, dtype=np.asarray(nm.ecorr_epoch).dtype)]),
+                   F=np.vstack([nm.F, np.zeros((n, nm.F.shape[1]))]), t_s=t)
 
 
 #: The chromatic index of each GP block's basis scaling (1400 MHz/ν)^index when its PowerLaw gives none.

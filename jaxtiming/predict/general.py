@@ -21,6 +21,7 @@ it is; ~70–80 for the 9-year pulsars with its low-rank form,
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -31,10 +32,11 @@ import numpy as np
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.fit import fit_covariance, fit_covariance_host, gls_factor, gls_factor_host, wls_factor, wls_factor_host
 from jaxtiming.gwb.spectra import BANDS, as_spectrum
+from jaxtiming.noise import stack_dm_rows
 from jaxtiming.predict.basis import gwb_basis
 
 __all__ = ["FITTERS", "GWBTruth", "fit_factor", "exact_covariance", "FitPrediction", "predict_fit",
-           "predict_fit_from_pulsar"]
+           "predict_fit_from_pulsar", "pulsar_fit_inputs"]
 
 FITTERS = ("wls", "gls")
 
@@ -64,6 +66,12 @@ class GWBTruth:
                          n_bins=n_bins)
         return cls(F=F, v=v, amplitude=float(amplitude), spectrum=spec, band=tuple(float(b) for b in band),
                    n_bins=int(n_bins), pulsar_term=bool(pulsar_term), t_s=np.asarray(t_s, dtype=np.float64))
+
+    def with_dm_rows(self) -> GWBTruth:
+        """The background on a wideband pulsar's stacked data [time; DM]: the same basis on the
+        TOA rows and zero rows for the DM measurements (the background delays the pulses; it
+        does not change the dispersion measured with them)."""
+        return dataclasses.replace(self, F=np.vstack([self.F, np.zeros_like(self.F)]))
 
 
 def fit_factor(M, noise, *, fitter="wls", gwb: GWBTruth | None = None, host: bool = False):
@@ -159,8 +167,21 @@ def predict_fit_from_pulsar(psr, amplitudes, noise, *, spectrum="powerlaw", band
     spec = as_spectrum(spectrum)
     band = band or spec.band or BANDS["normal"]
     t = np.asarray(psr.data["dt_hi"]) + np.asarray(psr.data["dt_lo"])
-    M = np.asarray(psr.design_matrix())
+    M, noise = pulsar_fit_inputs(psr, noise)
     names = list(psr.fit_names)
-    return [predict_fit(M, noise, GWBTruth.from_times(t, spectrum=spec, amplitude=A, band=band,
-                                                     pulsar_term=pulsar_term),
-                        names=names, fitter=fitter, gls_gwb=gls_gwb) for A in amplitudes]
+
+    def truth(A):
+        g = GWBTruth.from_times(t, spectrum=spec, amplitude=A, band=band, pulsar_term=pulsar_term)
+        return g.with_dm_rows() if psr.is_wideband else g
+
+    return [predict_fit(M, noise, truth(A), names=names, fitter=fitter, gls_gwb=gls_gwb) for A in amplitudes]
+
+
+def pulsar_fit_inputs(psr, noise):
+    """``(M, noise)`` of a pulsar's fit: its design matrix and bound noise model, or for a wideband
+    pulsar the stacked [time; DM] design matrix and :func:`~jaxtiming.noise.stack_dm_rows` of the
+    noise model (the joint fit of :func:`jaxtiming.fit.fit`)."""
+    if not psr.is_wideband:
+        return np.asarray(psr.design_matrix()), noise
+    _, _, M, Md = psr.wideband_blocks()
+    return np.vstack([M, Md]), stack_dm_rows(noise, psr.dm_sigma)
