@@ -54,6 +54,15 @@ def _print_wls(psr, res):
         print(f"{k:10s} {res.value_text(k):>34s} {e:14.4e} {s:14.4e}")
     print(f"pre-fit wrms {res.prefit_wrms_us:.4f} us; post-fit wrms {res.wrms_us:.4f} us; "
           f"reduced chi2 {res.chi2_reduced:.4f} ({res.dof} dof)")
+    _print_dm(psr, res)
+
+
+def _print_dm(psr, res):
+    """A wideband pulsar's DM block (its fit is the joint one: χ² and dof count both blocks)."""
+    if res.dm_postfit_residuals is not None:
+        wrms = f"post-fit DM wrms {res.dm_wrms:.4g} pc cm^-3; " if res.dm_wrms is not None else ""
+        print(f"wideband: {len(psr.toas)} DM measurements fitted jointly with the TOAs; {wrms}"
+              "chi2 and dof count both blocks")
 
 
 def _print_gls(psr, res, a):
@@ -62,6 +71,7 @@ def _print_gls(psr, res, a):
     for k, e in zip(res.names, res.formal_error):
         print(f"{k:10s} {res.value_text(k):>34s} {e:14.4e}")
     print(f"chi2 {res.chi2:.4f} ({res.dof} dof; reduced {res.chi2_reduced:.4f})")
+    _print_dm(psr, res)
     if a.iterations > 1:
         print(f"{res.iterations} Gauss–Newton step(s); "
               f"{'converged' if res.converged else 'NOT converged'} (every step < {res.tol_sigma:g} σ)")

@@ -53,12 +53,19 @@ def run(a):
         out = {"ntoa": rep["ntoa"], "prefit": {"wrms_us": rep["prefit"]["wrms_us"]}}
         if "postfit" in rep:
             out["postfit"] = {k: rep["postfit"][k] for k in ("wrms_us", "chi2_reduced")}
+        if "dm" in rep:
+            out["dm"] = {k: v for k, v in rep["dm"].items() if k != "residuals"}
         print(json.dumps(out, indent=2))
         return
     print(f"PSR {psr.name}: {rep['ntoa']} TOAs; pre-fit wrms {rep['prefit']['wrms_us']:.4f} us")
+    if "dm" in rep:
+        print(f"wideband: {rep['dm']['ndm']} DM measurements; pre-fit DM wrms {rep['dm']['prefit_wrms']:.4g} pc cm^-3")
     if "postfit" in rep:
         pf = rep["postfit"]
-        print(f"post-fit wrms {pf['wrms_us']:.4f} us; reduced chi2 {pf['chi2_reduced']:.4f} ({pf['dof']} dof)")
+        print(f"post-fit wrms {pf['wrms_us']:.4f} us; reduced chi2 {pf['chi2_reduced']:.4f} ({pf['dof']} dof)"
+              + (" of both blocks" if "dm" in rep else ""))
+        if "dm" in rep:
+            print(f"post-fit DM wrms {rep['dm']['postfit_wrms']:.4g} pc cm^-3")
     if a.output:
         print(f"wrote {a.output}")
 

@@ -35,7 +35,9 @@ def residuals_report(psr: Pulsar, *, fit: bool = True, iterations: int = 2) -> d
         ``wrms_us``, ``chi2_reduced``, ``chi2``, ``chi2_linearised``, ``dof``, ``residuals_s``,
         ``fit`` (the FitResult).  Post-fit is the model re-evaluated at the fitted values
         (``FitResult.refit_residuals_s``, the wrms and χ² every command reports), not the
-        linearised r − MΔp.  Residuals are in seconds, weighted mean not removed.
+        linearised r − MΔp.  Residuals are in seconds, weighted mean not removed.  A wideband
+        pulsar's report adds ``dm``: ``prefit_wrms``, ``postfit_wrms`` [pc cm⁻³] of its DM residuals,
+        ``residuals`` (pre-fit, pc cm⁻³) and ``ndm`` (the fit is the joint one of both blocks).
 
     Raises
     ------
@@ -45,11 +47,16 @@ def residuals_report(psr: Pulsar, *, fit: bool = True, iterations: int = 2) -> d
     sigma = np.asarray(psr.toas.error_us) * 1e-6
     r0 = psr.residuals()
     out = {"ntoa": len(r0), "prefit": {"wrms_us": weighted_rms(r0, sigma) * 1e6, "residuals_s": r0}}
+    if psr.is_wideband:
+        d0 = psr.dm_residuals()
+        out["dm"] = {"ndm": len(d0), "residuals": d0, "prefit_wrms": weighted_rms(d0, psr.dm_sigma)}
     if fit:
         res = wls_fit(psr, iterations=iterations)
         out["postfit"] = {"wrms_us": float(res.wrms_us), "chi2_reduced": float(res.chi2_reduced),
                           "chi2": float(res.chi2), "chi2_linearised": float(res.chi2_linearised),
                           "dof": int(res.dof), "residuals_s": np.asarray(res.refit_residuals_s), "fit": res}
+        if psr.is_wideband:
+            out["dm"]["postfit_wrms"] = float(res.dm_wrms)
     return out
 
 

@@ -30,6 +30,7 @@ tokens are separated by C whitespace only, as tempo2 reads them
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import re
@@ -42,7 +43,7 @@ from jaxtiming.errors import ParseError
 from jaxtiming.io.observatory import SiteTable, UnknownSiteError, load_sites
 from jaxtiming.io.par import MJD_LIMIT, check_characters, format_mjd, parse_float, split_mjd, text_lines, tokens
 
-__all__ = ["TimFile", "read_tim", "write_tim", "TIM_COMMANDS", "wideband_dm", "WIDEBAND_FLAGS"]
+__all__ = ["TimFile", "read_tim", "write_tim", "TIM_COMMANDS", "wideband_dm", "WIDEBAND_FLAGS", "with_dm_measurements"]
 
 TIM_COMMANDS = frozenset("FORMAT MODE INCLUDE EFAC EQUAD T2EFAC T2EQUAD GLOBAL_EFAC SIGMA ESET "
                          "EFLOOR EMAX EMIN FMAX FMIN TIME SKIP NOSKIP JUMP END INFO "
@@ -398,6 +399,17 @@ def wideband_dm(tim: TimFile) -> tuple[np.ndarray, np.ndarray] | None:
             raise ParseError(f"-pp_dme {f['pp_dme']} must be > 0 (the DM measurement's uncertainty, pc cm^-3)",
                              **where)
     return dm, err
+
+
+def with_dm_measurements(tim: TimFile, dm) -> TimFile:
+    """A copy of ``tim`` whose wideband DM measurements (``-pp_dm``) are ``dm`` [pc cm⁻³], written
+    with ``repr`` precision (read back exactly); the uncertainties ``-pp_dme`` and every other flag
+    are kept.  What ``fake`` and ``inject --array`` write for a wideband pulsar."""
+    dm = np.asarray(dm, dtype=np.float64)
+    if dm.shape != (len(tim),) or not np.all(np.isfinite(dm)):
+        raise ValueError(f"{tim.path}: {dm.shape} DM values for {len(tim)} TOAs, or not finite")
+    flags = tuple({**f, "pp_dm": repr(float(x))} for f, x in zip(tim.flags, dm))
+    return dataclasses.replace(tim, flags=flags)
 
 
 def write_tim(timfile: TimFile, path, mjd_int=None, mjd_frac=None, error_us=None) -> None:

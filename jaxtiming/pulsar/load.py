@@ -109,7 +109,8 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
         Keep only TOAs with lo ≤ MJD ≤ hi.
     noise : bool
         Apply the par file's white-noise terms to the TOA uncertainties (:func:`apply_par_white_noise`);
-        the tim file's own EFAC/EQUAD/T2EFAC/T2EQUAD commands are always applied.
+        the tim file's own EFAC/EQUAD/T2EFAC/T2EQUAD commands are always applied, and so are a
+        wideband par file's DMEFAC/DMEQUAD to the DM measurements (no other source carries them).
     dm_series : {"taylor", "tempo2"}, optional
         Meaning of DM1, DM2, …; default :func:`dm_series_of` (Tempo2's power series for Tempo2
         par files, PINT's Taylor series otherwise).
@@ -137,7 +138,7 @@ def load_pulsar(par, tim, *, clock_dir=None, ephem: str | None = None, fit=None,
     tim_noised = tim                       # psr.tim keeps the tim file's σ; psr.toas the par's
     if noise and par.noise:
         tim_noised, noise_report = apply_par_white_noise(par, tim)
-    wb = wideband_inputs(par, tim, noise=noise)          # its bad input is an error before barycentring
+    wb = wideband_inputs(par, tim)          # its bad input is an error before barycentring
     clock = par.clock or "TT(TAI)"
     ephem_used = _resolve_ephem(par, ephem)
     toas = toas_from_tim(tim_noised, ephem=ephem_used["used"], clock=clock, clock_dir=clock_dir)

@@ -27,12 +27,14 @@ def _line(par, key):
     return next((ln.lineno for ln in par.lines if ln.key.upper() == key), None)
 
 
-def wideband_inputs(par, tim, *, noise: bool = True) -> dict | None:
+def wideband_inputs(par, tim) -> dict | None:
     """The wideband inputs of a par/tim pair, or None for a narrowband fit.
 
     Returns ``{"dm": (N,), "dm_error": (N,) the tim's -pp_dme, "dm_sigma": (N,) after
-    DMEQUAD/DMEFAC (``noise=False``: unscaled), "dmjumps": {DMJUMPn: mask}, "report": ...}`` when
-    the par file says ``DMDATA 1``.
+    DMEQUAD/DMEFAC, "dmjumps": {DMJUMPn: mask}, "report": ...}`` when the par file says
+    ``DMDATA 1``.  The DM scaling is always the par file's: no noise file or dictionary carries
+    DMEFAC/DMEQUAD (``load_pulsar(noise=False)``, for a TOA noise model read elsewhere, leaves
+    them in).
 
     Raises a one-line :class:`~jaxtiming.errors.ParseError` naming file and line for ``DMDATA 1``
     with a tim file that has no ``-pp_dm``, a wideband tim where some TOA lacks ``-pp_dm`` or
@@ -61,5 +63,5 @@ def wideband_inputs(par, tim, *, noise: bool = True) -> dict | None:
             raise ParseError(f"{j.name} ({' '.join(j.selector)}) selects no TOA of {tim.path}", file=par.path,
                              line=j.lineno)
         masks[j.name] = m
-    sigma, report = apply_dm_white_noise(par, tim, err) if noise else (err.copy(), {})
+    sigma, report = apply_dm_white_noise(par, tim, err)
     return {"dm": dm, "dm_error": err, "dm_sigma": sigma, "dmjumps": masks, "report": report}

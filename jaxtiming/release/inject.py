@@ -11,7 +11,9 @@ EFAC/EQUAD, ECORR, red and DM as the noise model has them; pulsar p's draws use
 ``fold_in(key(seed), crc32(name) & 0x7fffffff)`` and realisation r ``fold_in(·, r)``, so a
 pulsar's noise does not depend on which other pulsars are simulated).  The TOAs are later by the
 sum (:func:`jaxtiming.montecarlo.shifted_tim`); uncertainties, flags, frequencies and sites are
-the tim file's, raw: the noise model's EFAC/EQUAD live in the dictionary, not in the σ.
+the tim file's, raw: the noise model's EFAC/EQUAD live in the dictionary, not in the σ.  A
+wideband pulsar's DM measurements (``-pp_dm``) get, with the noise, their own white draw at the
+DMEFAC/DMEQUAD-scaled σ (:func:`_dm_measurement_noise`); the background does not move them.
 
 Layout of ``OUT``::
 
@@ -44,7 +46,7 @@ from jaxtiming.gwb.spectra import as_spectrum, gw_entries
 from jaxtiming.io.noise_dict import noise_dictionary, noise_json_text
 from jaxtiming.io.output import atomic_write, atomic_write_text, check_output_dir, on_disk_full, output_lock
 from jaxtiming.io.results import file_sha256, versions
-from jaxtiming.io.tim import write_tim
+from jaxtiming.io.tim import with_dm_measurements, write_tim
 from jaxtiming.montecarlo import DEFAULT_DISTANCE_KPC, SweepConfig, inject_array_residuals, shifted_tim
 from jaxtiming.noise import DEFAULT_NMODES, inject_noise, noise_from_nanograv, noise_from_par
 from jaxtiming.release.load import load_array
@@ -79,6 +81,17 @@ def noise_key(seed: int, name: str):
     """The JAX key of pulsar ``name``'s noise draws (realisation r: ``fold_in(key, r)``)."""
 
     return jax.random.fold_in(jax.random.key(int(seed)), zlib.crc32(name.encode()) & 0x7FFFFFFF)
+
+
+def _dm_measurement_noise(cfg, psr, realisations) -> np.ndarray:
+    """(R, N) draws [pc cm⁻³] of a wideband pulsar's DM-measurement noise, N(0, σ_DM²) with σ_DM
+    its DMEFAC/DMEQUAD-scaled uncertainties: added to the tim file's ``-pp_dm`` of every realisation
+    (the background itself does not change a measured DM).  Key: :func:`noise_key` of the name
+    ``"PSR:dm"`` (its own stream, independent of the TOA noise), realisation r ``fold_in(·, r)``."""
+    key = noise_key(cfg.seed, f"{psr.name}:dm")
+    z = jax.vmap(lambda r: jax.random.normal(jax.random.fold_in(key, r), (len(psr.toas),), dtype=np.float64))(
+        np.arange(realisations))
+    return np.asarray(z) * np.asarray(psr.dm_sigma)[None, :]
 
 
 def _spec_of(member, nmodes):
@@ -135,7 +148,7 @@ def _run(cfg, sweep_cfg, spec, amplitude, out, log):
         log(f"warning: {', '.join(info['default_distance'])}: no positive PX; the pulsar term is drawn at "
             f"{DEFAULT_DISTANCE_KPC:g} kpc")
     R = sweep_cfg.realisations
-    noise_dict, per_pulsar = {}, {}
+    noise_dict, per_pulsar, dm_noise = {}, {}, {}
     totals = []
     for i, m in enumerate(members):
         name = m.name
@@ -151,6 +164,7 @@ def _run(cfg, sweep_cfg, spec, amplitude, out, log):
         if not np.all(np.isfinite(tot)):
             raise JaxtimingError(f"{name}: the injected residuals are not finite")
         totals.append(tot)
+        dm_noise[name] = _dm_measurement_noise(cfg, m.psr, R) if cfg.noise and m.psr.is_wideband else None
         per_pulsar[name] = {
             "par": str(m.par_path), "par_sha256": file_sha256(m.par_path),
             "tim": str(m.tim_path), "tim_sha256": file_sha256(m.tim_path),
@@ -165,6 +179,8 @@ def _run(cfg, sweep_cfg, spec, amplitude, out, log):
             "noise_rms_ns": [_rms_ns(x) for x in nz],
             **{f"{c}_rms_ns": [_rms_ns(x) for x in v] for c, v in comps.items()},
             "total_rms_ns": [_rms_ns(x) for x in tot],
+            **({"dm_measurement_noise_rms": [float(np.sqrt(np.mean(x**2))) for x in dm_noise[name]]}
+               if dm_noise[name] is not None else {}),
         }
     gwd = gw_entries(spec, amplitude)
     noise_dict.update(gwd)
@@ -175,6 +191,8 @@ def _run(cfg, sweep_cfg, spec, amplitude, out, log):
             src = m.par_path
             atomic_write(d / f"{m.name}.par", lambda tmp: shutil.copyfile(src, tmp))
             shifted = shifted_tim(m.psr.tim, tot[r])
+            if dm_noise[m.name] is not None:       # the background leaves the DM measurements alone
+                shifted = with_dm_measurements(shifted, np.asarray(m.psr.data["dm_data"]) + dm_noise[m.name][r])
             atomic_write(d / f"{m.name}.tim", lambda tmp: write_tim(shifted, os.fspath(tmp)))
         log(f"wrote {d} ({len(members)} pulsars)")
     atomic_write_text(out / "noise.json", noise_json_text(noise_dict))

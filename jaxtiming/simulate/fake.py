@@ -17,7 +17,7 @@ import numpy as np
 
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.io.observatory import get_site
-from jaxtiming.io.tim import TimFile
+from jaxtiming.io.tim import TimFile, with_dm_measurements
 from jaxtiming.noise import draw_noise, noise_from_par, noise_model_for
 from jaxtiming.pulsar import load_pulsar
 from jaxtiming.toas.mjd import normalise_mjd
@@ -67,7 +67,9 @@ def fake_toas(par, tim, *, noise: bool = True, seed: int | None = 0, clock_dir=N
     shifts the arrival times by −r; since the residual depends on the arrival time only through
     slowly varying delays (dr/dt ~ v/c ~ 1e-4), each iteration shrinks the error by ~1e-4.
     Phase zero is the PEPOCH (emission time = PEPOCH has phase 0); JUMPs are applied as in the
-    model, so jumped groups carry their offsets.
+    model, so jumped groups carry their offsets.  A wideband par file (``DMDATA 1``) and tim get
+    ``-pp_dm`` = the model's DM at each TOA (DMJUMPs included), plus, with ``noise``, a white draw
+    at the DMEFAC/DMEQUAD-scaled ``-pp_dme`` (PINT's ``make_fake_toas`` for wideband TOAs).
     """
     mi, mf = np.asarray(tim.mjd_int), np.asarray(tim.mjd_frac)
     worst = np.inf
@@ -83,6 +85,9 @@ def fake_toas(par, tim, *, noise: bool = True, seed: int | None = 0, clock_dir=N
         mi, mf = normalise_mjd(mi, mf - r / 86400.0)
     if worst > 1e-9:
         raise JaxtimingError(f"fake TOAs did not converge: largest residual {worst:.2e} s after {n_iter} iterations")
+    dm = None
+    if psr.is_wideband:         # the model's DM at the TOAs: what a noise-free DM measurement reads
+        dm = np.asarray(psr.data["dm_data"]) - psr.dm_residuals()
     if noise:
         # white noise at the σ of the par file's noise model (T2EFAC/T2EQUAD/TNEF/TNEQ applied
         # by load_pulsar to psr.toas), as PINT's make_fake_toas(add_noise=True) does; the tim
@@ -92,7 +97,10 @@ def fake_toas(par, tim, *, noise: bool = True, seed: int | None = 0, clock_dir=N
         mi, mf = normalise_mjd(mi, mf + rng.normal(size=len(mi)) * sigma_us * 1e-6 / 86400.0)
         if correlated:
             mi, mf = normalise_mjd(mi, mf + correlated_noise(par, psr, seed) / 86400.0)
-    return replace(tim, mjd_int=mi, mjd_frac=mf), worst
+        if dm is not None:      # the DM measurements' white noise at their DMEFAC/DMEQUAD-scaled σ
+            dm = dm + rng.normal(size=len(dm)) * np.asarray(psr.dm_sigma)
+    out = replace(tim, mjd_int=mi, mjd_frac=mf)
+    return (out if dm is None else with_dm_measurements(out, dm)), worst
 
 
 def correlated_noise(par, psr, seed) -> np.ndarray:

@@ -143,3 +143,58 @@ def test_dmjump_round_trips_through_write_par(files, tmp_path):
     back = read_par(tmp_path / "w.par")
     assert back.params["DMJUMP1"] == 0.00123 and back.dmjumps[0].selector == ("-fe", "A")
     assert [(t.kind, t.value, t.x) for t in back.dm_noise] == [(t.kind, t.value, t.x) for t in pf.dm_noise]
+
+
+def test_fake_wideband_toas_read_back_as_the_model(files, tmp_path):
+    """``fake_toas`` of a wideband par: noise-free TOAs and DMs sit on the model (time residuals
+    below its 1e-10 s convergence bound, DM residuals at round-off); with noise, the DM residuals
+    are white at the scaled σ (χ²/N within 5 standard errors √(2/N) of 1)."""
+    from jaxtiming.io.tim import read_tim, write_tim
+    from jaxtiming.pulsar import load_pulsar
+    from jaxtiming.simulate.fake import fake_toas
+
+    par, tim = files(tim=_tim(n=200))
+    for noise in (False, True):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            new, _ = fake_toas(par, read_tim(tim), noise=noise, seed=3)
+            write_tim(new, str(tmp_path / "f.tim"))
+            psr = load_pulsar(par, tmp_path / "f.tim")
+        d = psr.dm_residuals()
+        if not noise:
+            assert np.max(np.abs(psr.residuals())) < 1e-9 and np.max(np.abs(d)) < 1e-12
+        else:
+            chi2 = float(np.sum((d / psr.dm_sigma) ** 2))
+            assert abs(chi2 / len(d) - 1) < 5 * np.sqrt(2 / len(d)), chi2 / len(d)
+
+
+def test_inject_array_draws_the_dm_measurement_noise_and_leaves_the_background_out_of_it(tmp_path):
+    """``inject --array`` on a wideband release: the written ``-pp_dm`` differ from the release's by
+    a white draw at the scaled σ (χ²/N within 5 standard errors of 1), the same DMs are written
+    without noise (the background does not move them), and the TOAs move in both cases."""
+    from jaxtiming.io.tim import read_tim, wideband_dm
+    from jaxtiming.pulsar import load_pulsar
+    from jaxtiming.release import InjectArrayConfig, inject_release
+
+    rel = tmp_path / "rel"
+    rel.mkdir()
+    (rel / "J0000+0000.par").write_text(PAR + "PX 1.0\n")
+    # an enterprise noise dictionary names backends by -f
+    (rel / "J0000+0000.tim").write_text(_tim(n=200).replace("-fe A", "-fe A -f A_X").replace("-fe B", "-fe B -f B_X"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        psr = load_pulsar(rel / "J0000+0000.par", rel / "J0000+0000.tim")
+        dm0, _ = wideband_dm(psr.tim)
+        for noise in (True, False):
+            out = tmp_path / f"out_{noise}"
+            inject_release(InjectArrayConfig(array=str(rel), realisations=2, amplitude=1e-14, noise=noise,
+                                             sources=50), out, log=lambda *a: None)
+            for r in range(2):
+                tim = read_tim(out / f"real_{r:04d}" / "J0000+0000.tim")
+                dm, _ = wideband_dm(tim)
+                assert np.any(tim.mjd_frac != psr.tim.mjd_frac)
+                if noise:
+                    chi2 = float(np.sum(((dm - dm0) / psr.dm_sigma) ** 2))
+                    assert abs(chi2 / len(dm) - 1) < 5 * np.sqrt(2 / len(dm)), chi2 / len(dm)
+                else:
+                    assert np.array_equal(dm, dm0)
