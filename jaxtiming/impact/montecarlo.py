@@ -22,6 +22,7 @@ import numpy as np
 from jaxtiming.constants import KPC_M
 from jaxtiming.impact.predict import FITS, is_summarised
 from jaxtiming.montecarlo import DEFAULT_DISTANCE_KPC, SweepConfig, build_array_kernel, sweep_array
+from jaxtiming.noise import stack_dm_rows
 from jaxtiming.predict import exact_covariance
 
 __all__ = ["check_rows", "monte_carlo_check", "spread_and_error", "correlation_error"]
@@ -65,8 +66,11 @@ def monte_carlo_check(members, impacts, *, spectrum, amplitudes, band, realisati
         js = check_rows(imp)
         P = np.vstack([imp.maps[f][js] for f in FITS])
         rows[imp.name] = [(f, j) for f in FITS for j in js]
-        maps.append({"names": tuple(f"{imp.names[j]}:{f}" for f, j in rows[imp.name]), "P": P,
-                     "noise_cov": exact_covariance(P, m.noise, None, host=True),
+        # a wideband pulsar's maps act on [time; DM]: the background enters through the TOA
+        # columns, the noise through both (its DM measurements' white noise included)
+        nm = stack_dm_rows(m.noise, m.psr.dm_sigma) if m.psr.is_wideband else m.noise
+        maps.append({"names": tuple(f"{imp.names[j]}:{f}" for f, j in rows[imp.name]), "P": P[:, :len(m.psr.toas)],
+                     "noise_cov": exact_covariance(P, nm, None, host=True),
                      "formal_error": np.concatenate([imp.formal_error[f][js] for f in FITS]),
                      "distance_m": KPC_M * _distance_kpc(m.psr)})
     cfg = SweepConfig(amplitudes=tuple(float(a) for a in amplitudes), realisations=int(realisations),

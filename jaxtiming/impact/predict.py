@@ -45,7 +45,7 @@ import numpy as np
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.gwb.orf import hd, unit_vector
 from jaxtiming.gwb.spectra import as_spectrum
-from jaxtiming.predict import GWBTruth, exact_covariance, fit_factor, gwb_basis_interpolated
+from jaxtiming.predict import GWBTruth, exact_covariance, fit_factor, gwb_basis_interpolated, pulsar_fit_inputs
 from jaxtiming.pulsar import ecliptic_to_equatorial
 from jaxtiming.release import ECLIPTIC_NAMES
 
@@ -200,7 +200,10 @@ def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pul
         t = (np.asarray(member.t_mjd, dtype=np.float64) - origin_mjd) * 86400.0
     else:
         psr = member.psr
-        M = np.asarray(psr.design_matrix(shared=True), dtype=np.float64)
+        if psr.is_wideband:     # the joint fit of both blocks (jaxtiming.fit.fit): stacked rows
+            M, nm = pulsar_fit_inputs(psr, nm)
+        else:
+            M = np.asarray(psr.design_matrix(shared=True), dtype=np.float64)
         names = tuple(psr.fit_names)
         t = ((np.asarray(psr.toas.tdb_int, dtype=np.float64) - math.floor(origin_mjd)) * 86400.0
              + (np.asarray(psr.toas.tdb_frac) - (origin_mjd - math.floor(origin_mjd))) * 86400.0)
@@ -211,6 +214,9 @@ def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pul
     B, lam = basis.low_rank()
     gw = GWBTruth(F=B, v=lam, amplitude=float(amplitude), spectrum=as_spectrum(spectrum),
                   band=tuple(float(b) for b in band), n_bins=int(n_bins), pulsar_term=bool(pulsar_term), t_s=t)
+    n = len(t)
+    if M.shape[0] != n:         # wideband: the background is on the TOA rows only
+        gw = gw.with_dm_rows()
     sec["basis"] = time.perf_counter() - t0
     rep, A = _frame_transform(member, list(names))
     formal, ncov, G, maps = {}, {}, {}, {}
@@ -222,7 +228,7 @@ def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pul
         cov = A @ fac.cov @ A.T
         formal[fit] = np.sqrt(np.diag(cov))
         ncov[fit] = exact_covariance(P, nm, None, host=True)
-        G[fit] = basis.project(P)
+        G[fit] = basis.project(P[:, :n])
         if keep_maps:
             maps[fit] = P
         sec[fit] = time.perf_counter() - t0

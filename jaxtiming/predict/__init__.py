@@ -33,6 +33,7 @@ from jaxtiming.predict.general import (
     fit_factor,
     predict_fit,
     predict_fit_from_pulsar,
+    pulsar_fit_inputs,
 )
 from jaxtiming.predict.limits import (
     delta_exceedance_probability,
@@ -43,7 +44,8 @@ from jaxtiming.predict.limits import (
 from jaxtiming.predict.transfer import plot_transfer_functions, transfer_functions
 from jaxtiming.predict.wls import predict, predict_from_pulsar
 
-__all__ = ["predict", "predict_from_pulsar", "predict_fit", "predict_fit_from_pulsar", "fit_factor",
+__all__ = ["predict", "predict_from_pulsar", "predict_fit", "predict_fit_from_pulsar", "pulsar_fit_inputs",
+           "fit_factor",
            "exact_covariance", "GWBTruth",
            "FitPrediction", "gwb_basis", "gwb_basis_interpolated", "InterpolatedBasis", "INTERP_NODES",
            "INTERP_TOL", "INTERP_CHECK_TOAS", "LOW_RANK_RTOL", "delta_probability", "upper_limit",
