@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxtiming.errors import FitError, JaxtimingError, NoiseError
-from jaxtiming.fit.gls import gls_apply, gls_factor, gls_formal_errors
+from jaxtiming.fit.gls import gls_apply, gls_cinv, gls_factor, gls_formal_errors
 from jaxtiming.fit.result import FitResult, weighted_rms
 from jaxtiming.fit.wls import degeneracy_from_svd, wls_solve_host
 from jaxtiming.io.par import EPOCH_KEYS
@@ -247,7 +247,8 @@ def _wideband(psr) -> bool:
 
 
 def _dm_block(psr, r0, post, refit, sigma) -> dict:
-    """The DM-block fields of a wideband :class:`FitResult` (stacked arrays: time rows, then DM rows)."""
+    """The DM-block fields of a wideband :class:`FitResult` (stacked arrays: time rows, then DM rows;
+    ``sigma`` the stacked white σ)."""
     if not _wideband(psr):
         return {}
     n = len(psr.toas)
@@ -433,9 +434,35 @@ def gls_fit(psr, noise, *, fit=None, maxiter: int = 1, tol_sigma: float = GLS_TO
     f0_lo = _carry_f0(psr, names, p, total).data.get("f0_lo", 0.0) if "F0" in names else 0.0
     post = np.asarray(post)
     ntoa = len(psr.toas)
+    refit, chi2_refit = _gls_refit(psr, names, p, total, fac)
+    sig = np.asarray(noise.sigma_s())
+    r0 = np.asarray(psr.residuals())
+    extra = {} if refit is None else {
+        "refit_residuals_s": refit[:ntoa], "wrms_us": weighted_rms(refit[:ntoa], sig) * 1e6,
+        "prefit_residuals_s": r0, "prefit_wrms_us": weighted_rms(r0, sig) * 1e6}
     return FitResult(fitter="gls", names=names, values={k: p[k] for k in names},
-                     offsets=total, formal_error=err, chi2=float(chi2), dof=len(post) - len(names),
+                     offsets=total, formal_error=err, chi2=float(chi2) if refit is None else chi2_refit,
+                     chi2_linearised=float(chi2), dof=len(post) - len(names),
                      postfit_residuals_s=post[:ntoa], factor=fac, iterations=n, converged=converged,
                      noise=getattr(noise, "source", ""), tol_sigma=tol_sigma,
-                     remainders=_remainders(psr, names, f0_lo),
-                     **_dm_block(psr, None, post, None, None))
+                     remainders=_remainders(psr, names, f0_lo), **extra,
+                     **_dm_block(psr, None, post, refit, None if refit is None else
+                                 np.concatenate([sig, np.asarray(psr.dm_sigma)]) if _wideband(psr) else sig))
+
+
+def _gls_refit(psr, names, p, total, fac):
+    """The model re-evaluated at the fitted values (stacked [time; DM] for a wideband pulsar) and
+    its χ² = rᵀC⁻¹r, with the Offset's direction projected out in the C⁻¹ metric when it is fitted
+    (the residuals wrap each TOA to its nearest pulse before the Offset, as in :func:`_refit_chi2`);
+    ``(None, nan)`` for objects that cannot be re-evaluated (test doubles without a model)."""
+    if not hasattr(psr, "data"):
+        return None, float("nan")
+    cur = _carry_f0(psr, names, p, total)
+    r = np.asarray(cur.residuals(p))
+    if _wideband(psr):
+        r = np.concatenate([r, np.asarray(cur.dm_residuals(p))])
+    if "Offset" in names:
+        u = np.asarray(fac.M)[:, names.index("Offset")]
+        cu = np.asarray(gls_cinv(fac, u))
+        r = r - u * (float(cu @ r) / float(cu @ u))
+    return r, float(r @ np.asarray(gls_cinv(fac, r)))

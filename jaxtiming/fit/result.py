@@ -34,10 +34,11 @@ class FitResult:
     names : the fitted columns (``Offset`` first)
     values : {name: fitted value}; offsets : Δp (fitted − starting values), exact sums of the steps
     formal_error : 1-σ errors of the last linearised step, unscaled
-    chi2, dof : χ² and its degrees of freedom.  WLS: χ² of the model re-evaluated at the
-        fitted values (``refit_residuals_s``), the number every command reports; GLS: of the
-        last linearised step
-    chi2_linearised : χ² of the last linearised step, r − MΔp (WLS; equal to ``chi2`` for GLS)
+    chi2, dof : χ² and its degrees of freedom: of the model re-evaluated at the fitted values
+        (``refit_residuals_s``; GLS: rᵀC⁻¹r with the noise model's covariance), the number every
+        command reports
+    chi2_linearised : χ² of the last linearised step, r − MΔp (what PINT's ``fit_toas`` returns;
+        equal to ``chi2`` unless the step is nonlinear)
     postfit_residuals_s : r − M Δp of the last step [s]
     prefit_residuals_s : the residuals at the starting values [s] (WLS)
     refit_residuals_s : the model re-evaluated at the fitted values [s] (WLS: what PINT's

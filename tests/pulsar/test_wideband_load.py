@@ -97,7 +97,10 @@ def test_wls_of_both_blocks_equals_gls_with_white_noise(files):
     assert w.dof == g.dof == 2 * len(psr.toas) - len(w.names)
     assert np.allclose(w.offsets / w.formal_error, g.offsets / g.formal_error, rtol=0, atol=1e-6)
     assert np.allclose(w.formal_error, g.formal_error, rtol=1e-9)
-    assert abs(w.chi2_linearised / g.chi2 - 1) < 1e-9
+    assert abs(w.chi2_linearised / g.chi2_linearised - 1) < 1e-9
+    # re-evaluated: the same χ² of both blocks, up to F0's sub-ulp part, which the GLS carries and the
+    # WLS rounds (1.5e-8 relative on these unfitted synthetic TOAs, residuals of ~1e-3 s)
+    assert abs(w.chi2 / g.chi2 - 1) < 1e-6
     assert w.dm_wrms is not None and len(w.dm_postfit_residuals) == len(psr.toas)
 
 

@@ -108,11 +108,11 @@ def test_joint_fit_step_matches_pint_widebandtoafitter(name, ng12):
     err = np.array([res.formal_error[idx[k]] for k in names])
     dsig = np.abs(dp - ref["dp"]) / ref["err"]
     derr = np.abs(err / ref["err"] - 1)
-    dchi = abs(res.chi2 / float(ref["chi2"]) - 1)
+    dchi = abs(res.chi2_linearised / float(ref["chi2"]) - 1)        # fit_toas returns the linearised χ²
     worst = names[int(np.argmax(dsig))]
     print(f"\n{name} ({ref['binary']}, red noise {bool(ref['red_noise'])}): {len(names)} parameters; "
           f"max |Δp − PINT|/σ {dsig.max():.2g} ({worst}), max |σ/σ_PINT − 1| {derr.max():.2g} "
-          f"({names[int(np.argmax(derr))]}), χ² {res.chi2:.4f} vs {float(ref['chi2']):.4f} ({dchi:.2g})")
+          f"({names[int(np.argmax(derr))]}), χ² {res.chi2_linearised:.4f} vs {float(ref['chi2']):.4f} ({dchi:.2g})")
     assert res.dof == 2 * len(psr.toas) - len(res.names)
     assert dsig.max() <= TOL_DP_SIGMA, (worst, dsig.max())
     assert derr.max() <= TOL_ERR
