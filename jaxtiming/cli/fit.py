@@ -25,6 +25,9 @@ def add_parser(sub):
                    help="wls: white noise only; gls: with the noise model's ECORR, red and DM noise")
     add_noise(p, "noise model of --fitter gls (wls: 'par' only, the par file's white noise)")
     add_nmodes(p)
+    p.add_argument("--downhill", action="store_true",
+                   help="wls: halve a step that raises chi2 or leaves the model's domain (PINT's DownhillWLSFitter), "
+                        "and say so")
     p.add_argument("--json", action="store_true")
     add_clock(p)
     p.set_defaults(func=run)
@@ -37,8 +40,10 @@ def run(a):
                              "white noise)")
     psr, _ = load_target(a.pulsar, a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=fit_list(a.fit))
     gls = a.fitter == "gls"
+    if gls and a.downhill:
+        raise JaxtimingError("--downhill applies to --fitter wls (PINT's DownhillWLSFitter rule)")
     res = fit(psr, fitter=a.fitter, noise=(a.noise or "par") if gls else None, nmodes=a.nmodes,
-              iterations=a.iterations)
+              iterations=a.iterations, **({"downhill": True} if a.downhill else {}))
     if a.json:
         print(json.dumps(res.to_dict(), indent=2))
     elif gls:

@@ -28,6 +28,9 @@ def add_parser(sub):
     add_par_suffix(p)
     p.add_argument("--fit", action="store_true", help="fit the par file's fitted parameters and JUMPs")
     p.add_argument("--iterations", type=count, default=2, help="Gauss–Newton iterations of the fit")
+    p.add_argument("--downhill", action="store_true",
+                   help="with --fit: halve a step that raises chi2 or leaves the model's domain (PINT's "
+                        "DownhillWLSFitter), and say so")
     p.add_argument("--no-noise", action="store_true",
                    help="ignore the par file's T2EFAC/T2EQUAD/TNEF/TNEQ (tim-file errors only)")
     p.add_argument("-o", "--output", help="residual plot (PNG/PDF): against MJD and orbital phase")
@@ -46,7 +49,9 @@ def run(a):
         if v is not None:
             raise JaxtimingError(f"{opt} applies to --array only")
     psr, _ = load_target(a.pulsar, a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, noise=not a.no_noise)
-    rep = residuals_report(psr, fit=a.fit, iterations=a.iterations)
+    if a.downhill and not a.fit:
+        raise JaxtimingError("--downhill needs --fit")
+    rep = residuals_report(psr, fit=a.fit, iterations=a.iterations, downhill=a.downhill)
     if a.output:
         plot_residuals(psr, rep, a.output)
     if a.json:

@@ -25,7 +25,7 @@ from jaxtiming.pulsar import Pulsar
 __all__ = ["residuals_report", "contributions", "orbital_phase", "plot_residuals"]
 
 
-def residuals_report(psr: Pulsar, *, fit: bool = True, iterations: int = 2) -> dict:
+def residuals_report(psr: Pulsar, *, fit: bool = True, iterations: int = 2, downhill: bool = False) -> dict:
     """Pre-fit (and with ``fit``, post-fit) residuals of a pulsar.
 
     Returns
@@ -42,7 +42,8 @@ def residuals_report(psr: Pulsar, *, fit: bool = True, iterations: int = 2) -> d
     Raises
     ------
     FitError
-        When the fit leaves the model's domain or its solve fails (:func:`jaxtiming.fit.wls_fit`).
+        When the fit leaves the model's domain or its solve fails (:func:`jaxtiming.fit.wls_fit`);
+        ``downhill=True`` halves such steps instead (PINT's ``DownhillWLSFitter`` rule, warned).
     """
     sigma = np.asarray(psr.toas.error_us) * 1e-6
     r0 = psr.residuals()
@@ -51,7 +52,7 @@ def residuals_report(psr: Pulsar, *, fit: bool = True, iterations: int = 2) -> d
         d0 = psr.dm_residuals()
         out["dm"] = {"ndm": len(d0), "residuals": d0, "prefit_wrms": weighted_rms(d0, psr.dm_sigma)}
     if fit:
-        res = wls_fit(psr, iterations=iterations)
+        res = wls_fit(psr, iterations=iterations, downhill=downhill)
         out["postfit"] = {"wrms_us": float(res.wrms_us), "chi2_reduced": float(res.chi2_reduced),
                           "chi2": float(res.chi2), "chi2_linearised": float(res.chi2_linearised),
                           "dof": int(res.dof), "residuals_s": np.asarray(res.refit_residuals_s), "fit": res}

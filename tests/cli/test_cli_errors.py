@@ -58,6 +58,8 @@ CASES = [
     ("fit --par {par} --tim {tim} --fitter xyz", "--fitter"),
     ("fit --par {par} --tim {tim} --noise {out}/n.txt", "--fitter gls"),
     ("residuals --par {par} --tim {tim} --iterations -3", "--iterations"),
+    ("residuals --par {par} --tim {tim} --downhill", "--downhill needs --fit"),
+    ("fit --par {par} --tim {tim} --fitter gls --downhill", "--downhill applies to --fitter wls"),
     ("nosuchcommand", "invalid choice"),
 ]
 
