@@ -38,10 +38,10 @@ def run(a):
     if a.fitter != "gls" and a.noise not in (None, "par"):
         raise JaxtimingError("--noise white|FILE needs --fitter gls (the WLS fit weights by the par file's "
                              "white noise)")
-    psr, _ = load_target(a.pulsar, a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=fit_list(a.fit))
     gls = a.fitter == "gls"
     if gls and a.downhill:
         raise JaxtimingError("--downhill applies to --fitter wls (PINT's DownhillWLSFitter rule)")
+    psr, _ = load_target(a.pulsar, a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, fit=fit_list(a.fit))
     res = fit(psr, fitter=a.fitter, noise=(a.noise or "par") if gls else None, nmodes=a.nmodes,
               iterations=a.iterations, **({"downhill": True} if a.downhill else {}))
     if a.json:

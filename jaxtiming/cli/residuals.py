@@ -48,9 +48,9 @@ def run(a):
     for opt, v in (("--noise DIR", a.noise), ("--par-suffix", a.par_suffix)):
         if v is not None:
             raise JaxtimingError(f"{opt} applies to --array only")
-    psr, _ = load_target(a.pulsar, a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, noise=not a.no_noise)
     if a.downhill and not a.fit:
         raise JaxtimingError("--downhill needs --fit")
+    psr, _ = load_target(a.pulsar, a.par, a.tim, clock_dir=a.clock_dir, ephem=a.ephem, noise=not a.no_noise)
     rep = residuals_report(psr, fit=a.fit, iterations=a.iterations, downhill=a.downhill)
     if a.output:
         plot_residuals(psr, rep, a.output)
