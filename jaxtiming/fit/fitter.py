@@ -71,13 +71,14 @@ def check_domain(name, params, names, iteration, residuals=None) -> None:
     if bad is not None:
         key, v, rule = bad
         raise FitError(f"{name}: fit iteration {iteration} left the timing model's domain: {key} = {v:.6g} "
-                       f"(needs {rule}); fit fewer parameters, start nearer the solution, or fit(..., downhill=True)")
+                       f"(needs {rule}); fit fewer parameters, start nearer the solution, or fit(..., downhill=True) "
+                       "(--downhill)")
     if residuals is not None:
         nonfinite = int(np.count_nonzero(~np.isfinite(np.asarray(residuals))))
         if nonfinite:
             raise FitError(f"{name}: fit iteration {iteration}: the model at the fitted values is not finite at "
                            f"{nonfinite} of {np.size(residuals)} TOAs; fit fewer parameters, start nearer the "
-                           "solution, or fit(..., downhill=True)")
+                           "solution, or fit(..., downhill=True) (--downhill)")
 
 
 def fit(psr, *, fitter: str = "wls", noise=None, fit=None, iterations: int = 1,
