@@ -13,9 +13,9 @@ shared tempo2 chain, the model in equatorial coordinates); this file never runs 
   PINT's formal error, every formal error within ``TOL_ERR`` = 1 %, χ² within ``TOL_CHI2`` = 0.1 %
   (the issue's acceptance levels, those of the narrowband GLS comparison in ``tests/fit/test_gls.py``).
 
-The default run checks an ELL1 binary with red noise (B1855+09) and a DD binary (J1640+2224);
-the others stored (J0030+0451 isolated with red noise, J1909-3744 ELL1 with red noise,
-B1953+29 DD) run under ``JAXTIMING_SLOW=1``.
+The default run checks the DM residuals of an ELL1 binary with red noise (B1855+09) and a DD binary
+(J1640+2224) and the joint fit of the first; the rest (the other fits, J0030+0451 isolated with red
+noise, J1909-3744 ELL1 with red noise, B1953+29 DD) run under ``JAXTIMING_SLOW=1``.
 """
 
 from __future__ import annotations
@@ -33,7 +33,9 @@ from conftest import DATA, ROOT, TEST_DATA
 
 REF = TEST_DATA / "pint_wideband"
 NAMES = sorted(p.stem for p in REF.glob("*.npz"))
+#: the default run: DM residuals of an ELL1 (with red noise) and a DD binary, the joint fit of the first
 DEFAULT = ("B1855+09", "J1640+2224")
+DEFAULT_FIT = ("B1855+09",)
 DM_TOL = 1e-6
 SIGMA_RTOL = 1e-12
 TOL_DP_SIGMA = 0.01
@@ -46,8 +48,8 @@ sys.path.insert(0, str(ROOT / "tools"))
 from make_pint_ng12_reference import clock_dir, data_set_files  # noqa: E402
 
 
-def _cases():
-    return [n if n in DEFAULT else pytest.param(n, marks=pytest.mark.slow) for n in NAMES]
+def _cases(default=DEFAULT):
+    return [n if n in default else pytest.param(n, marks=pytest.mark.slow) for n in NAMES]
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +94,7 @@ def test_dm_residuals_match_pint(name, ng12):
     assert np.sqrt(np.mean((t - t.mean()) ** 2)) <= RMS_TOL_S
 
 
-@pytest.mark.parametrize("name", _cases())
+@pytest.mark.parametrize("name", _cases(DEFAULT_FIT))
 def test_joint_fit_step_matches_pint_widebandtoafitter(name, ng12):
     from jaxtiming.fit import fit
 
