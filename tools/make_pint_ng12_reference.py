@@ -31,7 +31,14 @@ Per data set, one ``NAME.npz`` (``np.savez_compressed``) holding
   (``model.phase(toas, abs_phase=False).frac / F0``), what a code without absolute phase gets;
 * ``prefit_wrms_us``: ``Residuals.rms_weighted()`` (weighted mean removed; the par file's
   T2EFAC/T2EQUAD, no ECORR); ``binary``; ``wideband`` (bool); ``tzr`` the par's TZR keys;
-  ``pint_load_s``.
+  ``pint_load_s``;
+* wideband data sets only: ``dm_resid`` (N,) float64 [pc cm⁻³], ``WidebandTOAResiduals(toas,
+  model).dm.resids`` (measured ``-pp_dm`` − PINT's model DM, no mean removed), and ``dm_sigma``
+  (N,) its scaled uncertainties (DMEQUAD, then DMEFAC).
+
+``--skip-existing`` leaves data sets whose ``NAME.npz`` is already in ``--out`` (a long ``--all``
+run resumes where it stopped; ``tools/ng12_pint_table.py`` runs it so into a cache folder).  A data
+set PINT fails on is reported (one JSON line, and ``NAME.error.txt`` in ``--out``) and the run goes on.
 
 ``summary.json`` lists every stored data set with PINT's and the environment's versions.
 """
@@ -107,7 +114,8 @@ def setup_pint(clock):
     sse.load_kernel("de440", path=de440_path())
 
 
-def one(name, data, out_dir):
+def pint_outputs(name, data):
+    """PINT's outputs of data set ``name`` (the arrays and values the module docstring lists)."""
     import pint.models
     import pint.residuals
 
@@ -129,6 +137,20 @@ def one(name, data, out_dir):
                                    .rms_weighted().to_value("us")),
            "binary": np.array(model.BINARY.value if "BINARY" in model.params and model.BINARY.value else "none"),
            "wideband": np.array(bool(wideband)), "tzr": np.array(json.dumps(tzr)), "pint_load_s": t_load}
+    if wideband:
+        import astropy.units as u
+
+        wr = pint.residuals.WidebandTOAResiduals(toas, model)
+        out["dm_resid"] = np.asarray(wr.dm.resids.to_value(u.pc / u.cm**3), dtype=np.float64)
+        out["dm_sigma"] = np.asarray(wr.dm.get_data_error().to_value(u.pc / u.cm**3), dtype=np.float64)
+    return out
+
+
+def one(name, data, out_dir):
+    """Store :func:`pint_outputs` of ``name`` as ``out_dir/NAME.npz``; return its summary row."""
+    out = pint_outputs(name, data)
+    tzr = json.loads(str(out["tzr"]))
+    t_load = out["pint_load_s"]
     np.savez_compressed(pathlib.Path(out_dir) / f"{name}.npz", **out)
     return {"data_set": name, "binary": str(out["binary"]), "ntoa": len(out["mjd"]),
             "prefit_wrms_us": out["prefit_wrms_us"], "load_s": round(t_load, 1), "tzr": tzr}
@@ -140,9 +162,12 @@ def main(argv=None):
     ap.add_argument("--all", action="store_true", help="every data set present")
     ap.add_argument("--data", default="/work/shared/data")
     ap.add_argument("--out", default="tests/data/pint_ng12")
+    ap.add_argument("--skip-existing", action="store_true", help="leave data sets already stored in --out")
     a = ap.parse_args(argv)
     names = all_data_sets(a.data) if a.all else a.names
-    if not names:
+    if a.skip_existing:
+        names = [n for n in names if not (pathlib.Path(a.out) / f"{n}.npz").is_file()]
+    if not names and not a.skip_existing:
         ap.error("name data sets or pass --all")
     with tempfile.TemporaryDirectory() as tmp:
         setup_pint(clock_dir(a.data, tmp))
@@ -154,7 +179,12 @@ def main(argv=None):
         out = pathlib.Path(a.out)
         out.mkdir(parents=True, exist_ok=True)
         for name in names:
-            print(json.dumps(one(name, a.data, out)), flush=True)
+            try:
+                row = one(name, a.data, out)
+            except Exception as e:          # one data set PINT cannot read: say so, go on with the rest
+                row = {"data_set": name, "error": f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"}
+                (out / f"{name}.error.txt").write_text(row["error"] + "\n")
+            print(json.dumps(row), flush=True)
     summary = []
     for f in sorted(out.glob("*.npz")):
         z = np.load(f)
