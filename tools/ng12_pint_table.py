@@ -3,18 +3,19 @@ TEMPO residuals; writes the tables into ``docs/pint.md`` and their numbers into 
 
 Two steps, in two programs (PINT and jaxtiming never share a process)::
 
-    # 1. PINT, in its own virtualenv, one background process over all 62 data sets (~5 min on
+    # 1. PINT, in its own virtualenv, one background process over all 62 data sets (~8 min on
     #    2 cores; resumes: data sets already in the cache are left alone)
     nice -n 10 env PYTHONPATH=. /work/venv-pint/bin/python tools/make_pint_ng12_reference.py \\
         --all --skip-existing --data /work/shared/data --out ~/.cache/jaxtiming/ng12_pint
-    # 2. jaxtiming: compare, write the JSON and docs/pint.md's generated section (~10 min)
+    # 2. jaxtiming: compare, write the JSON and docs/pint.md's generated section (~7 min)
     PYTHONPATH=. python tools/ng12_pint_table.py --cache ~/.cache/jaxtiming/ng12_pint \\
         --json docs/ng12_pint_table.json --doc docs/pint.md
 
 (``--run-pint /work/venv-pint/bin/python`` makes step 2 run step 1 first, as a child process.)
 The cache holds one compressed ``PSR_nb.npz`` / ``PSR_wb.npz`` per data set (PINT's pre-fit time
 residuals with absolute phase, pulse numbers, wideband DM residuals: the format of
-``make_pint_ng12_reference.py``, ~4 MB for all 62), outside the repository.
+``make_pint_ng12_reference.py``, 2.9 MB for all 62), outside the repository.  ``--render-only``
+rewrites the doc's section from the JSON without computing anything.
 
 Part 1, against PINT (per data set, DE440 in both programs for the par files' DE436, the release's
 clock files over the shared tempo2 chain, :func:`make_pint_ng12_reference.clock_dir`): the pre-fit
@@ -33,8 +34,13 @@ computed from our TOAs to ms and 1e-4 MHz, far below the spacing of distinct TOA
 pulsar, ours − TEMPO's residuals of the release's post-fit model (the par file's values, ours with
 DE440) — raw (weighted mean removed) and after a WLS fit of the difference with our design matrix
 of the par file's fitted columns (the difference with the timing model's columns projected out),
-and after fitting only the spin and astrometric columns.  Beside it, for scale, the same two
-numbers for an ephemeris change we can compute: ours with DE421 − ours with DE440.
+after fitting only the spin and astrometric columns, and with GLS weights (the par file's noise
+model).  Beside it, for scale, the same numbers for an ephemeris change we can compute: ours with
+DE421 − ours with DE440, and how the two remainders compare (correlation, the difference's
+remainder less the best multiple of the control's, rms below/above 1 GHz).  For binaries with a
+Shapiro delay, the remainder without the Shapiro columns; for ELL1H with H3/H4, the remainder if
+TEMPO's orthometric series had harmonics 3 … K, K = 3 … 12 or all (:func:`_shapiro_checks`).  The
+findings under the table are written from the JSON's numbers (:func:`_tempo_findings`).
 
 JSON: ``{"meta": …, "pint": [row per data set], "tempo": [row per narrowband pulsar], "summary": …}``.
 """
