@@ -17,8 +17,14 @@ unknown epoch, up to the span of the lower powers:
 * ``JUMP:<flag>=<value>``: the indicator of the TOAs whose ``backend_flags`` (or a ``flags_*``
   column) has that value, when the column is a constant on exactly those TOAs.
 
-Orbital parameters are not recognised (it would need the binary model and its parameter
-values, which the files do not carry): such columns stay ``col_<i>``.
+* orbital parameters (kind ``binary``: A1, PB/FB0…FB5, TASC or T0/OM, EPS1/EPS2 or ECC, their
+  derivatives A1DOT, PBDOT, EPS1DOT, EPS2DOT, OMDOT, EDOT, GAMMA; kind ``shapiro``: M2, SINI,
+  H3, H4, STIG), among the columns no other kind named: the files carry no binary model and no
+  parameter values, so the orbit (period, phase, and at e ≳ 6e-4 Kepler's e, ω, ω̇) is read
+  from the A1 column itself, the one unit-amplitude sinusoid [s per lt-s], and the candidate
+  spans built from it (:mod:`jaxtiming.release.feather_orbit`; the labels, the family of names
+  — ELL1 or DD — and the columns of one shape told apart by their scale in par-file units:
+  :mod:`jaxtiming.release.feather_binary`).
 
 The match quality of a candidate is q = ‖m − Q Qᵀ m‖ / ‖m‖ (Q an orthonormal basis of the
 candidate's span, m the column): the sine of the angle between the column and the span.  A
@@ -27,7 +33,12 @@ threshold (:data:`THRESHOLDS`), else ``col_<i>``; a label is never given twice (
 keeps it).  The thresholds come from the distribution measured over the 49 shared files
 (NANOGrav 15-year, EPTA DR2; ``docs`` of :func:`label_columns`): matched columns lie at
 q ≲ 1e-5 (the astrometric ones limited by the missing observatory offset, 2·0.02/500 ≈ 8e-5 at
-most; the others at 1e-9 and below), the nearest wrong candidate at q ≳ 1e-2.
+most; the others at 1e-9 and below), the nearest wrong candidate at q ≳ 1e-2.  Orbital: the 200
+``binary`` labels lie at q ≤ 9.5e-4 (median 7.5e-5; the first-order-in-e spans of a small-e
+orbit leave q ~ e, the A1 column's inverse-timing terms q ~ n_b x ≲ 1e-4), the nearest wrong
+span that does not contain the right one at q ≥ 1.1e-2 (PBDOT's column against PB's span when
+the epoch lies far outside the data): threshold 3e-3, their geometric middle; the 31
+``shapiro`` labels (s fitted) at q ≤ 3.1e-3, the nearest wrong at ≥ 4.7e-2: threshold 1e-2.
 
 Host-side numpy.
 """
@@ -39,15 +50,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from jaxtiming.release.feather_binary import BINARY_THRESHOLDS, binary_kind, binary_labels
+from jaxtiming.release.feather_match import select, span_residuals
+
 __all__ = ["ColumnLabel", "label_columns", "THRESHOLDS", "KINDS", "kind_of"]
 
 #: IERS2010 obliquity of the ecliptic (PINT's ECL IERS2010) [arcsec]
 OBLIQUITY_ARCSEC = 84381.406
-#: the largest q at which a candidate of each kind names a column (module notes)
+#: the largest q at which a candidate of each kind names a column (module notes; binary and
+#: shapiro: feather_orbit's spans)
 THRESHOLDS = {"offset": 1e-6, "spin": 1e-5, "astrometry": 3e-4, "px": 3e-4, "dm": 1e-5, "fd": 1e-3,
-              "dmx": 1e-6, "jump": 1e-9}
+              "dmx": 1e-6, "jump": 1e-9, **BINARY_THRESHOLDS}
 #: report order of the kinds
-KINDS = ("offset", "spin", "astrometry", "px", "dm", "fd", "dmx", "jump", "unmatched")
+KINDS = ("offset", "spin", "astrometry", "px", "dm", "fd", "dmx", "jump", "binary", "shapiro", "unmatched")
 _MAX_FD = 6
 _EARTH = 2
 _ASTRO = ("RAJ", "DECJ", "ELONG", "ELAT")
@@ -91,7 +106,7 @@ def kind_of(name: str) -> str:
         return "dmx"
     if name.startswith("JUMP:"):
         return "jump"
-    return "unmatched"
+    return binary_kind(name) or "unmatched"
 
 
 def _tangents(n):
@@ -169,13 +184,6 @@ def _jump_sets(fp):
     return out
 
 
-def _residuals(Mn, B):
-    """q of every column of Mn (N, m; unit columns) against the span of B (N, k)."""
-    Q, _ = np.linalg.qr(B / np.linalg.norm(B, axis=0))
-    R = Mn - Q @ (Q.T @ Mn)
-    return np.linalg.norm(R, axis=0)
-
-
 def label_columns(fp) -> list[ColumnLabel]:
     """Label every column of ``fp.Mmat`` (a :class:`~jaxtiming.io.feather.FeatherPulsar`): module
     notes.  Returns one :class:`ColumnLabel` per column, in file order."""
@@ -198,7 +206,7 @@ def label_columns(fp) -> list[ColumnLabel]:
     q[one] = np.where(np.isinf(q[one]), np.sqrt(np.clip(1 - cos**2, 0, 1)), q[one])
     for i, k in enumerate(names):
         if dims[i] > 1:
-            q[i] = _residuals(Mn, cands[k])
+            q[i] = span_residuals(Mn, cands[k])
     # jumps: a column constant on its support, the support one flag value's TOAs
     jumps = _jump_sets(fp)
     jq, jname = np.full(m, np.inf), [None] * m
@@ -212,24 +220,17 @@ def label_columns(fp) -> list[ColumnLabel]:
             jq[b] = np.linalg.norm(Mn[:, b] - ind * (ind @ Mn[:, b]))
             jname[b] = lab
     kinds = [kind_of(k) for k in names]
-    best = []
+    opts = {}
     for b in range(m):
-        opts = [(dims[i], q[i, b], names[i], kinds[i]) for i in range(len(names))]
+        opts[b] = [(dims[i], q[i, b], names[i], kinds[i]) for i in range(len(names))]
         if jname[b] is not None:
-            opts.append((1, jq[b], jname[b], "jump"))
-        ok = sorted(o for o in opts if o[1] <= THRESHOLDS[o[3]])
-        by_q = sorted(opts, key=lambda o: o[1])
-        pick = ok[0] if ok else by_q[0]
-        nxt = next((o[1] for o in by_q if o[2] != pick[2]), np.inf)
-        best.append((b, pick, bool(ok), float(nxt)))
-    # a label is given once: the column with the smaller q keeps it
-    owner = {}
-    for b, pick, ok, _ in best:
-        if ok and (pick[2] not in owner or pick[1] < best[owner[pick[2]]][1][1]):
-            owner[pick[2]] = b
+            opts[b].append((1, jq[b], jname[b], "jump"))
+    best = select(opts, THRESHOLDS)
+    unmatched = [b for b in range(m) if not best[b][1]]
+    best.update(binary_labels(fp, M, Mn, unmatched))
     out = []
-    for b, pick, ok, nxt in best:
-        ok = ok and owner.get(pick[2]) == b
+    for b in range(m):
+        pick, ok, nxt = best[b]
         out.append(ColumnLabel(index=b, label=pick[2] if ok else f"col_{b}", kind=pick[3] if ok else "unmatched",
                                quality=float(pick[1]), candidate=pick[2], next_quality=nxt))
     return out

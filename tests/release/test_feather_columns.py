@@ -1,5 +1,6 @@
 """Feather column labels: a simulated file whose truth is known (jaxtiming's own design matrix of
-B1855+09, columns shuffled) and the counts on the shared files."""
+B1855+09, a DD orbit with M2/SINI, columns shuffled) and the counts on the shared files (the
+orbital labels' own checks: test_feather_orbit.py)."""
 
 import dataclasses
 import math
@@ -43,7 +44,9 @@ def test_labels_of_a_simulated_file():
     flags = {k: np.array([f.get(k, "") for f in psr.tim.flags]) for k in ("f", "fe", "be")}
     dmx = {k: {"DMXR1": psr.par.params[f"DMXR1_{k[4:]}"], "DMXR2": psr.par.params[f"DMXR2_{k[4:]}"]}
            for k in names if k.startswith("DMX_")}
-    tdb = (np.asarray(t.tdb_int, dtype=np.float64) + np.asarray(t.tdb_frac)) * 86400.0
+    # barycentric ``toas``, as the shared files have them (their binary columns' phases fit ``toas``
+    # as they are): TDB at the site + the Roemer delay r·n̂
+    tdb = (np.asarray(t.tdb_int, dtype=np.float64) + np.asarray(t.tdb_frac)) * 86400.0 + t.ssb_obs_pos_ls @ pos
     fp = FeatherPulsar(name=psr.name, toas_s=tdb, stoas_s=tdb, toaerrs_s=np.asarray(t.error_us) * 1e-6,
                        residuals_s=np.zeros(n), freqs_mhz=np.asarray(t.freq_mhz), backend_flags=flags["f"],
                        flags=flags, Mmat=M[:, perm], sunssb=np.zeros((n, 6)), pos_t=np.tile(pos, (n, 1)),
@@ -58,9 +61,9 @@ def test_labels_of_a_simulated_file():
             flag, value = lab.label[5:].split("=", 1)
             vals = fp.backend_flags if flag == "backend_flags" else fp.flags[flag]
             assert np.array_equal(vals == value, mask)
-        elif truth in ("PB", "A1", "TASC", "EPS1", "EPS2", "M2", "SINI", "XDOT", "PBDOT", "T0", "OM", "ECC",
-                       "H3", "STIG"):
-            assert lab.label == f"col_{lab.index}"             # orbital: not recognised, never named
+        elif truth in ("PB", "A1", "T0", "OM", "ECC", "M2", "SINI"):
+            assert lab.label == truth, (truth, lab)            # the orbit read from the A1 column
+            assert lab.kind in ("binary", "shapiro") and lab.quality <= THRESHOLDS[lab.kind]
         elif truth.startswith("DMX_") and lab.label == f"col_{lab.index}":
             missed_dmx.append(truth)      # a window whose TOAs the time scales select differently: unnamed
         else:
@@ -69,7 +72,8 @@ def test_labels_of_a_simulated_file():
     # OPEN: every DMX window of this simulated file stays unnamed (q ~ 0.5: the supports differ — how
     # jaxtiming selects a window's TOAs is not what the candidate assumes); never a wrong label
     assert all(k.startswith("DMX_") for k in missed_dmx)
-    assert {"Offset", "F0", "F1", "RAJ", "DECJ", "PMRA", "PMDEC", "PX"} <= {lab.label for lab in labs}
+    assert {"Offset", "F0", "F1", "RAJ", "DECJ", "PMRA", "PMDEC", "PX", "PB", "A1", "T0", "OM", "ECC", "M2",
+            "SINI"} <= {lab.label for lab in labs}
 
 
 def _counts(files):
@@ -84,7 +88,8 @@ def _counts(files):
 @pytest.mark.skipif(not EPTA.is_dir(), reason="shared Feather files not present")
 def test_counts_two_files():
     c = _counts([NG15 / "v1p1_de440_pint_bipm2019-J0605+3757.feather", EPTA / "J1801-1417.feather"])
-    assert c == {"offset": 2, "spin": 4, "astrometry": 8, "px": 2, "dmx": 26, "jump": 6, "dm": 3, "unmatched": 5}, c
+    # J0605+3757's DD orbit: PB, A1, ECC, T0, OM (before the orbital labels: 5 unmatched)
+    assert c == {"offset": 2, "spin": 4, "astrometry": 8, "px": 2, "dmx": 26, "jump": 6, "dm": 3, "binary": 5}, c
 
 
 @pytest.mark.slow
@@ -93,5 +98,8 @@ def test_counts_all_shared_files():
     files = sorted(NG15.glob("*.feather")) + sorted(EPTA.glob("*.feather"))
     assert len(files) == 49
     c = _counts(files)
-    assert c == {"dmx": 2662, "jump": 613, "unmatched": 242, "astrometry": 188, "spin": 99, "dm": 56,
-                 "offset": 49, "px": 47, "fd": 41}, c
+    # unmatched 242 before the orbital labels (NANOGrav 135, EPTA 107), 11 after (4, 7): the
+    # astrometric near-misses of J1705-1903, J1751-2857, J0030+0451, J1022+1001 (q 5e-4 – 3e-2), and
+    # J1022+1001's and J1713+0747's DDK/T2 KIN/KOM columns (not recognised)
+    assert c == {"dmx": 2662, "jump": 613, "unmatched": 11, "astrometry": 188, "spin": 99, "dm": 56,
+                 "offset": 49, "px": 47, "fd": 41, "binary": 200, "shapiro": 31}, c
