@@ -12,17 +12,20 @@ from __future__ import annotations
 
 import numpy as np
 
+from jaxtiming.release.feather_binary import SHAPIRO_NAMES
 from jaxtiming.release.feather_columns import KINDS, THRESHOLDS, kind_of
 from jaxtiming.release.feather_members import load_feather
+from jaxtiming.release.feather_orbit import ORBITAL_NAMES
 
 __all__ = ["FEATHER_NO_MC", "load_feather_members", "member_ntoa", "add_columns", "feather_summary",
            "feather_readme_lines", "kind_ratios", "RATIO_KINDS"]
 
 FEATHER_NO_MC = ("the Monte Carlo's plane-wave sweep builds its kernel from jaxtiming Pulsars (par/tim TOAs, "
                  "PX for the pulsar term); a Feather member has neither")
-#: the parameter kinds of the per-kind ratio table (orbital: not recognised, see feather_columns)
+#: the parameter kinds of the per-kind ratio table (orbital: the labels of feather_binary)
 RATIO_KINDS = {"F0": ("F0",), "F1": ("F1",), "astrometry": ("RAJ", "DECJ", "ELONG", "ELAT", "PMRA", "PMDEC",
-                                                           "PMELONG", "PMELAT"), "PX": ("PX",)}
+                                                           "PMELONG", "PMELAT"), "PX": ("PX",),
+               "orbital": ORBITAL_NAMES + SHAPIRO_NAMES}
 
 
 def load_feather_members(cfg, log):
@@ -50,7 +53,6 @@ def kind_ratios(rows, fit: str = "gls") -> dict:
             w = rs[int(np.argmax(v))][1]
             out[k] = {"n": len(rs), "median": float(np.median(v)), "max": float(v.max()),
                       "worst": f"{w['pulsar']}:{w['parameter']}"}
-    out["orbital"] = {"n": 0, "note": "orbital columns are not recognised (listed as col_<i>)"}
     return out
 
 
@@ -84,13 +86,15 @@ def feather_readme_lines(members, rows, *, realisations: int) -> list:
              "gives for the pulsar from the file's contents (`jaxtiming.release.feather_columns`; quality q = sine "
              "of the angle between the column and the candidate's span; thresholds "
              + ", ".join(f"{k} {v:g}" for k, v in THRESHOLDS.items())
-             + "). A column no candidate matches is `col_<i>` (its index in the file); orbital parameters are not "
-             "recognised. Labels per kind: " + ", ".join(f"{k} {v}" for k, v in counts.items() if v) + ".",
+             + "). A column no candidate matches is `col_<i>` (its index in the file). Orbital parameters are "
+             "named from the orbit read off the A1 column (its period and phase, Kepler's e and ω where the orbit is "
+             "eccentric; `jaxtiming.release.feather_orbit`): the files carry no binary model. Labels per kind: "
+             + ", ".join(f"{k} {v}" for k, v in counts.items() if v) + ".",
              "", "Each listed parameter's `column` (in `parameters.csv` and `summary.json`) is its index in the file; "
              "`summary.json` → `feather` gives every column's label and match quality."]
     lines += ["", "GLS error ratio per parameter kind: "
               + "; ".join(f"{k} median {v['median']:.3g}, largest {v['max']:.3g} ({v['worst']}, {v['n']} parameters)"
-                          for k, v in kind_ratios(rows).items() if v["n"]) + "; orbital: not recognised."]
+                          for k, v in kind_ratios(rows).items() if v["n"]) + "."]
     if realisations:
         lines += ["", f"Monte-Carlo check: skipped ({FEATHER_NO_MC})."]
     return lines
