@@ -153,21 +153,22 @@ def build_array_kernel(pulsars, cfg, *, ref_mjd: float | None = None, maps=None)
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise JaxtimingError(f"array mode: pulsar(s) given twice: {', '.join(dup)}")
+    tdb = [_tdb_days(p) for p in pulsars]
     if ref_mjd is None:
-        lo = min(float(p.toas.tdb_mjd.min()) for p in pulsars)
-        hi = max(float(p.toas.tdb_mjd.max()) for p in pulsars)
+        lo = min(float((i + f).min()) for i, f in tdb)
+        hi = max(float((i + f).max()) for i, f in tdb)
         ref_mjd = float(round(0.5 * (lo + hi)))
     ref_i = int(math.floor(ref_mjd))
     ref_f = ref_mjd - ref_i
-    nt = [len(p.toas) for p in pulsars]
+    nt = [len(i) for i, _ in tdb]
     if maps is not None:
         maps = list(maps)
         if len(maps) != len(pulsars):
             raise JaxtimingError(f"array mode: {len(maps)} maps for {len(pulsars)} pulsars")
         for psr, mp in zip(pulsars, maps):
-            if np.shape(mp["P"]) != (len(mp["names"]), len(psr.toas)):
+            if np.shape(mp["P"]) != (len(mp["names"]), _ntoa(psr)):
                 raise JaxtimingError(f"{psr.name}: map P has shape {np.shape(mp['P'])}, expected "
-                                     f"({len(mp['names'])}, {len(psr.toas)})")
+                                     f"({len(mp['names'])}, {_ntoa(psr)})")
     npar = [len(mp["names"]) for mp in maps] if maps is not None else [len(p.fit_names) for p in pulsars]
     Pn, N, K = len(pulsars), max(nt), max(npar)
     arr = {"tau": np.zeros((Pn, N)), "mask": np.zeros((Pn, N)), "P": np.zeros((Pn, K, N)),
@@ -183,10 +184,8 @@ def build_array_kernel(pulsars, cfg, *, ref_mjd: float | None = None, maps=None)
         else:
             _put_wls(arr, i, psr, n, k)
         arr["mask"][i, :n] = 1.0
-        arr["tau"][i, :n] = ((np.asarray(psr.toas.tdb_int) - ref_i) * 86400.0
-                             + (np.asarray(psr.toas.tdb_frac) - ref_f) * 86400.0)
-        arr["dirs"][i] = np.asarray(unit_vector(psr.params["RAJ"] * math.pi / 12.0,
-                                                psr.params["DECJ"] * math.pi / 180.0))
+        arr["tau"][i, :n] = (tdb[i][0] - ref_i) * 86400.0 + (tdb[i][1] - ref_f) * 86400.0
+        arr["dirs"][i] = _direction(psr)
         dist = maps[i].get("distance_m") if maps is not None else None
         arr["dists"][i] = (0.0 if not cfg.pulsar_term else float(dist)) if dist is not None \
             else _pulsar_distance_m(psr, cfg)
@@ -195,6 +194,40 @@ def build_array_kernel(pulsars, cfg, *, ref_mjd: float | None = None, maps=None)
     info = {"names": tuple(names), "parameters": params,
             "ntoa": tuple(nt), "npar": tuple(npar), "ref_mjd": float(ref_mjd), "maps": maps is not None}
     return ArrayKernel.from_numpy(arr), info
+
+
+def _is_member(p) -> bool:
+    """Whether ``p`` is an array member without a jaxtiming Pulsar's TOAs (a Feather member:
+    ``name``, ``t_mjd`` (TDB MJD), ``direction``, ``ntoa``, ``distance_kpc``); such a member
+    enters only the background's injection (:func:`inject_array_residuals`), never a fit."""
+    return not hasattr(p, "toas")
+
+
+def _ntoa(p) -> int:
+    return int(p.ntoa) if _is_member(p) else len(p.toas)
+
+
+def _tdb_days(p):
+    """(integer, fraction) TDB MJD of the TOAs."""
+    if _is_member(p):
+        t = np.asarray(p.t_mjd, dtype=np.float64)
+        i = np.floor(t)
+        return i, t - i
+    return np.asarray(p.toas.tdb_int, dtype=np.float64), np.asarray(p.toas.tdb_frac, dtype=np.float64)
+
+
+def _direction(p):
+    if _is_member(p):
+        d = np.asarray(p.direction, dtype=np.float64)
+        return d / np.linalg.norm(d)
+    return np.asarray(unit_vector(p.params["RAJ"] * math.pi / 12.0, p.params["DECJ"] * math.pi / 180.0))
+
+
+def _distance_kpc(p):
+    """The pulsar term's distance [kpc]: 1/PX (par file), the member's ``distance_kpc`` (a Feather
+    file's ``pdist``); ``None`` where not positive."""
+    d = p.distance_kpc if _is_member(p) else (1.0 / p.params["PX"] if p.params.get("PX", 0.0) > 0 else None)
+    return d if d is not None and d > 0 else None
 
 
 def _put_map(arr, i, mp, n, name):
@@ -442,8 +475,11 @@ def inject_array_residuals(pulsars, cfg, *, amplitude_index: int = 0, ref_mjd: f
     Hellings–Downs correlated across the array.  No fit is set up: only the pulsars' TDB times,
     directions and distances enter.
 
-    The pulsar term's distance is ``cfg.distance_kpc``, else 1/PX; a pulsar without a positive PX
-    is an error unless ``default_distance_kpc`` is given, which it then gets (only the pulsar
+    ``pulsars`` are jaxtiming Pulsars or members without TOAs of their own (a Feather member,
+    :func:`_is_member`: its TDB times ``t_mjd``, ``direction`` and ``distance_kpc``).  The pulsar
+    term's distance is ``cfg.distance_kpc``, else 1/PX (a Feather member: ``distance_kpc``, the
+    file's ``pdist``); a pulsar without a positive one is an error unless
+    ``default_distance_kpc`` is given, which it then gets (only the pulsar
     term's phase depends on the distance: for L ≫ c/f the pulsar terms are uncorrelated between
     pulsars and with the earth term whatever L is).
 
@@ -458,16 +494,19 @@ def inject_array_residuals(pulsars, cfg, *, amplitude_index: int = 0, ref_mjd: f
     if not 0 <= amplitude_index < len(cfg.amplitudes):
         raise JaxtimingError(f"amplitude_index {amplitude_index} outside the {len(cfg.amplitudes)} amplitude(s)")
 
-    bad = ([p.name for p in pulsars if not p.params.get("PX", 0.0) > 0]
+    bad = ([p.name for p in pulsars if _distance_kpc(p) is None]
            if cfg.pulsar_term and cfg.distance_kpc is None else [])
     if bad and default_distance_kpc is None:
         raise JaxtimingError(f"{', '.join(bad)}: the pulsar term needs a distance and the par file has no "
-                             "positive PX; give a distance (--distance-kpc) or switch the pulsar term off")
-    maps = [{"names": ("none",), "P": np.zeros((1, len(p.toas))), "noise_cov": np.zeros((1, 1)),
+                             "positive PX (a Feather file: no positive pdist); give a distance (--distance-kpc) "
+                             "or switch the pulsar term off")
+    maps = [{"names": ("none",), "P": np.zeros((1, _ntoa(p))), "noise_cov": np.zeros((1, 1)),
              "formal_error": np.zeros(1)} for p in pulsars]
     for p, mp in zip(pulsars, maps):
         if p.name in bad:
             mp["distance_m"] = float(default_distance_kpc) * KPC_M
+        elif _is_member(p):
+            mp["distance_m"] = (0.0 if not cfg.pulsar_term else float(cfg.distance_kpc or _distance_kpc(p)) * KPC_M)
     kern, info = build_array_kernel(pulsars, cfg, ref_mjd=ref_mjd, maps=maps)
     R = cfg.realisations
     run = _ArrayRunner(kern, cfg, (cfg.spectrum,), min(R, RNG_BLOCK))

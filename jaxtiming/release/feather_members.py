@@ -76,6 +76,13 @@ class FeatherMember:
     def ntoa(self) -> int:
         return self.fp.ntoa
 
+    @property
+    def distance_kpc(self) -> float | None:
+        """The file's ``pdist[0]`` [kpc] (discovery's pulsar-term distance), ``None`` if absent or ≤ 0."""
+        pd = self.fp.pdist
+        d = float(pd[0]) if isinstance(pd, (list, tuple)) and pd else None
+        return d if d is not None and d > 0 else None
+
     def design(self) -> np.ndarray:
         return np.asarray(self.fp.Mmat, dtype=np.float64)
 
