@@ -1,7 +1,8 @@
 """``jaxtiming inject``: a GW background added to one pulsar's TOAs (tim files, one per
-realisation) or its residuals alone (``.npz``); with ``--array DIR`` a simulated release (par + tim
-per pulsar and realisation, one shared background, each pulsar's release noise, an enterprise
-noise dictionary)."""
+realisation) or its residuals alone (``.npz``); with ``--array DIR`` (par/tim) or ``--feather
+DIR|FILES`` a simulated release (one shared background, each pulsar's release noise, an
+enterprise noise dictionary), written per pulsar and realisation as par + tim files or, with
+``--format feather``, as Feather files (:mod:`jaxtiming.release.inject`)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from jaxtiming.errors import JaxtimingError
 from jaxtiming.gwb.spectra import as_spectrum
 from jaxtiming.io.tim import write_tim
 from jaxtiming.montecarlo import config_json, inject_residuals, shifted_tim
-from jaxtiming.release import InjectArrayConfig, inject_release
+from jaxtiming.release import FORMATS, InjectArrayConfig, inject_release
 from jaxtiming.simulate import load_target
 
 __all__ = ["add_parser", "run"]
@@ -28,9 +29,15 @@ def add_parser(sub):
                    help="every par/tim pair of a release directory: one shared background per realisation plus "
                         "each pulsar's release noise, written to -o OUTDIR (real_NNNN/PSR.par, PSR.tim, "
                         "noise.json, injection.json)")
+    p.add_argument("--feather", nargs="+", metavar="DIR",
+                   help="a Feather release (files or directories of them, e.g. NANOGrav_15yv1_feather): as --array, "
+                        "each pulsar with its file's noise dictionary; needs --format feather")
+    p.add_argument("--format", choices=FORMATS, default="partim",
+                   help="with --array/--feather: real_NNNN/PSR.par + PSR.tim (partim, default; --array only) or "
+                        "real_NNNN/PSR.feather (discovery's layout: the injection added to the residuals column)")
     p.add_argument("--noise", metavar="DIR", help="with --array: the PSR_noise.txt files (default: DIR itself)")
-    p.add_argument("--no-noise", action="store_true", help="with --array: inject the background only")
-    p.add_argument("--pulsars", help="with --array: comma-separated subset of the pulsars")
+    p.add_argument("--no-noise", action="store_true", help="with --array/--feather: inject the background only")
+    p.add_argument("--pulsars", help="with --array/--feather: comma-separated subset of the pulsars")
     p.add_argument("--amplitude", type=positive, help="A of h_c at f = 1/yr (default: the spectrum's own, "
                                                       "e.g. ng15's 2.4e-15)")
     p.add_argument("--spectrum", default=None,
@@ -49,13 +56,15 @@ def add_parser(sub):
 
 
 def run(a):
-    if a.array is not None:
+    if a.array is not None or a.feather is not None:
         return _run_array(a)
     if not (a.pulsar or (a.par and a.tim)):
-        raise JaxtimingError("inject needs --pulsar NAME or --par and --tim (one pulsar), or --array DIR (a release)")
-    for opt, v in (("--noise", a.noise), ("--no-noise", a.no_noise or None), ("--pulsars", a.pulsars)):
+        raise JaxtimingError("inject needs --pulsar NAME or --par and --tim (one pulsar), or --array DIR / "
+                             "--feather DIR (a release)")
+    for opt, v in (("--noise", a.noise), ("--no-noise", a.no_noise or None), ("--pulsars", a.pulsars),
+                   ("--format", None if a.format == "partim" else a.format)):
         if v is not None:
-            raise JaxtimingError(f"{opt} applies to --array only")
+            raise JaxtimingError(f"{opt} applies to --array/--feather only")
     out = output_file(a.output, ".tim", ".npz")
     spectrum = a.spectrum or "powerlaw"
     amplitude = a.amplitude if a.amplitude is not None else as_spectrum(spectrum).amplitude
@@ -78,13 +87,16 @@ def run(a):
 
 
 def _run_array(a):
-    """``inject --array DIR -o OUTDIR``: a simulated release."""
+    """``inject --array DIR | --feather DIR [--format feather] -o OUTDIR``: a simulated release."""
     for opt, v in (("--pulsar", a.pulsar), ("--par", a.par), ("--tim", a.tim)):
         if v is not None:
-            raise JaxtimingError(f"give either --array DIR or --par/--tim, not both ({opt})")
+            raise JaxtimingError(f"give either --array DIR / --feather DIR or --par/--tim, not both ({opt})")
+    if a.array is not None and a.feather is not None:
+        raise JaxtimingError("give either --array DIR (par/tim) or --feather DIR (Feather), not both")
     if a.generator != "planewave":
         raise JaxtimingError("--array uses the plane-wave generator (one shared source set per realisation)")
-    cfg = InjectArrayConfig(array=a.array, noise_dir=a.noise, realisations=a.realisations, seed=a.seed,
+    cfg = InjectArrayConfig(array=a.array, feather=None if a.feather is None else tuple(a.feather), format=a.format,
+                            noise_dir=a.noise, realisations=a.realisations, seed=a.seed,
                             amplitude=a.amplitude, spectrum=a.spectrum or "ng15", band=band(a.band),
                             sources=a.sources, pulsar_term=not a.no_pulsar_term, distance_kpc=a.distance_kpc,
                             noise=not a.no_noise, ephem=a.ephem, clock_dir=a.clock_dir, pulsars=csv_list(a.pulsars))

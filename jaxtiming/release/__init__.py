@@ -8,13 +8,18 @@
 * :func:`load_release` → :class:`ReleaseRow` — the same pulsars fitted once by WLS, one table row
   each (``residuals --array``);
 * :func:`inject_release` / :class:`InjectArrayConfig` — a simulated release (one shared
-  background per realisation plus each pulsar's release noise) written as par + tim files.
+  background per realisation plus each pulsar's release noise) of a par/tim or a Feather release,
+  written as par + tim files or Feather files (:mod:`jaxtiming.release.feather_out`);
+* :mod:`~jaxtiming.release.feather_members`, :mod:`~jaxtiming.release.feather_columns` (with
+  :mod:`~jaxtiming.release.feather_orbit`): a Feather release's members and its design-matrix
+  columns' names.
 
-Modules: ``files`` → ``load`` → ``inject``.
+Modules: ``files`` → ``load`` → ``inject``; ``feather_orbit`` → ``feather_columns`` →
+``feather_members`` → ``inject``; ``feather_out`` → ``inject``.
 """
 
 from jaxtiming.release.files import PulsarFiles, check_release, find_pairs
-from jaxtiming.release.inject import InjectArrayConfig, inject_release, noise_key
+from jaxtiming.release.inject import FORMATS, InjectArrayConfig, inject_release, noise_key
 from jaxtiming.release.load import (
     ECLIPTIC_NAMES,
     ArrayMember,
@@ -27,4 +32,4 @@ from jaxtiming.release.load import (
 
 __all__ = ["PulsarFiles", "find_pairs", "check_release", "ArrayMember", "load_array", "ECLIPTIC_NAMES",
            "ReleaseRow", "release_row", "load_release", "load_release_pulsar", "InjectArrayConfig", "inject_release",
-           "noise_key"]
+           "noise_key", "FORMATS"]

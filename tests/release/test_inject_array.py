@@ -258,7 +258,8 @@ def test_inject_array_bad_input(release, tmp_path, capsys):
         (["--array", str(tmp_path / "nope"), "-o", str(tmp_path / "o2")], "not a directory"),
         (["--array", str(release), "--spectrum", "broken:svc08", "-o", str(tmp_path / "o3")], "quotes no amplitude"),
         (["--array", str(release), "--pulsars", "J0000+0000", "-o", str(tmp_path / "o4")], "no pulsar J0000+0000"),
-        (["--par", "a.par", "--tim", "a.tim", "--no-noise", "-o", str(tmp_path / "a.tim")], "applies to --array only"),
+        (["--par", "a.par", "--tim", "a.tim", "--no-noise", "-o", str(tmp_path / "a.tim")],
+         "applies to --array/--feather only"),
     ]
     for args, msg in cases:
         assert main(["inject", *args]) == 2, args
