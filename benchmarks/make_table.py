@@ -145,7 +145,7 @@ def _row_impact(d):
 
 
 ROWS = {"gls_sweep.json": _row_gls_sweep, "impact.json": _row_impact, "gls_sweep_predict.json": _row_gls_sweep_predict,
-        "bench_release.json": _row_release, "array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,
+        "bench_release.json": _row_release, "bench_release_ng12nb.json": _row_release, "array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,
         "pint_comparison.json": _row_pint, "planewave.json": _row_planewave, "predict.json": _row_predict,
         "sweep.json": _row_sweep, "sweep_cold.json": _row_sweep}
 
