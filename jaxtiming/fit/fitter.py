@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxtiming.errors import FitError, JaxtimingError, NoiseError
-from jaxtiming.fit.gls import gls_apply, gls_cinv, gls_factor, gls_formal_errors
+from jaxtiming.fit.gls import gls_apply, gls_cinv_host, gls_factor, gls_formal_errors
 from jaxtiming.fit.result import FitResult, weighted_rms
 from jaxtiming.fit.wls import degeneracy_from_svd, wls_solve_host
 from jaxtiming.io.par import EPOCH_KEYS
@@ -464,6 +464,6 @@ def _gls_refit(psr, names, p, total, fac):
         r = np.concatenate([r, np.asarray(cur.dm_residuals(p))])
     if "Offset" in names:
         u = np.asarray(fac.M)[:, names.index("Offset")]
-        cu = np.asarray(gls_cinv(fac, u))
+        cu = gls_cinv_host(fac, u)
         r = r - u * (float(cu @ r) / float(cu @ u))
-    return r, float(r @ np.asarray(gls_cinv(fac, r)))
+    return r, float(r @ gls_cinv_host(fac, r))

@@ -22,7 +22,7 @@ import numpy as np
 
 from jaxtiming.fit._ops import _HOST, _JAX, _Factor
 
-__all__ = ["GLS", "gls_factor", "gls_factor_host", "gls_apply", "gls_cinv", "gls_formal_errors",
+__all__ = ["GLS", "gls_factor", "gls_factor_host", "gls_apply", "gls_cinv", "gls_cinv_host", "gls_formal_errors",
            "fit_covariance", "fit_covariance_host", "gls_whiten"]
 
 
@@ -132,6 +132,15 @@ def gls_cinv(fac: GLS, x):
     flat = x.reshape(-1, x.shape[-1]).T
     out = _cinv_cols(flat, fac.d, fac.epoch, fac.c, fac.G, fac.Lsig, fac.ssc)
     return out.T.reshape(x.shape)
+
+
+def gls_cinv_host(fac: GLS, x) -> np.ndarray:
+    """:func:`gls_cinv` in numpy/LAPACK (the same body): no XLA program, or eager per-operation
+    dispatch, for each new problem shape — what a single host-side evaluation wants."""
+    x = np.asarray(x, dtype=np.float64)
+    flat = x.reshape(-1, x.shape[-1]).T
+    a = [np.asarray(v) for v in (fac.d, fac.epoch, fac.c, fac.G, fac.Lsig, fac.ssc)]
+    return _cinv_cols(flat, *a, ops=_HOST).T.reshape(x.shape)
 
 
 def gls_apply(fac: GLS, r):

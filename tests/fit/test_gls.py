@@ -68,6 +68,9 @@ def test_gls_equals_dense_solve():
     fac = _factor(nm, M)
     dp, post_j, chi2 = gls_apply(fac, jnp.asarray(r))
     assert np.allclose(np.asarray(gls_cinv(fac, r)), Ci @ r, rtol=TOL_DENSE, atol=0)
+    from jaxtiming.fit import gls_cinv_host
+
+    assert np.allclose(gls_cinv_host(fac, r), Ci @ r, rtol=TOL_DENSE, atol=0)
     assert np.allclose(np.asarray(fac.cov), cov, rtol=TOL_DENSE, atol=TOL_DENSE * np.abs(cov).max())
     assert np.all(np.abs(np.asarray(dp) - dp_ref) < TOL_DENSE * np.sqrt(np.diag(cov)))
     assert abs(float(chi2) / (post @ Ci @ post) - 1) < TOL_DENSE

@@ -89,7 +89,11 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("case", list(CASES))
+#: the default run: one case per model family (ELL1, ELL1H, DD); the others under JAXTIMING_SLOW=1
+DEFAULT_CASES = ("ELL1", "ELL1H-STIG", "DD-high-e")
+
+
+@pytest.mark.parametrize("case", [c if c in DEFAULT_CASES else pytest.param(c, marks=pytest.mark.slow) for c in CASES])
 def test_synthetic_orbit_labels(case):
     model, params, fit = CASES[case]
     fp, truth = _synthetic(model, params, fit)

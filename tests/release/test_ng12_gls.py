@@ -9,8 +9,8 @@ linearised χ² within ``TOL_CHI2`` = 0.1 % (the issue's levels, as for the 9-ye
 ``tests/fit/test_gls.py``).  F0 is compared as the exact step: the stored Δp is PINT's longdouble
 difference, ours the exact sum of the steps (``FitResult.offsets``), so no output rounding enters.
 
-Default run: J1853+1303 (ELL1H, 3544 TOAs); B1855+09 (ELL1, 6464) and J1747-4036 (isolated, 7572)
-under ``JAXTIMING_SLOW=1``.
+All three (J1853+1303 ELL1H 3544 TOAs, B1855+09 ELL1 6464, J1747-4036 isolated 7572) run under
+``JAXTIMING_SLOW=1``; the default run checks the references are present.
 """
 
 from __future__ import annotations
@@ -28,7 +28,10 @@ from conftest import DATA, ROOT, TEST_DATA
 
 REF = TEST_DATA / "pint_gls_ng12"
 NAMES = sorted(p.stem for p in REF.glob("*.npz"))
-DEFAULT = ("J1853+1303",)
+#: none in the default run (each loads and GLS-fits thousands of TOAs, ~25 s): the GLS algebra
+#: against PINT's GLSFitter is checked there on the 9-year B1855+09 and B1937+21
+#: (tests/fit/test_gls.py); these three run under JAXTIMING_SLOW=1
+DEFAULT = ()
 TOL_DP_SIGMA = 0.01
 TOL_ERR = 0.01
 TOL_CHI2 = 1e-3
@@ -60,7 +63,7 @@ def _pulsar(name, clock, ephem):
 
 
 def test_reference_files_present():
-    assert set(DEFAULT) <= set(NAMES) and len(NAMES) >= 3, NAMES
+    assert len(NAMES) >= 3, NAMES
     assert sum(p.stat().st_size for p in REF.iterdir()) < 2_000_000
 
 

@@ -78,7 +78,12 @@ def test_reference_files_present():
     assert sum(p.stat().st_size for p in REF.iterdir()) < 2_000_000
 
 
-@pytest.mark.parametrize("name", NAMES)
+#: the largest stored set (J1713+0747_wb, DDK, 1012 TOAs, ~8 s) runs under JAXTIMING_SLOW=1; its
+#: model kind is covered in the default run by the 9-year DDK checks of tests/model
+SLOW_NAMES = ("J1713+0747_wb",)
+
+
+@pytest.mark.parametrize("name", [n if n not in SLOW_NAMES else pytest.param(n, marks=pytest.mark.slow) for n in NAMES])
 def test_prefit_residuals_match_pint(name, ng12):
     from jaxtiming.model.timing import phase
 
@@ -102,7 +107,8 @@ def test_prefit_residuals_match_pint(name, ng12):
     assert abs(wrms / pint_wrms - 1) <= WRMS_RTOL, (wrms, pint_wrms)
 
 
-@pytest.mark.parametrize("name", [n for n in NAMES if n.endswith("_wb")])
+@pytest.mark.parametrize("name", [n if n not in SLOW_NAMES else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in NAMES if n.endswith("_wb")])
 def test_wideband_dm_residuals_match_pint(name, ng12):
     ref = np.load(REF / f"{name}.npz")
     assert "dm_resid" in ref.files, f"{name}.npz predates the DM residuals: regenerate it"
