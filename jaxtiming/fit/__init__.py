@@ -44,6 +44,7 @@ from jaxtiming.fit.wls import (
 __all__ = ["fit", "wls_fit", "gls_fit", "FITTERS", "GLS_TOL_SIGMA", "FitResult", "weighted_rms",
            "WLS", "wls_factor", "wls_factor_host", "wls_factor_svd", "wls_solve_host", "wls_apply",
            "formal_errors", "check_degeneracy", "degeneracy_from_svd", "DEGENERACY_THRESHOLD",
-           "GLS", "gls_factor", "gls_factor_host", "gls_apply", "gls_cinv", "gls_cinv_host", "gls_formal_errors", "gls_whiten",
+           "GLS", "gls_factor", "gls_factor_host", "gls_apply", "gls_cinv", "gls_cinv_host", "gls_formal_errors",
+           "gls_whiten",
            "fit_covariance", "fit_covariance_host",
            "residuals_report", "contributions", "orbital_phase", "plot_residuals"]
