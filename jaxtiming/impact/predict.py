@@ -88,6 +88,10 @@ class PulsarImpact:
     pulsar_term: bool = True
     seconds: dict = field(default_factory=dict)
     maps: dict | None = None
+    #: {"wls": (k, k)} P C_white Pᵀ of the WLS fit with the noise model's white part only: with
+    #: :meth:`ratio_white` the background-only WLS ratio (no red noise or ECORR, which a WLS fit
+    #: ignores but the true covariance holds)
+    white_cov: dict | None = None
 
     def restricted(self, js) -> PulsarImpact:
         """The same prediction for the parameters ``js`` only (rows of every array)."""
@@ -97,7 +101,9 @@ class PulsarImpact:
                        formal_error={f: v[js] for f, v in self.formal_error.items()},
                        noise_cov={f: v[np.ix_(js, js)] for f, v in self.noise_cov.items()},
                        G={f: v[js] for f, v in self.G.items()},
-                       maps=None if self.maps is None else {f: v[js] for f, v in self.maps.items()})
+                       maps=None if self.maps is None else {f: v[js] for f, v in self.maps.items()},
+                       white_cov=None if self.white_cov is None else
+                       {f: v[np.ix_(js, js)] for f, v in self.white_cov.items()})
 
     def gwb_cov(self, fit: str, amplitude: float | None = None) -> np.ndarray:
         """(k, k) covariance of the offsets the background alone induces in ``fit``."""
@@ -119,6 +125,13 @@ class PulsarImpact:
     def ratio(self, fit: str, amplitude: float | None = None) -> np.ndarray:
         """True spread / formal error of every parameter under noise + background."""
         return self.total_std(fit, amplitude) / self.formal_error[fit]
+
+    def ratio_white(self, amplitude: float | None = None) -> np.ndarray | None:
+        """The WLS fit's spread under the white noise + the background (the release's red noise
+        and ECORR left out) over its formal error: what the background alone does to a WLS fit."""
+        if not self.white_cov or "wls" not in self.white_cov:
+            return None
+        return np.sqrt(np.diag(self.white_cov["wls"]) + self.gwb_var("wls", amplitude)) / self.formal_error["wls"]
 
 
 def ecliptic_jacobian(par) -> tuple[tuple, np.ndarray]:
@@ -228,6 +241,10 @@ def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pul
         cov = A @ fac.cov @ A.T
         formal[fit] = np.sqrt(np.diag(cov))
         ncov[fit] = exact_covariance(P, nm, None, host=True)
+        if fit == "wls":
+            white = replace(nm, ecorr_epoch=np.full(nm.ntoa, -1), ecorr_s=np.zeros(0), F=np.zeros((nm.ntoa, 0)),
+                            phi_s2=np.zeros(0), blocks=())
+            wcov = exact_covariance(P, white, None, host=True)
         G[fit] = basis.project(P[:, :n])
         if keep_maps:
             maps[fit] = P
@@ -247,7 +264,7 @@ def predict_pulsar(member, *, spectrum, amplitude: float, band, n_bins: int, pul
                         centre_s=0.5 * (float(t.max()) + float(t.min())),
                         direction=direction,
                         amplitude=float(amplitude), ntoa=int(len(t)), pulsar_term=bool(pulsar_term), seconds=sec,
-                        maps=maps if keep_maps else None)
+                        maps=maps if keep_maps else None, white_cov={"wls": wcov})
 
 
 def _unit(name, unit):

@@ -8,6 +8,9 @@ Definitions (per pulsar and parameter, in the par file's units and frame):
 * ``gwb_std`` — the spread of the offset the background alone induces in the published (GLS) fit;
 * ``ratio_wls``, ``ratio_gls``, ``ratio_gls_gwb`` — true spread (noise + background) over the
   fit's formal error for the three fits of :mod:`jaxtiming.impact.predict`;
+* ``ratio_wls_white`` — the WLS ratio with the white noise and the background only (the release's
+  red noise and ECORR, which the WLS fit ignores, left out of the truth): what the background
+  alone does to a WLS fit, beside ``ratio_wls``, which also counts that unmodelled noise;
 * ``understated`` — the true spread of the published fit over the published uncertainty,
   sqrt(σ_gls² ratio_gls²)/σ_pub: by how much the par file's uncertainty is too small;
 * ``p_exceed_1sigma``/``p_exceed_2sigma`` — the probability that the background alone moves the
@@ -55,6 +58,7 @@ def parameter_rows(impacts, mc=None, amplitude=None):
     rows = []
     for p in impacts:
         r = {f: p.ratio(f, amplitude) for f in FITS}
+        rw = p.ratio_white(amplitude)
         g = p.gwb_std("gls", amplitude)
         true_gls = p.total_std("gls", amplitude)
         for j, n in enumerate(p.names):
@@ -66,6 +70,7 @@ def parameter_rows(impacts, mc=None, amplitude=None):
                    "formal_error": _f(p.formal_error["gls"][j]), "formal_error_wls": _f(p.formal_error["wls"][j]),
                    "gwb_std": _f(g[j]), "gwb_std_wls": _f(p.gwb_std("wls", amplitude)[j]),
                    **{f"ratio_{f}": _f(r[f][j]) for f in FITS},
+                   "ratio_wls_white": _f(rw[j]) if rw is not None else None,
                    "understated": _f(true_gls[j] / pub) if pub > 0 else None,
                    "p_exceed_1sigma": _f(erfc(pub / (math.sqrt(2) * g[j]))) if pub > 0 and g[j] > 0 else None,
                    "p_exceed_2sigma": _f(erfc(2 * pub / (math.sqrt(2) * g[j]))) if pub > 0 and g[j] > 0 else None}
@@ -341,6 +346,11 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
         f"* {len(under)} of {n_par} published uncertainties are understated by more than ×{UNDERSTATED} "
         "(table below).",
     ]
+    rww = [r["ratio_wls_white"] for r in rows if r.get("ratio_wls_white") is not None]
+    if rww:
+        lines.insert(len(lines) - 1, f"* The WLS ratio counts the release's red noise and ECORR, which a WLS fit "
+                     f"ignores, as well as the background; with the white noise and the background only "
+                     f"(`ratio_wls_white`) it is median {np.median(rww):.2f}, largest {np.max(rww):.1f}.")
     if mc_summary:
         lines.append(f"* Monte-Carlo check ({mc_summary['realisations']} realisations of one shared plane-wave "
                      f"background per amplitude, {len(mc_summary['amplitudes'])} amplitudes): "

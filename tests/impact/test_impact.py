@@ -276,3 +276,35 @@ def test_interpolated_basis_and_low_rank_fit(shared_data):
     scale = np.abs(full.P).max(axis=1, keepdims=True)
     assert np.all(np.abs(low.P - full.P) <= 1e-9 * scale), float(np.max(np.abs(low.P - full.P) / scale))
     np.testing.assert_allclose(b.project(full.P), full.P @ F, rtol=0, atol=1e-12 * np.abs(full.P @ F).max())
+
+
+def test_background_only_wls_ratio_is_the_white_truth(shared_data):
+    """``ratio_wls_white``: the WLS fit's spread under white noise + the background only, checked
+    against a dense computation (numpy, the pulsar's own design matrix and white σ), and never
+    above ``ratio_wls``, whose truth adds the red noise and ECORR (a PSD term on the diagonal)."""
+    import warnings
+
+    from jaxtiming.impact.predict import predict_pulsar
+    from jaxtiming.release import load_array
+
+    d = shared_data / "NANOGrav_9yv1"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = load_array(d, noise_dir=d, ephem="DE421", clock_dir=shared_data / "clock", pulsars=("B1855+09",))[0]
+        imp = predict_pulsar(m, spectrum="ng15", amplitude=2.4e-15, band=(1e-9, 1e-7), n_bins=25,
+                             origin_mjd=float(m.psr.toas.tdb_mjd.mean()))
+    rw, r = imp.ratio_white(), imp.ratio("wls")
+    assert np.all(rw <= r * (1 + 1e-9)) and np.any(rw < 0.99 * r)     # B1855+09 has red noise and ECORR
+    # dense reference: P = (MᵀWM)⁻¹MᵀW, white part P diag(σ²) Pᵀ, in the report's frame (rows of A)
+    M = np.asarray(m.psr.design_matrix(), dtype=np.float64)
+    sig = np.asarray(m.noise.sigma_s())
+    W = 1.0 / sig**2
+    nrm = np.sqrt(np.sum(M**2 * W[:, None], axis=0))           # column scaling: a well-conditioned solve
+    Mn = M / nrm
+    P = np.linalg.solve(Mn.T @ (Mn * W[:, None]), (Mn * W[:, None]).T) / nrm[:, None]
+    from jaxtiming.impact.predict import _frame_transform
+
+    _, A = _frame_transform(m, list(m.psr.fit_names))
+    Pa = A @ P
+    dense = np.diag(Pa @ (Pa * sig**2).T)
+    assert np.allclose(np.diag(imp.white_cov["wls"]), dense, rtol=1e-6)
