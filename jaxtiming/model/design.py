@@ -13,7 +13,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from jaxtiming.model.timing import dm_residuals, residuals
+from jaxtiming.model.timing import DMX_PROBE, dm_residuals, residuals
 
 __all__ = ["design_matrix", "residuals_and_design", "residuals_and_design_jit", "COLUMN_UNITS", "column_unit",
            "wideband_residuals_and_design", "wideband_residuals_and_design_jit"]
@@ -63,16 +63,35 @@ def residuals_and_design(params, data, *, spec, fit: tuple):
     """``(residuals, design_matrix)`` of one forward-mode pass: the residuals [s] are the primal
     of the Jacobian's JVPs (the same operations as :func:`~jaxtiming.model.timing.residuals`).
     A vector parameter of ``fit`` gives one column per entry, in order.
-    Pure; call it inside ``jit`` (``spec`` and ``fit`` static)."""
-    sub = {k: params[k] for k in fit}
+    Pure; call it inside ``jit`` (``spec`` and ``fit`` static).
+
+    In the shared layout (:func:`jaxtiming.model.layout.pack`: a DMX index per TOA) the DMX
+    columns come from two JVPs instead of one per range: every operation of the model is
+    row-wise, so the derivative of TOA i's residual with respect to a DM added at every TOA
+    is ∂rᵢ/∂DMᵢ, and with respect to one added at the TZR TOA, ∂rᵢ/∂DM_TZR; the column of range
+    k is the first where TOA i is in k plus the second where the TZR TOA is.  The same
+    products as the per-range JVPs (a 0/1 tangent) but for the sum of the two terms, done
+    last; the JVPs then propagate ~40 tangents through the model instead of ~300."""
+    probe = "DMX[]" in fit and "dmx_index" in data
+    sub = {k: params[k] for k in fit if not (probe and k == "DMX[]")}
+    if probe:
+        sub[DMX_PROBE] = jnp.zeros(2)
 
     def r_of(q):
         r = residuals({**params, **q}, data, spec=spec)
         return r, r
 
     jac, r = jax.jacfwd(r_of, has_aux=True)(sub)
+    n = r.shape[0]
+    if probe:
+        size = jnp.shape(params["DMX[]"])[0]
+        s = jac[DMX_PROBE]
+        dmx = s[:, :1] * jax.nn.one_hot(data["dmx_index"], size, dtype=s.dtype)
+        if "tzr" in data:
+            dmx = dmx + s[:, 1:] * jax.nn.one_hot(data["tzr"]["dmx_index"], size, dtype=s.dtype)
+        jac = {**jac, "DMX[]": dmx}
     # a vector parameter (the shared layout's DMX[], JUMP[], FD[]) gives one column per entry
-    return r, -jnp.concatenate([jac[k].reshape(r.shape[0], -1) for k in fit], axis=1)
+    return r, -jnp.concatenate([jac[k].reshape(n, -1) for k in fit], axis=1)
 
 
 @partial(jax.jit, static_argnames=("spec", "fit"))

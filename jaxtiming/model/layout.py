@@ -11,9 +11,14 @@ layout that depends only on the binary model and a few size buckets:
   back out, and every model operation is row-wise, so the real rows are untouched);
 * DMX, JUMP and FD values gathered into one vector parameter each (``DMX[]``, ``JUMP[]``,
   ``FD[]``: :func:`~jaxtiming.model.timing.stacked`), padded to a bucket with zeros (zero mask
-  rows for DMX and JUMP, a zero coefficient for FD): an added 0·x;
+  rows for JUMP, a zero coefficient for FD): an added 0·x;
+* the DMX masks replaced by each TOA's DMX index (``data["dmx_index"]``; past the end where a
+  TOA is in no range, read as 0): the same value (one term of the mask product is nonzero),
+  and a gather instead of a (columns × ranges × TOAs) product in the design matrix's JVPs.
+  Overlapping ranges keep the pulsar's own layout;
 * the F0 split scale moved from the spec into the data (the same power of two);
-* the TZR TOA (``data["tzr"]``, one row) kept unpadded, its DMX/JUMP mask rows padded with zeros;
+* the TZR TOA (``data["tzr"]``, one row) kept unpadded, its JUMP mask rows padded with zeros,
+  its DMX entry an index;
 * parameters the model never reads (DMX ranges and epochs, START, FINISH, TZR*) dropped, and
   the optional parameters of :data:`NEUTRAL` (absent means 0 in the model code) added as 0;
 * the design-matrix columns: every fittable parameter of the layout; :func:`pack` returns the
@@ -31,12 +36,17 @@ from dataclasses import replace
 
 import numpy as np
 
-__all__ = ["pack", "toa_bucket", "NEUTRAL", "UNUSED", "TOA_BUCKET_MIN"]
+__all__ = ["pack", "toa_bucket", "NEUTRAL", "UNUSED", "TOA_BUCKET_MIN", "TOA_BUCKET_GROWTH"]
 
-#: Smallest TOA bucket; above it, powers of two.
-TOA_BUCKET_MIN = 2048
+#: Smallest TOA bucket; above it, each bucket is :data:`TOA_BUCKET_GROWTH` times the last.
+#: Compiling a binary model's design program costs ~1–3 s on a 2-core machine, evaluating it
+#: ~10 ns per TOA and column, so few, wide buckets win for a release (a factor 4 pads a pulsar
+#: to at most 4× its TOAs: the 22 NANOGrav 12.5-yr narrowband pulsars fall in 2048, 8192 and
+#: 32768, and with ``DMX_STEP`` 256 share 7 programs where doubling and 128 gave 11;
+#: ``benchmarks/bench_release.py``).
+TOA_BUCKET_MIN, TOA_BUCKET_GROWTH = 2048, 4
 #: DMX, JUMP and FD counts are padded to multiples of these.
-DMX_STEP, JUMP_STEP, FD_MIN = 128, 4, 5
+DMX_STEP, JUMP_STEP, FD_MIN = 256, 4, 5
 
 #: Parameters whose absence the model code reads as 0 (``params.get(k, 0.0)``, or a term that is
 #: only added when present), per resolved binary model: adding them as 0 adds 0·(finite) terms.
@@ -57,15 +67,29 @@ _MASKS = ("jump_masks", "dmx_masks")
 
 
 def toa_bucket(n: int) -> int:
-    """The padded TOA count: :data:`TOA_BUCKET_MIN`, or the next power of two above it."""
+    """The padded TOA count: the smallest TOA_BUCKET_MIN · TOA_BUCKET_GROWTH^k that is ≥ n."""
     b = TOA_BUCKET_MIN
     while b < n:
-        b *= 2
+        b *= TOA_BUCKET_GROWTH
     return b
 
 
 def _step(k: int, step: int) -> int:
     return -(-k // step) * step
+
+
+def _one_range_each(masks) -> bool:
+    """True when the DMX masks are 0/1 with at most one range per TOA (an index can stand for them)."""
+    m = np.asarray(masks)
+    return bool(np.all((m == 0) | (m == 1)) and np.all(m.sum(axis=0) <= 1))
+
+
+def _dmx_index(masks: np.ndarray, size: int, npad: int) -> np.ndarray:
+    """The DMX entry of each TOA (``size`` where none: the model reads 0 there), padded to
+    ``npad`` with the last TOA's; the caller has checked that no TOA is in two ranges."""
+    n = masks.shape[1]
+    idx = np.where(masks.any(axis=0), np.argmax(masks != 0, axis=0), size).astype(np.int32)
+    return np.concatenate([idx, np.repeat(idx[-1:], npad - n)])
 
 
 def pack(params: dict, data: dict, spec, fit: tuple, ntoa: int, *, fittable, order=()):
@@ -81,11 +105,14 @@ def pack(params: dict, data: dict, spec, fit: tuple, ntoa: int, *, fittable, ord
         ``DMX[]``, ``JUMP[]``, ``FD[]``, give one column per entry), ``index`` (len(fit),) the
         column of each name of ``fit``, ``rename`` {pulsar's name: (vector, entry)} for its
         DMX, JUMP and FD parameters.  None when the model has a part this layout does not
-        cover (a Tempo2 DMMODEL, components switched off, wideband DM data) or a name of ``fit`` is not a
-        parameter: the caller uses the pulsar's own layout.
+        cover (a Tempo2 DMMODEL, components switched off, wideband DM data, overlapping DMX
+        ranges) or a name of ``fit`` is not a parameter: the caller uses the pulsar's own layout.
     """
     if spec.dmoff or spec.off or spec.dmjumps or "dm_data" in data or any(k not in params for k in fit):
         return None
+    if spec.dmx and not all(_one_range_each(m) for m in (data["dmx_masks"], data.get("tzr", {}).get("dmx_masks"))
+                            if m is not None):
+        return None         # overlapping DMX ranges (PINT adds both): the pulsar's own masks
     p = {k: float(v) for k, v in params.items()
          if not UNUSED.match(k) and k not in spec.dmx and k not in spec.jumps and k not in spec.fd}
     for k in NEUTRAL.get(spec.binary, ()):
@@ -122,16 +149,23 @@ def pack(params: dict, data: dict, spec, fit: tuple, ntoa: int, *, fittable, ord
                 vals[i] = float(params[k])
                 where[k] = (vec, i)
         p[vec] = vals
-        if mask is not None:
+        if mask == "dmx_masks":
+            d["dmx_index"] = _dmx_index(np.asarray(data[mask]), size, npad)
+            d["dmx_probe"] = np.zeros(npad, dtype=np.int32)
+        elif mask is not None:
             m = np.asarray(data[mask])
             out = np.zeros((size, npad))
             out[: m.shape[0], :n] = m
             d[mask] = out
     if "tzr" in data:
-        # the TZR TOA: one row, not padded; its mask rows padded like the TOAs'
+        # the TZR TOA: one row, not padded; its JUMP mask rows padded like the TOAs', its DMX
+        # entry an index like theirs
         tz = {k: np.asarray(v) for k, v in data["tzr"].items() if k not in _MASKS}
         for _, _, size, mask in blocks:
-            if mask is not None:
+            if mask == "dmx_masks":
+                tz["dmx_index"] = _dmx_index(np.asarray(data["tzr"][mask]), size, 1)
+                tz["dmx_probe"] = np.ones(1, dtype=np.int32)
+            elif mask is not None:
                 out = np.zeros((size, 1))
                 m = np.asarray(data["tzr"][mask])
                 out[: m.shape[0]] = m

@@ -278,6 +278,11 @@ def build_model(params: dict, epochs: dict, toas, *, binary: str | None = None,
 VECTOR_SUFFIX = "[]"
 
 
+#: The parameter that stands for every DMX column of the shared layout's design matrix: a
+#: (2,) zero added to the DMX of the TOAs (entry 0) and of the TZR TOA (entry 1).
+DMX_PROBE = "DMX[]~"
+
+
 def stacked(params, names):
     """The values of ``names`` as one vector: ``params[names[0]]`` when that one name is a
     vector parameter (``NAME[]``), else the scalars stacked."""
@@ -298,7 +303,17 @@ def interstellar_dm(params, data, *, spec: ModelSpec):
         return params.get("DM", 0.0) + jnp.stack([params[k] for k in spec.dmoff]) @ data["dmoff_weights"]
     dm = dm_value(params, data["dt_dm_yr"], series=spec.dm_series)
     if spec.dmx:
-        dmx = stacked(params, spec.dmx) @ data["dmx_masks"]
+        if "dmx_index" in data:
+            # the shared layout's form (:func:`jaxtiming.model.layout.pack`): each TOA's one DMX
+            # entry, or an index past the end (no range: 0); its JVP is a gather, not a product
+            # with the (ranges, N) masks
+            dmx = jnp.take(stacked(params, spec.dmx), data["dmx_index"], mode="fill", fill_value=0.0)
+            if DMX_PROBE in params:
+                # the design matrix's probe (:func:`jaxtiming.model.design.residuals_and_design`):
+                # 0, its entry 0 on the TOAs' rows and 1 on the TZR's
+                dmx = dmx + params[DMX_PROBE][data["dmx_probe"]]
+        else:
+            dmx = stacked(params, spec.dmx) @ data["dmx_masks"]
         if "dmx" in spec.off:
             dmx = jnp.zeros_like(dmx)
         dm = dm + dmx

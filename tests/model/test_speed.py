@@ -48,9 +48,13 @@ def test_layout_pads_and_renames(psr):
     assert np.array_equal(d["dt_hi"][:n], np.asarray(psr.data["dt_hi"]))
     assert spec.dmx == ("DMX[]",) and spec.jumps == ("JUMP[]",) and spec.fd == ("FD[]",)
     ndmx = len(psr.spec.dmx)
-    assert len(p["DMX[]"]) % 128 == 0 and np.array_equal(p["DMX[]"][:ndmx], [psr.params[k] for k in psr.spec.dmx])
-    assert np.all(p["DMX[]"][ndmx:] == 0) and np.all(d["dmx_masks"][ndmx:] == 0)   # padding selects nothing
-    assert np.array_equal(d["dmx_masks"][:ndmx, :n], np.asarray(psr.data["dmx_masks"]))
+    assert len(p["DMX[]"]) % 256 == 0 and np.array_equal(p["DMX[]"][:ndmx], [psr.params[k] for k in psr.spec.dmx])
+    assert np.all(p["DMX[]"][ndmx:] == 0) and "dmx_masks" not in d
+    # each TOA's DMX index is the one mask row that selects it (past the end where none does)
+    masks = np.asarray(psr.data["dmx_masks"])
+    want = np.where(masks.any(axis=0), np.argmax(masks, axis=0), len(p["DMX[]"]))
+    assert np.array_equal(d["dmx_index"][:n], want) and d["dmx_index"].shape == (toa_bucket(n),)
+    assert np.all(masks[want[masks.any(axis=0)], np.flatnonzero(masks.any(axis=0))] == 1)
     for k in psr.spec.fd:                                         # FDk is entry k − 1
         assert p["FD[]"][int(k[2:]) - 1] == psr.params[k]
     flat = []
@@ -153,3 +157,18 @@ def test_shared_design_matrix_equals_own(shared_data):
     a, b = psr.design_matrix(), psr.design_matrix(shared=True)
     scale = np.abs(a).max(axis=0)
     assert np.all(np.abs(a - b) <= 1e-12 * scale)
+
+
+def test_overlapping_dmx_ranges_keep_the_own_layout(psr):
+    """A TOA in two DMX ranges gets both (PINT's sum), which one index per TOA cannot say: the
+    shared layout declines and the fit falls back to the pulsar's own masks."""
+    masks = np.array(psr.data["dmx_masks"])
+    j = int(np.flatnonzero(masks[0])[0])
+    masks[1, j] = 1.0
+    data = {**psr.data, "dmx_masks": masks}
+    from jaxtiming.model.layout import pack
+    from jaxtiming.pulsar import FITTABLE, is_fittable
+
+    assert pack(psr.params, data, psr.spec, tuple(psr.fit_names), len(psr.toas), fittable=is_fittable,
+                order=FITTABLE) is None
+    assert _packed(psr) is not None
