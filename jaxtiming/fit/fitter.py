@@ -319,7 +319,9 @@ def _fit_step(params, data, sigma_s, *, spec, fit, ntoa, name="", iteration=1, w
                 pnew[vec][i] = new[k]
             else:
                 pnew[k] = float(new[k])     # a Python float, as in the layout: one weak type
-        return np.asarray(residuals_jit(pnew, pd, spec=ps))[:ntoa]
+        # the layout's design program again (its residuals are the primal): one compiled
+        # program per layout instead of two, for ~2·10⁻⁸ s per TOA and column of arithmetic
+        return np.asarray(residuals_and_design_jit(pnew, pd, spec=ps, fit=cols)[0])[:ntoa]
 
     return {"r": r, "M": M, **out, "refit": evaluate(new), "params": new, "evaluate": evaluate,
             "dp_full": dp, "post_full": out["post"]}

@@ -91,14 +91,20 @@ def test_domain_rules(key, value, ok):
 
 
 def test_nonfinite_model_at_fitted_values_is_fit_error(psr, monkeypatch):
-    real = F.residuals_jit
+    """The model re-evaluated at p + Δp (the shared layout's design program called a second
+    time, its residuals the primal) NaN at three TOAs."""
+    real = F.residuals_and_design_jit
+    calls = []
 
-    def nan_at_three(*a, **k):
-        r = np.array(real(*a, **k))
-        r[:3] = np.nan
-        return r
+    def nan_at_three_when_reevaluated(*a, **k):
+        r, M = real(*a, **k)
+        calls.append(1)
+        if len(calls) == 2:
+            r = np.array(r)
+            r[:3] = np.nan
+        return r, M
 
-    monkeypatch.setattr(F, "residuals_jit", nan_at_three)
+    monkeypatch.setattr(F, "residuals_and_design_jit", nan_at_three_when_reevaluated)
     with pytest.raises(FitError, match=r"J0000\+0000: fit iteration 1: the model at the fitted values is not "
                                        r"finite at 3 of 80 TOAs"):
         wls_fit(psr)

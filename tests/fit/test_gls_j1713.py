@@ -211,7 +211,8 @@ def test_pint_analytic_columns_move_the_optimum(psr, ref, converged_from_pint_fd
 
 def test_objective_is_lowest_at_our_values(psr, ref, converged_from_pint_fd):
     """The GLS χ² (offset marginalised) of our model at our converged values is ≤ its value at
-    each of PINT's converged values, to 3 × CHI2_NOISE, and below the value at PINT's default
+    each of PINT's converged values, to 3σ of the difference of two evaluations (3√2 ×
+    CHI2_NOISE: where δᵀΣ⁻¹δ ~ 1e-5, as for gn_fd, the two χ² differ by their scatter alone), and below the value at PINT's default
     stopping point (measured +7.5e-3, 0.14 σ away); the quadratic excess δᵀ Σ⁻¹ δ (δ = PINT −
     ours, Σ our covariance, offset marginalised) is largest for that default run."""
     p, nm = psr
@@ -226,7 +227,8 @@ def test_objective_is_lowest_at_our_values(psr, ref, converged_from_pint_fd):
     print("\nχ²: " + ", ".join(f"{k} {v:.5f}" for k, v in chi2.items()))
     print("excess δᵀΣ⁻¹δ: " + ", ".join(f"{k} {v:.2e}" for k, v in excess.items()))
     for lab in RUNS:
-        assert chi2["ours"] <= chi2[lab] + 3 * CHI2_NOISE, lab
+        # two evaluations, each scattering by CHI2_NOISE: their difference by √2 of it
+        assert chi2["ours"] <= chi2[lab] + 3 * np.sqrt(2) * CHI2_NOISE, lab
     assert chi2["ours"] < chi2["default"]
     assert excess["default"] == max(excess.values())
 
