@@ -6,9 +6,10 @@ For each TOA this module computes, with astropy/ERFA and a JPL ephemeris (numpy 
    (``TAI + 32.184 s``, plus the BIPM correction for ``TT(BIPMyyyy)``);
 2. TDB, with ERFA ``dtdb`` including the topocentric term for ground sites (astropy
    ``Time(..., location=...).tdb``, PINT's default ``tdb_method``);
-3. the observatory's GCRS position and velocity (astropy ``EarthLocation.get_gcrs_posvel``,
-   IERS Earth orientation from the bundled tables), added to the geocentre from the
-   ephemeris at that TDB; and the Sun from the ephemeris.
+3. the observatory's GCRS position and velocity (astropy ``EarthLocation.get_gcrs_posvel``'s
+   construction, IERS Earth orientation from the bundled tables, with the precession-nutation
+   matrix interpolated from a grid: :mod:`jaxtiming.toas.earth_rotation`, ≲ 1e-13 rad), added
+   to the geocentre from the ephemeris at that TDB; and the Sun from the ephemeris.
 
 The two-part Julian dates (``jd1``, ``jd2``) are kept split all the way to the ephemeris.
 
@@ -47,6 +48,7 @@ from jaxtiming.constants import DAY_S, C
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.toas.clock import clock_correction_s, resolve_clock_dir, tt_bipm_correction_s, tt_clock_name
 from jaxtiming.toas.container import Toas
+from jaxtiming.toas.earth_rotation import gcrs_posvel_m
 from jaxtiming.toas.ephemeris import earth_posvel, get_ephemeris, sun_posvel
 
 __all__ = ["KINDS", "configure_offline", "utc_time", "barycentre", "build_toas"]
@@ -236,9 +238,9 @@ def barycentre(mjd_int, mjd_frac, site_itrf_m, *, kind, ephem: str = "DE421",
             s_pos, _ = sun_posvel(eph, t_tdb.jd1, t_tdb.jd2)
             o_pos, o_vel = e_pos * 1e3, e_vel * 1e3          # m, m/s
             if loc is not None:
-                g_pos, g_vel = loc.get_gcrs_posvel(t_utc)
-                o_pos = o_pos + g_pos.xyz.to_value(u.m).T
-                o_vel = o_vel + g_vel.xyz.to_value(u.m / u.s).T
+                g_pos, g_vel = gcrs_posvel_m(loc, t_utc)
+                o_pos = o_pos + g_pos
+                o_vel = o_vel + g_vel
             pos[sel] = o_pos / C
             vel[sel] = o_vel / C
             sun[sel] = (s_pos * 1e3 - o_pos) / C
