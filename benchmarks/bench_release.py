@@ -18,7 +18,10 @@ Each measurement runs in its own fresh Python process, so "cold" includes import
 IERS-table read and every XLA compilation:
 
 * ``jaxtiming cold``: an empty persistent XLA compilation cache (a new temporary directory for
-  each of the ``--repeat`` runs);
+  each of the ``--repeat`` runs).  As in ``jaxtiming residuals --array``
+  (:func:`jaxtiming.release.load_release`), each pulsar's fit program is compiled in a worker
+  thread (:func:`jaxtiming.fit.compile_fit`) while the next pulsar is read and barycentred, and
+  each fit waits for its own program;
 * ``jaxtiming warm``: a new process again, with the cache that run's cold process filled (what
   a second ``jaxtiming residuals --array`` costs);
 * ``PINT``: ``get_model_and_toas`` + one ``WLSFitter.fit_toas(maxiter=1)`` per pulsar, offline
@@ -28,9 +31,9 @@ IERS-table read and every XLA compilation:
 Only pulsars whose binary model jaxtiming supports are timed (both codes on the same set); the
 JSON says which were left out.  Writes ``benchmarks/results/bench_release.json``: machine,
 versions, sizes, per-run totals and the split of each jaxtiming run into parse (par, tim and
-noise files), clock + barycentre, model build, fit, and — across them — XLA compilation
-(programs compiled and seconds in tracing, lowering and the backend, from
-``jax.monitoring``).  The machine may be shared: ``uptime``'s load averages before and after
+noise files), clock + barycentre, model build, fit, and XLA compilation (programs compiled
+and seconds in tracing, lowering and the backend, from ``jax.monitoring``; in the worker,
+overlapping the loads, and the main thread's wait for it).  The machine may be shared: ``uptime``'s load averages before and after
 each run are recorded.
 """
 
@@ -91,23 +94,28 @@ data, names = sys.argv[2], json.loads(sys.argv[3])
 ephem, noise_dir = sys.argv[5], (sys.argv[6] or None)
 files = [f for f in find_pairs(data, noise_dir=noise_dir) if f.stem.split("_")[0] in names]
 t = time.perf_counter(); pars = check_release(files, ephem=ephem); t_check = time.perf_counter() - t
-rows = []
+from concurrent.futures import ThreadPoolExecutor
+from jaxtiming.fit import compile_fit
+pool = ThreadPoolExecutor(max_workers=1)     # as jaxtiming.release.load_release: each fit program
+loaded = []                                  # compiles in a worker while the next pulsar loads
 for f, par in zip(files, pars):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        s0, c0 = dict(stage), dict(comp)
+        s0 = dict(stage)
         t = time.perf_counter(); psr = load_release_pulsar(f, par=par, ephem=ephem, clock_dir=sys.argv[4])
         t_load = time.perf_counter() - t
-        c1 = dict(comp)
+    loaded.append((psr, t_load, s0, dict(stage), pool.submit(compile_fit, psr)))
+rows = []
+for psr, t_load, s0, s1, job in loaded:
+    t = time.perf_counter(); job.result(); t_wait = time.perf_counter() - t
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
         t = time.perf_counter(); res = wls_fit(psr, iterations=1); t_fit = time.perf_counter() - t
     d = lambda a, b, k: b[k] - a[k]  # noqa: E731
     rows.append({"pulsar": psr.name, "ntoa": len(psr.toas), "nfit": len(res.names), "load_s": t_load,
-                 "fit_s": t_fit, "wrms_us": res.wrms_us,
+                 "fit_s": t_fit, "wait_compile_s": t_wait, "wrms_us": res.wrms_us,
                  "postfit_wrms_us": float(weighted_rms(res.refit_residuals_s, psr.sigma_s) * 1e6),
-                 "parse_s": d(s0, stage, "parse_s"), "barycentre_s": d(s0, stage, "barycentre_s"),
-                 "load_compile_s": sum(d(c0, c1, k) for k in ("backend_s", "trace_s", "lower_s")),
-                 "fit_compile_s": sum(d(c1, comp, k) for k in ("backend_s", "trace_s", "lower_s")),
-                 "fit_programs": d(c1, comp, "programs") - d(c1, comp, "cache_hits")})
+                 "parse_s": d(s0, s1, "parse_s"), "barycentre_s": d(s0, s1, "barycentre_s")})
 import resource
 ru = resource.getrusage(resource.RUSAGE_SELF)
 print(json.dumps({"import_s": t_import, "check_s": t_check, "rows": rows, "compile": comp,
@@ -203,15 +211,18 @@ def _run(code, args, label, python=None):
         c = out["compile"]
         out["split"] = {"import_s": out["import_s"], "parse_s": out["check_s"] + s("parse_s"),
                         "clock_barycentre_s": s("barycentre_s"),
-                        "model_build_s": s("load_s") - s("parse_s") - s("barycentre_s") - s("load_compile_s"),
+                        "model_build_s": s("load_s") - s("parse_s") - s("barycentre_s"),
+                        # in the worker thread, overlapping the loads; the main thread's wait for it:
                         "compile_s": c["backend_s"] + c["trace_s"] + c["lower_s"],
-                        "fit_s": s("fit_s") - s("fit_compile_s"),
+                        "wait_compile_s": s("wait_compile_s"),
+                        "fit_s": s("fit_s"),
                         # backend events fire for a compilation and for a persistent-cache load alike
                         "programs": c["programs"], "programs_compiled": c["programs"] - c["cache_hits"],
                         "persistent_cache_hits": c["cache_hits"]}
         sp = out["split"]
         extra = (f"; parse {sp['parse_s']:.1f}, clock+bary {sp['clock_barycentre_s']:.1f}, "
-                 f"compile {sp['compile_s']:.1f} ({sp['programs']} programs, {sp['programs_compiled']} compiled), "
+                 f"compile {sp['compile_s']:.1f} ({sp['programs']} programs, {sp['programs_compiled']} compiled; "
+                 f"waited for {sp['wait_compile_s']:.1f}), "
                  f"fit {sp['fit_s']:.1f}")
     else:
         extra = ""

@@ -13,7 +13,7 @@ Modules: ``_ops`` (the array operations in JAX and numpy) → ``wls``, ``gls`` �
 ``fitter`` → ``residuals``.
 """
 
-from jaxtiming.fit.fitter import FITTERS, GLS_TOL_SIGMA, fit, gls_fit, wls_fit
+from jaxtiming.fit.fitter import FITTERS, GLS_TOL_SIGMA, compile_fit, fit, gls_fit, wls_fit
 from jaxtiming.fit.gls import (
     GLS,
     fit_covariance,
@@ -41,7 +41,7 @@ from jaxtiming.fit.wls import (
     wls_solve_host,
 )
 
-__all__ = ["fit", "wls_fit", "gls_fit", "FITTERS", "GLS_TOL_SIGMA", "FitResult", "weighted_rms",
+__all__ = ["fit", "wls_fit", "gls_fit", "compile_fit", "FITTERS", "GLS_TOL_SIGMA", "FitResult", "weighted_rms",
            "WLS", "wls_factor", "wls_factor_host", "wls_factor_svd", "wls_solve_host", "wls_apply",
            "formal_errors", "check_degeneracy", "degeneracy_from_svd", "DEGENERACY_THRESHOLD",
            "GLS", "gls_factor", "gls_factor_host", "gls_apply", "gls_cinv", "gls_cinv_host", "gls_formal_errors",

@@ -16,6 +16,7 @@ import warnings
 from dataclasses import replace
 from fractions import Fraction
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -31,8 +32,8 @@ from jaxtiming.model.validate import check_fit_size
 from jaxtiming.noise import DEFAULT_NMODES, NoiseModel, NoiseSpec, noise_model_for, resolve_noise, stack_dm_rows
 from jaxtiming.pulsar import FITTABLE, is_fittable
 
-__all__ = ["fit", "wls_fit", "gls_fit", "check_domain", "GLS_TOL_SIGMA", "FITTERS", "DOWNHILL_MIN_LAMBDA",
-           "DOWNHILL_CHI2_TOL"]
+__all__ = ["fit", "wls_fit", "gls_fit", "compile_fit", "check_domain", "GLS_TOL_SIGMA", "FITTERS",
+           "DOWNHILL_MIN_LAMBDA", "DOWNHILL_CHI2_TOL"]
 
 #: The fitters of :func:`fit`.
 FITTERS = ("wls", "gls")
@@ -260,6 +261,25 @@ def _dm_block(psr, r0, post, refit, sigma) -> dict:
         out["dm_refit_residuals"] = np.asarray(refit)[n:]
         out["dm_wrms"] = weighted_rms(np.asarray(refit)[n:], sigma[n:])
     return out
+
+
+def compile_fit(psr, *, fit=None) -> bool:
+    """Compile the design program that :func:`wls_fit` (and each GLS step) will run for
+    ``psr`` — the shared layout's :func:`~jaxtiming.model.design.residuals_and_design_jit` —
+    by evaluating it once at the par values.  Nothing is returned or kept but the compiled
+    program in JAX's cache, so a loop over a release can compile one pulsar's program in a
+    thread while it reads and barycentres the next (XLA compiles with the GIL released):
+    :func:`jaxtiming.release.load_release` does.  Returns False, doing nothing, where the fit
+    does not use the shared layout (wideband data, a DMMODEL, overlapping DMX ranges)."""
+    names = tuple(psr.fit_names if fit is None else fit)
+    if psr.is_wideband:
+        return False
+    packed = pack(dict(psr.params), psr.data, psr.spec, names, len(psr.toas), fittable=is_fittable, order=FITTABLE)
+    if packed is None:
+        return False
+    pp, pd, ps, cols, _, _ = packed
+    jax.block_until_ready(residuals_and_design_jit(pp, pd, spec=ps, fit=cols))
+    return True
 
 
 def _refit_chi2(refit, w, offset: bool) -> float:

@@ -19,12 +19,13 @@ import os
 import pathlib
 import time
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from jaxtiming.errors import JaxtimingError
-from jaxtiming.fit import weighted_rms, wls_fit
+from jaxtiming.fit import compile_fit, weighted_rms, wls_fit
 from jaxtiming.io.par import read_par
 from jaxtiming.io.tim import read_tim
 from jaxtiming.noise import apply_white_noise, noise_from_nanograv, noise_from_par, noise_model_for, read_noise_file
@@ -64,7 +65,8 @@ class ArrayMember:
 
 
 def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars=None,
-               nmodes: int | None = None, progress=None, par_suffix: str | None = None) -> list[ArrayMember]:
+               nmodes: int | None = None, progress=None, par_suffix: str | None = None,
+               on_member=None) -> list[ArrayMember]:
     """Load every pulsar of a release directory for :func:`jaxtiming.impact.predict_array`.
 
     Parameters
@@ -83,6 +85,9 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
     nmodes : int, optional
         Fourier modes of the red/DM noise (default :data:`jaxtiming.noise.DEFAULT_NMODES`).
     progress : callable(done, total, name), optional
+    on_member : callable(ArrayMember), optional
+        Called with each member as soon as it is loaded (:func:`load_release` starts compiling
+        its fit there while the next one loads).
     par_suffix : str, optional
         Of a pulsar with several par files, the one named as its tim file without ``.tim`` plus
         ``par_suffix`` (e.g. ``".gls.t2.par"``); default the one that is not a tempo2 alternate
@@ -130,6 +135,8 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
         out.append(ArrayMember(psr=psr, noise=nm, published=published, par_path=f.par,
                                tim_path=f.tim, noise_path=f.noise, noise_source=source,
                                seconds=time.perf_counter() - t0, warnings=tuple(msgs)))
+        if on_member is not None:
+            on_member(out[-1])
         if progress is not None:
             progress(done + 1, len(order), psr.name)
     return out
@@ -218,6 +225,28 @@ def load_release(directory, *, noise_dir=None, ephem=None, clock_dir=None, fit: 
     par_suffix : str, optional
         Which of a pulsar's several par files (:func:`load_array`).
     """
-    members = load_array(directory, noise_dir=noise_dir, ephem=ephem, clock_dir=clock_dir, progress=progress,
-                         par_suffix=par_suffix)
-    return [release_row(m, fit=fit) for m in members]
+    if not fit:
+        members = load_array(directory, noise_dir=noise_dir, ephem=ephem, clock_dir=clock_dir, progress=progress,
+                             par_suffix=par_suffix)
+        return [release_row(m, fit=False) for m in members]
+    # each pulsar's fit program compiles in a worker thread (XLA releases the GIL) while the
+    # next pulsar is read and barycentred here; each fit waits for its own program
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="jaxtiming-compile") as pool:
+        jobs = []
+        members = load_array(directory, noise_dir=noise_dir, ephem=ephem, clock_dir=clock_dir, progress=progress,
+                             par_suffix=par_suffix, on_member=lambda m: jobs.append(pool.submit(_compile_quietly, m)))
+        rows = []
+        for m, job in zip(members, jobs):
+            job.result()
+            rows.append(release_row(m, fit=True))
+    return rows
+
+
+def _compile_quietly(member: ArrayMember) -> None:
+    """:func:`~jaxtiming.fit.compile_fit` for a member, ahead of its fit.  Only a cache warm-up:
+    whatever goes wrong here (a model not finite at the par values, ...) the fit itself meets
+    again and reports, so it is not raised from the worker."""
+    try:
+        compile_fit(member.psr)
+    except Exception:      # noqa: BLE001 — the fit re-raises it with its context
+        pass

@@ -172,3 +172,22 @@ def test_overlapping_dmx_ranges_keep_the_own_layout(psr):
     assert pack(psr.params, data, psr.spec, tuple(psr.fit_names), len(psr.toas), fittable=is_fittable,
                 order=FITTABLE) is None
     assert _packed(psr) is not None
+
+
+def test_compile_fit_compiles_the_program_the_fit_runs(psr):
+    """After :func:`jaxtiming.fit.compile_fit` the WLS fit compiles no design program of its own
+    (the release loop's worker thread compiles exactly what the fit then runs)."""
+    from dataclasses import replace
+
+    from jaxtiming.fit import compile_fit
+    from jaxtiming.model.design import residuals_and_design_jit
+
+    # the layout's columns are all its fittables, whatever the fit list; nor do weights matter
+    p = psr.with_fit([k for k in psr.fit_names if k != "PX"])
+    p = replace(p, toas=replace(p.toas, error_us=np.asarray(p.toas.error_us) * 2.0))
+    residuals_and_design_jit.clear_cache()          # so that the program is new (the persistent cache serves it)
+    assert compile_fit(p) is True
+    compiled = residuals_and_design_jit._cache_size()
+    assert compiled == 1
+    wls_fit(p, iterations=2)
+    assert residuals_and_design_jit._cache_size() == compiled
