@@ -179,7 +179,7 @@ def _run(cfg, out, log):
         pulsars = cfg.pulsars if cfg.pulsars is not None else (
             quick_pulsars(cfg.array, par_suffix=cfg.par_suffix) if cfg.quick else None)
         members = load_array(cfg.array, noise_dir=cfg.noise_dir, ephem=cfg.ephem, clock_dir=cfg.clock_dir,
-                             pulsars=pulsars, par_suffix=cfg.par_suffix,
+                             pulsars=pulsars, par_suffix=cfg.par_suffix, compile_fits=True,
                              progress=lambda i, n, name: log(f"  loaded {name} ({i}/{n})"))
     timing["load_s"] = time.perf_counter() - t0
     log(f"loaded {len(members)} pulsars ({sum(member_ntoa(m) for m in members)} TOAs) in "

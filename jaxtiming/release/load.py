@@ -66,7 +66,7 @@ class ArrayMember:
 
 def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars=None,
                nmodes: int | None = None, progress=None, par_suffix: str | None = None,
-               on_member=None) -> list[ArrayMember]:
+               compile_fits: bool = False) -> list[ArrayMember]:
     """Load every pulsar of a release directory for :func:`jaxtiming.impact.predict_array`.
 
     Parameters
@@ -85,9 +85,11 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
     nmodes : int, optional
         Fourier modes of the red/DM noise (default :data:`jaxtiming.noise.DEFAULT_NMODES`).
     progress : callable(done, total, name), optional
-    on_member : callable(ArrayMember), optional
-        Called with each member as soon as it is loaded (:func:`load_release` starts compiling
-        its fit there while the next one loads).
+    compile_fits : bool
+        Compile each member's fit program (:func:`jaxtiming.fit.compile_fit`: the design
+        program of its shared layout, what the WLS fit and ``Pulsar.design_matrix(shared=True)``
+        run) in a worker thread while the next member is read and barycentred — XLA compiles
+        with the GIL released — and return when all are compiled.
     par_suffix : str, optional
         Of a pulsar with several par files, the one named as its tim file without ``.tim`` plus
         ``par_suffix`` (e.g. ``".gls.t2.par"``); default the one that is not a tempo2 alternate
@@ -111,6 +113,25 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
         order = [by_name[n] for n in pulsars]
     else:
         order = list(range(len(files)))
+    if compile_fits:
+        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="jaxtiming-compile")
+        try:
+            jobs = []
+            out = _load_members(files, pars, par_warn, order, directory, noise_dir, ephem, clock_dir, nmodes,
+                                progress, lambda m: jobs.append(pool.submit(_compile_quietly, m)))
+            for job in jobs:
+                job.result()
+        finally:        # a load that fails does not wait for the queued compilations
+            pool.shutdown(wait=True, cancel_futures=True)
+        return out
+    return _load_members(files, pars, par_warn, order, directory, noise_dir, ephem, clock_dir, nmodes, progress,
+                         None)
+
+
+def _load_members(files, pars, par_warn, order, directory, noise_dir, ephem, clock_dir, nmodes, progress,
+                  on_member) -> list[ArrayMember]:
+    """The loop of :func:`load_array`: each pulsar, its noise model and its published values;
+    ``on_member(member)`` as each is loaded."""
     out = []
     for done, i in enumerate(order):
         f = files[i]
@@ -225,21 +246,10 @@ def load_release(directory, *, noise_dir=None, ephem=None, clock_dir=None, fit: 
     par_suffix : str, optional
         Which of a pulsar's several par files (:func:`load_array`).
     """
-    if not fit:
-        members = load_array(directory, noise_dir=noise_dir, ephem=ephem, clock_dir=clock_dir, progress=progress,
-                             par_suffix=par_suffix)
-        return [release_row(m, fit=False) for m in members]
-    # each pulsar's fit program compiles in a worker thread (XLA releases the GIL) while the
-    # next pulsar is read and barycentred here; each fit waits for its own program
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="jaxtiming-compile") as pool:
-        jobs = []
-        members = load_array(directory, noise_dir=noise_dir, ephem=ephem, clock_dir=clock_dir, progress=progress,
-                             par_suffix=par_suffix, on_member=lambda m: jobs.append(pool.submit(_compile_quietly, m)))
-        rows = []
-        for m, job in zip(members, jobs):
-            job.result()
-            rows.append(release_row(m, fit=True))
-    return rows
+    # with a fit, each pulsar's fit program compiles in a worker thread while the next one loads
+    members = load_array(directory, noise_dir=noise_dir, ephem=ephem, clock_dir=clock_dir, progress=progress,
+                         par_suffix=par_suffix, compile_fits=fit)
+    return [release_row(m, fit=fit) for m in members]
 
 
 def _compile_quietly(member: ArrayMember) -> None:
