@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from jaxtiming.errors import JaxtimingError
+from jaxtiming.errors import FitError, JaxtimingError
 from jaxtiming.fit import compile_fit, weighted_rms, wls_fit
 from jaxtiming.io.par import read_par
 from jaxtiming.io.tim import read_tim
@@ -179,6 +179,8 @@ class ReleaseRow:
     noise: str
     seconds: float
     warnings: list = field(default_factory=list)
+    #: the fit's one-line :class:`~jaxtiming.errors.FitError` where it stopped (post-fit values NaN)
+    fit_error: str | None = None
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -204,10 +206,16 @@ def release_row(member: ArrayMember, *, fit: bool = True) -> ReleaseRow:
     t0 = time.perf_counter()
     sigma_us = np.asarray(member.noise.sigma_s(), dtype=np.float64) * 1e6
     psr = replace(member.psr, toas=replace(member.psr.toas, error_us=sigma_us))
+    fit_error = None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        res = wls_fit(psr, iterations=1) if fit else None
+        try:
+            res = wls_fit(psr, iterations=1) if fit else None
+        except FitError as e:         # this pulsar's row says so; the release goes on
+            res, fit_error = None, str(e)
     msgs = list(dict.fromkeys(list(member.warnings) + [str(w.message) for w in caught]))
+    if fit_error is not None:
+        msgs.append(f"fit failed: {fit_error}")
     sigma = sigma_us * 1e-6
     pre = res.prefit_wrms_us if res else weighted_rms(psr.residuals(), sigma) * 1e6
     # post-fit: the model re-evaluated at the fitted values (what PINT and Tempo2 report;
@@ -219,7 +227,7 @@ def release_row(member: ArrayMember, *, fit: bool = True) -> ReleaseRow:
         dof=res.dof if res else 0, nfit=len(res.names) if res else 0,
         ephem=psr.ephemeris_label,
         noise=member.noise_path.name if member.noise_path else member.noise_source,
-        seconds=member.seconds + time.perf_counter() - t0, warnings=msgs)
+        seconds=member.seconds + time.perf_counter() - t0, warnings=msgs, fit_error=fit_error)
 
 
 def load_release(directory, *, noise_dir=None, ephem=None, clock_dir=None, fit: bool = True,
@@ -241,7 +249,10 @@ def load_release(directory, *, noise_dir=None, ephem=None, clock_dir=None, fit: 
     clock_dir : path, optional
         tempo2 clock files (default ``$JAXTIMING_CLOCK_DIR``).
     fit : bool
-        One linearised WLS fit of the par file's fitted parameters (else pre-fit only).
+        One linearised WLS fit of the par file's fitted parameters (else pre-fit only).  A fit
+        that stops with a :class:`~jaxtiming.errors.FitError` (it leaves the model's domain,
+        a singular solve, ...) leaves that row's post-fit values NaN, its ``fit_error`` and a
+        ``fit failed: ...`` warning; the other pulsars are fitted as usual.
     progress : callable(done, total, name), optional
     par_suffix : str, optional
         Which of a pulsar's several par files (:func:`load_array`).

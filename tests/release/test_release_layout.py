@@ -72,3 +72,28 @@ def test_par_suffix_without_a_release_directory_is_an_error(argv, msg, tmp_path,
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and msg in err[0], err
+
+
+def test_a_fit_that_stops_leaves_its_row_and_the_release_goes_on(release, capsys, monkeypatch):
+    """One pulsar's FitError (here raised for the first pulsar) is that row's ``fit_error`` and a
+    ``fit failed`` warning, its post-fit values NaN; the other pulsar is fitted as usual."""
+    import math
+
+    import jaxtiming.release.load as L
+    from jaxtiming.errors import FitError
+
+    d, names, _ = release
+    real = L.wls_fit
+
+    def fail_first(psr, **kw):
+        if psr.name == names[0]:
+            raise FitError(f"{psr.name}: fit iteration 1 left the timing model's domain: SINI = 1.0004")
+        return real(psr, **kw)
+
+    monkeypatch.setattr(L, "wls_fit", fail_first)
+    assert main(["residuals", "--array", str(d), "--json"]) == 0
+    rows = {r["pulsar"]: r for r in json.loads(capsys.readouterr().out)["pulsars"]}
+    bad, good = rows[names[0]], rows[names[1]]
+    assert bad["fit_error"].endswith("SINI = 1.0004") and math.isnan(bad["postfit_wrms_us"])
+    assert any(w.startswith("fit failed: ") for w in bad["warnings"]) and math.isfinite(bad["prefit_wrms_us"])
+    assert good["fit_error"] is None and math.isfinite(good["postfit_wrms_us"]) and good["nfit"] > 0
