@@ -79,19 +79,31 @@ def _wls_svd(ops, M, sigma_s):
 
 def wls_solve_host(M, sigma_s, r) -> dict:
     """:func:`wls_factor_host` + :func:`wls_apply` + :func:`formal_errors` in numpy, for one
-    host-side fit of one pulsar: no XLA program to compile for its (N, npar) shape.  Returns
+    host-side fit of one pulsar: no XLA program to compile for its (N, npar) shape, and no
+    (npar, N) factor either (a Householder QR of the weighted, normalised design matrix with the
+    residuals beside it, then the SVD of its R: the same singular values and solution).  Returns
     ``dp``, ``post``, ``chi2``, ``err`` (unscaled), ``err_scaled``, ``cov``, and ``norms``, ``S``,
     ``v_last`` for :func:`degeneracy_from_svd`."""
     M = np.asarray(M, dtype=np.float64)
     r = np.asarray(r, dtype=np.float64)
-    fac, raw, S, v_last = _wls_svd(_HOST, M, np.asarray(sigma_s, dtype=np.float64))
-    dp = fac.P @ r
+    w_half = 1.0 / np.asarray(sigma_s, dtype=np.float64)
+    A = M * w_half[:, None]
+    raw = np.sqrt(np.sum(A * A, axis=0))
+    norms = np.where(raw > 0, raw, 1.0)
+    # the SVD of W^½M/norms is that of R in its QR; the R of [W^½M/norms | W^½r] carries Qᵀ W^½r
+    # in its last column, so neither Q nor U (N × npar each) is formed: ~⅓ of the thin SVD's work
+    npar = M.shape[1]
+    R = np.linalg.qr(np.column_stack([A / norms, r * w_half]), mode="r")
+    Ur, S, Vt = np.linalg.svd(R[:npar, :npar])
+    Vs = Vt.T / S                                   # V S⁻¹
+    dp = (Vs @ (Ur.T @ R[:npar, npar])) / norms
+    cov = (Vs @ Vs.T) / np.outer(norms, norms)
     post = r - M @ dp
-    chi2 = float(np.sum(post * post * fac.weights))
-    err = np.sqrt(np.diag(fac.cov))
+    chi2 = float(np.sum(post * post * w_half**2))
+    err = np.sqrt(np.diag(cov))
     dof = M.shape[0] - M.shape[1]
     return {"dp": dp, "post": post, "chi2": chi2, "err": err, "err_scaled": err * np.sqrt(chi2 / dof),
-            "cov": fac.cov, "norms": raw, "S": S, "v_last": v_last}
+            "cov": cov, "norms": raw, "S": S, "v_last": Vt[-1]}
 
 
 def wls_apply(fac: WLS, r):
