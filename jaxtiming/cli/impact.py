@@ -26,6 +26,7 @@ from jaxtiming.impact.run import (
     ImpactConfig,
     run_impact,
 )
+from jaxtiming.noise import ECORR_DT_S
 
 __all__ = ["add_parser", "run"]
 
@@ -56,6 +57,14 @@ def add_parser(sub):
     p.add_argument("--vlbi", metavar="CSV",
                    help="VLBI parallaxes (psr, px_mas, px_err_plus_mas, px_err_minus_mas, ...): the timing-VLBI "
                         "comparison per pulsar and the joint limit on the background's amplitude")
+    p.add_argument("--ecorr-dt", type=positive, metavar="SECONDS",
+                   help=f"ECORR epoch width: a backend's TOA shares the ECORR offset of the epoch whose first TOA "
+                        f"is less than SECONDS earlier; an epoch of one TOA gets none (default {ECORR_DT_S:g} s, "
+                        "enterprise's and PINT's)")
+    p.add_argument("--red-modes", type=count, metavar="N",
+                   help="Fourier modes k/T (k = 1..N, T the pulsar's TOA span) of every pulsar's red noise "
+                        "(default the noise file's own count: a Feather dictionary's PSR_red_components, a par "
+                        "file's TNRedC; else 30)")
     p.add_argument("--seed", type=seed, default=0)
     add_clock(p)
     p.set_defaults(func=run)
@@ -76,6 +85,10 @@ def _amplitude_range(s):
 
 def run(a):
     given = {"band": band(a.band)} if a.band is not None else {}
+    if a.ecorr_dt is not None:
+        given["ecorr_dt_s"] = a.ecorr_dt
+    if a.red_modes is not None:
+        given["red_modes"] = a.red_modes
     cfg = ImpactConfig(array=a.array, noise_dir=a.noise, spectrum=a.spectrum, amplitude=a.amplitude,
                        amplitude_range=_amplitude_range(a.amplitude_range), pulsar_term=not a.no_pulsar_term,
                        n_bins=a.n_bins, realisations=a.realisations, sources=a.sources, seed=a.seed, ephem=a.ephem,

@@ -29,7 +29,9 @@ RATIO_KINDS = {"F0": ("F0",), "F1": ("F1",), "astrometry": ("RAJ", "DECJ", "ELON
 
 
 def load_feather_members(cfg, log):
-    return load_feather(cfg.feather, pulsars=cfg.pulsars, progress=lambda i, n, name: log(f"  loaded {name} ({i}/{n})"))
+    """The members of ``cfg.feather`` with ``cfg``'s ECORR epoch width and red-noise mode count."""
+    return load_feather(cfg.feather, pulsars=cfg.pulsars, ecorr_dt_s=cfg.ecorr_dt_s, red_modes=cfg.red_modes,
+                        progress=lambda i, n, name: log(f"  loaded {name} ({i}/{n})"))
 
 
 def member_ntoa(m) -> int:

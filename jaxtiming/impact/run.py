@@ -39,6 +39,7 @@ from jaxtiming.impact.report import (
 from jaxtiming.impact.vlbi import read_vlbi, vlbi_report
 from jaxtiming.io.output import check_output_dir, on_disk_full, output_lock
 from jaxtiming.io.par import read_par
+from jaxtiming.noise import ECORR_DT_S
 from jaxtiming.release import find_pairs, load_array
 
 __all__ = ["ImpactConfig", "run_impact", "quick_pulsars"]
@@ -68,7 +69,10 @@ class ImpactConfig:
     (or a list of files/directories; :mod:`jaxtiming.release.feather_members`): the files' own
     design matrices and noise dictionaries, no Monte Carlo (it builds its kernel from par/tim
     pulsars).  ``par_suffix``: which of a pulsar's several par files in ``array``
-    (:func:`jaxtiming.release.load_array`).
+    (:func:`jaxtiming.release.load_array`).  ``ecorr_dt_s``: the ECORR epoch width [s] (default
+    enterprise's and PINT's 1 s, :mod:`jaxtiming.noise.ecorr`); ``red_modes``: Fourier modes k/T of
+    every pulsar's red noise (default ``None``: the noise file's own count — a Feather
+    dictionary's ``PSR_red_components``, a par file's ``TNRedC`` — else 30).
     """
 
     array: str | None = None
@@ -89,6 +93,8 @@ class ImpactConfig:
     vlbi: str | None = None
     feather: object = None
     par_suffix: str | None = None
+    ecorr_dt_s: float = ECORR_DT_S
+    red_modes: int | None = None
 
     def __post_init__(self):
         if (self.array is None) == (self.feather is None):
@@ -140,6 +146,16 @@ class ImpactConfig:
                                  f"got {self.realisations!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise JaxtimingError(f"impact: seed must be a whole number >= 0, got {self.seed!r}")
+        dt = self.ecorr_dt_s
+        if isinstance(dt, bool) or not isinstance(dt, (int, float, np.integer, np.floating)) \
+                or not (math.isfinite(dt) and dt > 0):
+            raise JaxtimingError(f"impact: ecorr_dt_s (--ecorr-dt) must be finite and > 0 s, got {dt!r}")
+        object.__setattr__(self, "ecorr_dt_s", float(dt))
+        n = self.red_modes
+        if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1):
+            raise JaxtimingError(f"impact: red_modes (--red-modes) must be a whole number >= 1, got {n!r}")
+        if n is not None:
+            object.__setattr__(self, "red_modes", int(n))
 
     @property
     def mc_amplitudes(self) -> tuple:
@@ -179,8 +195,8 @@ def _run(cfg, out, log):
         pulsars = cfg.pulsars if cfg.pulsars is not None else (
             quick_pulsars(cfg.array, par_suffix=cfg.par_suffix) if cfg.quick else None)
         members = load_array(cfg.array, noise_dir=cfg.noise_dir, ephem=cfg.ephem, clock_dir=cfg.clock_dir,
-                             pulsars=pulsars, par_suffix=cfg.par_suffix,
-                             progress=lambda i, n, name: log(f"  loaded {name} ({i}/{n})"))
+                             pulsars=pulsars, par_suffix=cfg.par_suffix, ecorr_dt_s=cfg.ecorr_dt_s,
+                             red_modes=cfg.red_modes, progress=lambda i, n, name: log(f"  loaded {name} ({i}/{n})"))
     timing["load_s"] = time.perf_counter() - t0
     log(f"loaded {len(members)} pulsars ({sum(member_ntoa(m) for m in members)} TOAs) in "
         f"{timing['load_s']:.1f} s")

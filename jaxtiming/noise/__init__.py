@@ -22,6 +22,7 @@ from jaxtiming.noise.model import (
                                    build_noise_model,
                                    noise_model_for,
                                    stack_dm_rows,
+                                   with_red_modes,
 )
 from jaxtiming.noise.readers import RNAMP_FACTOR, noise_from_json, noise_from_nanograv, noise_from_par, read_noise_file
 from jaxtiming.noise.resolve import NOISE_SOURCES, resolve_noise
@@ -39,4 +40,5 @@ __all__ = ["ECORR_DT_S", "ECORR_NMIN", "ecorr_epochs", "DM_REF_MHZ", "chromatic_
            "build_noise_model", "noise_model_for", "RNAMP_FACTOR", "noise_from_json",
            "noise_from_nanograv", "noise_from_par", "white_arrays", "white_sigma", "read_noise_file",
            "resolve_noise", "NOISE_SOURCES", "apply_par_white_noise", "apply_white_noise",
-           "noise_from_feather", "feather_noise_model", "apply_dm_white_noise", "stack_dm_rows"]
+           "noise_from_feather", "feather_noise_model", "apply_dm_white_noise", "stack_dm_rows",
+           "with_red_modes"]

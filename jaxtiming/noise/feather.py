@@ -13,7 +13,8 @@ Keys (enterprise's convention, ``PSR`` the pulsar's name, ``BE`` a ``backend_fla
   ``PSR_chrom_gp_log10_A``/``_gamma`` (ν⁻⁴) or ``PSR_cn_<index>_gp_log10_A``/``_gamma`` (the
   EPTA files' spelling, (1400 MHz/ν)^index); modes k/T, k = 1…n, T the pulsar's span, n from
   ``PSR_red_components``, ``PSR_dm_gp_components``, ``PSR_chrom_components`` (``null``: the
-  term is absent), else 30 (:data:`DEFAULT_NMODES`);
+  term is absent), else 30 (:data:`DEFAULT_NMODES`); ``red_modes`` replaces the red noise's count
+  (both the dictionary's and the default);
 * the EPTA files' bare ``PSR`` key, equal to ``PSR_red_components``, is that mode count again.
 
 Keys read but not modelled — a deterministic term (EPTA's exponential dip ``expd…``: no
@@ -31,6 +32,7 @@ import numpy as np
 
 from jaxtiming.errors import ParseError
 from jaxtiming.io.feather import FeatherPulsar
+from jaxtiming.noise.ecorr import ECORR_DT_S
 from jaxtiming.noise.model import (
     DEFAULT_NMODES,
     NoiseModel,
@@ -39,6 +41,7 @@ from jaxtiming.noise.model import (
     PowerLaw,
     WhiteTerm,
     build_noise_model,
+    with_red_modes,
 )
 from jaxtiming.noise.readers import EFAC_RANGE, GAMMA_RANGE, LOG10_A_RANGE, LOG10_S_RANGE
 
@@ -82,11 +85,14 @@ def _modes(v, key, file):
     return int(v)
 
 
-def noise_from_feather(fp: FeatherPulsar, *, nmodes: int | None = None, gw: bool = False) -> NoiseSpec:
+def noise_from_feather(fp: FeatherPulsar, *, nmodes: int | None = None, red_modes: int | None = None,
+                       gw: bool = False) -> NoiseSpec:
     """The :class:`NoiseSpec` of a Feather pulsar's noise dictionary (module docstring).
 
     ``nmodes``: Fourier modes of every GP (default: the dictionary's ``*_components``, else
-    30); ``gw``: read ``gw_log10_A``/``gw_gamma`` as a common process (its auto-covariance).
+    30); ``red_modes``: those of the red noise alone (over ``nmodes`` and the dictionary's
+    ``PSR_red_components``); ``gw``: read ``gw_log10_A``/``gw_gamma`` as a common process (its
+    auto-covariance).
 
     Raises
     ------
@@ -171,20 +177,22 @@ def noise_from_feather(fp: FeatherPulsar, *, nmodes: int | None = None, gw: bool
     if unused:
         warnings.warn(f"{file}: {len(unused)} noise key(s) of {fp.name} not modelled, not used: "
                       + "; ".join(unused), NoiseWarning, stacklevel=2)
-    return NoiseSpec(white=tuple(white), red=gps.get("red"), dm=gps.get("dm"), chrom=gps.get("chrom"),
+    spec = NoiseSpec(white=tuple(white), red=gps.get("red"), dm=gps.get("dm"), chrom=gps.get("chrom"),
                      gw=gps.get("gw"), source=file)
+    return with_red_modes(spec, red_modes)
 
 
 def feather_noise_model(fp: FeatherPulsar, spec: NoiseSpec | None = None, *, strict: bool = False,
-                        tspan_s: float | None = None, **kw) -> NoiseModel:
+                        tspan_s: float | None = None, ecorr_dt_s: float = ECORR_DT_S, **kw) -> NoiseModel:
     """:func:`build_noise_model` on the file's TDB times ``toas``, raw ``toaerrs``, ``backend_flags``
     and (topocentric) ``freqs`` — enterprise's and discovery's choice; ``spec`` defaults to
-    :func:`noise_from_feather` (``kw`` passed to it).  T defaults to the pulsar's span."""
+    :func:`noise_from_feather` (``kw`` passed to it: ``nmodes``, ``red_modes``, ``gw``).  T
+    defaults to the pulsar's span; ``ecorr_dt_s`` the ECORR epoch width [s] (default 1 s)."""
     if spec is None:
         spec = noise_from_feather(fp, **kw)
     flags = tuple({BACKEND_FLAG: b} for b in fp.backend_flags.tolist())
     return build_noise_model(spec, t_s=fp.toas_s, sigma_s=fp.toaerrs_s, flags=flags, freq_mhz=fp.freqs_mhz,
-                             psr=fp.name, tspan_s=tspan_s, strict=strict)
+                             psr=fp.name, tspan_s=tspan_s, strict=strict, ecorr_dt_s=ecorr_dt_s)
 
 
 def gls_inputs(fp: FeatherPulsar, model: NoiseModel | None = None) -> tuple:

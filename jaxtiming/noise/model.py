@@ -17,12 +17,13 @@ import numpy as np
 from jaxtiming.errors import NoiseError
 from jaxtiming.model.astrometry import pulsar_direction
 from jaxtiming.model.dispersion import barycentric_frequency
-from jaxtiming.noise.ecorr import ecorr_epochs
+from jaxtiming.noise.ecorr import ECORR_DT_S, ecorr_epochs
 from jaxtiming.noise.fourier import chromatic_scale, powerlaw_prior, red_noise_basis
 from jaxtiming.noise.white import white_arrays
 
 __all__ = ["WhiteTerm", "PowerLaw", "NoiseSpec", "NoiseModel", "NoiseWarning",
-           "build_noise_model", "noise_model_for", "WHITE_KINDS", "DEFAULT_NMODES", "stack_dm_rows"]
+           "build_noise_model", "noise_model_for", "WHITE_KINDS", "DEFAULT_NMODES", "stack_dm_rows",
+           "with_red_modes"]
 
 #: White-term kinds and the unit of ``x``: T2EFAC, TNEF (-), T2EQUAD [µs], TNEQ [log10 s], ECORR [µs].
 WHITE_KINDS = ("T2EFAC", "T2EQUAD", "TNEF", "TNEQ", "ECORR")
@@ -100,6 +101,15 @@ class NoiseSpec:
 
     def replace(self, **kw) -> NoiseSpec:
         return replace(self, **kw)
+
+
+def with_red_modes(spec: NoiseSpec, nmodes: int | None) -> NoiseSpec:
+    """``spec`` with ``nmodes`` Fourier modes (k/T, k = 1…nmodes) for its red noise, whatever the
+    input file gave; the DM, chromatic and common-process terms keep theirs.  ``None``, or a spec
+    without red noise: ``spec`` unchanged."""
+    if nmodes is None or spec.red is None:
+        return spec
+    return replace(spec, red=replace(spec.red, nmodes=nmodes))
 
 
 @dataclass(frozen=True)
@@ -206,12 +216,15 @@ def _gp_block(name, pl, t, tspan, freq_mhz):
 
 
 def build_noise_model(spec: NoiseSpec, *, t_s, sigma_s, flags, freq_mhz, psr: str = "",
-                      tspan_s: float | None = None, strict: bool = False) -> NoiseModel:
+                      tspan_s: float | None = None, strict: bool = False,
+                      ecorr_dt_s: float = ECORR_DT_S) -> NoiseModel:
     """Bind ``spec`` to TOAs: times ``t_s`` (N,) [s] (TDB; any origin), raw σ ``sigma_s`` [s],
     tim ``flags`` (tuple of dict), radio frequencies ``freq_mhz`` (N,) [MHz] scaling the DM basis.
 
     Terms selecting no TOA are listed in one :class:`NoiseWarning` (``strict``: a
     :class:`~jaxtiming.errors.NoiseError`).  T defaults to max(t) − min(t) (PINT, enterprise).
+    ``ecorr_dt_s``: the ECORR epoch width [s] (:func:`jaxtiming.noise.ecorr.ecorr_epochs`;
+    default enterprise's and PINT's 1 s).
     """
     t = np.asarray(t_s, dtype=np.float64)
     sig = np.asarray(sigma_s, dtype=np.float64)
@@ -233,7 +246,9 @@ def build_noise_model(spec: NoiseSpec, *, t_s, sigma_s, flags, freq_mhz, psr: st
             raise NoiseError(msg)
         warnings.warn(msg, NoiseWarning, stacklevel=3)
     efac, q, e = white_arrays(white, wm) if white else (np.ones(n), np.zeros(n), np.zeros(n))
-    epoch, owner = ecorr_epochs(t, em, names=[f"-{w.flag} {w.value}" for w in ecorr])
+    if not (np.isfinite(ecorr_dt_s) and ecorr_dt_s > 0):
+        raise NoiseError(f"{psr}: the ECORR epoch width must be finite and > 0 s, got {ecorr_dt_s!r}")
+    epoch, owner = ecorr_epochs(t, em, dt=float(ecorr_dt_s), names=[f"-{w.flag} {w.value}" for w in ecorr])
     ecorr_s = np.array([ecorr[j].x * 1e-6 for j in owner], dtype=np.float64)
     T = float(t.max() - t.min()) if tspan_s is None else float(tspan_s)
     Fs, phis, blocks, col = [], [], [], 0
@@ -255,12 +270,12 @@ def build_noise_model(spec: NoiseSpec, *, t_s, sigma_s, flags, freq_mhz, psr: st
 
 
 def noise_model_for(psr, spec: NoiseSpec, *, strict: bool = False, tspan_s=None,
-                    dm_frequency: str = "barycentric") -> NoiseModel:
+                    dm_frequency: str = "barycentric", ecorr_dt_s: float = ECORR_DT_S) -> NoiseModel:
     """:func:`build_noise_model` for a :class:`~jaxtiming.pulsar.Pulsar`: its TDB times from
     PEPOCH, the tim file's σ (before any par-file noise), flags, and the radio frequency at
     which the DM basis is scaled: ``"barycentric"`` (Doppler-shifted, as PINT's ``PLDMNoise``
     and our dispersion delay) or ``"topocentric"`` (enterprise's ``psr.freqs``); they differ
-    by the Doppler factor, |v/c| ≤ 1e-4."""
+    by the Doppler factor, |v/c| ≤ 1e-4.  ``ecorr_dt_s``: as :func:`build_noise_model`."""
     t = np.asarray(psr.data["dt_hi"]) + np.asarray(psr.data["dt_lo"])
     freq = np.asarray(psr.tim.freq_mhz, dtype=np.float64)
     if dm_frequency == "barycentric":
@@ -271,4 +286,4 @@ def noise_model_for(psr, spec: NoiseSpec, *, strict: bool = False, tspan_s=None,
         raise NoiseError(f"dm_frequency must be 'barycentric' or 'topocentric', got {dm_frequency!r}")
     return build_noise_model(spec, t_s=t, sigma_s=np.asarray(psr.tim.error_us) * 1e-6,
                              flags=psr.tim.flags, freq_mhz=freq, psr=psr.name, tspan_s=tspan_s,
-                             strict=strict)
+                             strict=strict, ecorr_dt_s=ecorr_dt_s)

@@ -25,6 +25,7 @@ import numpy as np
 
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.io.feather import FeatherPulsar, read_feather
+from jaxtiming.noise.ecorr import ECORR_DT_S
 from jaxtiming.noise.feather import feather_noise_model
 from jaxtiming.release.feather_columns import label_columns
 
@@ -91,13 +92,16 @@ class FeatherMember:
         return np.full(len(names), np.nan), np.full(len(names), np.nan)
 
 
-def feather_member(path_or_fp) -> FeatherMember:
-    """Read one file (or take a :class:`FeatherPulsar`), label its columns and build its noise model."""
+def feather_member(path_or_fp, *, ecorr_dt_s: float = ECORR_DT_S, red_modes: int | None = None) -> FeatherMember:
+    """Read one file (or take a :class:`FeatherPulsar`), label its columns and build its noise
+    model: ECORR epochs ``ecorr_dt_s`` wide [s] (default enterprise's 1 s), ``red_modes`` Fourier
+    modes of the red noise (default the dictionary's ``PSR_red_components``, else 30;
+    :func:`jaxtiming.noise.feather.noise_from_feather`)."""
     t0 = time.perf_counter()
     fp = path_or_fp if isinstance(path_or_fp, FeatherPulsar) else read_feather(path_or_fp)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        nm = feather_noise_model(fp)
+        nm = feather_noise_model(fp, ecorr_dt_s=ecorr_dt_s, red_modes=red_modes)
     labels = tuple(label_columns(fp))
     return FeatherMember(fp=fp, noise=nm, labels=labels, noise_source=f"{fp.path or fp.name}: noisedict",
                          seconds=time.perf_counter() - t0, warnings=tuple(str(w.message) for w in caught))
@@ -120,13 +124,15 @@ def feather_files(source) -> list[pathlib.Path]:
     return out
 
 
-def load_feather(source, *, pulsars=None, progress=None) -> list[FeatherMember]:
+def load_feather(source, *, pulsars=None, progress=None, ecorr_dt_s: float = ECORR_DT_S,
+                 red_modes: int | None = None) -> list[FeatherMember]:
     """Every Feather file of ``source`` (a directory, a file, or a list of them) as members;
-    ``pulsars`` a subset by name (in that order; an unknown name is an error)."""
+    ``pulsars`` a subset by name (in that order; an unknown name is an error); ``ecorr_dt_s``,
+    ``red_modes``: as :func:`feather_member`."""
     files = feather_files(source)
     members = []
     for i, f in enumerate(files):
-        members.append(feather_member(f))
+        members.append(feather_member(f, ecorr_dt_s=ecorr_dt_s, red_modes=red_modes))
         if progress is not None:
             progress(i + 1, len(files), members[-1].name)
     if pulsars is not None:

@@ -27,7 +27,15 @@ from jaxtiming.errors import JaxtimingError
 from jaxtiming.fit import weighted_rms, wls_fit
 from jaxtiming.io.par import read_par
 from jaxtiming.io.tim import read_tim
-from jaxtiming.noise import apply_white_noise, noise_from_nanograv, noise_from_par, noise_model_for, read_noise_file
+from jaxtiming.noise import (
+    ECORR_DT_S,
+    apply_white_noise,
+    noise_from_nanograv,
+    noise_from_par,
+    noise_model_for,
+    read_noise_file,
+    with_red_modes,
+)
 from jaxtiming.pulsar import load_pulsar
 from jaxtiming.release.files import PulsarFiles, check_release, find_pairs
 
@@ -64,7 +72,8 @@ class ArrayMember:
 
 
 def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars=None,
-               nmodes: int | None = None, progress=None, par_suffix: str | None = None) -> list[ArrayMember]:
+               nmodes: int | None = None, progress=None, par_suffix: str | None = None,
+               ecorr_dt_s: float = ECORR_DT_S, red_modes: int | None = None) -> list[ArrayMember]:
     """Load every pulsar of a release directory for :func:`jaxtiming.impact.predict_array`.
 
     Parameters
@@ -88,6 +97,10 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
         ``par_suffix`` (e.g. ``".gls.t2.par"``); default the one that is not a tempo2 alternate
         (``X.gls.par`` over ``X.gls.t2.par``).  The choice is reported in one
         :class:`~jaxtiming.io.array_spec.ParChoiceWarning`.
+    ecorr_dt_s : float
+        ECORR epoch width [s] (default enterprise's and PINT's 1 s; :mod:`jaxtiming.noise.ecorr`).
+    red_modes : int, optional
+        Fourier modes of the red noise alone, over ``nmodes`` and a par file's ``TNRedC``.
     """
 
     directory = pathlib.Path(directory)
@@ -118,7 +131,7 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
                 spec, source = noise_from_nanograv(f.noise, **kw), str(f.noise.name)
             else:
                 spec, source = noise_from_par(psr.par, **kw), "par file (no noise file)"
-            nm = noise_model_for(psr, spec)
+            nm = noise_model_for(psr, with_red_modes(spec, red_modes), ecorr_dt_s=ecorr_dt_s)
         msgs = list(dict.fromkeys(par_warn[i] + [str(w.message) for w in caught]))
         if f.noise is None:
             msgs.append(f"{psr.name}: no noise file in {noise_dir or directory}; the par file's noise keys are used")
