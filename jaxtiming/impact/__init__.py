@@ -10,9 +10,11 @@ par files).
   realisation, the release noise drawn exactly in parameter space) that checks the prediction;
 * :mod:`jaxtiming.impact.vlbi` — timing against VLBI parallaxes (the paper's Table 3 for the
   array: per-pulsar limits and a joint one);
+* :mod:`jaxtiming.impact.understated` — the rule of the *understated* headline (background-dominated
+  rows only; rows whose GLS formal error differs from the published one by > 20 % listed apart);
 * :func:`run_impact` / :class:`ImpactConfig` — the whole report (README, summary.json, CSV, figures).
 
-Imports run one way: ``predict`` → ``montecarlo`` → ``report`` → ``vlbi`` → ``run``.
+Imports run one way: ``predict`` → ``montecarlo`` → ``understated`` → ``report`` → ``vlbi`` → ``run``.
 """
 
 from jaxtiming.impact.predict import FITS, PulsarImpact, cross_covariance, ecliptic_jacobian, hd_matrix, predict_array

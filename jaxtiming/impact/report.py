@@ -13,6 +13,8 @@ Definitions (per pulsar and parameter, in the par file's units and frame):
   alone does to a WLS fit, beside ``ratio_wls``, which also counts that unmodelled noise;
 * ``understated`` — the true spread of the published fit over the published uncertainty,
   sqrt(σ_gls² ratio_gls²)/σ_pub: by how much the par file's uncertainty is too small;
+  ``formal_over_published`` = σ_gls/σ_pub and ``understated_by_background`` — the headline's rule
+  (:mod:`jaxtiming.impact.understated`: understated > 1.5 with σ_gls within 20 % of σ_pub);
 * ``p_exceed_1sigma``/``p_exceed_2sigma`` — the probability that the background alone moves the
   value by more than 1 (2) published σ: erfc(k σ_pub / (√2 gwb_std)) (the background is Gaussian
   in the prediction);
@@ -35,15 +37,22 @@ from scipy.special import erfc
 from jaxtiming.gwb.orf import hd
 from jaxtiming.impact.montecarlo import correlation_error, spread_and_error
 from jaxtiming.impact.predict import FITS, cross_covariance, hd_matrix, is_summarised
+from jaxtiming.impact.understated import (
+    FORMAL_TOLERANCE,
+    UNDERSTATED,
+    formal_differs,
+    formal_over_published,
+    understated_by_background,
+    understated_lines,
+)
 from jaxtiming.io.output import atomic_write_text, save_figure
+from jaxtiming.noise import ECORR_DT_S, ECORR_NMIN
 
 __all__ = ["CORRELATED", "parameter_rows", "group_rows", "mc_comparisons", "correlation_table",
-           "write_csv", "make_figures", "write_readme", "UNDERSTATED"]
+           "write_csv", "make_figures", "write_readme", "UNDERSTATED", "noise_basis_line"]
 
 #: the astrometric and spin-down parameters whose induced offsets are correlated across pulsars
 CORRELATED = ("F0", "F1", "ELONG", "ELAT", "PMELONG", "PMELAT", "PX", "RAJ", "DECJ", "PMRA", "PMDEC")
-#: a published uncertainty is listed as understated above this factor (the issue's ×1.5)
-UNDERSTATED = 1.5
 ASTROMETRIC = ("ELONG", "ELAT", "PMELONG", "PMELAT", "PX", "RAJ", "DECJ", "PMRA", "PMDEC")
 
 
@@ -74,6 +83,8 @@ def parameter_rows(impacts, mc=None, amplitude=None):
                    "understated": _f(true_gls[j] / pub) if pub > 0 else None,
                    "p_exceed_1sigma": _f(erfc(pub / (math.sqrt(2) * g[j]))) if pub > 0 and g[j] > 0 else None,
                    "p_exceed_2sigma": _f(erfc(2 * pub / (math.sqrt(2) * g[j]))) if pub > 0 and g[j] > 0 else None}
+            row["formal_over_published"] = formal_over_published(row)
+            row["understated_by_background"] = understated_by_background(row)
             for f in FITS:
                 row[f"mc_ratio_{f}"] = _f(mc_ratio[(p.name, f, j)]) if (p.name, f, j) in mc_ratio else None
             rows.append(row)
@@ -316,8 +327,8 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
     ``ephemeris`` {pulsar: :attr:`~jaxtiming.pulsar.Pulsar.ephemeris_label`} (a substitution of
     the par files' EPHEM is stated)."""
     n_par = len(rows)
-    under = sorted((r for r in rows if r["understated"] is not None and r["understated"] > UNDERSTATED),
-                   key=lambda r: -r["understated"])
+    n_bg = sum(1 for r in rows if understated_by_background(r))
+    n_diff = sum(1 for r in rows if formal_differs(r))
     rw = [r["ratio_wls"] for r in rows if r["ratio_wls"] is not None]
     rg = [r["ratio_gls"] for r in rows if r["ratio_gls"] is not None]
     dev = max((abs(r["ratio_gls_gwb"] - 1.0) for r in rows if r["ratio_gls_gwb"] is not None), default=0.0)
@@ -337,14 +348,19 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
         "The error ratio is the true spread of a parameter (noise + background) over the fit's formal error; "
         "*understated* is the true spread of the GLS fit over the par file's published uncertainty.",
         "",
+        noise_basis_line(config),
+        "",
         "## Headline",
         "",
         f"* WLS error ratios: median {np.median(rw):.2f}, largest {np.max(rw):.1f}; GLS with the release noise: "
         f"median {np.median(rg):.2f}, largest {np.max(rg):.1f}; GLS + GWB: 1 by construction (exact in exact "
         f"arithmetic; the largest |ratio − 1| here, {dev:.1g}, is round-off, largest for nearly degenerate "
         "parameter pairs).",
-        f"* {len(under)} of {n_par} published uncertainties are understated by more than ×{UNDERSTATED} "
-        "(table below).",
+        f"* {n_bg} of {n_par} published uncertainties are understated by the background by more than "
+        f"×{UNDERSTATED:g} (understated > {UNDERSTATED:g} with our GLS formal error within "
+        f"{100 * FORMAL_TOLERANCE:.0f} % of the published one; table below); {n_diff} rows whose GLS formal error "
+        f"differs from the published one by more than {100 * FORMAL_TOLERANCE:.0f} % are listed apart with the "
+        "factor, not counted.",
     ]
     rww = [r["ratio_wls_white"] for r in rows if r.get("ratio_wls_white") is not None]
     if rww:
@@ -363,20 +379,7 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
                      + (f", predicted = Monte Carlo with largest |z| = {corr_summary['max_abs_z']:.2f} "
                         f"(|z| > 3 in {100 * corr_summary['fraction_abs_z_gt_3']:.2f} %)"
                         if "max_abs_z" in corr_summary else "") + ".")
-    lines += ["", f"## Published uncertainties understated by more than ×{UNDERSTATED}", ""]
-    if under:
-        lines += ["*understated* = (GLS formal σ × ratio GLS) / published σ. Where the GWB spread is small against "
-                  "the published σ, the factor comes from our GLS formal error exceeding the published one (a noise-"
-                  "model or fit difference, column *formal/published*), not from the background.", "",
-                  "| pulsar | parameter | published σ | GLS formal σ | formal/published | GWB spread | understated | "
-                  "P(GWB > 1σ) | ratio WLS | ratio GLS |", "|---|---|---|---|---|---|---|---|---|---|"]
-        for r in under:
-            lines.append(f"| {r['pulsar']} | {r['parameter']} | {r['published_error']:.3g} | {r['formal_error']:.3g} | "
-                         f"{r['formal_error'] / r['published_error']:.2f} | "
-                         f"{r['gwb_std']:.3g} | {r['understated']:.2f} | "
-                         f"{(r['p_exceed_1sigma'] or 0):.2f} | {r['ratio_wls']:.2f} | {r['ratio_gls']:.2f} |")
-    else:
-        lines.append("None.")
+    lines += understated_lines(rows)
     lines += list(sections)
     lines += ["", "## Files", "",
               "* `summary.json` — everything below, per pulsar and parameter (par-file units), the Monte-Carlo "
@@ -386,6 +389,21 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
               "", "## Timing", "",
               ", ".join(f"{k} {v:.1f} s" for k, v in timing.items()), ""]
     atomic_write_text(pathlib.Path(out) / "README.md", "\n".join(lines))
+
+
+def noise_basis_line(config) -> str:
+    """The README's statement of the ECORR epochs and the red-noise basis used (``config``: the
+    :class:`~jaxtiming.impact.run.ImpactConfig` as a dict)."""
+    dt, n = config.get("ecorr_dt_s", ECORR_DT_S), config.get("red_modes")
+    modes = (f"N = {n} for every pulsar (`--red-modes`)" if n is not None else
+             "N the noise input's own count (a Feather dictionary's `PSR_red_components`, a par file's `TNRedC`), "
+             "else 30")
+    changed = f" (`--ecorr-dt`; enterprise: {ECORR_DT_S:g} s)" if dt != ECORR_DT_S else ""
+    return ("Noise model: ECORR epochs are formed per backend as enterprise and PINT form them — a backend's TOAs "
+            f"in time order, a TOA joins the current epoch when it is less than {dt:g} s after the epoch's first "
+            f"TOA{changed}, and an epoch of fewer than {ECORR_NMIN} TOAs gets no "
+            "ECORR; red noise is a power law on the Fourier basis k/T, k = 1…N, T the pulsar's TOA span, with "
+            f"{modes}; DM and chromatic noise keep their own counts (else 30).")
 
 
 def _ephemeris_line(ephemeris: dict) -> str:

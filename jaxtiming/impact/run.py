@@ -36,6 +36,7 @@ from jaxtiming.impact.report import (
     write_readme,
     write_summary,
 )
+from jaxtiming.impact.understated import understated_summary
 from jaxtiming.impact.vlbi import read_vlbi, vlbi_report
 from jaxtiming.io.output import check_output_dir, on_disk_full, output_lock
 from jaxtiming.io.par import read_par
@@ -251,6 +252,7 @@ def _run(cfg, out, log):
                              for r in rows if r["pulsar"] == p.name} for p in impacts},
         "groups": {p.name: {g["group"]: {k: v for k, v in g.items() if k not in ("pulsar", "group")}
                             for g in groups if g["pulsar"] == p.name} for p in impacts},
+        "understated": understated_summary(rows),
         "monte_carlo": mc_summary,
         "correlations": {**corr["summary"], "predicted": corr["predicted"], "mc": corr["mc"]},
         "noise": {m.name: {"source": m.noise_source, "components": list(m.noise.components())} for m in members},
