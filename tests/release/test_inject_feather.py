@@ -7,6 +7,11 @@ the input's residuals + the injection, the injection being what :func:`inject_ar
 gives for the same members and seed (``--no-noise``), or the same plus a draw whose χ² against
 the file's own noise covariance is that of N standard normals; for the par/tim input the
 injection equals the TOA shift the par/tim writer applies (``--format partim``, same seed).
+
+Layout: every written file is also read by :func:`schema_read`, a reader written in this file
+from the schema of the shared folders' README (pyarrow.feather, numpy and json; no jaxtiming),
+and both readers give the same arrays, flags and metadata, and the noise dictionary that drew
+the simulation.
 """
 
 import dataclasses
@@ -177,3 +182,138 @@ def test_inject_feather_bad_input(release, tmp_path, capsys):
         assert main(["inject", *args]) == 2, args
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and msg in err, (args, err)
+
+
+# --- the layout read back by a reader written here from the schema alone -----------------------
+#
+# discovery's Feather layout (the shared folders' README.md): one row per TOA; float columns
+# ``toas``, ``stoas``, ``toaerrs``, ``residuals``, ``freqs``; string columns ``backend_flags`` and
+# ``flags_<name>``; numbered families ``Mmat_<i>``, ``sunssb_<i>``, ``pos_t_<i>`` (column i of a
+# per-TOA vector) and ``planetssb_<i>_<j>`` (element [i, j] of a per-TOA matrix); the schema
+# metadata ``json`` holds ``name``, ``pos``, ``phi``, ``theta``, ``pdist``, ``dm``, ``dmx`` and
+# ``noisedict``.  The reader below uses pyarrow.feather, numpy and json only (no jaxtiming), and
+# orders each family by its parsed indices, not by the file's column order.
+
+SCHEMA_SCALARS = ("toas", "stoas", "toaerrs", "residuals", "freqs")
+SCHEMA_VECTORS = ("Mmat", "sunssb", "pos_t")
+SCHEMA_META = ("name", "pos", "phi", "theta", "pdist", "dm", "dmx", "noisedict")
+
+
+def _schema_index(column, family):
+    """The i of ``<family>_<i>`` (None for another column: ``pos_t_0`` is not of ``pos``)."""
+    rest = column[len(family) + 1:]
+    return int(rest) if column.startswith(family + "_") and rest.isdigit() else None
+
+
+def schema_read(path) -> dict:
+    """One pulsar's Feather file as a dict of numpy arrays and metadata, from the schema above."""
+    import pyarrow.feather
+
+    table = pyarrow.feather.read_table(str(path))
+    names = table.column_names
+    out = {c: np.asarray(table.column(c).to_numpy(), dtype=np.float64) for c in SCHEMA_SCALARS}
+    n = len(out["toas"])
+    out["backend_flags"] = [str(x) for x in table.column("backend_flags").to_pylist()]
+    out["flags"] = {c[len("flags_"):]: [str(x) for x in table.column(c).to_pylist()]
+                    for c in names if c.startswith("flags_")}
+    for fam in SCHEMA_VECTORS:
+        idx = sorted((i, c) for c in names if (i := _schema_index(c, fam)) is not None)
+        assert [i for i, _ in idx] == list(range(len(idx))) and idx, (fam, idx)
+        # discovery takes a family's columns in file order: that order must be the numbering
+        assert [c for _, c in idx] == [c for c in names if _schema_index(c, fam) is not None], fam
+        out[fam] = np.column_stack([np.asarray(table.column(c).to_numpy(), dtype=np.float64) for _, c in idx])
+    cells = {}
+    for c in names:
+        parts = c.split("_")
+        if len(parts) == 3 and parts[0] == "planetssb" and parts[1].isdigit() and parts[2].isdigit():
+            cells[int(parts[1]), int(parts[2])] = np.asarray(table.column(c).to_numpy(), dtype=np.float64)
+    ni, nj = max(i for i, _ in cells) + 1, max(j for _, j in cells) + 1
+    assert sorted(cells) == [(i, j) for i in range(ni) for j in range(nj)]
+    out["planetssb"] = np.stack([np.stack([cells[i, j] for j in range(nj)], axis=1) for i in range(ni)], axis=1)
+    assert out["planetssb"].shape == (n, ni, nj)
+    meta = json.loads(table.schema.metadata[b"json"].decode("utf-8"))
+    out.update({k: meta.get(k) for k in SCHEMA_META})
+    out["pos"] = np.asarray(meta["pos"], dtype=np.float64)
+    return out
+
+
+#: jaxtiming's FeatherPulsar field of each schema array
+AS_JAXTIMING = {"toas": "toas_s", "stoas": "stoas_s", "toaerrs": "toaerrs_s", "residuals": "residuals_s",
+                "freqs": "freqs_mhz", "Mmat": "Mmat", "sunssb": "sunssb", "pos_t": "pos_t",
+                "planetssb": "planetssb", "pos": "pos"}
+
+
+def _readers_agree(path):
+    """read_feather and schema_read give the same file: arrays bit for bit (NaN where NaN), the
+    same strings and the same metadata; returns the schema reader's dict."""
+    from jaxtiming.io.feather import read_feather
+
+    ours, ref = read_feather(path), schema_read(path)
+    for k, f in AS_JAXTIMING.items():
+        a = getattr(ours, f)
+        assert a.dtype == np.float64 and a.shape == ref[k].shape, (k, a.shape, ref[k].shape)
+        np.testing.assert_array_equal(a, ref[k], err_msg=k)
+    assert ours.backend_flags.tolist() == ref["backend_flags"]
+    assert {k: v.tolist() for k, v in ours.flags.items()} == ref["flags"]
+    for k in ("name", "phi", "theta", "pdist", "dm", "dmx", "noisedict"):
+        assert getattr(ours, k) == ref[k], k
+    return ref
+
+
+def test_schema_reader_reads_the_shared_files_as_jaxtiming_does():
+    """The reader written here against the shared (discovery-made) files: it is the same reader."""
+    if not all(f.exists() for f in FILES):
+        pytest.skip("shared Feather files not present")
+    for f in FILES:
+        ref = _readers_agree(f)
+        assert ref["Mmat"].shape[0] == len(ref["toas"]) > 0 and ref["noisedict"]
+
+
+@needs_files
+def test_feather_round_trip_by_the_schema_reader(tmp_path):
+    """inject --feather → Feather → both readers: the same arrays, and the noise dictionary that
+    drew the injected noise (the input file's own, nulls included) in every file and in noise.json."""
+    out = tmp_path / "fe"
+    assert main(["inject", "--feather", *map(str, FILES), "--format", "feather", "-o", str(out), "--seed", str(SEED),
+                 "--sources", str(SOURCES), "--amplitude", str(AMP)]) == 0
+    noise_json = json.loads((out / "noise.json").read_text())
+    for f in FILES:
+        src = schema_read(f)
+        got = _readers_agree(out / "real_0000" / f"{src['name']}.feather")
+        assert got["noisedict"] == src["noisedict"]
+        assert {k: v for k, v in noise_json.items() if k.startswith(src["name"])} == {
+            k: v for k, v in src["noisedict"].items() if v is not None and k.startswith(src["name"])}
+        # everything but the residuals is the input's, bit for bit; the residuals carry the injection
+        for k in AS_JAXTIMING:
+            if k != "residuals":
+                np.testing.assert_array_equal(got[k], src[k], err_msg=k)
+        assert got["flags"] == src["flags"] and got["backend_flags"] == src["backend_flags"]
+        assert np.std(got["residuals"] - src["residuals"]) > 1e-9
+
+
+#: log10 of the T2EQUAD read back: 10^-6.5 s through the reader's µs and back, then log10: each
+#: step rounds by ≤ ½ ulp (relative), log10 turns a relative δ into an absolute δ/ln 10; with
+#: log10's own rounding of 6.5 (ulp 8.9e-16) the sum stays below 2 ulp; 4 ulp = 3.6e-15 is the bound
+LOG10_ATOL = 4 * np.spacing(6.5)
+
+
+def test_partim_round_trip_by_the_schema_reader(release, tmp_path):
+    """inject --array → Feather → both readers: the same arrays, and per file the noise dictionary
+    of the release's noise files (written by hand: efac-A_1400 1.2, efac-B_820 0.9, equad-A_1400
+    −6.5 in log10 s, the T2EQUAD convention), which is noise.json's."""
+    out = tmp_path / "fe"
+    assert main(["inject", "--array", str(release), "--format", "feather", "-o", str(out), "--seed", str(SEED),
+                 "--sources", str(SOURCES), "--amplitude", str(AMP)]) == 0
+    noise_json = json.loads((out / "noise.json").read_text())
+    files = sorted((out / "real_0000").glob("*.feather"))
+    assert len(files) == 2
+    for f in files:
+        got = _readers_agree(f)
+        psr = got["name"]
+        nd = got["noisedict"]
+        assert set(nd) == {f"{psr}_A_1400_efac", f"{psr}_B_820_efac", f"{psr}_A_1400_log10_t2equad"}
+        assert (nd[f"{psr}_A_1400_efac"], nd[f"{psr}_B_820_efac"]) == (1.2, 0.9)
+        assert abs(nd[f"{psr}_A_1400_log10_t2equad"] - (-6.5)) <= LOG10_ATOL
+        assert nd == {k: v for k, v in noise_json.items() if k.startswith(psr + "_")}
+        assert set(got["backend_flags"]) == {"A_1400", "B_820"} and got["flags"]["f"] == got["backend_flags"]
+        assert got["Mmat"].shape[0] == len(got["toas"]) and abs(np.linalg.norm(got["pos"]) - 1) < 1e-12
