@@ -358,9 +358,10 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
         "parameter pairs).",
         f"* {n_bg} of {n_par} published uncertainties are understated by the background by more than "
         f"×{UNDERSTATED:g} (understated > {UNDERSTATED:g} with our GLS formal error within "
-        f"{100 * FORMAL_TOLERANCE:.0f} % of the published one; table below); {n_diff} rows whose GLS formal error "
-        f"differs from the published one by more than {100 * FORMAL_TOLERANCE:.0f} % are listed apart with the "
-        "factor, not counted.",
+        f"{100 * FORMAL_TOLERANCE:.0f} % of the published one; table below); {n_diff} "
+        f"{'row whose' if n_diff == 1 else 'rows whose'} GLS formal error differs from the published one by more "
+        f"than {100 * FORMAL_TOLERANCE:.0f} % {'is' if n_diff == 1 else 'are'} listed apart with the factor, "
+        "not counted.",
     ]
     rww = [r["ratio_wls_white"] for r in rows if r.get("ratio_wls_white") is not None]
     if rww:
