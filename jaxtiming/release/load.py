@@ -28,7 +28,15 @@ from jaxtiming.errors import FitError, JaxtimingError
 from jaxtiming.fit import compile_fit, weighted_rms, wls_fit
 from jaxtiming.io.par import read_par
 from jaxtiming.io.tim import read_tim
-from jaxtiming.noise import apply_white_noise, noise_from_nanograv, noise_from_par, noise_model_for, read_noise_file
+from jaxtiming.noise import (
+    ECORR_DT_S,
+    apply_white_noise,
+    noise_from_nanograv,
+    noise_from_par,
+    noise_model_for,
+    read_noise_file,
+    with_red_modes,
+)
 from jaxtiming.pulsar import load_pulsar
 from jaxtiming.release.files import PulsarFiles, check_release, find_pairs
 
@@ -66,6 +74,7 @@ class ArrayMember:
 
 def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars=None,
                nmodes: int | None = None, progress=None, par_suffix: str | None = None,
+               ecorr_dt_s: float = ECORR_DT_S, red_modes: int | None = None,
                compile_fits: bool = False) -> list[ArrayMember]:
     """Load every pulsar of a release directory for :func:`jaxtiming.impact.predict_array`.
 
@@ -95,6 +104,10 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
         ``par_suffix`` (e.g. ``".gls.t2.par"``); default the one that is not a tempo2 alternate
         (``X.gls.par`` over ``X.gls.t2.par``).  The choice is reported in one
         :class:`~jaxtiming.io.array_spec.ParChoiceWarning`.
+    ecorr_dt_s : float
+        ECORR epoch width [s] (default enterprise's and PINT's 1 s; :mod:`jaxtiming.noise.ecorr`).
+    red_modes : int, optional
+        Fourier modes of the red noise alone, over ``nmodes`` and a par file's ``TNRedC``.
     """
 
     directory = pathlib.Path(directory)
@@ -118,18 +131,19 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
         try:
             jobs = []
             out = _load_members(files, pars, par_warn, order, directory, noise_dir, ephem, clock_dir, nmodes,
-                                progress, lambda m: jobs.append(pool.submit(_compile_quietly, m)))
+                                ecorr_dt_s, red_modes, progress,
+                                lambda m: jobs.append(pool.submit(_compile_quietly, m)))
             for job in jobs:
                 job.result()
         finally:        # a load that fails does not wait for the queued compilations
             pool.shutdown(wait=True, cancel_futures=True)
         return out
-    return _load_members(files, pars, par_warn, order, directory, noise_dir, ephem, clock_dir, nmodes, progress,
-                         None)
+    return _load_members(files, pars, par_warn, order, directory, noise_dir, ephem, clock_dir, nmodes,
+                         ecorr_dt_s, red_modes, progress, None)
 
 
-def _load_members(files, pars, par_warn, order, directory, noise_dir, ephem, clock_dir, nmodes, progress,
-                  on_member) -> list[ArrayMember]:
+def _load_members(files, pars, par_warn, order, directory, noise_dir, ephem, clock_dir, nmodes, ecorr_dt_s,
+                  red_modes, progress, on_member) -> list[ArrayMember]:
     """The loop of :func:`load_array`: each pulsar, its noise model and its published values;
     ``on_member(member)`` as each is loaded."""
     out = []
@@ -144,7 +158,7 @@ def _load_members(files, pars, par_warn, order, directory, noise_dir, ephem, clo
                 spec, source = noise_from_nanograv(f.noise, **kw), str(f.noise.name)
             else:
                 spec, source = noise_from_par(psr.par, **kw), "par file (no noise file)"
-            nm = noise_model_for(psr, spec)
+            nm = noise_model_for(psr, with_red_modes(spec, red_modes), ecorr_dt_s=ecorr_dt_s)
         msgs = list(dict.fromkeys(par_warn[i] + [str(w.message) for w in caught]))
         if f.noise is None:
             msgs.append(f"{psr.name}: no noise file in {noise_dir or directory}; the par file's noise keys are used")
