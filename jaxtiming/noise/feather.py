@@ -157,7 +157,7 @@ def noise_from_feather(fp: FeatherPulsar, *, nmodes: int | None = None, red_mode
     red_n = comps.get("red", (None, None))[1]
     if bare and bare[1] != red_n:
         unused.append(f"{bare[0]} = {bare[1]} (not {fp.name}_red_components = {red_n})")
-    gps = {}
+    gps, rising = {}, []
     for comp in ("red", "dm", "chrom", "gw"):
         v = vals.get(comp)
         ckey, n = comps.get(comp, (None, None))
@@ -174,6 +174,14 @@ def noise_from_feather(fp: FeatherPulsar, *, nmodes: int | None = None, red_mode
             raise ParseError(f"noisedict[{ka!r}] and [{kg!r}]: chromatic indices differ", file=file)
         modes = nmodes if nmodes is not None else (n if n is not None else DEFAULT_NMODES)
         gps[comp] = PowerLaw(v["A"][1], v["g"][1], int(modes), origin=f"{file}[{ka!r}]", index=ia)
+        if v["g"][1] < 0:
+            rising.append(f"{kg} = {v['g'][1]:.6g}")
+    if rising:
+        # enterprise's gamma of a red spectrum is positive; PINT's RNIDX (the spectral index,
+        # −gamma) is negative, and a dictionary filled from it carries that sign
+        warnings.warn(f"{file}: {'; '.join(rising)} < 0: a power law that rises with frequency, used as given "
+                      "(enterprise's gamma of a red spectrum is > 0; PINT's RNIDX, −gamma, is < 0)",
+                      NoiseWarning, stacklevel=2)
     if unused:
         warnings.warn(f"{file}: {len(unused)} noise key(s) of {fp.name} not modelled, not used: "
                       + "; ".join(unused), NoiseWarning, stacklevel=2)

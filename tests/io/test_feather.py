@@ -85,7 +85,10 @@ def test_all_shared_files_read_and_map(release, n_expected, capsys):
         with warnings.catch_warnings(record=True) as w:
             warnings.simplefilter("always")
             spec = noise_from_feather(fp)
-        assert len(w) <= 1                                                   # one warning per file at most
+        unmod = [x for x in w if "not modelled" in str(x.message)]          # one of each kind at most:
+        rising = [x for x in w if "rises with frequency" in str(x.message)]  # unmodelled keys, gamma < 0
+        assert len(unmod) <= 1 and len(rising) <= 1 and len(w) == len(unmod) + len(rising)
+        w = unmod
         nm = feather_noise_model(fp, spec)
         assert np.all(np.isfinite(nm.sigma_s())) and np.all(nm.sigma_s() >= fp.toaerrs_s * 0.1)
         kinds = [t.kind for t in spec.white]

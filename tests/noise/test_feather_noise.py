@@ -83,7 +83,10 @@ def test_white_sigma_and_ecorr_epochs_match_numpy(tmpl, name):
 
 def test_red_noise_modes_and_prior():
     fp = _read(NG, "B1855+09")
-    nm = feather_noise_model(fp)
+    with pytest.warns(NoiseWarning) as rec:             # its red_noise_gamma is −3.684 (module docstring)
+        nm = feather_noise_model(fp)
+    (msg,) = [str(w.message) for w in rec]
+    assert "B1855+09_red_noise_gamma = -3.684" in msg and "rises with frequency" in msg
     F, phi = nm.basis(("red",))
     T = fp.toas_s.max() - fp.toas_s.min()
     assert F.shape == (fp.ntoa, 60)                              # 30 modes at k/T (no *_components key)
