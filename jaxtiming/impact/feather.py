@@ -18,14 +18,18 @@ from jaxtiming.release.feather_members import load_feather
 from jaxtiming.release.feather_orbit import ORBITAL_NAMES
 
 __all__ = ["FEATHER_NO_MC", "load_feather_members", "member_ntoa", "add_columns", "feather_summary",
-           "feather_readme_lines", "kind_ratios", "RATIO_KINDS"]
+           "feather_readme_lines", "kind_ratios", "RATIO_KINDS", "PAR_ORBITAL_NAMES"]
 
 FEATHER_NO_MC = ("the Monte Carlo's plane-wave sweep builds its kernel from jaxtiming Pulsars (par/tim TOAs, "
                  "PX for the pulsar term); a Feather member has neither")
-#: the parameter kinds of the per-kind ratio table (orbital: the labels of feather_binary)
+#: orbital parameters of par files that no Feather label uses (XDOT is A1DOT's par-file name; the
+#: DDK and DD-family extras), so that a par/tim report's rows fall into the same kinds
+PAR_ORBITAL_NAMES = ("XDOT", "XPBDOT", "KIN", "KOM", "SHAPMAX", "DR", "DTH", "A0", "B0")
+#: the parameter kinds of the per-kind ratio table (orbital: the labels of feather_binary, and
+#: :data:`PAR_ORBITAL_NAMES` for par/tim reports)
 RATIO_KINDS = {"F0": ("F0",), "F1": ("F1",), "astrometry": ("RAJ", "DECJ", "ELONG", "ELAT", "PMRA", "PMDEC",
                                                            "PMELONG", "PMELAT"), "PX": ("PX",),
-               "orbital": ORBITAL_NAMES + SHAPIRO_NAMES}
+               "orbital": ORBITAL_NAMES + SHAPIRO_NAMES + PAR_ORBITAL_NAMES}
 
 
 def load_feather_members(cfg, log):
