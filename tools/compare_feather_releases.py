@@ -247,6 +247,13 @@ def command_of(config: dict, folder) -> str:
     return " ".join(["jaxtiming impact", *parts, "-o", _portable(str(pathlib.Path(folder).absolute()))])
 
 
+def report_toas(folder):
+    """The number of TOAs the report's README states (``N pulsars, M TOAs``); None if it does not."""
+    f = pathlib.Path(folder) / "README.md"
+    m = re.search(r"(\d+) pulsars, (\d+) TOAs", f.read_text()) if f.is_file() else None
+    return int(m.group(2)) if m else None
+
+
 def release_record(folder, spans: dict) -> dict:
     """One release's entry of the JSON: aggregate, configuration, command, run time, spans."""
     s = json.loads((pathlib.Path(folder) / "summary.json").read_text())
@@ -254,7 +261,7 @@ def release_record(folder, spans: dict) -> dict:
     t = timing_record(folder)
     return {**aggregate(s), "format": "feather" if cfg.get("feather") is not None else "par/tim",
             "command": t.get("command") or command_of(cfg, folder), "wall_s": t.get("wall_s"),
-            "max_rss_mb": t.get("max_rss_mb"),
+            "max_rss_mb": t.get("max_rss_mb"), "toas": report_toas(folder),
             "timing_s": {k: v for k, v in s["timing_s"].items() if k != "per_pulsar"},
             "background": {k: cfg[k] for k in ("spectrum", "amplitude", "band", "pulsar_term")},
             "noise_components": {p: "+".join(n.get("components", [])) for p, n in (s.get("noise") or {}).items()},
@@ -301,14 +308,16 @@ def render_section(result: dict) -> str:
            f"{bg['band'][0]:g}–{bg['band'][1]:g} Hz, pulsar term {'on' if bg['pulsar_term'] else 'off'}). "
            f"Threshold of *too small*: ×{result['understated_threshold']:g}, the report's own "
            "(`jaxtiming.impact.report.UNDERSTATED`).", "",
-           "| release | input | pulsars | parameters of a kind | unlabelled columns (excluded) | other labelled "
-           "(excluded) | run time, wall | of which impact's own timer |", "|---|---|---|---|---|---|---|---|"]
+           "| release | input | pulsars | TOAs | parameters of a kind | unlabelled columns (excluded) | other labelled "
+           "(excluded) | run time, wall | of which impact's own timer |", "|---|---|---|---|---|---|---|---|---|"]
     for key, r in rel.items():
         other = sum(r["other"].values())
         names = ", ".join(r["other"])
         ts = r["timing_s"]
         own = ", ".join(f"{k[:-2].replace('_', ' ')} {v:.0f} s" for k, v in ts.items() if k != "total_s")
-        out.append(f"| {_title(key)} | {r['format']} | {r['pulsars']} | {r['parameters']} | {r['unlabelled']} | "
+        toas = r.get("toas") or "–"
+        out.append(f"| {_title(key)} | {r['format']} | {r['pulsars']} | {toas} | {r['parameters']} | "
+                   f"{r['unlabelled']} | "
                    f"{other}{f' ({names})' if names else ''} | {_minutes(r['wall_s'])} | "
                    f"{ts.get('total_s', 0):.0f} s: {own} |")
     out += ["", "Commands:", ""] + [f"* {_title(k)}: `{r['command']}`" for k, r in rel.items()]
@@ -316,8 +325,10 @@ def render_section(result: dict) -> str:
     if all(w is not None for w in walls):
         out += ["", f"The two Feather releases together: {sum(walls):.0f} s wall ({sum(walls) / 60:.1f} min)."]
     out += ["", "### GLS error ratio per parameter kind", "",
-            "| kind | release | pulsars | parameters | median | largest | at | above ×"
-            f"{result['understated_threshold']:g} |", "|---|---|---|---|---|---|---|---|"]
+            "*too small*: the count whose uncertainty is too small by more than the threshold (9-year: the "
+            "published uncertainty, `understated`; Feather: the GLS formal error, so the GLS ratio).", "",
+            "| kind | release | pulsars | parameters | median | largest | at | too small (> ×"
+            f"{result['understated_threshold']:g}) |", "|---|---|---|---|---|---|---|---|"]
     for kind in KIND_ORDER:
         for key, r in rel.items():
             v = r["kinds"].get(kind)
@@ -335,6 +346,20 @@ def render_section(result: dict) -> str:
         if len(e) and len(q):
             out.append(f"* {_title(key)}: epoch median {_e(np.median(e))} (range {_e(e.min())} to {_e(e.max())}, "
                        f"{len(e)} pulsars); F0/F1 ratio median {np.median(q):.3g} (range {q.min():.3g}–{q.max():.3g}).")
+    out += ["", "F0 and F1 GLS ratios by noise model (red noise in the pulsar's model or not):", ""]
+    for key, r in rel.items():
+        parts = []
+        for red in (True, False):
+            psrs = {p for p, c in r["noise_components"].items() if ("red" in c.split("+")) == red}
+            v = {p: [x["ratio_gls"] for x in r["rows"] if x["parameter"] == p and x["pulsar"] in psrs] for p in SPIN}
+            if psrs:
+                parts.append(f"{'with' if red else 'without'} red noise {len(psrs)} pulsars, "
+                             + ", ".join(f"{p} median {np.median(a):.3g}" for p, a in v.items() if a))
+        models = {}
+        for c in r["noise_components"].values():
+            models[c] = models.get(c, 0) + 1
+        out.append(f"* {_title(key)}: " + "; ".join(parts) + ". Noise models: "
+                   + ", ".join(f"{c} {n}" for c, n in sorted(models.items(), key=lambda x: -x[1])) + ".")
     out += ["", "### Spin-down and astrometric errors the background makes too small", "",
             "Per release, the parameters whose uncertainty is too small by more than "
             f"×{result['understated_threshold']:g} (the factor in brackets). 9-year: the par file's published "
@@ -363,10 +388,12 @@ def render_section(result: dict) -> str:
             continue
         q = {p: np.array([x["ratio"] / x["ratio_base"] for x in rows if x["parameter"] == p]) for p in SPIN}
         up = sum(1 for x in rows if x["ratio"] > x["ratio_base"])
+        sr = np.array([x["span_yr"] / x["span_base_yr"] for x in rows if x["span_yr"] and x["span_base_yr"]])
         out += [f"**{_title(key)}**: {len({x['pulsar'] for x in rows})} pulsars in both. Ratio {_title(key)} / "
                 "9-year: " + "; ".join(f"{p} median {np.median(v):.3g} (range {v.min():.3g}–{v.max():.3g})"
                                        for p, v in q.items() if len(v))
-                + f"; {up} of {len(rows)} larger than in the 9-year release.", ""]
+                + f"; {up} of {len(rows)} larger than in the 9-year release"
+                + (f"; TOA span {sr.min():.3g}–{sr.max():.3g} times the 9-year one" if len(sr) else "") + ".", ""]
         for both, what in ((True, "red noise in both noise models"), (False, "red noise not in both noise models")):
             sel = [x for x in rows if x["red_both"] == both]
             if sel:
