@@ -10,7 +10,7 @@ kind: DM, FD, F2), and writes
 
 * the generated section of ``docs/feather_releases.md``: per kind and release the number of
   pulsars and parameters, the median and largest GLS error ratio (with the pulsar and parameter of
-  the largest), how many are above the report's ×1.5 (:data:`jaxtiming.impact.report.UNDERSTATED`);
+  the largest), how many are above the report's ×1.5 (:data:`jaxtiming.impact.understated.UNDERSTATED`);
   the pulsars whose spin-down (F1) and astrometric errors the background makes too small; the
   pulsars a Feather release shares with the 9-year one, F0 and F1 side by side with their TOA
   spans and noise models; the commands behind the reports and their run times;
@@ -53,7 +53,7 @@ import sys
 import numpy as np
 
 from jaxtiming.impact.feather import RATIO_KINDS, kind_ratios
-from jaxtiming.impact.report import UNDERSTATED
+from jaxtiming.impact.understated import FORMAL_TOLERANCE, UNDERSTATED
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 #: the releases, in the order of the command line: key, title
@@ -62,8 +62,6 @@ RELEASES = (("9yr", "NANOGrav 9-year"), ("ng15", "NANOGrav 15-year"), ("epta", "
 KIND_ORDER = tuple(RATIO_KINDS)
 #: the label of a design-matrix column no candidate matched (jaxtiming.release.feather_columns)
 UNLABELLED = "col_"
-#: |GLS formal / published − 1| above which an understated row is listed apart (issue 28 item 5b)
-FORMAL_TOLERANCE = 0.2
 #: the kinds whose understated errors the page lists (spin-down and astrometry, parallax included)
 LISTED = ("F1", "astrometry", "PX")
 #: the spin parameters compared pulsar by pulsar with the 9-year release
