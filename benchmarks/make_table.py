@@ -98,7 +98,9 @@ def _row_release(d):
     pint = z.get("pint_median_s", z.get("pint_s"))
     n = z.get("repeat", 1)
     split = z.get("split_cold_median")
-    how = (f" (medians of {n}; cold: {split['programs_compiled']} XLA programs, compile {_s(split['compile_s'])}, "
+    comp = (f"compile {_s(split['compile_s'])} in a worker thread (the fits waited {_s(split['wait_compile_s'])})"
+            if split and "wait_compile_s" in split else f"compile {_s(split['compile_s'])}" if split else "")
+    how = (f" (medians of {n}; cold: {split['programs_compiled']} XLA programs, {comp}, "
            f"parse {_s(split['parse_s'])}, clock+barycentre {_s(split['clock_barycentre_s'])}, "
            f"fit {_s(split['fit_s'])})") if split else ""
     cpu = (f"; CPU time: cold {_s(z['jaxtiming_cold_cpu_median_s'])}, warm {_s(z['jaxtiming_warm_cpu_median_s'])}, "
@@ -144,7 +146,18 @@ def _row_impact(d):
             "; ".join(parts) + f" (medians of {n})")
 
 
-ROWS = {"gls_sweep.json": _row_gls_sweep, "impact.json": _row_impact, "gls_sweep_predict.json": _row_gls_sweep_predict,
+def _row_commands(d):
+    code, parts = d["code"], []
+    for c, z in d["summary"].items():
+        m, r = z["median_wall_s"], z["ratio_baseline_over_this"]
+        parts.append(f"{c}: {code['baseline']} cold {_s(m['baseline']['cold'])}, warm {_s(m['baseline']['warm'])}; "
+                     f"this cold {_s(m['this']['cold'])}, warm {_s(m['this']['warm'])} "
+                     f"(×{r['cold']:.2f} cold, ×{r['warm']:.2f} warm)")
+    return (f"CLI commands, this tree ({code['this']}) against {code['baseline']} in one run",
+            "; ".join(parts) + f" (medians of {d['repeat']})")
+
+
+ROWS = {"commands.json": _row_commands, "gls_sweep.json": _row_gls_sweep, "impact.json": _row_impact, "gls_sweep_predict.json": _row_gls_sweep_predict,
         "bench_release.json": _row_release, "bench_release_ng12nb.json": _row_release, "array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,
         "pint_comparison.json": _row_pint, "planewave.json": _row_planewave, "predict.json": _row_predict,
         "sweep.json": _row_sweep, "sweep_cold.json": _row_sweep}
