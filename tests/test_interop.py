@@ -2,12 +2,12 @@
 enterprise (``enterprise.pulsar.Pulsar(par, tim, timing_package="pint")``, PINT underneath) and
 gives the residuals and the noise likelihood jaxtiming gives.
 
-Needs ``pip install enterprise-pulsar pint-pulsar skyfield-data`` (enterprise 3.5.0 also imports
-``six`` without declaring it; its ``scikit-sparse`` builds against SuiteSparse's headers,
-``apt-get install libsuitesparse-dev``); skipped where enterprise cannot be imported (CI installs
-only ``.[test]``).  PINT runs offline with the shared clock files and DE421
-(``tools/pint_offline.py``); both codes use ``ephem="DE421"`` (the par files name DE430, which
-is not shipped).
+Needs ``pip install '.[interop]'`` (enterprise-pulsar, pint-pulsar, skyfield-data, and six, which
+enterprise 3.5.0 imports without declaring it; its ``scikit-sparse`` builds against SuiteSparse's
+headers, ``apt-get install libsuitesparse-dev``).  ``.ci/run`` installs both where it can (root
+and apt-get); elsewhere the module skips, saying why.  It takes ~20 s.  PINT runs offline with
+the shared clock files and DE421 (``tools/pint_offline.py``); both codes use ``ephem="DE421"``
+(the par files name DE430, which is not shipped).
 
 What is compared, like with like:
 
@@ -23,7 +23,7 @@ What is compared, like with like:
   (``set_default_params``), against −½ rᵀC⁻¹r − ½ log det(2πC) with C the dense covariance of the
   :class:`~jaxtiming.noise.NoiseModel` that :func:`jaxtiming.noise.noise_from_json` reads from the
   same file (numpy Cholesky; enterprise uses Sherman–Morrison and Woodbury), both on enterprise's
-  residual vector: ≤ 1e-6 relative (issue 18's bound; the two differ by round-off, ~1e-15).  The
+  residual vector: ≤ 1e-12 relative (:data:`LNL_RTOL`; the two differ by round-off, ~1e-15).  The
   white + ECORR model is ours as bound to our pulsar (:func:`~jaxtiming.noise.noise_model_for`).
   With the red noise added (also at a 100× larger amplitude, where its term is not negligible)
   ours is bound both to enterprise's barycentric times, on which enterprise builds its Fourier
@@ -45,16 +45,22 @@ import pytest
 from conftest import DATA
 
 if importlib.util.find_spec("enterprise") is None:
-    pytest.skip("enterprise is not installed (pip install enterprise-pulsar pint-pulsar skyfield-data; "
-                "CI installs only .[test])", allow_module_level=True)
-
-pytestmark = pytest.mark.slow           # PINT loads three pulsars twice (~1-2 min)
+    pytest.skip("enterprise is not installed (pip install '.[interop]', which needs Debian's "
+                "libsuitesparse-dev; .ci/run installs both where it can)", allow_module_level=True)
 
 RELEASE = DATA / "NANOGrav_9yv1"
 CLOCK = DATA / "clock"
-#: issue 18's bounds
+#: issue 18's bound on the residuals (PINT and jaxtiming agree to ~0.1 ns on these pulsars)
 RESIDUAL_RMS_NS = 10.0
-LNL_RTOL = 1e-6
+#: the log-likelihood, like for like (the same residuals, the same white + ECORR model, the red
+#: noise on enterprise's times): round-off, measured ≤ 8e-16 relative on the three pulsars.  A
+#: model difference shows far above it: ECORR left out moves it by 9e-7 (J1949+3106), the TNEQ
+#: instead of the T2EQUAD convention by 1e-8
+LNL_RTOL = 1e-12
+#: the same with our Fourier basis on the timing model's TDB times, which differ from
+#: enterprise's barycentric times by up to the Roemer delay (~500 s, against a shortest basis
+#: period ≥ 3 weeks): measured ≤ 1.5e-10 relative (the 100× red amplitude), bound 1e-8
+OWN_TIMES_RTOL = 1e-8
 #: Fourier modes of the red noise (the dictionary's ``fourier_modes``; enterprise's components)
 NMODES = 30
 
@@ -165,7 +171,8 @@ def test_enterprise_reads_the_simulated_release(ent, release, record_property):
             own = noise_model_for(jp, noise_from_json(dic, name, gw=False, nmodes=NMODES), tspan_s=tspan)
             lnl_own = _lnl_ours(r, own.covariance())
             rel_red.append((abs(lnl_e - lnl_j) / abs(lnl_j), abs(lnl_e - lnl_own) / abs(lnl_own)))
-            assert max(rel_red[-1]) <= LNL_RTOL, (name, boost, lnl_e, lnl_j, lnl_own)
+            assert rel_red[-1][0] <= LNL_RTOL, (name, boost, lnl_e, lnl_j)
+            assert rel_red[-1][1] <= OWN_TIMES_RTOL, (name, boost, lnl_e, lnl_own)
         numbers[name] = {"ntoa": len(r), "residual_rms_diff_ns": rms_ns, "residual_mean_diff_ns": float(d.mean() * 1e9),
                          "lnl_white_ecorr": lnl_white, "lnl_rel_diff_white_ecorr": rel_white,
                          "lnl_rel_diff_white_ecorr_red (enterprise times, ours)": rel_red[0],
