@@ -7,11 +7,11 @@ is most of the cost of barycentring a release (~36 µs a TOA on a 2-core machine
 coordinates X, Y and the CIO locator s that the matrix is made of (``c2i06a`` =
 ``c2ixys(xys06a)``, IERS Conventions 2010 ch. 5) vary on days (the shortest nutation terms of
 any size have periods of 5–14 d), so here they are computed by ``xys06a`` on a grid of TT
-every :data:`STEP_D` days, each node once per process (TOAs of many pulsars share observing
-days), and interpolated to each TOA by a :data:`POINTS`-point Lagrange polynomial.  The error
-of the matrix is ≲ 1e-13 rad over 1980–2035 (``tests/toas/test_earth_rotation.py``: ≤ 4.7e-11
-rad, 1 ps at an Earth radius, is the bound tested), against ~1e-12 rad of the nutation model
-itself (IERS Conventions 2010, sect. 5.5.4).
+every :data:`STEP_D` days, each node once (kept until :func:`jaxtiming.clear_caches`; TOAs of
+many pulsars share observing days), and interpolated to each TOA by a :data:`POINTS`-point
+Lagrange polynomial.  The error of the matrix is ≲ 1e-13 rad over 1980–2035
+(``tests/toas/test_earth_rotation.py``: ≤ 4.7e-11 rad, 1 ps at an Earth radius, is the bound
+tested).
 
 The rest is astropy's own construction (``EarthLocation._get_gcrs_posvel``): the CIRS → ITRS
 matrix of astropy (polar motion and UT1 from the bundled IERS tables, with its warnings for
@@ -31,14 +31,31 @@ import numpy as np
 from astropy.coordinates.builtin_frames.intermediate_rotation_transforms import cirs_to_itrs_mat
 from astropy.coordinates.earth import OMEGA_EARTH
 
+from jaxtiming.caches import register
+
 __all__ = ["gcrs_posvel_m", "celestial_to_intermediate", "STEP_D", "POINTS"]
 
 #: Grid step of X, Y, s [days of TT] and the number of Lagrange points (centred on the TOA's
 #: interval): 0.5 d and 8 give ≲ 1e-13 rad (``tests/toas/test_earth_rotation.py``).
 STEP_D, POINTS = 0.5, 8
 _MJD0 = 2400000.5
-#: Computed nodes: sorted node indices (TT MJD / STEP_D) and their (X, Y, s).
-_cache = {"nodes": np.zeros(0, dtype=np.int64), "xys": np.zeros((0, 3))}
+
+
+class _NodeCache:
+    """The computed nodes: sorted node indices (TT MJD / STEP_D) and their (X, Y, s).  Bounded by
+    the span of the TOAs seen: 730 nodes (18 kB) a year.  Registered in :mod:`jaxtiming.caches`."""
+
+    def __init__(self):
+        self.clear()
+
+    def clear(self) -> None:
+        self.nodes, self.xys = np.zeros(0, dtype=np.int64), np.zeros((0, 3))
+
+    def __len__(self) -> int:
+        return len(self.nodes)
+
+
+_cache = register("toas.earth_rotation.xys_nodes", _NodeCache())
 
 
 def _lagrange_weights(u_frac):
@@ -54,15 +71,15 @@ def _lagrange_weights(u_frac):
 
 def _xys(nodes):
     """(X, Y, s) at the node indices (n,), computing those not yet cached."""
-    have = _cache["nodes"]
+    have = _cache.nodes
     new = np.setdiff1d(nodes, have, assume_unique=False)
     if new.size:
         x, y, s = erfa.xys06a(_MJD0, new * STEP_D)
         merged = np.concatenate([have, new])
         order = np.argsort(merged, kind="stable")
-        _cache["nodes"] = merged[order]
-        _cache["xys"] = np.concatenate([_cache["xys"], np.stack([x, y, s], axis=1)])[order]
-    return _cache["xys"][np.searchsorted(_cache["nodes"], nodes)]
+        _cache.nodes = merged[order]
+        _cache.xys = np.concatenate([_cache.xys, np.stack([x, y, s], axis=1)])[order]
+    return _cache.xys[np.searchsorted(_cache.nodes, nodes)]
 
 
 def celestial_to_intermediate(mjd_tt) -> np.ndarray:

@@ -24,8 +24,10 @@ BOUND_RAD = 1e-12 * C / R_EARTH
 
 
 @pytest.fixture
-def empty_cache(monkeypatch):
-    monkeypatch.setattr(er, "_cache", {"nodes": np.zeros(0, dtype=np.int64), "xys": np.zeros((0, 3))})
+def empty_cache():
+    er._cache.clear()
+    yield
+    er._cache.clear()
 
 
 def test_matrix_equals_erfa_within_a_picosecond(empty_cache):
@@ -42,11 +44,11 @@ def test_cached_nodes_give_the_same_matrices(empty_cache):
     """Calls in pieces (the cache filling between them) equal one call, bit for bit."""
     mjd = np.sort(np.random.default_rng(3).uniform(53000, 53400, 400))
     whole = er.celestial_to_intermediate(mjd)
-    er._cache.update(nodes=np.zeros(0, dtype=np.int64), xys=np.zeros((0, 3)))
+    er._cache.clear()
     parts = np.concatenate([er.celestial_to_intermediate(mjd[i::3]) for i in range(3)])
     order = np.concatenate([np.arange(400)[i::3] for i in range(3)])
     assert np.array_equal(parts, whole[order])
-    assert np.all(np.diff(er._cache["nodes"]) > 0)      # sorted, no node twice
+    assert np.all(np.diff(er._cache.nodes) > 0) and len(er._cache) > 0     # sorted, no node twice
 
 
 def test_site_position_and_velocity_equal_astropy(empty_cache):
