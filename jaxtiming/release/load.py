@@ -126,54 +126,44 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
         order = [by_name[n] for n in pulsars]
     else:
         order = list(range(len(files)))
-    if compile_fits:
-        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="jaxtiming-compile")
-        try:
-            jobs = []
-            out = _load_members(files, pars, par_warn, order, directory, noise_dir, ephem, clock_dir, nmodes,
-                                ecorr_dt_s, red_modes, progress,
-                                lambda m: jobs.append(pool.submit(_compile_quietly, m)))
-            for job in jobs:
-                job.result()
-        finally:        # a load that fails does not wait for the queued compilations
+    # the fit programs compile in a worker thread (XLA releases the GIL) while the next member loads
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="jaxtiming-compile") if compile_fits else None
+    jobs = []
+    try:
+        out = []
+        for done, i in enumerate(order):
+            f = files[i]
+            t0 = time.perf_counter()
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                psr = load_pulsar(f.par, f.tim, ephem=ephem, clock_dir=clock_dir, noise=False)
+                kw = {} if nmodes is None else {"nmodes": int(nmodes)}
+                if f.noise is not None:
+                    spec, source = noise_from_nanograv(f.noise, **kw), str(f.noise.name)
+                else:
+                    spec, source = noise_from_par(psr.par, **kw), "par file (no noise file)"
+                nm = noise_model_for(psr, with_red_modes(spec, red_modes), ecorr_dt_s=ecorr_dt_s)
+            msgs = list(dict.fromkeys(par_warn[i] + [str(w.message) for w in caught]))
+            if f.noise is None:
+                msgs.append(f"{psr.name}: no noise file in {noise_dir or directory}; "
+                            "the par file's noise keys are used")
+            if not np.all(np.isfinite(nm.sigma_s())) or np.any(nm.sigma_s() <= 0):
+                raise JaxtimingError(f"{psr.name}: the noise model gives non-positive or non-finite TOA σ")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")    # already collected above
+                published = read_par(os.fspath(f.par))
+            out.append(ArrayMember(psr=psr, noise=nm, published=published, par_path=f.par,
+                                   tim_path=f.tim, noise_path=f.noise, noise_source=source,
+                                   seconds=time.perf_counter() - t0, warnings=tuple(msgs)))
+            if pool is not None:
+                jobs.append(pool.submit(_compile_quietly, out[-1]))
+            if progress is not None:
+                progress(done + 1, len(order), psr.name)
+        for job in jobs:
+            job.result()
+    finally:        # a load that fails does not wait for the queued compilations
+        if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
-        return out
-    return _load_members(files, pars, par_warn, order, directory, noise_dir, ephem, clock_dir, nmodes,
-                         ecorr_dt_s, red_modes, progress, None)
-
-
-def _load_members(files, pars, par_warn, order, directory, noise_dir, ephem, clock_dir, nmodes, ecorr_dt_s,
-                  red_modes, progress, on_member) -> list[ArrayMember]:
-    """The loop of :func:`load_array`: each pulsar, its noise model and its published values;
-    ``on_member(member)`` as each is loaded."""
-    out = []
-    for done, i in enumerate(order):
-        f = files[i]
-        t0 = time.perf_counter()
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            psr = load_pulsar(f.par, f.tim, ephem=ephem, clock_dir=clock_dir, noise=False)
-            kw = {} if nmodes is None else {"nmodes": int(nmodes)}
-            if f.noise is not None:
-                spec, source = noise_from_nanograv(f.noise, **kw), str(f.noise.name)
-            else:
-                spec, source = noise_from_par(psr.par, **kw), "par file (no noise file)"
-            nm = noise_model_for(psr, with_red_modes(spec, red_modes), ecorr_dt_s=ecorr_dt_s)
-        msgs = list(dict.fromkeys(par_warn[i] + [str(w.message) for w in caught]))
-        if f.noise is None:
-            msgs.append(f"{psr.name}: no noise file in {noise_dir or directory}; the par file's noise keys are used")
-        if not np.all(np.isfinite(nm.sigma_s())) or np.any(nm.sigma_s() <= 0):
-            raise JaxtimingError(f"{psr.name}: the noise model gives non-positive or non-finite TOA σ")
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")    # already collected above
-            published = read_par(os.fspath(f.par))
-        out.append(ArrayMember(psr=psr, noise=nm, published=published, par_path=f.par,
-                               tim_path=f.tim, noise_path=f.noise, noise_source=source,
-                               seconds=time.perf_counter() - t0, warnings=tuple(msgs)))
-        if on_member is not None:
-            on_member(out[-1])
-        if progress is not None:
-            progress(done + 1, len(order), psr.name)
     return out
 
 
