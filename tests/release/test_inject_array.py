@@ -155,17 +155,9 @@ RN-spectral-index 3.0
 @pytest.fixture(scope="module")
 def release(tmp_path_factory):
     """Two synthetic pulsars as a NANOGrav-style release (par, tim with -f backends, noise.txt)."""
-    from jaxtiming.io.par import write_par
-    from jaxtiming.io.tim import write_tim
-    from jaxtiming.simulate.synthetic import synthetic_array
+    from .synthetic_release import write_release
 
-    d = tmp_path_factory.mktemp("release")
-    for p in synthetic_array(2, span_yr=(3.0, 4.0), cadence_days=40.0):
-        flags = tuple({**f, "f": "A_1400" if fr > 1000 else "B_820"} for f, fr in zip(p.tim.flags, p.tim.freq_mhz))
-        write_par(p.par, d / f"{p.name}.par")
-        write_tim(dataclasses.replace(p.tim, flags=flags), d / f"{p.name}.tim")
-        (d / f"{p.name}_noise.txt").write_text(NOISE_TXT)
-    return d
+    return write_release(tmp_path_factory.mktemp("release"), NOISE_TXT)
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,6 @@ and both readers give the same arrays, flags and metadata, and the noise diction
 the simulation.
 """
 
-import dataclasses
 import json
 import os
 import pathlib
@@ -111,18 +110,10 @@ def test_feather_release_noise_is_the_files_noise_model(members, tmp_path):
 
 @pytest.fixture(scope="module")
 def release(tmp_path_factory):
-    """Two synthetic pulsars as a par/tim release (tim files with -f backends, white noise in the par)."""
-    from jaxtiming.io.par import write_par
-    from jaxtiming.io.tim import write_tim
-    from jaxtiming.simulate.synthetic import synthetic_array
+    """Two synthetic pulsars as a par/tim release (tim files with -f backends, white noise in the noise files)."""
+    from .synthetic_release import write_release
 
-    d = tmp_path_factory.mktemp("release")
-    for p in synthetic_array(2, span_yr=(3.0, 4.0), cadence_days=40.0):
-        flags = tuple({**f, "f": "A_1400" if fr > 1000 else "B_820"} for f, fr in zip(p.tim.flags, p.tim.freq_mhz))
-        write_par(p.par, d / f"{p.name}.par")
-        write_tim(dataclasses.replace(p.tim, flags=flags), d / f"{p.name}.tim")
-        (d / f"{p.name}_noise.txt").write_text("efac-A_1400 1.2\nefac-B_820 0.9\nequad-A_1400 -6.5\n")
-    return d
+    return write_release(tmp_path_factory.mktemp("release"), "efac-A_1400 1.2\nefac-B_820 0.9\nequad-A_1400 -6.5\n")
 
 
 def test_partim_release_as_feather(release, tmp_path):
