@@ -1,15 +1,19 @@
 """Interop with enterprise: a simulated release written by ``inject --array`` is read by
-enterprise (``enterprise.pulsar.Pulsar(par, tim, timing_package="pint")``, PINT underneath) and
-gives the residuals and the noise likelihood jaxtiming gives.
+enterprise and gives the data and the noise likelihood jaxtiming gives — as par + tim files
+(``enterprise.pulsar.Pulsar(par, tim, timing_package="pint")``, PINT underneath) and as Feather
+files (``inject --array … --format feather``, read by ``enterprise.pulsar.Pulsar("PSR.feather")``,
+which is ``FeatherPulsar.read_feather``).
 
 Needs ``pip install '.[interop]'`` (enterprise-pulsar, pint-pulsar, skyfield-data, and six, which
 enterprise 3.5.0 imports without declaring it; its ``scikit-sparse`` builds against SuiteSparse's
 headers, ``apt-get install libsuitesparse-dev``).  ``.ci/run`` installs both where it can (root
-and apt-get); elsewhere the module skips, saying why.  It takes ~20 s.  PINT runs offline with
-the shared clock files and DE421 (``tools/pint_offline.py``); both codes use ``ephem="DE421"``
-(the par files name DE430, which is not shipped).
+and apt-get); elsewhere the module skips, saying why.  It takes ~40 s on two cores, ~6 s of it
+the Feather half.  PINT runs offline with the shared clock files and DE421
+(``tools/pint_offline.py``); both codes use ``ephem="DE421"`` (the par files name DE430, which
+is not shipped).  Both releases are one realisation of the same three pulsars, written with the
+same seed and options.
 
-What is compared, like with like:
+What is compared for the par/tim release, like with like:
 
 * residuals — enterprise's ``psr.residuals`` are PINT's pre-fit ``Residuals(toas, model)
   .time_resids`` (weighted mean removed) sorted by barycentric time (``psr._isort``); ours are
@@ -22,9 +26,10 @@ What is compared, like with like:
   (30 modes), every parameter a ``Constant`` set from the written ``noise.json``
   (``set_default_params``), against −½ rᵀC⁻¹r − ½ log det(2πC) with C the dense covariance of the
   :class:`~jaxtiming.noise.NoiseModel` that :func:`jaxtiming.noise.noise_from_json` reads from the
-  same file (numpy Cholesky; enterprise uses Sherman–Morrison and Woodbury), both on enterprise's
-  residual vector: ≤ 1e-12 relative (:data:`LNL_RTOL`; the two differ by round-off, ~1e-15).  The
-  white + ECORR model is ours as bound to our pulsar (:func:`~jaxtiming.noise.noise_model_for`).
+  same file (a dense Cholesky factor; enterprise uses Sherman–Morrison and Woodbury), both on
+  enterprise's residual vector: ≤ 1e-12 relative (:data:`LNL_RTOL`; the two differ by round-off,
+  ~1e-15).  The white + ECORR model is ours as bound to our pulsar
+  (:func:`~jaxtiming.noise.noise_model_for`).
   With the red noise added (also at a 100× larger amplitude, where its term is not negligible)
   ours is bound both to enterprise's barycentric times, on which enterprise builds its Fourier
   basis, and to our own (the timing model's TDB times, which differ from them by up to the Roemer
@@ -32,6 +37,27 @@ What is compared, like with like:
   is built for each set of values: enterprise caches Φ and N by the values of the varying
   parameters, and with every parameter a ``Constant`` a second ``set_default_params`` would be
   served the first one's Φ.
+
+What is compared for the Feather release:
+
+* the data — every attribute ``FeatherPulsar`` sets (``toas``, ``stoas``, ``toaerrs``,
+  ``residuals``, ``freqs``, ``backend_flags``, ``flags``, ``Mmat``, ``sunssb``, ``pos_t``,
+  ``planetssb``, ``name``, ``pos``, ``phi``, ``theta``, ``pdist``, ``dm``, ``dmx``,
+  ``noisedict``) against :func:`jaxtiming.io.feather.read_feather` of the same file: identical
+  (the float arrays bit for bit, NaN included).  Both keep the file's row order (enterprise's
+  ``FeatherPulsar`` computes ``_isort`` but does not apply it; the files are in tim order, not
+  time order).  The metadata keys enterprise looks for and jaxtiming does not write
+  (:data:`FEATHER_NOT_WRITTEN`: ``telescope``, ``fitpars``, ``setpars``, ``_pdist``; enterprise
+  prints a line for each missing metadata key) are named, so that one written later is compared
+  too.  The file's ``noisedict`` is the pulsar's entries of the written ``noise.json``;
+* log-likelihood — the same enterprise PTA (white + ECORR + 30-mode red noise, every parameter a
+  ``Constant`` from the file's ``noisedict``) built on the ``FeatherPulsar``, against −½ rᵀC⁻¹r −
+  ½ log det(2πC) with C the dense covariance of the noise model jaxtiming builds from the file
+  (:func:`jaxtiming.noise.feather.feather_noise_model`, the one
+  :func:`jaxtiming.release.feather_members.feather_member` binds), r the file's residuals: ≤
+  :data:`LNL_RTOL` relative, at the dictionary's red amplitude and 100× it.  Both build the
+  Fourier basis on the file's ``toas`` over their span (checked: our basis times are
+  enterprise's ``psr.toas`` bit for bit), so here the red noise is like for like too.
 """
 
 import importlib.util
@@ -55,7 +81,9 @@ RESIDUAL_RMS_NS = 10.0
 #: the log-likelihood, like for like (the same residuals, the same white + ECORR model, the red
 #: noise on enterprise's times): round-off, measured ≤ 8e-16 relative on the three pulsars.  A
 #: model difference shows far above it: ECORR left out moves it by 9e-7 (J1949+3106), the TNEQ
-#: instead of the T2EQUAD convention by 1e-8
+#: instead of the T2EQUAD convention by 1e-8.  The Feather files: measured ≤ 6.4e-16 relative
+#: (J1949+3106); ECORR left out moves it by ≥ 1.3e-6 (J1949+3106; 0.32 for J1923+2515), our red
+#: basis on the site times ``stoas`` instead of ``toas`` by ≥ 2.5e-11 at 100× the red amplitude
 LNL_RTOL = 1e-12
 #: the same with our Fourier basis on the timing model's TDB times, which differ from
 #: enterprise's barycentric times by up to the Roemer delay (~500 s, against a shortest basis
@@ -63,6 +91,16 @@ LNL_RTOL = 1e-12
 OWN_TIMES_RTOL = 1e-8
 #: Fourier modes of the red noise (the dictionary's ``fourier_modes``; enterprise's components)
 NMODES = 30
+#: the attributes enterprise's ``FeatherPulsar.read_feather`` looks for that jaxtiming's Feather
+#: files do not carry: the ``telescope`` column and the ``fitpars``, ``setpars``, ``_pdist``
+#: metadata (nor do the shared NANOGrav 15-year and EPTA DR2 Feather files)
+FEATHER_NOT_WRITTEN = {"telescope", "fitpars", "setpars", "_pdist"}
+#: enterprise's FeatherPulsar name → jaxtiming's FeatherPulsar field (the arrays)
+FEATHER_ARRAYS = {"toas": "toas_s", "stoas": "stoas_s", "toaerrs": "toaerrs_s", "residuals": "residuals_s",
+                  "freqs": "freqs_mhz", "Mmat": "Mmat", "sunssb": "sunssb", "pos_t": "pos_t",
+                  "planetssb": "planetssb", "pos": "pos"}
+#: the metadata, compared with ==
+FEATHER_META = ("name", "phi", "theta", "pdist", "dm", "dmx", "noisedict")
 
 
 @pytest.fixture(scope="module")
@@ -84,12 +122,11 @@ def ent():
         from enterprise.signals import gp_signals, parameter, selections, signal_base, utils, white_signals
     except ImportError as e:                # e.g. enterprise 3.5.0's undeclared ``six``
         pytest.skip(f"enterprise is installed but cannot be imported: {e}")
-    return {"Pulsar": enterprise.pulsar.Pulsar, "gp": gp_signals, "parameter": parameter, "sel": selections,
-            "base": signal_base, "utils": utils, "white": white_signals}
+    return {"Pulsar": enterprise.pulsar.Pulsar, "FeatherPulsar": enterprise.pulsar.FeatherPulsar, "gp": gp_signals,
+            "parameter": parameter, "sel": selections, "base": signal_base, "utils": utils, "white": white_signals}
 
 
-@pytest.fixture(scope="module")
-def release(tmp_path_factory):
+def _inject(tmp_path_factory, *fmt):
     """One realisation of the three smallest pulsars of NANOGrav 9-year (background + noise)."""
     from jaxtiming.cli import main
     from jaxtiming.impact.run import quick_pulsars
@@ -97,14 +134,35 @@ def release(tmp_path_factory):
     names = quick_pulsars(RELEASE, 3)
     out = tmp_path_factory.mktemp("interop") / "sim"
     assert main(["inject", "--array", str(RELEASE), "--pulsars", ",".join(names), "--ephem", "DE421",
-                 "--clock-dir", str(CLOCK), "--seed", "11", "-o", str(out)]) == 0
+                 "--clock-dir", str(CLOCK), "--seed", "11", "-o", str(out), *fmt]) == 0
     return out, names
 
 
+@pytest.fixture(scope="module")
+def release(tmp_path_factory):
+    """The simulated release as par + tim files."""
+    return _inject(tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def feather_release(tmp_path_factory):
+    """The same simulated release (same pulsars, seed and options) as Feather files."""
+    return _inject(tmp_path_factory, "--format", "feather")
+
+
 def _lnl_ours(r, C):
-    L = np.linalg.cholesky(C)
-    z = np.linalg.solve(L, r)
+    from scipy.linalg import cholesky, solve_triangular
+
+    L = cholesky(C, lower=True, check_finite=False)
+    z = solve_triangular(L, r, lower=True, check_finite=False)
     return -0.5 * float(z @ z) - float(np.sum(np.log(np.diag(L)))) - 0.5 * len(r) * np.log(2 * np.pi)
+
+
+def _bits(x):
+    """The bit patterns of a float64 array (NaN payloads and the sign of zero included)."""
+    a = np.ascontiguousarray(x)
+    assert a.dtype == np.float64, a.dtype
+    return a.view(np.uint64)
 
 
 def test_enterprise_reads_the_simulated_release(ent, release, record_property):
@@ -179,4 +237,74 @@ def test_enterprise_reads_the_simulated_release(ent, release, record_property):
                          "lnl_rel_diff_red_x100 (enterprise times, ours)": rel_red[1],
                          "basis_time_offset_spread_s": float(np.ptp(dt))}
     record_property("interop", json.dumps(numbers))
+    print(json.dumps(numbers, indent=1))
+
+
+def test_enterprise_reads_the_simulated_feather_release(ent, feather_release, record_property):
+    import contextlib
+    import dataclasses
+    import io
+    import warnings
+
+    from jaxtiming.io.feather import read_feather
+    from jaxtiming.noise import NoiseWarning
+    from jaxtiming.noise.feather import feather_noise_model
+
+    out, names = feather_release
+    nd = json.loads((out / "noise.json").read_text())
+    FP = ent["FeatherPulsar"]
+    looked_for = (set(FP.columns) | set(FP.vector_columns) | set(FP.tensor_columns) | set(FP.metadata)
+                  | {"flags", "noisedict"})
+    compared = set(FEATHER_ARRAYS) | set(FEATHER_META) | {"backend_flags", "flags"}
+    C_ = ent["parameter"].Constant
+    sel = ent["sel"].Selection(ent["sel"].by_backend)
+    white = (ent["white"].MeasurementNoise(efac=C_(), log10_t2equad=C_(), selection=sel)
+             + ent["white"].EcorrKernelNoise(log10_ecorr=C_(), selection=sel, method="sherman-morrison"))
+    red = ent["gp"].FourierBasisGP(spectrum=ent["utils"].powerlaw(log10_A=C_(), gamma=C_()), components=NMODES,
+                                   name="red_noise")
+    numbers = {}
+    for name in names:
+        path = out / "real_0000" / f"{name}.feather"
+        with contextlib.redirect_stdout(io.StringIO()):       # a line per metadata key it does not find
+            ep = ent["Pulsar"](str(path))
+        jf = read_feather(path)
+        assert isinstance(ep, FP)
+        # every attribute enterprise set is compared below; what it looked for and did not find is
+        # what the files do not carry
+        have = set(vars(ep)) - {"_isort", "_iisort"}
+        assert have == compared, (name, have ^ compared)
+        assert looked_for - have == FEATHER_NOT_WRITTEN, (name, looked_for - have)
+        for e, j in FEATHER_ARRAYS.items():
+            np.testing.assert_array_equal(_bits(getattr(ep, e)), _bits(getattr(jf, j)), err_msg=f"{name}: {e}")
+        np.testing.assert_array_equal(ep.backend_flags, jf.backend_flags, err_msg=name)
+        assert list(ep.flags) == list(jf.flags), name
+        for k in jf.flags:
+            np.testing.assert_array_equal(ep.flags[k], jf.flags[k], err_msg=f"{name}: flags_{k}")
+        for k in FEATHER_META:
+            assert getattr(ep, k) == getattr(jf, k), (name, k)
+        # the file's noise dictionary is the pulsar's part of the release's, red noise included
+        assert ep.noisedict == {k: v for k, v in nd.items() if k.startswith(name + "_")}
+        assert f"{name}_red_noise_log10_A" in ep.noisedict
+
+        rel = []
+        for boost in (0.0, 2.0):
+            key = f"{name}_red_noise_log10_A"
+            dic = {**ep.noisedict, key: ep.noisedict[key] + boost}
+            pta = ent["base"].PTA([(white + red)(ep)])          # a new one: enterprise caches Φ and N
+            assert pta.param_names == []
+            pta.set_default_params(dic)
+            lnl_e = float(pta.get_lnlikelihood({}))
+            with warnings.catch_warnings():                     # every key of the dictionary modelled
+                warnings.simplefilter("error", NoiseWarning)
+                nm = feather_noise_model(dataclasses.replace(jf, noisedict=dic))
+            assert nm.components() == ("white", "ecorr", "red"), name
+            # our Fourier basis on enterprise's times (psr.toas) over their span
+            np.testing.assert_array_equal(_bits(nm.t_s), _bits(ep.toas), err_msg=name)
+            assert nm.tspan_s == float(ep.toas.max() - ep.toas.min())
+            lnl_j = _lnl_ours(ep.residuals, nm.covariance())
+            rel.append(abs(lnl_e - lnl_j) / abs(lnl_j))
+            assert rel[-1] <= LNL_RTOL, (name, boost, lnl_e, lnl_j)
+        numbers[name] = {"ntoa": len(ep.toas), "lnl": lnl_e, "lnl_rel_diff_red": rel[0],
+                         "lnl_rel_diff_red_x100": rel[1]}
+    record_property("interop_feather", json.dumps(numbers))
     print(json.dumps(numbers, indent=1))
