@@ -3,9 +3,9 @@
 The members are :class:`~jaxtiming.release.feather_members.FeatherMember` (the files' design
 matrices, noise dictionaries and column labels).  The files carry no parameter values and no
 uncertainties, so the report's published uncertainty is the GLS formal error of the file's own
-model, and *understated* equals the GLS ratio.  The Monte-Carlo check is skipped
-(:data:`FEATHER_NO_MC`); the cross-pulsar correlations need only the prediction (directions,
-maps, centres) and are made as for a par/tim release.
+model, and *understated* equals the GLS ratio.  The Monte-Carlo check and the cross-pulsar
+correlations are made as for a par/tim release (:mod:`jaxtiming.impact.montecarlo` takes a
+Feather member's own times, direction and ``pdist``).
 """
 
 from __future__ import annotations
@@ -17,11 +17,9 @@ from jaxtiming.release.feather_columns import KINDS, THRESHOLDS, kind_of
 from jaxtiming.release.feather_members import load_feather
 from jaxtiming.release.feather_orbit import ORBITAL_NAMES
 
-__all__ = ["FEATHER_NO_MC", "load_feather_members", "member_ntoa", "add_columns", "feather_summary",
+__all__ = ["load_feather_members", "member_ntoa", "add_columns", "feather_summary",
            "feather_readme_lines", "kind_ratios", "RATIO_KINDS", "PAR_ORBITAL_NAMES"]
 
-FEATHER_NO_MC = ("the Monte Carlo's plane-wave sweep builds its kernel from jaxtiming Pulsars (par/tim TOAs, "
-                 "PX for the pulsar term); a Feather member has neither")
 #: orbital parameters of par files that no Feather label uses (XDOT is A1DOT's par-file name; the
 #: DDK and DD-family extras), so that a par/tim report's rows fall into the same kinds
 PAR_ORBITAL_NAMES = ("XDOT", "XPBDOT", "KIN", "KOM", "SHAPMAX", "DR", "DTH", "A0", "B0")
@@ -77,7 +75,7 @@ def feather_summary(members, rows) -> dict:
             "published": "none in the files: published_error is the GLS formal error of the file's own model"}
 
 
-def feather_readme_lines(members, rows, *, realisations: int) -> list:
+def feather_readme_lines(members, rows) -> list:
     counts = {k: 0 for k in KINDS}
     for m in members:
         for lab in m.labels:
@@ -101,6 +99,4 @@ def feather_readme_lines(members, rows, *, realisations: int) -> list:
     lines += ["", "GLS error ratio per parameter kind: "
               + "; ".join(f"{k} median {v['median']:.3g}, largest {v['max']:.3g} ({v['worst']}, {v['n']} parameters)"
                           for k, v in kind_ratios(rows).items() if v["n"]) + "."]
-    if realisations:
-        lines += ["", f"Monte-Carlo check: skipped ({FEATHER_NO_MC})."]
     return lines

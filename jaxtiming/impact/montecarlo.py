@@ -48,8 +48,19 @@ def correlation_error(rho, realisations):
     return (1.0 - np.asarray(rho) ** 2) / np.sqrt(realisations)
 
 
-def _distance_kpc(psr) -> float:
-    px = psr.params.get("PX", 0.0)
+def _sweep_member(m):
+    """What the sweep builds its kernel from: a par/tim member's Pulsar, or the Feather member
+    itself (its barycentric ``t_mjd``, ``direction`` and ``ntoa``)."""
+    return m if getattr(m, "feather", False) else m.psr
+
+
+def _distance_kpc(m) -> float:
+    """The pulsar term's distance [kpc]: 1/PX of the par file, or a Feather file's ``pdist``;
+    :data:`~jaxtiming.montecarlo.DEFAULT_DISTANCE_KPC` where neither is positive."""
+    if getattr(m, "feather", False):
+        d = m.distance_kpc
+        return d if d is not None else DEFAULT_DISTANCE_KPC
+    px = m.psr.params.get("PX", 0.0)
     return 1.0 / px if px > 0 else DEFAULT_DISTANCE_KPC
 
 
@@ -68,15 +79,16 @@ def monte_carlo_check(members, impacts, *, spectrum, amplitudes, band, realisati
         rows[imp.name] = [(f, j) for f in FITS for j in js]
         # a wideband pulsar's maps act on [time; DM]: the background enters through the TOA
         # columns, the noise through both (its DM measurements' white noise included)
-        nm = stack_dm_rows(m.noise, m.psr.dm_sigma) if m.psr.is_wideband else m.noise
-        maps.append({"names": tuple(f"{imp.names[j]}:{f}" for f, j in rows[imp.name]), "P": P[:, :len(m.psr.toas)],
+        wideband = not getattr(m, "feather", False) and m.psr.is_wideband
+        nm = stack_dm_rows(m.noise, m.psr.dm_sigma) if wideband else m.noise
+        maps.append({"names": tuple(f"{imp.names[j]}:{f}" for f, j in rows[imp.name]), "P": P[:, :imp.ntoa],
                      "noise_cov": exact_covariance(P, nm, None, host=True),
                      "formal_error": np.concatenate([imp.formal_error[f][js] for f in FITS]),
-                     "distance_m": KPC_M * _distance_kpc(m.psr)})
+                     "distance_m": KPC_M * _distance_kpc(m)})
     cfg = SweepConfig(amplitudes=tuple(float(a) for a in amplitudes), realisations=int(realisations),
                       sources=int(sources), spectrum=spectrum, band=tuple(band), pulsar_term=pulsar_term,
                       seed=int(seed))
-    pulsars = [m.psr for m in members]
+    pulsars = [_sweep_member(m) for m in members]
     kern = build_array_kernel(pulsars, cfg, ref_mjd=origin_mjd, maps=maps)
     setup_s = time.perf_counter() - t0
     res = sweep_array(pulsars, cfg, kernel=kern, progress=progress)

@@ -229,8 +229,9 @@ def write_csv(path, rows) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
-def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_grid):
-    """The three figures (PNG and PDF); returns their file names."""
+def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_grid, comparisons=()):
+    """The figures (PNG and PDF): three, and a fourth of the Monte-Carlo check where
+    ``comparisons`` (:func:`mc_comparisons`' rows) are given; returns their file names."""
     # lazy: matplotlib costs 0.4 s to import and only the figures need it
     import matplotlib
 
@@ -311,6 +312,41 @@ def make_figures(out, impacts, rows, corr, *, amplitude, interval, amplitude_gri
     fig.suptitle("Correlation of the parameter offsets between pulsar pairs", fontsize=10)
     files += save_figure(fig, out, "correlation_vs_separation")
     plt.close(fig)
+
+    # 4. the Monte-Carlo check: measured against predicted ratio per fit, and the z distribution
+    if comparisons:
+        fits = [f for f in FITS if any(c["fit"] == f for c in comparisons)]
+        amps = sorted({c["amplitude"] for c in comparisons})
+        fig, axes = plt.subplots(1, len(fits) + 1, figsize=(3.4 * (len(fits) + 1), 3.4), squeeze=False,
+                                 layout="constrained")
+        for ax, f in zip(axes[0], fits):
+            for k, A in enumerate(amps):
+                c = [x for x in comparisons if x["fit"] == f and x["amplitude"] == A]
+                ax.errorbar([x["ratio"] for x in c], [x["mc_ratio"] for x in c], yerr=[x["mc_error"] for x in c],
+                            fmt="o", ms=2.5, lw=0.6, color=f"C{k}", label=f"A = {A:.2g}")
+            lo = min(min(x["ratio"], x["mc_ratio"]) for x in comparisons if x["fit"] == f)
+            hi = max(max(x["ratio"], x["mc_ratio"]) for x in comparisons if x["fit"] == f)
+            ax.plot([lo, hi], [lo, hi], color="k", lw=0.8)
+            if hi > 3 * lo:             # a narrow range (the GLS + GWB fit's, near 1) reads better linear
+                ax.set_xscale("log")
+                ax.set_yscale("log")
+            ax.set_title(f"{f.upper().replace('_', ' + ')} fit", fontsize=10)
+            ax.set_xlabel("predicted error ratio")
+        axes[0][0].set_ylabel("Monte-Carlo error ratio")
+        axes[0][0].legend(fontsize=7)
+        ax = axes[0][-1]
+        z = np.array([x["z"] for x in comparisons])
+        edges = np.linspace(-4.5, 4.5, 37)
+        ax.hist(np.clip(z, edges[0], edges[-1]), bins=edges, density=True, color="0.7", label=f"{len(z)} comparisons")
+        g = np.linspace(edges[0], edges[-1], 200)
+        ax.plot(g, np.exp(-0.5 * g * g) / np.sqrt(2 * np.pi), color="k", lw=1, label="N(0, 1)")
+        ax.set_xlabel("z = (Monte Carlo − predicted) / its error")
+        ax.set_title("z of every comparison", fontsize=10)
+        ax.legend(fontsize=7)
+        fig.suptitle("Monte-Carlo check: measured spread against the exact prediction (bars: ±1 standard error)",
+                     fontsize=10)
+        files += save_figure(fig, out, "mc_vs_prediction")
+        plt.close(fig)
     return files
 
 

@@ -17,7 +17,6 @@ import numpy as np
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.gwb.spectra import as_spectrum
 from jaxtiming.impact.feather import (
-    FEATHER_NO_MC,
     add_columns,
     feather_readme_lines,
     feather_summary,
@@ -68,8 +67,7 @@ class ImpactConfig:
     (:func:`jaxtiming.io.vlbi.read_vlbi`; the report's timing-against-VLBI section,
     :mod:`jaxtiming.impact.vlbi`).  ``feather``: instead of ``array``, a directory of Feather files
     (or a list of files/directories; :mod:`jaxtiming.release.feather_members`): the files' own
-    design matrices and noise dictionaries, no Monte Carlo (it builds its kernel from par/tim
-    pulsars).  ``par_suffix``: which of a pulsar's several par files in ``array``
+    design matrices and noise dictionaries (the Monte Carlo on the files' barycentric times).  ``par_suffix``: which of a pulsar's several par files in ``array``
     (:func:`jaxtiming.release.load_array`).  ``ecorr_dt_s``: the ECORR epoch width [s] (default
     enterprise's and PINT's 1 s, :mod:`jaxtiming.noise.ecorr`); ``red_modes``: Fourier modes k/T of
     every pulsar's red noise (default ``None``: the noise file's own count — a Feather
@@ -205,14 +203,12 @@ def _run(cfg, out, log):
     t0 = time.perf_counter()
     impacts, origin = predict_array(members, spectrum=cfg.spectrum, amplitude=cfg.amplitude, band=cfg.band,
                                     n_bins=cfg.n_bins, pulsar_term=cfg.pulsar_term,
-                                    keep_maps=cfg.realisations > 0 and cfg.feather is None,
+                                    keep_maps=cfg.realisations > 0,
                                     progress=lambda i, n, name: log(f"  predicted {name} ({i}/{n})"))
     timing["predict_s"] = time.perf_counter() - t0
     log(f"exact prediction, {len(FITS)} fits per pulsar: {timing['predict_s']:.1f} s")
     mc = None
-    if cfg.realisations and cfg.feather is not None:
-        log(f"Monte Carlo: skipped for Feather files ({FEATHER_NO_MC})")
-    elif cfg.realisations:
+    if cfg.realisations:
         t0 = time.perf_counter()
         mc = monte_carlo_check(members, impacts, spectrum=cfg.spectrum, amplitudes=cfg.mc_amplitudes, band=cfg.band,
                                realisations=cfg.realisations, seed=cfg.seed, sources=cfg.sources,
@@ -229,7 +225,7 @@ def _run(cfg, out, log):
     corr = correlation_table(impacts, mc)
     grid = np.geomspace(1e-16, 1e-14, 41)
     figures = make_figures(out, impacts, rows, corr, amplitude=cfg.amplitude, interval=cfg.amplitude_range,
-                           amplitude_grid=grid)
+                           amplitude_grid=grid, comparisons=comps)
     write_csv(out / "parameters.csv", rows)
     write_csv(out / "groups.csv", groups)
     write_csv(out / "mc_comparisons.csv", comps)
@@ -242,7 +238,7 @@ def _run(cfg, out, log):
         log(f"VLBI parallaxes: {len(vlbi['pulsars'])} pulsar(s) matched, {len(vlbi['skipped'])} row(s) skipped"
             + (f"; joint 95 % upper limit {vlbi['joint']['upper_limit_95']:.3g}" if vlbi["joint"] else ""))
     if cfg.feather is not None:
-        vlbi_lines = feather_readme_lines(members, rows, realisations=cfg.realisations) + list(vlbi_lines)
+        vlbi_lines = feather_readme_lines(members, rows) + list(vlbi_lines)
     timing["report_s"] = time.perf_counter() - t0
     timing["total_s"] = time.perf_counter() - t_all
     config = {**asdict(cfg), "pulsars": [m.name for m in members], "origin_mjd": origin,

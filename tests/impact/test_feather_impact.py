@@ -21,6 +21,11 @@ pytestmark = pytest.mark.skipif(not all(f.exists() for f in FILES), reason="shar
 
 A, GAMMA, FYR = 2.4e-15, 13.0 / 3.0, 1.0 / (365.25 * 86400.0)
 BAND = (1e-9, 1e-7)
+#: largest |z| of a Monte-Carlo comparison in the run test: a normal z exceeds 5 with probability
+#: 5.7e-7, so ~1e-4 over its ~200 comparisons; with 200 realisations the standard error is itself
+#: estimated (from the sample kurtosis) and the tails are somewhat heavier, and the seed is fixed
+#: (measured: 3.0)
+Z_MC = 5.0
 
 
 def _powerlaw(f, log10_a, gamma):
@@ -118,14 +123,19 @@ def test_ratios_equal_dense_reference(path):
 
 
 def test_run_impact_feather(tmp_path):
-    cfg = ImpactConfig(feather=[str(FILES[0]), str(FILES[2])], realisations=50, n_bins=25)
+    cfg = ImpactConfig(feather=[str(FILES[0]), str(FILES[2])], realisations=200, n_bins=25)
     s = run_impact(cfg, tmp_path / "out", log=lambda m: None)
     f0 = s["pulsars"]["J0605+3757"]["F0"]
     assert f0["column"] == [lab.label for lab in feather_member(FILES[0]).labels].index("F0")
     assert {"ratio_wls", "ratio_gls", "ratio_gls_gwb"} <= set(f0)
-    assert s["monte_carlo"] is None
+    # the Monte Carlo runs on the files' own maps: every checked row of both pulsars, three fits and
+    # three amplitudes, within Z_MC of the prediction
+    mc = s["monte_carlo"]
+    n_rows = sum(1 for p in s["pulsars"].values() for r in p.values())
+    assert mc["comparisons"] == 3 * 3 * n_rows and mc["max_abs_z"] < Z_MC
     readme = (tmp_path / "out" / "README.md").read_text()
-    assert "no parameter values and no uncertainties" in readme and "Monte-Carlo check: skipped" in readme
+    assert "no parameter values and no uncertainties" in readme and "Monte-Carlo check (200 realisations" in readme
+    assert (tmp_path / "out" / "mc_vs_prediction.png").stat().st_size > 0
     assert (tmp_path / "out" / "parameters.csv").read_text().splitlines()[0].endswith("column")
     assert s["feather"]["counts"]["offset"] == 2
 
