@@ -66,8 +66,9 @@ class ImpactConfig:
     smallest tim files (unless ``pulsars``), and by default :data:`QUICK_N_BINS` bins and
     :data:`QUICK_REALISATIONS` realisations.  ``vlbi``: a VLBI parallax table
     (:func:`jaxtiming.io.vlbi.read_vlbi`; the report's timing-against-VLBI section,
-    :mod:`jaxtiming.impact.vlbi`).  ``feather``: instead of ``array``, a directory of Feather files
-    (or a list of files/directories; :mod:`jaxtiming.release.feather_members`): the files' own
+    :mod:`jaxtiming.impact.vlbi`; ``seed`` also seeds its draws of the expected joint limit).
+    ``feather``: instead of ``array``, a directory of Feather files (or a list of
+    files/directories; :mod:`jaxtiming.release.feather_members`): the files' own
     design matrices and noise dictionaries, no Monte Carlo (it builds its kernel from par/tim
     pulsars).  ``par_suffix``: which of a pulsar's several par files in ``array``
     (:func:`jaxtiming.release.load_array`).  ``ecorr_dt_s``: the ECORR epoch width [s] (default
@@ -237,10 +238,14 @@ def _run(cfg, out, log):
     vlbi, vlbi_lines = None, []
     if vlbi_table is not None:
         vlbi, vlbi_lines, vlbi_files = vlbi_report(out, impacts, vlbi_table, source=cfg.vlbi,
-                                                   amplitude=cfg.amplitude, interval=cfg.amplitude_range)
+                                                   amplitude=cfg.amplitude, interval=cfg.amplitude_range,
+                                                   seed=cfg.seed)
         figures += vlbi_files
+        sens = vlbi["sensitivity"]
         log(f"VLBI parallaxes: {len(vlbi['pulsars'])} pulsar(s) matched, {len(vlbi['skipped'])} row(s) skipped"
-            + (f"; joint 95 % upper limit {vlbi['joint']['upper_limit_95']:.3g}" if vlbi["joint"] else ""))
+            + (f"; joint 95 % upper limit {vlbi['joint']['upper_limit_95']:.3g}" if vlbi["joint"] else "")
+            + (f"; {len(sens['pulsars'])} without a timing value, expected joint 95 % limit (median, A = 0) "
+               f"{sens['joint']['at_zero']['median']:.3g}" if sens else ""))
     if cfg.feather is not None:
         vlbi_lines = feather_readme_lines(members, rows, realisations=cfg.realisations) + list(vlbi_lines)
     timing["report_s"] = time.perf_counter() - t0

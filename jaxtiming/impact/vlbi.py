@@ -36,6 +36,16 @@ in posterior probability).  The 95 % upper limit is the posterior's 95 % quantil
 inside its panel, 60 steps), ``ng15_percentile`` the posterior CDF at the report's amplitude, and
 ``likelihood_ratio`` = L(A)/L(0) how much the parallaxes alone favour (> 1) or disfavour (< 1)
 that amplitude over none.
+
+The astrometric sensitivity (:func:`sensitivity_rows`, :func:`expected_limits`): a release that
+fits PX but gives no value for it (a Feather release: ``published_value`` NaN, the published error
+the GLS formal error of the file's own model, :mod:`jaxtiming.impact.feather`) has no timing
+parallax to compare, so no Δ and no per-pulsar limit.  What its errors allow is stated instead:
+per pulsar σ_T, σ_V, s(A), s(A)/√(σ_T² + σ_V²) and ``amplitude_equal_spread`` A_eq =
+√(σ_T² + σ_V²)/s₁, where the background's spread equals the combined error; jointly the
+distribution of the joint 95 % upper limit over differences drawn as d_i ~ N(0, σ_T² + σ_V² +
+A² s₁²) at A = 0 and at the report's amplitude.  Rows with a value are compared as above; a
+release may hold both kinds.
 """
 
 from __future__ import annotations
@@ -52,16 +62,20 @@ from jaxtiming.impact.report import write_csv
 from jaxtiming.io.output import save_figure
 from jaxtiming.io.vlbi import read_vlbi
 
-__all__ = ["delta_probability", "pulsar_limit", "pulsar_rows", "log_likelihood", "joint_limit",
-           "vlbi_report", "read_vlbi", "GL_NODES", "PANELS_PER_DECADE", "A_MAX", "VLBI_CSV"]
+__all__ = ["delta_probability", "pulsar_limit", "pulsar_rows", "sensitivity_rows", "log_likelihood",
+           "joint_limit", "expected_limits", "vlbi_report", "read_vlbi", "GL_NODES", "PANELS_PER_DECADE",
+           "A_MAX", "VLBI_CSV", "SENSITIVITY_CSV", "SENSITIVITY_DRAWS"]
 
 #: Gauss–Legendre nodes per quadrature panel, and panels per decade of amplitude
 GL_NODES = 20
 PANELS_PER_DECADE = 4
 #: the upper end of the uniform prior on A
 A_MAX = 1e-11
-#: where the report writes the per-pulsar table
+#: where the report writes the per-pulsar table, and that of the pulsars without a timing value
 VLBI_CSV = "vlbi_parallaxes.csv"
+SENSITIVITY_CSV = "vlbi_sensitivity.csv"
+#: draws of the expected joint limit (:func:`expected_limits`)
+SENSITIVITY_DRAWS = 1000
 #: the per-pulsar limit's search range in A
 LIMIT_RANGE = (1e-20, 1e-8)
 
@@ -107,27 +121,42 @@ def _f(x):
     return None if x is None or not math.isfinite(float(x)) else float(x)
 
 
-def pulsar_rows(impacts, table, *, amplitude, interval, source=""):
-    """(rows, skipped): one row per release pulsar with a VLBI parallax and a fitted, published
-    PX (module notes); ``skipped`` {pulsar: reason} for the VLBI rows that are not used (not in the
-    release, PX not fitted or not published), with one warning naming them all."""
+def _classify(impacts, table):
+    """Per VLBI row: (name, VLBI row, impact, PX index, kind); kind "value" (a fitted PX with a
+    published value and uncertainty), "sensitivity" (a fitted PX with an uncertainty but no value),
+    else the reason the row is skipped (impact and index None where there are none)."""
     by_name = {p.name: p for p in impacts}
-    rows, skipped = [], {}
-    lo, hi = interval
     for name, v in table.items():
         p = by_name.get(name)
         at = f" (line {v.line})" if v.line is not None else ""
         if p is None:
-            skipped[name] = "not in the release" + at
+            yield name, v, None, None, "not in the release" + at
+        elif "PX" not in p.names:
+            yield name, v, None, None, "PX not fitted in the release" + at
+        else:
+            j = p.names.index("PX")
+            pt, pe = float(p.published_value[j]), float(p.published_error[j])
+            if not (math.isfinite(pe) and pe > 0):
+                yield name, v, p, j, "the par file has no PX with an uncertainty" + at
+            else:
+                yield name, v, p, j, "value" if math.isfinite(pt) else "sensitivity"
+
+
+def pulsar_rows(impacts, table, *, amplitude, interval, source=""):
+    """(rows, skipped): one row per release pulsar with a VLBI parallax and a fitted, published
+    PX (module notes); ``skipped`` {pulsar: reason} for the VLBI rows that are not used (not in the
+    release, PX not fitted or without an uncertainty), with one warning naming them all.  A pulsar
+    whose PX has an uncertainty but no value (a Feather release) is neither: it is
+    :func:`sensitivity_rows`'s."""
+    rows, skipped = [], {}
+    lo, hi = interval
+    for name, v, p, j, kind in _classify(impacts, table):
+        if kind == "sensitivity":
             continue
-        if "PX" not in p.names:
-            skipped[name] = "PX not fitted in the release" + at
+        if kind != "value":
+            skipped[name] = kind
             continue
-        j = p.names.index("PX")
         pt, pe = float(p.published_value[j]), float(p.published_error[j])
-        if not (math.isfinite(pt) and math.isfinite(pe) and pe > 0):
-            skipped[name] = "the par file has no PX with an uncertainty" + at
-            continue
         sv = v.error_towards(pt)
         s1 = {f: math.sqrt(float(p.gwb_var(f, 1.0)[j])) for f in ("wls", "gls")}
         fe = {f: float(p.formal_error[f][j]) for f in ("wls", "gls")}
@@ -151,6 +180,36 @@ def pulsar_rows(impacts, table, *, amplitude, interval, source=""):
         warnings.warn(f"{source or 'VLBI table'}: {len(skipped)} VLBI row(s) skipped: "
                       + "; ".join(f"{k}: {r}" for k, r in skipped.items()), UserWarning, stacklevel=2)
     return rows, skipped
+
+
+def sensitivity_rows(impacts, table, *, amplitude, interval):
+    """One row per release pulsar with a VLBI parallax and a fitted PX that has an uncertainty but
+    no value (module notes; the others are :func:`pulsar_rows`'s, and it warns about those it skips).
+
+    σ_T (``px_timing_err``) is the published error: for a Feather release the GLS formal error of
+    the file's own model, in PINT's unit of the PX column, mas.  σ_V (``px_vlbi_err_used``) is the
+    larger of the VLBI's two errors: the side it is taken on (:meth:`~jaxtiming.io.vlbi.VlbiParallax
+    .error_towards`) is that of a timing value there is not, and the larger one never makes the
+    combined error, and so the sensitivity stated, better than either side would.  s₁ is the GLS
+    fit's (the published one); ``amplitude_equal_spread`` A_eq = √(σ_T² + σ_V²)/s₁ (None where the
+    background does not reach the PX, s₁ = 0)."""
+    rows = []
+    lo, hi = interval
+    for name, v, p, j, kind in _classify(impacts, table):
+        if kind != "sensitivity":
+            continue
+        pe = float(p.published_error[j])
+        sv = max(v.err_plus_mas, v.err_minus_mas)
+        s1 = math.sqrt(float(p.gwb_var("gls", 1.0)[j]))
+        comb = math.hypot(pe, sv)
+        rows.append({
+            "pulsar": name, "px_timing_err": pe, "px_vlbi": v.px_mas, "px_vlbi_err_plus": v.err_plus_mas,
+            "px_vlbi_err_minus": v.err_minus_mas, "px_vlbi_err_used": sv,
+            "px_gwb_spread": amplitude * s1, "px_gwb_spread_lo": lo * s1, "px_gwb_spread_hi": hi * s1,
+            "spread_over_error": amplitude * s1 / comb, "amplitude_equal_spread": comb / s1 if s1 > 0 else None,
+            "px_gwb_spread_per_amplitude": s1, "vlbi_source": v.source,
+        })
+    return rows
 
 
 # --------------------------------------------------------------------------- jointly
@@ -268,6 +327,38 @@ def joint_summary(rows, *, amplitude, interval, a_max=A_MAX, grid=None):
             "prior": f"uniform in A on [0, {a_max:g}]", "consistent": bool(res["cdf"][0] < 0.95)}
 
 
+def expected_limits(rows, *, amplitude, draws=SENSITIVITY_DRAWS, seed=0, level=0.95, a_max=A_MAX,
+                    return_limits=False):
+    """``vlbi.sensitivity.joint`` from :func:`sensitivity_rows`'s rows: the joint ``level`` upper
+    limit (:func:`joint_limit`, prior uniform in A on [0, ``a_max``]) that these errors allow, over
+    ``draws`` sets of differences drawn as d = z √(σ_T² + σ_V² + A² s₁²), z =
+    ``numpy.random.default_rng(seed).standard_normal((draws, N))`` (N pulsars, in the rows' order),
+    once with A = 0 (``at_zero``: no background) and once at the report's amplitude
+    (``at_amplitude``), the same z for both.
+
+    Each has the ``median`` and the ``p16``/``p84`` quantiles of the limit over the draws (the
+    range a single data set would give), ``median_mc_error`` the Monte-Carlo error of the median
+    (half the distance between the quantiles 0.5 ∓ 1/(2√draws): the binomial 1σ of the number of
+    draws below the median, distribution-free), and ``upper_limit_error_max`` the largest quadrature
+    bound of a draw's limit.  With ``return_limits`` also {"at_zero", "at_amplitude": the draws'
+    limits (draws,)}."""
+    var0 = np.array([r["px_timing_err"] ** 2 + r["px_vlbi_err_used"] ** 2 for r in rows])
+    g = np.array([r["px_gwb_spread_per_amplitude"] ** 2 for r in rows])
+    z = np.random.default_rng(seed).standard_normal((draws, len(rows)))
+    out = {"pulsars": [r["pulsar"] for r in rows], "draws": int(draws), "seed": int(seed), "level": float(level),
+           "prior": f"uniform in A on [0, {a_max:g}]"}
+    limits = {}
+    for key, A in (("at_zero", 0.0), ("at_amplitude", float(amplitude))):
+        res = joint_limit(z * np.sqrt(var0 + A**2 * g), var0, g, level=level, a_max=a_max)
+        ul = res["upper_limit"]
+        q = np.quantile(ul, [0.16, 0.5, 0.84, 0.5 - 0.5 / math.sqrt(draws), 0.5 + 0.5 / math.sqrt(draws)])
+        out[key] = {"amplitude": A, "median": float(np.median(ul)), "p16": float(q[0]), "p84": float(q[2]),
+                    "median_mc_error": float(0.5 * (q[4] - q[3])),
+                    "upper_limit_error_max": float(np.max(res["upper_limit_error"]))}
+        limits[key] = ul
+    return (out, limits) if return_limits else out
+
+
 # --------------------------------------------------------------------------- report
 
 def make_figure(out, rows, joint, *, amplitude, interval):
@@ -372,18 +463,117 @@ def readme_lines(rows, skipped, joint, *, source, amplitude):
     return lines
 
 
-def vlbi_report(out, impacts, table, *, source, amplitude, interval, a_max=A_MAX):
+def make_sensitivity_figure(out, rows, joint, limits, *, amplitude, interval):
+    """``vlbi_sensitivity.png/.pdf``: per pulsar the background's spread s(A) against its combined
+    error (they cross at A_eq), and the draws' joint upper limits at A = 0 and at the amplitude."""
+    import matplotlib  # lazy: matplotlib only when a report draws its figures (import cost)
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # lazy: as above
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11.5, 4.6), layout="constrained")
+    top = max([joint["at_zero"]["p84"], joint["at_amplitude"]["p84"]]
+              + [r["amplitude_equal_spread"] for r in rows if r["amplitude_equal_spread"] is not None])
+    A = np.geomspace(min(1e-16, 0.1 * interval[0]), min(A_MAX, 10.0 * top), 200)
+    for i, r in enumerate(rows):
+        c = f"C{i % 10}"
+        comb = math.hypot(r["px_timing_err"], r["px_vlbi_err_used"])
+        a1.plot(A, A * r["px_gwb_spread_per_amplitude"], color=c, lw=1.3, label=f"{r['pulsar']}: s(A)")
+        a1.axhline(comb, color=c, ls="--", lw=1.0, label=f"{r['pulsar']}: √(σ_T² + σ_V²) = {comb:.3g} mas")
+        if r["amplitude_equal_spread"] is not None:
+            a1.plot(r["amplitude_equal_spread"], comb, "o", color=c, ms=5)
+    a1.axvspan(*interval, color="0.6", alpha=0.3, label=f"NANOGrav 15-yr 90 % (A = {amplitude:.2g})")
+    z = joint["at_zero"]
+    a1.axvspan(z["p16"], z["p84"], color="C3", alpha=0.12)
+    a1.axvline(z["median"], color="C3", ls=":", lw=1.2,
+               label=f"expected joint 95 % limit, A = 0: median {z['median']:.2g} (16–84 % shaded)")
+    a1.set_xscale("log")
+    a1.set_yscale("log")
+    a1.set_xlabel("background amplitude A")
+    a1.set_ylabel("parallax [mas]")
+    a1.set_title("Per pulsar: the background's PX spread (GLS fit) against the combined error "
+                 "(dot: A_eq)", fontsize=9)
+    a1.legend(fontsize=6.5, loc="upper left")
+    lo = min(float(v.min()) for v in limits.values())
+    hi = max(float(v.max()) for v in limits.values())
+    bins = np.geomspace(lo / 1.05, hi * 1.05, 41)
+    for key, c, lab in (("at_zero", "C0", "drawn with A = 0"), ("at_amplitude", "C3", f"drawn at A = {amplitude:.2g}")):
+        a2.hist(limits[key], bins=bins, histtype="step", color=c, lw=1.3,
+                label=f"{lab}: median {joint[key]['median']:.3g}")
+        a2.axvline(joint[key]["median"], color=c, ls="--", lw=1.0)
+    a2.axvline(amplitude, color="0.4", lw=1.0, label=f"A = {amplitude:.2g}")
+    a2.set_xscale("log")
+    a2.set_xlabel("joint 95 % upper limit on A")
+    a2.set_ylabel("draws")
+    a2.set_title(f"Expected joint limit, {len(rows)} pulsars, {joint['draws']} draws (prior uniform in A)",
+                 fontsize=9)
+    a2.legend(fontsize=7)
+    files = save_figure(fig, out, "vlbi_sensitivity")
+    plt.close(fig)
+    return files
+
+
+def sensitivity_readme_lines(rows, joint, *, source, amplitude, interval, skipped=None):
+    """The README section of the pulsars without a timing value (``skipped`` listed when given)."""
+    lo, hi = interval
+    lines = ["", "## VLBI parallaxes: the astrometric sensitivity (no timing parallax values)", "",
+             f"VLBI parallaxes from `{source}`: {len(rows)} pulsar(s) of the release fit PX but have no value for "
+             "it. No timing − VLBI difference and no per-pulsar limit is given for them, because the release "
+             "holds no timing parallax values (a Feather file holds the design matrix and the noise model, not "
+             "the fitted values). What their errors allow: per pulsar the timing σ_T (the published error; for "
+             "a Feather file the GLS formal error of its own model), the VLBI PX (+/− errors; the larger is used, "
+             "the side being that of a timing value there is not), the background's spread s of the GLS fit's "
+             f"PX at A = {amplitude:.2g} ({lo:.2g}–{hi:.2g}), s over the combined error √(σ_T² + σ_V²), and "
+             "A_eq = √(σ_T² + σ_V²) / s₁, the amplitude where the spread equals the combined error. "
+             "Parallaxes in mas.", "",
+             f"| pulsar | timing σ_T | VLBI PX | GWB spread at {amplitude:.2g} | spread / error | A_eq |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['pulsar']} | {r['px_timing_err']:.3g} | {r['px_vlbi']:.3f} +{r['px_vlbi_err_plus']:.3f}/"
+                     f"−{r['px_vlbi_err_minus']:.3f} | {r['px_gwb_spread']:.2g} ({r['px_gwb_spread_lo']:.2g}–"
+                     f"{r['px_gwb_spread_hi']:.2g}) | {r['spread_over_error']:.2g} | "
+                     f"{_g(r['amplitude_equal_spread'], '.3g')} |")
+    if skipped:
+        lines += ["", "Skipped VLBI rows: " + "; ".join(f"{k} — {v}" for k, v in skipped.items()) + "."]
+    z, a = joint["at_zero"], joint["at_amplitude"]
+    lines += ["", f"**Expected joint 95 % upper limit** (independent Gaussian differences drawn from these errors, "
+              f"{joint['draws']} draws, seed {joint['seed']}, prior {joint['prior']}): with no background the "
+              f"median limit is A < {z['median']:.3g} (16–84 % of the draws: {z['p16']:.3g}–{z['p84']:.3g}; "
+              f"Monte-Carlo error on the median ±{z['median_mc_error']:.1g}); with the differences drawn at "
+              f"A = {amplitude:.2g}, A < {a['median']:.3g} ({a['p16']:.3g}–{a['p84']:.3g}; "
+              f"±{a['median_mc_error']:.1g}).",
+              "", "![astrometric sensitivity to the background](vlbi_sensitivity.png)",
+              "", f"Table: `{SENSITIVITY_CSV}`."]
+    return lines
+
+
+def vlbi_report(out, impacts, table, *, source, amplitude, interval, a_max=A_MAX, seed=0,
+                draws=SENSITIVITY_DRAWS):
     """The report's VLBI part: returns (summary dict for ``summary.json['vlbi']``, README lines,
-    figure file names); writes ``OUT/vlbi_parallaxes.csv`` and the figure."""
+    figure file names); writes ``OUT/vlbi_parallaxes.csv`` and the figure, and for the pulsars
+    without a timing value (:func:`sensitivity_rows`) ``OUT/vlbi_sensitivity.csv`` and its figure,
+    with the expected limits of ``draws`` draws from ``seed`` (:func:`expected_limits`)."""
     rows, skipped = pulsar_rows(impacts, table, amplitude=amplitude, interval=interval, source=source)
+    sens = sensitivity_rows(impacts, table, amplitude=amplitude, interval=interval)
     joint = joint_summary(rows, amplitude=amplitude, interval=interval, a_max=a_max) if rows else None
     write_csv(pathlib.Path(out) / VLBI_CSV, rows)
     files = make_figure(out, rows, joint, amplitude=amplitude, interval=interval) if rows else []
     keys = ("px_timing", "px_timing_err", "px_vlbi", "px_vlbi_err_plus", "px_vlbi_err_minus", "px_gwb_spread",
             "delta_without", "delta_with", "limit_95_wls", "limit_95_gls")
+    lines = readme_lines(rows, skipped, joint, source=source, amplitude=amplitude) if rows or not sens else []
+    sensitivity = None
+    if sens:
+        sjoint, limits = expected_limits(sens, amplitude=amplitude, draws=draws, seed=seed, a_max=a_max,
+                                         return_limits=True)
+        write_csv(pathlib.Path(out) / SENSITIVITY_CSV, sens)
+        files += make_sensitivity_figure(out, sens, sjoint, limits, amplitude=amplitude, interval=interval)
+        lines += sensitivity_readme_lines(sens, sjoint, source=source, amplitude=amplitude, interval=interval,
+                                          skipped=None if rows else skipped)
+        sensitivity = {"pulsars": {r["pulsar"]: {k: v for k, v in r.items() if k != "pulsar"} for r in sens},
+                       "joint": sjoint}
     summary = {"source": str(source), "unit": "mas",
                "pulsars": {r["pulsar"]: {**{k: r[k] for k in keys},
                                          **{k: v for k, v in r.items() if k not in keys and k != "pulsar"}}
                            for r in rows},
-               "skipped": skipped, "joint": joint}
-    return summary, readme_lines(rows, skipped, joint, source=source, amplitude=amplitude), files
+               "skipped": skipped, "joint": joint, "sensitivity": sensitivity}
+    return summary, lines, files
