@@ -263,7 +263,16 @@ def release_record(folder, spans: dict) -> dict:
             "timing_s": {k: v for k, v in s["timing_s"].items() if k != "per_pulsar"},
             "background": {k: cfg[k] for k in ("spectrum", "amplitude", "band", "pulsar_term")},
             "noise_components": {p: "+".join(n.get("components", [])) for p, n in (s.get("noise") or {}).items()},
-            "spans_yr": spans, "f0_epoch": f0_epochs(folder), "f0_over_f1": f0_over_f1(s), "summary": s}
+            "spans_yr": spans, "f0_epoch": f0_epochs(folder), "f0_over_f1": f0_over_f1(s),
+            "monte_carlo": _mc_record(s.get("monte_carlo")), "summary": s}
+
+
+def _mc_record(mc):
+    """The report's Monte-Carlo check in brief (``None``: the report ran none)."""
+    if mc is None:
+        return None
+    return {k: mc[k] for k in ("realisations", "amplitudes", "comparisons", "max_abs_z", "fraction_abs_z_gt_2",
+                               "fraction_abs_z_gt_3", "gaussian_fraction_gt_2", "gaussian_fraction_gt_3")}
 
 
 def compute(folders) -> dict:
@@ -319,6 +328,20 @@ def render_section(result: dict) -> str:
                    f"{other}{f' ({names})' if names else ''} | {_minutes(r['wall_s'])} | "
                    f"{ts.get('total_s', 0):.0f} s: {own} |")
     out += ["", "Commands:", ""] + [f"* {_title(k)}: `{r['command']}`" for k, r in rel.items()]
+    mcs = {k: r.get("monte_carlo") for k, r in rel.items()}
+    out += ["", "Monte-Carlo check of each report (the array sweep: one shared plane-wave background per realisation, "
+            "the release noise drawn from each fit's own noise covariance; z = (Monte Carlo − predicted) / its "
+            "standard error, per pulsar, parameter, fit and amplitude):", "",
+            "| release | realisations × amplitudes | comparisons | largest abs(z) | abs(z) > 2 (Gaussian) | "
+            "abs(z) > 3 (Gaussian) |", "|---|---|---|---|---|---|"]
+    for key, m in mcs.items():
+        if m is None:
+            out.append(f"| {_title(key)} | none | – | – | – | – |")
+            continue
+        out.append(f"| {_title(key)} | {m['realisations']} × {len(m['amplitudes'])} | {m['comparisons']} | "
+                   f"{m['max_abs_z']:.2f} | {100 * m['fraction_abs_z_gt_2']:.1f} % "
+                   f"({100 * m['gaussian_fraction_gt_2']:.1f} %) | {100 * m['fraction_abs_z_gt_3']:.2f} % "
+                   f"({100 * m['gaussian_fraction_gt_3']:.2f} %) |")
     walls = [rel[k]["wall_s"] for k in ("ng15", "epta")]
     if all(w is not None for w in walls):
         out += ["", f"The two Feather releases together: {sum(walls):.0f} s wall ({sum(walls) / 60:.1f} min)."]
