@@ -193,7 +193,8 @@ def noise_from_feather(fp: FeatherPulsar, *, nmodes: int | None = None, red_mode
 def feather_noise_model(fp: FeatherPulsar, spec: NoiseSpec | None = None, *, strict: bool = False,
                         tspan_s: float | None = None, ecorr_dt_s: float = ECORR_DT_S, **kw) -> NoiseModel:
     """:func:`build_noise_model` on the file's TDB times ``toas``, raw ``toaerrs``, ``backend_flags``
-    and (topocentric) ``freqs`` — enterprise's and discovery's choice; ``spec`` defaults to
+    and ``freqs`` (enterprise's ``psr.freqs``, the barycentric radio frequency, which discovery
+    writes; the DM basis scales as (1400 MHz/ν)² at it); ``spec`` defaults to
     :func:`noise_from_feather` (``kw`` passed to it: ``nmodes``, ``red_modes``, ``gw``).  T
     defaults to the pulsar's span; ``ecorr_dt_s`` the ECORR epoch width [s] (default 1 s)."""
     if spec is None:

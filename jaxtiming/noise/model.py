@@ -274,8 +274,9 @@ def noise_model_for(psr, spec: NoiseSpec, *, strict: bool = False, tspan_s=None,
     """:func:`build_noise_model` for a :class:`~jaxtiming.pulsar.Pulsar`: its TDB times from
     PEPOCH, the tim file's σ (before any par-file noise), flags, and the radio frequency at
     which the DM basis is scaled: ``"barycentric"`` (Doppler-shifted, as PINT's ``PLDMNoise``
-    and our dispersion delay) or ``"topocentric"`` (enterprise's ``psr.freqs``); they differ
-    by the Doppler factor, |v/c| ≤ 1e-4.  ``ecorr_dt_s``: as :func:`build_noise_model`."""
+    and our dispersion delay; enterprise's ``psr.freqs`` are these, PINT's
+    ``barycentric_radio_freq``) or ``"topocentric"`` (the tim file's); they differ by the Doppler
+    factor, |v/c| ≤ 1e-4.  ``ecorr_dt_s``: as :func:`build_noise_model`."""
     t = np.asarray(psr.data["dt_hi"]) + np.asarray(psr.data["dt_lo"])
     freq = np.asarray(psr.tim.freq_mhz, dtype=np.float64)
     if dm_frequency == "barycentric":

@@ -17,7 +17,10 @@ instead); the GW likelihood reads the residuals and ``Mmat``.
     (their binary columns fit the orbit in ``toas`` best as they are, ``feather_orbit``);
     ``stoas``: the tim file's arrival times [s] (its own time scale); ``toaerrs``: the raw σ;
   - ``residuals``: the pulsar's residuals under its par file [s] (no mean removed, as
-    :meth:`~jaxtiming.pulsar.Pulsar.residuals`) + the injection; ``freqs`` [MHz];
+    :meth:`~jaxtiming.pulsar.Pulsar.residuals`) + the injection; ``freqs``: the barycentric
+    (Doppler-shifted) radio frequency f (1 − v·n̂/c) [MHz], enterprise's ``psr.freqs``
+    (``model.barycentric_radio_freq``) and so the shared files' — the frequency the DM and DMX
+    columns of the design matrix scale as f⁻², and the DM noise's basis;
   - ``backend_flags``: the value of the flag that names the noise dictionary's backends;
     ``flags_<name>``: every tim flag ("" where a TOA has none);
   - ``Mmat``: the design matrix of the fitted parameters (Offset first, PINT's sign and units)
@@ -44,6 +47,7 @@ from jaxtiming.constants import DAY_S
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.io.feather import FeatherPulsar
 from jaxtiming.model.astrometry import pulsar_direction
+from jaxtiming.model.dispersion import barycentric_frequency
 
 __all__ = ["injected_feather", "pulsar_feather", "DEFAULT_PDIST"]
 
@@ -100,6 +104,8 @@ def pulsar_feather(psr, residuals_s, *, noisedict: dict, backend_flag: str) -> F
     toas = tdb_s + np.sum(r_obs * n_t, axis=1)
     stoas = (np.asarray(t.mjd_int, dtype=np.float64) + np.asarray(t.mjd_frac, dtype=np.float64)) * DAY_S
     flags = tuple(psr.tim.flags)
+    freqs = np.asarray(barycentric_frequency(np.asarray(t.freq_mhz, dtype=np.float64),
+                                             np.asarray(t.ssb_obs_vel_c, dtype=np.float64), n_t, xp=np))
     # PINT's relative-phase design matrix (the files'): the TZR TOA's own row left out
     rel = dataclasses.replace(psr, data={k: v for k, v in psr.data.items() if k != "tzr"})
     M = np.asarray(rel.design_matrix(), dtype=np.float64)
@@ -110,7 +116,7 @@ def pulsar_feather(psr, residuals_s, *, noisedict: dict, backend_flag: str) -> F
     ra, dec = psr.params["RAJ"] * math.pi / 12.0, psr.params["DECJ"] * math.pi / 180.0
     return FeatherPulsar(
         name=psr.name, toas_s=toas, stoas_s=stoas, toaerrs_s=np.asarray(t.error_us, dtype=np.float64) * 1e-6,
-        residuals_s=res, freqs_mhz=np.asarray(t.freq_mhz, dtype=np.float64),
+        residuals_s=res, freqs_mhz=freqs,
         backend_flags=np.array([str(f.get(backend_flag, "")) for f in flags]), flags=_flag_columns(flags),
         Mmat=M, sunssb=sun, pos_t=n_t, planetssb=planets, pos=pos, phi=float(ra % (2 * math.pi)),
         theta=float(math.pi / 2 - dec), pdist=_pdist(psr.par), dm=float(psr.params.get("DM", 0.0)),
