@@ -12,8 +12,10 @@ unknown epoch, up to the span of the lower powers:
   the coordinate at n(t), ecliptic with the IERS2010 obliquity), ``PMRA``/``PMDEC``/``PMELONG``/
   ``PMELAT`` the span {t r·e, r·e} (POSEPOCH unknown), ``PX`` |r|² − (r·n)²;
 * ``DM``, ``DM1``, ``DM2``: ν⁻² {1, t, t²}; ``FD<k>``: log(ν / 1 GHz)^k, k = 1…6;
-* ``DMX_<key>``: ν⁻² inside one window of the ``dmx`` metadata (DMXR1 ≤ toas/86400 ≤ DMXR2),
-  zero outside, the window's own key;
+* ``DMX_<key>``: ν⁻² inside one window of the ``dmx`` metadata, zero outside, the window's own
+  key; inside is DMXR1 ≤ stoas/86400 ≤ DMXR2, the site arrival time's MJD (the design matrix's
+  rule, PINT's and Tempo's: the windows are site MJDs; a TOA within the float64 rounding of
+  stoas/86400, ~1e-11 day, of an edge could fall on either side);
 * ``JUMP:<flag>=<value>``: the indicator of the TOAs whose ``backend_flags`` (or a ``flags_*``
   column) has that value, when the column is a constant on exactly those TOAs.
 
@@ -40,6 +42,15 @@ span that does not contain the right one at q ≥ 1.1e-2 (PBDOT's column against
 the epoch lies far outside the data): threshold 3e-3, their geometric middle; the 31
 ``shapiro`` labels (s fitted) at q ≤ 3.1e-3, the nearest wrong at ≥ 4.7e-2: threshold 1e-2.
 
+DMX: the shared files' DMX columns are ν⁻² on their windows to round-off (q ≤ 8e-13 over their
+2662 windows: PINT's design matrix at ``freqs``, enterprise's barycentric radio frequency), the
+nearest other column at q ≥ 0.60.  A file jaxtiming writes (:mod:`jaxtiming.release.feather_out`)
+holds jaxtiming's exact derivative instead, K ν⁻² (1 − dΔ_b/dt): the binary delay Δ_b is
+evaluated after the dispersion delay, so its rate enters, and q reaches the orbit's v/c (q ≤
+ρ/(1 − ρ), ρ = max |dΔ_b/dt| ≤ 2πx/P_b (1 + e)/√(1 − e²)); over 19 NANOGrav 9-year pulsars
+written so (750 windows) q ≤ 9.4e-5 (J1949+3106, ρ = 2.7e-4), ≤ 1e-10 for the isolated ones, the
+nearest other column at q ≥ 0.11: threshold 3e-3, as the orbital one.
+
 Host-side numpy.
 """
 
@@ -60,7 +71,7 @@ OBLIQUITY_ARCSEC = 84381.406
 #: the largest q at which a candidate of each kind names a column (module notes; binary and
 #: shapiro: feather_orbit's spans)
 THRESHOLDS = {"offset": 1e-6, "spin": 1e-5, "astrometry": 3e-4, "px": 3e-4, "dm": 1e-5, "fd": 1e-3,
-              "dmx": 1e-6, "jump": 1e-9, **BINARY_THRESHOLDS}
+              "dmx": 3e-3, "jump": 1e-9, **BINARY_THRESHOLDS}
 #: report order of the kinds
 KINDS = ("offset", "spin", "astrometry", "px", "dm", "fd", "dmx", "jump", "binary", "shapiro", "unmatched")
 _MAX_FD = 6
@@ -154,7 +165,10 @@ def _candidates(fp):
     lg = np.log(nu / 1000.0)
     for k in range(1, _MAX_FD + 1):
         c[f"FD{k}"] = (lg**k)[:, None]
-    mjd = t / 86400.0
+    # DMX windows select on the site arrival time (PINT's and Tempo's rule), not on ``toas``: the
+    # barycentric time differs by up to ±500 s, more than a window that hugs one epoch's TOAs
+    # leaves (the NANOGrav 9-year windows end within 1 s of their first and last TOA)
+    mjd = st / 86400.0
     for key, w in (fp.dmx or {}).items():
         try:
             lo, hi = float(w["DMXR1"]), float(w["DMXR2"])

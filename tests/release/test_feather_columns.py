@@ -47,13 +47,16 @@ def test_labels_of_a_simulated_file():
     # barycentric ``toas``, as the shared files have them (their binary columns' phases fit ``toas``
     # as they are): TDB at the site + the Roemer delay r·n̂
     tdb = (np.asarray(t.tdb_int, dtype=np.float64) + np.asarray(t.tdb_frac)) * 86400.0 + t.ssb_obs_pos_ls @ pos
-    fp = FeatherPulsar(name=psr.name, toas_s=tdb, stoas_s=tdb, toaerrs_s=np.asarray(t.error_us) * 1e-6,
-                       residuals_s=np.zeros(n), freqs_mhz=np.asarray(t.freq_mhz), backend_flags=flags["f"],
+    # ``stoas`` the site arrival times (the tim file's MJDs, which the DMX windows are in); ``freqs``
+    # the barycentric radio frequency f (1 − v·n̂/c), enterprise's psr.freqs, as the shared files
+    site = (np.asarray(t.mjd_int, dtype=np.float64) + np.asarray(t.mjd_frac)) * 86400.0
+    fbary = np.asarray(t.freq_mhz) * (1 - t.ssb_obs_vel_c @ pos)
+    fp = FeatherPulsar(name=psr.name, toas_s=tdb, stoas_s=site, toaerrs_s=np.asarray(t.error_us) * 1e-6,
+                       residuals_s=np.zeros(n), freqs_mhz=fbary, backend_flags=flags["f"],
                        flags=flags, Mmat=M[:, perm], sunssb=np.zeros((n, 6)), pos_t=np.tile(pos, (n, 1)),
                        planetssb=planets, pos=pos, dmx=dmx)
     labs = label_columns(fp)
     got = {names[perm[lab.index]]: lab for lab in labs}
-    missed_dmx = []
     for truth, lab in got.items():
         if truth.startswith("JUMP"):
             assert lab.label.startswith("JUMP:"), (truth, lab)
@@ -64,14 +67,12 @@ def test_labels_of_a_simulated_file():
         elif truth in ("PB", "A1", "T0", "OM", "ECC", "M2", "SINI"):
             assert lab.label == truth, (truth, lab)            # the orbit read from the A1 column
             assert lab.kind in ("binary", "shapiro") and lab.quality <= THRESHOLDS[lab.kind]
-        elif truth.startswith("DMX_") and lab.label == f"col_{lab.index}":
-            missed_dmx.append(truth)      # a window whose TOAs the time scales select differently: unnamed
         else:
             assert lab.label == truth, (truth, lab)
             assert lab.quality <= THRESHOLDS[kind_of(truth)]
-    # OPEN: every DMX window of this simulated file stays unnamed (q ~ 0.5: the supports differ — how
-    # jaxtiming selects a window's TOAs is not what the candidate assumes); never a wrong label
-    assert all(k.startswith("DMX_") for k in missed_dmx)
+    # every DMX window named (jaxtiming's DMX column carries the orbit's rate, 1 − dΔ_b/dt: q up to
+    # B1855+09's v/c, 2πx/P_b = 5.4e-5)
+    assert sum(lab.kind == "dmx" for lab in labs) == sum(k.startswith("DMX_") for k in names) > 50
     assert {"Offset", "F0", "F1", "RAJ", "DECJ", "PMRA", "PMDEC", "PX", "PB", "A1", "T0", "OM", "ECC", "M2",
             "SINI"} <= {lab.label for lab in labs}
 

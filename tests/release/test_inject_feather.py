@@ -15,6 +15,7 @@ the simulation.
 """
 
 import json
+import math
 import os
 import pathlib
 
@@ -35,6 +36,11 @@ ULPS = 2.0
 #: the par/tim writer's TOA shift read back from a tim file: float64 MJD fraction (2⁻⁵³ day ≈ 1e-11 s)
 SHIFT_ATOL_S = 2e-11
 AMP, SEED, SOURCES = 3e-14, 7, 50
+#: the written freqs against f (1 − v·n̂/c) computed here: the same products in another order (a few ulp)
+FREQ_RTOL = 1e-14
+#: the Doppler factor's bound: the Earth's orbital (30.3 km/s at perihelion) and rotational
+#: (0.47 km/s) speeds over c
+EARTH_V_C = 1.03e-4
 
 
 def _same_but_residuals(a, b):
@@ -143,7 +149,11 @@ def test_partim_release_as_feather(release, tmp_path):
         np.testing.assert_allclose(fp.residuals_s - base, shift, rtol=0, atol=SHIFT_ATOL_S)
         # the layout: raw σ, frequencies, the noise dictionary's backends and its own entries
         np.testing.assert_array_equal(fp.toaerrs_s, m.psr.toas.error_us * 1e-6)
-        np.testing.assert_array_equal(fp.freqs_mhz, m.psr.toas.freq_mhz)
+        # freqs: the barycentric radio frequency f (1 − v·n̂/c), enterprise's psr.freqs (the layout's)
+        toas = m.psr.toas
+        np.testing.assert_allclose(fp.freqs_mhz, toas.freq_mhz * (1 - np.sum(toas.ssb_obs_vel_c * fp.pos_t, axis=1)),
+                                   rtol=FREQ_RTOL, atol=0)
+        assert np.max(np.abs(fp.freqs_mhz / toas.freq_mhz - 1)) < EARTH_V_C
         assert fp.backend_flags.tolist() == [f["f"] for f in src.flags]
         assert fp.flags["f"].tolist() == [f["f"] for f in src.flags]
         assert fp.noisedict == {k: v for k, v in nd.items() if k.startswith(m.name)}
@@ -155,6 +165,68 @@ def test_partim_release_as_feather(release, tmp_path):
         # the columns are named from the written file as from a release's: spin, astrometry, DM
         got = {lab.label for lab in label_columns(fp)}
         assert {"Offset", "F0", "F1", "RAJ", "DECJ", "PMRA", "PMDEC", "PX"} <= got, got
+
+
+#: NANOGrav 9-year pulsars with DMX: J1923+2515 (isolated; 24 DMX windows, each ending within
+#: 1 s of its first and last TOA; a JUMP on -fe 430) and J1949+3106 (ELL1 binary; 16 windows; a
+#: JUMP on -fe S-wide, which one backend also selects)
+NG9_DMX = ("J1923+2515", "J1949+3106")
+#: an isolated pulsar's written DMX column is K ν⁻² on its window at the written (barycentric)
+#: ν: q is round-off and the rates of delays applied after dispersion (measured ≤ 1e-10 over
+#: seven isolated 9-year pulsars, 1e-15 for J1923+2515)
+DMX_Q_ISOLATED = 1e-9
+
+
+def _orbital_rate_bound(par) -> float:
+    """ρ/(1 − ρ), ρ = 2πx/P_b (1 + e)/√(1 − e²) ≥ max |dΔ_b/dt|, the orbit's largest v/c: the bound on
+    q of a written DMX column, K ν⁻² (1 − dΔ_b/dt) (feather_columns' notes), from the par file."""
+    v = par.params
+    e = math.hypot(v.get("EPS1", 0.0), v.get("EPS2", 0.0)) if "EPS1" in v else v.get("ECC", 0.0)
+    rho = 2 * math.pi * v["A1"] / (v["PB"] * 86400.0) * (1 + e) / math.sqrt(1 - e * e)
+    return rho / (1 - rho)
+
+
+@pytest.mark.parametrize("name", NG9_DMX)
+def test_partim_pulsar_as_feather_labels_are_its_fit_names(shared_data, tmp_path, name):
+    """A real release pulsar with DMX written as Feather (pulsar_feather, write_feather, read back):
+    every column's label is the par file's name of that column (psr.fit_names, Mmat's order) with
+    its match quality under its kind's threshold.  JUMPs: the file names none, the labeller names
+    a jump by a flag value selecting its TOAs (``JUMP:<flag>=<value>``): that value must select
+    exactly the par file's JUMP's TOAs.  ``Offset`` is the name of both."""
+    import warnings
+
+    from jaxtiming.io.feather import read_feather, write_feather
+    from jaxtiming.release import load_array
+    from jaxtiming.release.feather_columns import THRESHOLDS, label_columns
+    from jaxtiming.release.feather_out import pulsar_feather
+
+    d = shared_data / "NANOGrav_9yv1"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        (m,) = load_array(d, pulsars=[name], ephem="DE421", clock_dir=shared_data / "clock")
+    psr = m.psr
+    write_feather(tmp_path / f"{name}.feather", pulsar_feather(psr, psr.residuals(), noisedict={}, backend_flag="f"))
+    fp = read_feather(tmp_path / f"{name}.feather")
+    labels = label_columns(fp)
+    names = list(psr.fit_names)
+    assert len(labels) == len(names) == fp.Mmat.shape[1]
+    jumps = {j.name: j for j in psr.par.jumps}
+    assert jumps and all(j in names for j in jumps)
+    for lab, want in zip(labels, names):
+        assert lab.matched and lab.quality < THRESHOLDS[lab.kind], (want, lab)
+        if want in jumps:
+            assert lab.kind == "jump", (want, lab)
+            flag, value = lab.label[len("JUMP:"):].split("=", 1)
+            col = fp.backend_flags if flag == "backend_flags" else fp.flags[flag]
+            np.testing.assert_array_equal(col == value, jumps[want].selects(psr.tim), err_msg=f"{want}: {lab.label}")
+        else:
+            assert lab.label == want, (lab.index, want, lab)
+    dmx = [lab for lab in labels if lab.kind == "dmx"]
+    assert len(dmx) == len(fp.dmx) == sum(n.startswith("DMX_") for n in names) > 10
+    bound = DMX_Q_ISOLATED if psr.par.binary is None else _orbital_rate_bound(psr.par) + DMX_Q_ISOLATED
+    assert max(lab.quality for lab in dmx) <= bound, (max(lab.quality for lab in dmx), bound)
+    # the nearest other candidate of a DMX column is far: another window, or ν⁻² everywhere
+    assert min(lab.next_quality for lab in dmx) > 0.1
 
 
 def test_inject_feather_bad_input(release, tmp_path, capsys):
