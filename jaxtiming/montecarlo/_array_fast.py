@@ -93,15 +93,22 @@ def build_array_basis(kern, band, svd_rtol: float = 1e-15) -> ArrayBasis:
 
 
 def _chebyshev_values(w, band, n):
-    """T_n(u) (B, K, n) of u = (ω − ω_c)/ω_h on ``band`` [Hz]."""
+    """T_n(u) (B, K, n) of u = (ω − ω_c)/ω_h on ``band`` [Hz].
+
+    Built by doubling: from T_0..T_a, the addition formula T_{a+j} = 2 T_a T_j − T_{a−j}
+    (j = 1..a) gives T_0..T_{2a} in one vectorised step, so ⌈log₂ n⌉ steps instead of the
+    three-term recurrence's n − 2 dependent ones (and one array per step, not one per term):
+    faster to run and to compile.  Rounding: each step adds ≤ 3ε to a term and propagates the
+    error of its inputs at most 2 + 2 + 1 times, so |error of T_n| ≤ 3ε (5^L − 1)/4 after L
+    steps; in practice it is that of the recurrence (~0.1 n² ε at u → ±1, both).
+    """
     lo, hi = band
     u = jnp.clip((w - math.pi * (lo + hi)) / (math.pi * (hi - lo)), -1.0, 1.0)
-    tp, tc = jnp.ones_like(u), u
-    out = [tp, tc]
-    for _ in range(2, n):                        # unrolled: XLA fuses each step
-        tp, tc = tc, 2.0 * u * tc - tp
-        out.append(tc)
-    return jnp.stack(out[:n], axis=-1)
+    T = jnp.stack([jnp.ones_like(u), u])
+    while T.shape[0] < n:
+        a = T.shape[0] - 1
+        T = jnp.concatenate([T, 2.0 * T[a] * T[1:a + 1] - T[a - 1::-1]])
+    return jnp.moveaxis(T[:n], 0, -1)
 
 
 def array_fast_batch(kern, basis: ArrayBasis, u, g, z_par, z_chi, amplitude, *, band, spectrum,
