@@ -25,7 +25,10 @@ Commands (the data from ``../shared/data``, its tempo2 clock files as ``$JAXTIMI
 * ``impact-ng9``: ``jaxtiming impact --array NANOGrav_9yv1 --noise NANOGrav_9yv1 --ephem DE421 -o
   TMP`` — the paper's question for that release at the defaults;
 * ``impact-quick``: ``jaxtiming impact ... --quick``;
-* ``paper-quick``: ``jaxtiming paper --quick -o TMP``.
+* ``paper-quick``: ``jaxtiming paper --quick -o TMP``; ``paper``: the full ``jaxtiming paper -o TMP``;
+* ``grid-j0437``, ``grid-j1713``: the paper's full grid of one built-in pulsar, ``jaxtiming sweep
+  --pulsar NAME --amplitudes 1e-15:1e-13:200 -o TMP.nc`` (1000 realisations × 1000 sources, as
+  ``bench_sweep.py``).
 
 Writes ``benchmarks/results/commands.json`` (machine, versions, every run, medians, ratios).
 """
@@ -66,6 +69,9 @@ def commands(data: pathlib.Path, tmp: pathlib.Path) -> dict:
         "impact-quick": ["impact", "--array", ng9, "--noise", ng9, "--ephem", "DE421", "--quick",
                          "-o", str(tmp / "impact-quick")],
         "paper-quick": ["paper", "--quick", "-o", str(tmp / "paper")],
+        "paper": ["paper", "-o", str(tmp / "paper-full")],
+        **{f"grid-{p[:5].lower()}": ["sweep", "--pulsar", p, "--amplitudes", "1e-15:1e-13:200",
+                                     "-o", str(tmp / f"grid-{p}.nc")] for p in ("J0437-4715", "J1713+0747")},
     }
 
 
@@ -77,8 +83,13 @@ def _uptime() -> str:
 
 
 def _run(tree: pathlib.Path, args, cache: pathlib.Path, label: str, clock: pathlib.Path) -> dict:
-    for out in (args[args.index("-o") + 1],) if "-o" in args else ():
-        shutil.rmtree(out, ignore_errors=True)
+    for out in (pathlib.Path(args[args.index("-o") + 1]),) if "-o" in args else ():
+        if out.is_dir():
+            shutil.rmtree(out)
+        elif out.exists():             # a sweep's NetCDF file (and its resume state)
+            out.unlink()
+        for side in out.parent.glob(out.name + ".*"):
+            shutil.rmtree(side) if side.is_dir() else side.unlink()
     env = {**os.environ, "PYTHONPATH": str(tree), "JAXTIMING_CACHE": str(cache), "JAXTIMING_CLOCK_DIR": str(clock)}
     env.pop("JAXTIMING_NO_XLA_CACHE", None)
     up0 = _uptime()
