@@ -161,7 +161,7 @@ def main():
         rows[name] = r
         print(f"{name:<12} {r['host_inputs_s']:>11.3f} {r['device_task_s']:>8.3f} {r['sinusoids_and_chebyshev_s']:>9.3f} "
               f"{r['floor_s']['total']:>7.3f} {r['task_over_floor']:>10.1f}")
-    out = {"benchmark": "grid_floor", "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(),
+    out = {"benchmark": "grid_floor", "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(),
                                                   "python": platform.python_version()},
            "versions": {"jax": jax.__version__, "numpy": np.__version__}, "repeat": a.repeat,
            "throughput": {**rates, "elementwise_flops_per_s": peak}, "pulsars": rows}

@@ -157,7 +157,24 @@ def _row_commands(d):
             "; ".join(parts) + f" (medians of {d['repeat']})")
 
 
-ROWS = {"commands.json": _row_commands, "gls_sweep.json": _row_gls_sweep, "impact.json": _row_impact, "gls_sweep_predict.json": _row_gls_sweep_predict,
+def _row_grid_floor(d):
+    parts = [f"{n}: task {_s(r['task_s'])} (host {_s(r['host_inputs_s'])}, device {_s(r['device_task_s'])}), "
+             f"floor {_s(r['floor_s']['total'])}, ×{r['task_over_floor']:.1f}" for n, r in d["pulsars"].items()]
+    return ("one grid task: 1000 realisations × 1000 sources", "; ".join(parts) + f" (medians of {d['repeat']})")
+
+
+def _row_identity(d):
+    parts = []
+    for check, r in d["results"].items():
+        for name, x in (r.items() if check == "grid" else [(check, r)]):
+            v = x.get("max_scaled", x["max_rel"])[0]
+            parts.append(f"{name}: {x['compared']} numbers, largest difference {v:.2g}"
+                         + (" of the rms" if "max_scaled" in x else " relative"))
+    return (f"this tree ({d['this']}) against {d['baseline']}", "; ".join(parts))
+
+
+ROWS = {"commands.json": _row_commands, "commands_grid.json": _row_commands, "grid_floor.json": _row_grid_floor,
+        "identity.json": _row_identity, "gls_sweep.json": _row_gls_sweep, "impact.json": _row_impact, "gls_sweep_predict.json": _row_gls_sweep_predict,
         "bench_release.json": _row_release, "bench_release_ng12nb.json": _row_release, "array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,
         "pint_comparison.json": _row_pint, "planewave.json": _row_planewave, "predict.json": _row_predict,
         "sweep.json": _row_sweep, "sweep_cold.json": _row_sweep}
