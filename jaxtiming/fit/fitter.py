@@ -26,11 +26,11 @@ from jaxtiming.fit.result import FitResult, weighted_rms
 from jaxtiming.fit.wls import degeneracy_from_svd, wls_solve_host
 from jaxtiming.io.par import EPOCH_KEYS
 from jaxtiming.model.design import residuals_and_design_jit, wideband_residuals_and_design_jit
+from jaxtiming.model.fittable import FITTABLE, is_fittable
 from jaxtiming.model.layout import pack
 from jaxtiming.model.timing import dm_residuals_jit, residuals_jit
 from jaxtiming.model.validate import check_fit_size
 from jaxtiming.noise import DEFAULT_NMODES, NoiseModel, NoiseSpec, noise_model_for, resolve_noise, stack_dm_rows
-from jaxtiming.pulsar import FITTABLE, is_fittable
 
 __all__ = ["fit", "wls_fit", "gls_fit", "compile_fit", "check_domain", "GLS_TOL_SIGMA", "FITTERS",
            "DOWNHILL_MIN_LAMBDA", "DOWNHILL_CHI2_TOL"]

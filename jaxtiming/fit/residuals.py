@@ -14,13 +14,16 @@ Host-side glue: numpy and matplotlib (Agg); the model functions it calls are pur
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from jaxtiming.fit.fitter import wls_fit
 from jaxtiming.fit.result import weighted_rms
 from jaxtiming.model.timing import delays
-from jaxtiming.pulsar import Pulsar
+
+if TYPE_CHECKING:       # annotations only: the fit layer does not import the pulsar layer's astropy
+    from jaxtiming.pulsar import Pulsar
 
 __all__ = ["residuals_report", "contributions", "orbital_phase", "plot_residuals"]
 
