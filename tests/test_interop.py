@@ -150,6 +150,18 @@ def feather_release(tmp_path_factory):
     return _inject(tmp_path_factory, "--format", "feather")
 
 
+def _enterprise_signals(ent):
+    """enterprise's white (MeasurementNoise efac + log10_t2equad, EcorrKernelNoise) and red-noise
+    (FourierBasisGP power law, :data:`NMODES` modes) signals by backend, every parameter a Constant."""
+    C_ = ent["parameter"].Constant
+    sel = ent["sel"].Selection(ent["sel"].by_backend)
+    white = (ent["white"].MeasurementNoise(efac=C_(), log10_t2equad=C_(), selection=sel)
+             + ent["white"].EcorrKernelNoise(log10_ecorr=C_(), selection=sel, method="sherman-morrison"))
+    red = ent["gp"].FourierBasisGP(spectrum=ent["utils"].powerlaw(log10_A=C_(), gamma=C_()), components=NMODES,
+                                   name="red_noise")
+    return white, red
+
+
 def _lnl_ours(r, C):
     from scipy.linalg import cholesky, solve_triangular
 
@@ -175,12 +187,7 @@ def test_enterprise_reads_the_simulated_release(ent, release, record_property):
     nd = json.loads((out / "noise.json").read_text())
     info = json.loads((out / "injection.json").read_text())
     assert info["noise_dictionary"]["fourier_modes"] == NMODES
-    C_ = ent["parameter"].Constant
-    sel = ent["sel"].Selection(ent["sel"].by_backend)
-    white = (ent["white"].MeasurementNoise(efac=C_(), log10_t2equad=C_(), selection=sel)
-             + ent["white"].EcorrKernelNoise(log10_ecorr=C_(), selection=sel, method="sherman-morrison"))
-    red = ent["gp"].FourierBasisGP(spectrum=ent["utils"].powerlaw(log10_A=C_(), gamma=C_()), components=NMODES,
-                                   name="red_noise")
+    white, red = _enterprise_signals(ent)
     numbers = {}
     for name in names:
         par, tim = out / "real_0000" / f"{name}.par", out / "real_0000" / f"{name}.tim"
@@ -256,12 +263,7 @@ def test_enterprise_reads_the_simulated_feather_release(ent, feather_release, re
     looked_for = (set(FP.columns) | set(FP.vector_columns) | set(FP.tensor_columns) | set(FP.metadata)
                   | {"flags", "noisedict"})
     compared = set(FEATHER_ARRAYS) | set(FEATHER_META) | {"backend_flags", "flags"}
-    C_ = ent["parameter"].Constant
-    sel = ent["sel"].Selection(ent["sel"].by_backend)
-    white = (ent["white"].MeasurementNoise(efac=C_(), log10_t2equad=C_(), selection=sel)
-             + ent["white"].EcorrKernelNoise(log10_ecorr=C_(), selection=sel, method="sherman-morrison"))
-    red = ent["gp"].FourierBasisGP(spectrum=ent["utils"].powerlaw(log10_A=C_(), gamma=C_()), components=NMODES,
-                                   name="red_noise")
+    white, red = _enterprise_signals(ent)
     numbers = {}
     for name in names:
         path = out / "real_0000" / f"{name}.feather"

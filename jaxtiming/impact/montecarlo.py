@@ -21,7 +21,13 @@ import numpy as np
 
 from jaxtiming.constants import KPC_M
 from jaxtiming.impact.predict import FITS, is_summarised
-from jaxtiming.montecarlo import DEFAULT_DISTANCE_KPC, SweepConfig, build_array_kernel, sweep_array
+from jaxtiming.montecarlo import (
+    DEFAULT_DISTANCE_KPC,
+    SweepConfig,
+    build_array_kernel,
+    pulsar_term_distance_kpc,
+    sweep_array,
+)
 from jaxtiming.noise import stack_dm_rows
 from jaxtiming.predict import exact_covariance
 
@@ -54,16 +60,6 @@ def _sweep_member(m):
     return m if getattr(m, "feather", False) else m.psr
 
 
-def _distance_kpc(m) -> float:
-    """The pulsar term's distance [kpc]: 1/PX of the par file, or a Feather file's ``pdist``;
-    :data:`~jaxtiming.montecarlo.DEFAULT_DISTANCE_KPC` where neither is positive."""
-    if getattr(m, "feather", False):
-        d = m.distance_kpc
-        return d if d is not None else DEFAULT_DISTANCE_KPC
-    px = m.psr.params.get("PX", 0.0)
-    return 1.0 / px if px > 0 else DEFAULT_DISTANCE_KPC
-
-
 def monte_carlo_check(members, impacts, *, spectrum, amplitudes, band, realisations: int, seed: int = 0,
                       sources: int = 1000, pulsar_term: bool = True, origin_mjd: float, progress=None):
     """Run the check.  Returns a dict: ``offsets`` {pulsar: (A, R, 3k)} for the stacked rows,
@@ -71,7 +67,8 @@ def monte_carlo_check(members, impacts, *, spectrum, amplitudes, band, realisati
     and the sweep's ``timing``."""
     t0 = time.perf_counter()
     maps, rows = [], {}
-    for m, imp in zip(members, impacts):
+    pulsars = [_sweep_member(m) for m in members]
+    for m, psr, imp in zip(members, pulsars, impacts):
         if imp.maps is None:
             raise ValueError(f"{imp.name}: predict with keep_maps=True for the Monte Carlo")
         js = check_rows(imp)
@@ -84,11 +81,10 @@ def monte_carlo_check(members, impacts, *, spectrum, amplitudes, band, realisati
         maps.append({"names": tuple(f"{imp.names[j]}:{f}" for f, j in rows[imp.name]), "P": P[:, :imp.ntoa],
                      "noise_cov": exact_covariance(P, nm, None, host=True),
                      "formal_error": np.concatenate([imp.formal_error[f][js] for f in FITS]),
-                     "distance_m": KPC_M * _distance_kpc(m)})
+                     "distance_m": KPC_M * (pulsar_term_distance_kpc(psr) or DEFAULT_DISTANCE_KPC)})
     cfg = SweepConfig(amplitudes=tuple(float(a) for a in amplitudes), realisations=int(realisations),
                       sources=int(sources), spectrum=spectrum, band=tuple(band), pulsar_term=pulsar_term,
                       seed=int(seed))
-    pulsars = [_sweep_member(m) for m in members]
     kern = build_array_kernel(pulsars, cfg, ref_mjd=origin_mjd, maps=maps)
     setup_s = time.perf_counter() - t0
     res = sweep_array(pulsars, cfg, kernel=kern, progress=progress)

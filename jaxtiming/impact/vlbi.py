@@ -352,7 +352,7 @@ def expected_limits(rows, *, amplitude, draws=SENSITIVITY_DRAWS, seed=0, level=0
         res = joint_limit(z * np.sqrt(var0 + A**2 * g), var0, g, level=level, a_max=a_max)
         ul = res["upper_limit"]
         q = np.quantile(ul, [0.16, 0.5, 0.84, 0.5 - 0.5 / math.sqrt(draws), 0.5 + 0.5 / math.sqrt(draws)])
-        out[key] = {"amplitude": A, "median": float(np.median(ul)), "p16": float(q[0]), "p84": float(q[2]),
+        out[key] = {"amplitude": A, "median": float(q[1]), "p16": float(q[0]), "p84": float(q[2]),
                     "median_mc_error": float(0.5 * (q[4] - q[3])),
                     "upper_limit_error_max": float(np.max(res["upper_limit_error"]))}
         limits[key] = ul

@@ -31,6 +31,7 @@ from jaxtiming.montecarlo._array import (
     ArrayPartStore,
     build_array_kernel,
     inject_array_residuals,
+    pulsar_term_distance_kpc,
     sweep_array,
 )
 from jaxtiming.montecarlo._checkpoint import PartStore, TaskLedger
@@ -48,7 +49,7 @@ from jaxtiming.montecarlo._sweep import (
 from jaxtiming.montecarlo.gaussian import gaussian_monte_carlo, mc_ratio_error
 from jaxtiming.montecarlo.run import run_sweep, sweep_noise_model, sweep_output
 
-__all__ = ["DEFAULT_DISTANCE_KPC", "sweep", "SweepConfig", "sweep_array", "build_array_kernel", "amplitude_grid",
+__all__ = ["DEFAULT_DISTANCE_KPC", "pulsar_term_distance_kpc", "sweep", "SweepConfig", "sweep_array", "build_array_kernel", "amplitude_grid",
            "default_workers",
            "auto_chunk", "parse_dask", "ArrayPartStore", "RNG_BLOCK", "PartStore", "TaskLedger",
            "inject_residuals", "inject_array_residuals", "shifted_tim", "config_json",

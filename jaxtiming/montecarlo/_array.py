@@ -223,7 +223,7 @@ def _direction(p):
     return np.asarray(unit_vector(p.params["RAJ"] * math.pi / 12.0, p.params["DECJ"] * math.pi / 180.0))
 
 
-def _distance_kpc(p):
+def pulsar_term_distance_kpc(p):
     """The pulsar term's distance [kpc]: 1/PX (par file), the member's ``distance_kpc`` (a Feather
     file's ``pdist``); ``None`` where not positive."""
     d = p.distance_kpc if _is_member(p) else (1.0 / p.params["PX"] if p.params.get("PX", 0.0) > 0 else None)
@@ -494,7 +494,7 @@ def inject_array_residuals(pulsars, cfg, *, amplitude_index: int = 0, ref_mjd: f
     if not 0 <= amplitude_index < len(cfg.amplitudes):
         raise JaxtimingError(f"amplitude_index {amplitude_index} outside the {len(cfg.amplitudes)} amplitude(s)")
 
-    bad = ([p.name for p in pulsars if _distance_kpc(p) is None]
+    bad = ([p.name for p in pulsars if pulsar_term_distance_kpc(p) is None]
            if cfg.pulsar_term and cfg.distance_kpc is None else [])
     if bad and default_distance_kpc is None:
         raise JaxtimingError(f"{', '.join(bad)}: the pulsar term needs a distance and the par file has no "
@@ -506,7 +506,7 @@ def inject_array_residuals(pulsars, cfg, *, amplitude_index: int = 0, ref_mjd: f
         if p.name in bad:
             mp["distance_m"] = float(default_distance_kpc) * KPC_M
         elif _is_member(p):
-            mp["distance_m"] = (0.0 if not cfg.pulsar_term else float(cfg.distance_kpc or _distance_kpc(p)) * KPC_M)
+            mp["distance_m"] = (0.0 if not cfg.pulsar_term else float(cfg.distance_kpc or pulsar_term_distance_kpc(p)) * KPC_M)
     kern, info = build_array_kernel(pulsars, cfg, ref_mjd=ref_mjd, maps=maps)
     R = cfg.realisations
     run = _ArrayRunner(kern, cfg, (cfg.spectrum,), min(R, RNG_BLOCK))
