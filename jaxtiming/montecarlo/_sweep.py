@@ -18,11 +18,14 @@ The draws are made on the host while the previous chunk runs (JAX dispatch is as
 
 from __future__ import annotations
 
+import atexit
 import functools
 import json
 import math
 import multiprocessing as mp
 import os
+import queue
+import threading
 import time
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -461,12 +464,44 @@ def _worker_tasks(job):
     return done
 
 
-def _start_pool(workers: int):
-    """A pool of ``workers`` spawned processes (XLA:CPU runs the kernel's loops on one thread, so
-    the processes are the parallelism).  Started early so that their imports overlap the set-up;
-    they inherit the environment, hence the persistent compilation cache, of this process."""
-    ctx = mp.get_context("spawn")
-    return ctx.Pool(workers, initializer=_worker_init)
+class _WorkerPool:
+    """The spawned worker processes of this process's sweeps, kept between sweeps.
+
+    A sweep with ``workers = n`` runs its tasks in this process and in ``n − 1`` pool processes.
+    Starting a process costs its imports (jax, jaxtiming: ~3 s of CPU, competing on a small
+    machine with the sweep's own set-up) and its first program (read from the persistent
+    compilation cache); the pool is therefore started once, early (its imports overlap the first
+    sweep's set-up), and reused by every later sweep of the process — the paper's grid, limit
+    and band sweeps of both pulsars start it once, not once each.  It grows when a sweep asks
+    for more processes, is closed at exit (:func:`close_worker_pool`) and is replaced after a
+    sweep that failed or was interrupted (its processes may be mid-task)."""
+
+    def __init__(self):
+        self.pool, self.size = None, 0
+
+    def get(self, n: int):
+        """A pool of at least ``n`` processes (None for ``n`` < 1)."""
+        if n < 1:
+            return None
+        if self.pool is None or self.size < n:
+            self.close()
+            self.pool, self.size = mp.get_context("spawn").Pool(n, initializer=_worker_init), n
+        return self.pool
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+        self.pool, self.size = None, 0
+
+
+_POOL = _WorkerPool()
+atexit.register(_POOL.close)
+
+
+def close_worker_pool() -> None:
+    """Stop the worker processes kept for this process's sweeps (also done at exit)."""
+    _POOL.close()
 
 
 def available_memory_bytes() -> int:
@@ -550,12 +585,13 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
         chunk = auto_chunk(cfg, len(psr.toas), len(psr.fit_names), workers)
     n_tasks_max = A * math.ceil(R / chunk)
     workers = 1 if cfg.nonlinear else max(1, min(int(workers), n_tasks_max))
-    pool = _start_pool(workers) if workers > 1 else None
+    pool = _POOL.get(workers - 1)           # started now: its imports overlap the set-up
     try:
         return _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M, share_programs, noise)
-    finally:
-        if pool is not None:
-            pool.terminate()
+    except BaseException:
+        if pool is not None:                # its processes may be mid-task: a fresh pool next time
+            _POOL.close()
+        raise
 
 
 def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, share=False, noise=None):
@@ -604,34 +640,19 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
     todo, finish, setup_s = ledger.todo, ledger.finish, ledger.setup_s
 
     runner_cls = _GLSTaskRunner if cfg.fitter == "gls" or wideband else _TaskRunner
-    if cfg.nonlinear or pool is None or len(todo) <= 1:
-        runner = (_NonlinearRunner(psr, kern, cfg, chunk) if cfg.nonlinear
-                  else runner_cls(kern, cfg, chunk, share=share))
-        pending = None
-        for task in todo + [None]:
-            nxt = runner.dispatch(task) if task is not None else None
-            if pending is not None:
-                finish(*runner.collect(pending))
-            pending = nxt
+    if cfg.nonlinear:
+        runner = _NonlinearRunner(psr, kern, cfg, chunk)
     else:
-        runner = runner_cls(kern, cfg, chunk, share=share)      # the workers get its (padded) kernel
-        if jax.config.jax_compilation_cache_dir:
-            # compile the task program here, while the workers import; they find it in the
-            # persistent cache instead of compiling it twice side by side
-            runner.dispatch(todo[0])
-        leaves, static = runner.kern.tree_flatten()
-        arrays = [jax.tree_util.tree_map(np.asarray, x) for x in leaves]
-        per = max(1, min(8, len(todo) // (4 * workers)))     # tasks per job: pipelined inside
-        key = f"{id(kern)}-{time.time()}"
-        jobs = [(key, type(kern), arrays, static, cfg.to_json(), chunk, (runner.npar, runner.dof), todo[i:i + per])
-                for i in range(0, len(todo), per)]
-        for parts in pool.imap_unordered(_worker_tasks, jobs):
-            for task, part in parts:
-                finish(task, part)
+        runner = runner_cls(kern, cfg, chunk, share=share)      # pool workers get its (padded) kernel
+    in_pool = 0
+    if cfg.nonlinear or pool is None or len(todo) <= 1:
+        _run_here(runner, todo, finish)
+    else:
+        in_pool = _run_shared(runner, kern, cfg, chunk, todo, finish, pool, workers)
     out["parameters"] = tuple(psr.fit_names)
     out["amplitudes"] = np.asarray(cfg.amplitudes)
     out["timing"] = {"setup_s": setup_s, "first_task_s": ledger.first_s or 0.0,
-                     "total_s": time.perf_counter() - t0, "workers": workers,
+                     "total_s": time.perf_counter() - t0, "workers": workers, "tasks_in_pool": in_pool,
                      "rank": kern.rank, "tasks": len(tasks),
                      **({"fitter": "gls", "noise_draw": cfg.noise_draw} if cfg.fitter == "gls" else {}),
                      **({"n_cheb": kern.n_cheb} if hasattr(kern, "n_cheb") else {"n_coef": kern.n_coef})}
@@ -653,6 +674,96 @@ def _shared_program_kernel(kern):
     nc, rk = max(nc, kern.n_cheb), max(rk, int(kern.Y.shape[0]))
     _SHARED_SHAPES.put(key, (nc, rk))
     return pad_kernel(kern, 8 * math.ceil(kern.M.shape[1] / 8), nc, rk)
+
+
+def _run_here(runner, tasks, finish):
+    """Run ``tasks`` in this process, drawing the inputs of the next task while one runs."""
+    pending = None
+    for task in list(tasks) + [None]:
+        nxt = runner.dispatch(task) if task is not None else None
+        if pending is not None:
+            finish(*runner.collect(pending))
+        pending = nxt
+
+
+def _run_shared(runner, kern, cfg, chunk, todo, finish, pool, workers):
+    """Run ``todo`` in this process and in ``workers − 1`` pool processes, all taking tasks from
+    one queue: this process starts at once (its program is compiled), a pool process joins when
+    it is ready.  A pool process takes several tasks at a time (its jobs carry the kernel), fewer
+    as the queue empties, so that all finish together.  Every result is finished here, in this
+    thread (checkpoints, progress); the results do not depend on who ran which task."""
+    head = _job_head(runner, kern, cfg, chunk)
+    lock, left, results = threading.Lock(), list(reversed(todo)), queue.Queue()
+    in_pool = 0
+
+    def take(n):
+        with lock:
+            n = min(len(left), n)
+            return [left.pop() for _ in range(n)]
+
+    def feed():
+        try:
+            while True:
+                tasks = take(max(1, min(8, len(left) // (4 * workers))))
+                if not tasks:
+                    break
+                results.put(pool.apply(_worker_tasks, (head + (tasks,),)))
+        except BaseException as e:          # re-raised in this thread
+            results.put(e)
+        finally:
+            results.put(None)
+
+    feeders = [threading.Thread(target=feed, daemon=True, name=f"jaxtiming-sweep-feed-{i}")
+               for i in range(workers - 1)]
+    for f in feeders:
+        f.start()
+
+    def drain(block):
+        nonlocal running, in_pool
+        while running:
+            try:
+                item = results.get(block=block)
+            except queue.Empty:
+                return
+            if item is None:
+                running -= 1
+            elif isinstance(item, BaseException):
+                raise item
+            else:
+                in_pool += len(item)
+                for task, part in item:
+                    finish(task, part)
+            block = block and running > 0 and not left
+
+    running = len(feeders)
+    pending = None
+    try:
+        while True:
+            task = (take(1) or [None])[0]
+            nxt = runner.dispatch(task) if task is not None else None
+            if pending is not None:
+                finish(*runner.collect(pending))
+            pending = nxt
+            drain(block=False)
+            if task is None:
+                break
+        drain(block=True)
+    except BaseException:
+        with lock:                          # the feeders stop taking tasks (the pool is replaced)
+            left.clear()
+        raise
+    for f in feeders:
+        f.join()
+    return in_pool
+
+
+def _job_head(runner, kern, cfg, chunk):
+    """What a pool process needs to run tasks of this sweep (a job is this plus its tasks, for
+    :func:`_worker_tasks`): the runner's kernel as arrays, the configuration, the task size."""
+    leaves, static = runner.kern.tree_flatten()
+    arrays = [jax.tree_util.tree_map(np.asarray, x) for x in leaves]
+    key = f"{os.getpid()}-{id(kern)}-{time.time()}"
+    return key, type(runner.kern), arrays, static, cfg.to_json(), chunk, (runner.npar, runner.dof)
 
 
 def _put(out, task, part):

@@ -50,11 +50,53 @@ def test_fast_path_equals_direct_path(j1713):
 def test_results_do_not_depend_on_chunk_size_or_workers(j1713):
     kw = dict(amplitudes=(1e-14, 5e-14), realisations=150, seed=11)
     ref = _run(j1713, **kw)
-    for opts in ({"chunk": 50}, {"chunk": 100}, {"chunk": 50, "workers": 2}):
+    for opts in ({"chunk": 50}, {"chunk": 100}, {"chunk": 50, "workers": 3}):
         other = _run(j1713, **kw, **opts)
         for k in ("offset", "formal_error_scaled", "chi2", "wrms_us"):
             scale = np.max(np.abs(ref[k]))
             assert np.max(np.abs(other[k] - ref[k])) <= 1e-12 * scale, (opts, k)
+
+
+def test_pool_process_tasks_equal_this_process_and_the_pool_is_kept(j1713):
+    """A sweep's tasks run in this process and in the kept pool's processes
+    (``_sweep._run_shared``), whichever is free; which ones ran where depends on timing.  So the
+    pool's side is checked directly: a job of every task, run in a pool process
+    (``_worker_tasks``, the kernel sent as arrays), equals this process's sweep to 1e-12 of each
+    quantity's largest value (the same program on the same inputs: rounding only).  The pool is
+    kept for the next sweep, and replaced after a sweep that failed (its processes may be
+    mid-task), whose successor equals the reference again."""
+    from jaxtiming.montecarlo import SweepConfig, sweep
+    from jaxtiming.montecarlo import _sweep as S
+
+    cfg = SweepConfig(amplitudes=(1e-14, 5e-14), realisations=150, seed=11, sources=200)
+    ref = sweep(j1713, cfg)
+    rc = cfg.resolved()
+    kern = S.build_kernel(j1713.design_matrix(), j1713.toas.error_us * 1e-6,
+                          np.asarray(j1713.data["dt_hi"] + j1713.data["dt_lo"]), rc.band,
+                          dist_m=S._pulsar_distance_m(j1713, rc))
+    runner = S._TaskRunner(kern, rc, 50)
+    tasks = [(ia, r0, r0 + 50) for ia in range(2) for r0 in (0, 50, 100)]
+    pool = S._POOL.get(1)
+    parts = dict(pool.apply(S._worker_tasks, (S._job_head(runner, kern, rc, 50) + (tasks,),)))
+    assert sorted(parts) == tasks
+    names = ("offset", "formal_error_scaled", "chi2", "wrms_us")
+    for k in names:
+        got = np.stack([np.concatenate([parts[(ia, r0, r0 + 50)][k] for r0 in (0, 50, 100)]) for ia in range(2)])
+        assert np.max(np.abs(got - ref[k])) <= 1e-12 * np.max(np.abs(ref[k])), k
+
+    both = sweep(j1713, cfg, workers=2, chunk=50)
+    assert S._POOL.pool is pool, "the pool is kept between sweeps"
+    assert both["timing"]["workers"] == 2 and 0 <= both["timing"]["tasks_in_pool"] <= len(tasks)
+
+    def fail(done, total):
+        raise RuntimeError("stop")
+
+    with pytest.raises(RuntimeError, match="stop"):
+        sweep(j1713, cfg, workers=2, chunk=50, progress=fail)
+    assert S._POOL.pool is None, "a failed sweep's pool is not reused"
+    again = sweep(j1713, cfg, workers=2, chunk=50)
+    for k in names:
+        assert np.max(np.abs(again[k] - ref[k])) <= 1e-12 * np.max(np.abs(ref[k])), k
 
 
 @pytest.mark.slow
