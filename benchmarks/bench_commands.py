@@ -115,6 +115,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--commands", nargs="+", default=["residuals-ng9"])
     ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data"))
+    ap.add_argument("--kinds", nargs="+", choices=("cold", "warm"), default=["cold", "warm"],
+                    help="cold and/or warm runs (a warm run follows its cold one either way)")
     ap.add_argument("-o", "--output", default=str(OUT))
     a = ap.parse_args(argv)
     data = pathlib.Path(a.data)
@@ -129,11 +131,12 @@ def main(argv=None):
         unknown = sorted(set(a.commands) - set(cmds))
         if unknown:
             raise SystemExit(f"unknown command(s) {', '.join(unknown)}: choose from {', '.join(cmds)}")
-        runs = {c: {v: {"cold": [], "warm": []} for v in trees} for c in a.commands}
+        kinds = [k for k in ("cold", "warm") if k in a.kinds]
+        runs = {c: {v: {k: [] for k in kinds} for v in trees} for c in a.commands}
         for c in a.commands:
             for i in range(a.repeat):
                 caches = {v: pathlib.Path(tempfile.mkdtemp(prefix=f"cache-{v}-", dir=work)) for v in trees}
-                for kind in ("cold", "warm"):
+                for kind in kinds:
                     for v, tree in trees.items():
                         runs[c][v][kind].append(_run(tree, cmds[c], caches[v], f"{c} {v} {kind} {i + 1}",
                                                               data / "clock"))
@@ -141,10 +144,9 @@ def main(argv=None):
                     shutil.rmtree(d, ignore_errors=True)
         summary = {}
         for c in a.commands:
-            med = {v: {k: statistics.median(r["wall_s"] for r in runs[c][v][k]) for k in ("cold", "warm")}
-                   for v in trees}
+            med = {v: {k: statistics.median(r["wall_s"] for r in runs[c][v][k]) for k in kinds} for v in trees}
             summary[c] = {"median_wall_s": med, "args": cmds[c],
-                          "ratio_baseline_over_this": {k: med["baseline"][k] / med["this"][k] for k in ("cold", "warm")}}
+                          "ratio_baseline_over_this": {k: med["baseline"][k] / med["this"][k] for k in kinds}}
         import jax
         import numpy
 
@@ -155,13 +157,13 @@ def main(argv=None):
                 "versions": {"python": platform.python_version(), "jax": jax.__version__, "numpy": numpy.__version__},
                 "code": names, "repeat": a.repeat, "summary": summary, "runs": runs}
         pathlib.Path(a.output).write_text(json.dumps(meta, indent=1) + "\n")
-        print(f"\n{'command':<16} {'version':<22} {'cold':>8} {'warm':>8}")
+        print(f"\n{'command':<16} {'version':<22}" + "".join(f" {k:>8}" for k in kinds))
         for c, s in summary.items():
             for v in trees:
                 m = s["median_wall_s"][v]
-                print(f"{c:<16} {v + ' ' + names[v]:<22} {m['cold']:>7.1f}s {m['warm']:>7.1f}s")
+                print(f"{c:<16} {v + ' ' + names[v]:<22}" + "".join(f" {m[k]:>7.1f}s" for k in kinds))
             r = s["ratio_baseline_over_this"]
-            print(f"{'':<16} {'baseline / this':<22} {r['cold']:>7.2f}× {r['warm']:>7.2f}×")
+            print(f"{'':<16} {'baseline / this':<22}" + "".join(f" {r[k]:>7.2f}×" for k in kinds))
         print(f"wrote {a.output}")
     finally:
         subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)], check=False)

@@ -150,9 +150,10 @@ def _row_commands(d):
     code, parts = d["code"], []
     for c, z in d["summary"].items():
         m, r = z["median_wall_s"], z["ratio_baseline_over_this"]
-        parts.append(f"{c}: {code['baseline']} cold {_s(m['baseline']['cold'])}, warm {_s(m['baseline']['warm'])}; "
-                     f"this cold {_s(m['this']['cold'])}, warm {_s(m['this']['warm'])} "
-                     f"(×{r['cold']:.2f} cold, ×{r['warm']:.2f} warm)")
+        kinds = [k for k in ("cold", "warm") if k in r]         # a run may be cold only
+        parts.append(f"{c}: {code['baseline']} " + ", ".join(f"{k} {_s(m['baseline'][k])}" for k in kinds)
+                     + "; this " + ", ".join(f"{k} {_s(m['this'][k])}" for k in kinds)
+                     + " (" + ", ".join(f"×{r[k]:.2f} {k}" for k in kinds) + ")")
     return (f"CLI commands, this tree ({code['this']}) against {code['baseline']} in one run",
             "; ".join(parts) + f" (medians of {d['repeat']})")
 
