@@ -12,7 +12,8 @@ One task of ``jaxtiming sweep`` is one amplitude × 1000 realisations × 1000 pl
 * the projections Q x (npar × 2 n_cheb) and Y x (rank × 2 n_cheb) and the white-noise finish.
 
 This script measures, for both built-in pulsars, each piece of one task on this machine (host
-inputs, the whole jitted task, the Chebyshev accumulation alone at the task's shapes) and the
+inputs, the whole jitted task, the Chebyshev accumulation alone at the task's shapes, and the same
+accumulation in single precision with its largest error relative to the largest coefficient) and the
 machine's throughput for the same kinds of work (numpy's uniform and normal draws per second, and
 XLA's rate for a long chain of fused multiply–adds on an array that stays in cache, an
 elementwise peak).  The floor of a task is (random numbers / draw rate) + (Chebyshev flops /
@@ -82,9 +83,8 @@ def elementwise_peak(repeat, shape=(64, 1024), steps=256):
 
 def task_pieces(name, repeat):
     from jaxtiming.montecarlo import SweepConfig
-    from jaxtiming.montecarlo._kernel import _chebyshev_coefficients, source_sinusoids
+    from jaxtiming.montecarlo._kernel import _chebyshev_coefficients, build_kernel, source_sinusoids
     from jaxtiming.montecarlo._sweep import INNER_BATCH, _pulsar_distance_m, _TaskRunner, auto_chunk
-    from jaxtiming.montecarlo._kernel import build_kernel
     from jaxtiming.simulate.builtin import builtin_pulsar
 
     psr = builtin_pulsar(name)
@@ -114,27 +114,36 @@ def task_pieces(name, repeat):
     band = tuple(float(b) for b in np.asarray(k.band))
     poly_sine, dist_m = bool(k.poly_sine), float(k.dist_m)
 
-    @jax.jit
-    def cheb(u, g):
-        # in the task's inner batches, as the task program runs it
-        def one(a):
-            amp_, w, psi = source_sinusoids(a[0], a[1], 1e-14, band=band, spectrum=runner.spectrum, dist_m=dist_m,
-                                            pulsar_term=True, n_sources=K, poly_sine=poly_sine)
-            return _chebyshev_coefficients(amp_, w, psi, *band, n_cheb)
-        nb = u.shape[0] // INNER_BATCH
-        return jax.lax.map(one, (u.reshape(nb, INNER_BATCH, *u.shape[1:]), g.reshape(nb, INNER_BATCH, -1)))
+    def cheb_in(dtype):
+        @jax.jit
+        def cheb(u, g):
+            # in the task's inner batches, as the task program runs it; the accumulation in ``dtype``
+            def one(a):
+                amp_, w, psi = source_sinusoids(a[0], a[1], 1e-14, band=band, spectrum=runner.spectrum,
+                                                dist_m=dist_m, pulsar_term=True, n_sources=K, poly_sine=poly_sine)
+                lo, hi = (jnp.asarray(b, dtype) for b in band)
+                return _chebyshev_coefficients(amp_.astype(dtype), w.astype(dtype), psi.astype(dtype), lo, hi, n_cheb)
+            nb = u.shape[0] // INNER_BATCH
+            return jax.lax.map(one, (u.reshape(nb, INNER_BATCH, *u.shape[1:]), g.reshape(nb, INNER_BATCH, -1)))
+        return cheb
 
+    cheb, cheb32 = cheb_in(jnp.float64), cheb_in(jnp.float32)
     t0 = time.perf_counter()
-    cheb(u, g).block_until_ready()
+    c64 = cheb(u, g).block_until_ready()
     cheb_compile_s = time.perf_counter() - t0
     cheb_s = _median_time(lambda: cheb(u, g).block_until_ready(), repeat)
+    # the option weighed in docs/algorithms.md: the accumulation in single precision
+    cheb32_s = _median_time(lambda: cheb32(u, g).block_until_ready(), repeat)
+    c32 = np.asarray(cheb32(u, g), dtype=np.float64)
+    f32_error = float(np.max(np.abs(c32 - np.asarray(c64))) / np.max(np.abs(np.asarray(c64))))
     npar = runner.npar
     return {"ntoa": len(psr.toas), "npar": npar, "n_cheb": n_cheb, "rank": int(np.asarray(k.Y).shape[0]),
             "sources": K, "realisations_per_task": R, "chunk": chunk,
             "random_numbers_per_realisation": 4 * K + npar + 2,
             "cheb_flops_per_realisation": CHEB_FLOPS * K * n_cheb,
             "first_task_s": first_s, "host_inputs_s": inputs_s, "device_task_s": device_s,
-            "sinusoids_and_chebyshev_s": cheb_s, "sinusoids_and_chebyshev_compile_s": cheb_compile_s}
+            "sinusoids_and_chebyshev_s": cheb_s, "sinusoids_and_chebyshev_compile_s": cheb_compile_s,
+            "sinusoids_and_chebyshev_float32_s": cheb32_s, "float32_max_error_of_largest": f32_error}
 
 
 def main():
@@ -146,7 +155,8 @@ def main():
     rows = {}
     print(f"numpy PCG64: {rates['uniform_per_s'] / 1e6:.0f} M uniforms/s, {rates['normal_per_s'] / 1e6:.0f} M "
           f"normals/s; XLA fused multiply-add chain: {peak / 1e9:.1f} GFlop/s (one core)")
-    print(f"{'pulsar':<12} {'host inputs':>11} {'device':>8} {'chebyshev':>9} {'floor':>7} {'task/floor':>10}  [s per task]")
+    print(f"{'pulsar':<12} {'host inputs':>11} {'device':>8} {'chebyshev':>9} {'floor':>7} {'task/floor':>10} "
+          f"{'float32':>8} {'its error':>9}  [s per task]")
     for name in ("J0437-4715", "J1713+0747"):
         r = task_pieces(name, a.repeat)
         R = r["realisations_per_task"]
@@ -160,7 +170,8 @@ def main():
         r["chebyshev_gflops"] = R * r["cheb_flops_per_realisation"] / r["sinusoids_and_chebyshev_s"] / 1e9
         rows[name] = r
         print(f"{name:<12} {r['host_inputs_s']:>11.3f} {r['device_task_s']:>8.3f} {r['sinusoids_and_chebyshev_s']:>9.3f} "
-              f"{r['floor_s']['total']:>7.3f} {r['task_over_floor']:>10.1f}")
+              f"{r['floor_s']['total']:>7.3f} {r['task_over_floor']:>10.1f} "
+              f"{r['sinusoids_and_chebyshev_float32_s']:>8.3f} {r['float32_max_error_of_largest']:>9.1e}")
     out = {"benchmark": "grid_floor", "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(),
                                                   "python": platform.python_version()},
            "versions": {"jax": jax.__version__, "numpy": np.__version__}, "repeat": a.repeat,

@@ -159,8 +159,14 @@ def _row_commands(d):
 
 
 def _row_grid_floor(d):
+    def f32(r):
+        if "sinusoids_and_chebyshev_float32_s" not in r:
+            return ""
+        return (f"; accumulation in float32 ×{r['sinusoids_and_chebyshev_s'] / r['sinusoids_and_chebyshev_float32_s']:.2f}"
+                f" faster, error {r['float32_max_error_of_largest']:.1e} of the largest coefficient")
+
     parts = [f"{n}: task {_s(r['task_s'])} (host {_s(r['host_inputs_s'])}, device {_s(r['device_task_s'])}), "
-             f"floor {_s(r['floor_s']['total'])}, ×{r['task_over_floor']:.1f}" for n, r in d["pulsars"].items()]
+             f"floor {_s(r['floor_s']['total'])}, ×{r['task_over_floor']:.1f}{f32(r)}" for n, r in d["pulsars"].items()]
     return ("one grid task: 1000 realisations × 1000 sources", "; ".join(parts) + f" (medians of {d['repeat']})")
 
 

@@ -6,7 +6,6 @@ Its methods call the pure JAX functions of :mod:`jaxtiming.model.timing` and
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import TYPE_CHECKING

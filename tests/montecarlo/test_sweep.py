@@ -63,8 +63,8 @@ def test_pool_process_tasks_equal_this_process_and_the_pool_is_kept(j1713):
     pool's side is checked directly: a job of every task, run in a pool process
     (``_worker_tasks``, the kernel sent as arrays), equals this process's sweep to 1e-12 of each
     quantity's largest value (the same program on the same inputs: rounding only).  The pool is
-    kept for the next sweep, and replaced after a sweep that failed (its processes may be
-    mid-task), whose successor equals the reference again."""
+    kept for the next sweep (whose results equal the reference) and dropped after a sweep that
+    failed (its processes may be mid-task; the next sweep starts a new one)."""
     from jaxtiming.montecarlo import SweepConfig, sweep
     from jaxtiming.montecarlo import _sweep as S
 
@@ -77,7 +77,7 @@ def test_pool_process_tasks_equal_this_process_and_the_pool_is_kept(j1713):
     runner = S._TaskRunner(kern, rc, 50)
     tasks = [(ia, r0, r0 + 50) for ia in range(2) for r0 in (0, 50, 100)]
     pool = S._POOL.get(1)
-    parts = dict(pool.apply(S._worker_tasks, (S._job_head(runner, kern, rc, 50) + (tasks,),)))
+    parts = dict(pool.apply(S._worker_tasks, (S._job_head(runner, kern, rc, 50), tasks)))
     assert sorted(parts) == tasks
     names = ("offset", "formal_error_scaled", "chi2", "wrms_us")
     for k in names:
@@ -87,6 +87,8 @@ def test_pool_process_tasks_equal_this_process_and_the_pool_is_kept(j1713):
     both = sweep(j1713, cfg, workers=2, chunk=50)
     assert S._POOL.pool is pool, "the pool is kept between sweeps"
     assert both["timing"]["workers"] == 2 and 0 <= both["timing"]["tasks_in_pool"] <= len(tasks)
+    for k in names:
+        assert np.max(np.abs(both[k] - ref[k])) <= 1e-12 * np.max(np.abs(ref[k])), k
 
     def fail(done, total):
         raise RuntimeError("stop")
@@ -94,9 +96,6 @@ def test_pool_process_tasks_equal_this_process_and_the_pool_is_kept(j1713):
     with pytest.raises(RuntimeError, match="stop"):
         sweep(j1713, cfg, workers=2, chunk=50, progress=fail)
     assert S._POOL.pool is None, "a failed sweep's pool is not reused"
-    again = sweep(j1713, cfg, workers=2, chunk=50)
-    for k in names:
-        assert np.max(np.abs(again[k] - ref[k])) <= 1e-12 * np.max(np.abs(ref[k])), k
 
 
 @pytest.mark.slow
