@@ -25,11 +25,9 @@ from jaxtiming.montecarlo import (
     DEFAULT_DISTANCE_KPC,
     SweepConfig,
     build_array_kernel,
-    default_workers,
     pulsar_term_distance_kpc,
     sweep_array,
 )
-from jaxtiming.montecarlo._sweep import worker_pool
 from jaxtiming.noise import stack_dm_rows
 from jaxtiming.predict import exact_covariance
 
@@ -63,15 +61,11 @@ def _sweep_member(m):
 
 
 def monte_carlo_check(members, impacts, *, spectrum, amplitudes, band, realisations: int, seed: int = 0,
-                      sources: int = 1000, pulsar_term: bool = True, origin_mjd: float, progress=None,
-                      workers: int | None = None):
-    """Run the check (in ``workers`` processes, default one per core; the results do not depend on
-    it).  Returns a dict: ``offsets`` {pulsar: (A, R, 3k)} for the stacked rows,
+                      sources: int = 1000, pulsar_term: bool = True, origin_mjd: float, progress=None):
+    """Run the check.  Returns a dict: ``offsets`` {pulsar: (A, R, 3k)} for the stacked rows,
     ``rows`` {pulsar: [(fit, parameter index)]}, ``amplitudes``, ``realisations``, ``seconds``
     and the sweep's ``timing``."""
     t0 = time.perf_counter()
-    workers = default_workers() if workers is None else int(workers)
-    worker_pool(workers - 1)        # started now: its imports overlap the kernel's set-up
     maps, rows = [], {}
     pulsars = [_sweep_member(m) for m in members]
     for m, psr, imp in zip(members, pulsars, impacts):
@@ -93,7 +87,7 @@ def monte_carlo_check(members, impacts, *, spectrum, amplitudes, band, realisati
                       seed=int(seed))
     kern = build_array_kernel(pulsars, cfg, ref_mjd=origin_mjd, maps=maps)
     setup_s = time.perf_counter() - t0
-    res = sweep_array(pulsars, cfg, kernel=kern, progress=progress, workers=workers)
+    res = sweep_array(pulsars, cfg, kernel=kern, progress=progress)
     offsets = {imp.name: res["offset"][i, :, :, :len(rows[imp.name])] for i, imp in enumerate(impacts)}
     return {"offsets": offsets, "rows": rows, "amplitudes": tuple(cfg.amplitudes), "realisations": cfg.realisations,
             "sources": cfg.sources, "seed": cfg.seed, "setup_s": setup_s, "timing": res["timing"],

@@ -45,7 +45,6 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, SingleDeviceSharding
 from jax.sharding import PartitionSpec as PS
 
-from jaxtiming.caches import register
 from jaxtiming.constants import KPC_M
 from jaxtiming.errors import JaxtimingError
 from jaxtiming.fit import check_degeneracy, wls_factor
@@ -55,19 +54,9 @@ from jaxtiming.gwb.planewave import gwbkgrd_sources, reduced_amplitude, source_b
 from jaxtiming.gwb.spectra import as_spectrum
 from jaxtiming.montecarlo._array_fast import array_fast_batch, build_array_basis
 from jaxtiming.montecarlo._checkpoint import PartStore, TaskLedger
-from jaxtiming.montecarlo._dask import array_payload, run_dask
+from jaxtiming.montecarlo._dask import run_dask
 from jaxtiming.montecarlo._kernel import white_finish
-from jaxtiming.montecarlo._sweep import (
-    INNER_BATCH,
-    RNG_BLOCK,
-    SweepConfig,
-    _pulsar_distance_m,
-    _run_here,
-    close_worker_pool,
-    pipelined,
-    run_shared,
-    worker_pool,
-)
+from jaxtiming.montecarlo._sweep import INNER_BATCH, RNG_BLOCK, SweepConfig, _pulsar_distance_m
 
 __all__ = ["ArrayKernel", "build_array_kernel", "sweep_array", "array_batch", "array_residuals",
            "draw_array_inputs", "injected_residuals", "inject_array_residuals", "ArrayPartStore", "array_tasks"]
@@ -550,27 +539,14 @@ def default_chunk(cfg) -> int:
 
 
 def _dask_runner(payload):
-    """A worker's task runner (Dask's or the kept pool's), from the payload of
-    :func:`~jaxtiming.montecarlo._dask.array_payload`."""
+    """A Dask worker's task runner, from the payload :func:`~jaxtiming.montecarlo._dask.run_dask` scatters."""
     kern = ArrayKernel.from_numpy(payload["kernel"])
     return _ArrayRunner(kern, SweepConfig.from_json(payload["cfg"]), payload["spectra"], payload["chunk"], 1)
 
 
-_POOL_RUNNERS = register("montecarlo.array_pool_runners", {})
-
-
-def _pool_tasks(payload, tasks):
-    """Run tasks of an array sweep in a pool process (:func:`~jaxtiming.montecarlo._sweep.run_shared`);
-    the runner is built once per sweep and process."""
-    if payload["key"] not in _POOL_RUNNERS:
-        _POOL_RUNNERS.clear()
-        _POOL_RUNNERS[payload["key"]] = _dask_runner(payload)
-    return list(pipelined(_POOL_RUNNERS[payload["key"]], tasks))
-
-
 def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chunk: int = 1, store=None,
                 progress=None, devices: int | None = None, dask=None, ref_mjd: float | None = None,
-                kernel=None, workers: int = 1):
+                kernel=None):
     """Run the Monte-Carlo grid for a whole array under one shared background per realisation.
 
     Parameters
@@ -590,8 +566,6 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
         (:mod:`jaxtiming.montecarlo._dask`); then ``devices`` is ignored (each worker uses one).
     ref_mjd : common time origin (TDB MJD), default: the middle of all TOAs.
     kernel : ``(ArrayKernel, info)`` from :func:`build_array_kernel`, to skip the set-up.
-    workers : processes to run the tasks in, on one device: this one and ``workers − 1`` of the
-        kept pool (:func:`~jaxtiming.montecarlo._sweep.worker_pool`).  Results do not depend on it.
 
     Returns
     -------
@@ -602,10 +576,6 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
     """
     _check_config(cfg)
     t0 = time.perf_counter()
-    ndev = len(jax.local_devices()) if devices is None else int(devices)
-    # started now, so that its imports overlap the set-up; one device per process (not sharded)
-    workers = max(1, int(workers))
-    pool = worker_pool(workers - 1) if dask is None and ndev == 1 else None
     multi = spectra is not None
     spectra = (cfg.spectrum,) if spectra is None else tuple(spectra)
     if not spectra:
@@ -625,22 +595,17 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
     if dask is not None:
         executor, extra = run_dask(dask, kern, cfg, spectra, chunk, todo, finish, build_runner=_dask_runner)
     else:
+        ndev = len(jax.local_devices()) if devices is None else int(devices)
         runner = _ArrayRunner(kern, cfg, spectra, chunk, ndev)
+        pending = None
         t_run = time.perf_counter()
-        in_pool, n = 0, min(workers, len(todo))
-        if pool is None or n <= 1:
-            _run_here(runner, todo, finish)
-            executor = "single" if ndev == 1 else f"sharded:{ndev}"
-        else:
-            try:
-                in_pool = run_shared(runner, array_payload(kern, cfg, spectra, chunk), _pool_tasks, todo, finish,
-                                     pool, n)
-            except BaseException:
-                close_worker_pool()         # its processes may be mid-task
-                raise
-            executor = f"processes:{n}"
-        extra = {"compile_s": runner.compile_s, "run_s": time.perf_counter() - t_run - runner.compile_s,
-                 "tasks_in_pool": in_pool}
+        for task in todo + [None]:
+            nxt = runner.dispatch(task) if task is not None else None
+            if pending is not None:
+                finish(*runner.collect(pending))
+            pending = nxt
+        executor = "single" if ndev == 1 else f"sharded:{ndev}"
+        extra = {"compile_s": runner.compile_s, "run_s": time.perf_counter() - t_run - runner.compile_s}
     fe = np.asarray(kern.formal_error).copy()
     for i, k in enumerate(info["npar"]):            # padded parameters → NaN
         fe[i, k:] = np.nan

@@ -92,18 +92,6 @@ def _task(payload, task, build_runner):
     return task, {k: np.asarray(v) for k, v in part.items()}, meta
 
 
-def array_payload(kern, cfg, spectra, chunk) -> dict:
-    """What a worker process (Dask's, or the kept pool's) needs to run tasks of an array sweep:
-    the kernel as numpy arrays, the configuration, spectra and task size, and a key (a hash of
-    all of them) under which the worker keeps its runner."""
-    arrays = kern.to_numpy()
-    h = hashlib.sha256(cfg.to_json().encode() + repr(spectra).encode() + str(chunk).encode())
-    for k in sorted(arrays):
-        h.update(arrays[k].tobytes())
-    return {"key": h.hexdigest()[:16], "kernel": arrays, "cfg": cfg.to_json(), "spectra": tuple(spectra),
-            "chunk": chunk, "version": jaxtiming.__version__}
-
-
 def run_dask(dask, kern, cfg, spectra, chunk, todo, finish, *, build_runner):
     """Run ``todo`` tasks on Dask, calling ``finish(task, part)`` in this process as each
     completes.  ``build_runner(payload)`` — a module-level function, pickled by reference — makes a
@@ -113,8 +101,13 @@ def run_dask(dask, kern, cfg, spectra, chunk, todo, finish, *, build_runner):
     try:
         from distributed import as_completed  # lazy: as distributed (optional, --dask only)
 
-        payload = array_payload(kern, cfg, spectra, chunk)
-        key = payload["key"]
+        arrays = kern.to_numpy()
+        h = hashlib.sha256(cfg.to_json().encode() + repr(spectra).encode() + str(chunk).encode())
+        for k in sorted(arrays):
+            h.update(arrays[k].tobytes())
+        key = h.hexdigest()[:16]
+        payload = {"key": key, "kernel": arrays, "cfg": cfg.to_json(), "spectra": tuple(spectra), "chunk": chunk,
+                   "version": jaxtiming.__version__}
         t0 = time.perf_counter()
         [pay] = client.scatter([payload], broadcast=True, hash=False)
         futs = [client.submit(_task, pay, t, build_runner, retries=RETRIES, pure=False,

@@ -444,29 +444,24 @@ def _worker_init():
     and the kernel's imports, the slow part of a worker's start (the pool starts early so that
     they overlap the set-up)."""
 
-def _worker_tasks(head, tasks):
-    """Run a list of tasks in a pool process, drawing the inputs of the next task while the
-    current one runs.  The kernel travels with the job (``head``, :func:`_job_head`) and its
-    runner is cached per sweep."""
-    key, kind, arrays, static, cfg_json, chunk, (npar, dof) = head
+def _worker_tasks(job):
+    """Run a list of tasks in a worker, drawing the inputs of the next task while the current
+    one runs.  The kernel travels with the job and is cached per sweep."""
+    key, kind, arrays, static, cfg_json, chunk, (npar, dof), tasks = job
     if key not in _WORKER:
         _WORKER.clear()
         kern = kind.tree_unflatten(static, [jax.tree_util.tree_map(jnp.asarray, a) for a in arrays])
         wcfg = SweepConfig.from_json(cfg_json)
         _WORKER[key] = (_GLSTaskRunner if wcfg.fitter == "gls" else _TaskRunner)(kern, wcfg, chunk, npar=npar,
                                                                                    dof=dof)
-    return list(pipelined(_WORKER[key], tasks))
-
-
-def pipelined(runner, tasks):
-    """(task, part) of each of ``tasks`` run by ``runner`` (``dispatch``/``collect``), the inputs
-    of the next task drawn while one runs (JAX dispatch is asynchronous)."""
-    pending = None
+    runner = _WORKER[key]
+    done, pending = [], None
     for task in list(tasks) + [None]:
         nxt = runner.dispatch(task) if task is not None else None
         if pending is not None:
-            yield runner.collect(pending)
+            done.append(_TaskRunner.collect(pending))
         pending = nxt
+    return done
 
 
 class _WorkerPool:
@@ -502,12 +497,6 @@ class _WorkerPool:
 
 _POOL = _WorkerPool()
 atexit.register(_POOL.close)
-
-
-def worker_pool(n: int):
-    """The kept pool of this process's sweeps with at least ``n`` processes (None for ``n`` < 1),
-    started now if it is not running (see :class:`_WorkerPool`)."""
-    return _POOL.get(n)
 
 
 def close_worker_pool() -> None:
@@ -659,7 +648,7 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
     if cfg.nonlinear or pool is None or len(todo) <= 1:
         _run_here(runner, todo, finish)
     else:
-        in_pool = run_shared(runner, _job_head(runner, kern, cfg, chunk), _worker_tasks, todo, finish, pool, workers)
+        in_pool = _run_shared(runner, kern, cfg, chunk, todo, finish, pool, workers)
     out["parameters"] = tuple(psr.fit_names)
     out["amplitudes"] = np.asarray(cfg.amplitudes)
     out["timing"] = {"setup_s": setup_s, "first_task_s": ledger.first_s or 0.0,
@@ -689,18 +678,21 @@ def _shared_program_kernel(kern):
 
 def _run_here(runner, tasks, finish):
     """Run ``tasks`` in this process, drawing the inputs of the next task while one runs."""
-    for task, part in pipelined(runner, tasks):
-        finish(task, part)
+    pending = None
+    for task in list(tasks) + [None]:
+        nxt = runner.dispatch(task) if task is not None else None
+        if pending is not None:
+            finish(*runner.collect(pending))
+        pending = nxt
 
 
-def run_shared(runner, head, work, todo, finish, pool, workers) -> int:
-    """Run ``todo`` in this process (``runner``) and in ``workers − 1`` pool processes
-    (``work(head, tasks)``, a module-level function returning ``[(task, part), ...]``), all taking
-    tasks from one queue: this process starts at once (its program is compiled), a pool process
-    joins when it is ready.  A pool process takes several tasks at a time (its jobs carry the
-    kernel), fewer as the queue empties, so that all finish together.  Every result is finished
-    here, in this thread (checkpoints, progress); the results do not depend on who ran which
-    task.  Returns the number of tasks the pool ran."""
+def _run_shared(runner, kern, cfg, chunk, todo, finish, pool, workers):
+    """Run ``todo`` in this process and in ``workers − 1`` pool processes, all taking tasks from
+    one queue: this process starts at once (its program is compiled), a pool process joins when
+    it is ready.  A pool process takes several tasks at a time (its jobs carry the kernel), fewer
+    as the queue empties, so that all finish together.  Every result is finished here, in this
+    thread (checkpoints, progress); the results do not depend on who ran which task."""
+    head = _job_head(runner, kern, cfg, chunk)
     lock, left, results = threading.Lock(), list(reversed(todo)), queue.Queue()
     in_pool = 0
 
@@ -715,7 +707,7 @@ def run_shared(runner, head, work, todo, finish, pool, workers) -> int:
                 tasks = take(max(1, min(8, len(left) // (4 * workers))))
                 if not tasks:
                     break
-                results.put(pool.apply(work, (head, tasks)))
+                results.put(pool.apply(_worker_tasks, (head + (tasks,),)))
         except BaseException as e:          # re-raised in this thread
             results.put(e)
         finally:
@@ -766,8 +758,8 @@ def run_shared(runner, head, work, todo, finish, pool, workers) -> int:
 
 
 def _job_head(runner, kern, cfg, chunk):
-    """What a pool process needs to run tasks of this sweep (:func:`_worker_tasks`' ``head``):
-    the runner's kernel as arrays, the configuration, the task size."""
+    """What a pool process needs to run tasks of this sweep (a job is this plus its tasks, for
+    :func:`_worker_tasks`): the runner's kernel as arrays, the configuration, the task size."""
     leaves, static = runner.kern.tree_flatten()
     arrays = [jax.tree_util.tree_map(np.asarray, x) for x in leaves]
     key = f"{os.getpid()}-{id(kern)}-{time.time()}"

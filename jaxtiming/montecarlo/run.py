@@ -79,7 +79,7 @@ def run_sweep(psr_or_pulsars, cfg, output, *, inputs: dict, chunk: int | None = 
     t_start = t0 if t_start is None else t_start
     if isinstance(psr_or_pulsars, (list, tuple)):
         return _run_array(list(psr_or_pulsars), cfg, output, inputs=inputs, chunk=chunk, dask=dask,
-                          t0=t0, t_start=t_start, workers=default_workers() if workers is None else workers)
+                          t0=t0, t_start=t_start)
     psr, gls = psr_or_pulsars, cfg.fitter == "gls"
     nm = None
     if gls:
@@ -106,10 +106,10 @@ def run_sweep(psr_or_pulsars, cfg, output, *, inputs: dict, chunk: int | None = 
     return out
 
 
-def _run_array(pulsars, cfg, output, *, inputs, chunk, dask, t0, t_start, workers=1):
+def _run_array(pulsars, cfg, output, *, inputs, chunk, dask, t0, t_start):
     fp = hashlib.sha256((cfg.to_json() + json.dumps(inputs, sort_keys=True) + "array").encode()).hexdigest()
     store = ArrayPartStore(str(output) + ".parts", fp)
-    out = sweep_array(pulsars, cfg, chunk=chunk, store=store, dask=dask, workers=workers)
+    out = sweep_array(pulsars, cfg, chunk=chunk, store=store, dask=dask)
     tm = out["timing"]
     tm["startup_s"] = t0 - t_start
     tm["command_s"] = time.perf_counter() - t_start

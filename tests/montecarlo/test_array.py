@@ -195,29 +195,6 @@ def test_dask_local2_equals_single(small, reference):
     _assert_identical(reference, out, "dask local:2")
 
 
-def test_pool_processes_equal_single(small, reference):
-    """workers = 2: the tasks run here and in the kept pool (``_sweep.run_shared``).  Which task ran
-    where depends on timing, so the pool's side is also checked alone: a job of every task, run
-    in a pool process from the payload (``_array._pool_tasks``), equals the single-process run
-    to IDENTICAL_RTOL (the same program on the same inputs)."""
-    from jaxtiming.montecarlo import sweep_array
-    from jaxtiming.montecarlo import _array as A
-    from jaxtiming.montecarlo._dask import array_payload
-    from jaxtiming.montecarlo._sweep import worker_pool
-
-    ps, kk = small
-    cfg = _cfg()
-    out = sweep_array(ps, cfg, kernel=kk, devices=1, workers=2, chunk=50)
-    assert out["executor"] == "processes:2" and 0 <= out["timing"]["tasks_in_pool"] <= out["timing"]["tasks"]
-    _assert_identical(reference, out, "processes:2")
-    tasks = A.array_tasks(1, len(cfg.amplitudes), cfg.realisations, 50, 1)
-    parts = worker_pool(1).apply(A._pool_tasks, (array_payload(kk[0], cfg, (cfg.spectrum,), 50), tasks))
-    pool_side = {k: np.full_like(reference[k][None], np.nan) for k in KEYS}
-    for task, part in parts:
-        A._put(pool_side, task, part)
-    _assert_identical(reference, {k: v[0] for k, v in pool_side.items()}, "pool process")
-
-
 def test_dask_worker_killed_mid_run_equals_clean_run(small, reference):
     """SIGKILL a worker while it holds a task: the scheduler reschedules the lost task (the nanny
     restarts the worker) and the run completes with the clean run's results."""
@@ -328,11 +305,7 @@ def test_cli_array_mode(tmp_path):
     assert a["offset"].dims == ("pulsar", "amplitude", "realisation", "parameter")
     assert list(a["pulsar"].values) == [p.stem for p, _ in pairs]
     assert list(c["pulsar"].values) == sorted(p.stem for p, _ in pairs)
-    from jaxtiming.montecarlo import default_workers
-
-    # the command's default: one process per core, here at most one per task
-    n = min(default_workers(), 2)
-    assert a.attrs["executor"] == ("single" if n == 1 else f"processes:{n}") and a.attrs["n_tasks"] == 2
+    assert a.attrs["executor"] == "single" and a.attrs["n_tasks"] == 2
     for k in ("offset", "chi2", "wrms", "formal_error"):
         np.testing.assert_array_equal(a[k].values, b[k].values)
         np.testing.assert_array_equal(c[k].values, d[k].values)

@@ -28,9 +28,7 @@ from jaxtiming.cli import main
 xr = pytest.importorskip("xarray")
 
 #: attributes that describe the run rather than its results (times, what was resumed)
-#: attributes of the run, not of its results: its timing, what it resumed, and its executor (a
-#: resumed run with one task left runs it here, "single", where the clean run used the pool)
-RUN_ATTRS = {"timing", "resumed_tasks", "discarded_parts", "executor"}
+RUN_ATTRS = {"timing", "resumed_tasks", "discarded_parts"}
 
 
 def _sweep_args(pairs, out, seed=2):

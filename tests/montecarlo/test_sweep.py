@@ -77,7 +77,7 @@ def test_pool_process_tasks_equal_this_process_and_the_pool_is_kept(j1713):
     runner = S._TaskRunner(kern, rc, 50)
     tasks = [(ia, r0, r0 + 50) for ia in range(2) for r0 in (0, 50, 100)]
     pool = S._POOL.get(1)
-    parts = dict(pool.apply(S._worker_tasks, (S._job_head(runner, kern, rc, 50), tasks)))
+    parts = dict(pool.apply(S._worker_tasks, (S._job_head(runner, kern, rc, 50) + (tasks,),)))
     assert sorted(parts) == tasks
     names = ("offset", "formal_error_scaled", "chi2", "wrms_us")
     for k in names:
