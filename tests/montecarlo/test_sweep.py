@@ -47,10 +47,11 @@ def test_fast_path_equals_direct_path(j1713):
     assert np.max(np.abs(f0["offset"] - d0["offset"]) / d0["offset"].std(axis=1, keepdims=True)) < 1e-10
 
 
-def test_results_do_not_depend_on_chunk_size_or_workers(j1713):
+def test_results_do_not_depend_on_chunk_size(j1713):
     kw = dict(amplitudes=(1e-14, 5e-14), realisations=150, seed=11)
     ref = _run(j1713, **kw)
-    for opts in ({"chunk": 50}, {"chunk": 100}, {"chunk": 50, "workers": 3}):
+    # worker processes: test_pool_process_tasks_equal_this_process_and_the_pool_is_kept
+    for opts in ({"chunk": 50}, {"chunk": 100}):
         other = _run(j1713, **kw, **opts)
         for k in ("offset", "formal_error_scaled", "chi2", "wrms_us"):
             scale = np.max(np.abs(ref[k]))
