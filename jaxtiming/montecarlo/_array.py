@@ -56,7 +56,7 @@ from jaxtiming.montecarlo._array_fast import array_fast_batch, build_array_basis
 from jaxtiming.montecarlo._checkpoint import PartStore, TaskLedger
 from jaxtiming.montecarlo._dask import run_dask
 from jaxtiming.montecarlo._kernel import white_finish
-from jaxtiming.montecarlo._sweep import INNER_BATCH, RNG_BLOCK, SweepConfig, _pulsar_distance_m
+from jaxtiming.montecarlo._sweep import INNER_BATCH, RNG_BLOCK, SweepConfig, _pulsar_distance_m, pipelined
 
 __all__ = ["ArrayKernel", "build_array_kernel", "sweep_array", "array_batch", "array_residuals",
            "draw_array_inputs", "injected_residuals", "inject_array_residuals", "ArrayPartStore", "array_tasks"]
@@ -597,13 +597,9 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
     else:
         ndev = len(jax.local_devices()) if devices is None else int(devices)
         runner = _ArrayRunner(kern, cfg, spectra, chunk, ndev)
-        pending = None
         t_run = time.perf_counter()
-        for task in todo + [None]:
-            nxt = runner.dispatch(task) if task is not None else None
-            if pending is not None:
-                finish(*runner.collect(pending))
-            pending = nxt
+        for task, part in pipelined(runner, todo):
+            finish(task, part)
         executor = "single" if ndev == 1 else f"sharded:{ndev}"
         extra = {"compile_s": runner.compile_s, "run_s": time.perf_counter() - t_run - runner.compile_s}
     fe = np.asarray(kern.formal_error).copy()

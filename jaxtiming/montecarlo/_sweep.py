@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import atexit
 import functools
+import itertools
 import json
 import math
 import multiprocessing as mp
@@ -454,14 +455,19 @@ def _worker_tasks(job):
         wcfg = SweepConfig.from_json(cfg_json)
         _WORKER[key] = (_GLSTaskRunner if wcfg.fitter == "gls" else _TaskRunner)(kern, wcfg, chunk, npar=npar,
                                                                                    dof=dof)
-    runner = _WORKER[key]
-    done, pending = [], None
-    for task in list(tasks) + [None]:
+    return list(pipelined(_WORKER[key], tasks))
+
+
+def pipelined(runner, tasks):
+    """(task, part) of each of ``tasks`` (any iterable, read lazily) run by ``runner``
+    (``dispatch``/``collect``): the inputs of the next task are drawn while one runs (JAX
+    dispatch is asynchronous).  The one loop of every executor in this process or a worker's."""
+    pending = None
+    for task in itertools.chain(tasks, [None]):
         nxt = runner.dispatch(task) if task is not None else None
         if pending is not None:
-            done.append(_TaskRunner.collect(pending))
+            yield runner.collect(pending)
         pending = nxt
-    return done
 
 
 class _WorkerPool:
@@ -678,12 +684,8 @@ def _shared_program_kernel(kern):
 
 def _run_here(runner, tasks, finish):
     """Run ``tasks`` in this process, drawing the inputs of the next task while one runs."""
-    pending = None
-    for task in list(tasks) + [None]:
-        nxt = runner.dispatch(task) if task is not None else None
-        if pending is not None:
-            finish(*runner.collect(pending))
-        pending = nxt
+    for task, part in pipelined(runner, tasks):
+        finish(task, part)
 
 
 def _run_shared(runner, kern, cfg, chunk, todo, finish, pool, workers):
@@ -735,18 +737,15 @@ def _run_shared(runner, kern, cfg, chunk, todo, finish, pool, workers):
                     finish(task, part)
             block = block and running > 0 and not left
 
+    def mine():                             # this process's tasks, one at a time from the queue
+        while task := take(1):
+            yield task[0]
+
     running = len(feeders)
-    pending = None
     try:
-        while True:
-            task = (take(1) or [None])[0]
-            nxt = runner.dispatch(task) if task is not None else None
-            if pending is not None:
-                finish(*runner.collect(pending))
-            pending = nxt
+        for task, part in pipelined(runner, mine()):
+            finish(task, part)
             drain(block=False)
-            if task is None:
-                break
         drain(block=True)
     except BaseException:
         with lock:                          # the feeders stop taking tasks (the pool is replaced)
