@@ -43,7 +43,8 @@ def add_parser(sub):
     p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--no-white", action="store_true", help="no white noise")
     p.add_argument("--common-random", action="store_true",
-                   help="the same random numbers at every amplitude (default: independent, as the paper)")
+                   help="the same random numbers at every amplitude: on the fast linearised WLS path the "
+                        "sources are accumulated once, not once per amplitude (default: independent, as the paper)")
     p.add_argument("--fit", default="linear", choices=["linear", "iterated"])
     p.add_argument("--phase-wrap", action="store_true")
     p.add_argument("--path", default="fast", choices=["fast", "direct"],

@@ -349,6 +349,9 @@ class _ArrayRunner:
         if not 1 <= ndev <= len(devs):
             raise JaxtimingError(f"devices must be between 1 and the {len(devs)} local device(s), got {ndev}")
         self.cfg, self.ndev, self.spectra = cfg, ndev, tuple(spectra)
+        # common random numbers on the fast path: a task's amplitudes share one accumulation at
+        # A = 1, each finished on the host (see _sweep._SharedAmplitudeRunner)
+        self.shared = bool(cfg.common_random and cfg.path == "fast")
         self.cfgs = [replace(cfg, spectrum=s).resolved() for s in self.spectra]
         self.spec_objs = [as_spectrum(s) for s in self.spectra]
         quantum = INNER_BATCH * ndev
@@ -374,8 +377,8 @@ class _ArrayRunner:
         if s in self._compiled:
             return self._compiled[s]
         c = self.cfgs[s]
-        kw = dict(band=tuple(c.band), spectrum=self.spec_objs[s], pulsar_term=c.pulsar_term, white=c.white,
-                  n_sources=c.sources)
+        kw = dict(band=tuple(c.band), spectrum=self.spec_objs[s], pulsar_term=c.pulsar_term,
+                  white=c.white and not self.shared, n_sources=c.sources)
 
         basis = self.bases.get(tuple(c.band))
 
@@ -426,27 +429,42 @@ class _ArrayRunner:
         return [a[:self.padded] for a in arrs]
 
     def dispatch(self, task):
-        """Start every amplitude of a task (asynchronously)."""
+        """Start every amplitude of a task (asynchronously): one program run each, or one at
+        A = 1 for all of them (``shared``)."""
         s, ia0, ia1, r0, r1 = task
         prog, basis = self._program(s)
         pend = []
-        for ia in range(ia0, ia1):
-            arrs = [jax.device_put(a, self.shard_spec()) for a in self.inputs(s, ia, r0, r1)]
-            amp = jax.device_put(np.float64(self.cfgs[s].amplitudes[ia]), self.rep_spec())
-            pend.append(prog(self.kern, basis, *arrs, amp))
-        return task, pend
+        for ia in (ia0,) if self.shared else range(ia0, ia1):
+            host = self.inputs(s, ia, r0, r1)
+            arrs = [jax.device_put(a, self.shard_spec()) for a in host]
+            amp = 1.0 if self.shared else self.cfgs[s].amplitudes[ia]
+            pend.append(prog(self.kern, basis, *arrs, jax.device_put(np.float64(amp), self.rep_spec())))
+        return task, pend, (host[-2], host[-1]) if self.shared else None
 
-    @staticmethod
-    def collect(pending):
+    def collect(self, pending):
         """(task, part): part arrays (P, n_amplitudes, n_realisations, ...)."""
-        task, pend = pending
+        task, pend, white_draws = pending
         n = task[4] - task[3]
         names = ("offset", "formal_error_scaled", "chi2", "wrms_us")
+        if self.shared:
+            pend = self._finish_amplitudes(task, pend[0], *white_draws)
         part = {}
         for j, k in enumerate(names):
             stacked = np.stack([np.asarray(res[j])[:n] for res in pend], axis=0)   # (nA, n, P, ...)
             part[k] = np.moveaxis(stacked, 2, 0)                                   # (P, nA, n, ...)
         return task, part
+
+    def _finish_amplitudes(self, task, unit, z_par, z_chi):
+        """Every amplitude's outputs from the background at A = 1 (offsets and χ² scale as A
+        and A²) and the white-noise draws, on the host (:func:`white_finish`)."""
+        s, ia0, ia1 = task[:3]
+        dp1, chi1 = np.asarray(unit[0]), np.asarray(unit[2])
+        white = self.cfgs[s].white
+        L, fe, dof = (np.asarray(x) for x in (self.kern.L, self.kern.formal_error, self.kern.dof))
+        wsum = np.sum(np.asarray(self.kern.weights), -1)
+        dpw = np.einsum("bpk,pjk->bpj", z_par, L) if white else None
+        return [white_finish(a * dp1, a * a * chi1, dpw, z_chi, fe[None], dof, wsum, white, xp=np)
+                for a in self.cfgs[s].amplitudes[ia0:ia1]]
 
 
 def injected_residuals(kern: ArrayKernel, cfg, *, amplitude_index: int = 0, r0: int = 0, r1: int | None = None,
@@ -586,6 +604,8 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
     S, A, R = len(spectra), len(cfg.amplitudes), cfg.realisations
     Pn, K = kern.n_pulsars, kern.npar
     chunk = default_chunk(cfg) if chunk is None else int(chunk)
+    if cfg.common_random and cfg.path == "fast":    # one accumulation serves a task's amplitudes
+        amp_chunk = A
     tasks = array_tasks(S, A, R, chunk, amp_chunk)
     out = {k: np.full((S, Pn, A, R, K), np.nan) for k in ("offset", "formal_error_scaled")}
     out.update({k: np.full((S, Pn, A, R), np.nan) for k in ("chi2", "wrms_us")})
@@ -617,7 +637,9 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
                 "executor": executor, "ntoa": info["ntoa"]})
     out["timing"] = {"setup_s": setup_s, "first_task_s": ledger.first_s or 0.0,
                      "total_s": time.perf_counter() - t0, "tasks": len(tasks), "resumed_tasks": len(tasks) - len(todo),
-                     "chunk": chunk, "amp_chunk": amp_chunk, "path": cfg.path, **extra}
+                     "chunk": chunk, "amp_chunk": amp_chunk, "path": cfg.path,
+                     "source_passes": sum(1 if cfg.common_random and cfg.path == "fast" else t[2] - t[1]
+                                          for t in todo), **extra}
     return out
 
 

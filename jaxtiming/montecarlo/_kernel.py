@@ -271,7 +271,7 @@ def _chebyshev_coefficients(amp, w, psi, lo, hi, n_cheb):
     return jnp.stack(cr + ci, axis=-1)
 
 
-def white_finish(dp_gw, chi2_gw, dp_white, z_chi, formal_error, dof, weight_sum, white: bool):
+def white_finish(dp_gw, chi2_gw, dp_white, z_chi, formal_error, dof, weight_sum, white: bool, xp=jnp):
     """Add white noise in parameter space and return (offsets, scaled formal errors, χ², wrms [µs]).
 
     The fit of white noise at the TOA uncertainties is exactly Gaussian in parameter space:
@@ -279,14 +279,14 @@ def white_finish(dp_gw, chi2_gw, dp_white, z_chi, formal_error, dof, weight_sum,
     becomes (√χ²_gw + z₁)² + χ²(dof − 1) with z₁ ~ N(0, 1) (``z_chi[..., 0]``, ``z_chi[..., 1]``),
     the white residual's component along the GWB's post-fit residual and the rest.  One function
     for the single-pulsar and array kernels (``formal_error``, ``dof``, ``weight_sum`` broadcast
-    against χ²'s batch shape)."""
+    against χ²'s batch shape), in JAX or, with ``xp=numpy``, on the host."""
     if white:
         dp = dp_gw + dp_white
-        chi2 = (jnp.sqrt(chi2_gw) + z_chi[..., 0]) ** 2 + z_chi[..., 1]
+        chi2 = (xp.sqrt(chi2_gw) + z_chi[..., 0]) ** 2 + z_chi[..., 1]
     else:
         dp, chi2 = dp_gw, chi2_gw
-    scaled = formal_error * jnp.sqrt(chi2 / dof)[..., None]
-    return dp, scaled, chi2, jnp.sqrt(chi2 / weight_sum) * 1e6
+    scaled = formal_error * xp.sqrt(chi2 / dof)[..., None]
+    return dp, scaled, chi2, xp.sqrt(chi2 / weight_sum) * 1e6
 
 
 def _finish(kern, dp_gw, chi2_gw, z_par, z_chi, white: bool):

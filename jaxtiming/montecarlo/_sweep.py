@@ -54,6 +54,7 @@ from jaxtiming.montecarlo._kernel import (
     gls_direct_batch,
     gls_fast_batch,
     pad_kernel,
+    white_finish,
 )
 from jaxtiming.montecarlo._nonlinear import NonlinearModel, nonlinear_batch
 from jaxtiming.noise import noise_model_for, resolve_noise, stack_dm_rows
@@ -377,6 +378,51 @@ class _TaskRunner:
                       "chi2": np.asarray(res[2])[:n], "wrms_us": np.asarray(res[3])[:n]}
 
 
+class _SharedAmplitudeRunner(_TaskRunner):
+    """Tasks of a ``common_random`` sweep on the fast linearised WLS path, a realisation range
+    at a time.  Every amplitude of the range draws the same inputs, and the background's fitted
+    offsets and post-fit residual are linear in the amplitude A, so the range's sources are
+    accumulated once, at A = 1, and each amplitude's outputs follow on the host:
+    offsets A·δp₁ + δp_white and χ² = (A·√χ²₁ + z₁)² + χ²(dof − 1) (:func:`white_finish`).
+    The results equal the per-amplitude computation to rounding; a range costs one task of
+    the independent-amplitude sweep, not one per amplitude."""
+
+    def __init__(self, kern, cfg: SweepConfig, chunk: int, *, share: bool = False):
+        super().__init__(kern, replace(cfg, white=False), chunk, share=share)
+        self.cfg = cfg                      # the draws and the finish are the sweep's own
+        self.L = np.asarray(self.kern.L)
+        self.fe = np.asarray(self.kern.formal_error)
+        self.weight_sum = float(np.sum(np.asarray(self.kern.weights)))
+
+    def dispatch(self, group):
+        """Start the accumulation of ``group`` (tasks of one realisation range)."""
+        arrs = self.inputs(group[0])        # common random numbers: the same for every amplitude
+        res = self.run(self.kern, self.spectrum, *[jax.device_put(a) for a in arrs], jnp.asarray(1.0))
+        return group, res, arrs[-2], arrs[-1]
+
+    def collect(self, pending):
+        group, res, z_par, z_chi = pending
+        n, k = group[0][2] - group[0][1], self.npar
+        dp1, chi1 = np.asarray(res[0])[:n], np.asarray(res[2])[:n]
+        white = self.cfg.white
+        dpw = z_par[:n] @ self.L.T if white else None
+        parts = []
+        for task in group:
+            a = self.cfg.amplitudes[task[0]]
+            dp, scaled, chi2, wrms = white_finish(a * dp1, a * a * chi1, dpw, z_chi[:n], self.fe, self.dof,
+                                                  self.weight_sum, white, xp=np)
+            parts.append((task, {"offset": dp[:, :k], "formal_error_scaled": scaled[:, :k], "chi2": chi2,
+                                 "wrms_us": wrms}))
+        return parts
+
+
+def _shares_amplitudes(cfg: SweepConfig, psr) -> bool:
+    """A sweep that :class:`_SharedAmplitudeRunner` runs: common random numbers on the fast
+    linearised WLS path (plane-wave or Gaussian generator, narrowband TOAs)."""
+    return (cfg.common_random and cfg.path == "fast" and not cfg.nonlinear and cfg.fitter == "wls"
+            and not getattr(psr, "is_wideband", False))
+
+
 class _GLSTaskRunner(_TaskRunner):
     """Tasks of a GLS sweep: the plane-wave inputs of :class:`_TaskRunner` plus the noise keys
     (stream 2, module notes) of every realisation."""
@@ -590,7 +636,8 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
     if chunk is None:
         chunk = auto_chunk(cfg, len(psr.toas), len(psr.fit_names), workers)
     n_tasks_max = A * math.ceil(R / chunk)
-    workers = 1 if cfg.nonlinear else max(1, min(int(workers), n_tasks_max))
+    # the nonlinear paths and a shared-amplitude sweep (its work is one task a realisation range) run here
+    workers = 1 if cfg.nonlinear or _shares_amplitudes(cfg, psr) else max(1, min(int(workers), n_tasks_max))
     pool = _POOL.get(workers - 1)           # started now: its imports overlap the set-up
     try:
         return _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M, share_programs, noise)
@@ -634,7 +681,11 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
     A, R = len(cfg.amplitudes), cfg.realisations
     if chunk % RNG_BLOCK or chunk < 1:
         raise JaxtimingError(f"chunk must be a positive multiple of {RNG_BLOCK} realisations, got {chunk}")
-    tasks = [(ia, r0, min(r0 + chunk, R)) for ia in range(A) for r0 in range(0, R, chunk)]
+    shared = _shares_amplitudes(cfg, psr)
+    if shared:                  # a realisation range's tasks together: one accumulation serves them
+        tasks = [(ia, r0, min(r0 + chunk, R)) for r0 in range(0, R, chunk) for ia in range(A)]
+    else:
+        tasks = [(ia, r0, min(r0 + chunk, R)) for ia in range(A) for r0 in range(0, R, chunk)]
     out = {k: np.empty((A, R, npar)) for k in ("offset", "formal_error_scaled", "formal_error")}
     out.update({k: np.empty((A, R)) for k in ("chi2", "wrms_us")})
     out["phase_ok"] = np.ones((A, R), dtype=bool)
@@ -648,10 +699,18 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
     runner_cls = _GLSTaskRunner if cfg.fitter == "gls" or wideband else _TaskRunner
     if cfg.nonlinear:
         runner = _NonlinearRunner(psr, kern, cfg, chunk)
+    elif shared:
+        runner = _SharedAmplitudeRunner(kern, cfg, chunk, share=share)
     else:
         runner = runner_cls(kern, cfg, chunk, share=share)      # pool workers get its (padded) kernel
-    in_pool = 0
-    if cfg.nonlinear or pool is None or len(todo) <= 1:
+    in_pool, passes = 0, len(todo)
+    if shared:
+        groups = [list(g) for _, g in itertools.groupby(todo, key=lambda t: t[1:])]
+        passes = len(groups)
+        for parts in pipelined(runner, groups):
+            for task, part in parts:
+                finish(task, part)
+    elif cfg.nonlinear or pool is None or len(todo) <= 1:
         _run_here(runner, todo, finish)
     else:
         in_pool = _run_shared(runner, kern, cfg, chunk, todo, finish, pool, workers)
@@ -659,7 +718,7 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
     out["amplitudes"] = np.asarray(cfg.amplitudes)
     out["timing"] = {"setup_s": setup_s, "first_task_s": ledger.first_s or 0.0,
                      "total_s": time.perf_counter() - t0, "workers": workers, "tasks_in_pool": in_pool,
-                     "rank": kern.rank, "tasks": len(tasks),
+                     "rank": kern.rank, "tasks": len(tasks), "source_passes": passes,
                      **({"fitter": "gls", "noise_draw": cfg.noise_draw} if cfg.fitter == "gls" else {}),
                      **({"n_cheb": kern.n_cheb} if hasattr(kern, "n_cheb") else {"n_coef": kern.n_coef})}
     return out

@@ -137,6 +137,26 @@ def test_fast_path_equals_direct_path(pulsar_term):
                      / np.std(fast["offset"][:, 1], axis=1, keepdims=True)) > tol
 
 
+def test_common_random_fast_path_equals_direct_path_at_every_amplitude(small):
+    """With common random numbers a task's amplitudes share one accumulation at unit amplitude
+    (``timing.source_passes``: one a realisation range), finished on the host for each; against
+    the direct path (every source at every TOA, each amplitude run on its own), white noise and
+    the pulsar term on: the 1e-10 bound of test_fast_path_equals_direct_path."""
+    from dataclasses import replace
+
+    from jaxtiming.montecarlo import sweep_array
+
+    ps, kk = small
+    cfg = _cfg(common_random=True)
+    fast = sweep_array(ps, cfg, kernel=kk, devices=1)
+    direct = sweep_array(ps, replace(cfg, path="direct"), kernel=kk, devices=1)
+    assert fast["timing"]["source_passes"] == 1 and fast["timing"]["amp_chunk"] == 3
+    assert direct["timing"]["source_passes"] == 3
+    for k in KEYS:
+        spread = np.std(direct[k], axis=2, keepdims=True)
+        assert np.nanmax(np.abs(fast[k] - direct[k]) / spread) < 1e-10, k
+
+
 def test_padding_of_unequal_parameter_sets():
     """A pulsar fitting fewer parameters gets NaN in the padded columns.  The shared sources
     are drawn before the per-pulsar white-noise numbers, so the GWB part (white noise off) of a

@@ -145,9 +145,55 @@ def test_white_noise_alone_gives_error_ratio_one(j1713):
 
 
 def test_error_ratio_grows_with_amplitude_and_is_linear_without_white_noise(j1713):
-    """Without white noise the GWB offsets scale exactly with A for common random numbers."""
-    out = _run(j1713, amplitudes=(1e-14, 4e-14), realisations=50, white=False, common_random=True, seed=2)
+    """Without white noise the GWB offsets scale exactly with A for common random numbers: the
+    explicit residuals at every TOA and their explicit fit (the direct path), so that the
+    linearity the shared-amplitude fast path relies on is checked independently of it."""
+    out = _run(j1713, amplitudes=(1e-14, 4e-14), realisations=50, white=False, common_random=True, seed=2,
+               path="direct")
     assert np.allclose(out["offset"][1], 4.0 * out["offset"][0], rtol=1e-9, atol=0)
+
+
+def test_common_random_sweep_equals_the_direct_path_at_every_amplitude(j1713):
+    """With common random numbers the fast path accumulates a realisation range's sources once,
+    at unit amplitude, and finishes every amplitude from it.  Against the direct path (explicit
+    residuals and fit at each amplitude, white noise on): the bounds of
+    test_fast_path_equals_direct_path, for both generators; one source pass per realisation
+    range (``timing.source_passes``), and the results do not depend on the range's length
+    (rounding: 1e-12 of the largest value)."""
+    kw = dict(amplitudes=(3e-15, 1e-14, 3e-14, 1e-13), realisations=100, seed=4, common_random=True)
+    runs = {}
+    for gen in ("planewave", "fourier"):
+        fast = runs[gen] = _run(j1713, generator=gen, **kw)
+        direct = _run(j1713, generator=gen, path="direct", **kw)
+        assert fast["timing"]["source_passes"] == 1 and fast["timing"]["tasks"] == 4
+        spread = direct["offset"].std(axis=1, keepdims=True)
+        assert np.max(np.abs(fast["offset"] - direct["offset"]) / spread) < 1e-10, gen
+        for k in ("chi2", "formal_error_scaled", "wrms_us"):
+            assert np.allclose(fast[k], direct[k], rtol=1e-9, atol=0), (gen, k)
+    halves = _run(j1713, chunk=50, **kw)
+    assert halves["timing"]["source_passes"] == 2
+    for k in ("offset", "formal_error_scaled", "chi2", "wrms_us"):
+        ref = runs["planewave"][k]
+        assert np.max(np.abs(halves[k] - ref)) <= 1e-12 * np.max(np.abs(ref)), k
+
+
+def test_common_random_numbers_draw_the_independent_sweeps_distribution(j1713):
+    """Common random numbers change which numbers each amplitude draws, not their distribution:
+    at each amplitude the spreads of PX, PMRA, F0 and F1 (white noise on) and the mean post-fit
+    χ² agree with an independent-amplitude sweep's (another seed) within 4 combined standard
+    errors (kurtosis-aware for the spreads; χ²'s from its sample variance), 2000 realisations."""
+    kw = dict(amplitudes=(1e-14, 5e-14), realisations=2000)
+    crn = _run(j1713, common_random=True, seed=5, **kw)
+    ind = _run(j1713, seed=6, **kw)
+    names = list(j1713.fit_names)
+    cols = [names.index(k) for k in ("PX", "PMRA", "F0", "F1")]
+    for ia in range(2):
+        s1, e1 = std_and_se(crn["offset"][ia][:, cols])
+        s2, e2 = std_and_se(ind["offset"][ia][:, cols])
+        assert np.all(np.abs(s1 - s2) / np.hypot(e1, e2) < 4), (ia, s1, s2)
+        c1, c2 = crn["chi2"][ia], ind["chi2"][ia]
+        se = np.hypot(c1.std(), c2.std()) / np.sqrt(len(c1))
+        assert abs(c1.mean() - c2.mean()) < 4 * se, ia
 
 
 def _cli(args, **kw):
