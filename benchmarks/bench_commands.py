@@ -28,7 +28,15 @@ Commands (the data from ``../shared/data``, its tempo2 clock files as ``$JAXTIMI
 * ``paper-quick``: ``jaxtiming paper --quick -o TMP``; ``paper``: the full ``jaxtiming paper -o TMP``;
 * ``grid-j0437``, ``grid-j1713``: the paper's full grid of one built-in pulsar, ``jaxtiming sweep
   --pulsar NAME --amplitudes 1e-15:1e-13:200 -o TMP.nc`` (1000 realisations × 1000 sources, as
-  ``bench_sweep.py``).
+  ``bench_sweep.py``);
+* ``grid-j0437-crn``, ``grid-j1713-crn``: the same with ``--common-random``, in both versions
+  (the same command and, to rounding, the same results: ``tools/identity_vs_baseline.py``);
+* ``paper-crn``, ``paper-quick-crn``: ``jaxtiming paper [--quick] --common-random`` in this tree
+  against the baseline's ``paper [--quick]`` (which has no such option: its sweeps draw
+  independent realisations at every amplitude).
+
+A run whose output directory holds a ``summary.json`` with ``upper_limits`` (``paper``) records
+them, so that the two versions' limits can be compared.
 
 Writes ``benchmarks/results/commands.json`` (machine, versions, every run, medians, ratios).
 """
@@ -72,7 +80,19 @@ def commands(data: pathlib.Path, tmp: pathlib.Path) -> dict:
         "paper": ["paper", "-o", str(tmp / "paper-full")],
         **{f"grid-{p[:5].lower()}": ["sweep", "--pulsar", p, "--amplitudes", "1e-15:1e-13:200",
                                      "-o", str(tmp / f"grid-{p}.nc")] for p in ("J0437-4715", "J1713+0747")},
+        **{f"grid-{p[:5].lower()}-crn": ["sweep", "--pulsar", p, "--amplitudes", "1e-15:1e-13:200", "--common-random",
+                                         "-o", str(tmp / f"grid-crn-{p}.nc")] for p in ("J0437-4715", "J1713+0747")},
+        "paper-crn": {"this": ["paper", "--common-random", "-o", str(tmp / "paper-crn")],
+                      "baseline": ["paper", "-o", str(tmp / "paper-crn")]},
+        "paper-quick-crn": {"this": ["paper", "--quick", "--common-random", "-o", str(tmp / "paper-quick-crn")],
+                            "baseline": ["paper", "--quick", "-o", str(tmp / "paper-quick-crn")]},
     }
+
+
+def args_of(cmd, version: str) -> list:
+    """A command's arguments for ``version`` ("this" or "baseline"): one list for both, or a
+    dict of the two."""
+    return cmd[version] if isinstance(cmd, dict) else cmd
 
 
 def _uptime() -> str:
@@ -100,6 +120,11 @@ def _run(tree: pathlib.Path, args, cache: pathlib.Path, label: str, clock: pathl
     if p.returncode or out.get("rc"):
         raise SystemExit(f"{label} failed (exit {p.returncode or out.get('rc')}):\n{p.stderr[-3000:]}")
     out.update(label=label, wall_s=wall, uptime_before=up0, uptime_after=_uptime())
+    summary = pathlib.Path(args[args.index("-o") + 1]) / "summary.json" if "-o" in args else None
+    if summary is not None and summary.is_file():
+        limits = json.loads(summary.read_text()).get("upper_limits")
+        if limits is not None:
+            out["upper_limits"] = limits
     print(f"  {label}: {wall:.1f} s", flush=True)
     return out
 
@@ -138,14 +163,14 @@ def main(argv=None):
                 caches = {v: pathlib.Path(tempfile.mkdtemp(prefix=f"cache-{v}-", dir=work)) for v in trees}
                 for kind in kinds:
                     for v, tree in trees.items():
-                        runs[c][v][kind].append(_run(tree, cmds[c], caches[v], f"{c} {v} {kind} {i + 1}",
-                                                              data / "clock"))
+                        runs[c][v][kind].append(_run(tree, args_of(cmds[c], v), caches[v],
+                                                     f"{c} {v} {kind} {i + 1}", data / "clock"))
                 for d in caches.values():
                     shutil.rmtree(d, ignore_errors=True)
         summary = {}
         for c in a.commands:
             med = {v: {k: statistics.median(r["wall_s"] for r in runs[c][v][k]) for k in kinds} for v in trees}
-            summary[c] = {"median_wall_s": med, "args": cmds[c],
+            summary[c] = {"median_wall_s": med, "args": {v: args_of(cmds[c], v) for v in trees},
                           "ratio_baseline_over_this": {k: med["baseline"][k] / med["this"][k] for k in kinds}}
         import jax
         import numpy

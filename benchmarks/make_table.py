@@ -173,14 +173,16 @@ def _row_grid_floor(d):
 def _row_identity(d):
     parts = []
     for check, r in d["results"].items():
-        for name, x in (r.items() if check == "grid" else [(check, r)]):
+        for name, x in (r.items() if check.startswith("grid") else [(check, r)]):
             v = x.get("max_scaled", x["max_rel"])[0]
-            parts.append(f"{name}: {x['compared']} numbers, largest difference {v:.2g}"
+            parts.append(f"{check + ' ' if check.startswith('grid') else ''}{name}: {x['compared']} numbers, "
+                         f"largest difference {v:.2g}"
                          + (" of the rms" if "max_scaled" in x else " relative"))
     return (f"this tree ({d['this']}) against {d['baseline']}", "; ".join(parts))
 
 
 ROWS = {"commands.json": _row_commands, "commands_grid.json": _row_commands, "commands_paper.json": _row_commands,
+        "commands_crn.json": _row_commands,
         "grid_floor.json": _row_grid_floor,
         "identity.json": _row_identity, "gls_sweep.json": _row_gls_sweep, "impact.json": _row_impact, "gls_sweep_predict.json": _row_gls_sweep_predict,
         "bench_release.json": _row_release, "bench_release_ng12nb.json": _row_release, "array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,

@@ -10,6 +10,8 @@ Each check runs the CLI of both versions (this working tree, and ``--baseline`` 
 
 * ``grid``: ``jaxtiming sweep --pulsar J0437-4715 --amplitudes 1e-15:1e-13:200`` (and J1713+0747):
   every data variable of the two NetCDF files;
+* ``grid-crn``: the same two grids with ``--common-random`` (this tree accumulates a realisation
+  range's sources once for all amplitudes, the baseline once per amplitude);
 * ``paper-quick``: ``jaxtiming paper --quick``'s ``summary.json``;
 * ``impact-quick``: ``jaxtiming impact --array NANOGrav_9yv1 --noise NANOGrav_9yv1 --ephem DE421
   --quick``'s ``summary.json``.
@@ -162,12 +164,12 @@ def main(argv=None):
             for v, tree in trees.items():
                 d = work / "out" / v / check
                 d.mkdir(parents=True)
-                if check == "grid":
+                if check in ("grid", "grid-crn"):
                     outs[v] = []
                     for p in ("J0437-4715", "J1713+0747"):
                         nc = d / f"{p}.nc"
-                        _run(tree, ["sweep", "--pulsar", p, "--amplitudes", "1e-15:1e-13:200", "-o", str(nc)],
-                             d / "cache", data)
+                        _run(tree, ["sweep", "--pulsar", p, "--amplitudes", "1e-15:1e-13:200", "-o", str(nc),
+                                    *(["--common-random"] if check == "grid-crn" else [])], d / "cache", data)
                         outs[v].append(nc)
                 elif check == "paper-quick":
                     _run(tree, ["paper", "--quick", "-o", str(d / "out")], d / "cache", data)
@@ -177,16 +179,16 @@ def main(argv=None):
                                 "-o", str(d / "out")], d / "cache", data)
                     outs[v] = d / "out" / "summary.json"
                 else:
-                    raise SystemExit(f"unknown check {check!r}: grid, paper-quick, impact-quick")
+                    raise SystemExit(f"unknown check {check!r}: grid, grid-crn, paper-quick, impact-quick")
                 print(f"  {check} {v}: done", flush=True)
-            if check == "grid":
+            if check.startswith("grid"):
                 results[check] = {pathlib.Path(x).stem: compare_netcdf(x, y)
                                   for x, y in zip(outs["baseline"], outs["this"])}
             else:
                 results[check] = compare_json(json.loads(outs["baseline"].read_text()),
                                               json.loads(outs["this"].read_text()))
         for check, r in results.items():
-            for name, x in (r.items() if check == "grid" else [(check, r)]):
+            for name, x in (r.items() if check.startswith("grid") else [(check, r)]):
                 scaled = (f"; relative to the variable's rms (per parameter) {x['max_scaled'][0]:.3g} at "
                           f"{x['max_scaled'][1]}" if "max_scaled" in x else "")
                 print(f"{name}: {x['compared']} numbers, largest relative difference {x['max_rel'][0]:.3g} at "

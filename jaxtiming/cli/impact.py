@@ -66,6 +66,9 @@ def add_parser(sub):
                         "(default the noise file's own count: a Feather dictionary's PSR_red_components, a par "
                         "file's TNRedC; else 30)")
     p.add_argument("--seed", type=seed, default=0)
+    p.add_argument("--common-random", action="store_true",
+                   help="the Monte Carlo draws the same numbers at its three amplitudes: one accumulation of the "
+                        "sources serves all three (default: independent draws at each)")
     add_clock(p)
     p.set_defaults(func=run)
     return p
@@ -94,5 +97,5 @@ def run(a):
                        n_bins=a.n_bins, realisations=a.realisations, sources=a.sources, seed=a.seed, ephem=a.ephem,
                        clock_dir=a.clock_dir, quick=a.quick, pulsars=csv_list(a.pulsars), vlbi=a.vlbi,
                        feather=None if a.feather is None else tuple(a.feather), par_suffix=a.par_suffix,
-                       **given)
+                       common_random=a.common_random, **given)
     run_impact(cfg, a.output, log=lambda m: print(m, flush=True))

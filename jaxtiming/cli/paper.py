@@ -27,6 +27,9 @@ def add_parser(sub):
                                          "(default $JAXTIMING_DATA; none: that switch is not tried)")
     p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--workers", type=count, help="processes for the large sweeps (default: the CPU cores)")
+    p.add_argument("--common-random", action="store_true",
+                   help="the same random numbers at every amplitude of a sweep: each sweep's sources are "
+                        "accumulated once, not once per amplitude (default: independent, as the paper)")
     p.add_argument("--jumps", default="infer", choices=("infer", *JUMP_STRUCTURES),
                    help="JUMP structure of the fit (the paper's is unpublished; default: inferred from "
                         "its tables' binary and DM rows)")
@@ -49,4 +52,5 @@ def run(a):
     switch = a.switch_data or os.environ.get("JAXTIMING_DATA") or None
     paper.run_paper(a.output, quick=a.quick, data=a.data, clock_dir=a.clock_dir,
                     switch_data=switch if not a.data else None, seed=a.seed, workers=a.workers, jumps=a.jumps,
+                    common_random=a.common_random,
                     log=lambda m: print(m, flush=True))

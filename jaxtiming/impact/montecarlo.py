@@ -61,7 +61,8 @@ def _sweep_member(m):
 
 
 def monte_carlo_check(members, impacts, *, spectrum, amplitudes, band, realisations: int, seed: int = 0,
-                      sources: int = 1000, pulsar_term: bool = True, origin_mjd: float, progress=None):
+                      sources: int = 1000, pulsar_term: bool = True, origin_mjd: float, progress=None,
+                      common_random: bool = False):
     """Run the check.  Returns a dict: ``offsets`` {pulsar: (A, R, 3k)} for the stacked rows,
     ``rows`` {pulsar: [(fit, parameter index)]}, ``amplitudes``, ``realisations``, ``seconds``
     and the sweep's ``timing``."""
@@ -84,7 +85,7 @@ def monte_carlo_check(members, impacts, *, spectrum, amplitudes, band, realisati
                      "distance_m": KPC_M * (pulsar_term_distance_kpc(psr) or DEFAULT_DISTANCE_KPC)})
     cfg = SweepConfig(amplitudes=tuple(float(a) for a in amplitudes), realisations=int(realisations),
                       sources=int(sources), spectrum=spectrum, band=tuple(band), pulsar_term=pulsar_term,
-                      seed=int(seed))
+                      seed=int(seed), common_random=bool(common_random))
     kern = build_array_kernel(pulsars, cfg, ref_mjd=origin_mjd, maps=maps)
     setup_s = time.perf_counter() - t0
     res = sweep_array(pulsars, cfg, kernel=kern, progress=progress)

@@ -406,7 +406,9 @@ def write_readme(out, *, config, impacts, rows, groups, mc_summary, corr_summary
                      f"(`ratio_wls_white`) it is median {np.median(rww):.2f}, largest {np.max(rww):.1f}.")
     if mc_summary:
         lines.append(f"* Monte-Carlo check ({mc_summary['realisations']} realisations of one shared plane-wave "
-                     f"background per amplitude, {len(mc_summary['amplitudes'])} amplitudes): "
+                     f"background per amplitude, {len(mc_summary['amplitudes'])} amplitudes"
+                     + ("; the same draws at every amplitude, --common-random" if config.get("common_random")
+                        else "") + "): "
                      f"{mc_summary['comparisons']} comparisons, largest |z| = {mc_summary['max_abs_z']:.2f}; "
                      f"|z| > 2 in {100 * mc_summary['fraction_abs_z_gt_2']:.1f} % (Gaussian: 4.6 %), "
                      f"|z| > 3 in {100 * mc_summary['fraction_abs_z_gt_3']:.2f} % (0.27 %).")

@@ -73,7 +73,9 @@ class ImpactConfig:
     (:func:`jaxtiming.release.load_array`).  ``ecorr_dt_s``: the ECORR epoch width [s] (default
     enterprise's and PINT's 1 s, :mod:`jaxtiming.noise.ecorr`); ``red_modes``: Fourier modes k/T of
     every pulsar's red noise (default ``None``: the noise file's own count — a Feather
-    dictionary's ``PSR_red_components``, a par file's ``TNRedC`` — else 30).
+    dictionary's ``PSR_red_components``, a par file's ``TNRedC`` — else 30).  ``common_random``:
+    the Monte Carlo draws the same numbers at its three amplitudes (one accumulation of the
+    sources serves all three; default: independent draws at each).
     """
 
     array: str | None = None
@@ -96,6 +98,7 @@ class ImpactConfig:
     par_suffix: str | None = None
     ecorr_dt_s: float = ECORR_DT_S
     red_modes: int | None = None
+    common_random: bool = False
 
     def __post_init__(self):
         if (self.array is None) == (self.feather is None):
@@ -214,7 +217,7 @@ def _run(cfg, out, log):
         t0 = time.perf_counter()
         mc = monte_carlo_check(members, impacts, spectrum=cfg.spectrum, amplitudes=cfg.mc_amplitudes, band=cfg.band,
                                realisations=cfg.realisations, seed=cfg.seed, sources=cfg.sources,
-                               pulsar_term=cfg.pulsar_term, origin_mjd=origin)
+                               pulsar_term=cfg.pulsar_term, origin_mjd=origin, common_random=cfg.common_random)
         timing["monte_carlo_s"] = time.perf_counter() - t0
         log(f"Monte Carlo, {cfg.realisations} realisations × {len(cfg.mc_amplitudes)} amplitudes: "
             f"{timing['monte_carlo_s']:.1f} s")

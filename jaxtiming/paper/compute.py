@@ -276,7 +276,7 @@ def run_sweep(psr, cfg, *, amplitudes, realisations, workers=1, **kw):
     """One sweep (see :func:`jaxtiming.montecarlo._sweep.sweep`) with the paper's options and ``kw``."""
     sc = SweepConfig(amplitudes=tuple(float(a) for a in amplitudes), realisations=int(realisations),
                      sources=cfg.sources, generator=cfg.generator, seed=cfg.seed,
-                     band=kw.pop("band", cfg.band), **kw)
+                     common_random=cfg.common_random, band=kw.pop("band", cfg.band), **kw)
     big = len(sc.amplitudes) * sc.realisations >= 20_000
     # quick mode: tasks of 100 realisations and kernels padded to the pulsar's largest, so that
     # all its linear sweeps of one spectrum kind run one compiled program (neither changes the

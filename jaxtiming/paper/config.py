@@ -116,14 +116,17 @@ class PaperConfig:
     band: tuple = (1e-9, 1e-7)                         # the "normal" band (Figure 7 caption)
     quick_mode: bool = False
     jumps: str = "infer"                               # a JUMP_STRUCTURES label, or inferred
+    # the same random numbers at every amplitude of a sweep (SweepConfig.common_random); default,
+    # as the paper: independent realisations per amplitude
+    common_random: bool = False
 
     @classmethod
-    def quick(cls, seed: int = 0, jumps: str = "infer") -> PaperConfig:
+    def quick(cls, seed: int = 0, jumps: str = "infer", common_random: bool = False) -> PaperConfig:
         return cls(grid_amplitudes=(1e-15, 1e-13, 8), realisations=100, sources=300,
                    table_realisations=200, limit_amplitudes=(1e-14, 1e-12, 9), limit_realisations=100,
                    band_amplitudes=(1e-15, 1e-13, 5), band_realisations=100,
                    leakage_realisations=100, wrap_amplitudes=(3e-14, 1e-13), wrap_realisations=8,
-                   seed=seed, quick_mode=True, jumps=jumps)
+                   seed=seed, quick_mode=True, jumps=jumps, common_random=common_random)
 
     def validate(self) -> None:
         if self.jumps != "infer" and self.jumps not in JUMP_STRUCTURES:

@@ -259,7 +259,7 @@ def write_all(out, results, cfg):
                           "seed": cfg.seed, "quick": cfg.quick_mode, "table_amplitude": cfg.table_amplitude,
                           "table_realisations": cfg.table_realisations,
                           "limit_amplitudes": list(cfg.limit_amplitudes), "limit_realisations": cfg.limit_realisations,
-                          "jumps": cfg.jumps},
+                          "jumps": cfg.jumps, "common_random": cfg.common_random},
                "jump_structure": {n: psrs[n]["jumps"] for n in PULSARS},
                "ephemeris": {n: psrs[n].get("ephemeris", "") for n in PULSARS}}
     md_tables = []
@@ -345,7 +345,9 @@ def _readme(s, md_tables, cfg, results):
          f"on {'real data' if s['mode'] == 'data' else 'the built-in pulsars'} "
          f"({', '.join(f'{n}: ' + results['pulsars'][n]['source'] for n in PULSARS)}); "
          f"{cfg.generator} generator, {cfg.sources} sources a realisation, band {cfg.band[0]:g}–{cfg.band[1]:g} Hz, "
-         f"pulsar term on, fresh white noise at the TOA uncertainties, linearised fit, seed {cfg.seed}. "
+         f"pulsar term on, fresh white noise at the TOA uncertainties, linearised fit, seed {cfg.seed}, "
+         + ("the same random numbers at every amplitude of a sweep (--common-random). " if cfg.common_random
+            else "independent realisations at every amplitude. ") +
          f"Total time {s['timing_s']['total']:.0f} s.", "",
          "Provenance: Tables 1–3 and Figures 2–4 and 7 come from the full Monte Carlo "
          f"({cfg.realisations} realisations × {cfg.grid_amplitudes[2]} amplitudes for the grid, "

@@ -107,7 +107,7 @@ class _Job:
 
 
 def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=None, seed=0,
-              workers=None, jumps="infer", log=print):
+              workers=None, jumps="infer", common_random=False, log=print):
     """Reproduce the paper into ``outdir``; returns the summary dict (also ``summary.json``).
 
     Each pulsar's part (its sweeps and predictions) is independent of the other's.  In quick
@@ -115,7 +115,8 @@ def run_paper(outdir, *, quick=False, data=None, clock_dir=None, switch_data=Non
     pulsar's part runs in a process of its own, beside the first; its log lines follow the first
     pulsar's, and ``timing_s``'s parts add the two processes' times.  (The gain is modest: XLA's
     compiler and runtime already keep a second core busy part of the time.)"""
-    cfg = PaperConfig.quick(seed=seed, jumps=jumps) if quick else PaperConfig(seed=seed, jumps=jumps)
+    opts = dict(seed=seed, jumps=jumps, common_random=bool(common_random))
+    cfg = PaperConfig.quick(**opts) if quick else PaperConfig(**opts)
     cfg.validate()
     workers = default_workers() if workers is None else int(workers)
     out = check_output_dir(outdir, option="-o")        # before any compute

@@ -124,9 +124,12 @@ def quick_report(tmp_path_factory):
     rel = data / "data" / "NANOGrav_9yv1"
     if not rel.is_dir():
         pytest.skip(f"shared data not found at {rel}")
+    # --common-random: the Monte Carlo's three amplitudes share one accumulation, so that
+    # test_quick_report_monte_carlo_agrees checks that path against the exact prediction (the
+    # independent-amplitude path is checked so in tests/impact/test_feather_impact.py)
     out = tmp_path_factory.mktemp("impact") / "quick"
     rc = main(["impact", "--array", str(rel), "--quick", "--ephem", "DE421", "--clock-dir",
-               str(data / "data" / "clock"), "--realisations", "250", "-o", str(out)])
+               str(data / "data" / "clock"), "--realisations", "250", "--common-random", "-o", str(out)])
     assert rc in (0, None)
     return out, json.loads((out / "summary.json").read_text())
 
@@ -147,6 +150,8 @@ def test_quick_report_files_and_keys(quick_report):
             assert keys <= set(row), (psr, name)
     for k in ("correlations", "figures", "timing_s", "config", "monte_carlo"):
         assert k in s
+    assert s["config"]["common_random"] is True
+    assert "the same draws at every amplitude, --common-random" in (out / "README.md").read_text()
 
 
 def test_quick_report_gls_with_the_background_is_exact(quick_report):

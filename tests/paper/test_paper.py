@@ -79,6 +79,22 @@ def test_twenty_cm_subset():
     assert twenty_cm(builtin_pulsar("J0437-4715")) is None
 
 
+def test_common_random_option_reaches_the_sweeps():
+    """``paper --common-random`` (PaperConfig.common_random) runs each sweep with common random
+    numbers: one accumulation of the sources for all amplitudes (``timing.source_passes``), the
+    offsets linear in the amplitude without white noise; by default one per amplitude."""
+    from jaxtiming.paper import compute as C
+    from jaxtiming.paper.config import PaperConfig
+    from jaxtiming.simulate.builtin import builtin_pulsar
+
+    psr = builtin_pulsar("J1713+0747")
+    kw = dict(amplitudes=(1e-14, 3e-14, 1e-13), realisations=100)
+    crn = C.run_sweep(psr, PaperConfig.quick(common_random=True), white=False, **kw)
+    assert crn["timing"]["source_passes"] == 1
+    np.testing.assert_allclose(crn["offset"][2], 10.0 * crn["offset"][0], rtol=1e-12)
+    assert C.run_sweep(psr, PaperConfig.quick(), **kw)["timing"]["source_passes"] == 3
+
+
 def test_jump_regrouping():
     """The JUMP-structure switches: one indicator column per -f group reproduces the model's own
     JUMP columns (the prediction of every timing parameter to 1e-3: the model's JUMP column is
