@@ -31,9 +31,10 @@ Commands (the data from ``../shared/data``, its tempo2 clock files as ``$JAXTIMI
   ``bench_sweep.py``);
 * ``grid-j0437-crn``, ``grid-j1713-crn``: the same with ``--common-random``, in both versions
   (the same command and, to rounding, the same results: ``tools/identity_vs_baseline.py``);
-* ``paper-crn``, ``paper-quick-crn``: ``jaxtiming paper [--quick] --common-random`` in this tree
-  against the baseline's ``paper [--quick]`` (which has no such option: its sweeps draw
-  independent realisations at every amplitude).
+* ``paper-crn``, ``paper-quick-crn``, ``impact-ng9-crn``: ``jaxtiming paper [--quick]
+  --common-random`` and ``impact-ng9``'s command with ``--common-random`` in this tree against the
+  baseline's plain command (which has no such option: its sweeps draw independent realisations
+  at every amplitude).
 
 A run whose output directory holds a ``summary.json`` with ``upper_limits`` (``paper``) records
 them, so that the two versions' limits can be compared.
@@ -84,6 +85,10 @@ def commands(data: pathlib.Path, tmp: pathlib.Path) -> dict:
                                          "-o", str(tmp / f"grid-crn-{p}.nc")] for p in ("J0437-4715", "J1713+0747")},
         "paper-crn": {"this": ["paper", "--common-random", "-o", str(tmp / "paper-crn")],
                       "baseline": ["paper", "-o", str(tmp / "paper-crn")]},
+        "impact-ng9-crn": {"this": ["impact", "--array", ng9, "--noise", ng9, "--ephem", "DE421", "--common-random",
+                                    "-o", str(tmp / "impact-crn")],
+                           "baseline": ["impact", "--array", ng9, "--noise", ng9, "--ephem", "DE421",
+                                        "-o", str(tmp / "impact-crn")]},
         "paper-quick-crn": {"this": ["paper", "--quick", "--common-random", "-o", str(tmp / "paper-quick-crn")],
                             "baseline": ["paper", "--quick", "-o", str(tmp / "paper-quick-crn")]},
     }

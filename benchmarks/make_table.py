@@ -182,7 +182,8 @@ def _row_identity(d):
 
 
 ROWS = {"commands.json": _row_commands, "commands_grid.json": _row_commands, "commands_paper.json": _row_commands,
-        "commands_crn.json": _row_commands,
+        "commands_crn.json": _row_commands, "commands_paper_crn.json": _row_commands,
+        "commands_impact_crn.json": _row_commands,
         "grid_floor.json": _row_grid_floor,
         "identity.json": _row_identity, "gls_sweep.json": _row_gls_sweep, "impact.json": _row_impact, "gls_sweep_predict.json": _row_gls_sweep_predict,
         "bench_release.json": _row_release, "bench_release_ng12nb.json": _row_release, "array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,
