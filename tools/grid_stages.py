@@ -2,7 +2,7 @@
 and warm, for this tree and a baseline commit: the ``timing`` attribute of each results file
 (start-up, set-up, first task, the rest) and the process's wall and CPU time.
 
-    PYTHONPATH=. python tools/grid_stages.py [--baseline 2a03067] [--pulsar J0437-4715]
+    PYTHONPATH=. python tools/grid_stages.py [--baseline 2a03067] [--pulsar J0437-4715] [--common-random]
 
 One cold run (an empty ``JAXTIMING_CACHE``) and one warm run of each version, alternating
 (baseline cold, this cold, baseline warm, this warm); a single run varies by a few seconds on a
@@ -26,12 +26,12 @@ import time
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
-def _run(tree, pulsar, cache, out):
+def _run(tree, pulsar, cache, out, extra=()):
     env = dict(os.environ, PYTHONPATH=str(tree), JAXTIMING_CACHE=str(cache))
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "jaxtiming.cli", "sweep", "--pulsar", pulsar, "--amplitudes",
-                    "1e-15:1e-13:200", "-o", str(out)], env=env, cwd=tree, check=True, capture_output=True)
+                    "1e-15:1e-13:200", *extra, "-o", str(out)], env=env, cwd=tree, check=True, capture_output=True)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     import xarray as xr
@@ -42,14 +42,17 @@ def _run(tree, pulsar, cache, out):
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     rest = tm["total_s"] - tm["setup_s"] - tm["first_task_s"]
     return {"wall_s": wall, "cpu_s": cpu, "startup_s": tm.get("startup_s"), "setup_s": tm["setup_s"],
-            "first_task_s": tm["first_task_s"], "other_tasks_s": rest, "tasks_in_pool": tm.get("tasks_in_pool")}
+            "first_task_s": tm["first_task_s"], "other_tasks_s": rest, "tasks_in_pool": tm.get("tasks_in_pool"),
+            "source_passes": tm.get("source_passes")}
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--baseline", default="2a03067")
     ap.add_argument("--pulsar", default="J0437-4715")
+    ap.add_argument("--common-random", action="store_true", help="both versions run the grid with --common-random")
     a = ap.parse_args(argv)
+    extra = ("--common-random",) if a.common_random else ()
     work = pathlib.Path(tempfile.mkdtemp(prefix="grid-stages-"))
     base = work / "baseline"
     subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "--quiet", str(base), a.baseline],
@@ -60,8 +63,9 @@ def main(argv=None):
         rows = {}
         for kind in ("cold", "warm"):
             for v, tree in trees.items():
-                rows[(v, kind)] = _run(tree, a.pulsar, caches[v], work / "grid.nc")
-        keys = ("wall_s", "cpu_s", "startup_s", "setup_s", "first_task_s", "other_tasks_s", "tasks_in_pool")
+                rows[(v, kind)] = _run(tree, a.pulsar, caches[v], work / "grid.nc", extra)
+        keys = ("wall_s", "cpu_s", "startup_s", "setup_s", "first_task_s", "other_tasks_s", "tasks_in_pool",
+                "source_passes")
         print(f"{a.pulsar}: " + " | ".join(f"{v} {k}" for v, k in rows))
         for key in keys:
             vals = [r[key] for r in rows.values()]

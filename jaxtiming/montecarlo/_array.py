@@ -56,7 +56,14 @@ from jaxtiming.montecarlo._array_fast import array_fast_batch, build_array_basis
 from jaxtiming.montecarlo._checkpoint import PartStore, TaskLedger
 from jaxtiming.montecarlo._dask import run_dask
 from jaxtiming.montecarlo._kernel import white_finish
-from jaxtiming.montecarlo._sweep import INNER_BATCH, RNG_BLOCK, SweepConfig, _pulsar_distance_m, pipelined
+from jaxtiming.montecarlo._sweep import (
+    INNER_BATCH,
+    RNG_BLOCK,
+    SweepConfig,
+    _pulsar_distance_m,
+    pipelined,
+    shares_amplitudes,
+)
 
 __all__ = ["ArrayKernel", "build_array_kernel", "sweep_array", "array_batch", "array_residuals",
            "draw_array_inputs", "injected_residuals", "inject_array_residuals", "ArrayPartStore", "array_tasks"]
@@ -351,7 +358,7 @@ class _ArrayRunner:
         self.cfg, self.ndev, self.spectra = cfg, ndev, tuple(spectra)
         # common random numbers on the fast path: a task's amplitudes share one accumulation at
         # A = 1, each finished on the host (see _sweep._SharedAmplitudeRunner)
-        self.shared = bool(cfg.common_random and cfg.path == "fast")
+        self.shared = shares_amplitudes(cfg)
         self.cfgs = [replace(cfg, spectrum=s).resolved() for s in self.spectra]
         self.spec_objs = [as_spectrum(s) for s in self.spectra]
         quantum = INNER_BATCH * ndev
@@ -604,7 +611,8 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
     S, A, R = len(spectra), len(cfg.amplitudes), cfg.realisations
     Pn, K = kern.n_pulsars, kern.npar
     chunk = default_chunk(cfg) if chunk is None else int(chunk)
-    if cfg.common_random and cfg.path == "fast":    # one accumulation serves a task's amplitudes
+    shared = shares_amplitudes(cfg)
+    if shared:                                      # one accumulation serves a task's amplitudes
         amp_chunk = A
     tasks = array_tasks(S, A, R, chunk, amp_chunk)
     out = {k: np.full((S, Pn, A, R, K), np.nan) for k in ("offset", "formal_error_scaled")}
@@ -638,8 +646,7 @@ def sweep_array(pulsars, cfg, *, spectra=None, chunk: int | None = None, amp_chu
     out["timing"] = {"setup_s": setup_s, "first_task_s": ledger.first_s or 0.0,
                      "total_s": time.perf_counter() - t0, "tasks": len(tasks), "resumed_tasks": len(tasks) - len(todo),
                      "chunk": chunk, "amp_chunk": amp_chunk, "path": cfg.path,
-                     "source_passes": sum(1 if cfg.common_random and cfg.path == "fast" else t[2] - t[1]
-                                          for t in todo), **extra}
+                     "source_passes": len(todo) if shared else sum(t[2] - t[1] for t in todo), **extra}
     return out
 
 

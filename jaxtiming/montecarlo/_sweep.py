@@ -379,8 +379,9 @@ class _TaskRunner:
 
 
 class _SharedAmplitudeRunner(_TaskRunner):
-    """Tasks of a ``common_random`` sweep on the fast linearised WLS path, a realisation range
-    at a time.  Every amplitude of the range draws the same inputs, and the background's fitted
+    """Tasks of a ``common_random`` sweep on the fast linearised WLS path
+    (:func:`shares_amplitudes`), a realisation range at a time.  Every amplitude of the range
+    draws the same inputs, and the background's fitted
     offsets and post-fit residual are linear in the amplitude A, so the range's sources are
     accumulated once, at A = 1, and each amplitude's outputs follow on the host:
     offsets A·δp₁ + δp_white and χ² = (A·√χ²₁ + z₁)² + χ²(dof − 1) (:func:`white_finish`).
@@ -401,26 +402,27 @@ class _SharedAmplitudeRunner(_TaskRunner):
         return group, res, arrs[-2], arrs[-1]
 
     def collect(self, pending):
+        """(task, part) of each task of the group, made as they are read (one amplitude's
+        arrays at a time beside the results)."""
         group, res, z_par, z_chi = pending
         n, k = group[0][2] - group[0][1], self.npar
         dp1, chi1 = np.asarray(res[0])[:n], np.asarray(res[2])[:n]
         white = self.cfg.white
         dpw = z_par[:n] @ self.L.T if white else None
-        parts = []
         for task in group:
             a = self.cfg.amplitudes[task[0]]
             dp, scaled, chi2, wrms = white_finish(a * dp1, a * a * chi1, dpw, z_chi[:n], self.fe, self.dof,
                                                   self.weight_sum, white, xp=np)
-            parts.append((task, {"offset": dp[:, :k], "formal_error_scaled": scaled[:, :k], "chi2": chi2,
-                                 "wrms_us": wrms}))
-        return parts
+            yield task, {"offset": dp[:, :k], "formal_error_scaled": scaled[:, :k], "chi2": chi2, "wrms_us": wrms}
 
 
-def _shares_amplitudes(cfg: SweepConfig, psr) -> bool:
-    """A sweep that :class:`_SharedAmplitudeRunner` runs: common random numbers on the fast
-    linearised WLS path (plane-wave or Gaussian generator, narrowband TOAs)."""
-    return (cfg.common_random and cfg.path == "fast" and not cfg.nonlinear and cfg.fitter == "wls"
-            and not getattr(psr, "is_wideband", False))
+def shares_amplitudes(cfg: SweepConfig, psr=None) -> bool:
+    """Whether a sweep's amplitudes share one accumulation of the sources
+    (:class:`_SharedAmplitudeRunner`; the array sweep's tasks likewise): common random numbers
+    on the fast linearised WLS path (plane-wave or Gaussian generator; ``psr``, when given,
+    with narrowband TOAs)."""
+    return bool(cfg.common_random and cfg.path == "fast" and not cfg.nonlinear and cfg.fitter == "wls"
+                and not getattr(psr, "is_wideband", False))
 
 
 class _GLSTaskRunner(_TaskRunner):
@@ -637,7 +639,7 @@ def sweep(psr, cfg: SweepConfig, *, chunk: int | None = None, store=None, progre
         chunk = auto_chunk(cfg, len(psr.toas), len(psr.fit_names), workers)
     n_tasks_max = A * math.ceil(R / chunk)
     # the nonlinear paths and a shared-amplitude sweep (its work is one task a realisation range) run here
-    workers = 1 if cfg.nonlinear or _shares_amplitudes(cfg, psr) else max(1, min(int(workers), n_tasks_max))
+    workers = 1 if cfg.nonlinear or shares_amplitudes(cfg, psr) else max(1, min(int(workers), n_tasks_max))
     pool = _POOL.get(workers - 1)           # started now: its imports overlap the set-up
     try:
         return _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M, share_programs, noise)
@@ -681,7 +683,7 @@ def _sweep(psr, cfg, chunk, store, progress, t_s, workers, pool, t0, M=None, sha
     A, R = len(cfg.amplitudes), cfg.realisations
     if chunk % RNG_BLOCK or chunk < 1:
         raise JaxtimingError(f"chunk must be a positive multiple of {RNG_BLOCK} realisations, got {chunk}")
-    shared = _shares_amplitudes(cfg, psr)
+    shared = shares_amplitudes(cfg, psr)
     if shared:                  # a realisation range's tasks together: one accumulation serves them
         tasks = [(ia, r0, min(r0 + chunk, R)) for r0 in range(0, R, chunk) for ia in range(A)]
     else:
