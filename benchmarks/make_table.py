@@ -151,6 +151,10 @@ def _row_commands(d):
     for c, z in d["summary"].items():
         m, r = z["median_wall_s"], z["ratio_baseline_over_this"]
         kinds = [k for k in ("cold", "warm") if k in r]         # a run may be cold only
+        args = z.get("args")
+        if isinstance(args, dict) and "--common-random" in args.get("this", ()):
+            c += (" (--common-random in both)" if "--common-random" in args.get("baseline", ())
+                  else " (this tree with --common-random, the baseline without: it has no such option)")
         parts.append(f"{c}: {code['baseline']} " + ", ".join(f"{k} {_s(m['baseline'][k])}" for k in kinds)
                      + "; this " + ", ".join(f"{k} {_s(m['this'][k])}" for k in kinds)
                      + " (" + ", ".join(f"×{r[k]:.2f} {k}" for k in kinds) + ")")
