@@ -177,6 +177,26 @@ def test_common_random_sweep_equals_the_direct_path_at_every_amplitude(j1713):
         assert np.max(np.abs(halves[k] - ref)) <= 1e-12 * np.max(np.abs(ref)), k
 
 
+def test_common_random_sweep_resumes_from_its_parts(j1713, tmp_path):
+    """A shared-amplitude sweep saves one part per (amplitude, realisation range), as any sweep:
+    with some parts removed, a rerun loads the rest, recomputes the ranges that lost a part
+    (one accumulation each) and gives the same results."""
+    from jaxtiming.montecarlo import PartStore
+
+    kw = dict(amplitudes=(3e-15, 1e-14, 3e-14), realisations=100, seed=7, common_random=True, chunk=50)
+    full = _run(j1713, store=PartStore(tmp_path / "parts", "crn"), **kw)
+    parts = sorted((tmp_path / "parts").glob("a*_r*.npz"))
+    assert len(parts) == 6
+    for f in parts[:2]:                 # the first amplitude's two ranges
+        f.unlink()
+    store = PartStore(tmp_path / "parts", "crn")
+    again = _run(j1713, store=store, **kw)
+    assert store.loaded == 4
+    assert again["timing"]["source_passes"] == 2
+    for k in ("offset", "formal_error_scaled", "chi2", "wrms_us"):
+        assert np.array_equal(full[k], again[k]), k
+
+
 def test_common_random_numbers_draw_the_independent_sweeps_distribution(j1713):
     """Common random numbers change which numbers each amplitude draws, not their distribution:
     at each amplitude the spreads of PX, PMRA, F0 and F1 (white noise on) and the mean post-fit
