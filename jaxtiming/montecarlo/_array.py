@@ -55,7 +55,7 @@ from jaxtiming.gwb.spectra import as_spectrum
 from jaxtiming.montecarlo._array_fast import array_fast_batch, build_array_basis
 from jaxtiming.montecarlo._checkpoint import PartStore, TaskLedger
 from jaxtiming.montecarlo._dask import run_dask
-from jaxtiming.montecarlo._kernel import white_finish
+from jaxtiming.montecarlo._kernel import finish_amplitudes, white_finish
 from jaxtiming.montecarlo._sweep import (
     INNER_BATCH,
     RNG_BLOCK,
@@ -463,15 +463,15 @@ class _ArrayRunner:
 
     def _finish_amplitudes(self, task, unit, z_par, z_chi):
         """Every amplitude's outputs from the background at A = 1 (offsets and χ² scale as A
-        and A²) and the white-noise draws, on the host (:func:`white_finish`)."""
+        and A²) and the white-noise draws, on the host (:func:`finish_amplitudes`)."""
         s, ia0, ia1 = task[:3]
         dp1, chi1 = np.asarray(unit[0]), np.asarray(unit[2])
         white = self.cfgs[s].white
         L, fe, dof = (np.asarray(x) for x in (self.kern.L, self.kern.formal_error, self.kern.dof))
         wsum = np.sum(np.asarray(self.kern.weights), -1)
         dpw = np.einsum("bpk,pjk->bpj", z_par, L) if white else None
-        return [white_finish(a * dp1, a * a * chi1, dpw, z_chi, fe[None], dof, wsum, white, xp=np)
-                for a in self.cfgs[s].amplitudes[ia0:ia1]]
+        return list(finish_amplitudes(self.cfgs[s].amplitudes[ia0:ia1], dp1, chi1, dpw, z_chi, fe[None], dof, wsum,
+                                      white))
 
 
 def injected_residuals(kern: ArrayKernel, cfg, *, amplitude_index: int = 0, r0: int = 0, r1: int | None = None,

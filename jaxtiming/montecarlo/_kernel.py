@@ -289,6 +289,16 @@ def white_finish(dp_gw, chi2_gw, dp_white, z_chi, formal_error, dof, weight_sum,
     return dp, scaled, chi2, xp.sqrt(chi2 / weight_sum) * 1e6
 
 
+def finish_amplitudes(amplitudes, dp_unit, chi2_unit, dp_white, z_chi, formal_error, dof, weight_sum,
+                      white: bool):
+    """:func:`white_finish` on the host for each amplitude A of a background computed at A = 1
+    with common random numbers: its offsets scale as A and its post-fit χ² as A²; the
+    white-noise draws are the same at every amplitude.  Yields one output tuple per amplitude."""
+    for a in amplitudes:
+        yield white_finish(a * dp_unit, a * a * chi2_unit, dp_white, z_chi, formal_error, dof, weight_sum, white,
+                           xp=np)
+
+
 def _finish(kern, dp_gw, chi2_gw, z_par, z_chi, white: bool):
     return white_finish(dp_gw, chi2_gw, z_par @ kern.L.T if white else None, z_chi, kern.formal_error,
                         kern.dof, jnp.sum(kern.weights), white)

@@ -49,12 +49,12 @@ from jaxtiming.montecarlo._kernel import (
     build_kernel,
     direct_batch,
     fast_batch,
+    finish_amplitudes,
     fourier_direct_batch,
     fourier_fast_batch,
     gls_direct_batch,
     gls_fast_batch,
     pad_kernel,
-    white_finish,
 )
 from jaxtiming.montecarlo._nonlinear import NonlinearModel, nonlinear_batch
 from jaxtiming.noise import noise_model_for, resolve_noise, stack_dm_rows
@@ -381,10 +381,10 @@ class _TaskRunner:
 class _SharedAmplitudeRunner(_TaskRunner):
     """Tasks of a ``common_random`` sweep on the fast linearised WLS path
     (:func:`shares_amplitudes`), a realisation range at a time.  Every amplitude of the range
-    draws the same inputs, and the background's fitted
-    offsets and post-fit residual are linear in the amplitude A, so the range's sources are
-    accumulated once, at A = 1, and each amplitude's outputs follow on the host:
-    offsets A·δp₁ + δp_white and χ² = (A·√χ²₁ + z₁)² + χ²(dof − 1) (:func:`white_finish`).
+    draws the same inputs, and the background's fitted offsets and post-fit residual are linear
+    in the amplitude A, so the range's sources are accumulated once, at A = 1, and each
+    amplitude's outputs follow on the host: offsets A·δp₁ + δp_white and
+    χ² = (A·√χ²₁ + z₁)² + χ²(dof − 1) (:func:`finish_amplitudes`).
     The results equal the per-amplitude computation to rounding; a range costs one task of
     the independent-amplitude sweep, not one per amplitude."""
 
@@ -409,10 +409,9 @@ class _SharedAmplitudeRunner(_TaskRunner):
         dp1, chi1 = np.asarray(res[0])[:n], np.asarray(res[2])[:n]
         white = self.cfg.white
         dpw = z_par[:n] @ self.L.T if white else None
-        for task in group:
-            a = self.cfg.amplitudes[task[0]]
-            dp, scaled, chi2, wrms = white_finish(a * dp1, a * a * chi1, dpw, z_chi[:n], self.fe, self.dof,
-                                                  self.weight_sum, white, xp=np)
+        outs = finish_amplitudes((self.cfg.amplitudes[t[0]] for t in group), dp1, chi1, dpw, z_chi[:n], self.fe,
+                                 self.dof, self.weight_sum, white)
+        for task, (dp, scaled, chi2, wrms) in zip(group, outs):
             yield task, {"offset": dp[:, :k], "formal_error_scaled": scaled[:, :k], "chi2": chi2, "wrms_us": wrms}
 
 
