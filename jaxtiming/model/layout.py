@@ -39,12 +39,13 @@ import numpy as np
 __all__ = ["pack", "toa_bucket", "NEUTRAL", "UNUSED", "TOA_BUCKET_MIN", "TOA_BUCKET_GROWTH"]
 
 #: Smallest TOA bucket; above it, each bucket is :data:`TOA_BUCKET_GROWTH` times the last.
-#: Compiling a binary model's design program costs ~1–3 s on a 2-core machine, evaluating it
-#: ~10 ns per TOA and column, so few, wide buckets win for a release (a factor 4 pads a pulsar
-#: to at most 4× its TOAs: the 22 NANOGrav 12.5-yr narrowband pulsars fall in 2048, 8192 and
-#: 32768, and with ``DMX_STEP`` 256 share 7 programs where doubling and 128 gave 11;
-#: ``benchmarks/bench_release.py``).
-TOA_BUCKET_MIN, TOA_BUCKET_GROWTH = 2048, 4
+#: Compiling a binary model's design program costs ~2–3 s on a 2-core machine and evaluating it
+#: ~5 µs per padded TOA (B1855+09, 287 columns), and a release load evaluates each pulsar's
+#: program about twice, so one wide bucket wins over several narrow ones: 12288 holds every
+#: pulsar of the NANOGrav 9-year (at most 11,597 TOAs) and 12.5-year narrowband (at most 9,256)
+#: releases, so each binary model compiles one program (3 for the 9-year release's 30 pulsars,
+#: 5 for the 22 12.5-year ones) and a small pulsar's padding costs ~0.1 s of evaluation.
+TOA_BUCKET_MIN, TOA_BUCKET_GROWTH = 12288, 4
 #: DMX, JUMP and FD counts are padded to multiples of these.
 DMX_STEP, JUMP_STEP, FD_MIN = 256, 4, 5
 
