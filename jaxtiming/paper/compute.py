@@ -58,7 +58,9 @@ def design(psr):
     fit, the uniform fit) gets that matrix's columns, and a TOA subset made by :func:`twenty_cm`
     its parent's rows: a TOA's row depends on nothing but that TOA and the model (PINT's
     convention, no mean subtracted).  Asking for a superset first (the XDOT fit) therefore costs
-    one design-matrix program per TOA set instead of one per fit."""
+    one evaluation per TOA set instead of one per fit, and the evaluation runs in the shared
+    layout (``Pulsar.design_matrix(shared=True)``, equal to the pulsar's own to round-off), so
+    the built-in and real TOA sets of a pulsar and its JUMP structures share compiled programs."""
     names = tuple(psr.fit_names)
     key = psr.model_key
     hit = _M_CACHE.get(key)
@@ -69,7 +71,7 @@ def design(psr):
     if rows is not None:
         M = design(rows[0].with_fit(want))[rows[1]]
     else:
-        M = np.asarray(psr.design_matrix(fit=want))
+        M = np.asarray(psr.design_matrix(fit=want, shared=True))
     _M_CACHE.put(key, (want, M))
     return M[:, [want.index(n) for n in names]]
 
