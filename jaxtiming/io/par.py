@@ -245,6 +245,9 @@ def parse_float(tok: str, what: str, file=None, line=None) -> float:
     return float(parse_number(tok, what, file, line))
 
 
+#: An MJD written as plain digits (the common case, split without exact arithmetic).
+_PLAIN_MJD = re.compile(r"[0-9]{1,8}(\.[0-9]*)?", re.ASCII)
+
 #: Widest MJD accepted: beyond the span of any JPL ephemeris (DE441: years −13200 to +17191,
 #: about MJD ±6e6), and small enough that ``int`` MJDs fit int64 with room for offsets.
 MJD_LIMIT = 10**7
@@ -253,7 +256,7 @@ MJD_LIMIT = 10**7
 def split_mjd(tok: str, what: str = "MJD", file=None, line=None) -> tuple[int, float]:
     """``(int, frac)`` of an MJD string, ``0 <= frac < 1`` the correctly rounded float64 of the
     exact fractional part (no digit lost to the integer part); ``|MJD| < MJD_LIMIT``."""
-    if len(tok) <= MAX_NUMBER_CHARS and re.fullmatch(r"[0-9]{1,8}(\.[0-9]*)?", tok, re.ASCII):
+    if len(tok) <= MAX_NUMBER_CHARS and _PLAIN_MJD.fullmatch(tok):
         ip, _, fp = tok.partition(".")
         i, f = int(ip), float("0." + (fp or "0"))
     else:

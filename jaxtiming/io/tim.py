@@ -48,6 +48,7 @@ __all__ = ["TimFile", "read_tim", "write_tim", "TIM_COMMANDS", "wideband_dm", "W
 TIM_COMMANDS = frozenset("FORMAT MODE INCLUDE EFAC EQUAD T2EFAC T2EQUAD GLOBAL_EFAC SIGMA ESET "
                          "EFLOOR EMAX EMIN FMAX FMIN TIME SKIP NOSKIP JUMP END INFO "
                          "PROFILE_DIR PHASE".split())
+_COMMAND_WORD = re.compile(r"^[A-Z][A-Z0-9_]*$")
 _FLOAT = re.compile(r"^[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eEdD][+-]?[0-9]+)?$", re.ASCII)
 #: Deepest INCLUDE nesting followed (a chain this deep is a loop through renamed copies).
 MAX_INCLUDE_DEPTH = 32
@@ -209,6 +210,17 @@ def _command(tok, st, ctx, file, lineno, stack):
     return True
 
 
+def _bad_flags(rest, file, lineno):
+    """The ParseError of the first malformed ``-name value`` pair after the site column."""
+    for i in range(0, len(rest), 2):
+        t = rest[i]
+        if not (t.startswith("-") and len(t) > 1 and not (t[1].isdigit() or t[1] == ".")):
+            raise ParseError(f"unexpected '{t}' after the site column (flags are "
+                             "'-name value')", file=file, line=lineno)
+        if i + 1 >= len(rest):
+            raise ParseError(f"flag {t} has no value", file=file, line=lineno)
+
+
 def _toa(tok, st, ctx, file, lineno):
     if len(tok) < 5:
         raise ParseError(f"TOA line has {len(tok)} columns; a FORMAT 1 TOA needs "
@@ -223,19 +235,16 @@ def _toa(tok, st, ctx, file, lineno):
         site = ctx.sites.get(s).code
     except UnknownSiteError as exc:
         raise ParseError(str(exc), file=file, line=lineno) from None
-    flags, rest, i = {}, tok[5:], 0
-    while i < len(rest):
-        t = rest[i]
-        if not (t.startswith("-") and len(t) > 1 and not (t[1].isdigit() or t[1] == ".")):
-            raise ParseError(f"unexpected '{t}' after the site column (flags are "
-                             "'-name value')", file=file, line=lineno)
-        if i + 1 >= len(rest):
-            raise ParseError(f"flag {t} has no value", file=file, line=lineno)
-        if t[1:] in flags:
-            ctx.odd.setdefault("repeated flag (the first value is kept)",
-                               []).append(f"{file}:{lineno}")
-        flags.setdefault(t[1:], rest[i + 1])
-        i += 2
+    rest = tok[5:]
+    names = rest[0::2]
+    if len(rest) % 2 or not all(t[0] == "-" and len(t) > 1 and not (t[1].isdigit() or t[1] == ".") for t in names):
+        _bad_flags(rest, file, lineno)
+    flags = {}
+    for k, v in zip(names, rest[1::2]):
+        flags.setdefault(k[1:], v)
+    if len(flags) < len(names):         # one entry per repeated flag
+        ctx.odd.setdefault("repeated flag (the first value is kept)", []).extend(
+            [f"{file}:{lineno}"] * (len(names) - len(flags)))
     if ctx.njump % 2 == 1:
         flags["tim_jump"] = str((ctx.njump + 1) // 2)
     if ctx.info is not None:
@@ -300,7 +309,7 @@ def _read_text(text: str, file: str, ctx: _Ctx, stack: frozenset) -> None:
         if tok[0] == "I" and len(tok) >= 6:
             ctx.deleted += 1
             continue
-        if re.match(r"^[A-Z][A-Z0-9_]*$", tok[0]) and (len(tok) < 4 or not _FLOAT.match(tok[1])):
+        if _COMMAND_WORD.match(tok[0]) and (len(tok) < 4 or not _FLOAT.match(tok[1])):
             raise ParseError(f"unknown tim command '{tok[0]}'", file=file, line=lineno)
         _toa(tok, st, ctx, file, lineno)
 

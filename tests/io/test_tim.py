@@ -160,6 +160,10 @@ def test_oddities_warned_once(tmp_path):
         t = read_tim(p)
     assert len(rec) == 2 and "'C'" in str(rec[0].message) and ":2" in str(rec[0].message)
     assert "repeated flag" in str(rec[1].message) and t.flags[0] == {"x": "1"}
+    # each repeat is one entry of the warning's list of places
+    with pytest.warns(UserWarning, match="repeated flag") as rec:
+        t = read_tim(_write(tmp_path, "FORMAT 1\na 1400 50000 1 pks -x 1 -y 2 -x 3 -y 4 -x 5\n"))
+    assert t.flags[0] == {"x": "1", "y": "2"} and str(rec[0].message).count("t.tim:2") == 3, str(rec[0].message)
 
 
 def test_round_trip(tmp_path, shared_data):
@@ -225,6 +229,13 @@ def test_bad_too_few_columns_and_unknown_commands(tmp_path):
     assert "unexpected 'stray'" in str(e)
     e = _bad(tmp_path, "FORMAT 1\na 1400 50000.1 1.0 pks -fe\n")
     assert "flag -fe has no value" in str(e)
+    # the first malformed pair of the line is named: a number where a flag name belongs, a lone
+    # '-', a flag name starting with a digit or '.', a missing last value
+    for flags, want in (("-fe L 3.5 -be x", "unexpected '3.5'"), ("-fe L - x", "unexpected '-'"),
+                        ("-1 x -fe", "unexpected '-1'"), ("-.5 x", "unexpected '-.5'"),
+                        ("-fe L -be", "flag -be has no value")):
+        e = _bad(tmp_path, f"FORMAT 1\na 1400 50000.1 1.0 pks {flags}\n")
+        assert e.line == 2 and want in str(e), (flags, str(e))
     e = _bad(tmp_path, "toa1 1400 50000.1 1.0 pks\n")
     assert "FORMAT 1" in str(e) and e.line == 1
 
