@@ -60,8 +60,16 @@ class WhiteTerm:
         if self.kind in ("T2EQUAD", "ECORR") and self.x < 0:
             raise NoiseError(f"{self.origin}: {self.kind} -{self.flag} {self.value} = {self.x}: must be ≥ 0 µs")
 
-    def selects(self, flags) -> np.ndarray:
-        return np.array([f.get(self.flag) == self.value for f in flags], dtype=bool)
+    def selects(self, flags, columns: dict | None = None) -> np.ndarray:
+        """The TOAs whose flag ``-flag`` is ``value``.  ``columns``: a {flag: (N,) object array of
+        the TOAs' values, None where absent} cache shared by the terms of one model (a release's
+        noise file names a few flags in dozens of terms)."""
+        if columns is None:
+            return np.array([f.get(self.flag) == self.value for f in flags], dtype=bool)
+        col = columns.get(self.flag)
+        if col is None:
+            col = columns[self.flag] = np.array([f.get(self.flag) for f in flags], dtype=object)
+        return col == self.value
 
 
 @dataclass(frozen=True)
@@ -235,8 +243,9 @@ def build_noise_model(spec: NoiseSpec, *, t_s, sigma_s, flags, freq_mhz, psr: st
         raise NoiseError(f"{psr}: TOA uncertainties must be positive ({int(np.sum(~(sig > 0)))} are not)")
     white = [w for w in spec.white if w.kind != "ECORR"]
     ecorr = [w for w in spec.white if w.kind == "ECORR"]
-    wm = [w.selects(flags) for w in white]
-    em = [w.selects(flags) for w in ecorr]
+    columns = {}
+    wm = [w.selects(flags, columns) for w in white]
+    em = [w.selects(flags, columns) for w in ecorr]
     unmatched = [f"{w.kind} -{w.flag} {w.value} ({w.origin})" for w, m in zip(white + ecorr, wm + em)
                  if not m.any()]
     if unmatched:
