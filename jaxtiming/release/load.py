@@ -26,7 +26,6 @@ import numpy as np
 
 from jaxtiming.errors import FitError, JaxtimingError
 from jaxtiming.fit import compile_fit, weighted_rms, wls_fit
-from jaxtiming.io.par import read_par
 from jaxtiming.io.tim import read_tim
 from jaxtiming.noise import (
     ECORR_DT_S,
@@ -136,7 +135,8 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
             t0 = time.perf_counter()
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                psr = load_pulsar(f.par, f.tim, ephem=ephem, clock_dir=clock_dir, noise=False)
+                # the par file as check_release read it (its warnings are in par_warn[i])
+                psr = load_pulsar(pars[i], f.tim, ephem=ephem, clock_dir=clock_dir, noise=False)
                 kw = {} if nmodes is None else {"nmodes": int(nmodes)}
                 if f.noise is not None:
                     spec, source = noise_from_nanograv(f.noise, **kw), str(f.noise.name)
@@ -149,10 +149,7 @@ def load_array(directory, *, noise_dir=None, ephem=None, clock_dir=None, pulsars
                             "the par file's noise keys are used")
             if not np.all(np.isfinite(nm.sigma_s())) or np.any(nm.sigma_s() <= 0):
                 raise JaxtimingError(f"{psr.name}: the noise model gives non-positive or non-finite TOA σ")
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")    # already collected above
-                published = read_par(os.fspath(f.par))
-            out.append(ArrayMember(psr=psr, noise=nm, published=published, par_path=f.par,
+            out.append(ArrayMember(psr=psr, noise=nm, published=pars[i], par_path=f.par,
                                    tim_path=f.tim, noise_path=f.noise, noise_source=source,
                                    seconds=time.perf_counter() - t0, warnings=tuple(msgs)))
             if pool is not None:
