@@ -261,8 +261,10 @@ def test_broken_shape_spectrum_string():
 def quick_builtin(tmp_path_factory):
     from jaxtiming.cli import main
 
+    # one process: the two pulsars' parts beside each other (the default with two cores) would
+    # compile their shared programs twice; test_quick_rerun_reuses_stored_sweeps runs that way
     out = tmp_path_factory.mktemp("paper")
-    args = ["paper", "--quick", "-o", str(out)]
+    args = ["paper", "--quick", "--workers", "1", "-o", str(out)]
     if DATA.is_dir():
         args += ["--switch-data", str(DATA)]
     assert main(args) == 0
@@ -351,10 +353,12 @@ def test_quick_report_products(quick_builtin):
 
 @pytest.mark.slow
 def test_quick_rerun_reuses_stored_sweeps(quick_builtin, capsys):
+    """A rerun reuses every stored sweep, here with two workers (the second pulsar's part in a
+    process of its own, as `paper --quick` runs on two or more cores), and gives the same table."""
     from jaxtiming.cli import main
 
     before = json.loads((quick_builtin / "summary.json").read_text())
-    assert main(["paper", "--quick", "-o", str(quick_builtin)] +
+    assert main(["paper", "--quick", "--workers", "2", "-o", str(quick_builtin)] +
                 (["--switch-data", str(DATA)] if DATA.is_dir() else [])) == 0
     log = capsys.readouterr().out
     # every sweep line ("  PSR label: 1.2 s" on a first run) now says "reused"
