@@ -372,6 +372,9 @@ class _ArrayRunner:
             self.mesh, self.rep = None, devs[0]
             self.shard = devs[0]
         self.kern = jax.device_put(kern, self.rep)
+        if self.shared:         # the host finish's kernel arrays, read back once
+            self._host = {"L": np.asarray(kern.L), "fe": np.asarray(kern.formal_error)[None],
+                          "dof": np.asarray(kern.dof), "wsum": np.sum(np.asarray(kern.weights), -1)}
         self.bases = {}                             # band → fast-path basis (array_fast)
         if cfg.path == "fast":
             for c in self.cfgs:
@@ -466,12 +469,10 @@ class _ArrayRunner:
         and A²) and the white-noise draws, on the host (:func:`finish_amplitudes`)."""
         s, ia0, ia1 = task[:3]
         dp1, chi1 = np.asarray(unit[0]), np.asarray(unit[2])
-        white = self.cfgs[s].white
-        L, fe, dof = (np.asarray(x) for x in (self.kern.L, self.kern.formal_error, self.kern.dof))
-        wsum = np.sum(np.asarray(self.kern.weights), -1)
-        dpw = np.einsum("bpk,pjk->bpj", z_par, L) if white else None
-        return list(finish_amplitudes(self.cfgs[s].amplitudes[ia0:ia1], dp1, chi1, dpw, z_chi, fe[None], dof, wsum,
-                                      white))
+        white, h = self.cfgs[s].white, self._host
+        dpw = np.einsum("bpk,pjk->bpj", z_par, h["L"]) if white else None
+        return list(finish_amplitudes(self.cfgs[s].amplitudes[ia0:ia1], dp1, chi1, dpw, z_chi, h["fe"], h["dof"],
+                                      h["wsum"], white))
 
 
 def injected_residuals(kern: ArrayKernel, cfg, *, amplitude_index: int = 0, r0: int = 0, r1: int | None = None,
