@@ -61,9 +61,16 @@ class ArrayBasis:
 
 
 def _n_terms(tau_all, band) -> int:
-    """The number of Chebyshev terms that converges for every TOA of the array."""
+    """The number of Chebyshev terms that converges for every TOA of the array.
+
+    The coefficients are b_n(τ) = ε_n iⁿ J_n(ω_h τ) (Jacobi–Anger), and the truncation only
+    looks at n > z = ω_h max|τ|; there |J_n(x)| grows with |x| (J_n rises on [0, n], its first
+    maximum being beyond n), so the largest |b_n| over the TOAs is the TOA of largest |τ|'s.
+    That one TOA therefore gives the count of all of them (the expansion at 144k TOAs of a
+    release would cost seconds; ``tests/montecarlo/test_chebyshev.py`` compares the two)."""
     tau_all = np.asarray(tau_all, dtype=np.float64)
-    return _jacobi_anger_basis(tau_all, math.pi * (band[1] - band[0])).shape[1]
+    edge = tau_all[[int(np.argmax(np.abs(tau_all)))]]
+    return _jacobi_anger_basis(edge, math.pi * (band[1] - band[0])).shape[1]
 
 
 def build_array_basis(kern, band, svd_rtol: float = 1e-15) -> ArrayBasis:

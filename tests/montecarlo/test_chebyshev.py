@@ -103,3 +103,20 @@ def test_array_chebyshev_values_equal_reference():
         ref = _reference_T(_u(w), n)
         bound = np.array([DOUBLING(k) + U_ROUNDING(k) for k in range(n)]) * EPS
         assert np.all(np.abs(T - ref) <= bound), (n, np.max(np.abs(T - ref) / np.maximum(bound, EPS)))
+
+
+def test_array_term_count_from_the_largest_tau_equals_the_count_over_every_toa():
+    """``_array_fast._n_terms`` reads the term count off the TOA of largest |τ| (for n > ω_h max|τ|
+    the Jacobi–Anger coefficients ε_n iⁿ J_n(ω_h τ) grow with |τ|); the count from every TOA's
+    expansion (what it replaces) is the same, for arrays of several spans, signs and bands."""
+    from jaxtiming.montecarlo._array_fast import _n_terms
+    from jaxtiming.montecarlo._kernel import _jacobi_anger_basis
+
+    rng = np.random.default_rng(5)
+    yr = 365.25 * 86400.0
+    yr_band = (0.9 / yr, 1.1 / yr)
+    for span_yr, shift in ((5.0, 0.0), (12.0, -0.4), (20.0, 0.3)):
+        tau = (rng.uniform(-0.5, 0.5, 3000) + shift) * span_yr * yr
+        for band in (BAND, (1e-12, 1e-9), yr_band):
+            full = _jacobi_anger_basis(tau, math.pi * (band[1] - band[0])).shape[1]
+            assert _n_terms(tau, band) == full, (span_yr, shift, band)
