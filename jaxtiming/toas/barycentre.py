@@ -50,6 +50,7 @@ from jaxtiming.toas.clock import clock_correction_s, resolve_clock_dir, tt_bipm_
 from jaxtiming.toas.container import Toas
 from jaxtiming.toas.earth_rotation import gcrs_posvel_m
 from jaxtiming.toas.ephemeris import earth_posvel, get_ephemeris, sun_posvel
+from jaxtiming.toas.iers_table import prime_iers_table
 
 __all__ = ["KINDS", "configure_offline", "utc_time", "barycentre", "build_toas"]
 
@@ -190,6 +191,7 @@ def barycentre(mjd_int, mjd_frac, site_itrf_m, *, kind, ephem: str = "DE421",
     Host-side numpy: no JAX transforms apply.
     """
     configure_offline()
+    prime_iers_table()
     mi, mf = _split_mjd(np.atleast_1d(mjd_int), np.atleast_1d(mjd_frac))
     n = mi.shape[0]
     mf = np.broadcast_to(mf, (n,))
