@@ -16,7 +16,6 @@ import warnings
 from dataclasses import replace
 from fractions import Fraction
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -27,7 +26,7 @@ from jaxtiming.fit.wls import degeneracy_from_svd, wls_solve_host
 from jaxtiming.io.par import EPOCH_KEYS
 from jaxtiming.model.design import residuals_and_design_jit, wideband_residuals_and_design_jit
 from jaxtiming.model.fittable import FITTABLE, is_fittable
-from jaxtiming.model.layout import pack
+from jaxtiming.model.layout import chunks, in_chunks, pack
 from jaxtiming.model.timing import dm_residuals_jit, residuals_jit
 from jaxtiming.model.validate import check_fit_size
 from jaxtiming.noise import DEFAULT_NMODES, NoiseModel, NoiseSpec, noise_model_for, resolve_noise, stack_dm_rows
@@ -265,10 +264,12 @@ def _dm_block(psr, r0, post, refit, sigma) -> dict:
 
 def compile_fit(psr, *, fit=None) -> bool:
     """Compile the design program that :func:`wls_fit` (and each GLS step) will run for
-    ``psr`` — the shared layout's :func:`~jaxtiming.model.design.residuals_and_design_jit` —
-    by evaluating it once at the par values.  Nothing is returned or kept but the compiled
-    program in JAX's cache, so a loop over a release can compile one pulsar's program in a
-    thread while it reads and barycentres the next (XLA compiles with the GIL released):
+    ``psr`` — the shared layout's :func:`~jaxtiming.model.design.residuals_and_design_jit`, for
+    one chunk of TOAs (:func:`~jaxtiming.model.layout.in_chunks`) — ahead of time, for the
+    arguments the fit will give it, without evaluating it.  JAX keeps compiled programs in the
+    cache its calls use, so the fit (and ``Pulsar.design_matrix(shared=True)``) runs it without
+    compiling again, and a loop over a release can compile one pulsar's program in a thread
+    while it reads and barycentres the next (XLA compiles with the GIL released):
     :func:`jaxtiming.release.load_release` does.  Returns False, doing nothing, where the fit
     does not use the shared layout (wideband data, a DMMODEL, overlapping DMX ranges)."""
     names = tuple(psr.fit_names if fit is None else fit)
@@ -278,7 +279,8 @@ def compile_fit(psr, *, fit=None) -> bool:
     if packed is None:
         return False
     pp, pd, ps, cols, _, _ = packed
-    jax.block_until_ready(residuals_and_design_jit(pp, pd, spec=ps, fit=cols))
+    # every chunk has the same shapes: one program
+    residuals_and_design_jit.lower(pp, chunks(pd)[0], spec=ps, fit=cols).compile()
     return True
 
 
@@ -296,7 +298,8 @@ def _fit_step(params, data, sigma_s, *, spec, fit, ntoa, name="", iteration=1, w
     (host numpy, :func:`~jaxtiming.fit.wls_solve_host`) and the residuals of the model
     re-evaluated at p + Δp.  The model runs in the shared layout of
     :func:`jaxtiming.model.layout.pack` (one compiled program for every pulsar of a binary model
-    and TOA bucket) when it covers the model, else in the pulsar's own.
+    run on blocks of TOAs, :func:`~jaxtiming.model.layout.in_chunks`) when it covers the model, else in
+    the pulsar's own.
 
     ``wideband``: residuals, design matrix and ``sigma_s`` are the two blocks stacked — time
     [s] rows, then DM [pc cm⁻³] rows (:func:`~jaxtiming.model.design.wideband_residuals_and_design`);
@@ -310,8 +313,8 @@ def _fit_step(params, data, sigma_s, *, spec, fit, ntoa, name="", iteration=1, w
         r, M = np.asarray(r), np.asarray(M)
     else:
         pp, pd, ps, cols, index, rename = packed
-        r, M = residuals_and_design_jit(pp, pd, spec=ps, fit=cols)
-        r, M = np.asarray(r)[:ntoa], np.asarray(M)[:ntoa][:, index]
+        r, M = in_chunks(residuals_and_design_jit, pp, pd, ntoa, spec=ps, fit=cols)
+        M = M[:, index]
     if not (np.all(np.isfinite(r)) and np.all(np.isfinite(M))):
         raise FitError(f"{name}: fit iteration {iteration}: the model or its design matrix is not finite at "
                        f"{int(np.count_nonzero(~np.isfinite(r) | ~np.all(np.isfinite(M), axis=1)))} of {len(r)} TOAs")
@@ -340,8 +343,9 @@ def _fit_step(params, data, sigma_s, *, spec, fit, ntoa, name="", iteration=1, w
             else:
                 pnew[k] = float(new[k])     # a Python float, as in the layout: one weak type
         # the layout's design program again (its residuals are the primal): one compiled
-        # program per layout instead of two, for ~2·10⁻⁸ s per TOA and column of arithmetic
-        return np.asarray(residuals_and_design_jit(pnew, pd, spec=ps, fit=cols)[0])[:ntoa]
+        # program per layout instead of two, and the same rounding as the pre-fit residuals
+        # (a residual-only program, fused differently, moves them by ~1e-11 s)
+        return in_chunks(residuals_and_design_jit, pnew, pd, ntoa, spec=ps, fit=cols)[0]
 
     return {"r": r, "M": M, **out, "refit": evaluate(new), "params": new, "evaluate": evaluate,
             "dp_full": dp, "post_full": out["post"]}

@@ -7,8 +7,9 @@ file names).  A release of 30 pulsars then compiles 30 design-matrix programs, e
 seconds, for a few seconds of arithmetic.  :func:`pack` rewrites ``(params, data, spec)`` into a
 layout that depends only on the binary model and a few size buckets:
 
-* TOAs padded to :func:`toa_bucket` (copies of the last TOA; callers slice the first N rows
-  back out, and every model operation is row-wise, so the real rows are untouched);
+* TOAs padded to :func:`toa_bucket`, a multiple of :data:`TOA_CHUNK` (copies of the last TOA),
+  and the program run on each chunk of that many rows (:func:`in_chunks`, which cuts the first
+  N rows back out): every model operation is row-wise, so the real rows are untouched;
 * DMX, JUMP and FD values gathered into one vector parameter each (``DMX[]``, ``JUMP[]``,
   ``FD[]``: :func:`~jaxtiming.model.timing.stacked`), padded to a bucket with zeros (zero mask
   rows for JUMP, a zero coefficient for FD): an added 0·x;
@@ -17,8 +18,8 @@ layout that depends only on the binary model and a few size buckets:
   and a gather instead of a (columns × ranges × TOAs) product in the design matrix's JVPs.
   Overlapping ranges keep the pulsar's own layout;
 * the F0 split scale moved from the spec into the data (the same power of two);
-* the TZR TOA (``data["tzr"]``, one row) kept unpadded, its JUMP mask rows padded with zeros,
-  its DMX entry an index;
+* the TZR TOA (``data["tzr"]``, one row, in every chunk) kept unpadded, its JUMP mask rows
+  padded with zeros, its DMX entry an index;
 * parameters the model never reads (DMX ranges and epochs, START, FINISH, TZR*) dropped, and
   the optional parameters of :data:`NEUTRAL` (absent means 0 in the model code) added as 0;
 * the design-matrix columns: every fittable parameter of the layout; :func:`pack` returns the
@@ -36,16 +37,16 @@ from dataclasses import replace
 
 import numpy as np
 
-__all__ = ["pack", "toa_bucket", "NEUTRAL", "UNUSED", "TOA_BUCKET_MIN", "TOA_BUCKET_GROWTH"]
+__all__ = ["pack", "toa_bucket", "chunks", "in_chunks", "NEUTRAL", "UNUSED", "TOA_CHUNK"]
 
-#: Smallest TOA bucket; above it, each bucket is :data:`TOA_BUCKET_GROWTH` times the last.
-#: Compiling a binary model's design program costs ~2–3 s on a 2-core machine and evaluating it
-#: ~5 µs per padded TOA (B1855+09, 287 columns), and a release load evaluates each pulsar's
-#: program about twice, so one wide bucket wins over several narrow ones: 12288 holds every
-#: pulsar of the NANOGrav 9-year (at most 11,597 TOAs) and 12.5-year narrowband (at most 9,256)
-#: releases, so each binary model compiles one program (3 for the 9-year release's 30 pulsars,
-#: 5 for the 22 12.5-year ones) and a small pulsar's padding costs ~0.1 s of evaluation.
-TOA_BUCKET_MIN, TOA_BUCKET_GROWTH = 12288, 4
+#: Rows of the shared layout's programs.  A pulsar's TOAs are padded to a multiple of it and its
+#: program is run on each block of rows (:func:`in_chunks`), so that each binary model compiles
+#: one program (~2–3 s on a 2-core machine; 3 for the NANOGrav 9-year release's 30 pulsars, 5
+#: for the 22 12.5-year narrowband ones) for any TOA count, and a pulsar's padding is less than
+#: one chunk: evaluating the design program costs ~5 µs per padded TOA (B1855+09, 287 columns).
+#: 2048 pads the 9-year release's 143,914 TOAs to 174,080 rows (one program of 12288 rows for
+#: every pulsar would evaluate 368,640), in 85 runs of ~1 ms of dispatch each.
+TOA_CHUNK = 2048
 #: DMX, JUMP and FD counts are padded to multiples of these.
 DMX_STEP, JUMP_STEP, FD_MIN = 256, 4, 5
 
@@ -68,11 +69,40 @@ _MASKS = ("jump_masks", "dmx_masks")
 
 
 def toa_bucket(n: int) -> int:
-    """The padded TOA count: the smallest TOA_BUCKET_MIN · TOA_BUCKET_GROWTH^k that is ≥ n."""
-    b = TOA_BUCKET_MIN
-    while b < n:
-        b *= TOA_BUCKET_GROWTH
-    return b
+    """The padded TOA count: the smallest multiple of :data:`TOA_CHUNK` that is ≥ n."""
+    return max(1, -(-n // TOA_CHUNK)) * TOA_CHUNK
+
+
+def _row_axis(key: str, a) -> int | None:
+    """The TOA axis of a packed data entry (None: not per TOA, the same for every chunk)."""
+    if key == "tzr" or np.ndim(a) == 0:
+        return None
+    return 1 if key in _MASKS else 0
+
+
+def chunks(data: dict) -> list[dict]:
+    """The packed ``data`` (:func:`pack`) as blocks of :data:`TOA_CHUNK` rows: the per-TOA
+    arrays sliced, the TZR TOA and the scalars the same in each."""
+    rows = next(np.shape(v)[_row_axis(k, v)] for k, v in data.items() if _row_axis(k, v) is not None)
+    out = []
+    for start in range(0, rows, TOA_CHUNK):
+        sl = slice(start, start + TOA_CHUNK)
+        out.append({k: v if (ax := _row_axis(k, v)) is None else (v[sl] if ax == 0 else v[:, sl])
+                    for k, v in data.items()})
+    return out
+
+
+def in_chunks(program, params: dict, data: dict, ntoa: int, **static):
+    """``program(params, chunk, **static)`` on each chunk of the packed ``data`` (one compiled
+    program for all), its outputs (an array or a tuple of them, TOAs first) joined as host
+    numpy arrays and cut to the first ``ntoa`` rows.  Every model operation is row-wise (the
+    TZR TOA is in each chunk), so the rows are those of one run on all of them,
+    bit for bit (``tests/model/test_speed.py``).  All chunks are dispatched before any is read,
+    so XLA runs them back to back."""
+    outs = [program(params, c, **static) for c in chunks(data)]
+    if isinstance(outs[0], tuple):
+        return tuple(np.concatenate([np.asarray(o[i]) for o in outs])[:ntoa] for i in range(len(outs[0])))
+    return np.concatenate([np.asarray(o) for o in outs])[:ntoa]
 
 
 def _step(k: int, step: int) -> int:

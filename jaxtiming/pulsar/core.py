@@ -23,7 +23,7 @@ from jaxtiming.model.design import (
     wideband_residuals_and_design_jit,
 )
 from jaxtiming.model.fittable import FITTABLE, FITTABLE_PREFIXED, is_fittable
-from jaxtiming.model.layout import pack
+from jaxtiming.model.layout import in_chunks, pack
 from jaxtiming.model.timing import ModelSpec, dm_residuals_jit, residuals_jit
 
 if TYPE_CHECKING:
@@ -131,7 +131,8 @@ class Pulsar:
 
         ``shared=True`` evaluates it in the layout :meth:`fit` uses
         (:func:`jaxtiming.model.layout.pack`: one compiled program for every pulsar of a binary
-        model and TOA bucket, equal to the pulsar's own to round-off, ``tests/model/test_speed.py``),
+        model, run on blocks of TOAs, equal to the pulsar's own to round-off,
+        ``tests/model/test_speed.py``),
         which is what a loop over a release's pulsars wants."""
         fit = tuple(self.fit_names if fit is None else fit)
         params = self.params if params is None else params
@@ -140,8 +141,8 @@ class Pulsar:
             packed = pack(params, self.data, self.spec, fit, ntoa, fittable=is_fittable, order=FITTABLE)
             if packed is not None:
                 pp, pd, ps, cols, index, _ = packed
-                _, M = residuals_and_design_jit(pp, pd, spec=ps, fit=cols)
-                return np.asarray(M)[:ntoa][:, index]
+                _, M = in_chunks(residuals_and_design_jit, pp, pd, ntoa, spec=ps, fit=cols)
+                return M[:, index]
         return np.asarray(design_matrix(params, self.data, spec=self.spec, fit=fit))
 
     def column_units(self, fit=None) -> list:

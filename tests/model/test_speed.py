@@ -7,6 +7,7 @@ evaluate it — on NANOGrav 9-year J1903+0327 (DD, 1802 TOAs, 36 DMX, FD1–2, a
 against the JAX factor, with and without zero-weight padded rows.
 """
 
+import logging
 import warnings
 
 import jax.numpy as jnp
@@ -80,6 +81,37 @@ def test_layout_residuals_and_design_equal_the_own_layout(psr):
     assert M.shape == M0.shape
     assert np.max(np.abs(M - M0) / np.max(np.abs(M0), axis=0)) < 1e-12
     assert np.max(np.abs(r - r0)) < 1e-10      # s: spin-phase rounding (see docstring) × 20
+
+
+def test_chunks_equal_one_run_on_all_rows(psr):
+    """The layout's program run on blocks of :data:`~jaxtiming.model.layout.TOA_CHUNK` TOAs
+    (:func:`~jaxtiming.model.layout.in_chunks`, what the fit and ``design_matrix(shared=True)``
+    do) against one run on all the padded rows, for a DD and an ELL1 pulsar of two chunks, a
+    pulsar without a binary, and the DD one of one chunk: the residuals bit for bit, the design
+    matrix to 1e-14 of each column's largest entry (the same row-wise operations; XLA fuses a
+    program of another shape differently, which moves the last bits: ≤ 7e-16 measured on the
+    9-year release)."""
+    from jaxtiming.model.design import residuals_and_design_jit
+    from jaxtiming.model.layout import TOA_CHUNK, chunks, in_chunks
+    from jaxtiming.release import find_pairs, load_release_pulsar
+
+    others = []
+    for f in find_pairs(NG9, noise_dir=NG9):
+        if f.stem.startswith(("B1855+09", "J2317+1439", "J1923+2515")):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                others.append(load_release_pulsar(f, ephem="DE421", clock_dir=DATA / "clock"))
+    seen = set()
+    for q in [psr, *others]:
+        n = len(q.toas)
+        p, d, spec, cols, _, _ = _packed(q)
+        assert len(chunks(d)) == -(-n // TOA_CHUNK)
+        r1, M1 = (np.asarray(x)[:n] for x in residuals_and_design_jit(p, d, spec=spec, fit=cols))
+        r, M = in_chunks(residuals_and_design_jit, p, d, n, spec=spec, fit=cols)
+        assert np.array_equal(r, r1), q.name
+        assert np.max(np.abs(M - M1) / np.maximum(np.max(np.abs(M1), axis=0), 1e-300)) < 1e-14, q.name
+        seen.add((q.spec.binary, len(chunks(d))))
+    assert {("DD", 1), ("DD", 2), ("ELL1", 2), (None, 1)} <= seen, seen
 
 
 def test_fit_equals_the_factor_of_the_own_layout(psr):
@@ -174,20 +206,33 @@ def test_overlapping_dmx_ranges_keep_the_own_layout(psr):
     assert _packed(psr) is not None
 
 
-def test_compile_fit_compiles_the_program_the_fit_runs(psr):
-    """After :func:`jaxtiming.fit.compile_fit` the WLS fit compiles no design program of its own
-    (the release loop's worker thread compiles exactly what the fit then runs)."""
+def test_compile_fit_compiles_the_program_the_fit_runs(psr, caplog):
+    """After :func:`jaxtiming.fit.compile_fit` the WLS fit compiles no program of its own (the
+    release loop's worker thread compiles exactly what the fit then runs): JAX's compile log
+    shows the design program compiled (or read from the persistent cache) in ``compile_fit``
+    and not in the fit, which also re-evaluates the model with it."""
     from dataclasses import replace
+
+    import jax
 
     from jaxtiming.fit import compile_fit
     from jaxtiming.model.design import residuals_and_design_jit
+    from jaxtiming.model.timing import residuals_jit
 
     # the layout's columns are all its fittables, whatever the fit list; nor do weights matter
     p = psr.with_fit([k for k in psr.fit_names if k != "PX"])
     p = replace(p, toas=replace(p.toas, error_us=np.asarray(p.toas.error_us) * 2.0))
-    residuals_and_design_jit.clear_cache()          # so that the program is new (the persistent cache serves it)
-    assert compile_fit(p) is True
-    compiled = residuals_and_design_jit._cache_size()
-    assert compiled == 1
-    wls_fit(p, iterations=2)
-    assert residuals_and_design_jit._cache_size() == compiled
+    residuals_and_design_jit.clear_cache()    # so that the programs are new (the persistent cache serves them)
+    residuals_jit.clear_cache()
+
+    def compiles(run):
+        caplog.clear()
+        with caplog.at_level(logging.WARNING), jax.log_compiles(True):
+            run()
+        # an XLA compilation, or its program read from the persistent cache (not the lowering)
+        msgs = [r.getMessage() for r in caplog.records]
+        return {name for name in ("residuals_and_design_jit", "residuals") for m in msgs
+                if f"Finished XLA compilation of jit({name})" in m or f"cache hit for 'jit_{name}'" in m}
+
+    assert compiles(lambda: compile_fit(p)) == {"residuals_and_design_jit"}
+    assert compiles(lambda: wls_fit(p, iterations=2)) == set()
