@@ -111,16 +111,17 @@ def _jacobi_anger_basis(tau, omega_h, tol=1e-12, *, max_abs_tau=None, n_terms=No
     (several pulsars sharing one expansion: ``max_abs_tau`` and ``n_terms`` from all of them)."""
     z = omega_h * (np.max(np.abs(tau)) if max_abs_tau is None else max_abs_tau)
     nodes = int(2 * z + 160)          # > 2 N_c: the aliasing of the truncated terms is < tol
+    if n_terms is not None and n_terms > nodes // 2:
+        raise ValueError(f"{n_terms} Chebyshev terms need more than {nodes} nodes")
     th = np.pi * (np.arange(nodes) + 0.5) / nodes
     E = np.exp(1j * omega_h * tau[:, None] * np.cos(th)[None, :])
-    n = np.arange(nodes)
+    # only the coefficients that can be kept (at most half the nodes), as two real products
+    n = np.arange(nodes // 2 + 1 if n_terms is None else n_terms)
     Ct = np.cos(n[:, None] * th[None, :]) * (2.0 / nodes)
     Ct[0] *= 0.5
-    coef = E @ Ct.T
+    coef = E.real @ Ct.T + 1j * (E.imag @ Ct.T)
     if n_terms is not None:
-        if n_terms > nodes // 2:
-            raise ValueError(f"{n_terms} Chebyshev terms need more than {nodes} nodes")
-        return coef[:, :n_terms]
+        return coef
     mx = np.abs(coef).max(axis=0)
     small = (mx < tol) & (n > z)
     nc = int(np.argmax(small)) + 4
