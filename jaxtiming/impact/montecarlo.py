@@ -41,9 +41,9 @@ def check_rows(impact) -> list[int]:
 
 def spread_and_error(x):
     """(s, se) per column of ``x`` (R, k): s = sqrt(mean x²) and its kurtosis-aware standard error."""
-    x = np.asarray(x, dtype=np.float64)
-    m2 = np.mean(x * x, axis=0)
-    m4 = np.mean(x**4, axis=0)
+    x2 = np.square(np.asarray(x, dtype=np.float64))
+    m2 = np.mean(x2, axis=0)
+    m4 = np.mean(x2 * x2, axis=0)
     s = np.sqrt(m2)
     kurt = m4 / np.where(m2 > 0, m2 * m2, 1.0)
     return s, s * np.sqrt(np.maximum(kurt - 1.0, 0.0) / (4.0 * x.shape[0]))

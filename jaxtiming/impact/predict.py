@@ -92,6 +92,9 @@ class PulsarImpact:
     #: :meth:`ratio_white` the background-only WLS ratio (no red noise or ECORR, which a WLS fit
     #: ignores but the true covariance holds)
     white_cov: dict | None = None
+    #: per fit, Σ_j G_ij² v_j at the reference amplitude (:meth:`gwb_var`, which a report asks
+    #: for at every amplitude of its grids); filled on first use, empty in a copy
+    _gwb_var_ref: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def restricted(self, js) -> PulsarImpact:
         """The same prediction for the parameters ``js`` only (rows of every array)."""
@@ -114,7 +117,9 @@ class PulsarImpact:
     def gwb_var(self, fit: str, amplitude: float | None = None) -> np.ndarray:
         """The diagonal of :meth:`gwb_cov` (k,), without the k × k product."""
         s = 1.0 if amplitude is None else (float(amplitude) / self.amplitude) ** 2
-        return s * np.sum(self.G[fit] ** 2 * self.v, axis=1)
+        if fit not in self._gwb_var_ref:
+            self._gwb_var_ref[fit] = np.sum(self.G[fit] ** 2 * self.v, axis=1)
+        return s * self._gwb_var_ref[fit]
 
     def total_std(self, fit: str, amplitude: float | None = None) -> np.ndarray:
         return np.sqrt(np.diag(self.noise_cov[fit]) + self.gwb_var(fit, amplitude))
