@@ -3,8 +3,8 @@
 Every process that barycentres ground TOAs needs astropy's Earth-orientation table
 (``astropy.utils.iers.IERS_Auto``: the ``finals2000A.all`` IERS-A file of ``astropy-iers-data``
 combined with its IERS-B file).  astropy parses those text files in each new process, ~1 s —
-as much as reading and barycentring a 10,000-TOA pulsar, and paid again by every worker process
-of a release load.  :func:`prime_iers_table` keeps the parsed table's columns in jaxtiming's
+as much as reading and barycentring a 10,000-TOA pulsar, and paid again by every command and
+every worker process that barycentres.  :func:`prime_iers_table` keeps the parsed table's columns in jaxtiming's
 cache directory (:func:`jaxtiming.caches.cache_dir`) as an ``.npz`` file (no pickle) keyed by
 the astropy and astropy-iers-data versions and the two files' paths, sizes and modification
 times, and gives astropy that table in later processes — column for column the table astropy
