@@ -174,6 +174,14 @@ def _row_grid_floor(d):
     return ("one grid task: 1000 realisations × 1000 sources", "; ".join(parts) + f" (medians of {d['repeat']})")
 
 
+def _row_chebyshev(d):
+    parts = [f"K {r['sources']}, {r['n_cheb']} terms: unrolled {_s(r['unrolled']['compile_s'])} + "
+             f"{r['unrolled']['run_s'] * 1e3:.0f} ms, scan {_s(r['scan']['compile_s'])} + {r['scan']['run_s'] * 1e3:.0f} ms"
+             + ("" if r["identical"] else " (NOT identical)") for r in d["rows"]]
+    return (f"Chebyshev accumulation, {d['realisations_per_call']} realisations per call; compile + run; "
+            f"scan below {d['scan_below_sources']} sources", "; ".join(parts) + f" (medians of {d['repeat']})")
+
+
 def _row_identity(d):
     parts = []
     for check, r in d["results"].items():
@@ -188,7 +196,7 @@ def _row_identity(d):
 ROWS = {"commands.json": _row_commands, "commands_grid.json": _row_commands, "commands_paper.json": _row_commands,
         "commands_crn.json": _row_commands, "commands_paper_crn.json": _row_commands,
         "commands_impact_crn.json": _row_commands,
-        "grid_floor.json": _row_grid_floor,
+        "grid_floor.json": _row_grid_floor, "chebyshev.json": _row_chebyshev,
         "identity.json": _row_identity, "gls_sweep.json": _row_gls_sweep, "impact.json": _row_impact, "gls_sweep_predict.json": _row_gls_sweep_predict,
         "bench_release.json": _row_release, "bench_release_ng12nb.json": _row_release, "array.json": _row_array, "array_direct.json": _row_array, "paper_quick.json": _row_paper,
         "pint_comparison.json": _row_pint, "planewave.json": _row_planewave, "predict.json": _row_predict,

@@ -256,6 +256,16 @@ def source_sinusoids(u, g, amplitude, *, band, spectrum, dist_m, pulsar_term: bo
     return amp, w, psi
 
 
+#: Below this many sources per realisation the Chebyshev recurrence runs as a ``lax.scan`` (16
+#: steps per iteration) instead of unrolled.  Both evaluate the same operations in the same order
+#: (equal bit for bit, ``tests/montecarlo/test_chebyshev.py``); they differ in what XLA:CPU makes
+#: of them.  With few sources XLA fuses each short row reduction with the recurrence that feeds it,
+#: so the unrolled form's program grows as n_cheb²: 4–10 s to compile at K ≤ 200 (n_cheb ~ 100)
+#: and slower to run; the scan compiles in under 1 s.  With many sources (the paper's 1000) the
+#: unrolled form compiles in ~1 s and runs faster.  ``benchmarks/bench_chebyshev.py`` measures both.
+SCAN_BELOW_SOURCES = 256
+
+
 def _chebyshev_coefficients(amp, w, psi, lo, hi, n_cheb):
     """x = (Re c, Im c), c_n = Σ_k amp_k e^{iψ_k} T_n(u_k), u = (ω − ω_c)/ω_h on [lo, hi] [Hz];
     arrays (B, K) → (B, 2 n_cheb)."""
@@ -265,6 +275,14 @@ def _chebyshev_coefficients(amp, w, psi, lo, hi, n_cheb):
     u = jnp.clip((w - wc) / wh, -1.0, 1.0)
     tp, tc = jnp.ones_like(u), u
     cr, ci = [jnp.sum(ar, -1)], [jnp.sum(ai, -1)]
+    if u.shape[-1] < SCAN_BELOW_SOURCES:
+        def step(carry, _):
+            tp, tc = carry
+            return (tc, 2.0 * u * tc - tp), (jnp.sum(ar * tc, -1), jnp.sum(ai * tc, -1))
+
+        _, (r, i) = jax.lax.scan(step, (tp, tc), None, length=n_cheb - 1, unroll=16)
+        return jnp.concatenate([cr[0][..., None], jnp.moveaxis(r, 0, -1), ci[0][..., None], jnp.moveaxis(i, 0, -1)],
+                               axis=-1)
     for _ in range(1, n_cheb):                       # unrolled: XLA fuses each step
         cr.append(jnp.sum(ar * tc, -1))
         ci.append(jnp.sum(ai * tc, -1))

@@ -21,6 +21,7 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import jaxtiming  # noqa: F401
 
@@ -75,12 +76,13 @@ def test_reference_is_numpy_chebyshev():
     assert np.max(np.abs(ref[inner] - np.cos(np.arange(64) * np.arccos(u[inner])[:, None]))) <= 64 * 64 * EPS
 
 
-def test_single_pulsar_coefficients_equal_reference():
+@pytest.mark.parametrize("K", [400, 40])          # the unrolled recurrence and the scan (SCAN_BELOW_SOURCES)
+def test_single_pulsar_coefficients_equal_reference(K):
     from jaxtiming.montecarlo._kernel import _chebyshev_coefficients
 
     n = 88
     for seed in range(3):
-        amp, w, psi = _inputs(seed)
+        amp, w, psi = _inputs(seed, K=K)
         band = jnp.asarray(BAND)                           # traced, as the kernel's band
         x = np.asarray(jax.jit(lambda a, w, p, b: _chebyshev_coefficients(a, w, p, b[0], b[1], n))(
             amp, w, psi, band))
@@ -91,6 +93,23 @@ def test_single_pulsar_coefficients_equal_reference():
         per_n = np.array([RECURRENCE(k) + U_ROUNDING(k) + (K - 1) + SINCOS for k in range(n)])
         bound = np.concatenate([per_n, per_n])[None] * EPS * np.sum(np.abs(amp), -1)[:, None]
         assert np.all(np.abs(x - ref) <= bound), np.max(np.abs(x - ref) / bound)
+
+
+def test_scan_and_unrolled_recurrences_are_equal_bit_for_bit(monkeypatch):
+    """Below SCAN_BELOW_SOURCES sources the recurrence runs as a lax.scan: the same operations
+    in the same order as the unrolled loop, so the coefficients are identical, not just close."""
+    import jaxtiming.montecarlo._kernel as K
+
+    n = 88
+    amp, w, psi = _inputs(7, B=16, K=40)
+
+    def coefficients():
+        return np.asarray(jax.jit(lambda a, w, p: K._chebyshev_coefficients(a, w, p, *BAND, n))(amp, w, psi))
+
+    assert 40 < K.SCAN_BELOW_SOURCES
+    scan = coefficients()
+    monkeypatch.setattr(K, "SCAN_BELOW_SOURCES", 0)          # the unrolled form at the same K
+    np.testing.assert_array_equal(coefficients(), scan)
 
 
 def test_array_chebyshev_values_equal_reference():
