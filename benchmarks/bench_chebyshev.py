@@ -2,13 +2,14 @@
 
 ``montecarlo._kernel._chebyshev_coefficients`` runs the recurrence T_{n+1} = 2u T_n − T_{n−1} and
 the sums c_n = Σ_k a_k T_n(u_k) unrolled, or as a ``lax.scan`` of 16 steps per iteration below
-``SCAN_BELOW_SOURCES`` sources per realisation.  The two forms compute the same numbers bit for
-bit; this script measures what XLA:CPU makes of each — the compile time of the task program's
-accumulation (``lax.map`` over inner batches of 16 realisations, as ``_sweep`` runs it) and its run
-time — for source counts K around the threshold and the built-in pulsars' term counts (88 and 112
-at the default band), and checks that the two outputs are identical.  Run times are medians of
-``--repeat`` calls after a warm-up; every compile is cold (``jax.jit(...).lower().compile()`` of a
-new function, no persistent cache).
+``SCAN_BELOW_SOURCES`` sources per realisation.  The two forms compute the same recurrence and
+products (equal bit for bit from ~40 sources on; with fewer, XLA sums the unrolled form's short
+rows in another order).  This script measures what XLA:CPU makes of each: the compile time of the
+task program's accumulation (``lax.map`` over inner batches of 16 realisations, as ``_sweep`` runs
+it) and its run time, for source counts K around the threshold and the built-in pulsars' term
+counts (88 and 112 at the default band), and the largest difference of the two outputs in units of
+ε Σ_k |a_k| (0: identical).  Run times are medians of ``--repeat`` calls after a warm-up; every
+compile is cold (``jax.jit(...).lower().compile()`` of a new function, no persistent cache).
 
     python benchmarks/bench_chebyshev.py [--repeat 15]
 
@@ -54,7 +55,8 @@ def measure(K, n_cheb, scan, repeat):
         compile_s = time.perf_counter() - t0
     finally:
         kernel.SCAN_BELOW_SOURCES = old
-    out = np.asarray(compiled(amp, w, psi))
+    scale = np.finfo(np.float64).eps * np.sum(np.abs(np.asarray(amp)), -1)[..., None]     # ε Σ_k |a_k|
+    out = np.asarray(compiled(amp, w, psi)) / scale
     ts = []
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -70,17 +72,17 @@ def main():
     jax.config.update("jax_enable_compilation_cache", False)
     rows = []
     print(f"{'K':>5} {'n_cheb':>6} | {'unrolled compile':>16} {'run':>8} | {'scan compile':>12} {'run':>8} | "
-          f"{'default':>8} {'identical':>9}   [{N_BATCHES * INNER_BATCH} realisations per call]")
+          f"{'default':>8} {'max diff':>8}   [{N_BATCHES * INNER_BATCH} realisations per call]")
     for K in (10, 100, 200, 300, 1000):
         for n_cheb in (88, 112):
             unrolled, x_u = measure(K, n_cheb, False, a.repeat)
             scan, x_s = measure(K, n_cheb, True, a.repeat)
-            same = bool(np.array_equal(x_u, x_s))
+            diff = float(np.max(np.abs(x_u - x_s)))
             default = "scan" if K < kernel.SCAN_BELOW_SOURCES else "unrolled"
             rows.append({"sources": K, "n_cheb": n_cheb, "unrolled": unrolled, "scan": scan, "default": default,
-                         "identical": same})
+                         "max_difference_eps_sum_abs": diff})
             print(f"{K:>5} {n_cheb:>6} | {unrolled['compile_s']:>14.2f} s {unrolled['run_s'] * 1e3:>5.1f} ms | "
-                  f"{scan['compile_s']:>10.2f} s {scan['run_s'] * 1e3:>5.1f} ms | {default:>8} {str(same):>9}",
+                  f"{scan['compile_s']:>10.2f} s {scan['run_s'] * 1e3:>5.1f} ms | {default:>8} {diff:>8.2f}",
                   flush=True)
     out = {"benchmark": "chebyshev", "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
            "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(),

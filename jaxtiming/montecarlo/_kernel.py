@@ -257,8 +257,10 @@ def source_sinusoids(u, g, amplitude, *, band, spectrum, dist_m, pulsar_term: bo
 
 
 #: Below this many sources per realisation the Chebyshev recurrence runs as a ``lax.scan`` (16
-#: steps per iteration) instead of unrolled.  Both evaluate the same operations in the same order
-#: (equal bit for bit, ``tests/montecarlo/test_chebyshev.py``); they differ in what XLA:CPU makes
+#: steps per iteration) instead of unrolled.  Both evaluate the same recurrence and products: from
+#: ~40 sources on the coefficients are equal bit for bit, and with fewer XLA sums the unrolled
+#: form's short rows in another order, ≤ 1.2 ε Σ|a_k| apart (``tests/montecarlo/test_chebyshev.py``,
+#: which also bounds both against a long-double reference).  They differ in what XLA:CPU makes
 #: of them.  With few sources XLA fuses each short row reduction with the recurrence that feeds it,
 #: so the unrolled form's program grows as n_cheb²: 4–10 s to compile at K ≤ 200 (n_cheb ~ 100)
 #: and slower to run; the scan compiles in under 1 s.  With many sources (the paper's 1000) the

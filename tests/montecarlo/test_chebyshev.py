@@ -95,21 +95,29 @@ def test_single_pulsar_coefficients_equal_reference(K):
         assert np.all(np.abs(x - ref) <= bound), np.max(np.abs(x - ref) / bound)
 
 
-def test_scan_and_unrolled_recurrences_are_equal_bit_for_bit(monkeypatch):
-    """Below SCAN_BELOW_SOURCES sources the recurrence runs as a lax.scan: the same operations
-    in the same order as the unrolled loop, so the coefficients are identical, not just close."""
-    import jaxtiming.montecarlo._kernel as K
+@pytest.mark.parametrize("K", [40, 10])
+def test_scan_and_unrolled_recurrences_agree(monkeypatch, K):
+    """Below SCAN_BELOW_SOURCES sources the recurrence runs as a lax.scan: the same recurrence
+    and products as the unrolled loop.  At 40 sources the coefficients are identical; at 10 XLA
+    sums the unrolled form's rows of 10 in another order, so they may differ by the rounding of
+    that sum, ≤ (K − 1) ε Σ|a_k| (SUMMATION; measured ≤ 1.2 ε Σ|a_k|)."""
+    import jaxtiming.montecarlo._kernel as kernel
 
     n = 88
-    amp, w, psi = _inputs(7, B=16, K=40)
+    amp, w, psi = _inputs(7, B=16, K=K)
 
     def coefficients():
-        return np.asarray(jax.jit(lambda a, w, p: K._chebyshev_coefficients(a, w, p, *BAND, n))(amp, w, psi))
+        return np.asarray(jax.jit(lambda a, w, p: kernel._chebyshev_coefficients(a, w, p, *BAND, n))(amp, w, psi))
 
-    assert 40 < K.SCAN_BELOW_SOURCES
+    assert K < kernel.SCAN_BELOW_SOURCES
     scan = coefficients()
-    monkeypatch.setattr(K, "SCAN_BELOW_SOURCES", 0)          # the unrolled form at the same K
-    np.testing.assert_array_equal(coefficients(), scan)
+    monkeypatch.setattr(kernel, "SCAN_BELOW_SOURCES", 0)          # the unrolled form at the same K
+    unrolled = coefficients()
+    if K == 40:
+        np.testing.assert_array_equal(unrolled, scan)
+    else:
+        bound = (K - 1) * EPS * np.sum(np.abs(amp), -1)[:, None]
+        assert np.all(np.abs(unrolled - scan) <= bound)
 
 
 def test_array_chebyshev_values_equal_reference():
