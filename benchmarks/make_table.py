@@ -177,7 +177,7 @@ def _row_grid_floor(d):
 def _row_chebyshev(d):
     parts = [f"K {r['sources']}, {r['n_cheb']} terms: unrolled {_s(r['unrolled']['compile_s'])} + "
              f"{r['unrolled']['run_s'] * 1e3:.0f} ms, scan {_s(r['scan']['compile_s'])} + {r['scan']['run_s'] * 1e3:.0f} ms"
-             + (f" (differ by {r['max_difference_eps_sum_abs']:.2g} ε Σ|a|)" if r["max_difference_eps_sum_abs"] else "")
+             + (f" (differ by {r['max_difference_eps_sum_abs']:.2g} ε Σ abs(a))" if r["max_difference_eps_sum_abs"] else "")
              for r in d["rows"]]
     return (f"Chebyshev accumulation, {d['realisations_per_call']} realisations per call; compile + run; "
             f"scan below {d['scan_below_sources']} sources", "; ".join(parts) + f" (medians of {d['repeat']})")

@@ -259,7 +259,7 @@ def source_sinusoids(u, g, amplitude, *, band, spectrum, dist_m, pulsar_term: bo
 #: Below this many sources per realisation the Chebyshev recurrence runs as a ``lax.scan`` (16
 #: steps per iteration) instead of unrolled.  Both evaluate the same recurrence and products: from
 #: ~40 sources on the coefficients are equal bit for bit, and with fewer XLA sums the unrolled
-#: form's short rows in another order, ≤ 1.2 ε Σ|a_k| apart (``tests/montecarlo/test_chebyshev.py``,
+#: form's short rows in another order, ≤ 1.3 ε Σ|a_k| apart (``tests/montecarlo/test_chebyshev.py``,
 #: which also bounds both against a long-double reference).  They differ in what XLA:CPU makes
 #: of them.  With few sources XLA fuses each short row reduction with the recurrence that feeds it,
 #: so the unrolled form's program grows as n_cheb²: 4–10 s to compile at K ≤ 200 (n_cheb ~ 100)

@@ -100,7 +100,7 @@ def test_scan_and_unrolled_recurrences_agree(monkeypatch, K):
     """Below SCAN_BELOW_SOURCES sources the recurrence runs as a lax.scan: the same recurrence
     and products as the unrolled loop.  At 40 sources the coefficients are identical; at 10 XLA
     sums the unrolled form's rows of 10 in another order, so they may differ by the rounding of
-    that sum, ≤ (K − 1) ε Σ|a_k| (SUMMATION; measured ≤ 1.2 ε Σ|a_k|)."""
+    that sum, ≤ (K − 1) ε Σ|a_k| (SUMMATION; benchmarks/bench_chebyshev.py measured 1.25 ε Σ|a_k|)."""
     import jaxtiming.montecarlo._kernel as kernel
 
     n = 88
