@@ -275,20 +275,21 @@ def _chebyshev_coefficients(amp, w, psi, lo, hi, n_cheb):
     ar, ai = amp * c_psi, amp * s_psi
     wc, wh = jnp.pi * (lo + hi), jnp.pi * (hi - lo)
     u = jnp.clip((w - wc) / wh, -1.0, 1.0)
-    tp, tc = jnp.ones_like(u), u
+
+    def step(carry, _):                              # emit c_n at T_n, then T_{n+1} = 2u T_n − T_{n−1}
+        tp, tc = carry
+        return (tc, 2.0 * u * tc - tp), (jnp.sum(ar * tc, -1), jnp.sum(ai * tc, -1))
+
+    carry = (jnp.ones_like(u), u)
     cr, ci = [jnp.sum(ar, -1)], [jnp.sum(ai, -1)]
     if u.shape[-1] < SCAN_BELOW_SOURCES:
-        def step(carry, _):
-            tp, tc = carry
-            return (tc, 2.0 * u * tc - tp), (jnp.sum(ar * tc, -1), jnp.sum(ai * tc, -1))
-
-        _, (r, i) = jax.lax.scan(step, (tp, tc), None, length=n_cheb - 1, unroll=16)
+        _, (r, i) = jax.lax.scan(step, carry, None, length=n_cheb - 1, unroll=16)
         return jnp.concatenate([cr[0][..., None], jnp.moveaxis(r, 0, -1), ci[0][..., None], jnp.moveaxis(i, 0, -1)],
                                axis=-1)
     for _ in range(1, n_cheb):                       # unrolled: XLA fuses each step
-        cr.append(jnp.sum(ar * tc, -1))
-        ci.append(jnp.sum(ai * tc, -1))
-        tp, tc = tc, 2.0 * u * tc - tp
+        carry, (r, i) = step(carry, None)
+        cr.append(r)
+        ci.append(i)
     return jnp.stack(cr + ci, axis=-1)
 
 
