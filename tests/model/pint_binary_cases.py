@@ -111,8 +111,10 @@ def max_fd_error(psr, names):
             h = 1e-5 * abs(base[k]) if k in SHAPIRO_ONLY else 1e-4 / np.max(np.abs(col))
 
             def central(hh):
-                up = dict(base, **{k: base[k] + hh})
-                dn = dict(base, **{k: base[k] - hh})
+                # float(): the parameters are Python floats, so the perturbed one stays weakly
+                # typed like the others and every call hits jdelays' one compiled program
+                up = dict(base, **{k: float(base[k] + hh)})
+                dn = dict(base, **{k: float(base[k] - hh)})
                 du, dd = jdelays(up, psr.data, spec=psr.spec), jdelays(dn, psr.data, spec=psr.spec)
                 return sum(np.asarray(du[c]) - np.asarray(dd[c]) for c in du) / (up[k] - dn[k])
 

@@ -33,6 +33,7 @@ def _residual_cycles_free(psr):
     """Residual without the nearest-integer wrap: phase minus the reference pulse numbers."""
     from jaxtiming.model.timing import phase
 
+    phase = jax.jit(phase, static_argnames="spec")      # one program for every step, not op by op
     big0, small0 = phase(psr.params, psr.data, spec=psr.spec)
     n0 = np.round(np.asarray(big0) + np.asarray(small0))
 
@@ -46,13 +47,17 @@ def _residual_cycles_free(psr):
 SPIN = {"Offset", "F0", "F1", "F2"}
 
 
+def _jit_delays(params, data, *, spec):
+    from jaxtiming.model.timing import delays
+
+    return jax.jit(delays, static_argnames="spec")(params, data, spec=spec)
+
+
 def _delay_difference(psr, up, dn):
     """Σ_c [D_c(up) − D_c(dn)] over the delay components c: each difference keeps the
     rounding of its own component (the binary delay is ~3 s, the Roemer delay ~500 s)."""
-    from jaxtiming.model.timing import delays
-
-    du = delays(up, psr.data, spec=psr.spec)
-    dd = delays(dn, psr.data, spec=psr.spec)
+    du = _jit_delays(up, psr.data, spec=psr.spec)
+    dd = _jit_delays(dn, psr.data, spec=psr.spec)
     return sum(np.asarray(du[c]) - np.asarray(dd[c]) for c in du)
 
 
@@ -72,8 +77,10 @@ def test_autodiff_equals_central_differences(psr, shared_data):
             h = min(h, 0.5)
 
         def central(hh):
-            up = dict(psr.params, **{k: psr.params[k] + hh})
-            dn = dict(psr.params, **{k: psr.params[k] - hh})
+            # float(): the parameters are Python floats; the perturbed one stays weakly typed
+            # like the others, so every step runs the same compiled program
+            up = dict(psr.params, **{k: float(psr.params[k] + hh)})
+            dn = dict(psr.params, **{k: float(psr.params[k] - hh)})
             step = up[k] - dn[k]          # the step actually taken (F0 + h rounds to a float)
             if k in SPIN:
                 return -(np.asarray(r(up)) - np.asarray(r(dn))) / step

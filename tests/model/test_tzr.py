@@ -12,6 +12,7 @@ relative-phase matrix by exactly one constant row per column.
 import warnings
 from dataclasses import replace
 
+import jax
 import numpy as np
 import pytest
 
@@ -82,6 +83,8 @@ def test_design_matrix_equals_finite_differences(pulsars):
     differences of the tiny KIN/KOM columns sit on the ~1e-9-cycle rounding)."""
     from jaxtiming.model.timing import delays, phase
 
+    delays = jax.jit(delays, static_argnames="spec")    # one program for every step, not op by op
+    phase = jax.jit(phase, static_argnames="spec")
     tz = {k: v for k, v in pulsars[1].data.items() if k != "tzr"}
     tz.update(pulsars[1].data["tzr"])
 
@@ -111,8 +114,9 @@ def test_design_matrix_equals_finite_differences(pulsars):
             h = min(h, 0.5)
 
         def central(hh):
-            up = dict(psr.params, **{k: psr.params[k] + hh})
-            dn = dict(psr.params, **{k: psr.params[k] - hh})
+            # float(): the perturbed parameter stays weakly typed like the others (one program)
+            up = dict(psr.params, **{k: float(psr.params[k] + hh)})
+            dn = dict(psr.params, **{k: float(psr.params[k] - hh)})
             if k in ("Offset", "F0", "F1", "F2"):
                 return -(r(up) - r(dn)) / (up[k] - dn[k])
             return (delay_diff(up, dn, psr.data) - delay_diff(up, dn, tz)) / (up[k] - dn[k])
