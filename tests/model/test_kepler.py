@@ -21,14 +21,23 @@ E_TOL = 1e-15
 JVP_RTOL = 1e-8
 
 
+#: Newton steps of the reference stop once every step is below this [rad]: a few longdouble ulps
+#: of π (4.3e-19; the iteration then dithers at that level), 1000 times below E_TOL.
+REF_STEP = 1e-18
+
+
 def _reference_longdouble(M, e):
-    """Reference root by Newton in numpy longdouble (80-bit on x86-64): 20 steps from Danby's
-    start (≤ 9 are needed for e ≤ 0.95 in float64; quadratic convergence does the rest)."""
+    """Reference root by Newton in numpy longdouble (80-bit on x86-64) from Danby's start: at
+    most 20 steps (≤ 9 are needed for e ≤ 0.95 in float64; quadratic convergence does the rest),
+    stopping when the largest step is below :data:`REF_STEP`."""
     M = np.asarray(M, dtype=np.longdouble)
     e = np.longdouble(e)
     E = M + np.longdouble(0.85) * e * np.sign(np.sin(M))
     for _ in range(20):
-        E = E - (E - e * np.sin(E) - M) / (1 - e * np.cos(E))
+        step = (E - e * np.sin(E) - M) / (1 - e * np.cos(E))
+        E = E - step
+        if np.max(np.abs(step)) < REF_STEP:
+            break
     return E
 
 
