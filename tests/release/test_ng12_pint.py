@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import pathlib
 
+import jax
 import numpy as np
 import pytest
 
@@ -65,7 +66,8 @@ def test_prefit_residuals_match_pint(name, ng12):
     assert "tzr" in psr.data, "the par file's TZR TOA is not in the model"
     assert len(psr.toas) == len(ref["mjd"])
     assert np.max(np.abs(psr.tim.mjd - ref["mjd"])) * 86400 < 1.0           # same TOAs, same order
-    big, small = phase(psr.params, psr.data, spec=psr.spec)
+    # jitted: one program, not a few hundred op-by-op dispatches of the whole model
+    big, small = jax.jit(phase, static_argnames="spec")(psr.params, psr.data, spec=psr.spec)
     pn = np.round(np.asarray(big) + np.asarray(small)).astype(np.int64)
     off = np.flatnonzero(pn != ref["pulse_number"])
     d = psr.residuals() - ref["resid_s"]
