@@ -62,6 +62,17 @@ def _domain_problem(params, names):
     return None
 
 
+def stepped(params: dict, names, dp) -> dict:
+    """``params`` with ``dp[i]`` added to ``names[i]``.  A Python float stays a Python float (the
+    exact value of the float64 sum): JAX types it weakly, as the starting parameters, so the next
+    iteration's model runs the program the first one compiled; a ``np.float64`` is strongly typed
+    and would compile the same program a second time."""
+    def add(old, d):
+        new = old + d
+        return float(new) if type(old) is float else new
+    return {**params, **{k: add(params[k], dp[i]) for i, k in enumerate(names)}}
+
+
 def check_domain(name, params, names, iteration, residuals=None) -> None:
     """Raise a one-line :class:`~jaxtiming.errors.FitError` when the fitted ``params`` of
     ``iteration`` leave the model's domain (see :func:`_domain_problem`), or when the model
@@ -182,7 +193,7 @@ def wls_fit(psr, *, fit=None, iterations: int = 1, downhill: bool = False) -> Fi
             lam, why = 1.0, None
             while True:
                 if lam < 1.0:
-                    new = {**p, **{k: p[k] + lam * out["dp"][i] for i, k in enumerate(names)}}
+                    new = stepped(p, names, lam * out["dp"])
                     out = {**out, "params": new, "refit": out["evaluate"](new), "dp": lam * out["dp_full"],
                            "post": out["r"] - lam * (out["r"] - out["post_full"])}
                 bad = _domain_problem(out["params"], names)
@@ -327,7 +338,7 @@ def _fit_step(params, data, sigma_s, *, spec, fit, ntoa, name="", iteration=1, w
     if not np.all(np.isfinite(dp)):
         raise FitError(f"{name}: fit iteration {iteration}: the WLS step is not finite "
                        f"({', '.join(k for k, x in zip(fit, dp) if not np.isfinite(x))})")
-    new = {**params, **{k: params[k] + dp[i] for i, k in enumerate(fit)}}
+    new = stepped(params, fit, dp)
 
     def evaluate(new):
         if wideband:
@@ -443,7 +454,7 @@ def gls_fit(psr, noise, *, fit=None, maxiter: int = 1, tol_sigma: float = GLS_TO
     arrays = _gls_noise_arrays(psr, noise)
     dp, post, chi2, err, fac = _gls_step(psr, None, names, arrays)
     total = dp
-    p = {**psr.params, **{k: psr.params[k] + dp[i] for i, k in enumerate(names)}}
+    p = stepped(psr.params, names, dp)
     check_domain(psr.name, p, names, 1)
     n, converged = 1, bool(np.max(np.abs(dp) / err) < tol_sigma)
     while not converged and n < maxiter:
@@ -451,7 +462,7 @@ def gls_fit(psr, noise, *, fit=None, maxiter: int = 1, tol_sigma: float = GLS_TO
         dp, post, chi2, err, fac = _gls_step(cur, p, names, arrays, iteration=n + 1)
         n += 1
         total = total + dp
-        p = {**p, **{k: p[k] + dp[i] for i, k in enumerate(names)}}
+        p = stepped(p, names, dp)
         check_domain(psr.name, p, names, n)
         converged = bool(np.max(np.abs(dp) / err) < tol_sigma)
     if not converged and maxiter > 1:

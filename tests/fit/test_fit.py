@@ -91,3 +91,23 @@ def test_zero_column_is_degenerate():
     M[:, 2] = 0.0
     with pytest.raises(DegenerateFitError, match="c"):
         check_degeneracy(M, sigma, ["a", "b", "c", "d", "e"])
+
+
+def test_stepped_parameters_keep_their_type_and_exact_sum():
+    """fit.fitter.stepped: a Python float stays a Python float (weakly typed in JAX: the next
+    iteration hits the compiled program), other types are left to numpy; the values are the
+    float64 sums."""
+    from jaxtiming.fit.fitter import stepped
+
+    p = {"F0": 218.8118437960826, "PX": np.float64(0.5), "DM": 15.99, "X": 1.0}
+    dp = np.array([1e-13, 0.25, -1e-4])
+    q = stepped(p, ("F0", "PX", "DM"), dp)
+    assert type(q["F0"]) is float and type(q["DM"]) is float and type(q["PX"]) is np.float64
+    assert q["F0"] == np.float64(p["F0"]) + dp[0] and q["PX"] == 0.75 and q["DM"] == np.float64(15.99) + dp[2]
+    assert q["X"] is p["X"] and p["PX"] == 0.5                      # the rest untouched, the input too
+    f = jax.jit(lambda d: d["F0"] * d["DM"] + d["PX"])
+    f(p)
+    f(q)
+    assert f._cache_size() == 1                                     # the same types: one program
+    f({**q, "DM": np.float64(q["DM"])})
+    assert f._cache_size() == 2                                     # what a np.float64 step did

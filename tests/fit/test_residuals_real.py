@@ -111,9 +111,15 @@ def test_paper_table_solution_on_the_real_toas(shared_data, name):
 def test_j1713_dr1e_cut(shared_data):
     from jaxtiming.fit import residuals_report
 
+    from jaxtiming.model.design import residuals_and_design_jit
+
     psr = _load(J1713_PAR, J1713_TIM, mjd_range=(0.0, 54546.81))
     assert len(psr.toas) == 442 and len(psr.spec.dmoff) == 7
+    n_programs = residuals_and_design_jit._cache_size()
     rep = residuals_report(psr, fit=True, iterations=2)
+    # a DMMODEL runs in the pulsar's own layout: both iterations run one compiled program (the
+    # stepped parameters keep their Python-float type; a np.float64 retraced the second one)
+    assert residuals_and_design_jit._cache_size() == n_programs + 1
     print(f"\nJ1713+0747 DR1E <= 54546.81: post-fit {rep['postfit']['wrms_us']:.4f} us, "
           f"chi2r {rep['postfit']['chi2_reduced']:.2f}")
     assert J1713_WRMS_US[0] <= rep["postfit"]["wrms_us"] <= J1713_WRMS_US[1]
