@@ -110,7 +110,6 @@ def test_paper_table_solution_on_the_real_toas(shared_data, name):
 
 def test_j1713_dr1e_cut(shared_data):
     from jaxtiming.fit import residuals_report
-
     from jaxtiming.model.design import residuals_and_design_jit
 
     psr = _load(J1713_PAR, J1713_TIM, mjd_range=(0.0, 54546.81))
